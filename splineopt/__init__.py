@@ -1,0 +1,3 @@
+"""splineopt: joint-space spline trajectories with constant-time local modification."""
+
+from .errors import *  # noqa: F401,F403

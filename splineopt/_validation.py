@@ -1,0 +1,139 @@
+"""Argument checks shared by the public entry points.
+
+Each helper raises an exception of :mod:`splineopt.errors` whose message names the argument and what was
+expected.  The real-time paths call the unchecked internals directly.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any
+
+import numpy as np
+
+from .errors import DomainError, InputError, KnotError, NonFiniteError, ShapeError
+
+#: The smallest knot interval accepted, relative to the trajectory duration.  Below it the banded systems
+#: lose more than about 8 of their 16 digits (their conditioning grows like the squared ratio of intervals).
+MIN_RELATIVE_INTERVAL = 1e-8
+
+
+def as_float_array(name: str, value: Any, *, ndim: int | tuple[int, ...] | None = None) -> np.ndarray:
+    """Return ``value`` as a float64 array with every entry finite.
+
+    Raises
+    ------
+    ShapeError
+        ``value`` is not numeric or has the wrong number of dimensions.
+    NonFiniteError
+        ``value`` contains NaN or infinity.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be a numeric array, got {type(value).__name__}") from exc
+    if ndim is not None:
+        allowed = (ndim,) if isinstance(ndim, int) else ndim
+        if arr.ndim not in allowed:
+            want = " or ".join(f"{d}-D" for d in allowed)
+            raise ShapeError(f"{name} must be {want}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))
+        where = tuple(int(x) for x in bad[0]) if bad.size else ()
+        raise NonFiniteError(f"{name} must be finite (no NaN or inf); first bad entry at index {where}")
+    return arr
+
+
+def as_float(name: str, value: Any, *, minimum: float | None = None, allow_equal: bool = True) -> float:
+    """Return ``value`` as a finite float, optionally bounded below."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{name} must be a real number, got {type(value).__name__}") from exc
+        if arr.shape != ():
+            raise ShapeError(f"{name} must be a scalar, got shape {arr.shape}")
+        value = float(arr)
+    x = float(value)
+    if not np.isfinite(x):
+        raise NonFiniteError(f"{name} must be finite, got {x}")
+    if minimum is not None and (x < minimum or (not allow_equal and x == minimum)):
+        rel = ">=" if allow_equal else ">"
+        raise DomainError(f"{name} must be {rel} {minimum}, got {x}")
+    return x
+
+
+def as_index(name: str, value: Any, n: int) -> int:
+    """Return ``value`` as an integer index in ``0..n`` (inclusive)."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+        raise InputError(f"{name} must be an integer knot index, got {value!r} ({type(value).__name__})")
+    i = int(value)
+    if not 0 <= i <= n:
+        raise DomainError(f"{name} must be a knot index in 0..{n}, got {i}")
+    return i
+
+
+def check_times(times: Any, *, min_knots: int, engine: str) -> np.ndarray:
+    """Validate knot times: 1-D, finite, strictly increasing, intervals above the documented minimum."""
+    t = as_float_array("times", times, ndim=1)
+    if t.size < min_knots:
+        raise KnotError(
+            f"times must hold at least {min_knots} knots for engine {engine!r}, got {t.size}"
+        )
+    h = np.diff(t)
+    if np.any(h <= 0):
+        k = int(np.argmax(h <= 0))
+        kind = "duplicated" if h[k] == 0 else "decreasing"
+        raise KnotError(
+            f"times must be strictly increasing; times[{k}] = {t[k]!r} and times[{k + 1}] = {t[k + 1]!r} "
+            f"are {kind}"
+        )
+    span = t[-1] - t[0]
+    hmin = float(h.min())
+    if hmin < MIN_RELATIVE_INTERVAL * span:
+        k = int(np.argmin(h))
+        raise KnotError(
+            f"times has an interval of {hmin:.3g} s between knots {k} and {k + 1}, below the minimum "
+            f"{MIN_RELATIVE_INTERVAL:g} x duration = {MIN_RELATIVE_INTERVAL * span:.3g} s"
+        )
+    return t
+
+
+def check_positions(positions: Any, n_knots: int) -> tuple[np.ndarray, bool]:
+    """Validate positions of shape (n+1,) or (n+1, dof); return a 2-D copy and whether input was 1-D."""
+    q = as_float_array("positions", positions, ndim=(1, 2))
+    scalar = q.ndim == 1
+    if scalar:
+        q = q[:, None]
+    if q.shape[0] != n_knots:
+        raise ShapeError(
+            f"positions must have one row per knot: times has shape ({n_knots},), "
+            f"positions has shape {np.shape(positions)}"
+        )
+    if q.shape[1] < 1:
+        raise ShapeError(f"positions must have at least one joint column, got shape {q.shape}")
+    return np.array(q, dtype=float, order="C"), scalar
+
+
+def check_vector(name: str, value: Any, dof: int, default: float = 0.0) -> np.ndarray:
+    """Validate a per-joint vector of length ``dof`` (a scalar is accepted when ``dof == 1``)."""
+    if value is None:
+        return np.full(dof, default)
+    v = as_float_array(name, value, ndim=(0, 1))
+    if v.ndim == 0:
+        if dof != 1:
+            raise ShapeError(f"{name} must have shape ({dof},), one entry per joint, got a scalar")
+        v = v[None]
+    if v.shape != (dof,):
+        raise ShapeError(f"{name} must have shape ({dof},), one entry per joint, got shape {v.shape}")
+    return v.copy()
+
+
+def check_nu(nu: Any, max_nu: int = 3) -> int:
+    """Validate a derivative order."""
+    if isinstance(nu, bool) or not isinstance(nu, (numbers.Integral, np.integer)):
+        raise InputError(f"nu must be an integer derivative order in 0..{max_nu}, got {nu!r}")
+    nu = int(nu)
+    if not 0 <= nu <= max_nu:
+        raise DomainError(f"nu must be a derivative order in 0..{max_nu}, got {nu}")
+    return nu
