@@ -1,0 +1,128 @@
+"""Evaluation of the pieces a trajectory is made of.
+
+Two kinds of piece exist:
+
+* polynomial pieces in local time ``u = t - t_k`` with ascending coefficients ``c_0 .. c_p`` (cubic segments
+  of the cubic and B-spline engines, quintic patches), and
+* trigonometric pieces of order m in the midpoint basis of math.md §1, on normalised time
+  ``s = c (t - (t_k + t_{k+1}) / 2)`` with the time scale ``c`` [rad/s] of eq. 6.
+
+All functions are vectorised over pieces and points and have an unchecked scalar fast path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _trig
+
+#: falling factorials p! / (p - nu)! for p = 0..5, nu = 0..3 (zero where p < nu)
+_FALL = np.array(
+    [[math.perm(p, nu) if p >= nu else 0 for p in range(6)] for nu in range(4)], dtype=float
+)
+
+
+def poly_eval(coef: np.ndarray, u: np.ndarray, nu: int) -> np.ndarray:
+    """Evaluate polynomial pieces.
+
+    Parameters
+    ----------
+    coef : ndarray, shape (K, p+1, dof)
+        Ascending coefficients of each point's piece.
+    u : ndarray, shape (K,)
+        Local time of each point [s].
+    nu : int
+        Derivative order, 0..3.
+    """
+    deg = coef.shape[1] - 1
+    out = np.zeros((coef.shape[0], coef.shape[2]))
+    for p in range(deg, nu - 1, -1):  # Horner on the nu-th derivative
+        out *= u[:, None]
+        out += _FALL[nu, p] * coef[:, p, :]
+    return out
+
+
+def poly_eval_one(coef: np.ndarray, u: float, nu: int) -> np.ndarray:
+    """Evaluate one polynomial piece ``coef`` (p+1, dof) at local time ``u`` [s]."""
+    deg = coef.shape[0] - 1
+    w = [0.0] * (deg + 1)
+    x = 1.0
+    for p in range(nu, deg + 1):
+        w[p] = _FALL[nu, p] * x
+        x *= u
+    return np.dot(w, coef)
+
+
+def poly_abs_bound(coef: np.ndarray, ua: np.ndarray, ub: np.ndarray, nu: int) -> np.ndarray:
+    """Upper bounds of |y^(nu)| on [ua, ub] for polynomial pieces (exact max for cubic velocity).
+
+    Parameters
+    ----------
+    coef : ndarray, shape (K, p+1, dof)
+    ua, ub : ndarray, shape (K,)
+        Local interval of each piece [s].
+    """
+    deg = coef.shape[1] - 1
+    if deg - nu <= 2:
+        # the nu-th derivative is at most quadratic: its extremes lie at the ends or at the vertex
+        vals = [np.abs(poly_eval(coef, ua, nu)), np.abs(poly_eval(coef, ub, nu))]
+        if deg - nu == 2:
+            a = _FALL[nu, nu + 2] * coef[:, nu + 2, :]
+            b = _FALL[nu, nu + 1] * coef[:, nu + 1, :]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                uv = np.where(a != 0, -b / (2 * np.where(a != 0, a, 1.0)), ua[:, None])
+            uv = np.clip(uv, ua[:, None], ub[:, None])
+            c0 = _FALL[nu, nu] * coef[:, nu, :]
+            vals.append(np.abs(c0 + b * uv + a * uv * uv))
+        return np.max(vals, axis=0)
+    # general: sum of |coefficient| * max |u|^k over the interval
+    umax = np.maximum(np.abs(ua), np.abs(ub))[:, None]
+    out = np.zeros((coef.shape[0], coef.shape[2]))
+    x = np.ones_like(umax)
+    for p in range(nu, deg + 1):
+        out += _FALL[nu, p] * np.abs(coef[:, p, :]) * x
+        x = x * umax
+    return out
+
+
+@dataclass(frozen=True)
+class PolyPatch:
+    """A polynomial piece replacing one segment (the quintic patch of paper 3.1)."""
+
+    coef: np.ndarray  # (p+1, dof), ascending, local time u = t - t_left [s]
+
+    def eval(self, t_left: float, t_mid: float, t: np.ndarray, nu: int) -> np.ndarray:
+        k = t.shape[0]
+        return poly_eval(np.broadcast_to(self.coef, (k,) + self.coef.shape), t - t_left, nu)
+
+    def eval_one(self, t_left: float, t_mid: float, t: float, nu: int) -> np.ndarray:
+        return poly_eval_one(self.coef, t - t_left, nu)
+
+    def bound(self, t_left: float, t_right: float, nu: int) -> np.ndarray:
+        c = self.coef[None]
+        return poly_abs_bound(c, np.zeros(1), np.array([t_right - t_left]), nu)[0]
+
+
+@dataclass(frozen=True)
+class TrigPatch:
+    """A trigonometric piece of order m replacing one segment (the combined patch of paper 3.2)."""
+
+    m: int
+    scale: float  # c [rad/s]
+    coef: np.ndarray  # (2m, dof), midpoint basis of math.md §1
+
+    def eval(self, t_left: float, t_mid: float, t: np.ndarray, nu: int) -> np.ndarray:
+        k = t.shape[0]
+        s = self.scale * (t - t_mid)
+        return _trig.evaluate(self.m, np.broadcast_to(self.coef, (k,) + self.coef.shape), s, nu) * (
+            self.scale**nu
+        )
+
+    def eval_one(self, t_left: float, t_mid: float, t: float, nu: int) -> np.ndarray:
+        return _trig.evaluate_one(self.m, self.coef, self.scale * (t - t_mid), nu) * (self.scale**nu)
+
+    def bound(self, t_left: float, t_right: float, nu: int) -> np.ndarray:
+        return _trig.abs_bound(self.m, self.coef, nu) * (self.scale**nu)

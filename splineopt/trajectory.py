@@ -1,0 +1,329 @@
+"""The trajectory value: one API over every spline engine, many joints at once.
+
+A :class:`Trajectory` is immutable.  Its per-segment data live in persistent arrays
+(:mod:`splineopt._pvec`), so :meth:`Trajectory.modify` returns a new trajectory in time independent of the
+number of knots while the original stays exactly as it was, sharing every untouched coefficient.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _trig
+from ._pieces import poly_abs_bound, poly_eval, poly_eval_one
+from ._pvec import PObj, PVec
+from ._validation import as_float, as_float_array, check_nu
+from .errors import DomainError, MethodError
+
+__all__ = ["Trajectory", "ENGINES"]
+
+logger = logging.getLogger(__name__)
+
+#: the engines :func:`splineopt.plan` accepts
+ENGINES = ("bspline", "cubic", "trig3", "trig4")
+
+#: batch evaluation works through the points in chunks of this many (bounds temporary memory)
+_CHUNK = 1 << 16
+
+
+@dataclass
+class _Context:
+    """Data shared by a planned trajectory and every trajectory derived from it by modification.
+
+    Everything here depends on the knot times only (never on positions), so it stays valid along the
+    lineage: the B-spline knot vector and the caches of correction weights and patch gain matrices.
+    """
+
+    times: np.ndarray
+    t_mid: np.ndarray
+    tk: np.ndarray | None = None
+    cache: dict = field(default_factory=dict)
+
+
+class Trajectory:
+    """A joint-space trajectory q(t) made of spline pieces between knots t_0 < ... < t_n.
+
+    Create one with :func:`splineopt.plan`; change it with :meth:`modify`.  Call it to evaluate:
+    ``traj(t)`` gives positions [rad], ``traj(t, nu)`` the nu-th time derivative ([rad/s], [rad/s²],
+    [rad/s³] for nu = 1, 2, 3).  A scalar ``t`` gives shape (dof,), a 1-D array of k times gives (k, dof).
+
+    Times outside [t_0, t_n] raise :class:`splineopt.DomainError` (no extrapolation).  At an interior knot
+    the piece on the right is used (one-sided from the right; the last knot uses the last piece).
+
+    Attributes
+    ----------
+    times : ndarray, shape (n+1,)
+        Knot times [s] (read-only).
+    engine : str
+        ``"cubic"``, ``"bspline"``, ``"trig3"`` or ``"trig4"``.
+    dof : int
+        Number of joints.
+    changed_span : tuple of float or None
+        For a trajectory returned by :meth:`modify`: the open interval (ta, tb) [s] outside which it equals
+        the trajectory it was made from, coefficient for coefficient.  ``None`` for a planned trajectory.
+    """
+
+    __slots__ = (
+        "times", "engine", "dof", "changed_span", "_ctx", "_coef", "_m", "_scale", "_patches",
+        "_patched", "_ctrl", "_positions", "_v0", "_vn", "_history",
+    )
+
+    def __init__(self) -> None:  # pragma: no cover - instances come from plan() and modify()
+        raise TypeError("create trajectories with splineopt.plan(); modify them with Trajectory.modify()")
+
+    @classmethod
+    def _make(cls, *, ctx: _Context, engine: str, coef: PVec, m: int = 0, scale: float = 0.0,
+              patches: PObj | None = None, patched: PVec | None = None, ctrl: PVec | None = None,
+              positions: np.ndarray | None = None, v0: np.ndarray, vn: np.ndarray,
+              changed_span: tuple[float, float] | None = None, history: tuple = ()) -> Trajectory:
+        obj = object.__new__(cls)
+        obj.times = ctx.times
+        obj.engine = engine
+        obj.dof = coef.row_shape[-1]
+        obj.changed_span = changed_span
+        obj._ctx = ctx
+        obj._coef = coef
+        obj._m = m
+        obj._scale = scale
+        obj._patches = patches
+        obj._patched = patched
+        obj._ctrl = ctrl
+        if positions is not None:
+            positions.setflags(write=False)
+        obj._positions = positions
+        obj._v0 = v0
+        obj._vn = vn
+        obj._history = history
+        return obj
+
+    def _derive(self, **changes: Any) -> Trajectory:
+        """A new trajectory sharing this one's data except for ``changes`` (used by the modifications)."""
+        args = dict(ctx=self._ctx, engine=self.engine, coef=self._coef, m=self._m, scale=self._scale,
+                    patches=self._patches, patched=self._patched, ctrl=self._ctrl, positions=None,
+                    v0=self._v0, vn=self._vn, history=self._history)
+        args.update(changes)
+        return Trajectory._make(**args)
+
+    # -- basic attributes ------------------------------------------------------------------------------
+    @property
+    def n_segments(self) -> int:
+        """Number of knot intervals n."""
+        return self.times.shape[0] - 1
+
+    @property
+    def duration(self) -> float:
+        """t_n - t_0 [s]."""
+        return float(self.times[-1] - self.times[0])
+
+    @property
+    def positions(self) -> np.ndarray:
+        """The trajectory's value at every knot, shape (n+1, dof) [rad] (read-only).
+
+        For a planned trajectory these are the planned positions; after a B-spline correction they also show
+        the (small) effect on the neighbouring knots.
+        """
+        if self._positions is None:
+            p = self(self.times)
+            p.setflags(write=False)
+            self._positions = p
+        return self._positions
+
+    @property
+    def control_points(self) -> np.ndarray:
+        """B-spline control points, shape (n+3, dof); row 0 is the paper's d_{-1} (bspline engine only)."""
+        if self._ctrl is None:
+            raise MethodError(f"control_points exist for engine 'bspline' only, this one is {self.engine!r}")
+        return self._ctrl.to_array()
+
+    @property
+    def knot_vector(self) -> np.ndarray:
+        """The knot vector t' of Def. 2, shape (n+7,) [s] (bspline engine only, read-only)."""
+        if self._ctx.tk is None:
+            raise MethodError(f"knot_vector exists for engine 'bspline' only, this one is {self.engine!r}")
+        return self._ctx.tk
+
+    @property
+    def modifications(self) -> tuple:
+        """The :class:`~splineopt.ModificationRecord` s that made this trajectory from the planned one,
+        oldest first."""
+        out = []
+        node = self._history
+        while node:
+            node, record = node
+            out.append(record)
+        return tuple(reversed(out))
+
+    def __repr__(self) -> str:
+        extra = f", changed_span={self.changed_span}" if self.changed_span is not None else ""
+        return (f"Trajectory(engine={self.engine!r}, knots={self.times.shape[0]}, dof={self.dof}, "
+                f"t=[{self.times[0]:g}, {self.times[-1]:g}] s{extra})")
+
+    # -- evaluation ------------------------------------------------------------------------------------
+    def segment_of(self, t: float) -> int:
+        """Index k of the knot interval [t_k, t_{k+1}] used to evaluate time ``t`` [s]."""
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        return min(max(k, 0), self.times.shape[0] - 2)
+
+    def __call__(self, t: Any, nu: int = 0) -> np.ndarray:
+        if type(nu) is not int or not 0 <= nu <= 3:
+            nu = check_nu(nu)
+        if np.ndim(t) == 0:
+            tf = float(t) if isinstance(t, (int, float, np.floating, np.integer)) else as_float("t", t)
+            if not self.times[0] <= tf <= self.times[-1]:
+                raise DomainError(self._range_message(tf, tf))
+            return self._eval_one(self.segment_of(tf), tf, nu)
+        ts = as_float_array("t", t, ndim=1)
+        if ts.size == 0:
+            return np.empty((0, self.dof))
+        lo, hi = float(ts.min()), float(ts.max())
+        if lo < self.times[0] or hi > self.times[-1]:
+            raise DomainError(self._range_message(lo, hi))
+        if ts.size <= _CHUNK:
+            return self._eval_batch(ts, nu)
+        out = np.empty((ts.size, self.dof))
+        for a in range(0, ts.size, _CHUNK):
+            out[a : a + _CHUNK] = self._eval_batch(ts[a : a + _CHUNK], nu)
+        return out
+
+    def _range_message(self, lo: float, hi: float) -> str:
+        bad = lo if lo < self.times[0] else hi
+        return (f"t must lie in the trajectory's domain [{self.times[0]!r}, {self.times[-1]!r}] s "
+                f"(no extrapolation); got {bad!r}")
+
+    def _eval_one(self, k: int, t: float, nu: int) -> np.ndarray:
+        """Unchecked scalar evaluation on segment k."""
+        if self._patches is not None and self._patches.count:
+            patch = self._patches.get(k)
+            if patch is not None:
+                return patch.eval_one(self.times[k], self._ctx.t_mid[k], t, nu)
+        row = self._coef.row(k)
+        if self._m:
+            c = self._scale
+            return _trig.evaluate_one(self._m, row, c * (t - self._ctx.t_mid[k]), nu) * (c**nu)
+        return poly_eval_one(row, t - self.times[k], nu)
+
+    def _eval_batch(self, ts: np.ndarray, nu: int) -> np.ndarray:
+        """Unchecked batch evaluation of in-range times."""
+        seg = np.searchsorted(self.times, ts, side="right") - 1
+        np.clip(seg, 0, self.times.shape[0] - 2, out=seg)
+        coef = self._coef.take(seg)
+        if self._m:
+            c = self._scale
+            out = _trig.evaluate(self._m, coef, c * (ts - self._ctx.t_mid[seg]), nu) * (c**nu)
+        else:
+            out = poly_eval(coef, ts - self.times[seg], nu)
+        if self._patches is not None and self._patches.count:
+            mask = self._patched.take(seg)
+            if mask.any():
+                pts = np.flatnonzero(mask)
+                for k in np.unique(seg[pts]):
+                    sel = pts[seg[pts] == k]
+                    patch = self._patches.get(int(k))
+                    out[sel] = patch.eval(self.times[k], self._ctx.t_mid[k], ts[sel], nu)
+        return out
+
+    # -- bounds and locality (used by collision certification and the planner) -----------------------
+    def speed_bound(self, t_start: float, t_end: float, nu: int = 1) -> np.ndarray:
+        """A guaranteed upper bound of |q^(nu)_j(t)| over t in [t_start, t_end], shape (dof,).
+
+        Exact (the true maximum) on cubic pieces for nu = 1, a safe over-estimate on trigonometric and
+        quintic pieces.  Units [rad/s] for nu = 1.  Cost O(number of segments in the interval).
+        """
+        a = max(float(t_start), float(self.times[0]))
+        b = min(float(t_end), float(self.times[-1]))
+        if b < a:
+            a, b = b, a
+        ka, kb = self.segment_of(a), self.segment_of(b)
+        segs = np.arange(ka, kb + 1)
+        tl = self.times[segs]
+        ua = np.maximum(a - tl, 0.0)
+        ub = np.minimum(b, self.times[segs + 1]) - tl
+        coef = self._coef.rows(ka, kb + 1)
+        if self._m:
+            bound = _trig.abs_bound(self._m, coef, nu) * (self._scale**nu)
+            bound = bound.reshape(segs.size, self.dof)
+        else:
+            bound = poly_abs_bound(coef, ua, ub, nu)
+        if self._patches is not None and self._patches.count:
+            for j, k in enumerate(segs):
+                patch = self._patches.get(int(k))
+                if patch is not None:
+                    bound[j] = patch.bound(self.times[k], self.times[k + 1], nu)
+        return bound.max(axis=0)
+
+    def reach(self, method: str | None = None, window: int = 2) -> int:
+        """How many knot intervals each side of t_i a modification of knot i changes (the correction span)."""
+        method = method or _DEFAULT_METHOD[self.engine]
+        if self.engine == "bspline":
+            return {"one-point": 2, "three-point": 3, "five-point": 4}.get(method, 2 + int(window))
+        if method == "recompute":
+            return self.n_segments
+        return 1
+
+    def knots_affecting(self, t_start: float, t_end: float, *, method: str | None = None,
+                        window: int = 2) -> np.ndarray:
+        """Knot indices whose modification (by ``method``, default: the engine's) can change the trajectory
+        somewhere in the open interval (t_start, t_end) [s]."""
+        r = self.reach(method, window)
+        n = self.n_segments
+        lo = int(np.searchsorted(self.times, t_start, side="right")) - 1  # t_lo <= t_start
+        hi = int(np.searchsorted(self.times, t_end, side="left"))  # t_hi >= t_end
+        return np.arange(max(lo - r + 1, 0), min(hi + r - 1, n) + 1)
+
+    # -- modification ----------------------------------------------------------------------------------
+    def modify(self, i: int | Sequence[int], m: Any, *, method: str | None = None, criterion: str = "S",
+               window: int = 2, t_now: float | None = None) -> Trajectory:
+        """A new trajectory whose knot ``i`` moved by ``m`` [rad], changed only near t_i.
+
+        Parameters
+        ----------
+        i : int or sequence of int
+            Knot index (0..n) or several distinct indices.
+        m : array_like, shape (dof,) or (len(i), dof)
+            Displacement of each knot [rad] (paper eq. 10: q_i_new = q_i_old + m_i).
+        method : str, optional
+            cubic: ``"trig3"`` (default), ``"trig4"``, ``"quintic"``, ``"recompute"``; bspline:
+            ``"optimal"`` (default), ``"one-point"``, ``"three-point"``, ``"five-point"``; trig3 / trig4:
+            ``"local"`` (default).
+        criterion : {"S", "minmax", "L2"}
+            Objective of the ``"optimal"`` B-spline correction (math.md §4).
+        window : int
+            Control points on each side of d_i that the ``"optimal"`` correction may move.
+        t_now : float, optional
+            The robot is already at ``t_now`` [s]: the trajectory on [t_0, t_now] stays exactly as it was.
+
+        Returns
+        -------
+        Trajectory
+            With ``changed_span`` set to the open interval that changed.
+        """
+        from ._modify import modify
+
+        return modify(self, i, m, method=method, criterion=criterion, window=window, t_now=t_now)
+
+    def correction(self, i: int, *, method: str = "optimal", criterion: str = "S", window: int = 2,
+                   t_now: float | None = None):
+        """The B-spline correction for knot ``i`` per unit displacement (bspline engine only).
+
+        Returns a :class:`splineopt.Correction` with the control-point ``indices`` (rows of
+        :attr:`control_points`), their ``weights``, ``knot_effects`` (n+1,) — the change at every knot per
+        unit m_i, 1 at i — and the changed ``span`` [s].  Weights depend on the knot times only and are
+        cached per knot.
+        """
+        from ._modify import correction
+
+        return correction(self, i, method=method, criterion=criterion, window=window, t_now=t_now)
+
+
+_DEFAULT_METHOD = {"cubic": "trig3", "bspline": "optimal", "trig3": "local", "trig4": "local"}
+
+
+def _finite_time_scale(n: int, m: int, total: float) -> float:
+    """Eq. 6: the common scale c = n π / (m T_tot) [rad/s] mapping seconds to normalised time."""
+    return n * math.pi / (m * total)
