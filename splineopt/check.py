@@ -1,0 +1,428 @@
+"""Collision check of a trajectory with clearance certified between the samples (issue 4, item 5).
+
+Trajectory protocol
+-------------------
+:func:`check` relies only on these members of ``traj`` (duck typing):
+
+``traj(t, nu=0)``
+    scalar ``t`` [s] -> positions of shape ``(dof,)`` [rad] / [m] (``nu`` = derivative order);
+``traj.times``
+    knot times, shape ``(n+1,)`` [s]; ``traj.dof``; ``traj.duration`` [s];
+``traj.speed_bound(t_start, t_end)``
+    shape ``(dof,)``: a guaranteed upper bound of ``|qdot_j(t)|`` on ``[t_start, t_end]`` [rad/s];
+``traj.knots_affecting(t_start, t_end)``
+    integer array of the knot indices whose modification (with the trajectory's default method) can change
+    the trajectory somewhere on that interval.
+
+Certification
+-------------
+For collision element ``e`` (on link ``l``) and obstacle piece ``o`` every point of ``e`` moves at most
+``L_eo = sum_j s_j r_{j,e} + v_o`` [m/s] on an interval, where ``s = traj.speed_bound`` over the interval,
+``r_{j,e}`` are the robot's speed radii (:attr:`splineopt.Robot.element_radii`) and
+``v_o = max_speed + max_angular_speed * radius`` the obstacle's declared bound.  Distances are 1-Lipschitz in
+the relative displacement, so a sample at ``t`` with distance ``d >= margin`` proves the distance stays
+``>= margin`` on ``[t, t + (d - margin) / L_eo]``.  :func:`check` sweeps forward: at each sample it proposes a
+step, takes the speed bound over it, and shrinks the step to the smallest such coverage over all pairs
+(the bound over the shorter interval is no larger, so the shrunk step is covered).  Pairs whose
+bounding-sphere distance already covers the proposed step need no FCL query.  ``certified=True`` means the
+union of the covered steps is the whole ``t_span`` and no sample violates the margin: no point of the robot
+comes closer than ``margin`` to any obstacle anywhere in ``t_span``, not only at the samples.
+
+When the coverage step falls below ``time_tol`` (the trajectory grazes the margin or is inside a conflict)
+the sweep advances by ``time_tol`` without proof; such stretches outside conflicts are listed in
+``CheckReport.uncovered`` and make the report not certified.  A violating pair stays in violation for at
+least ``(margin - d) / L_eo``, which sets the step inside a conflict.  Conflict ends are refined by
+bisection to ``time_tol`` (the reported interval encloses the sampled violations).  A pair in collision with
+unknown depth (a BVH mesh, see :mod:`splineopt.proximity`) always counts as a violation.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ._validation import as_float
+from .errors import CollisionBackendError, DomainError, InputError, ShapeError
+from .obstacles import Scene
+from .proximity import as_scene, engine_for
+from .robot import Robot
+
+__all__ = ["check", "CheckReport", "Conflict"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """A time interval in which one link comes closer than the margin to one obstacle.
+
+    Attributes
+    ----------
+    t_start, t_end : float
+        The interval [s]; each end is within ``time_tol`` of the true crossing of the margin, on the outside.
+    link : str
+    obstacle : str
+    min_distance : float
+        The smallest distance sampled in the interval [m] (negative: penetration depth; 0.0 with
+        ``depth_known=False``: in collision, depth unknown).
+    knots : ndarray of int
+        The knot indices whose modification can change the trajectory on the interval.
+    depth_known : bool
+        False if some sample found the pair in collision with unknown depth.
+    t_min : float
+        Time of ``min_distance`` [s].
+    """
+
+    t_start: float
+    t_end: float
+    link: str
+    obstacle: str
+    min_distance: float
+    knots: np.ndarray = field(repr=False)
+    depth_known: bool = True
+    t_min: float = float("nan")
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """Result of :func:`check`.
+
+    Attributes
+    ----------
+    certified : bool
+        True iff the clearance is proved ``>= margin`` on the whole ``t_span``.
+    min_clearance : float
+        The smallest clearance at the samples [m] (exact at every sample).
+    min_clearance_time : float
+        Where it occurred [s].
+    conflicts : tuple of Conflict
+        Sorted by ``t_start``.
+    uncovered : tuple of (float, float)
+        Stretches outside conflicts that the certification could not cover (steps below ``time_tol``).
+    samples : int
+        Samples of the forward sweep.
+    evaluations : int
+        Configurations evaluated in total (samples plus bisection steps).
+    queries : int
+        FCL distance calls.
+    outside_limits : tuple of float
+        Sample times at which the configuration was outside the joint limits (at most 100 listed).
+    margin : float
+        [m].
+    t_span : (float, float)
+        [s].
+    reason : str or None
+        Why the report is not certified, in words (None when certified).
+    compute_time : float
+        Wall-clock time of the check [s].
+    """
+
+    certified: bool
+    min_clearance: float
+    min_clearance_time: float
+    conflicts: tuple[Conflict, ...]
+    uncovered: tuple[tuple[float, float], ...]
+    samples: int
+    evaluations: int
+    queries: int
+    outside_limits: tuple[float, ...]
+    margin: float
+    t_span: tuple[float, float]
+    reason: str | None
+    compute_time: float
+
+
+class _Open:
+    __slots__ = ("t_start", "t_last", "min_d", "t_min", "known")
+
+    def __init__(self, t_start: float, t: float, d: float, known: bool) -> None:
+        self.t_start, self.t_last, self.min_d, self.t_min, self.known = t_start, t, d, t, known
+
+
+def _check_traj(traj: Any, robot: Robot) -> None:
+    for attr in ("times", "dof", "duration", "speed_bound", "knots_affecting"):
+        if not hasattr(traj, attr):
+            raise InputError(
+                f"traj must follow the trajectory protocol (see splineopt.check); it has no attribute {attr!r}"
+            )
+    if not callable(traj):
+        raise InputError("traj must be callable as traj(t, nu=0)")
+    if int(traj.dof) != robot.dof:
+        raise ShapeError(f"traj.dof = {traj.dof} does not match robot.dof = {robot.dof}")
+
+
+def check(
+    traj: Any,
+    robot: Robot,
+    scene: Scene,
+    *,
+    margin: float = 0.0,
+    t_span: tuple[float, float] | None = None,
+    time_tol: float = 1e-3,
+    max_samples: int = 1_000_000,
+) -> CheckReport:
+    """Check a trajectory against a scene; certify the clearance between the samples.
+
+    Parameters
+    ----------
+    traj : trajectory
+        Anything following the protocol in the module docstring.
+    robot : Robot
+    scene : Scene
+        (an Obstacle or a list of obstacles is accepted too).
+    margin : float
+        Required clearance [m], >= 0.
+    t_span : (float, float), optional
+        The time interval to check [s]; default: the whole trajectory.
+    time_tol : float
+        Time resolution [s] of conflict ends and the smallest step of the sweep.
+    max_samples : int
+        Safety cap on the sweep; when reached the report is not certified.
+
+    Returns
+    -------
+    CheckReport
+        FCL failures are reported with ``certified=False`` and a ``reason``, never raised.
+    """
+    t_wall = time.perf_counter()
+    _check_traj(traj, robot)
+    sc = as_scene(scene)
+    m = as_float("margin", margin, minimum=0.0)
+    tol = as_float("time_tol", time_tol, minimum=0.0, allow_equal=False)
+    times = np.asarray(traj.times, float)
+    t0, t1 = float(times[0]), float(times[-1])
+    if t_span is None:
+        a, b = t0, t1
+    else:
+        try:
+            a, b = (float(x) for x in t_span)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"t_span must be a pair (t_start, t_end) [s], got {t_span!r}") from exc
+        if not (math.isfinite(a) and math.isfinite(b)) or not a < b:
+            raise DomainError(f"t_span must be finite with t_start < t_end, got {t_span!r}")
+        span_tol = 1e-12 * max(1.0, abs(t0), abs(t1))
+        if a < t0 - span_tol or b > t1 + span_tol:
+            raise DomainError(f"t_span {t_span!r} must lie within the trajectory's times [{t0}, {t1}]")
+        a, b = max(a, t0), min(b, t1)
+    if len(sc) == 0:
+        return CheckReport(True, math.inf, a, (), (), 0, 0, 0, (), m, (a, b), None,
+                           time.perf_counter() - t_wall)
+    eng = engine_for(robot, sc)
+    sweep = _Sweep(traj, robot, sc, eng, m, tol)
+    q0 = eng.queries
+    reason = None
+    try:
+        sweep.run(a, b, max_samples)
+    except CollisionBackendError as exc:
+        reason = f"collision backend failure: {exc}"
+        logger.warning("check(): %s", reason)
+    conflicts = tuple(sorted(sweep.conflicts, key=lambda c: (c.t_start, c.link, c.obstacle)))
+    uncovered = tuple(sweep.uncovered)
+    if reason is None:
+        if conflicts:
+            reason = f"{len(conflicts)} conflict(s) with clearance below the margin {m} m"
+        elif uncovered:
+            total = sum(h - lo for lo, h in uncovered)
+            reason = (
+                f"{len(uncovered)} stretch(es), {total:.3g} s in total, could not be certified: the clearance "
+                f"comes within the time tolerance of the margin"
+            )
+        elif sweep.capped:
+            reason = f"the sweep stopped after max_samples = {max_samples} samples at t = {sweep.t:.6g} s"
+    return CheckReport(
+        certified=reason is None,
+        min_clearance=float(sweep.min_clear),
+        min_clearance_time=float(sweep.min_time),
+        conflicts=conflicts,
+        uncovered=uncovered,
+        samples=sweep.samples,
+        evaluations=sweep.evaluations,
+        queries=eng.queries - q0,
+        outside_limits=tuple(sweep.outside),
+        margin=m,
+        t_span=(a, b),
+        reason=reason,
+        compute_time=time.perf_counter() - t_wall,
+    )
+
+
+class _Sweep:
+    """State of one forward sweep of :func:`check`."""
+
+    def __init__(self, traj: Any, robot: Robot, scene: Scene, eng: Any, margin: float, tol: float) -> None:
+        self.traj, self.robot, self.scene, self.eng = traj, robot, scene, eng
+        self.m, self.tol = margin, tol
+        self.R = robot.element_radii
+        self.V = eng.piece_speed
+        self.elink = robot.element_link
+        self.pobs = eng.piece_obstacle
+        self.conflicts: list[Conflict] = []
+        self.uncovered: list[tuple[float, float]] = []
+        self.outside: list[float] = []
+        self.samples = self.evaluations = 0
+        self.min_clear, self.min_time = math.inf, math.nan
+        self.capped = False
+        self.t = math.nan
+
+    # --------------------------------------------------------------------------------------------
+    def _q(self, t: float) -> np.ndarray:
+        q = np.asarray(self.traj(t), dtype=float).reshape(-1)
+        if q.shape != (self.robot.dof,) or not np.all(np.isfinite(q)):
+            raise InputError(f"traj({t}) must return {self.robot.dof} finite positions, got {q!r}")
+        return q
+
+    def _speed(self, t: float, h: float) -> np.ndarray:
+        s = np.asarray(self.traj.speed_bound(t, t + h), dtype=float).reshape(-1)
+        if s.shape != (self.robot.dof,) or not np.all(np.isfinite(s)) or np.any(s < 0):
+            raise InputError(f"traj.speed_bound({t}, {t + h}) must return {self.robot.dof} finite values >= 0")
+        return s
+
+    def _pair_speed(self, s: np.ndarray) -> np.ndarray:
+        return (self.R @ s)[:, None] + self.V[None, :]
+
+    def _evaluate(self, t: float, h: float, s: np.ndarray | None):
+        """Distances at t: exact where a pair could matter for a step h, else the sphere lower bound."""
+        eng = self.eng
+        q = self._q(t)
+        self.evaluations += 1
+        if len(self.outside) < 100 and not self.robot_within(q):
+            self.outside.append(t)
+        lb = eng.set_state(q, t)
+        Lp = self._pair_speed(s) if s is not None else np.zeros_like(lb)
+        need_cover = lb < self.m + h * Lp
+        d = lb.copy()
+        known = np.ones(lb.shape, dtype=bool)
+        ncol = lb.shape[1]
+        order = np.argsort(lb, axis=None)
+        best = math.inf
+        for flat in order.tolist():
+            e, p = divmod(flat, ncol)
+            if lb[e, p] >= best and not need_cover[e, p]:
+                continue
+            dd, kn, _ = eng.exact(e, p)
+            d[e, p] = dd
+            known[e, p] = kn
+            if dd < best:
+                best = dd
+        return d, known, Lp, best
+
+    def robot_within(self, q: np.ndarray) -> bool:
+        return bool(np.all(q >= self.robot.lower) and np.all(q <= self.robot.upper))
+
+    def _violations(self, d: np.ndarray, known: np.ndarray) -> dict[tuple[int, int], tuple[float, bool]]:
+        bad = (d < self.m) | ~known
+        out: dict[tuple[int, int], tuple[float, bool]] = {}
+        for e, p in zip(*np.nonzero(bad)):
+            key = (int(self.elink[e]), int(self.pobs[p]))
+            dd, kn = float(d[e, p]), bool(known[e, p])
+            if key in out:
+                d0, k0 = out[key]
+                out[key] = (min(d0, dd), k0 and kn)
+            else:
+                out[key] = (dd, kn)
+        return out
+
+    def _pair_violates(self, key: tuple[int, int], t: float) -> tuple[bool, float, bool]:
+        """Whether link/obstacle ``key`` violates the margin at ``t`` (bisection predicate)."""
+        eng = self.eng
+        lb = eng.set_state(self._q(t), t)
+        self.evaluations += 1
+        elems = np.nonzero(self.elink == key[0])[0]
+        pieces = np.nonzero(self.pobs == key[1])[0]
+        best, known = math.inf, True
+        for e in elems:
+            for p in pieces:
+                if lb[e, p] >= self.m and lb[e, p] >= best:
+                    continue
+                dd, kn, _ = eng.exact(int(e), int(p))
+                if dd < best or not kn:
+                    best = min(best, dd)
+                    known = known and kn
+        return (best < self.m or not known), best, known
+
+    # --------------------------------------------------------------------------------------------
+    def run(self, a: float, b: float, max_samples: int) -> None:
+        tol, m = self.tol, self.m
+        open_: dict[tuple[int, int], _Open] = {}
+        t, t_prev = a, a
+        guess = (b - a) / 8.0
+        while True:
+            self.t = t
+            last = t >= b
+            h = 0.0 if last else min(guess, b - t)
+            s = self._speed(t, h) if h > 0 else None
+            d, known, Lp, best = self._evaluate(t, h, s)
+            self.samples += 1
+            if best < self.min_clear:
+                self.min_clear, self.min_time = best, t
+            viol = self._violations(d, known)
+            # open and extend conflicts
+            for key, (dd, kn) in viol.items():
+                c = open_.get(key)
+                if c is None:
+                    start = t if t == a else self._refine(key, t_prev, t, start=True)
+                    c = open_[key] = _Open(start, t, dd, kn)
+                c.t_last = t
+                c.known = c.known and kn
+                if dd < c.min_d:
+                    c.min_d, c.t_min = dd, t
+            for key in [k for k in open_ if k not in viol]:
+                c = open_.pop(key)
+                self._close(key, c, self._refine(key, c.t_last, t, start=False))
+            if last:
+                for key, c in open_.items():
+                    self._close(key, c, b)
+                return
+            if self.samples >= max_samples:
+                self.capped = True
+                for key, c in open_.items():
+                    self._close(key, c, t)
+                return
+            # the step: shrink the proposal until it is covered by every pair
+            step = h
+            for _ in range(8):
+                gap = np.abs(np.where(known, d, 0.0) - m)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    cover = np.where(Lp > 0, gap / Lp, math.inf)
+                tau = float(cover.min())
+                if tau >= step:
+                    break
+                step = tau
+                if step < tol:
+                    break
+                Lp = self._pair_speed(self._speed(t, step))
+            proved = step >= tol
+            if not proved:
+                step = min(tol, b - t)
+                if not viol:
+                    self._add_uncovered(t, t + step)
+            t_prev, t = t, min(t + step, b)
+            guess = max(2.0 * step, tol)
+
+    def _refine(self, key: tuple[int, int], lo: float, hi: float, *, start: bool) -> float:
+        """Bisect the margin crossing of ``key`` in [lo, hi]; return the outer end (clear side)."""
+        while hi - lo > self.tol:
+            mid = 0.5 * (lo + hi)
+            bad, _, _ = self._pair_violates(key, mid)
+            if bad == start:
+                hi = mid
+            else:
+                lo = mid
+        return lo if start else hi
+
+    def _close(self, key: tuple[int, int], c: _Open, t_end: float) -> None:
+        link = self.robot.collision_links[key[0]]
+        obstacle = self.scene.names[key[1]]
+        knots = np.asarray(self.traj.knots_affecting(c.t_start, t_end), dtype=int)
+        self.conflicts.append(Conflict(c.t_start, t_end, link, obstacle, c.min_d, knots, c.known, c.t_min))
+
+    def _add_uncovered(self, lo: float, hi: float) -> None:
+        if self.uncovered and abs(self.uncovered[-1][1] - lo) <= 1e-12 * max(1.0, abs(lo)):
+            self.uncovered[-1] = (self.uncovered[-1][0], hi)
+        else:
+            self.uncovered.append((lo, hi))

@@ -1,0 +1,339 @@
+"""Obstacles (python-fcl geometry with a pose, static or moving) and the :class:`Scene` that holds them.
+
+Poses are 4x4 homogeneous matrices (rotation orthonormal to 1e-6, last row ``0 0 0 1``), or a callable
+``t -> (4, 4)`` for a moving obstacle together with its declared ``max_speed`` [m/s] (of the pose origin)
+and ``max_angular_speed`` [rad/s]; the certification of :func:`splineopt.check` bounds the speed of every
+obstacle point by ``max_speed + max_angular_speed * radius`` (``radius``: the largest distance of the
+geometry from the pose origin).
+
+Non-convex meshes (:meth:`Obstacle.from_file`, :meth:`Obstacle.from_trimesh`): with ``decompose="auto"``
+(default) a mesh that is convex becomes one ``fcl.Convex``; a non-convex one is split into convex pieces
+with CoACD when the optional package ``coacd`` is importable (``pip install coacd``), and is otherwise
+kept as one ``fcl.BVHModel`` whose penetrations are reported "in collision, depth unknown".  In this
+installation ``coacd`` is not a dependency, so the BVH path is the one taken unless it is installed.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from typing import Any, Callable, Sequence
+
+import fcl
+import numpy as np
+import trimesh
+
+from ._validation import as_float, as_float_array
+from .errors import InputError, MethodError, ModelError, NonFiniteError, ShapeError
+from .robot import bvh_from_mesh, capsule_points, check_mesh, convex_from_mesh, load_mesh
+
+__all__ = ["Obstacle", "Scene", "check_pose"]
+
+logger = logging.getLogger(__name__)
+
+#: Tolerance on ``R^T R - I`` and ``det R - 1`` for a pose's rotation to count as orthonormal.
+POSE_ORTHONORMAL_TOL = 1e-6
+
+Pose = Any  # (4, 4) array_like or callable t -> (4, 4)
+
+
+def check_pose(name: str, pose: Any) -> np.ndarray:
+    """Validate a homogeneous pose: shape (4, 4), finite, orthonormal rotation, last row ``0 0 0 1``."""
+    try:
+        H = np.asarray(pose, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be a (4, 4) homogeneous matrix, got {type(pose).__name__}") from exc
+    if H.shape != (4, 4):
+        raise ShapeError(f"{name} must be a (4, 4) homogeneous matrix, got shape {H.shape}")
+    if not np.all(np.isfinite(H)):
+        raise NonFiniteError(f"{name} must be finite (no NaN or inf)")
+    R = H[:3, :3]
+    err = float(np.abs(R.T @ R - np.eye(3)).max())
+    if err > POSE_ORTHONORMAL_TOL or abs(np.linalg.det(R) - 1.0) > POSE_ORTHONORMAL_TOL:
+        raise ModelError(
+            f"{name}: the rotation block is not orthonormal with determinant 1 (|R^T R - I| = {err:.3g})"
+        )
+    if np.abs(H[3] - [0.0, 0.0, 0.0, 1.0]).max() > 0:
+        raise ModelError(f"{name}: the last row must be [0, 0, 0, 1], got {H[3].tolist()}")
+    return H.copy()
+
+
+class Obstacle:
+    """An obstacle: one or more python-fcl shapes in a common frame, placed by a (possibly moving) pose.
+
+    Use the constructors :meth:`box`, :meth:`sphere`, :meth:`cylinder`, :meth:`capsule`,
+    :meth:`from_file` and :meth:`from_trimesh`.
+
+    Attributes
+    ----------
+    name : str
+    pieces : list of fcl.CollisionGeometry
+        The shapes, in the obstacle frame.
+    kind : str
+        ``"primitive"``, ``"convex"``, ``"decomposed"`` or ``"mesh"`` (a BVH).
+    depth_known : bool
+        Whether FCL reports penetration depths against it (False for a BVH mesh).
+    radius : float
+        Largest distance of the geometry from the obstacle frame's origin [m].
+    max_speed : float
+        Declared bound of the pose origin's speed [m/s] (0 for a static obstacle).
+    max_angular_speed : float
+        Declared bound of the angular speed [rad/s].
+    """
+
+    def __init__(
+        self,
+        pieces: Sequence[Any],
+        points: Sequence[np.ndarray],
+        inflations: Sequence[float],
+        *,
+        kind: str,
+        depth_known: bool,
+        pose: Pose = None,
+        name: str = "obstacle",
+        max_speed: float | None = None,
+        max_angular_speed: float | None = None,
+    ) -> None:
+        if not isinstance(name, str) or not name:
+            raise InputError(f"name must be a non-empty string, got {name!r}")
+        self.name = name
+        self.pieces = list(pieces)
+        self.kind = kind
+        self.depth_known = bool(depth_known)
+        self._points = [np.asarray(p, float).reshape(-1, 3) for p in points]
+        self._inflations = [float(x) for x in inflations]
+        allpts = np.vstack(self._points)
+        infl = max(self._inflations)
+        self.radius = float(np.linalg.norm(allpts, axis=1).max()) + infl
+        # bounding sphere in the obstacle frame, per piece
+        self._centres = np.array([0.5 * (p.min(axis=0) + p.max(axis=0)) for p in self._points])
+        self._sphere_radii = np.array(
+            [np.linalg.norm(p - c, axis=1).max() + r for p, c, r in zip(self._points, self._centres, self._inflations)]
+        )
+        if callable(pose):
+            if max_speed is None:
+                raise InputError(
+                    f"max_speed [m/s] must be declared for the moving obstacle {name!r} (pose is callable)"
+                )
+            self._pose_fn: Callable[[float], Any] | None = pose
+            self.max_speed = as_float("max_speed", max_speed, minimum=0.0)
+            self.max_angular_speed = as_float(
+                "max_angular_speed", 0.0 if max_angular_speed is None else max_angular_speed, minimum=0.0
+            )
+            H = check_pose(f"pose({0.0}) of obstacle {name!r}", pose(0.0))
+        else:
+            self._pose_fn = None
+            self.max_speed = 0.0 if max_speed is None else as_float("max_speed", max_speed, minimum=0.0)
+            self.max_angular_speed = (
+                0.0 if max_angular_speed is None else as_float("max_angular_speed", max_angular_speed, minimum=0.0)
+            )
+            H = check_pose("pose", np.eye(4) if pose is None else pose)
+        self._pose = H
+        self.objects = [fcl.CollisionObject(g, fcl.Transform(H[:3, :3], H[:3, 3])) for g in self.pieces]
+
+    # ------------------------------------------------------------------------------------------------
+    @property
+    def moving(self) -> bool:
+        """Whether the pose is a function of time."""
+        return self._pose_fn is not None
+
+    @property
+    def speed_bound(self) -> float:
+        """Bound of the speed of every obstacle point [m/s]: ``max_speed + max_angular_speed * radius``."""
+        return self.max_speed + self.max_angular_speed * self.radius
+
+    def pose(self, t: float = 0.0) -> np.ndarray:
+        """The pose (4, 4) at time ``t`` [s] (checked: finite and orthonormal)."""
+        if self._pose_fn is None:
+            return self._pose.copy()
+        return check_pose(f"pose({t}) of obstacle {self.name!r}", self._pose_fn(float(t)))
+
+    def _place(self, t: float) -> np.ndarray:
+        """Move the fcl objects to the pose at ``t`` (moving obstacles only); return the pose."""
+        if self._pose_fn is None:
+            return self._pose
+        H = self.pose(t)
+        for o in self.objects:
+            o.setRotation(H[:3, :3])
+            o.setTranslation(H[:3, 3])
+        self._pose = H
+        return H
+
+    def __repr__(self) -> str:
+        motion = "moving" if self.moving else "static"
+        return f"Obstacle({self.name!r}, {self.kind}, {len(self.pieces)} piece(s), {motion})"
+
+    # ------------------------------------------------------------------------------------------------
+    @classmethod
+    def box(cls, size: Any, *, pose: Pose = None, name: str = "box", **motion: Any) -> Obstacle:
+        """A box with edge lengths ``size`` (3,) [m], centred at the pose origin."""
+        s = as_float_array("size", size, ndim=1)
+        if s.shape != (3,) or np.any(s <= 0):
+            raise ShapeError(f"size must hold 3 positive edge lengths [m], got {s.tolist()}")
+        corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3) * s / 2
+        return cls([fcl.Box(*s)], [corners], [0.0], kind="primitive", depth_known=True, pose=pose, name=name,
+                   **motion)
+
+    @classmethod
+    def sphere(cls, radius: float, *, pose: Pose = None, name: str = "sphere", **motion: Any) -> Obstacle:
+        """A sphere of ``radius`` [m] centred at the pose origin."""
+        r = as_float("radius", radius, minimum=0.0, allow_equal=False)
+        return cls([fcl.Sphere(r)], [np.zeros((1, 3))], [r], kind="primitive", depth_known=True, pose=pose,
+                   name=name, **motion)
+
+    @classmethod
+    def cylinder(
+        cls, radius: float, length: float, *, pose: Pose = None, name: str = "cylinder", **motion: Any
+    ) -> Obstacle:
+        """A cylinder of ``radius`` and ``length`` [m] along the pose's z axis, centred at its origin."""
+        r = as_float("radius", radius, minimum=0.0, allow_equal=False)
+        h = as_float("length", length, minimum=0.0, allow_equal=False)
+        pts, infl = capsule_points(r, h)
+        return cls([fcl.Cylinder(r, h)], [pts], [infl], kind="primitive", depth_known=True, pose=pose,
+                   name=name, **motion)
+
+    @classmethod
+    def capsule(
+        cls, radius: float, length: float, *, pose: Pose = None, name: str = "capsule", **motion: Any
+    ) -> Obstacle:
+        """A capsule: segment of ``length`` [m] along the pose's z axis, centred, swept by ``radius`` [m]."""
+        r = as_float("radius", radius, minimum=0.0, allow_equal=False)
+        h = as_float("length", length, minimum=0.0)
+        pts, infl = capsule_points(r, h)
+        return cls([fcl.Capsule(r, h)], [pts], [infl], kind="primitive", depth_known=True, pose=pose,
+                   name=name, **motion)
+
+    @classmethod
+    def from_trimesh(
+        cls,
+        mesh: trimesh.Trimesh,
+        *,
+        pose: Pose = None,
+        name: str = "mesh",
+        decompose: str = "auto",
+        **motion: Any,
+    ) -> Obstacle:
+        """An obstacle from a trimesh mesh (vertices in the obstacle frame [m]).
+
+        Parameters
+        ----------
+        decompose : {"auto", "coacd", "none"}
+            For a non-convex mesh: ``"auto"`` uses CoACD if importable and otherwise keeps a BVH;
+            ``"coacd"`` requires it; ``"none"`` always keeps the BVH (depth unknown on penetration).
+            A convex mesh always becomes one ``fcl.Convex``.
+        """
+        if decompose not in ("auto", "coacd", "none"):
+            raise MethodError(f"decompose must be 'auto', 'coacd' or 'none', got {decompose!r}")
+        mesh = check_mesh(mesh, f"obstacle {name!r}")
+        if mesh.is_convex:
+            geom, verts = convex_from_mesh(mesh, f"obstacle {name!r}")
+            return cls([geom], [verts], [0.0], kind="convex", depth_known=True, pose=pose, name=name, **motion)
+        parts = _decompose(mesh, decompose, name)
+        if parts is not None:
+            built = [convex_from_mesh(p, f"obstacle {name!r}, convex piece {i}") for i, p in enumerate(parts)]
+            return cls([g for g, _ in built], [v for _, v in built], [0.0] * len(built), kind="decomposed",
+                       depth_known=True, pose=pose, name=name, **motion)
+        if not mesh.is_watertight:
+            logger.info("obstacle %r: the mesh is not watertight; it is kept as a BVH surface", name)
+        return cls([bvh_from_mesh(mesh)], [np.asarray(mesh.vertices, float)], [0.0], kind="mesh",
+                   depth_known=False, pose=pose, name=name, **motion)
+
+    @classmethod
+    def from_file(
+        cls,
+        path: str | os.PathLike,
+        *,
+        pose: Pose = None,
+        scale: float = 1.0,
+        name: str | None = None,
+        decompose: str = "auto",
+        **motion: Any,
+    ) -> Obstacle:
+        """An obstacle from any mesh file trimesh loads (STL, OBJ, PLY, DAE, ...), scaled by ``scale``."""
+        s = as_float("scale", scale, minimum=0.0, allow_equal=False)
+        nm = name or os.path.splitext(os.path.basename(os.fspath(path)))[0]
+        mesh = load_mesh(path, f"obstacle {nm!r}")
+        if s != 1.0:
+            mesh = mesh.copy()
+            mesh.apply_scale(s)
+        return cls.from_trimesh(mesh, pose=pose, name=nm, decompose=decompose, **motion)
+
+
+def _decompose(mesh: trimesh.Trimesh, mode: str, name: str) -> list[trimesh.Trimesh] | None:
+    if mode == "none":
+        return None
+    try:
+        import coacd  # optional dependency, imported lazily
+    except ImportError as exc:
+        if mode == "coacd":
+            raise ModelError(
+                f"obstacle {name!r}: decompose='coacd' needs the optional package coacd (pip install coacd)"
+            ) from exc
+        logger.info("obstacle %r: coacd is not installed; the non-convex mesh is kept as a BVH", name)
+        return None
+    parts = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)))
+    return [trimesh.Trimesh(v, f) for v, f in parts]
+
+
+class Scene:
+    """A set of obstacles with unique names and, when there are several, an FCL dynamic AABB tree.
+
+    Parameters
+    ----------
+    obstacles : sequence of Obstacle
+    """
+
+    def __init__(self, obstacles: Sequence[Obstacle] | Obstacle) -> None:
+        if isinstance(obstacles, Obstacle):
+            obstacles = [obstacles]
+        obs = list(obstacles)
+        for i, o in enumerate(obs):
+            if not isinstance(o, Obstacle):
+                raise InputError(f"obstacles[{i}] must be an Obstacle, got {type(o).__name__}")
+        names = [o.name for o in obs]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            # make names unique by suffixing the index, keeping the first occurrence
+            seen: dict[str, int] = {}
+            for o in obs:
+                k = seen.get(o.name, 0)
+                seen[o.name] = k + 1
+                if o.name in dup:
+                    o.name = f"{o.name}{k}"
+        self.obstacles = tuple(obs)
+        self.names = tuple(o.name for o in obs)
+        self.moving = any(o.moving for o in obs)
+        self._manager: Any = None
+        self._manager_owner: list[int] = []
+
+    def __len__(self) -> int:
+        return len(self.obstacles)
+
+    def __iter__(self):
+        return iter(self.obstacles)
+
+    def __repr__(self) -> str:
+        return f"Scene({len(self.obstacles)} obstacles: {', '.join(self.names)})"
+
+    def place(self, t: float) -> None:
+        """Move the moving obstacles to time ``t`` [s] (and refit the broadphase tree)."""
+        if not self.moving:
+            return
+        for o in self.obstacles:
+            o._place(t)
+        if self._manager is not None:
+            self._manager.update()
+
+    @property
+    def manager(self) -> Any:
+        """The ``fcl.DynamicAABBTreeCollisionManager`` over all obstacle pieces (built on first use)."""
+        if self._manager is None:
+            objs, owner = [], []
+            for i, o in enumerate(self.obstacles):
+                objs += o.objects
+                owner += [i] * len(o.objects)
+            m = fcl.DynamicAABBTreeCollisionManager()
+            m.registerObjects(objs)
+            m.setup()
+            self._manager, self._manager_owner = m, owner
+        return self._manager

@@ -1,0 +1,283 @@
+"""Distance queries between a robot's links and a scene's obstacles (python-fcl).
+
+Every pair (collision element, obstacle piece) first gets a cheap lower bound from bounding spheres
+(``|c_e - c_o| - r_e - r_o``); exact FCL distance queries are made in the order of these bounds and stop
+as soon as the bound exceeds the best distance found, so far-away pairs cost no FCL call.
+
+Signed distances: for convex shapes and primitives FCL (``enable_signed_distance``) returns the penetration
+depth as a negative distance.  For a pair involving a BVH mesh it does not: an overlapping pair is reported
+with ``distance = 0.0`` and ``depth_known = False`` ("in collision, depth unknown"; the true signed distance
+is <= 0).  :func:`clearance` then returns 0.0 and :func:`splineopt.check` always treats the pair as in
+collision, whatever the margin.  FCL answers with a NaN distance or witness point raise
+:class:`splineopt.CollisionBackendError` and are never used.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass, field
+from typing import Any
+
+import fcl
+import numpy as np
+
+from ._validation import as_float
+from .errors import CollisionBackendError, InputError, MethodError
+from .obstacles import Obstacle, Scene
+from .robot import Robot
+
+__all__ = ["Proximity", "distances", "clearance", "ProximityEngine"]
+
+
+@dataclass(frozen=True)
+class Proximity:
+    """The closest pair between one robot link and one obstacle, in the world frame.
+
+    Attributes
+    ----------
+    link : str
+        The robot link.
+    obstacle : str
+        The obstacle's name.
+    distance : float
+        Signed distance [m]: > 0 apart, < 0 penetration depth (when ``depth_known``).  For a penetrating
+        pair with ``depth_known = False`` it is 0.0, an upper bound of the unknown signed distance.
+    point_robot, point_obstacle : ndarray, shape (3,)
+        Witness points on the link and on the obstacle [m].
+    normal : ndarray, shape (3,)
+        Unit vector along which moving the link away from the obstacle increases the distance.
+    depth_known : bool
+        False for a penetration whose depth FCL cannot compute (a BVH mesh is involved).
+    """
+
+    link: str
+    obstacle: str
+    distance: float
+    point_robot: np.ndarray = field(repr=False)
+    point_obstacle: np.ndarray = field(repr=False)
+    normal: np.ndarray = field(repr=False)
+    depth_known: bool = True
+
+    @property
+    def in_collision(self) -> bool:
+        """Whether the link touches or penetrates the obstacle."""
+        return self.distance <= 0.0
+
+
+class ProximityEngine:
+    """Cached per (robot, scene) distance machinery; the unchecked hot path of the public queries.
+
+    Parameters
+    ----------
+    robot : Robot
+    scene : Scene
+    """
+
+    def __init__(self, robot: Robot, scene: Scene) -> None:
+        self.robot, self.scene = robot, scene
+        self.request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        pieces = []  # (obstacle index, fcl object, local centre, radius, depth_known)
+        for i, o in enumerate(scene.obstacles):
+            for k, obj in enumerate(o.objects):
+                pieces.append((i, obj, o._centres[k], float(o._sphere_radii[k]), o.depth_known))
+        self.piece_obstacle = np.array([p[0] for p in pieces], dtype=int)
+        self.piece_objects = [p[1] for p in pieces]
+        self._piece_local = np.array([p[2] for p in pieces]).reshape(-1, 3)
+        self.piece_radius = np.array([p[3] for p in pieces])
+        self.piece_centre = np.zeros((len(pieces), 3))
+        self.n_elements = len(robot.elements)
+        self.n_pieces = len(pieces)
+        self.element_radius = robot._sphere_radii
+        self.element_centre = np.zeros((self.n_elements, 3))
+        elem_depth = np.array([e.depth_known for e in robot.elements], dtype=bool)
+        piece_depth = np.array([p[4] for p in pieces], dtype=bool)
+        self.depth_known = elem_depth[:, None] & piece_depth[None, :]
+        self.radius_sum = self.element_radius[:, None] + self.piece_radius[None, :]
+        self.piece_speed = np.array([scene.obstacles[i].speed_bound for i in self.piece_obstacle])
+        self._depth_rows = self.depth_known.tolist()
+        self._robot_objects = robot._objects
+        self._placed = [False] * self.n_elements
+        self.queries = 0
+        self._update_pieces(0.0, force=True)
+
+    def _update_pieces(self, t: float, force: bool = False) -> None:
+        if not (force or self.scene.moving):
+            return
+        self.scene.place(t)
+        for k, i in enumerate(self.piece_obstacle):
+            H = self.scene.obstacles[i]._pose
+            self.piece_centre[k] = H[:3, :3] @ self._piece_local[k] + H[:3, 3]
+
+    def set_state(self, q: np.ndarray, t: float) -> np.ndarray:
+        """Place robot (q, unchecked) and scene (t); return the sphere lower bounds (n_elements, n_pieces)."""
+        self.robot._fk(q)
+        self.robot._sphere_centres_world(self.element_centre)
+        self._update_pieces(t)
+        self._placed = [False] * self.n_elements
+        diff = self.element_centre[:, None, :] - self.piece_centre[None, :, :]
+        return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff)) - self.radius_sum
+
+    def exact(self, e: int, p: int) -> tuple[float, bool, Any]:
+        """Exact distance of element ``e`` and piece ``p`` at the current state.
+
+        Returns ``(distance, depth_known, fcl.DistanceResult)``; see the module docstring for unknown depth.
+        """
+        placed = self._placed
+        if not placed[e]:
+            self.robot._update_object(e)
+            placed[e] = True
+        res = fcl.DistanceResult()
+        d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.request, res)
+        self.queries += 1
+        if not math.isfinite(d):
+            raise CollisionBackendError(
+                f"FCL returned a non-finite distance ({d}) for link {self.robot.elements[e].link!r} and "
+                f"obstacle {self.scene.names[self.piece_obstacle[p]]!r}"
+            )
+        if d <= 0.0 and not self._depth_rows[e][p]:
+            return 0.0, False, res
+        return float(d), True, res
+
+    def proximity(self, e: int, p: int, d: float, known: bool, res: Any) -> Proximity:
+        """Build the :class:`Proximity` of a pair from an :meth:`exact` answer (validating witnesses)."""
+        link = self.robot.elements[e].link
+        obstacle = self.scene.names[self.piece_obstacle[p]]
+        pr, po = (np.array(x, dtype=float) for x in res.nearest_points)
+        if not (np.all(np.isfinite(pr)) and np.all(np.isfinite(po))):
+            raise CollisionBackendError(
+                f"FCL returned non-finite witness points for link {link!r} and obstacle {obstacle!r}"
+            )
+        v = pr - po if d > 0 else po - pr
+        nv = float(np.linalg.norm(v))
+        if not known or nv < 1e-9 * max(1.0, abs(d)) or nv < 1e-12:
+            v = self.element_centre[e] - self.piece_centre[p]
+            nv = float(np.linalg.norm(v))
+        if nv == 0.0 or not np.isfinite(nv):
+            raise CollisionBackendError(f"no separation direction for link {link!r} and obstacle {obstacle!r}")
+        return Proximity(link, obstacle, d, pr, po, v / nv, known)
+
+    # ------------------------------------------------------------------------------------------------
+    def min_over(self, lb: np.ndarray, elements: np.ndarray | None = None) -> tuple[float, int, int, bool, Any]:
+        """Smallest exact distance over the pairs of ``elements`` (all if None), pruned by ``lb``."""
+        sub = lb if elements is None else lb[elements]
+        order = np.argsort(sub, axis=None)
+        best, arg = np.inf, (-1, -1, True, None)
+        ncol = sub.shape[1]
+        for flat in order:
+            i, p = divmod(int(flat), ncol)
+            if sub[i, p] >= best:
+                break
+            e = i if elements is None else int(elements[i])
+            d, known, res = self.exact(e, p)
+            if d < best or (d == best and not known):
+                best, arg = d, (e, p, known, res)
+        return best, arg[0], arg[1], arg[2], arg[3]
+
+
+_ENGINES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def engine_for(robot: Robot, scene: Scene) -> ProximityEngine:
+    """The cached :class:`ProximityEngine` of ``(robot, scene)``."""
+    if not isinstance(robot, Robot):
+        raise InputError(f"robot must be a splineopt.Robot, got {type(robot).__name__}")
+    by_robot = _ENGINES.setdefault(scene, weakref.WeakKeyDictionary())
+    eng = by_robot.get(robot)
+    if eng is None:
+        eng = ProximityEngine(robot, scene)
+        by_robot[robot] = eng
+    return eng
+
+
+def as_scene(scene: Any) -> Scene:
+    """Accept a Scene, an Obstacle or a sequence of obstacles."""
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, Obstacle):
+        scene = [scene]
+    try:
+        return Scene(list(scene))
+    except TypeError as exc:
+        raise InputError(f"scene must be a splineopt.Scene or obstacles, got {type(scene).__name__}") from exc
+
+
+def distances(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0) -> list[Proximity]:
+    """The closest obstacle of every collision link at configuration ``q``.
+
+    Parameters
+    ----------
+    robot : Robot
+    scene : Scene
+    q : array_like, shape (dof,)
+        Joint positions [rad] / [m] within the limits.
+    t : float
+        Time [s] at which moving obstacles are placed.
+
+    Returns
+    -------
+    list of Proximity
+        One per collision link (in ``robot.collision_links`` order), world frame.
+    """
+    sc = as_scene(scene)
+    qv = robot.check_q(q)
+    tt = as_float("t", t)
+    if len(sc) == 0:
+        return []
+    eng = engine_for(robot, sc)
+    lb = eng.set_state(qv, tt)
+    out = []
+    for li, _ in enumerate(robot.collision_links):
+        elems = np.nonzero(robot.element_link == li)[0]
+        d, e, p, known, res = eng.min_over(lb, elems)
+        out.append(eng.proximity(e, p, d, known, res))
+    return out
+
+
+def clearance(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0, method: str = "spheres") -> float:
+    """The smallest signed distance [m] between the robot at ``q`` and the scene at time ``t`` [s].
+
+    A penetration with unknown depth (a BVH mesh) gives 0.0 (see the module docstring).  ``method``:
+    ``"spheres"`` (default, bounding-sphere pruning), ``"loop"`` (every pair through FCL) or
+    ``"broadphase"`` (FCL's dynamic AABB tree of the scene, one tree query per robot element).
+    """
+    sc = as_scene(scene)
+    qv = robot.check_q(q)
+    tt = as_float("t", t)
+    if len(sc) == 0:
+        return float("inf")
+    eng = engine_for(robot, sc)
+    lb = eng.set_state(qv, tt)
+    if method == "spheres":
+        return eng.min_over(lb)[0]
+    if method == "loop":
+        return min(eng.exact(e, p)[0] for e in range(eng.n_elements) for p in range(eng.n_pieces))
+    if method == "broadphase":
+        return _broadphase_min(eng)
+    raise MethodError(f"method must be 'spheres', 'loop' or 'broadphase', got {method!r}")
+
+
+def _broadphase_min(eng: ProximityEngine) -> float:
+    manager = eng.scene.manager
+    request = eng.request
+    any_unknown = not bool(np.all(eng.depth_known))
+
+    def callback(o1: Any, o2: Any, data: list) -> tuple[bool, float]:
+        res = fcl.DistanceResult()
+        d = fcl.distance(o1, o2, request, res)
+        eng.queries += 1
+        if not np.isfinite(d):
+            raise CollisionBackendError(f"FCL returned a non-finite distance ({d}) in the broadphase")
+        if any_unknown and d < 0:
+            d = 0.0
+        if d < data[0]:
+            data[0] = d
+        return False, data[0]
+
+    best = np.inf
+    for e in range(eng.n_elements):
+        obj = eng.robot._update_object(e)
+        data = [best]
+        manager.distance(obj, data, callback)
+        best = min(best, data[0])
+    return float(best)

@@ -1,0 +1,739 @@
+"""Robot kinematics and collision geometry from URDF files.
+
+Kinematics come from pinocchio (``pin.buildModelFromXML``); the ``<collision>`` elements are parsed here so
+that missing meshes are reported with the link and the path, and each becomes a python-fcl object:
+
+``collision="convex"`` (default)
+    the convex hull of each mesh as ``fcl.Convex`` -- FCL returns a true signed distance (penetration depth).
+``collision="capsule"``
+    the smallest-radius capsule around the principal axis of the geometry that encloses all of it.
+``collision="mesh"``
+    the raw triangles as ``fcl.BVHModel``; FCL gives no penetration depth for a BVH, so an overlapping pair
+    is reported "in collision, depth unknown" (``Proximity.depth_known = False``), never with a number.
+
+URDF primitives (box, sphere, cylinder, and the non-standard capsule) stay FCL primitives except in
+``"capsule"`` mode.
+
+Speed radii (used by :func:`splineopt.check` for certification)
+--------------------------------------------------------------
+For every collision element ``e`` and every joint ``j`` that moves it, :attr:`Robot.element_radii` holds a
+configuration-independent ``r_{j,e}`` such that every point ``p`` of the element satisfies
+``|v_p| <= sum_j |qdot_j| r_{j,e}``.  For a revolute joint ``r_{j,e}`` bounds the distance from ``p`` to the
+axis of joint ``j``: the distance of the next joint origin on the chain to the axis (constant, it is fixed in
+the body of ``j``), plus the lengths of the further joint offsets (constant by rigidity; a prismatic joint on
+the way adds its largest stroke), plus the element's largest distance from its own joint origin (triangle
+inequality).  For the element's own joint the exact largest distance to the axis is used.  A prismatic joint
+contributes ``r = 1`` [m/m].  The geometry is bounded through the vertices of a set that contains it
+(hull vertices, or capsule / cylinder segment end points plus the radius), so the bound is sound.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import warnings
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import fcl
+import numpy as np
+import pinocchio as pin
+import trimesh
+
+from ._validation import as_float_array
+from .errors import DomainError, InputError, MethodError, ModelError, ShapeError
+
+__all__ = ["Robot", "CollisionElement", "COLLISION_MODES"]
+
+logger = logging.getLogger(__name__)
+
+COLLISION_MODES = ("convex", "capsule", "mesh")
+
+#: Relative safety inflation of fitted capsules, so that rounding never leaves a vertex outside.
+_CAPSULE_INFLATION = 1e-9
+
+
+@dataclass(frozen=True)
+class CollisionElement:
+    """One collision geometry of a robot link.
+
+    Attributes
+    ----------
+    link : str
+        The URDF link it belongs to.
+    joint : int
+        The pinocchio joint index the link is rigidly attached to (0: the fixed base).
+    offset : ndarray, shape (4, 4)
+        Pose of the geometry in the frame of ``joint``.
+    geometry : fcl.CollisionGeometry
+        The python-fcl shape.
+    kind : str
+        ``"primitive"``, ``"convex"``, ``"capsule"`` or ``"mesh"``.
+    depth_known : bool
+        Whether FCL reports a penetration depth for this shape (False for a BVH mesh).
+    points : ndarray, shape (m, 3)
+        Points in the geometry frame whose convex hull, inflated by ``inflation`` [m], contains the geometry.
+    inflation : float
+        See ``points`` [m].
+    """
+
+    link: str
+    joint: int
+    offset: np.ndarray
+    geometry: Any
+    kind: str
+    depth_known: bool
+    points: np.ndarray
+    inflation: float
+
+
+# ----------------------------------------------------------------------------------------------------------
+# small geometry helpers (shared with obstacles.py)
+
+
+def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
+    """Rotation matrix of URDF roll-pitch-yaw angles [rad]: ``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    r, p, y = (float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def convex_from_mesh(mesh: trimesh.Trimesh, what: str) -> tuple[Any, np.ndarray]:
+    """Return ``(fcl.Convex, hull vertices)`` of the convex hull of ``mesh``.
+
+    Raises :class:`ModelError` when the hull cannot be built (flat or degenerate point sets); warns when the
+    hull is not watertight (FCL is then given the hull as it is).
+    """
+    try:
+        hull = mesh.convex_hull
+    except Exception as exc:  # qhull raises its own error types
+        raise ModelError(f"{what}: the convex hull could not be computed ({exc})") from exc
+    if len(hull.faces) < 4 or hull.volume <= 0:
+        raise ModelError(f"{what}: the mesh is flat or degenerate; its convex hull has no volume")
+    if not hull.is_watertight:
+        warnings.warn(f"{what}: the convex hull is not watertight; it is used as it is", stacklevel=3)
+    verts = np.ascontiguousarray(hull.vertices, dtype=float)
+    faces = np.hstack([np.full((len(hull.faces), 1), 3), hull.faces]).astype(np.int64).ravel()
+    return fcl.Convex(verts, len(hull.faces), faces), verts
+
+
+def bvh_from_mesh(mesh: trimesh.Trimesh) -> Any:
+    """Return an ``fcl.BVHModel`` of the triangles of ``mesh``."""
+    bvh = fcl.BVHModel()
+    bvh.beginModel(len(mesh.vertices), len(mesh.faces))
+    bvh.addSubModel(np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64))
+    bvh.endModel()
+    return bvh
+
+
+def fit_capsule(points: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """Fit a capsule that encloses ``points`` (m, 3).
+
+    The axis is the principal direction of the points through their centroid; the radius is the largest
+    distance from it; the segment is the shortest one along the axis that keeps every point within the
+    radius.  Returns ``(radius [m], length [m], pose (4, 4))`` with the capsule along the pose's z axis,
+    centred at its origin (the convention of ``fcl.Capsule``).
+    """
+    c = points.mean(axis=0)
+    x = points - c
+    if len(points) >= 2 and np.any(x):
+        _, _, vt = np.linalg.svd(x, full_matrices=False)
+        axis = vt[0]
+    else:
+        axis = np.array([0.0, 0.0, 1.0])
+    s = x @ axis
+    perp = np.linalg.norm(x - np.outer(s, axis), axis=1)
+    radius = float(perp.max()) * (1 + _CAPSULE_INFLATION) + _CAPSULE_INFLATION
+    slack = np.sqrt(np.maximum(radius**2 - perp**2, 0.0))
+    a = float(np.min(s + slack))
+    b = float(np.max(s - slack))
+    if a > b:  # the points fit in a sphere around the axis point (a + b) / 2 with a larger radius
+        mid = 0.5 * (a + b)
+        radius = float(np.linalg.norm(x - mid * axis, axis=1).max()) * (1 + _CAPSULE_INFLATION)
+        radius += _CAPSULE_INFLATION
+        a = b = mid
+    centre = c + 0.5 * (a + b) * axis
+    pose = np.eye(4)
+    pose[:3, :3] = rotation_z_to(axis)
+    pose[:3, 3] = centre
+    return radius, b - a, pose
+
+
+def rotation_z_to(axis: np.ndarray) -> np.ndarray:
+    """A rotation matrix whose z column is the unit vector ``axis``."""
+    z = axis / np.linalg.norm(axis)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def check_mesh(mesh: Any, what: str) -> trimesh.Trimesh:
+    """Validate a loaded mesh: a Trimesh with faces and finite vertices."""
+    if isinstance(mesh, trimesh.Scene):
+        mesh = mesh.to_geometry() if hasattr(mesh, "to_geometry") else mesh.dump(concatenate=True)
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise ModelError(f"{what}: expected a triangle mesh, got {type(mesh).__name__}")
+    if len(mesh.faces) == 0:
+        raise ModelError(f"{what}: the mesh has no faces")
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise ModelError(f"{what}: the mesh has non-finite (NaN or inf) vertices")
+    return mesh
+
+
+def load_mesh(path: str | os.PathLike, what: str) -> trimesh.Trimesh:
+    """Load a mesh file with trimesh (STL, OBJ, DAE, ...), raising :class:`ModelError` naming ``what``."""
+    p = Path(path)
+    if not p.is_file():
+        raise ModelError(f"{what}: mesh file not found: {p}")
+    try:
+        mesh = trimesh.load(str(p), force="mesh", process=False)
+    except Exception as exc:
+        raise ModelError(f"{what}: trimesh could not load the mesh file {p} ({exc})") from exc
+    return check_mesh(mesh, f"{what} ({p})")
+
+
+def capsule_points(radius: float, length: float) -> tuple[np.ndarray, float]:
+    """Bounding set of an fcl capsule / cylinder along z: the segment end points and the radius."""
+    h = 0.5 * length
+    return np.array([[0.0, 0.0, -h], [0.0, 0.0, h]]), float(radius)
+
+
+# ----------------------------------------------------------------------------------------------------------
+
+
+class Robot:
+    """A serial or tree robot: pinocchio kinematics plus python-fcl collision geometry per link.
+
+    Build it with :meth:`from_urdf` or :func:`splineopt.models.robot`.
+
+    Attributes
+    ----------
+    dof : int
+        Number of joint coordinates (one per revolute / prismatic / continuous joint).
+    joint_names : tuple of str, length dof
+    link_names : tuple of str
+        Every URDF link, in pinocchio's frame order.
+    collision_links : tuple of str
+        The links that carry collision geometry (the ``link`` of :class:`splineopt.Proximity`).
+    lower, upper : ndarray, shape (dof,)
+        Joint limits [rad] (revolute) or [m] (prismatic); ``-inf`` / ``inf`` where the URDF gives none.
+    velocity_limit : ndarray, shape (dof,)
+        [rad/s] or [m/s]; NaN where the URDF gives none.
+    elements : tuple of CollisionElement
+    element_radii : ndarray, shape (n_elements, dof)
+        Speed radii ``r_{j,e}`` [m/rad] (see the module docstring).
+    link_radii : ndarray, shape (n_collision_links, dof)
+        ``r_{j,l}``: the largest element radius of each collision link.
+    collision : str
+        The collision mode used.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        elements: Sequence[CollisionElement],
+        *,
+        name: str = "robot",
+        collision: str = "convex",
+        lower: np.ndarray | None = None,
+        upper: np.ndarray | None = None,
+        velocity_limit: np.ndarray | None = None,
+        adjacent: Sequence[tuple[str, str]] = (),
+    ) -> None:
+        self.model = model
+        self.name = name
+        self.collision = collision
+        joints = [model.joints[i] for i in range(1, model.njoints)]
+        self.dof = int(model.nv)
+        self.joint_names = tuple(model.names[i] for i in range(1, model.njoints) if model.joints[i].nv > 0)
+        self.link_names = tuple(f.name for f in model.frames if f.type == pin.FrameType.BODY)
+        self._continuous = [(j.idx_q, j.idx_v) for j in joints if j.nq == 2 and j.nv == 1]
+        if any(j.nv > 1 or (j.nq != j.nv and not (j.nq == 2 and j.nv == 1)) for j in joints):
+            raise ModelError("robot: only revolute, continuous, prismatic and fixed joints are supported")
+        self.lower = np.full(self.dof, -np.inf) if lower is None else np.asarray(lower, float)
+        self.upper = np.full(self.dof, np.inf) if upper is None else np.asarray(upper, float)
+        vl = np.full(self.dof, np.nan) if velocity_limit is None else np.asarray(velocity_limit, float)
+        self.velocity_limit = vl
+        self.elements = tuple(elements)
+        links: list[str] = []
+        for e in self.elements:
+            if e.link not in links:
+                links.append(e.link)
+        self.collision_links = tuple(links)
+        self.element_link = np.array([links.index(e.link) for e in self.elements], dtype=int)
+        self.adjacent_pairs = frozenset(frozenset(p) for p in adjacent)
+        self._q_pin = pin.neutral(model)
+        # one operational frame per element at the geometry's pose, so that pinocchio's C++
+        # updateFramePlacements gives every element pose without a Python-level SE3 product
+        self._offsets = [pin.SE3(e.offset[:3, :3].copy(), e.offset[:3, 3].copy()) for e in self.elements]
+        self._element_frames = [
+            int(model.addFrame(pin.Frame(f"_splineopt_element_{k}", e.joint, off, pin.FrameType.OP_FRAME)))
+            for k, (e, off) in enumerate(zip(self.elements, self._offsets))
+        ]
+        self.data = model.createData()
+        self._objects = [fcl.CollisionObject(e.geometry, fcl.Transform()) for e in self.elements]
+        # bounding spheres: centre in the joint frame and radius, from the bounding sets
+        centres, radii = [], []
+        for e in self.elements:
+            pts = e.points
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            c = 0.5 * (lo + hi)
+            centres.append(c)
+            radii.append(float(np.linalg.norm(pts - c, axis=1).max()) + e.inflation)
+        self._sphere_local = np.array(centres).reshape(-1, 3)  # in the element (geometry) frame
+        self._sphere_radii = np.array(radii)
+        self.element_radii = self._speed_radii()
+        n_links = len(self.collision_links)
+        self.link_radii = np.zeros((n_links, self.dof))
+        for k, e_link in enumerate(self.element_link):
+            self.link_radii[e_link] = np.maximum(self.link_radii[e_link], self.element_radii[k])
+        self.fk_calls = 0
+
+    # ------------------------------------------------------------------------------------------------
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | os.PathLike,
+        *,
+        collision: str = "convex",
+        package_dirs: Sequence[str | os.PathLike] | None = None,
+    ) -> Robot:
+        """Load a robot from a URDF file.
+
+        Parameters
+        ----------
+        path : path-like
+            The URDF file.
+        collision : {"convex", "capsule", "mesh"}
+            How mesh collision geometry is represented (see the module docstring).
+        package_dirs : sequence of path-like, optional
+            Directories in which ``package://NAME/...`` mesh URIs are resolved (``DIR/NAME/...``).  The URDF's
+            folder and its parents are always tried after them.
+
+        Raises
+        ------
+        ModelError
+            The file is missing or malformed, a mesh file is missing (the message names the link and path) or
+            unusable.
+        MethodError
+            Unknown ``collision``.
+        """
+        if collision not in COLLISION_MODES:
+            raise MethodError(f"collision must be one of {COLLISION_MODES}, got {collision!r}")
+        p = Path(path)
+        if not p.is_file():
+            raise ModelError(f"path: URDF file not found: {p}")
+        text = p.read_text()
+        try:
+            root = ET.fromstring(text)
+        except ET.ParseError as exc:
+            raise ModelError(f"path: the URDF file {p} is not well-formed XML ({exc})") from exc
+        if root.tag != "robot":
+            raise ModelError(f"path: the URDF file {p} has root element <{root.tag}>, expected <robot>")
+        try:
+            model = pin.buildModelFromXML(text)
+        except (ValueError, RuntimeError) as exc:
+            raise ModelError(f"path: pinocchio could not parse the URDF file {p} ({exc})") from exc
+        dirs = [Path(d) for d in (package_dirs or ())]
+        dirs += [p.parent, *list(p.parent.parents)[:4]]
+        elements = _parse_collisions(root, model, collision, dirs, p.parent)
+        lower, upper, vel = _parse_limits(root, model)
+        adjacent = _adjacent_links(root)
+        return cls(
+            model,
+            elements,
+            name=root.get("name", p.stem),
+            collision=collision,
+            lower=lower,
+            upper=upper,
+            velocity_limit=vel,
+            adjacent=adjacent,
+        )
+
+    # ------------------------------------------------------------------------------------------------
+    def __repr__(self) -> str:
+        return (
+            f"Robot({self.name!r}, dof={self.dof}, collision={self.collision!r}, "
+            f"{len(self.elements)} collision elements on {len(self.collision_links)} links)"
+        )
+
+    def check_q(self, q: Any, *, name: str = "q", limits: bool = True) -> np.ndarray:
+        """Validate a configuration: shape (dof,), finite and (if ``limits``) within the joint limits."""
+        arr = as_float_array(name, q, ndim=(0, 1))
+        arr = arr.reshape(-1) if arr.ndim == 0 else arr
+        if arr.shape != (self.dof,):
+            raise ShapeError(f"{name} must have shape ({self.dof},), one entry per joint, got {arr.shape}")
+        if limits:
+            bad = np.nonzero((arr < self.lower) | (arr > self.upper))[0]
+            if bad.size:
+                j = int(bad[0])
+                raise DomainError(
+                    f"{name}[{j}] = {arr[j]:.6g} is outside the limits [{self.lower[j]:.6g}, "
+                    f"{self.upper[j]:.6g}] of joint {self.joint_names[j]!r}"
+                )
+        return arr
+
+    def within_limits(self, q: Any) -> bool:
+        """Whether ``q`` (dof,) lies within the joint limits."""
+        arr = self.check_q(q, limits=False)
+        return bool(np.all((arr >= self.lower) & (arr <= self.upper)))
+
+    def _pin_q(self, q: np.ndarray) -> np.ndarray:
+        if not self._continuous:
+            return q
+        qp = self._q_pin
+        v = 0
+        for i in range(1, self.model.njoints):
+            j = self.model.joints[i]
+            if j.nq == 2:
+                qp[j.idx_q], qp[j.idx_q + 1] = np.cos(q[j.idx_v]), np.sin(q[j.idx_v])
+            elif j.nq == 1:
+                qp[j.idx_q] = q[j.idx_v]
+            v += j.nv
+        return qp
+
+    def _fk(self, q: np.ndarray) -> None:
+        """Unchecked forward kinematics of the joints (hot path)."""
+        pin.forwardKinematics(self.model, self.data, self._pin_q(q))
+        pin.updateFramePlacements(self.model, self.data)
+        self.fk_calls += 1
+
+    def _element_pose(self, k: int) -> Any:
+        """World pose (pinocchio SE3) of element ``k`` after :meth:`_fk`."""
+        return self.data.oMf[self._element_frames[k]]
+
+    def _update_object(self, k: int) -> Any:
+        """Move the fcl object of element ``k`` to its pose after :meth:`_fk`; return the object."""
+        M = self.data.oMf[self._element_frames[k]]
+        obj = self._objects[k]
+        obj.setRotation(M.rotation)
+        obj.setTranslation(M.translation)
+        return obj
+
+    def _sphere_centres_world(self, out: np.ndarray) -> np.ndarray:
+        """World centres of the elements' bounding spheres after :meth:`_fk`, written into ``out``."""
+        oMf = self.data.oMf
+        for k, fid in enumerate(self._element_frames):
+            out[k] = oMf[fid].act(self._sphere_local[k])
+        return out
+
+    def fk(self, q: Any) -> dict[str, np.ndarray]:
+        """Forward kinematics of every link.
+
+        Parameters
+        ----------
+        q : array_like, shape (dof,)
+            Joint positions [rad] / [m], within the limits.
+
+        Returns
+        -------
+        dict of str to ndarray, shape (4, 4)
+            The world pose of each link frame.
+        """
+        qv = self.check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, self._pin_q(qv))
+        return {
+            f.name: self.data.oMf[i].homogeneous.copy()
+            for i, f in enumerate(self.model.frames)
+            if f.type == pin.FrameType.BODY
+        }
+
+    def _frame_id(self, link: str) -> int:
+        if not isinstance(link, str) or link not in self.link_names:
+            raise InputError(f"link must be one of the robot's links {self.link_names}, got {link!r}")
+        return int(self.model.getFrameId(link, pin.FrameType.BODY))
+
+    def point_jacobian(self, q: Any, link: str, point: Any, *, frame: str = "local") -> np.ndarray:
+        """Translational Jacobian of a point fixed on a link.
+
+        Parameters
+        ----------
+        q : array_like, shape (dof,)
+            Joint positions [rad] / [m].
+        link : str
+            The link the point is attached to.
+        point : array_like, shape (3,)
+            The point [m], in the link frame (``frame="local"``) or in the world frame at ``q``
+            (``frame="world"``).
+
+        Returns
+        -------
+        ndarray, shape (3, dof)
+            ``d p / d q`` in world coordinates [m/rad] (or [m/m] for a prismatic joint).
+        """
+        qv = self.check_q(q)
+        fid = self._frame_id(link)
+        p = as_float_array("point", point, ndim=1)
+        if p.shape != (3,):
+            raise ShapeError(f"point must have shape (3,), got {p.shape}")
+        if frame not in ("local", "world"):
+            raise MethodError(f"frame must be 'local' or 'world', got {frame!r}")
+        model, data = self.model, self.data
+        qp = self._pin_q(qv)
+        pin.computeJointJacobians(model, data, qp)
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        M = data.oMf[fid]
+        pw = M.act(p) if frame == "local" else p
+        r = pw - M.translation
+        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        return J[:3] - skew @ J[3:]
+
+    def collision_objects(self, q: Any) -> dict[str, list[Any]]:
+        """The python-fcl objects of every collision link, placed at configuration ``q`` (dof,)."""
+        qv = self.check_q(q)
+        self._fk(qv)
+        out: dict[str, list[Any]] = {name: [] for name in self.collision_links}
+        for k, e in enumerate(self.elements):
+            out[e.link].append(self._update_object(k))
+        return out
+
+    def joint_axes(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World axis directions (dof, 3), points on the axes (dof, 3) and joint kinds (dof,) at ``q``.
+
+        Kinds: 0 revolute / continuous, 1 prismatic.
+        """
+        qv = self.check_q(q, limits=False)
+        self._fk(qv)
+        dirs, pts, kinds = np.zeros((self.dof, 3)), np.zeros((self.dof, 3)), np.zeros(self.dof, int)
+        for i, (v, axis, prism) in self._joint_axis_table().items():
+            M = self.data.oMi[i]
+            dirs[v] = M.rotation @ axis
+            pts[v] = M.translation
+            kinds[v] = int(prism)
+        return dirs, pts, kinds
+
+    def _joint_axis_table(self) -> dict[int, tuple[int, np.ndarray, bool]]:
+        """For every moving pinocchio joint: (velocity index, local axis, is_prismatic)."""
+        if hasattr(self, "_axis_table"):
+            return self._axis_table
+        model = self.model
+        data = model.createData()
+        q0 = pin.neutral(model)
+        pin.computeJointJacobians(model, data, q0)
+        table = {}
+        for i in range(1, model.njoints):
+            j = model.joints[i]
+            if j.nv == 0:
+                continue
+            J = pin.getJointJacobian(model, data, i, pin.LOCAL)[:, j.idx_v]
+            ang, lin = J[3:], J[:3]
+            prism = bool(np.linalg.norm(ang) < 1e-12)
+            axis = lin if prism else ang
+            table[i] = (int(j.idx_v), axis / np.linalg.norm(axis), prism)
+        self._axis_table = table
+        return table
+
+    def _speed_radii(self) -> np.ndarray:
+        model = self.model
+        table = self._joint_axis_table()
+        stroke = np.maximum(np.abs(self.lower), np.abs(self.upper))
+        R = np.zeros((len(self.elements), self.dof))
+        for k, e in enumerate(self.elements):
+            pts = e.points @ e.offset[:3, :3].T + e.offset[:3, 3]  # in the frame of joint e.joint
+            i = e.joint
+            if i == 0:
+                continue
+            if i in table:
+                v, axis, prism = table[i]
+                perp = pts - np.outer(pts @ axis, axis)
+                R[k, v] = 1.0 if prism else float(np.linalg.norm(perp, axis=1).max()) + e.inflation
+            # bound on |p - o_child| for the current child joint on the way up (o: joint origin)
+            bound = float(np.linalg.norm(pts, axis=1).max()) + e.inflation
+            child, i = i, int(model.parents[i])
+            while i > 0:
+                oc = np.asarray(model.jointPlacements[child].translation, float)
+                slide = float(stroke[table[child][0]]) if child in table and table[child][2] else 0.0
+                if i in table:
+                    v, axis, prism = table[i]
+                    perp = float(np.linalg.norm(oc - (oc @ axis) * axis))
+                    R[k, v] = 1.0 if prism else perp + slide + bound
+                bound += float(np.linalg.norm(oc)) + slide
+                child, i = i, int(model.parents[i])
+        return R
+
+    def self_pairs(self) -> list[tuple[int, int]]:
+        """Element index pairs for self-collision checks: different, non-adjacent links."""
+        pairs = []
+        for a in range(len(self.elements)):
+            for b in range(a + 1, len(self.elements)):
+                la, lb = self.elements[a].link, self.elements[b].link
+                if la != lb and frozenset((la, lb)) not in self.adjacent_pairs:
+                    pairs.append((a, b))
+        return pairs
+
+
+# ----------------------------------------------------------------------------------------------------------
+# URDF parsing
+
+
+def _origin(el: ET.Element | None) -> np.ndarray:
+    H = np.eye(4)
+    if el is None:
+        return H
+    try:
+        xyz = [float(x) for x in el.get("xyz", "0 0 0").split()]
+        rpy = [float(x) for x in el.get("rpy", "0 0 0").split()]
+    except ValueError as exc:
+        raise ModelError(f"URDF <origin> has a non-numeric xyz/rpy ({exc})") from exc
+    if len(xyz) != 3 or len(rpy) != 3 or not np.all(np.isfinite(xyz + rpy)):
+        raise ModelError(f"URDF <origin> must have 3 finite xyz and rpy values, got {el.attrib}")
+    H[:3, :3] = rpy_matrix(rpy)
+    H[:3, 3] = xyz
+    return H
+
+
+def _floats(el: ET.Element, attr: str, n: int, what: str) -> list[float]:
+    try:
+        vals = [float(x) for x in el.get(attr, "").split()]
+    except ValueError as exc:
+        raise ModelError(f"{what}: attribute {attr!r} is not numeric ({exc})") from exc
+    if len(vals) != n or not all(np.isfinite(vals)) or any(v <= 0 for v in vals):
+        raise ModelError(f"{what}: attribute {attr!r} must hold {n} positive numbers, got {el.get(attr)!r}")
+    return vals
+
+
+def _resolve(uri: str, dirs: Sequence[Path], base: Path) -> Path:
+    if uri.startswith("package://"):
+        rest = uri[len("package://") :]
+        for d in dirs:
+            cand = d / rest
+            if cand.is_file():
+                return cand
+        pkg_rel = rest.split("/", 1)[1] if "/" in rest else rest
+        for d in dirs:
+            cand = d / pkg_rel
+            if cand.is_file():
+                return cand
+        return dirs[0] / rest if dirs else Path(rest)
+    if uri.startswith("file://"):
+        return Path(uri[len("file://") :])
+    p = Path(uri)
+    return p if p.is_absolute() else base / p
+
+
+def _parse_collisions(
+    root: ET.Element, model: Any, mode: str, dirs: Sequence[Path], base: Path
+) -> list[CollisionElement]:
+    elements = []
+    for link in root.findall("link"):
+        lname = link.get("name", "")
+        if not model.existFrame(lname, pin.FrameType.BODY):
+            raise ModelError(f"URDF link {lname!r} is not in the kinematic tree")
+        frame = model.frames[model.getFrameId(lname, pin.FrameType.BODY)]
+        link_in_joint = frame.placement.homogeneous
+        for ci, col in enumerate(link.findall("collision")):
+            what = f"link {lname!r}, collision {ci}"
+            geo = col.find("geometry")
+            if geo is None or len(geo) == 0:
+                raise ModelError(f"{what}: <collision> has no <geometry>")
+            g = geo[0]
+            offset = link_in_joint @ _origin(col.find("origin"))
+            elements.append(_make_element(g, lname, int(frame.parentJoint), offset, mode, dirs, base, what))
+    return elements
+
+
+def _make_element(
+    g: ET.Element,
+    lname: str,
+    joint: int,
+    offset: np.ndarray,
+    mode: str,
+    dirs: Sequence[Path],
+    base: Path,
+    what: str,
+) -> CollisionElement:
+    def elem(geom: Any, kind: str, depth: bool, pts: np.ndarray, infl: float, pose: np.ndarray | None = None):
+        off = offset if pose is None else offset @ pose
+        return CollisionElement(lname, joint, off, geom, kind, depth, pts, infl)
+
+    mesh: trimesh.Trimesh | None = None
+    if g.tag == "box":
+        sx, sy, sz = _floats(g, "size", 3, what)
+        if mode != "capsule":
+            corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3) * [sx, sy, sz] / 2
+            return elem(fcl.Box(sx, sy, sz), "primitive", True, corners, 0.0)
+        mesh = trimesh.creation.box([sx, sy, sz])
+    elif g.tag == "sphere":
+        (r,) = _floats(g, "radius", 1, what)
+        return elem(fcl.Sphere(r), "primitive", True, np.zeros((1, 3)), r)
+    elif g.tag in ("cylinder", "capsule"):
+        (r,) = _floats(g, "radius", 1, what)
+        (length,) = _floats(g, "length", 1, what)
+        pts, infl = capsule_points(r, length)
+        if g.tag == "capsule" or mode == "capsule":  # a capsule encloses the cylinder
+            return elem(fcl.Capsule(r, length), "capsule", True, pts, infl)
+        return elem(fcl.Cylinder(r, length), "primitive", True, pts, infl)
+    elif g.tag == "mesh":
+        fname = g.get("filename")
+        if not fname:
+            raise ModelError(f"{what}: <mesh> has no filename")
+        path = _resolve(fname, dirs, base)
+        if not path.is_file():
+            raise ModelError(f"{what}: mesh file not found: {fname!r} (looked for {path})")
+        mesh = load_mesh(path, what)
+        if g.get("scale"):
+            try:
+                scale = [float(x) for x in g.get("scale", "").split()]
+            except ValueError as exc:
+                raise ModelError(f"{what}: mesh scale is not numeric") from exc
+            mesh = mesh.copy()
+            mesh.apply_scale(scale if len(scale) == 3 else scale[0])
+    else:
+        raise ModelError(f"{what}: unsupported collision geometry <{g.tag}>")
+    if mesh is None:  # unreachable: every branch above returns or sets the mesh
+        raise ModelError(f"{what}: no geometry could be built")
+    if mode == "capsule":
+        r, length, pose = fit_capsule(np.asarray(mesh.vertices, float))
+        pts, infl = capsule_points(r, length)
+        return elem(fcl.Capsule(r, length), "capsule", True, pts, infl, pose)
+    if mode == "convex":
+        geom, verts = convex_from_mesh(mesh, what)
+        return elem(geom, "convex", True, verts, 0.0)
+    return elem(bvh_from_mesh(mesh), "mesh", False, np.asarray(mesh.vertices, float), 0.0)
+
+
+def _parse_limits(root: ET.Element, model: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    dof = model.nv
+    lower, upper, vel = np.full(dof, -np.inf), np.full(dof, np.inf), np.full(dof, np.nan)
+    by_name = {j.get("name"): j for j in root.findall("joint")}
+    for i in range(1, model.njoints):
+        j = model.joints[i]
+        if j.nv == 0:
+            continue
+        el = by_name.get(model.names[i])
+        lim = el.find("limit") if el is not None else None
+        if lim is None:
+            continue
+        jtype = el.get("type")
+        try:
+            if jtype != "continuous":
+                if lim.get("lower") is not None:
+                    lower[j.idx_v] = float(lim.get("lower"))
+                if lim.get("upper") is not None:
+                    upper[j.idx_v] = float(lim.get("upper"))
+            if lim.get("velocity") is not None:
+                vel[j.idx_v] = float(lim.get("velocity"))
+        except ValueError as exc:
+            raise ModelError(f"joint {model.names[i]!r}: <limit> has a non-numeric attribute") from exc
+        if lower[j.idx_v] > upper[j.idx_v]:
+            raise ModelError(f"joint {model.names[i]!r}: lower limit exceeds upper limit")
+    return lower, upper, vel
+
+
+def _adjacent_links(root: ET.Element) -> list[tuple[str, str]]:
+    out = []
+    for j in root.findall("joint"):
+        p, c = j.find("parent"), j.find("child")
+        if p is not None and c is not None:
+            out.append((p.get("link", ""), c.get("link", "")))
+    return out
