@@ -108,51 +108,55 @@ def bspline_control_points(times: np.ndarray, q: np.ndarray, v0: np.ndarray, vn:
     return d
 
 
-def basis_power_coefficients(tk: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """Power-basis form of the four cubic basis functions that live on each knot interval.
+def bspline_knot_hermite(tk: np.ndarray, d: np.ndarray, k_lo: int, k_hi: int) -> tuple[np.ndarray, np.ndarray]:
+    """Value and first derivative of the cubic B-spline at knots k_lo..k_hi (inclusive), from its control
+    points; O(k_hi - k_lo), touching only the local knots and control rows.
+
+    At a simple knot t_k only rows k, k+1, k+2 of the cubic basis are non-zero (values from Cox-de Boor), and
+    the derivative is the quadratic B-spline with control points P_r = 3 (d_r - d_{r-1}) / (tk[r+3] - tk[r]),
+    of which rows k+1 and k+2 are non-zero at t_k with weights (t_{k+1} - t_k) / (t_{k+1} - t_{k-1}) and
+    (t_k - t_{k-1}) / (t_{k+1} - t_{k-1}).
 
     Parameters
     ----------
     tk : ndarray, shape (n+7,)
-        Extended knot vector (:func:`extended_knots`).
-    segments : ndarray of int, shape (K,)
-        Knot-interval indices k (interval [t_k, t_{k+1}]).
+        Extended knot vector.
+    d : ndarray, shape (k_hi - k_lo + 3, dof)
+        Control rows k_lo .. k_hi + 2.
 
     Returns
     -------
-    ndarray, shape (K, 4, 4)
-        ``out[k, j, p]``: coefficient of u^p (u = t - t_k) of the basis function of control row k + j.
-        A segment's pieces follow as ``einsum('kjp,kjd->kpd', out, d[k + j])``.
+    y, v : ndarray, shape (k_hi - k_lo + 1, dof)
+        Values [rad] and derivatives [rad/s] at the knots.
     """
-    s = np.asarray(segments) + 3  # span index in tk: tk[s] = t_k
-    K = s.shape[0]
-    ts = tk[s][:, None]
-    prev = np.zeros((K, 1, 4))
-    prev[:, 0, 0] = 1.0
-    for deg in range(1, 4):
-        cur = np.zeros((K, deg + 1, 4))
-        for j in range(deg + 1):
-            i = s - deg + j  # basis index in tk terms
-            if j >= 1:  # (t - tk[i]) / (tk[i+deg] - tk[i]) N_{i,deg-1}
-                den = tk[i + deg] - tk[i]
-                inv = np.where(den > 0, 1.0 / np.where(den > 0, den, 1.0), 0.0)[:, None]
-                c = prev[:, j - 1]
-                a = (ts - tk[i][:, None]) * inv
-                cur[:, j] += a * c
-                cur[:, j, 1:] += inv * c[:, :-1]
-            if j <= deg - 1:  # (tk[i+deg+1] - t) / (tk[i+deg+1] - tk[i+1]) N_{i+1,deg-1}
-                den = tk[i + deg + 1] - tk[i + 1]
-                inv = np.where(den > 0, 1.0 / np.where(den > 0, den, 1.0), 0.0)[:, None]
-                c = prev[:, j]
-                a = (tk[i + deg + 1][:, None] - ts) * inv
-                cur[:, j] += a * c
-                cur[:, j, 1:] -= inv * c[:, :-1]
-        prev = cur
-    return prev
+    k = np.arange(k_lo, k_hi + 1)
+    a, b, c, e = tk[k + 1], tk[k + 2], tk[k + 3], tk[k + 4]  # t_{k-2}, t_{k-1}, t_k, t_{k+1}
+    f = tk[k + 5]  # t_{k+2}
+    # cubic basis at t_k (Cox-de Boor at a knot): N_k = (e-c)^2/((e-b)(e-a)), N_{k+2} = (c-b)^2/((f-b)(e-b))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n0 = np.where(e > c, (e - c) ** 2 / ((e - b) * (e - a)), 0.0)
+        n2 = np.where(c > b, (c - b) ** 2 / ((f - b) * (e - b)), 0.0)
+        wl = np.where(e > b, (e - c) / (e - b), 1.0)
+        wr = 1.0 - wl
+    n0 = np.nan_to_num(n0)
+    n2 = np.nan_to_num(n2)
+    n1 = 1.0 - n0 - n2
+    j = k - k_lo
+    y = n0[:, None] * d[j] + n1[:, None] * d[j + 1] + n2[:, None] * d[j + 2]
+    # derivative control points of rows k+1 and k+2
+    den1 = (tk[k + 4] - tk[k + 1])[:, None]
+    den2 = (tk[k + 5] - tk[k + 2])[:, None]
+    p1 = np.divide(3.0 * (d[j + 1] - d[j]), den1, out=np.zeros_like(y), where=den1 > 0)
+    p2 = np.divide(3.0 * (d[j + 2] - d[j + 1]), den2, out=np.zeros_like(y), where=den2 > 0)
+    v = wl[:, None] * p1 + wr[:, None] * p2
+    return y, v
 
 
-def bspline_segment_coefficients(tk: np.ndarray, d: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """Power-basis coefficients (K, 4, dof) of the B-spline on the given knot intervals."""
-    basis = basis_power_coefficients(tk, segments)
-    rows = np.asarray(segments)[:, None] + np.arange(4)
-    return np.einsum("kjp,kjd->kpd", basis, d[rows])
+def bspline_segment_coefficients(times: np.ndarray, tk: np.ndarray, d: np.ndarray, s_lo: int, s_hi: int) -> np.ndarray:
+    """Power-basis coefficients (s_hi - s_lo, 4, dof) of the B-spline on knot intervals s_lo..s_hi-1.
+
+    ``d`` holds control rows s_lo .. s_hi + 2.  A cubic piece is fixed by its end values and derivatives,
+    so the pieces follow from :func:`bspline_knot_hermite` in O(number of intervals).
+    """
+    y, v = bspline_knot_hermite(tk, d, s_lo, s_hi)
+    return hermite_cubic_coefficients(times[s_lo : s_hi + 1], y, v)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import _trig
-from ._algebraic import basis_power_coefficients
+from ._algebraic import bspline_segment_coefficients
 from ._bspline_corrections import CorrectionWeights, correction_weights
 from ._pieces import PolyPatch, TrigPatch
 from ._validation import as_float, as_float_array
@@ -77,6 +77,8 @@ class ModificationRecord:
 # -- argument checks ------------------------------------------------------------------------------------
 def _check_knots(traj: Trajectory, i: Any) -> list[int]:
     n = traj.n_segments
+    if type(i) is int and 0 <= i <= n:
+        return [i]
     scalar = isinstance(i, (numbers.Integral, np.integer)) and not isinstance(i, bool)
     items = [i] if scalar else i
     if isinstance(items, np.ndarray):
@@ -96,6 +98,9 @@ def _check_knots(traj: Trajectory, i: Any) -> list[int]:
 
 
 def _check_displacements(traj: Trajectory, knots: list[int], m: Any) -> np.ndarray:
+    if (type(m) is np.ndarray and m.dtype.char == "d" and m.shape == (traj.dof,) and len(knots) == 1
+            and math.isfinite(m.dot(m))):
+        return m.reshape(1, -1).copy()
     arr = as_float_array("m", m, ndim=(0, 1, 2))
     dof = traj.dof
     if arr.ndim == 0 and dof == 1:
@@ -150,9 +155,10 @@ def modify(traj: Trajectory, i: Any, m: Any, *, method: str | None, criterion: s
     method = _check_method(traj, method)
     window, t_now = _check_common(traj, criterion, window, t_now)
     _check_not_past(traj, knots, t_now)
-    order = np.argsort(knots)
-    knots = [knots[j] for j in order]
-    disp = disp[order]
+    if len(knots) > 1:
+        order = np.argsort(knots)
+        knots = [knots[j] for j in order]
+        disp = disp[order]
     if traj.engine == "bspline":
         new, span = _modify_bspline(traj, knots, disp, method, criterion, window, t_now)
     elif method == "recompute":
@@ -209,52 +215,80 @@ def _weights(traj: Trajectory, k: int, method: str, criterion: str, window: int,
     return cw
 
 
-def _segment_basis(traj: Trajectory, lo: int, hi: int) -> np.ndarray:
-    """Power-basis form of the basis functions on segments lo..hi-1, cached per segment range."""
-    key = ("basis", lo, hi)
+@dataclass(frozen=True)
+class _BsplineUpdate:
+    """A cached correction ready to apply: dense weights over a contiguous row range and the matching change
+    of the power-basis pieces, both per unit displacement."""
+
+    r_lo: int
+    w: np.ndarray  # (r_hi - r_lo,) control-row weights
+    s_lo: int
+    dcoef: np.ndarray  # (s_hi - s_lo, 4) change of the pieces' coefficients
+    span: tuple[float, float]
+    effect_knots: np.ndarray
+    effects: np.ndarray
+
+
+def _bspline_update(traj: Trajectory, k: int, method: str, criterion: str, window: int,
+                    t_now: float | None) -> _BsplineUpdate:
+    min_row = _min_row(traj, t_now)
+    optimal = method == "optimal"
+    key = ("bspline-update", k, method, criterion if optimal else None, window if optimal else None, min_row)
     cache = traj._ctx.cache
-    basis = cache.get(key)
-    if basis is None:
-        basis = basis_power_coefficients(traj._ctx.tk, np.arange(lo, hi))
-        basis.setflags(write=False)
-        cache[key] = basis
-    return basis
+    up = cache.get(key)
+    if up is None:
+        cw = _weights(traj, k, method, criterion, window, t_now)
+        r_lo, r_hi = int(cw.rows[0]), int(cw.rows[-1]) + 1
+        w = np.zeros(r_hi - r_lo)
+        w[cw.rows - r_lo] = cw.weights
+        n = traj.n_segments
+        s_lo, s_hi = max(r_lo - 3, 0), min(r_hi - 1, n - 1) + 1  # row r lives on segments r-3..r
+        dd = np.zeros((s_hi - s_lo + 3, 1))
+        dd[r_lo - s_lo : r_hi - s_lo, 0] = w
+        dcoef = bspline_segment_coefficients(traj.times, traj._ctx.tk, dd, s_lo, s_hi)[:, :, 0]
+        w.setflags(write=False)
+        dcoef.setflags(write=False)
+        up = _BsplineUpdate(r_lo, w, s_lo, dcoef, cw.span, cw.effect_knots, cw.effects)
+        cache[key] = up
+    return up
 
 
 def _modify_bspline(traj: Trajectory, knots: list[int], disp: np.ndarray, method: str, criterion: str,
                     window: int, t_now: float | None) -> tuple[Trajectory, tuple[float, float]]:
-    cws = [_weights(traj, k, method, criterion, window, t_now) for k in knots]
-    if len(cws) > 1:
-        # superpose the corrections with amplitudes x solving E x = m, E[s, r] = effect of correction r at
-        # knot s, so that every requested knot is hit exactly (a joint solve where windows overlap)
-        pos = {k: s for s, k in enumerate(knots)}
-        E = np.eye(len(knots))
-        for r, cw in enumerate(cws):
-            for kk, e in zip(cw.effect_knots, cw.effects):
-                s = pos.get(int(kk))
-                if s is not None:
-                    E[s, r] = e
-        if np.linalg.cond(E) > 1e8:
-            raise MethodError(f"the corrections for knots {knots} cancel each other (joint system singular); "
-                              "modify fewer or farther-apart knots, or use a larger window")
-        amp = np.linalg.solve(E, disp)
-    else:
-        amp = disp
-    rows_all = np.unique(np.concatenate([cw.rows for cw in cws]))
-    lo_r, hi_r = int(rows_all[0]), int(rows_all[-1]) + 1
-    block = traj._ctrl.rows(lo_r, hi_r).copy()
-    for cw, a in zip(cws, amp):
-        block[cw.rows - lo_r] += cw.weights[:, None] * a[None, :]
-    ctrl = traj._ctrl.set_range(lo_r, block)
-    n = traj.n_segments
-    s_lo, s_hi = max(lo_r - 3, 0), min(hi_r - 1, n - 1) + 1  # row r lives on segments r-3..r
-    basis = _segment_basis(traj, s_lo, s_hi)
-    d = ctrl.rows(s_lo, s_hi + 3)
-    rows = np.arange(s_hi - s_lo)[:, None] + np.arange(4)
-    coef = np.einsum("kjp,kjd->kpd", basis, d[rows])
-    new = traj._derive(coef=traj._coef.set_range(s_lo, coef), ctrl=ctrl)
-    tk = traj._ctx.tk
-    return new, (float(tk[lo_r]), float(tk[hi_r - 1 + 4]))
+    ups = [_bspline_update(traj, k, method, criterion, window, t_now) for k in knots]
+    if len(ups) == 1:
+        up = ups[0]
+        a = disp[0]
+        ctrl = (traj._ctrl[0], (traj._ctrl[1], (up.r_lo, up.w[:, None] * a)))
+        coef = traj._coef.set_range(up.s_lo, traj._coef.rows(up.s_lo, up.s_lo + up.dcoef.shape[0])
+                                    + up.dcoef[:, :, None] * a)
+        return traj._derive(coef=coef, ctrl=ctrl), up.span
+    # several knots: superpose the corrections with amplitudes x solving E x = m, E[s, r] = effect of
+    # correction r at requested knot s, so that every requested knot is hit exactly
+    pos = {k: s for s, k in enumerate(knots)}
+    E = np.eye(len(knots))
+    for r, up in enumerate(ups):
+        for kk, e in zip(up.effect_knots, up.effects):
+            s = pos.get(int(kk))
+            if s is not None:
+                E[s, r] = e
+    if np.linalg.cond(E) > 1e8:
+        raise MethodError(f"the corrections for knots {knots} cancel each other (joint system singular); "
+                          "modify fewer or farther-apart knots, or use a larger window")
+    amp = np.linalg.solve(E, disp)
+    r_lo = min(up.r_lo for up in ups)
+    r_hi = max(up.r_lo + up.w.size for up in ups)
+    s_lo = min(up.s_lo for up in ups)
+    s_hi = max(up.s_lo + up.dcoef.shape[0] for up in ups)
+    dctrl = np.zeros((r_hi - r_lo, traj.dof))
+    dcoef = np.zeros((s_hi - s_lo, 4, traj.dof))
+    for up, x in zip(ups, amp):
+        dctrl[up.r_lo - r_lo : up.r_lo - r_lo + up.w.size] += up.w[:, None] * x
+        dcoef[up.s_lo - s_lo : up.s_lo - s_lo + up.dcoef.shape[0]] += up.dcoef[:, :, None] * x
+    ctrl = (traj._ctrl[0], (traj._ctrl[1], (r_lo, dctrl)))
+    coef = traj._coef.set_range(s_lo, traj._coef.rows(s_lo, s_hi) + dcoef)
+    span = (min(up.span[0] for up in ups), max(up.span[1] for up in ups))
+    return traj._derive(coef=coef, ctrl=ctrl), span
 
 
 # -- global recompute (baseline of paper 3.1) -----------------------------------------------------------
@@ -275,6 +309,9 @@ def _recompute(traj: Trajectory, knots: list[int], disp: np.ndarray,
 def _clusters(knots: list[int], n: int) -> list[tuple[int, int]]:
     """Group sorted knots whose patches would touch (gap <= 2) into runs; return (a, b) knot ranges of the
     patches: segments a..b-1 are replaced, knots a and b keep their data."""
+    if len(knots) == 1:
+        k = knots[0]
+        return [(k - 1 if k > 0 else 0, k + 1 if k < n else n)]
     runs: list[list[int]] = [[knots[0]]]
     for k in knots[1:]:
         if k - runs[-1][-1] <= 2:
@@ -284,63 +321,135 @@ def _clusters(knots: list[int], n: int) -> list[tuple[int, int]]:
     return [(max(r[0] - 1, 0), min(r[-1] + 1, n)) for r in runs]
 
 
-def _knot_data(traj: Trajectory, k: int, side: str, order: int) -> np.ndarray:
-    """Derivatives 0..order-1 (order, dof) [SI] at knot k, from the piece on ``side`` ('left' or 'right')."""
-    n = traj.n_segments
-    seg = k - 1 if side == "left" else k
-    seg = min(max(seg, 0), n - 1)
-    t = float(traj.times[k])
-    return np.stack([traj._eval_one(seg, t, nu) for nu in range(order)])
+def _piece_data(traj: Trajectory, seg: int, at_right: bool, w: int) -> np.ndarray:
+    """Derivatives 0..w-1 (w, dof) [SI] of segment ``seg``'s own piece at its left or right end."""
+    if traj._patches is not None and traj._patches.count:
+        patch = traj._patches.get(seg)
+        if patch is not None:
+            t = float(traj.times[seg + 1] if at_right else traj.times[seg])
+            return np.stack([patch.eval_one(float(traj.times[seg]), traj._ctx.t_mid[seg], t, nu)
+                             for nu in range(w)])
+    M = traj._ctx.cache.get(("end", seg, at_right, w))
+    if M is None:
+        M = _end_matrix(traj, seg, at_right, w)
+    return M @ traj._coef.row(seg)
+
+
+def _end_matrix(traj: Trajectory, seg: int, at_right: bool, w: int) -> np.ndarray:
+    """Matrix (w, p) mapping a base row of segment ``seg`` to its derivatives at one end, cached per segment
+    (the context is shared by one engine's lineage, so the base kind and time scale are fixed)."""
+    h = float(traj.times[seg + 1] - traj.times[seg])
+    key = ("end", seg, at_right, w)
+    cache = traj._ctx.cache
+    M = cache.get(key)
+    if M is None:
+        if traj._m:
+            m, c = traj._m, traj._scale
+            s = 0.5 * c * h * (1.0 if at_right else -1.0)
+            eye = np.eye(2 * m)[None]
+            M = np.stack([_trig.evaluate(m, eye, np.array([s]), nu)[0] * c**nu for nu in range(w)])
+        else:
+            u = h if at_right else 0.0
+            M = np.array([[math.perm(p, nu) * u ** (p - nu) if p >= nu else 0.0 for p in range(4)]
+                          for nu in range(w)])
+        M.setflags(write=False)
+        cache[key] = M
+    return M
+
+
+def _patch_map(traj: Trajectory, kind: str, order: int, a: int, b: int) -> tuple[np.ndarray, float]:
+    """The linear map L (N*P, nz) from the patch data z = [left (w), inner positions (N-1), right (w)] [SI]
+    to the new pieces' coefficients, and the time scale c; depends on the knot times only, cached."""
+    key = ("patch", kind, order, a, b)
+    cache = traj._ctx.cache
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
+    h = np.diff(traj.times[a : b + 1])
+    N = b - a
+    w = 3 if kind == "quintic" else order
+    nz = 2 * w + N - 1
+    eye = np.eye(nz)
+    left, inner, right = eye[:w], eye[w : w + N - 1], eye[w + N - 1 :]
+    c = 0.0
+    if kind == "quintic":
+        coefs = np.stack(_quintic_patch(h, left, inner, right))
+    else:
+        if traj.engine == "cubic":
+            c = N * math.pi / (order * float(traj.times[b] - traj.times[a]))  # eq. 6 on the patch
+        else:
+            c = traj._scale
+        thetas = c * h
+        _trig.check_conditioning(order, thetas)
+        coefs = np.stack(_trig_patch(order, tuple(thetas.tolist()), left, inner, right, c))
+    L = coefs.reshape(N * coefs.shape[1], nz)
+    L.setflags(write=False)
+    cache[key] = (L, c)
+    return L, c
+
+
+def _patch_interior(traj: Trajectory, k: int, x: np.ndarray, t_now: float | None, kind: str,
+                    order: int) -> tuple[Trajectory, tuple[float, float]]:
+    """The common case of :func:`_patch` — one interior knot — with as little overhead as possible."""
+    tl = traj._ctx.tlist
+    a, b = k - 1, k + 1
+    if t_now is not None and tl[a] < t_now:
+        return _patch(traj, [k], x[None], t_now, kind=kind, order=order)  # raises with the full message
+    L, c = _patch_map(traj, kind, order, a, b)
+    w = 3 if kind == "quintic" else order
+    z = np.concatenate((_piece_data(traj, a - 1, True, w), _piece_data(traj, k, False, 1) + x,
+                        _piece_data(traj, b, False, w)))
+    coefs = (L @ z).reshape(2, -1, traj.dof)
+    coefs.setflags(write=False)
+    if traj.engine != "cubic":
+        return traj._derive(coef=traj._coef.set_range(a, coefs)), (tl[a], tl[b])
+    if kind == "quintic":
+        objs = (PolyPatch(coefs[0]), PolyPatch(coefs[1]))
+    else:
+        objs = (TrigPatch(order, c, coefs[0]), TrigPatch(order, c, coefs[1]))
+    return traj._derive(patches=traj._patches.set_items((a, k), objs)), (tl[a], tl[b])
 
 
 def _patch(traj: Trajectory, knots: list[int], disp: np.ndarray, t_now: float | None, *, kind: str,
            order: int = 3) -> tuple[Trajectory, tuple[float, float]]:
     n = traj.n_segments
+    if len(knots) == 1 and 1 <= knots[0] <= n - 1 and (t_now is None or traj.times[knots[0] - 1] >= t_now):
+        return _patch_interior(traj, knots[0], disp[0], t_now, kind, order)
     times = traj.times
-    width = 3 if kind == "quintic" else order
+    w = 3 if kind == "quintic" else order
     disp_of = dict(zip(knots, disp))
+    tl = traj._ctx.tlist
     new_coef = traj._coef
-    patches, patched = traj._patches, traj._patched
-    spans = []
+    patches = traj._patches
+    lo_span, hi_span = math.inf, -math.inf
     for a, b in _clusters(knots, n):
-        if t_now is not None and times[a] < t_now:
+        if t_now is not None and tl[a] < t_now:
             raise MethodError(
                 f"the patch for knot(s) {[k for k in knots if a <= k <= b]} starts at knot {a} "
-                f"(t = {times[a]!r} s), before t_now = {t_now!r} s; the local patches need t_{{i-1}} >= t_now")
-        left = _knot_data(traj, a, "left" if a > 0 else "right", width)
-        right = _knot_data(traj, b, "right" if b < n else "left", width)
-        if a in disp_of:
-            left[0] += disp_of[a]
-        if b in disp_of:
-            right[0] += disp_of[b]
-        inner = np.stack([traj._eval_one(k, float(times[k]), 0) + disp_of.get(k, 0.0) for k in range(a + 1, b)]) \
-            if b - a > 1 else np.zeros((0, traj.dof))
-        h = np.diff(times[a : b + 1])
-        if kind == "quintic":
-            coefs = _quintic_patch(h, left, inner, right)
-            objs = [PolyPatch(c) for c in coefs]
+                f"(t = {times[a]!r} s), before t_now = {t_now!r} s; the local patches need t_(i-1) >= t_now")
+        L, c = _patch_map(traj, kind, order, a, b)
+        N = b - a
+        parts = [_piece_data(traj, a - 1, True, w) if a > 0 else _piece_data(traj, 0, False, w)]
+        parts += [_piece_data(traj, k, False, 1) for k in range(a + 1, b)]
+        parts.append(_piece_data(traj, b, False, w) if b < n else _piece_data(traj, n - 1, True, w))
+        z = np.concatenate(parts)
+        for k, x in disp_of.items():
+            if a <= k <= b:
+                z[0 if k == a else (w + N - 1 if k == b else w + k - a - 1)] += x
+        coefs = (L @ z).reshape(N, -1, traj.dof)
+        coefs.setflags(write=False)
+        if traj.engine != "cubic":
+            new_coef = new_coef.set_range(a, coefs)
         else:
-            if traj.engine == "cubic":
-                c = (b - a) * math.pi / (order * float(times[b] - times[a]))  # eq. 6 on the patch
+            if kind == "quintic":
+                objs = [PolyPatch(co) for co in coefs]
             else:
-                c = traj._scale
-            coefs = _trig_patch(order, tuple((c * h).tolist()), left, inner, right, c)
-            if traj.engine == "cubic":
                 objs = [TrigPatch(order, c, co) for co in coefs]
-            else:
-                objs = None
-        for co in coefs:
-            co.setflags(write=False)
-        if objs is None:
-            new_coef = new_coef.set_range(a, np.stack(coefs))
-        else:
-            patches = patches.set_items(list(range(a, b)), objs)
-            patched = patched.set_range(a, np.ones(b - a, dtype=bool))
-        spans.append((float(times[a]), float(times[b])))
-    span = (min(s[0] for s in spans), max(s[1] for s in spans))
+            patches = patches.set_items(range(a, b), objs)
+        lo_span, hi_span = min(lo_span, tl[a]), max(hi_span, tl[b])
     if traj.engine == "cubic":
-        return traj._derive(patches=patches, patched=patched), span
-    return traj._derive(coef=new_coef), span
+        return traj._derive(patches=patches), (lo_span, hi_span)
+    return traj._derive(coef=new_coef), (lo_span, hi_span)
 
 
 def _trig_patch(m: int, thetas: tuple, left: np.ndarray, inner: np.ndarray, right: np.ndarray,

@@ -180,9 +180,12 @@ class PVec(_Trie):
         """Rows ``start..stop-1`` as a new array (cheap for a short range)."""
         if self._flat is not None:
             return self._flat[start:stop]
-        if stop - start == 1:
-            return self.row(start)[None]
-        return np.stack([self.row(k) for k in range(start, stop)])
+        first, last = start >> _BITS, (stop - 1) >> _BITS
+        if first == last:
+            o = first << _BITS
+            return self._leaf(first)[start - o : stop - o]
+        return np.concatenate([self._leaf(b) for b in range(first, last + 1)])[start - (first << _BITS):
+                                                                                 stop - (first << _BITS)]
 
     def take(self, idx: np.ndarray) -> np.ndarray:
         """Rows at the integer indices ``idx`` (any shape), gathered leaf by leaf."""
@@ -207,20 +210,36 @@ class PVec(_Trie):
 
     def set_range(self, start: int, values: np.ndarray) -> PVec:
         """A new PVec equal to this one except rows ``start..start+len(values)-1`` which become ``values``."""
-        values = np.asarray(values, dtype=self._dtype)
         stop = start + values.shape[0]
-        first = start >> _BITS
-        last = (stop - 1) >> _BITS
-        # one representative row per touched leaf; the put writes the leaf's whole slice at once
-        reps = [max(start, b << _BITS) for b in range(first, last + 1)]
-
-        def put(leaf: np.ndarray, slot: int, j: int) -> None:
-            lo = reps[j]
-            hi = min(stop, (lo | _MASK) + 1)
-            leaf[slot : slot + hi - lo] = values[lo - start : hi - start]
-
-        root = self._assoc(reps, put)
-        return PVec._from_root(self._n, self._levels, root, self._row_shape, self._dtype)
+        root = self._root_list()
+        new_root = root.copy()
+        levels = self._levels
+        # per level: (prefix, copied node) of the last internal node copied, so consecutive leaves that
+        # share a parent copy it once
+        last_copy: list[Any] = [None] * levels
+        for b in range(start >> _BITS, ((stop - 1) >> _BITS) + 1):
+            node = new_root
+            for level in range(levels - 1, 0, -1):
+                slot = (b >> (_BITS * level)) & _MASK
+                prefix = b >> (_BITS * level)
+                lc = last_copy[level]
+                if lc is not None and lc[0] == prefix:
+                    child = lc[1]
+                else:
+                    old = node[slot]
+                    child = [None] * _FAN if old is None else old.copy()
+                    node[slot] = child
+                    last_copy[level] = (prefix, child)
+                node = child
+            slot = b & _MASK
+            old = node[slot]
+            leaf = np.zeros((_FAN,) + self._row_shape, dtype=self._dtype) if old is None else old.copy()
+            lo = max(start, b << _BITS)
+            hi = min(stop, (b + 1) << _BITS)
+            leaf[lo - (b << _BITS) : hi - (b << _BITS)] = values[lo - start : hi - start]
+            leaf.setflags(write=False)
+            node[slot] = leaf
+        return PVec._from_root(self._n, levels, new_root, self._row_shape, self._dtype)
 
     def set_rows(self, idx: Iterable[int], values: np.ndarray) -> PVec:
         """A new PVec equal to this one except rows ``idx`` (distinct) which become ``values``."""
@@ -258,17 +277,17 @@ class PObj(_Trie):
 
     def set_items(self, idx: Sequence[int], values: Sequence[Any]) -> PObj:
         """A new PObj with entries ``idx`` (distinct) set to ``values`` (``None`` clears an entry)."""
-        delta = 0
-        for k, v in zip(idx, values):
-            delta += (v is not None) - (self.get(int(k)) is not None)
+        delta = [0]
 
         def put(leaf: list, slot: int, j: int) -> None:
-            leaf[slot] = values[j]
+            v = values[j]
+            delta[0] += (v is not None) - (leaf[slot] is not None)
+            leaf[slot] = v
 
         root = self._assoc([int(k) for k in idx], put)
         obj = PObj.__new__(PObj)
         _Trie.__init__(obj, self._n, self._levels, root)
-        obj.count = self.count + delta
+        obj.count = self.count + delta[0]
         return obj
 
     def items(self) -> list[tuple[int, Any]]:

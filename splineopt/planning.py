@@ -72,14 +72,14 @@ def plan(times: Any, positions: Any, *, engine: str = "bspline", v0: Any = None,
         coef = hermite_cubic_coefficients(t, q, v)
         n = t.size - 1
         return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(coef), patches=PObj(n),
-                                patched=PVec(np.zeros(n, dtype=bool)), positions=q, v0=v0, vn=vn)
+                                positions=q, v0=v0, vn=vn)
     if engine == "bspline":
         tk = extended_knots(t)
         tk.setflags(write=False)
         ctx.tk = tk
         d = bspline_control_points(t, q, v0, vn)
-        coef = bspline_segment_coefficients(tk, d, np.arange(t.size - 1))
-        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(coef), ctrl=PVec(d), positions=q,
+        coef = bspline_segment_coefficients(t, tk, d, 0, t.size - 1)
+        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(coef), ctrl=(PVec(d), ()), positions=q,
                                 v0=v0, vn=vn)
     m = 3 if engine == "trig3" else 4
     coef, scale = trig_spline(t, q, v0, vn, m)

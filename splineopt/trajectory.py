@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
+from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import _trig
-from ._pieces import poly_abs_bound, poly_eval, poly_eval_one
+from ._pieces import poly_abs_bound, poly_eval
 from ._pvec import PObj, PVec
 from ._validation import as_float, as_float_array, check_nu
 from .errors import DomainError, MethodError
@@ -44,6 +45,14 @@ class _Context:
     t_mid: np.ndarray
     tk: np.ndarray | None = None
     cache: dict = field(default_factory=dict)
+    _tlist: list | None = None
+
+    @property
+    def tlist(self) -> list:
+        """The knot times as a Python list: bisect on it beats numpy for one point (built on first use)."""
+        if self._tlist is None:
+            self._tlist = self.times.tolist()
+        return self._tlist
 
 
 class Trajectory:
@@ -71,7 +80,7 @@ class Trajectory:
 
     __slots__ = (
         "times", "engine", "dof", "changed_span", "_ctx", "_coef", "_m", "_scale", "_patches",
-        "_patched", "_ctrl", "_positions", "_v0", "_vn", "_history",
+        "_ctrl", "_positions", "_v0", "_vn", "_history",
     )
 
     def __init__(self) -> None:  # pragma: no cover - instances come from plan() and modify()
@@ -79,7 +88,7 @@ class Trajectory:
 
     @classmethod
     def _make(cls, *, ctx: _Context, engine: str, coef: PVec, m: int = 0, scale: float = 0.0,
-              patches: PObj | None = None, patched: PVec | None = None, ctrl: PVec | None = None,
+              patches: PObj | None = None, ctrl: tuple | None = None,
               positions: np.ndarray | None = None, v0: np.ndarray, vn: np.ndarray,
               changed_span: tuple[float, float] | None = None, history: tuple = ()) -> Trajectory:
         obj = object.__new__(cls)
@@ -92,7 +101,6 @@ class Trajectory:
         obj._m = m
         obj._scale = scale
         obj._patches = patches
-        obj._patched = patched
         obj._ctrl = ctrl
         if positions is not None:
             positions.setflags(write=False)
@@ -102,13 +110,25 @@ class Trajectory:
         obj._history = history
         return obj
 
-    def _derive(self, **changes: Any) -> Trajectory:
-        """A new trajectory sharing this one's data except for ``changes`` (used by the modifications)."""
-        args = dict(ctx=self._ctx, engine=self.engine, coef=self._coef, m=self._m, scale=self._scale,
-                    patches=self._patches, patched=self._patched, ctrl=self._ctrl, positions=None,
-                    v0=self._v0, vn=self._vn, history=self._history)
-        args.update(changes)
-        return Trajectory._make(**args)
+    def _derive(self, *, coef: PVec | None = None, ctrl: tuple | None = None,
+                patches: PObj | None = None) -> Trajectory:
+        """A new trajectory sharing this one's data except for the given arrays (used by modifications)."""
+        obj = object.__new__(Trajectory)
+        obj.times = self.times
+        obj.engine = self.engine
+        obj.dof = self.dof
+        obj.changed_span = None
+        obj._ctx = self._ctx
+        obj._coef = self._coef if coef is None else coef
+        obj._m = self._m
+        obj._scale = self._scale
+        obj._patches = self._patches if patches is None else patches
+        obj._ctrl = self._ctrl if ctrl is None else ctrl
+        obj._positions = None
+        obj._v0 = self._v0
+        obj._vn = self._vn
+        obj._history = self._history
+        return obj
 
     # -- basic attributes ------------------------------------------------------------------------------
     @property
@@ -139,7 +159,20 @@ class Trajectory:
         """B-spline control points, shape (n+3, dof); row 0 is the paper's d_{-1} (bspline engine only)."""
         if self._ctrl is None:
             raise MethodError(f"control_points exist for engine 'bspline' only, this one is {self.engine!r}")
-        return self._ctrl.to_array()
+        base, log = self._ctrl
+        if log:
+            # replay the corrections made since the last materialisation (modify() only logs them, so a
+            # change costs O(1) whether or not anybody reads the control points)
+            steps = []
+            while log:
+                log, step = log
+                steps.append(step)
+            d = np.array(base.to_array())
+            for r_lo, delta in reversed(steps):
+                d[r_lo : r_lo + delta.shape[0]] += delta
+            base = PVec(d)
+            self._ctrl = (base, ())
+        return base.to_array()
 
     @property
     def knot_vector(self) -> np.ndarray:
@@ -173,8 +206,17 @@ class Trajectory:
     def __call__(self, t: Any, nu: int = 0) -> np.ndarray:
         if type(nu) is not int or not 0 <= nu <= 3:
             nu = check_nu(nu)
+        if isinstance(t, (float, int, np.floating, np.integer)) and not isinstance(t, bool):
+            tl = self._ctx.tlist
+            tf = float(t)
+            if not tl[0] <= tf <= tl[-1]:  # also rejects NaN
+                raise DomainError(self._range_message(tf, tf))
+            k = bisect_right(tl, tf) - 1
+            if k >= len(tl) - 1:
+                k = len(tl) - 2
+            return self._eval_one(k, tf, nu)
         if np.ndim(t) == 0:
-            tf = float(t) if isinstance(t, (int, float, np.floating, np.integer)) else as_float("t", t)
+            tf = as_float("t", t)
             if not self.times[0] <= tf <= self.times[-1]:
                 raise DomainError(self._range_message(tf, tf))
             return self._eval_one(self.segment_of(tf), tf, nu)
@@ -206,7 +248,14 @@ class Trajectory:
         if self._m:
             c = self._scale
             return _trig.evaluate_one(self._m, row, c * (t - self._ctx.t_mid[k]), nu) * (c**nu)
-        return poly_eval_one(row, t - self.times[k], nu)
+        u = t - self._ctx.tlist[k]
+        if nu == 0:
+            return row.T.dot((1.0, u, u * u, u * u * u))
+        if nu == 1:
+            return row.T.dot((0.0, 1.0, 2.0 * u, 3.0 * u * u))
+        if nu == 2:
+            return row.T.dot((0.0, 0.0, 2.0, 6.0 * u))
+        return 6.0 * row[3]
 
     def _eval_batch(self, ts: np.ndarray, nu: int) -> np.ndarray:
         """Unchecked batch evaluation of in-range times."""
@@ -218,13 +267,18 @@ class Trajectory:
             out = _trig.evaluate(self._m, coef, c * (ts - self._ctx.t_mid[seg]), nu) * (c**nu)
         else:
             out = poly_eval(coef, ts - self.times[seg], nu)
-        if self._patches is not None and self._patches.count:
-            mask = self._patched.take(seg)
-            if mask.any():
-                pts = np.flatnonzero(mask)
-                for k in np.unique(seg[pts]):
-                    sel = pts[seg[pts] == k]
-                    patch = self._patches.get(int(k))
+        patches = self._patches
+        if patches is not None and patches.count:
+            useg = np.unique(seg)
+            if useg.size <= patches.count:
+                found = [(int(k), patches.get(int(k))) for k in useg]
+            else:
+                found = patches.items()
+            for k, patch in found:
+                if patch is None:
+                    continue
+                sel = np.flatnonzero(seg == k)
+                if sel.size:
                     out[sel] = patch.eval(self.times[k], self._ctx.t_mid[k], ts[sel], nu)
         return out
 
@@ -303,9 +357,7 @@ class Trajectory:
         Trajectory
             With ``changed_span`` set to the open interval that changed.
         """
-        from ._modify import modify
-
-        return modify(self, i, m, method=method, criterion=criterion, window=window, t_now=t_now)
+        return _modify_impl().modify(self, i, m, method=method, criterion=criterion, window=window, t_now=t_now)
 
     def correction(self, i: int, *, method: str = "optimal", criterion: str = "S", window: int = 2,
                    t_now: float | None = None):
@@ -316,9 +368,14 @@ class Trajectory:
         unit m_i, 1 at i — and the changed ``span`` [s].  Weights depend on the knot times only and are
         cached per knot.
         """
-        from ._modify import correction
+        return _modify_impl().correction(self, i, method=method, criterion=criterion, window=window, t_now=t_now)
 
-        return correction(self, i, method=method, criterion=criterion, window=window, t_now=t_now)
+
+def _modify_impl():
+    """The modification module (imported on first use: it imports this one)."""
+    from . import _modify
+
+    return _modify
 
 
 _DEFAULT_METHOD = {"cubic": "trig3", "bspline": "optimal", "trig3": "local", "trig4": "local"}
