@@ -121,7 +121,7 @@ def arm7() -> str:
             f'  <joint name="joint{i + 1}" type="revolute">',
             f'    <parent link="link{i}"/>',
             f'    <child link="link{i + 1}"/>',
-            f'    <origin xyz="{xyz[0]:.6g} {xyz[1]:.6g} {xyz[2]:.6g}" rpy="{alpha:.10f} 0 0"/>',
+            f'    <origin xyz="{xyz[0]:.6g} {xyz[1]:.6g} {xyz[2]:.6g}" rpy="{alpha:.17g} 0 0"/>',
             '    <axis xyz="0 0 1"/>',
             f'    <limit lower="{PANDA_Q_MIN[i]}" upper="{PANDA_Q_MAX[i]}" velocity="{PANDA_DQ_MAX[i]}" '
             'effort="87"/>',

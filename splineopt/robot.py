@@ -151,15 +151,15 @@ def fit_capsule(points: np.ndarray) -> tuple[float, float, np.ndarray]:
         axis = np.array([0.0, 0.0, 1.0])
     s = x @ axis
     perp = np.linalg.norm(x - np.outer(s, axis), axis=1)
-    radius = float(perp.max()) * (1 + _CAPSULE_INFLATION) + _CAPSULE_INFLATION
+    radius = float(perp.max())
     slack = np.sqrt(np.maximum(radius**2 - perp**2, 0.0))
     a = float(np.min(s + slack))
     b = float(np.max(s - slack))
     if a > b:  # the points fit in a sphere around the axis point (a + b) / 2 with a larger radius
         mid = 0.5 * (a + b)
-        radius = float(np.linalg.norm(x - mid * axis, axis=1).max()) * (1 + _CAPSULE_INFLATION)
-        radius += _CAPSULE_INFLATION
+        radius = float(np.linalg.norm(x - mid * axis, axis=1).max())
         a = b = mid
+    radius = radius * (1 + _CAPSULE_INFLATION) + _CAPSULE_INFLATION  # rounding never leaves a point out
     centre = c + 0.5 * (a + b) * axis
     pose = np.eye(4)
     pose[:3, :3] = rotation_z_to(axis)
