@@ -555,7 +555,7 @@ def _optimal(tk, n, i, criterion, window, min_row, solver):
         )
     if lo > hi or hi < i or lo > i + 2:
         raise MethodError(
-            f"knot {i} cannot be corrected with min_row={min_row} (t_now = tk[{min_row}] = "
+            f"knot {i} cannot be corrected with min_row={min_row} (t_now <= tk[{min_row}] = "
             f"{float(tk[min(min_row, n + 6)]):.6g} s) and window={window}: no admissible control row "
             f"(rows 2..{n}, >= min_row, within the window {lo_want}..{hi_want}) has a basis function that is "
             f"non-zero at t_{i}"
