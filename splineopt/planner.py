@@ -1,0 +1,658 @@
+"""Collision-aware local modification: ``avoid()`` and the real-time :class:`Planner`.
+
+The algorithm (a sequential QP over knot displacements):
+
+1. :func:`splineopt.check` finds the conflicts on [t_now, t_n] with certified clearance between samples.
+2. For each conflict interval the candidate knots are those whose correction span meets it, nearest first;
+   one knot is tried, then two and three jointly when fewer cannot fix it.
+3. The change of the trajectory is affine in the displacements M (k knots × dof) for every method:
+   q_M(s) = q_0(s) + Σ_r φ_r(s) M_r, with φ_r the correction's influence (the same for every joint).  At
+   witness samples s the clearance is linearised, d + nᵀ J (q_M(s) − q_M⁰(s)) ≥ margin + buffer, with the
+   witness normal n and the point Jacobian J of the closest link point; joint position, velocity and
+   acceleration limits at samples of the changed span are linear in M as well; a box trust region bounds
+   the step.  OSQP minimises the weighted ‖M‖² subject to them.
+4. The chosen engine applies M locally (:meth:`Trajectory.modify`); the changed span is re-checked with
+   certification; new violations become witnesses of the next iteration.
+
+Outside the changed spans the trajectory is bit-for-bit the input, so the first check's certificate holds
+there; inside them the re-check certifies.  Nothing on [t_0, t_now] ever changes.
+
+Thread safety: a :class:`Planner` owns its OSQP workspace and caches and must not be shared between
+threads; the collision objects of one Robot/Scene pair are shared, so give each thread its own Robot and
+Scene objects.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import numbers
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from ._validation import as_float, as_float_array
+from .check import CheckReport, check
+from .errors import DomainError, InputError, MethodError, ShapeError
+from .proximity import as_scene, distances
+from .robot import Robot
+from .status import Status
+from .trajectory import Trajectory
+
+__all__ = ["avoid", "Planner", "AvoidResult", "Limits", "Status"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Kinematic limits enforced at the samples of the changed span.
+
+    Attributes
+    ----------
+    velocity : ndarray, shape (dof,), optional
+        Largest |q̇_j| [rad/s].
+    acceleration : ndarray, shape (dof,), optional
+        Largest |q̈_j| [rad/s²].
+    position : bool
+        Also keep q within the robot's joint limits [rad] (default True).
+    """
+
+    velocity: np.ndarray | None = None
+    acceleration: np.ndarray | None = None
+    position: bool = True
+
+
+@dataclass(frozen=True)
+class AvoidResult:
+    """What :func:`avoid` returns.
+
+    Attributes
+    ----------
+    status : Status
+    trajectory : Trajectory
+        The (possibly) modified trajectory; for a failure status the best attempt or the input.
+    modified_knots : tuple of int
+        The knots whose displacement was chosen.
+    displacements : ndarray, shape (len(modified_knots), dof)
+        The displacement m_i of each modified knot [rad].
+    min_clearance : float
+        The smallest clearance found by the final checks on [t_now, t_n] at their samples [m].
+    certified : bool
+        The returned trajectory is certified to keep ``margin`` on [t_now, t_n].
+    iterations : int
+        QP iterations in total.
+    timings : dict of str to float
+        Wall-clock time per phase [s]: ``check``, ``linearise``, ``qp``, ``modify``, ``recheck``, ``total``.
+    reason : str or None
+        Why the status is not CLEAR / MODIFIED, in words.
+    changed_span : tuple of float or None
+        The hull of the changed spans [s].
+    affected_knots : tuple of int
+        Knots whose value changed (the modified ones and, for B-spline corrections, small effects on
+        neighbours inside the changed span).
+    report : CheckReport or None
+        The first check of the input trajectory.
+    """
+
+    status: Status
+    trajectory: Trajectory
+    modified_knots: tuple[int, ...]
+    displacements: np.ndarray
+    min_clearance: float
+    certified: bool
+    iterations: int
+    timings: dict[str, float]
+    reason: str | None = None
+    changed_span: tuple[float, float] | None = None
+    affected_knots: tuple[int, ...] = ()
+    report: CheckReport | None = field(default=None, repr=False)
+
+    @property
+    def ok(self) -> bool:
+        """True when the returned trajectory is certified clear."""
+        return self.status.ok
+
+
+class _QP:
+    """A persistent OSQP workspace for problems min ½xᵀPx s.t. l ≤ Ax ≤ u with diagonal P and dense A.
+
+    The sparsity pattern is fixed (diagonal P, full A of ``cap`` rows), so a new problem of the same size
+    is a numeric update of the set-up solver, warm-started from the previous solution; a larger problem
+    sets the solver up again with twice the row capacity.
+    """
+
+    SETTINGS = dict(verbose=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polishing=True,
+                    warm_starting=True)
+
+    def __init__(self) -> None:
+        self._prob: Any = None
+        self._nv = 0
+        self._cap = 0
+        self.setups = 0
+
+    def solve(self, p_diag: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
+              hi: np.ndarray) -> tuple[str, np.ndarray | None]:
+        nv, nc = A.shape[1], A.shape[0]
+        if self._prob is None or nv != self._nv or nc > self._cap:
+            cap = max(2 * nc, 16)
+            self._setup(nv, cap)
+        Ap = np.zeros((self._cap, nv))
+        Ap[:nc] = A
+        lp = np.full(self._cap, -np.inf)
+        up = np.full(self._cap, np.inf)
+        lp[:nc], up[:nc] = lo, hi
+        try:
+            self._prob.update(Px=p_diag, q=q, Ax=Ap.ravel(order="F"), l=lp, u=up)
+            res = self._prob.solve()
+        except Exception as exc:  # OSQP raises ValueError and friends on bad data
+            return f"solver exception: {exc}", None
+        status = str(res.info.status)
+        x = res.x
+        if status != "solved" or x is None or not np.all(np.isfinite(x)):
+            return status, None
+        return status, np.array(x)
+
+    def _setup(self, nv: int, cap: int) -> None:
+        P = sp.diags(np.ones(nv), format="csc")
+        dense = np.ones((cap, nv))
+        A = sp.csc_matrix(dense)
+        prob = osqp.OSQP()
+        prob.setup(P, np.zeros(nv), A, np.full(cap, -np.inf), np.full(cap, np.inf), **self.SETTINGS)
+        self._prob, self._nv, self._cap = prob, nv, cap
+        self.setups += 1
+
+
+@dataclass
+class _Attempt:
+    traj: Trajectory
+    knots: list[int]
+    M: np.ndarray
+    report: CheckReport | None
+    certified: bool
+    reason: str | None
+    iterations: int
+    status: Status | None = None
+
+
+class Planner:
+    """A real-time collision-avoidance planner for one robot and scene.
+
+    Keeps what can be kept between calls: the correction weights (in each trajectory lineage), the
+    influence functions of the knots it modified, and a set-up OSQP workspace warm-started across calls.
+
+    Parameters
+    ----------
+    robot : Robot
+    scene : Scene
+        (an Obstacle or a list of obstacles is accepted.)
+    margin : float
+        Required clearance [m], >= 0.
+    method, criterion, window
+        The local modification to apply (see :meth:`Trajectory.modify`); ``method=None`` takes the
+        engine's default, ``"optimal"`` for B-splines.
+    limits : Limits, optional
+        Velocity / acceleration limits to respect (and joint position limits unless disabled).
+    max_knots : int
+        Most knots moved jointly for one conflict.
+    max_iterations : int
+        Most QP iterations per knot set.
+    trust_region : float
+        Largest change of a displacement per iteration [rad].
+    buffer : float
+        Extra clearance [m] the linearised constraints ask for beyond ``margin`` (absorbs curvature).
+    activation : float
+        Pairs within ``margin + activation`` [m] of the obstacle at a witness sample get a constraint.
+    witness_samples : int
+        Samples per conflict interval for the first linearisation.
+    weights : array_like, shape (dof,), optional
+        Weights of the displacement norm per joint (default ones).
+    time_tol : float
+        Time resolution of the checks [s].
+    """
+
+    def __init__(self, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = "optimal",
+                 criterion: str = "S", window: int = 2, limits: Limits | None = None, max_knots: int = 3,
+                 max_iterations: int = 8, trust_region: float = 0.6, buffer: float = 0.003,
+                 activation: float = 0.05, witness_samples: int = 9, weights: Any = None,
+                 time_tol: float = 1e-3) -> None:
+        if not isinstance(robot, Robot):
+            raise InputError(f"robot must be a splineopt.Robot, got {type(robot).__name__}")
+        self.robot = robot
+        self.scene = as_scene(scene)
+        self.margin = as_float("margin", margin, minimum=0.0)
+        self.method = method
+        self.criterion = criterion
+        self.window = window
+        self.limits = _check_limits(limits, robot.dof)
+        self.max_knots = _positive_int("max_knots", max_knots)
+        self.max_iterations = _positive_int("max_iterations", max_iterations)
+        self.trust_region = as_float("trust_region", trust_region, minimum=0.0, allow_equal=False)
+        self.buffer = as_float("buffer", buffer, minimum=0.0)
+        self.activation = as_float("activation", activation, minimum=0.0)
+        self.witness_samples = _positive_int("witness_samples", witness_samples)
+        self.time_tol = as_float("time_tol", time_tol, minimum=0.0, allow_equal=False)
+        w = np.ones(robot.dof) if weights is None else as_float_array("weights", weights, ndim=1)
+        if w.shape != (robot.dof,) or np.any(w <= 0):
+            raise ShapeError(f"weights must have shape ({robot.dof},) with positive entries, got {w}")
+        self.weights = w
+        self._qp = _QP()
+        self.calls = 0
+
+    # -- scene updates --------------------------------------------------------------------------------
+    def set_scene(self, scene: Any) -> None:
+        """Replace the scene (obstacles appeared or went away)."""
+        self.scene = as_scene(scene)
+
+    def move_obstacle(self, name: str, pose: Any) -> None:
+        """Give the static obstacle ``name`` a new pose (4, 4) before the next call."""
+        for o in self.scene.obstacles:
+            if o.name == name:
+                o.set_pose(pose)
+                return
+        raise InputError(f"name must be one of the scene's obstacles {self.scene.names}, got {name!r}")
+
+    # -- the main entry -------------------------------------------------------------------------------
+    def avoid(self, traj: Trajectory, *, t_now: float = 0.0, time_budget: float | None = None) -> AvoidResult:
+        """Bend ``traj`` locally so that it keeps ``margin`` from the scene on [t_now, t_n].
+
+        Parameters
+        ----------
+        traj : Trajectory
+        t_now : float
+            The robot is at ``t_now`` [s]; [t_0, t_now] is never changed.
+        time_budget : float, optional
+            Wall-clock budget [s]; when spent, the best certified state so far is returned with
+            ``BUDGET_EXCEEDED``.
+        """
+        t_wall = time.perf_counter()
+        self.calls += 1
+        timings = dict(check=0.0, linearise=0.0, qp=0.0, modify=0.0, recheck=0.0, total=0.0)
+        if not isinstance(traj, Trajectory):
+            raise InputError(f"traj must be a splineopt.Trajectory, got {type(traj).__name__}")
+        if traj.dof != self.robot.dof:
+            raise ShapeError(f"traj has {traj.dof} joints but the robot has {self.robot.dof}")
+        t_now = as_float("t_now", t_now)
+        t0, tn = float(traj.times[0]), float(traj.times[-1])
+        if not t0 <= t_now <= tn:
+            raise DomainError(f"t_now must lie in the trajectory's domain [{t0!r}, {tn!r}] s, got {t_now!r}")
+        deadline = math.inf
+        if time_budget is not None:
+            deadline = t_wall + as_float("time_budget", time_budget, minimum=0.0, allow_equal=False)
+        dof = traj.dof
+        empty = np.zeros((0, dof))
+
+        def result(status: Status, tr: Trajectory, knots: list[int], M: np.ndarray, certified: bool,
+                   clearance: float, iterations: int, reason: str | None, span=None,
+                   report: CheckReport | None = None) -> AvoidResult:
+            timings["total"] = time.perf_counter() - t_wall
+            affected: tuple[int, ...] = ()
+            if span is not None:
+                idx = np.flatnonzero((traj.times > span[0]) & (traj.times < span[1]))
+                if idx.size:
+                    changed = np.any(tr(traj.times[idx]) != traj(traj.times[idx]), axis=1)
+                    affected = tuple(int(k) for k in idx[changed])
+            M = np.array(M, dtype=float)
+            M.setflags(write=False)
+            return AvoidResult(status, tr, tuple(knots), M, clearance, certified, iterations, dict(timings),
+                               reason, span, affected, report)
+
+        if len(self.scene) == 0:
+            return result(Status.CLEAR, traj, [], empty, True, math.inf, 0, None)
+
+        tc = time.perf_counter()
+        report = check(traj, self.robot, self.scene, margin=self.margin, t_span=(t_now, tn),
+                       time_tol=self.time_tol)
+        timings["check"] += time.perf_counter() - tc
+        if report.certified:
+            return result(Status.CLEAR, traj, [], empty, True, report.min_clearance, 0, None, report=report)
+        intervals = [(c.t_start, c.t_end) for c in report.conflicts] + list(report.uncovered)
+        if not intervals:
+            return result(Status.CHECK_FAILED, traj, [], empty, False, report.min_clearance, 0,
+                          report.reason or "the check could not certify the trajectory", report=report)
+        # the fixed ends
+        if min(a for a, _ in intervals) <= t_now + self.time_tol and self._clearance(traj, t_now) < self.margin:
+            return result(Status.START_IN_COLLISION, traj, [], empty, False, report.min_clearance, 0,
+                          f"the robot is closer than the margin {self.margin} m at t_now = {t_now} s",
+                          report=report)
+        if max(b for _, b in intervals) >= tn - self.time_tol and self._clearance(traj, tn) < self.margin:
+            return result(Status.GOAL_IN_COLLISION, traj, [], empty, False, report.min_clearance, 0,
+                          f"the goal configuration q(t_n) is closer than the margin {self.margin} m",
+                          report=report)
+
+        cur = traj
+        knots_all: dict[int, np.ndarray] = {}
+        spans: list[tuple[float, float]] = []
+        rechecks: list[CheckReport] = []
+        iterations = 0
+        for a, b in sorted(_merge(intervals, self.time_tol)):
+            if time.perf_counter() > deadline:
+                break
+            tc = time.perf_counter()
+            pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
+                        time_tol=self.time_tol)
+            timings["recheck"] += time.perf_counter() - tc
+            if pre.certified:  # fixed by an earlier group's change
+                continue
+            attempt = self._fix(cur, (a, b), t_now, timings, deadline)
+            iterations += attempt.iterations
+            if not attempt.certified:
+                status = attempt.status or Status.INFEASIBLE
+                if status is Status.INFEASIBLE and time.perf_counter() > deadline:
+                    status = Status.BUDGET_EXCEEDED
+                best = cur if status is Status.BUDGET_EXCEEDED else attempt.traj
+                k_out = sorted(knots_all) if best is cur else sorted(set(knots_all) | set(attempt.knots))
+                M_out = _displacements(traj, best, k_out)
+                span = _hull(spans + ([best.changed_span] if best is attempt.traj and best.changed_span else []))
+                return result(status, best, k_out, M_out, False, report.min_clearance, iterations,
+                              attempt.reason, span, report)
+            cur = attempt.traj
+            for k in attempt.knots:
+                knots_all[k] = np.zeros(dof)
+            spans.append(attempt.traj.changed_span)
+            rechecks.append(attempt.report)
+        else:
+            k_out = sorted(knots_all)
+            span = _hull(spans)
+            clearance = min([r.min_clearance for r in rechecks] + [self._outside_min(cur, span, t_now, tn,
+                                                                                     timings)])
+            return result(Status.MODIFIED, cur, k_out, _displacements(traj, cur, k_out), True, clearance,
+                          iterations, None, span, report)
+        # the budget ran out between groups: the state so far is not certified everywhere
+        k_out = sorted(knots_all)
+        return result(Status.BUDGET_EXCEEDED, cur, k_out, _displacements(traj, cur, k_out), False,
+                      report.min_clearance, iterations, "time_budget spent before every conflict was fixed",
+                      _hull(spans) if spans else None, report)
+
+    # -- internals ------------------------------------------------------------------------------------
+    def _clearance(self, traj: Trajectory, t: float) -> float:
+        prox = distances(self.robot, self.scene, self._within(traj(t)), t=t)
+        return min((p.distance for p in prox), default=math.inf)
+
+    def _within(self, q: np.ndarray) -> np.ndarray:
+        """q clipped into the joint limits (a trajectory may graze them between knots by rounding)."""
+        return np.clip(q, self.robot.lower, self.robot.upper)
+
+    def _outside_min(self, traj: Trajectory, span: tuple[float, float], t_now: float, tn: float,
+                     timings: dict) -> float:
+        """Smallest sampled clearance outside the changed span (its certificate came from the first check)."""
+        tc = time.perf_counter()
+        out = math.inf
+        for a, b in ((t_now, span[0]), (span[1], tn)):
+            if b - a > self.time_tol:
+                out = min(out, check(traj, self.robot, self.scene, margin=self.margin, t_span=(a, b),
+                                     time_tol=self.time_tol).min_clearance)
+        timings["recheck"] += time.perf_counter() - tc
+        return out
+
+    def _candidates(self, traj: Trajectory, interval: tuple[float, float], t_now: float) -> list[int]:
+        n = traj.n_segments
+        a, b = interval
+        mid = 0.5 * (a + b)
+        ks = [int(k) for k in traj.knots_affecting(a, b, method=self.method, window=self.window)
+              if 1 <= k <= n - 1 and traj.times[k] > t_now]
+        ks.sort(key=lambda k: (abs(float(traj.times[k]) - mid), k))
+        return ks
+
+    def _fix(self, base: Trajectory, interval: tuple[float, float], t_now: float, timings: dict,
+             deadline: float) -> _Attempt:
+        cands = self._candidates(base, interval, t_now)
+        if not cands:
+            return _Attempt(base, [], np.zeros((0, base.dof)), None, False,
+                            f"no knot after t_now = {t_now} s can change the trajectory on "
+                            f"[{interval[0]:.4g}, {interval[1]:.4g}] s", 0)
+        last: _Attempt | None = None
+        total_it = 0
+        for nk in range(1, min(self.max_knots, len(cands)) + 1):
+            knots = sorted(cands[:nk])
+            try:
+                att = self._sqp(base, knots, interval, t_now, timings, deadline)
+            except MethodError as exc:  # this knot set cannot respect t_now with this method
+                att = _Attempt(base, knots, np.zeros((nk, base.dof)), None, False, str(exc), 0)
+            total_it += att.iterations
+            att.iterations = total_it
+            if att.certified or att.status is Status.SOLVER_FAILED or time.perf_counter() > deadline:
+                return att
+            last = att
+        return last
+
+    def _influence(self, base: Trajectory, knots: list[int], t_now: float,
+                   ) -> tuple[Trajectory, list[Trajectory]]:
+        """U_0 = base.modify(knots, 0) and the unit trajectories U_r (knot r moved by one radian in every
+        joint): the change is affine, q_M(s) = U_0(s) + Σ_r (U_r(s) − U_0(s)) M_r."""
+        dof = base.dof
+        zero = np.zeros((len(knots), dof))
+        kw = dict(method=self.method, criterion=self.criterion, window=self.window,
+                  t_now=t_now if t_now > base.times[0] else None)
+        u0 = base.modify(knots, zero, **kw)
+        units = []
+        for r in range(len(knots)):
+            e = zero.copy()
+            e[r] = 1.0
+            units.append(base.modify(knots, e, **kw))
+        return u0, units
+
+    def _sqp(self, base: Trajectory, knots: list[int], interval: tuple[float, float], t_now: float,
+             timings: dict, deadline: float) -> _Attempt:
+        dof = base.dof
+        k = len(knots)
+        tm = time.perf_counter()
+        kw = dict(method=self.method, criterion=self.criterion, window=self.window,
+                  t_now=t_now if t_now > base.times[0] else None)
+        u0, units = self._influence(base, knots, t_now)
+        timings["modify"] += time.perf_counter() - tm
+        span = u0.changed_span
+        for U in units:
+            span = (min(span[0], U.changed_span[0]), max(span[1], U.changed_span[1]))
+        lo_t, hi_t = max(span[0], t_now), span[1]
+        a, b = interval
+        pad = 0.25 * (b - a) + self.time_tol
+        witnesses = list(np.linspace(max(a - pad, lo_t), min(b + pad, hi_t), self.witness_samples))
+        limit_times = np.linspace(lo_t, hi_t, 4 * k + 13)
+        M = np.zeros((k, dof))
+        cand = u0
+        rho = self.trust_region
+        reason = "no certified fix within the iteration cap"
+        for it in range(1, self.max_iterations + 1):
+            if time.perf_counter() > deadline:
+                return _Attempt(cand, knots, M, None, False, "time_budget spent", it - 1)
+            tl = time.perf_counter()
+            A, lo, hi = self._constraints(cand, u0, units, M, witnesses, limit_times)
+            timings["linearise"] += time.perf_counter() - tl
+            if A is None:
+                return _Attempt(cand, knots, M, None, False,
+                                "a pair is in collision with unknown depth and no usable normal", it)
+            nv = k * dof
+            # trust region as box rows on x around the current M
+            A = np.vstack([A, np.eye(nv)])
+            lo = np.concatenate([lo, M.ravel() - rho])
+            hi = np.concatenate([hi, M.ravel() + rho])
+            w = np.tile(self.weights, k)
+            tq = time.perf_counter()
+            status, x = self._qp.solve(2.0 * w, np.zeros(nv), A, lo, hi)
+            timings["qp"] += time.perf_counter() - tq
+            if x is None:
+                if "infeasible" in status:
+                    return _Attempt(cand, knots, M, None, False,
+                                    f"the linearised QP is {status} for knots {knots} (limits, trust region "
+                                    f"{rho:.3g} rad)", it)
+                return _Attempt(cand, knots, M, None, False, f"OSQP: {status}", it, Status.SOLVER_FAILED)
+            M = x.reshape(k, dof)
+            tm = time.perf_counter()
+            cand = base.modify(knots, M, **kw)
+            timings["modify"] += time.perf_counter() - tm
+            tc = time.perf_counter()
+            rep = check(cand, self.robot, self.scene, margin=self.margin,
+                        t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
+                        time_tol=self.time_tol)
+            timings["recheck"] += time.perf_counter() - tc
+            if rep.certified and self._limits_ok(cand, limit_times):
+                return _Attempt(cand, knots, M, rep, True, None, it)
+            new = [c.t_min if math.isfinite(c.t_min) else 0.5 * (c.t_start + c.t_end) for c in rep.conflicts]
+            new += [0.5 * (u + v) for u, v in rep.uncovered]
+            for c in rep.conflicts:
+                new += [c.t_start, c.t_end]
+            witnesses.extend(t for t in new if lo_t <= t <= hi_t)
+            if not rep.conflicts and not rep.uncovered:
+                reason = rep.reason or "the re-check could not certify the changed span"
+                return _Attempt(cand, knots, M, rep, False, reason, it, Status.CHECK_FAILED)
+        return _Attempt(cand, knots, M, None, False, f"{reason} ({self.max_iterations}) for knots {knots}",
+                        self.max_iterations)
+
+    def _constraints(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
+                     witnesses: list[float], limit_times: np.ndarray):
+        """Rows of the linearised problem in x = vec(M_new) (k*dof): clearance at the witnesses, joint
+        limits at ``limit_times``."""
+        dof = cand.dof
+        k = len(units)
+        rows: list[np.ndarray] = []
+        lo: list[float] = []
+        ws = np.asarray(witnesses)
+        phi = np.stack([U(ws)[:, 0] - u0(ws)[:, 0] for U in units], axis=1)  # (W, k)
+        qs = cand(ws)
+        mflat = M.ravel()
+        need = self.margin + self.buffer
+        for j, s in enumerate(ws):
+            q = self._within(qs[j])
+            for p in distances(self.robot, self.scene, q, t=float(s)):
+                if p.distance >= self.margin + self.activation:
+                    continue
+                n = p.normal
+                if not np.all(np.isfinite(n)) or not np.all(np.isfinite(p.point_robot)):
+                    return None, None, None
+                J = self.robot.point_jacobian(q, p.link, p.point_robot, frame="world")
+                g = J.T @ n  # (dof,)
+                row = (phi[j][:, None] * g[None, :]).ravel()
+                rows.append(row)
+                lo.append(need - p.distance + row @ mflat)
+        A = np.array(rows).reshape(-1, k * dof)
+        lo_a = np.array(lo)
+        hi_a = np.full(lo_a.size, np.inf)
+        Al, ll, hl = self._limit_rows(cand, u0, units, M, limit_times)
+        return np.vstack([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
+
+    def _limit_rows(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
+                    ts: np.ndarray):
+        dof = cand.dof
+        k = len(units)
+        blocks, lows, highs = [], [], []
+        checks = []
+        if self.limits.position:
+            checks.append((0, self.robot.lower, self.robot.upper))
+        if self.limits.velocity is not None:
+            checks.append((1, -self.limits.velocity, self.limits.velocity))
+        if self.limits.acceleration is not None:
+            checks.append((2, -self.limits.acceleration, self.limits.acceleration))
+        mflat = M.ravel()
+        for nu, lo_j, hi_j in checks:
+            finite = np.isfinite(lo_j) | np.isfinite(hi_j)
+            if not finite.any():
+                continue
+            phi = np.stack([U(ts, nu)[:, 0] - u0(ts, nu)[:, 0] for U in units], axis=1)  # (T, k)
+            val = cand(ts, nu)  # (T, dof)
+            for j in np.flatnonzero(finite):
+                R = np.zeros((ts.size, k * dof))
+                R[:, j::dof] = phi
+                base = val[:, j] - R @ mflat
+                blocks.append(R)
+                lows.append(lo_j[j] - base)
+                highs.append(hi_j[j] - base)
+        if not blocks:
+            return np.zeros((0, k * dof)), np.zeros(0), np.zeros(0)
+        return np.vstack(blocks), np.concatenate(lows), np.concatenate(highs)
+
+    def _limits_ok(self, traj: Trajectory, ts: np.ndarray) -> bool:
+        tol = 1e-9
+        if self.limits.position:
+            q = traj(ts)
+            if np.any(q < self.robot.lower - tol) or np.any(q > self.robot.upper + tol):
+                return False
+        if self.limits.velocity is not None and np.any(np.abs(traj(ts, 1)) > self.limits.velocity + tol):
+            return False
+        if self.limits.acceleration is not None and np.any(np.abs(traj(ts, 2)) > self.limits.acceleration + tol):
+            return False
+        return True
+
+
+def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = "optimal",
+          criterion: str = "S", window: int = 2, t_now: float = 0.0, limits: Limits | None = None,
+          time_budget: float | None = None, **options: Any) -> AvoidResult:
+    """Modify ``traj`` locally so that ``robot`` keeps ``margin`` [m] from ``scene`` on [t_now, t_n].
+
+    A one-shot :class:`Planner` (see it for ``options``); for repeated calls keep a Planner, which keeps
+    its caches and warm-started solver.  ``method=None`` takes the trajectory engine's default method;
+    ``"optimal"`` applies to B-spline trajectories (plan with ``engine="bspline"``).
+
+    Returns
+    -------
+    AvoidResult
+        Never raises for solver or collision-backend failures: they become statuses.
+
+    Raises
+    ------
+    InputError
+        Bad arguments (joint counts that differ, a negative or NaN margin, budget or limits, t_now outside
+        the trajectory).
+    """
+    if method is not None and traj.engine != "bspline" and method == "optimal":
+        method = None
+    planner = Planner(robot, scene, margin=margin, method=method, criterion=criterion, window=window,
+                      limits=limits, **options)
+    return planner.avoid(traj, t_now=t_now, time_budget=time_budget)
+
+
+# -- helpers --------------------------------------------------------------------------------------------
+def _positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)) or value < 1:
+        raise InputError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _check_limits(limits: Limits | None, dof: int) -> Limits:
+    if limits is None:
+        return Limits()
+    if not isinstance(limits, Limits):
+        raise InputError(f"limits must be a splineopt.planner.Limits, got {type(limits).__name__}")
+    out = {}
+    for name in ("velocity", "acceleration"):
+        v = getattr(limits, name)
+        if v is None:
+            out[name] = None
+            continue
+        arr = as_float_array(f"limits.{name}", v, ndim=(0, 1))
+        arr = np.broadcast_to(arr, (dof,)).copy() if arr.ndim == 0 else arr
+        if arr.shape != (dof,):
+            raise ShapeError(f"limits.{name} must have shape ({dof},), got {arr.shape}")
+        if np.any(arr <= 0):
+            raise DomainError(f"limits.{name} must be positive, got {arr}")
+        out[name] = arr
+    return Limits(out["velocity"], out["acceleration"], bool(limits.position))
+
+
+def _merge(intervals: list[tuple[float, float]], tol: float) -> list[tuple[float, float]]:
+    out: list[list[float]] = []
+    for a, b in sorted(intervals):
+        if out and a <= out[-1][1] + tol:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return [(a, b) for a, b in out]
+
+
+def _hull(spans: list[tuple[float, float]]) -> tuple[float, float] | None:
+    spans = [s for s in spans if s is not None]
+    if not spans:
+        return None
+    return (min(s[0] for s in spans), max(s[1] for s in spans))
+
+
+def _displacements(orig: Trajectory, new: Trajectory, knots: list[int]) -> np.ndarray:
+    if not knots:
+        return np.zeros((0, orig.dof))
+    t = orig.times[knots]
+    return new(t) - orig(t)
+
