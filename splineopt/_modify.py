@@ -72,6 +72,9 @@ class ModificationRecord:
     displacements: np.ndarray  # (len(knots), dof) [rad]
     method: str
     changed_span: tuple[float, float]
+    criterion: str = "S"
+    window: int = 2
+    t_now: float | None = None
 
 
 # -- argument checks ------------------------------------------------------------------------------------
@@ -170,7 +173,7 @@ def modify(traj: Trajectory, i: Any, m: Any, *, method: str | None, criterion: s
         new, span = _patch(traj, knots, disp, t_now, kind="trig", order=m_order)
     disp.setflags(write=False)
     new.changed_span = span
-    new._history = (traj._history, ModificationRecord(tuple(knots), disp, method, span))
+    new._history = (traj._history, ModificationRecord(tuple(knots), disp, method, span, criterion, window, t_now))
     return new
 
 
