@@ -296,6 +296,7 @@ class _Sweep:
         Lp = self._pair_speed(s) if s is not None else np.zeros_like(lb)
         need_cover = lb < self.m + h * Lp
         d = lb.copy()
+        cert = lb.copy()
         known = np.ones(lb.shape, dtype=bool)
         ncol = lb.shape[1]
         order = np.argsort(lb, axis=None)
@@ -304,12 +305,16 @@ class _Sweep:
             e, p = divmod(flat, ncol)
             if lb[e, p] >= best and not need_cover[e, p]:
                 continue
-            dd, kn, _ = eng.exact(e, p)
+            dd, kn, res = eng.exact(e, p)
             d[e, p] = dd
             known[e, p] = kn
             if dd < best:
                 best = dd
-        return d, known, Lp, best
+            if dd >= self.m and kn:
+                cert[e, p] = eng.certified_lower(e, p, dd, res)
+            else:
+                cert[e, p] = dd
+        return d, known, Lp, best, cert
 
     def robot_within(self, q: np.ndarray) -> bool:
         return bool(np.all(q >= self.robot.lower) and np.all(q <= self.robot.upper))
@@ -356,7 +361,7 @@ class _Sweep:
             last = t >= b
             h = 0.0 if last else min(guess, b - t)
             s = self._speed(t, h) if h > 0 else None
-            d, known, Lp, best = self._evaluate(t, h, s)
+            d, known, Lp, best, cert = self._evaluate(t, h, s)
             self.samples += 1
             if best < self.min_clear:
                 self.min_clear, self.min_time = best, t
@@ -386,7 +391,8 @@ class _Sweep:
             # the step: shrink the proposal until it is covered by every pair
             step = h
             for _ in range(8):
-                gap = np.abs(np.where(known, d, 0.0) - m)
+                # clear pairs: certified distance above the margin; violating pairs: persistence
+                gap = np.where(d >= m, np.maximum(cert - m, 0.0), np.abs(np.where(known, d, 0.0) - m))
                 with np.errstate(divide="ignore", invalid="ignore"):
                     cover = np.where(Lp > 0, gap / Lp, math.inf)
                 tau = float(cover.min())

@@ -76,7 +76,11 @@ class ProximityEngine:
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
         self.robot, self.scene = robot, scene
-        self.request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        # unsigned first: FCL solves sphere / capsule / box pairs in closed form there, while its signed
+        # query always runs GJK/EPA (errors up to ~1e-4 m measured); the signed query is only made for a
+        # depth-known pair that the unsigned one finds in collision
+        self.request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
+        self.signed_request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
         pieces = []  # (obstacle index, fcl object, local centre, radius, depth_known)
         for i, o in enumerate(scene.obstacles):
             for k, obj in enumerate(o.objects):
@@ -96,6 +100,15 @@ class ProximityEngine:
         self.radius_sum = self.element_radius[:, None] + self.piece_radius[None, :]
         self.piece_speed = np.array([scene.obstacles[i].speed_bound for i in self.piece_obstacle])
         self._depth_rows = self.depth_known.tolist()
+        # closed-form pairs in FCL's unsigned query, and convex pairs (plane bound applies)
+        closed = {"Sphere", "Capsule"}
+        e_kind = [type(x.geometry).__name__ for x in robot.elements]
+        p_kind = [type(o.pieces[k]).__name__ for o in scene.obstacles for k in range(len(o.pieces))]
+        self._exact_rows = [[a in closed and b in closed for b in p_kind] for a in e_kind]
+        e_convex = [x.kind != "mesh" for x in robot.elements]
+        p_convex = [o.kind != "mesh" for o in scene.obstacles for _ in o.pieces]
+        self._convex_rows = [[a and b for b in p_convex] for a in e_convex]
+        self._piece_points = [(o._points[k], o._inflations[k]) for o in scene.obstacles for k in range(len(o.pieces))]
         self._robot_objects = robot._objects
         self._placed = [False] * self.n_elements
         self.queries = 0
@@ -130,14 +143,45 @@ class ProximityEngine:
         res = fcl.DistanceResult()
         d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.request, res)
         self.queries += 1
+        if d <= 0.0:
+            if not self._depth_rows[e][p]:
+                return 0.0, False, res
+            res = fcl.DistanceResult()
+            d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.signed_request, res)
+            self.queries += 1
         if not math.isfinite(d):
             raise CollisionBackendError(
                 f"FCL returned a non-finite distance ({d}) for link {self.robot.elements[e].link!r} and "
                 f"obstacle {self.scene.names[self.piece_obstacle[p]]!r}"
             )
-        if d <= 0.0 and not self._depth_rows[e][p]:
-            return 0.0, False, res
         return float(d), True, res
+
+    def certified_lower(self, e: int, p: int, d: float, res: Any) -> float:
+        """A guaranteed lower bound of the distance of a separated convex pair [m].
+
+        FCL's GJK stops at a tolerance and over-estimates distances (by up to ~1e-4 m measured in
+        python-fcl 0.7 for box/cylinder pairs).  A separating-plane bound is exact arithmetic: with
+        ``n`` the unit direction of FCL's witness points (obstacle to robot),
+        ``min_{x in robot} n.x - max_{y in obstacle} n.y`` bounds the distance below, evaluated on
+        bounding sets (vertices plus inflation) that contain the shapes.  Pairs FCL solves in closed form
+        (spheres and capsules) return ``d``; BVH pieces (non-convex) return ``d`` too (no plane bound exists).
+        """
+        if self._exact_rows[e][p] or not self._convex_rows[e][p] or d <= 0.0:
+            return d
+        pr, po = res.nearest_points
+        v = pr - po
+        nv = math.sqrt(v @ v)
+        if not nv > 0.0:
+            return 0.0
+        n = v / nv
+        M = self.robot.data.oMf[self.robot._element_frames[e]]
+        R, t = M.rotation, M.translation
+        elem = self.robot.elements[e]
+        lo = float((elem.points @ (R.T @ n)).min()) + float(n @ t) - elem.inflation
+        H = self.scene.obstacles[self.piece_obstacle[p]]._pose
+        pts, infl = self._piece_points[p]
+        hi = float((pts @ (H[:3, :3].T @ n)).max()) + float(n @ H[:3, 3]) + infl
+        return min(d, lo - hi)
 
     def proximity(self, e: int, p: int, d: float, known: bool, res: Any) -> Proximity:
         """Build the :class:`Proximity` of a pair from an :meth:`exact` answer (validating witnesses)."""
@@ -239,7 +283,8 @@ def clearance(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0, method: str
 
     A penetration with unknown depth (a BVH mesh) gives 0.0 (see the module docstring).  ``method``:
     ``"spheres"`` (default, bounding-sphere pruning), ``"loop"`` (every pair through FCL) or
-    ``"broadphase"`` (FCL's dynamic AABB tree of the scene, one tree query per robot element).
+    ``"broadphase"`` (FCL's dynamic AABB tree of the scene, one tree query per robot element; when a BVH
+    mesh is involved every penetration is reported as 0.0 there, since the tree does not say which pair).
     """
     sc = as_scene(scene)
     qv = robot.check_q(q)
@@ -259,17 +304,18 @@ def clearance(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0, method: str
 
 def _broadphase_min(eng: ProximityEngine) -> float:
     manager = eng.scene.manager
-    request = eng.request
-    any_unknown = not bool(np.all(eng.depth_known))
+    unsigned, signed = eng.request, eng.signed_request
+    all_known = bool(np.all(eng.depth_known))
 
     def callback(o1: Any, o2: Any, data: list) -> tuple[bool, float]:
-        res = fcl.DistanceResult()
-        d = fcl.distance(o1, o2, request, res)
+        # o2 is the robot element: the same argument order as the other methods
+        d = fcl.distance(o2, o1, unsigned, fcl.DistanceResult())
         eng.queries += 1
-        if not np.isfinite(d):
+        if d <= 0.0:
+            d = fcl.distance(o2, o1, signed, fcl.DistanceResult()) if all_known else 0.0
+            eng.queries += 1
+        if not math.isfinite(d):
             raise CollisionBackendError(f"FCL returned a non-finite distance ({d}) in the broadphase")
-        if any_unknown and d < 0:
-            d = 0.0
         if d < data[0]:
             data[0] = d
         return False, data[0]

@@ -198,7 +198,9 @@ def load_mesh(path: str | os.PathLike, what: str) -> trimesh.Trimesh:
         mesh = trimesh.load(str(p), force="mesh", process=False)
     except Exception as exc:
         raise ModelError(f"{what}: trimesh could not load the mesh file {p} ({exc})") from exc
-    return check_mesh(mesh, f"{what} ({p})")
+    mesh = check_mesh(mesh, f"{what} ({p})")  # before processing, which would drop NaN vertices silently
+    mesh.merge_vertices()
+    return mesh
 
 
 def capsule_points(radius: float, length: float) -> tuple[np.ndarray, float]:
@@ -481,7 +483,7 @@ class Robot:
         qp = self._pin_q(qv)
         pin.computeJointJacobians(model, data, qp)
         pin.updateFramePlacements(model, data)
-        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        J = np.asarray(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)).reshape(6, -1)
         M = data.oMf[fid]
         pw = M.act(p) if frame == "local" else p
         r = pw - M.translation
@@ -525,7 +527,7 @@ class Robot:
             j = model.joints[i]
             if j.nv == 0:
                 continue
-            J = pin.getJointJacobian(model, data, i, pin.LOCAL)[:, j.idx_v]
+            J = np.asarray(pin.getJointJacobian(model, data, i, pin.LOCAL)).reshape(6, -1)[:, j.idx_v]
             ang, lin = J[3:], J[:3]
             prism = bool(np.linalg.norm(ang) < 1e-12)
             axis = lin if prism else ang
