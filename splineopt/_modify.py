@@ -181,6 +181,8 @@ def correction(traj: Trajectory, i: Any, *, method: str, criterion: str, window:
                t_now: float | None) -> Correction:
     if traj.engine != "bspline":
         raise MethodError(f"correction() exists for engine 'bspline' only, this one is {traj.engine!r}")
+    if not isinstance(i, (numbers.Integral, np.integer)) or isinstance(i, bool):
+        raise InputError(f"i must be a knot index (one integer: correction() takes one knot index), got {i!r}")
     (k,) = _check_knots(traj, i)
     method = _check_method(traj, method)
     window, t_now = _check_common(traj, criterion, window, t_now)
@@ -416,7 +418,7 @@ def _patch_interior(traj: Trajectory, k: int, x: np.ndarray, t_now: float | None
 def _patch(traj: Trajectory, knots: list[int], disp: np.ndarray, t_now: float | None, *, kind: str,
            order: int = 3) -> tuple[Trajectory, tuple[float, float]]:
     n = traj.n_segments
-    if len(knots) == 1 and 1 <= knots[0] <= n - 1 and (t_now is None or traj.times[knots[0] - 1] >= t_now):
+    if len(knots) == 1 and 2 <= knots[0] <= n - 2 and (t_now is None or traj.times[knots[0] - 1] >= t_now):
         return _patch_interior(traj, knots[0], disp[0], t_now, kind, order)
     times = traj.times
     w = 3 if kind == "quintic" else order

@@ -22,8 +22,9 @@ from .trajectory import ENGINES, Trajectory, _Context
 
 __all__ = ["plan"]
 
-#: the fewest knots each engine accepts (one interval)
-MIN_KNOTS = 2
+#: the fewest knots each engine accepts: one interval, two for the B-spline (its corrections need an
+#: interior knot and the end rows d_{-1}, d_0, d_n, d_{n+1} to be distinct)
+MIN_KNOTS = {"cubic": 2, "trig3": 2, "trig4": 2, "bspline": 3}
 
 
 def plan(times: Any, positions: Any, *, engine: str = "bspline", v0: Any = None, vn: Any = None) -> Trajectory:
@@ -32,7 +33,8 @@ def plan(times: Any, positions: Any, *, engine: str = "bspline", v0: Any = None,
     Parameters
     ----------
     times : array_like, shape (n+1,)
-        Knot times [s], strictly increasing; every interval at least 1e-8 times the duration.
+        Knot times [s], strictly increasing; every interval at least 1e-8 times the duration; at least 2
+        knots (3 for ``"bspline"``).
     positions : array_like, shape (n+1,) or (n+1, dof)
         Joint positions at the knots [rad].
     engine : {"bspline", "cubic", "trig3", "trig4"}
@@ -59,7 +61,7 @@ def plan(times: Any, positions: Any, *, engine: str = "bspline", v0: Any = None,
     """
     if engine not in ENGINES:
         raise MethodError(f"engine must be one of {', '.join(map(repr, ENGINES))}; got {engine!r}")
-    t = check_times(times, min_knots=MIN_KNOTS, engine=engine)
+    t = check_times(times, min_knots=MIN_KNOTS[engine], engine=engine)
     q, _ = check_positions(positions, t.size)
     dof = q.shape[1]
     v0 = check_vector("v0", v0, dof)

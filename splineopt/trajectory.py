@@ -20,7 +20,7 @@ from . import _trig
 from ._pieces import poly_abs_bound, poly_eval
 from ._pvec import PObj, PVec
 from ._validation import as_float, as_float_array, check_nu
-from .errors import DomainError, MethodError
+from .errors import DomainError, MethodError, NonFiniteError
 
 __all__ = ["Trajectory", "ENGINES"]
 
@@ -209,7 +209,9 @@ class Trajectory:
         if isinstance(t, (float, int, np.floating, np.integer)) and not isinstance(t, bool):
             tl = self._ctx.tlist
             tf = float(t)
-            if not tl[0] <= tf <= tl[-1]:  # also rejects NaN
+            if not tl[0] <= tf <= tl[-1]:
+                if not math.isfinite(tf):
+                    raise NonFiniteError(f"t must be finite, got {tf}")
                 raise DomainError(self._range_message(tf, tf))
             k = bisect_right(tl, tf) - 1
             if k >= len(tl) - 1:

@@ -38,8 +38,8 @@ PLAN_CASES = [
     ("inf in v0", dict(v0=[INF, 0.0]), so.NonFiniteError, r"v0 must be finite"),
     ("nan in vn", dict(vn=[NAN, 0.0]), so.NonFiniteError, r"vn must be finite"),
     ("inf in vn", dict(vn=[0.0, -INF]), so.NonFiniteError, r"vn must be finite"),
-    ("one knot", dict(times=[0.0], positions=[[1.0, 2.0]]), so.KnotError, r"at least 2 knots"),
-    ("no knot", dict(times=[], positions=np.zeros((0, 2))), so.KnotError, r"at least 2 knots"),
+    ("one knot", dict(times=[0.0], positions=[[1.0, 2.0]]), so.KnotError, r"at least [23] knots"),
+    ("no knot", dict(times=[], positions=np.zeros((0, 2))), so.KnotError, r"at least [23] knots"),
     ("2-D times", dict(times=T.reshape(2, 4)), so.ShapeError, r"times must be 1-D.*\(2, 4\)"),
     ("positions rows", dict(positions=Q[:-1]), so.ShapeError,
      r"times has shape \(8,\).*positions has shape \(7, 2\)"),
@@ -224,7 +224,10 @@ def test_correction_bad_input(case_id, kwargs, exc, match):
 # -- the smallest trajectories each engine accepts can be modified ---------------------------------------
 @pytest.mark.parametrize("engine", so.ENGINES)
 def test_minimum_knot_trajectory_can_be_modified(engine):
-    traj = so.plan([0.0, 1.5], [[1.0], [2.0]], engine=engine)
-    for i in (0, 1):
+    from splineopt.planning import MIN_KNOTS
+
+    k = MIN_KNOTS[engine]
+    traj = so.plan(np.linspace(0.0, 1.5, k), np.arange(1.0, k + 1.0)[:, None], engine=engine)
+    for i in range(k):
         new = traj.modify(i, [0.5])
         assert abs(new(float(traj.times[i]))[0] - (traj(float(traj.times[i]))[0] + 0.5)) <= 1e-12
