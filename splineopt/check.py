@@ -29,8 +29,9 @@ union of the covered steps is the whole ``t_span`` and no sample violates the ma
 comes closer than ``margin`` to any obstacle anywhere in ``t_span``, not only at the samples.
 
 When the coverage step falls below ``time_tol`` (the trajectory grazes the margin or is inside a conflict)
-the sweep advances by ``time_tol`` without proof; such stretches outside conflicts are listed in
-``CheckReport.uncovered`` and make the report not certified.  A violating pair stays in violation for at
+the sweep advances by ``time_tol`` without proof for the pairs that are clear; such stretches are listed in
+``CheckReport.uncovered`` and make the report not certified.  In every case each time at which the
+clearance is below the margin lies in a conflict or in an uncovered stretch.  A violating pair stays in violation for at
 least ``(margin - d) / L_eo``, which sets the step inside a conflict.  Conflict ends are refined by
 bisection to ``time_tol`` (the reported interval encloses the sampled violations).  A pair in collision with
 unknown depth (a BVH mesh, see :mod:`splineopt.proximity`) always counts as a violation.
@@ -103,7 +104,8 @@ class CheckReport:
     conflicts : tuple of Conflict
         Sorted by ``t_start``.
     uncovered : tuple of (float, float)
-        Stretches outside conflicts that the certification could not cover (steps below ``time_tol``).
+        Stretches [s] the certification could not cover (steps below ``time_tol``); with the conflicts they
+        hold every time at which the clearance is below the margin.
     samples : int
         Samples of the forward sweep.
     evaluations : int
@@ -262,6 +264,7 @@ class _Sweep:
         self.elink = robot.element_link
         self.pobs = eng.piece_obstacle
         self.conflicts: list[Conflict] = []
+        self._last_of: dict[tuple[int, int], Conflict] = {}
         self.uncovered: list[tuple[float, float]] = []
         self.outside: list[float] = []
         self.samples = self.evaluations = 0
@@ -402,10 +405,12 @@ class _Sweep:
                 if step < tol:
                     break
                 Lp = self._pair_speed(self._speed(t, step))
-            proved = step >= tol
-            if not proved:
+            if step < tol:
                 step = min(tol, b - t)
-                if not viol:
+                # the floored step is unproved for the pairs that are clear at t (a violating pair is
+                # inside its conflict anyway): list it so that conflicts + uncovered hold every violation
+                clear = (d >= m) & known
+                if clear.any() and float(cover[clear].min()) < step:
                     self._add_uncovered(t, t + step)
             t_prev, t = t, min(t + step, b)
             guess = max(2.0 * step, tol)
@@ -424,8 +429,19 @@ class _Sweep:
     def _close(self, key: tuple[int, int], c: _Open, t_end: float) -> None:
         link = self.robot.collision_links[key[0]]
         obstacle = self.scene.names[key[1]]
-        knots = np.asarray(self.traj.knots_affecting(c.t_start, t_end), dtype=int)
-        self.conflicts.append(Conflict(c.t_start, t_end, link, obstacle, c.min_d, knots, c.known, c.t_min))
+        prev = self._last_of.get(key)
+        if prev is not None and c.t_start - prev.t_end <= self.tol:  # merge with the pair's previous one
+            self.conflicts.remove(prev)
+            lo = prev.t_start
+            if prev.min_distance < c.min_d:
+                c.min_d, c.t_min = prev.min_distance, prev.t_min
+            c.known = c.known and prev.depth_known
+        else:
+            lo = c.t_start
+        knots = np.asarray(self.traj.knots_affecting(lo, t_end), dtype=int)
+        conflict = Conflict(lo, t_end, link, obstacle, c.min_d, knots, c.known, c.t_min)
+        self.conflicts.append(conflict)
+        self._last_of[key] = conflict
 
     def _add_uncovered(self, lo: float, hi: float) -> None:
         if self.uncovered and abs(self.uncovered[-1][1] - lo) <= 1e-12 * max(1.0, abs(lo)):

@@ -1,0 +1,197 @@
+"""Tests of splineopt.check: certification soundness, tunnelling, moving obstacles, conflicts, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _traj_double import CubicTraj
+
+import splineopt.models as models
+from splineopt.check import check
+from splineopt.errors import DomainError, InputError, ShapeError
+from splineopt.obstacles import Obstacle, Scene
+from splineopt.proximity import engine_for
+
+RNG_SEED = 483
+
+
+def at(xyz):
+    H = np.eye(4)
+    H[:3, 3] = xyz
+    return H
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return models.robot("planar4")
+
+
+def planar_scene(rng, n=3):
+    obs = []
+    for i in range(n):
+        r = rng.uniform(0.4, 1.3)
+        phi = rng.uniform(-np.pi, np.pi)
+        xyz = [r * np.cos(phi), r * np.sin(phi), 0.0]
+        if i % 2:
+            obs.append(Obstacle.sphere(rng.uniform(0.03, 0.12), pose=at(xyz), name=f"s{i}"))
+        else:
+            obs.append(Obstacle.box(rng.uniform(0.03, 0.2, 3), pose=at(xyz), name=f"b{i}"))
+    return Scene(obs)
+
+
+def random_traj(rng, robot, n_knots=6, duration=2.0):
+    times = np.sort(np.concatenate([[0.0, duration], rng.uniform(0.1, duration - 0.1, n_knots - 2)]))
+    base = rng.uniform(robot.lower * 0.5, robot.upper * 0.5)
+    return CubicTraj(times, base + rng.uniform(-0.6, 0.6, (n_knots, robot.dof)))
+
+
+def dense_clearance(traj, robot, scene, ts):
+    """Brute force: every (element, piece) pair through FCL at every time (limits not enforced)."""
+    eng = engine_for(robot, scene)
+    out = []
+    for t in ts:
+        eng.set_state(np.asarray(traj(t), float), t)
+        out.append(min(eng.exact(e, p)[0] for e in range(eng.n_elements) for p in range(eng.n_pieces)))
+    return np.array(out)
+
+
+def test_double_speed_bound_is_a_bound():
+    rng = np.random.default_rng(RNG_SEED)
+    tr = random_traj(rng, models.robot("planar4"))
+    for _ in range(20):
+        a, b = np.sort(rng.uniform(0, 2, 2))
+        ts = np.linspace(a, b, 400)
+        assert np.all(np.abs(tr(ts, 1)).max(axis=0) <= tr.speed_bound(a, b) + 1e-12)
+
+
+def test_certification_is_sound_on_random_trajectories(planar):
+    rng = np.random.default_rng(RNG_SEED)
+    n_cert = n_conf = 0
+    for _ in range(12):
+        tr = random_traj(rng, planar)
+        scene = planar_scene(rng)
+        margin = float(rng.uniform(0.0, 0.05))
+        rep = check(tr, planar, scene, margin=margin, time_tol=1e-3)
+        ts = np.linspace(0, 2, 10 * rep.samples)
+        d = dense_clearance(tr, planar, scene, ts)
+        if rep.certified:
+            n_cert += 1
+            assert d.min() >= margin - 1e-9
+            assert rep.min_clearance >= margin and not rep.conflicts and not rep.uncovered
+        else:
+            n_conf += bool(rep.conflicts)
+            # every dense violation lies inside a reported conflict or an uncovered stretch
+            bad = ts[d < margin - 1e-9]
+            spans = [(c.t_start, c.t_end) for c in rep.conflicts] + list(rep.uncovered)
+            for t in bad:
+                assert any(lo - 1e-9 <= t <= hi + 1e-9 for lo, hi in spans), t
+            for c in rep.conflicts:
+                assert c.min_distance < margin or not c.depth_known
+                np.testing.assert_array_equal(c.knots, tr.knots_affecting(c.t_start, c.t_end))
+    assert n_cert >= 2 and n_conf >= 2  # both outcomes exercised
+
+
+def test_certified_span_with_moving_robot_and_far_obstacle(planar):
+    tr = CubicTraj([0, 1, 2], [[0, 0, 0, 0], [1, 0.5, -0.5, 0.2], [0, 0, 0, 0]])
+    rep = check(tr, planar, Scene([Obstacle.sphere(0.2, pose=at([3.0, 0, 0]))]), margin=0.5)
+    assert rep.certified and rep.reason is None
+    assert rep.min_clearance >= 0.5 and rep.samples >= 2 and rep.queries >= 1
+
+
+def test_tunnelling_thin_obstacle_is_caught(planar):
+    # the arm sweeps joint 1 by 2 rad in 1 s; a 2 mm plate stands in its way at 1.1 rad
+    tr = CubicTraj([0, 1], [[0, 0, 0, 0], [2.0, 0, 0, 0]], bc_type="clamped")
+    c, s = np.cos(1.1), np.sin(1.1)
+    plate = Obstacle.box([0.3, 0.002, 0.3], pose=np.array(
+        [[c, -s, 0, 1.2 * c], [s, c, 0, 1.2 * s], [0, 0, 1, 0], [0, 0, 0, 1.0]]))
+    scene = Scene([plate])
+    coarse = np.linspace(0, 1, 11)
+    assert dense_clearance(tr, planar, scene, coarse).min() > 0  # naive sampling misses it
+    rep = check(tr, planar, scene, margin=0.0)
+    assert not rep.certified and rep.conflicts
+    t_hit = [c for c in rep.conflicts if c.obstacle == "box"]
+    # the joint-1 angle q1(t) = 2 (3 t^2 - 2 t^3) reaches 1.1 rad at the root t_x below
+    roots = np.roots([-4.0, 6.0, 0.0, -1.1])
+    t_x = float(next(r.real for r in roots if abs(r.imag) < 1e-12 and 0 < r.real < 1))
+    assert any(c.t_start <= t_x <= c.t_end for c in t_hit)
+
+
+def test_moving_obstacle_conflict_at_right_time(planar):
+    # the arm is still along x (tip at 1.5 m); a sphere (r = 0.1) comes down y at x = 1.0 with 1 m/s
+    tr = CubicTraj([0, 1, 2], np.zeros((3, 4)))
+    v = 1.0
+
+    def pose(t):
+        return at([1.0, 1.0 - v * t, 0.0])
+
+    scene = Scene([Obstacle.sphere(0.1, pose=pose, max_speed=v)])
+    rep = check(tr, planar, scene, margin=0.05, time_tol=1e-4)
+    # the links are 0.06 m thick boxes (half width 0.03): distance = |1 - t| - 0.03 - 0.1 < 0.05
+    t_in, t_out = 1.0 - 0.18, 1.0 + 0.18
+    assert rep.conflicts
+    lo = min(c.t_start for c in rep.conflicts)
+    hi = max(c.t_end for c in rep.conflicts)
+    assert t_in - 1e-4 - 1e-9 <= lo <= t_in + 1e-9
+    assert t_out - 1e-9 <= hi <= t_out + 1e-4 + 1e-9
+
+
+def test_already_in_collision_at_first_sample(planar):
+    tr = CubicTraj([0, 1], np.zeros((2, 4)))
+    rep = check(tr, planar, Scene([Obstacle.sphere(0.1, pose=at([0.5, 0.0, 0.0]))]))
+    assert not rep.certified
+    by_link = {c.link: c for c in rep.conflicts}
+    for c in by_link.values():
+        assert c.t_start == 0.0 and c.t_end == 1.0 and c.depth_known
+    # the sphere centre lies on link2's axis (half width 0.03): depth 0.13; 0.05 m beyond link1's end
+    assert by_link["link2"].min_distance == pytest.approx(-0.13, abs=1e-5)
+    assert by_link["link1"].min_distance == pytest.approx(-0.05, abs=1e-5)
+
+
+def test_depth_unknown_pair_is_a_conflict_whatever_the_margin(planar):
+    tr = CubicTraj([0, 1], np.zeros((2, 4)))
+    torus = models.obstacle("torus", pose=at([0.8, 0.3, 0.0]), decompose="none")
+    rep = check(tr, planar, Scene([torus]), margin=0.0)
+    assert rep.conflicts and not rep.conflicts[0].depth_known and rep.conflicts[0].min_distance == 0.0
+
+
+def test_backend_failure_is_reported_not_raised(planar, monkeypatch):
+    import fcl
+
+    monkeypatch.setattr(fcl, "distance", lambda *a: float("nan"))
+    tr = CubicTraj([0, 1], np.zeros((2, 4)))
+    rep = check(tr, planar, Scene([Obstacle.sphere(0.1, pose=at([0.3, 0.3, 0]))]))
+    assert not rep.certified and "collision backend failure" in rep.reason
+
+
+def test_bad_input(planar):
+    tr = CubicTraj([0, 1], np.zeros((2, 4)))
+    scene = Scene([Obstacle.sphere(0.1, pose=at([3, 0, 0]))])
+    with pytest.raises(DomainError, match="margin"):
+        check(tr, planar, scene, margin=-1)
+    with pytest.raises(DomainError, match="t_span"):
+        check(tr, planar, scene, t_span=(0.5, 2.0))
+    with pytest.raises(ShapeError, match="dof"):
+        check(CubicTraj([0, 1], np.zeros((2, 3))), planar, scene)
+    with pytest.raises(InputError, match="protocol"):
+        check(lambda t: np.zeros(4), planar, scene)
+
+
+def test_with_real_trajectories(planar):
+    splineopt = pytest.importorskip("splineopt")
+    if not hasattr(splineopt, "plan"):
+        pytest.skip("splineopt.plan is not available yet")
+    rng = np.random.default_rng(RNG_SEED)
+    for engine in ("bspline", "cubic"):
+        for _ in range(3):
+            times = np.linspace(0, 2, 6)
+            tr = splineopt.plan(times, rng.uniform(planar.lower * 0.7, planar.upper * 0.7, (6, 4)), engine=engine)
+            scene = planar_scene(rng)
+            rep = check(tr, planar, scene, margin=0.02)
+            ts = np.linspace(0, 2, 10 * rep.samples)
+            d = dense_clearance(tr, planar, scene, ts)
+            if rep.certified:
+                assert d.min() >= 0.02 - 1e-9
+            else:
+                spans = [(c.t_start, c.t_end) for c in rep.conflicts] + list(rep.uncovered)
+                for t in ts[d < 0.02 - 1e-9]:
+                    assert any(lo - 1e-9 <= t <= hi + 1e-9 for lo, hi in spans)
