@@ -291,26 +291,34 @@ class Trajectory:
         Exact (the true maximum) on cubic pieces for nu = 1, a safe over-estimate on trigonometric and
         quintic pieces.  Units [rad/s] for nu = 1.  Cost O(number of segments in the interval).
         """
-        a = max(float(t_start), float(self.times[0]))
-        b = min(float(t_end), float(self.times[-1]))
+        tl = self._ctx.tlist
+        a = max(float(t_start), tl[0])
+        b = min(float(t_end), tl[-1])
         if b < a:
             a, b = b, a
-        ka, kb = self.segment_of(a), self.segment_of(b)
-        segs = np.arange(ka, kb + 1)
-        tl = self.times[segs]
-        ua = np.maximum(a - tl, 0.0)
-        ub = np.minimum(b, self.times[segs + 1]) - tl
-        coef = self._coef.rows(ka, kb + 1)
-        if self._m:
-            bound = _trig.abs_bound(self._m, coef, nu) * (self._scale**nu)
-            bound = bound.reshape(segs.size, self.dof)
+        last = len(tl) - 2
+        ka = min(bisect_right(tl, a) - 1, last)
+        kb = min(bisect_right(tl, b) - 1, last)
+        patches = self._patches
+        if patches is not None and patches.count:
+            found = [(k, patches.get(k)) for k in range(ka, kb + 1)]
+            found = [(k, p) for k, p in found if p is not None]
         else:
-            bound = poly_abs_bound(coef, ua, ub, nu)
-        if self._patches is not None and self._patches.count:
-            for j, k in enumerate(segs):
-                patch = self._patches.get(int(k))
-                if patch is not None:
-                    bound[j] = patch.bound(self.times[k], self.times[k + 1], nu)
+            found = []
+        if self._m:
+            coef = self._coef.rows(ka, kb + 1)
+            bound = _trig.abs_bound(self._m, coef, nu) * (self._scale**nu)
+            bound = bound.reshape(kb + 1 - ka, self.dof)
+        elif nu == 1 and ka == kb and not found:
+            return _cubic_speed_bound(self._coef.row(ka), a - tl[ka], b - tl[ka])
+        else:
+            segs = np.arange(ka, kb + 1)
+            tls = self.times[segs]
+            ua = np.maximum(a - tls, 0.0)
+            ub = np.minimum(b, self.times[segs + 1]) - tls
+            bound = poly_abs_bound(self._coef.rows(ka, kb + 1), ua, ub, nu)
+        for k, patch in found:
+            bound[k - ka] = patch.bound(tl[k], tl[k + 1], nu)
         return bound.max(axis=0)
 
     def reach(self, method: str | None = None, window: int = 2) -> int:
@@ -371,6 +379,22 @@ class Trajectory:
         cached per knot.
         """
         return _modify_impl().correction(self, i, method=method, criterion=criterion, window=window, t_now=t_now)
+
+
+def _cubic_speed_bound(row: np.ndarray, ua: float, ub: float) -> np.ndarray:
+    """max |y'(u)| over [ua, ub] for one cubic piece ``row`` (4, dof): ends and the vertex of y'."""
+    c1, c2, c3 = row[1], row[2], row[3]
+    va = np.abs(c1 + ua * (2.0 * c2 + 3.0 * ua * c3))
+    vb = np.abs(c1 + ub * (2.0 * c2 + 3.0 * ub * c3))
+    out = np.maximum(va, vb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = -c2 / (3.0 * c3)
+    inside = (uv > ua) & (uv < ub)
+    if inside.any():
+        uvi = uv[inside]
+        vv = np.abs(c1[inside] + uvi * (2.0 * c2[inside] + 3.0 * uvi * c3[inside]))
+        out[inside] = np.maximum(out[inside], vv)
+    return out
 
 
 def _modify_impl():
