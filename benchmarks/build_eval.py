@@ -24,8 +24,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 import warnings
@@ -50,6 +52,27 @@ TARGET_END_START = 1.3
 TARGET_BATCH_S = 0.5  # for 1e6 points
 
 
+#: the clock of every timing: wall time by default, process CPU time with --clock cpu (on a shared, loaded
+#: machine the CPU time shows what the code costs without the waits for other processes)
+CLOCK = time.perf_counter
+
+
+def environment() -> dict:
+    """Versions, commit and load, stored with the results."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                                check=False, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "splineopt"],
+                               cwd=root, capture_output=True, text=True, check=False,
+                               timeout=10).stdout.strip()
+    except OSError:
+        commit, dirty = "", ""
+    return {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+            "machine": platform.machine(), "cpus": os.cpu_count(), "loadavg": os.getloadavg(),
+            "commit": commit, "splineopt_dirty": bool(dirty), "clock": CLOCK.__name__}
+
+
 def problem(n: int) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(SEED + n)
     t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.8, 1.2, n - 1))])
@@ -62,9 +85,9 @@ def median_time(fn, *, budget: float = 0.3, min_repeats: int = 3, max_repeats: i
     times = []
     start = time.perf_counter()
     while len(times) < max_repeats and (len(times) < min_repeats or time.perf_counter() - start < budget):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(CLOCK() - t0)
     return statistics.median(times)
 
 
@@ -74,10 +97,10 @@ def per_call(fn, x: float, *, inner: int = 200, outer: int = 60) -> float:
         fn(x)
     samples = []
     for _ in range(outer):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         for _ in range(inner):
             fn(x)
-        samples.append((time.perf_counter() - t0) / inner)
+        samples.append((CLOCK() - t0) / inner)
     return statistics.median(samples)
 
 
@@ -161,7 +184,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="n up to 1e4 and 2e5-point batches")
     ap.add_argument("--json", type=Path, default=Path(__file__).parent / "results" / "build_eval.json")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="time with the wall clock (default) or the process CPU time")
     args = ap.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
+    env_start = environment()
+    dirty = " (splineopt modified)" if env_start["splineopt_dirty"] else ""
+    print(f"clock: {args.clock}; load average at start {env_start['loadavg'][0]:.2f} on {env_start['cpus']} "
+          f"CPUs; commit {env_start['commit'][:10]}{dirty}")
     sizes, batch = (QUICK_SIZES, QUICK_BATCH) if args.quick else (SIZES, BATCH)
     rows = []
     t0 = time.perf_counter()
@@ -177,9 +208,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {'PASS' if tg['pass'] else 'MISS'}  {tg['target']}: {tg['value']:.3g} {tg['unit']} "
               f"(limit {tg['limit']:g})")
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    info = {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
-            "machine": platform.machine(), "processor": platform.processor(), "quick": args.quick,
-            "seconds": time.perf_counter() - t0, "dof": DOF}
+    env_end = environment()
+    print(f"load average at the end {env_end['loadavg'][0]:.2f}")
+    info = {**env_start, "loadavg_end": env_end["loadavg"], "quick": args.quick,
+            "seconds": time.perf_counter() - t0, "dof": DOF, "batch_points": batch}
     args.json.write_text(json.dumps({"info": info, "rows": rows, "targets": targets}, indent=1),
                          encoding="utf-8")
     print(f"\nwrote {args.json}")

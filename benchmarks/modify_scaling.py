@@ -28,8 +28,10 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 import warnings
@@ -72,6 +74,27 @@ METHODS = (
 LOCAL = [m[0] for m in METHODS if m[2] != "recompute"]
 
 
+#: the clock of every timing: wall time by default, process CPU time with --clock cpu (on a shared, loaded
+#: machine the CPU time shows what the code costs without the waits for other processes)
+CLOCK = time.perf_counter
+
+
+def environment() -> dict:
+    """Versions, commit and load, stored with the results."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                                check=False, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "splineopt"],
+                               cwd=root, capture_output=True, text=True, check=False,
+                               timeout=10).stdout.strip()
+    except OSError:
+        commit, dirty = "", ""
+    return {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+            "machine": platform.machine(), "cpus": os.cpu_count(), "loadavg": os.getloadavg(),
+            "commit": commit, "splineopt_dirty": bool(dirty), "clock": CLOCK.__name__}
+
+
 def problem(n: int, uniform: bool) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(SEED)
     h = np.ones(n - 1) if uniform else rng.uniform(0.8, 1.2, n - 1)
@@ -80,23 +103,23 @@ def problem(n: int, uniform: bool) -> tuple[np.ndarray, np.ndarray]:
     return t, q
 
 
-def per_call(fn, *, inner: int = 50, outer: int = 40) -> float:
+def per_call(fn, *, inner: int = 50, outer: int = 200) -> float:
     """Median over ``outer`` loops of the mean time [s] of one fn() in a loop of ``inner`` calls."""
     for _ in range(inner):
         fn()
     samples = []
     for _ in range(outer):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         for _ in range(inner):
             fn()
-        samples.append((time.perf_counter() - t0) / inner)
+        samples.append((CLOCK() - t0) / inner)
     return statistics.median(samples)
 
 
 def once(fn) -> float:
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     fn()
-    return time.perf_counter() - t0
+    return CLOCK() - t0
 
 
 def median_time(fn, *, budget: float, min_repeats: int = 3) -> float:
@@ -202,7 +225,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="n up to 1e4 only")
     ap.add_argument("--json", type=Path, default=Path(__file__).parent / "results" / "modify_scaling.json")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="time with the wall clock (default) or the process CPU time")
     args = ap.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
+    env_start = environment()
+    dirty = " (splineopt modified)" if env_start["splineopt_dirty"] else ""
+    print(f"clock: {args.clock}; load average at start {env_start['loadavg'][0]:.2f} on {env_start['cpus']} "
+          f"CPUs; commit {env_start['commit'][:10]}{dirty}")
     sizes = QUICK_SIZES if args.quick else SIZES
     t0 = time.perf_counter()
     results = []
@@ -233,9 +264,10 @@ def main(argv: list[str] | None = None) -> int:
     for tg in targets:
         print(f"  {'PASS' if tg['pass'] else 'MISS'}  {tg['target']}: {tg['value']:.3g}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    info = {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
-            "machine": platform.machine(), "quick": args.quick, "seconds": time.perf_counter() - t0,
-            "dof": DOF}
+    env_end = environment()
+    print(f"load average at the end {env_end['loadavg'][0]:.2f}")
+    info = {**env_start, "loadavg_end": env_end["loadavg"], "quick": args.quick,
+            "seconds": time.perf_counter() - t0, "dof": DOF}
     args.json.write_text(json.dumps({"info": info, "results": results, "ratios": rat, "targets": targets},
                                     indent=1), encoding="utf-8")
     print(f"\nwrote {args.json}")
