@@ -54,7 +54,7 @@ def capsule_mesh(a, b, r):
     a, b = np.asarray(a, float), np.asarray(b, float)
     axis = b - a
     length = float(np.linalg.norm(axis))
-    m = trimesh.creation.capsule(height=length, radius=r, count=[10, 10])
+    m = trimesh.creation.capsule(height=length, radius=r, count=[8, 6])
     z = axis / length
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     x = np.cross(helper, z)

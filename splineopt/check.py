@@ -22,8 +22,10 @@ For collision element ``e`` (on link ``l``) and obstacle piece ``o`` every point
 ``v_o = max_speed + max_angular_speed * radius`` the obstacle's declared bound.  Distances are 1-Lipschitz in
 the relative displacement, so a sample at ``t`` with distance ``d >= margin`` proves the distance stays
 ``>= margin`` on ``[t, t + (d - margin) / L_eo]``.  :func:`check` sweeps forward: at each sample it proposes a
-step, takes the speed bound over it, and shrinks the step to the smallest such coverage over all pairs
-(the bound over the shorter interval is no larger, so the shrunk step is covered).  Pairs whose
+step ``h`` (1.5 times the previous one), takes the speed bound over ``[t, t + h]`` and shrinks the step to
+the smallest such coverage over all pairs (a bound over ``[t, t + h]`` holds on any part of it).  Outside
+conflicts it first tries a centred sample at ``t + g`` with the bound over ``[t, t + 2 g]``: a sample covers
+both sides, so when it covers ``g`` the frontier moves by ``2 g`` for one evaluation.  Pairs whose
 bounding-sphere distance already covers the proposed step need no FCL query.  ``certified=True`` means the
 union of the covered steps is the whole ``t_span`` and no sample violates the margin: no point of the robot
 comes closer than ``margin`` to any obstacle anywhere in ``t_span``, not only at the samples.
@@ -263,6 +265,8 @@ class _Sweep:
         self.V = eng.piece_speed
         self.elink = robot.element_link
         self.pobs = eng.piece_obstacle
+        self.elink_list = [int(x) for x in robot.element_link]
+        self.pobs_list = [int(x) for x in eng.piece_obstacle]
         self.conflicts: list[Conflict] = []
         self._last_of: dict[tuple[int, int], Conflict] = {}
         self.uncovered: list[tuple[float, float]] = []
@@ -288,52 +292,70 @@ class _Sweep:
     def _pair_speed(self, s: np.ndarray) -> np.ndarray:
         return (self.R @ s)[:, None] + self.V[None, :]
 
-    def _evaluate(self, t: float, h: float, s: np.ndarray | None):
-        """Distances at t: exact where a pair could matter for a step h, else the sphere lower bound."""
+    def _sample(self, t: float, h: float, s: np.ndarray | None):
+        """Evaluate the sample at ``t`` for a proposed step ``h`` with speed bound ``s``.
+
+        Pairs are visited in the order of their bounding-sphere bound.  A pair gets an FCL query when its
+        sphere bound could be the smallest distance at ``t`` or could cover less than the current step; a
+        clear pair then gets its certified (separating-plane) distance when that could limit the step.
+        Returns ``(best, violations, step, unproved)``: the exact clearance at ``t``; ``{(link, obstacle):
+        (min distance, depth_known)}``; the covered step; and whether some clear pair covers less than
+        ``tol`` (so a floored step would be unproved for it).
+        """
         eng = self.eng
+        m, tol = self.m, self.tol
         q = self._q(t)
         self.evaluations += 1
-        if len(self.outside) < 100 and not self.robot_within(q):
+        if len(self.outside) < 100 and bool(((q < self.robot.lower) | (q > self.robot.upper)).any()):
             self.outside.append(t)
         lb = eng.set_state(q, t)
-        Lp = self._pair_speed(s) if s is not None else np.zeros_like(lb)
-        need_cover = lb < self.m + h * Lp
-        d = lb.copy()
-        cert = lb.copy()
-        known = np.ones(lb.shape, dtype=bool)
-        ncol = lb.shape[1]
-        order = np.argsort(lb, axis=None)
+        npc = lb.shape[1]
+        lbl = lb.ravel().tolist()
+        if s is not None:
+            Ll = ((self.R @ s)[:, None] + self.V[None, :]).ravel().tolist()
+        else:
+            Ll = [0.0] * len(lbl)
+        order = sorted(range(len(lbl)), key=lbl.__getitem__)
+        tau = h
         best = math.inf
-        for flat in order.tolist():
-            e, p = divmod(flat, ncol)
-            if lb[e, p] >= best and not need_cover[e, p]:
+        viol: dict[tuple[int, int], tuple[float, bool]] = {}
+        unproved = False
+        covers: dict[int, float] = {}
+        bad: set[int] = set()
+        elink, pobs = self.elink_list, self.pobs_list
+        for k in order:
+            low = lbl[k]
+            L = Ll[k]
+            if low >= best and low - m >= tau * L:
                 continue
-            dd, kn, res = eng.exact(e, p)
-            d[e, p] = dd
-            known[e, p] = kn
-            if dd < best:
-                best = dd
-            if dd >= self.m and kn:
-                cert[e, p] = eng.certified_lower(e, p, dd, res)
-            else:
-                cert[e, p] = dd
-        return d, known, Lp, best, cert
-
-    def robot_within(self, q: np.ndarray) -> bool:
-        return bool(np.all(q >= self.robot.lower) and np.all(q <= self.robot.upper))
-
-    def _violations(self, d: np.ndarray, known: np.ndarray) -> dict[tuple[int, int], tuple[float, bool]]:
-        bad = (d < self.m) | ~known
-        out: dict[tuple[int, int], tuple[float, bool]] = {}
-        for e, p in zip(*np.nonzero(bad)):
-            key = (int(self.elink[e]), int(self.pobs[p]))
-            dd, kn = float(d[e, p]), bool(known[e, p])
-            if key in out:
-                d0, k0 = out[key]
-                out[key] = (min(d0, dd), k0 and kn)
-            else:
-                out[key] = (dd, kn)
-        return out
+            e, p = divmod(k, npc)
+            d, known, res = eng.exact(e, p)
+            if d < best:
+                best = d
+            if d < m or not known:
+                bad.add(k)
+                key = (elink[e], pobs[p])
+                old = viol.get(key)
+                viol[key] = (d, known) if old is None else (min(old[0], d), old[1] and known)
+                if L > 0.0:  # the violation persists at least this long
+                    tau = min(tau, (m - (d if known else 0.0)) / L)
+                continue
+            if L > 0.0 and low - m < tau * L:  # the sphere bound does not cover the step: certify
+                cover = max(eng.certified_lower(e, p, d, res) - m, 0.0) / L
+                covers[k] = cover
+                if cover < tau:
+                    tau = cover
+        if tau < tol:  # would a floored step be unproved for a clear pair?
+            for k in range(len(lbl)):
+                if k in bad:
+                    continue
+                cover = covers.get(k)
+                if cover is None:
+                    cover = (lbl[k] - m) / Ll[k] if Ll[k] > 0.0 else math.inf
+                if cover < tol:
+                    unproved = True
+                    break
+        return best, viol, tau, unproved
 
     def _pair_violates(self, key: tuple[int, int], t: float) -> tuple[bool, float, bool]:
         """Whether link/obstacle ``key`` violates the margin at ``t`` (bisection predicate)."""
@@ -355,20 +377,47 @@ class _Sweep:
 
     # --------------------------------------------------------------------------------------------
     def run(self, a: float, b: float, max_samples: int) -> None:
-        tol, m = self.tol, self.m
+        tol = self.tol
         open_: dict[tuple[int, int], _Open] = {}
         t, t_prev = a, a
         guess = (b - a) / 8.0
+        island: tuple[float, float, float] | None = None  # (lo, hi, centre): proved clear, ahead of t
         while True:
             self.t = t
+            if t >= b and not open_ and self.samples > 0:
+                return  # covered up to b (a stretch that was not is listed in uncovered)
             last = t >= b
+            if island is not None and island[0] <= t:
+                t_prev, t = island[2], max(t, island[1])
+                island = None
+                continue
+            if island is None and not open_ and not last and self.samples < max_samples:
+                # centred sample: at t + g with the speed bound over [t, t + 2 g]; a sample covers both
+                # sides, so if it covers g the frontier moves by 2 g for one evaluation.  If it covers less
+                # but is clear, its covered stretch is kept as an island that the forward sweep jumps over;
+                # a violation there is discarded and found again by the forward sweep.
+                g = min(guess, 0.5 * (b - t))
+                if g > tol:
+                    tc = t + g
+                    best, viol, tau, _ = self._sample(tc, g, self._speed(t, 2.0 * g))
+                    self.samples += 1
+                    if best < self.min_clear:
+                        self.min_clear, self.min_time = best, tc
+                    if not viol and tau >= g:
+                        t_prev, t = tc, min(t + 2.0 * g, b)
+                        guess = 1.5 * g
+                        continue
+                    if not viol and tau > tol:
+                        island = (tc - tau, min(tc + tau, b), tc)
+                    guess = max(tau, tol)
             h = 0.0 if last else min(guess, b - t)
+            if island is not None and not last:
+                h = min(h, max(island[0] - t, tol))
             s = self._speed(t, h) if h > 0 else None
-            d, known, Lp, best, cert = self._evaluate(t, h, s)
+            best, viol, step, unproved = self._sample(t, h, s)
             self.samples += 1
             if best < self.min_clear:
                 self.min_clear, self.min_time = best, t
-            viol = self._violations(d, known)
             # open and extend conflicts
             for key, (dd, kn) in viol.items():
                 c = open_.get(key)
@@ -391,29 +440,15 @@ class _Sweep:
                 for key, c in open_.items():
                     self._close(key, c, t)
                 return
-            # the step: shrink the proposal until it is covered by every pair
-            step = h
-            for _ in range(8):
-                # clear pairs: certified distance above the margin; violating pairs: persistence
-                gap = np.where(d >= m, np.maximum(cert - m, 0.0), np.abs(np.where(known, d, 0.0) - m))
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    cover = np.where(Lp > 0, gap / Lp, math.inf)
-                tau = float(cover.min())
-                if tau >= step:
-                    break
-                step = tau
-                if step < tol:
-                    break
-                Lp = self._pair_speed(self._speed(t, step))
+            # the step: the proposal h, shrunk to the smallest coverage over the pairs (a speed bound over
+            # [t, t + h] holds on any part of it).  Below tol the sweep advances by tol; that stretch is
+            # unproved for the clear pairs that cover less (a violating pair is inside its conflict anyway).
             if step < tol:
                 step = min(tol, b - t)
-                # the floored step is unproved for the pairs that are clear at t (a violating pair is
-                # inside its conflict anyway): list it so that conflicts + uncovered hold every violation
-                clear = (d >= m) & known
-                if clear.any() and float(cover[clear].min()) < step:
+                if unproved:
                     self._add_uncovered(t, t + step)
             t_prev, t = t, min(t + step, b)
-            guess = max(2.0 * step, tol)
+            guess = max(1.5 * step, tol)
 
     def _refine(self, key: tuple[int, int], lo: float, hi: float, *, start: bool) -> float:
         """Bisect the margin crossing of ``key`` in [lo, hi]; return the outer end (clear side)."""

@@ -108,7 +108,15 @@ class ProximityEngine:
         e_convex = [x.kind != "mesh" for x in robot.elements]
         p_convex = [o.kind != "mesh" for o in scene.obstacles for _ in o.pieces]
         self._convex_rows = [[a and b for b in p_convex] for a in e_convex]
-        self._piece_points = [(o._points[k], o._inflations[k]) for o in scene.obstacles for k in range(len(o.pieces))]
+        self._piece_points = [
+            (np.ascontiguousarray(o._points[k]), o._inflations[k])
+            for o in scene.obstacles
+            for k in range(len(o.pieces))
+        ]
+        self._piece_pose = [(lambda o=o: o._pose) for o in scene.obstacles for _ in o.pieces]
+        self._elem_points = [(np.ascontiguousarray(x.points), x.inflation) for x in robot.elements]
+        self._frames = robot._element_frames
+        self._oMf = robot.data.oMf
         self._robot_objects = robot._objects
         self._placed = [False] * self.n_elements
         self.queries = 0
@@ -174,13 +182,12 @@ class ProximityEngine:
         if not nv > 0.0:
             return 0.0
         n = v / nv
-        M = self.robot.data.oMf[self.robot._element_frames[e]]
-        R, t = M.rotation, M.translation
-        elem = self.robot.elements[e]
-        lo = float((elem.points @ (R.T @ n)).min()) + float(n @ t) - elem.inflation
-        H = self.scene.obstacles[self.piece_obstacle[p]]._pose
-        pts, infl = self._piece_points[p]
-        hi = float((pts @ (H[:3, :3].T @ n)).max()) + float(n @ H[:3, 3]) + infl
+        M = self._oMf[self._frames[e]]
+        pts_e, infl_e = self._elem_points[e]
+        lo = float((pts_e @ (n @ M.rotation)).min()) + float(n @ M.translation) - infl_e
+        H = self._piece_pose[p]()
+        pts_o, infl_o = self._piece_points[p]
+        hi = float((pts_o @ (n @ H[:3, :3])).max()) + float(n @ H[:3, 3]) + infl_o
         return min(d, lo - hi)
 
     def proximity(self, e: int, p: int, d: float, known: bool, res: Any) -> Proximity:

@@ -277,11 +277,6 @@ class Robot:
         # one operational frame per element at the geometry's pose, so that pinocchio's C++
         # updateFramePlacements gives every element pose without a Python-level SE3 product
         self._offsets = [pin.SE3(e.offset[:3, :3].copy(), e.offset[:3, 3].copy()) for e in self.elements]
-        self._element_frames = [
-            int(model.addFrame(pin.Frame(f"_splineopt_element_{k}", e.joint, off, pin.FrameType.OP_FRAME)))
-            for k, (e, off) in enumerate(zip(self.elements, self._offsets))
-        ]
-        self.data = model.createData()
         self._objects = [fcl.CollisionObject(e.geometry, fcl.Transform()) for e in self.elements]
         # bounding spheres: centre in the joint frame and radius, from the bounding sets
         centres, radii = [], []
@@ -292,6 +287,25 @@ class Robot:
             centres.append(c)
             radii.append(float(np.linalg.norm(pts - c, axis=1).max()) + e.inflation)
         self._sphere_local = np.array(centres).reshape(-1, 3)  # in the element (geometry) frame
+        self._element_frames = [
+            int(model.addFrame(pin.Frame(f"_splineopt_element_{k}", e.joint, off, pin.FrameType.OP_FRAME)))
+            for k, (e, off) in enumerate(zip(self.elements, self._offsets))
+        ]
+        # and one at each bounding-sphere centre: its world position is then a translation read-out
+        self._sphere_frames = [
+            int(
+                model.addFrame(
+                    pin.Frame(
+                        f"_splineopt_sphere_{k}",
+                        e.joint,
+                        off * pin.SE3(np.eye(3), self._sphere_local[k].copy()),
+                        pin.FrameType.OP_FRAME,
+                    )
+                )
+            )
+            for k, (e, off) in enumerate(zip(self.elements, self._offsets))
+        ]
+        self.data = model.createData()
         self._sphere_radii = np.array(radii)
         self.element_radii = self._speed_radii()
         n_links = len(self.collision_links)
@@ -424,8 +438,8 @@ class Robot:
     def _sphere_centres_world(self, out: np.ndarray) -> np.ndarray:
         """World centres of the elements' bounding spheres after :meth:`_fk`, written into ``out``."""
         oMf = self.data.oMf
-        for k, fid in enumerate(self._element_frames):
-            out[k] = oMf[fid].act(self._sphere_local[k])
+        for k, fid in enumerate(self._sphere_frames):
+            out[k] = oMf[fid].translation
         return out
 
     def fk(self, q: Any) -> dict[str, np.ndarray]:
