@@ -37,6 +37,11 @@ clearance is below the margin lies in a conflict or in an uncovered stretch.  A 
 least ``(margin - d) / L_eo``, which sets the step inside a conflict.  Conflict ends are refined by
 bisection to ``time_tol`` (the reported interval encloses the sampled violations).  A pair in collision with
 unknown depth (a BVH mesh, see :mod:`splineopt.proximity`) always counts as a violation.
+
+Distances used for the proof are certified lower bounds: the bounding-sphere bound, FCL's closed-form
+sphere / capsule distances, or a separating-plane bound along FCL's witness direction for the other convex
+pairs (FCL's own GJK value over-estimates slightly, see :mod:`splineopt.proximity`).  Pairs with a BVH mesh
+(non-convex) use FCL's value as it is: for them the certificate is as exact as FCL's per-triangle distance.
 """
 
 from __future__ import annotations

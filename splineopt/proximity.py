@@ -4,12 +4,20 @@ Every pair (collision element, obstacle piece) first gets a cheap lower bound fr
 (``|c_e - c_o| - r_e - r_o``); exact FCL distance queries are made in the order of these bounds and stop
 as soon as the bound exceeds the best distance found, so far-away pairs cost no FCL call.
 
+Queries: the unsigned FCL query is made first (FCL solves sphere / capsule pairs in closed form there; other
+pairs go through GJK, which python-fcl 0.7 stops early: it over-estimates distances by up to about 1e-3 of
+the distance plus 1e-5 m, measured); only a pair it finds in collision gets the signed query.
+:func:`splineopt.check` therefore certifies with a separating-plane lower bound
+(:meth:`ProximityEngine.certified_lower`), not with FCL's number.
+
 Signed distances: for convex shapes and primitives FCL (``enable_signed_distance``) returns the penetration
 depth as a negative distance.  For a pair involving a BVH mesh it does not: an overlapping pair is reported
 with ``distance = 0.0`` and ``depth_known = False`` ("in collision, depth unknown"; the true signed distance
 is <= 0).  :func:`clearance` then returns 0.0 and :func:`splineopt.check` always treats the pair as in
-collision, whatever the margin.  FCL answers with a NaN distance or witness point raise
-:class:`splineopt.CollisionBackendError` and are never used.
+collision, whatever the margin.  A BVH is a surface: a robot part entirely inside a closed BVH mesh is
+not in contact with any triangle and gets a positive distance -- decompose such obstacles into convex pieces
+(``Obstacle.from_trimesh(..., decompose=...)``) where that matters.  FCL answers with a NaN distance or
+witness point raise :class:`splineopt.CollisionBackendError` and are never used.
 """
 
 from __future__ import annotations
@@ -27,7 +35,7 @@ from .errors import CollisionBackendError, InputError, MethodError
 from .obstacles import Obstacle, Scene
 from .robot import Robot
 
-__all__ = ["Proximity", "distances", "clearance", "ProximityEngine"]
+__all__ = ["Proximity", "distances", "clearance", "self_clearance", "ProximityEngine"]
 
 
 @dataclass(frozen=True)
@@ -295,7 +303,7 @@ def clearance(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0, method: str
     """
     sc = as_scene(scene)
     qv = robot.check_q(q)
-    tt = as_float("t", t)
+    tt = t if type(t) is float and math.isfinite(t) else as_float("t", t)
     if len(sc) == 0:
         return float("inf")
     eng = engine_for(robot, sc)
@@ -334,3 +342,33 @@ def _broadphase_min(eng: ProximityEngine) -> float:
         manager.distance(obj, data, callback)
         best = min(best, data[0])
     return float(best)
+
+
+def self_clearance(robot: Robot, q: Any) -> tuple[float, str | None, str | None]:
+    """Smallest distance [m] between non-adjacent links of the robot at ``q`` (dof,).
+
+    Pairs of links joined by a URDF joint (and elements of the same link) are excluded.  Returns
+    ``(distance, link_a, link_b)``; ``(inf, None, None)`` when there is no pair to check.  A penetration
+    involving a BVH mesh gives 0.0 (depth unknown).
+    """
+    qv = robot.check_q(q)
+    robot._fk(qv)
+    unsigned = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=False)
+    signed = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=True)
+    best: tuple[float, str | None, str | None] = (math.inf, None, None)
+    placed: set[int] = set()
+    for a, b in robot.self_pairs():
+        for k in (a, b):
+            if k not in placed:
+                robot._update_object(k)
+                placed.add(k)
+        oa, ob = robot._objects[a], robot._objects[b]
+        d = fcl.distance(oa, ob, unsigned, fcl.DistanceResult())
+        if d <= 0.0:
+            known = robot.elements[a].depth_known and robot.elements[b].depth_known
+            d = fcl.distance(oa, ob, signed, fcl.DistanceResult()) if known else 0.0
+        if not math.isfinite(d):
+            raise CollisionBackendError(f"FCL returned a non-finite self-distance ({d})")
+        if d < best[0]:
+            best = (float(d), robot.elements[a].link, robot.elements[b].link)
+    return best

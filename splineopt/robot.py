@@ -265,6 +265,7 @@ class Robot:
         self.upper = np.full(self.dof, np.inf) if upper is None else np.asarray(upper, float)
         vl = np.full(self.dof, np.nan) if velocity_limit is None else np.asarray(velocity_limit, float)
         self.velocity_limit = vl
+        self._lo, self._hi = self.lower.tolist(), self.upper.tolist()
         self.elements = tuple(elements)
         links: list[str] = []
         for e in self.elements:
@@ -384,6 +385,11 @@ class Robot:
 
     def check_q(self, q: Any, *, name: str = "q", limits: bool = True) -> np.ndarray:
         """Validate a configuration: shape (dof,), finite and (if ``limits``) within the joint limits."""
+        if limits and type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.dof,):
+            # fast path of the real-time queries: scalar comparisons beat numpy calls at this size;
+            # x - x == 0 rejects inf (NaN fails the comparisons); anything else takes the full path
+            if all(lo <= x <= hi and x - x == 0.0 for x, lo, hi in zip(q.tolist(), self._lo, self._hi)):
+                return q
         arr = as_float_array(name, q, ndim=(0, 1))
         arr = arr.reshape(-1) if arr.ndim == 0 else arr
         if arr.shape != (self.dof,):

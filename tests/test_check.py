@@ -195,3 +195,12 @@ def test_with_real_trajectories(planar):
                 spans = [(c.t_start, c.t_end) for c in rep.conflicts] + list(rep.uncovered)
                 for t in ts[d < 0.02 - 1e-9]:
                     assert any(lo - 1e-9 <= t <= hi + 1e-9 for lo, hi in spans)
+
+
+def test_configurations_outside_limits_are_flagged(planar):
+    # joint 2 goes to 3 rad, beyond its 2.6 rad limit, around t = 1
+    tr = CubicTraj([0, 1, 2], [[0, 0, 0, 0], [0, 3.0, 0, 0], [0, 0, 0, 0]])
+    rep = check(tr, planar, Scene([Obstacle.sphere(0.05, pose=at([0.0, -3.0, 0]))]))
+    assert rep.outside_limits
+    for t in rep.outside_limits:
+        assert tr(t)[1] > planar.upper[1]

@@ -9,7 +9,7 @@ import pytest
 import splineopt.models as models
 from splineopt.errors import CollisionBackendError, ShapeError
 from splineopt.obstacles import Obstacle, Scene
-from splineopt.proximity import clearance, distances, engine_for
+from splineopt.proximity import clearance, distances, engine_for, self_clearance
 from splineopt.robot import Robot, rpy_matrix
 
 RNG_SEED = 483
@@ -200,3 +200,19 @@ def test_bad_q(tmp_path):
     robot = one_link_robot(tmp_path, '<sphere radius="0.1"/>')
     with pytest.raises(ShapeError):
         distances(robot, Scene([Obstacle.sphere(0.1)]), np.zeros(2))
+
+
+def test_self_clearance_excludes_adjacent_links_and_matches_fcl():
+    robot = models.robot("planar4")
+    # folded back: link3 comes back over link1 (both at z = 0), adjacent pairs always overlap at joints
+    d, la, lb = self_clearance(robot, np.array([0.0, 2.5, 2.5, 0.0]))
+    assert {la, lb} & {"link1"} and frozenset((la, lb)) not in robot.adjacent_pairs
+    objs = robot.collision_objects(np.array([0.0, 2.5, 2.5, 0.0]))
+    req = fcl.DistanceRequest(enable_signed_distance=True)
+    ref = min(
+        fcl.distance(objs[a][0], objs[b][0], req, fcl.DistanceResult())
+        for a, b in (("link1", "link3"), ("link1", "link4"), ("link2", "link4"))
+    )
+    assert d == pytest.approx(ref, abs=GJK_ABS)
+    straight, _, _ = self_clearance(robot, np.zeros(4))
+    assert straight > 0.0
