@@ -204,3 +204,26 @@ def test_configurations_outside_limits_are_flagged(planar):
     assert rep.outside_limits
     for t in rep.outside_limits:
         assert tr(t)[1] > planar.upper[1]
+
+
+def test_rotating_obstacle_certification_is_sound(planar):
+    # a 0.6 m bar spinning at 2 rad/s about a vertical axis at (1.0, 0.45); the arm sways slowly below it
+    omega = 2.0
+
+    def pose(t):
+        c, s = np.cos(omega * t), np.sin(omega * t)
+        return np.array([[c, -s, 0, 1.0], [s, c, 0, 0.45], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+    bar = Obstacle.box([0.6, 0.02, 0.02], pose=pose, max_speed=0.0, max_angular_speed=omega)
+    scene = Scene([bar])
+    tr = CubicTraj([0, 1, 2], [[0, 0, 0, 0], [0.2, -0.1, 0.1, 0], [0, 0, 0, 0]])
+    rep = check(tr, planar, scene, margin=0.02, time_tol=1e-3)
+    ts = np.linspace(0, 2, 10 * rep.samples)
+    d = dense_clearance(tr, planar, scene, ts)
+    assert (d < 0.02).any() and (d > 0.02).any()  # the bar sweeps in and out of the margin
+    spans = [(c.t_start, c.t_end) for c in rep.conflicts] + list(rep.uncovered)
+    for t in ts[d < 0.02 - 1e-9]:
+        assert any(lo - 1e-9 <= t <= hi + 1e-9 for lo, hi in spans)
+    # and outside the reported spans the dense clearance respects the margin
+    inside = np.array([any(lo - 1e-9 <= t <= hi + 1e-9 for lo, hi in spans) for t in ts])
+    assert np.all(d[~inside] >= 0.02 - 1e-9)
