@@ -11,12 +11,14 @@ from ._modify import CRITERIA, METHODS, Correction, ModificationRecord
 from .errors import (
     CollisionBackendError,
     DomainError,
+    FileFormatError,
     IllConditionedWarning,
     InputError,
     KnotError,
     MethodError,
     ModelError,
     NonFiniteError,
+    ROSUnavailableError,
     ShapeError,
     SolverError,
     SplineoptError,
@@ -29,5 +31,6 @@ __version__ = "0.1.0"
 __all__ = [
     "plan", "Trajectory", "ENGINES", "METHODS", "CRITERIA", "Correction", "ModificationRecord",
     "SplineoptError", "InputError", "KnotError", "ShapeError", "NonFiniteError", "DomainError", "MethodError",
-    "ModelError", "SolverError", "CollisionBackendError", "IllConditionedWarning",
+    "ModelError", "SolverError", "CollisionBackendError", "IllConditionedWarning", "FileFormatError",
+    "ROSUnavailableError",
 ]

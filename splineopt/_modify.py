@@ -173,6 +173,7 @@ def modify(traj: Trajectory, i: Any, m: Any, *, method: str | None, criterion: s
         new, span = _patch(traj, knots, disp, t_now, kind="trig", order=m_order)
     disp.setflags(write=False)
     new.changed_span = span
+    new._plan_positions = traj._plan_positions
     new._history = (traj._history, ModificationRecord(tuple(knots), disp, method, span, criterion, window, t_now))
     return new
 

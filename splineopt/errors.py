@@ -20,6 +20,8 @@ __all__ = [
     "ModelError",
     "SolverError",
     "CollisionBackendError",
+    "FileFormatError",
+    "ROSUnavailableError",
     "IllConditionedWarning",
 ]
 
@@ -66,6 +68,14 @@ class SolverError(SplineoptError):
 
 class CollisionBackendError(SplineoptError):
     """The collision backend (python-fcl) failed or answered with non-finite values."""
+
+
+class FileFormatError(InputError):
+    """A file or dictionary is not in a format :mod:`splineopt.io` reads; the message says where and what."""
+
+
+class ROSUnavailableError(SplineoptError, ImportError):
+    """The ROS 2 Python message packages needed by ``JointTrajectory.to_ros`` cannot be imported."""
 
 
 class IllConditionedWarning(UserWarning):

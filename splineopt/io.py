@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from ._validation import as_float, as_float_array
-from .errors import DomainError, InputError, MethodError, ShapeError, SplineoptError
+from .errors import DomainError, FileFormatError, InputError, MethodError, ROSUnavailableError, ShapeError
 from .trajectory import Trajectory
 
 __all__ = [
@@ -74,14 +74,6 @@ _MIN_DT = 1e-9
 _MAX_SAMPLES = 10_000_000
 _CSV_SUFFIX = {"positions": "pos", "velocities": "vel", "accelerations": "acc", "effort": "eff"}
 _FIELDS = tuple(_CSV_SUFFIX)
-
-
-class FileFormatError(InputError):
-    """A file or dictionary is not in a format this module reads; the message says where and what."""
-
-
-class ROSUnavailableError(SplineoptError, ImportError):
-    """The ROS 2 Python message packages needed by :meth:`JointTrajectory.to_ros` cannot be imported."""
 
 
 # -- builtin_interfaces/Duration and Time ---------------------------------------------------------------

@@ -80,7 +80,7 @@ class Trajectory:
 
     __slots__ = (
         "times", "engine", "dof", "changed_span", "_ctx", "_coef", "_m", "_scale", "_patches",
-        "_ctrl", "_positions", "_v0", "_vn", "_history",
+        "_ctrl", "_positions", "_plan_positions", "_v0", "_vn", "_history",
     )
 
     def __init__(self) -> None:  # pragma: no cover - instances come from plan() and modify()
@@ -105,6 +105,7 @@ class Trajectory:
         if positions is not None:
             positions.setflags(write=False)
         obj._positions = positions
+        obj._plan_positions = positions
         obj._v0 = v0
         obj._vn = vn
         obj._history = history
@@ -125,6 +126,7 @@ class Trajectory:
         obj._patches = self._patches if patches is None else patches
         obj._ctrl = self._ctrl if ctrl is None else ctrl
         obj._positions = None
+        obj._plan_positions = self._plan_positions
         obj._v0 = self._v0
         obj._vn = self._vn
         obj._history = self._history
@@ -368,6 +370,15 @@ class Trajectory:
             With ``changed_span`` set to the open interval that changed.
         """
         return _modify_impl().modify(self, i, m, method=method, criterion=criterion, window=window, t_now=t_now)
+
+    def to_joint_trajectory(self, joint_names: Any = None, dt: float = 0.01, *, include_knots: bool = False):
+        """Sample into the ROS ``trajectory_msgs/JointTrajectory`` layout (:func:`splineopt.io.to_joint_trajectory`).
+
+        ``dt`` [s] is the sampling step; t_n is always included, every knot too with ``include_knots``.
+        """
+        from .io import to_joint_trajectory
+
+        return to_joint_trajectory(self, joint_names=joint_names, dt=dt, include_knots=include_knots)
 
     def correction(self, i: int, *, method: str = "optimal", criterion: str = "S", window: int = 2,
                    t_now: float | None = None):
