@@ -6,8 +6,9 @@
     splineopt demo [--robot R] [--method M] [--margin X] [--out DIR]   # the obstacle-avoidance demo
 
 ``demo`` without a target runs :mod:`splineopt.demo_avoid` when that module is installed: its
-``run(out=..., **options)`` is called with the options given on the command line (or, lacking ``run``, its
-``main(args)`` with the parsed :class:`argparse.Namespace`).
+``run(**options)`` is called with only the options given on the command line (``out`` included), so it keeps
+its own defaults; lacking ``run``, its ``main(args)`` gets the parsed :class:`argparse.Namespace`.  The exit
+status is 0 when the demo's result is ``ok``, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -51,8 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("target", nargs="?", choices=DEMO_TARGETS, default=None,
                       help="'paper' for the paper's section-4 example; omit for the avoidance demo")
-    demo.add_argument("--out", default=DEFAULT_OUT, metavar="DIR",
-                      help=f"output directory for figures and tables (default: ./{DEFAULT_OUT})")
+    demo.add_argument("--out", default=None, metavar="DIR",
+                      help=f"output directory for figures and tables (default: ./{DEFAULT_OUT} for 'paper', "
+                           "the avoidance demo's own default otherwise)")
     avoid = demo.add_argument_group("avoidance demo options (not for 'demo paper')")
     avoid.add_argument("--robot", default=None, metavar="R", help="robot model to use")
     avoid.add_argument("--method", default=None, metavar="M", help="modification method to use")
@@ -75,7 +77,7 @@ def _setup_logging(args: argparse.Namespace) -> None:
 def _demo_paper(args: argparse.Namespace) -> int:
     from . import demo_paper
 
-    result = demo_paper.run(Path(args.out))
+    result = demo_paper.run(Path(args.out if args.out is not None else DEFAULT_OUT))
     for md in result.tables.values():
         print(md)
     print(f"wrote {len(result.files)} files into {result.out}:")
@@ -91,14 +93,28 @@ def _demo_avoid(args: argparse.Namespace) -> int:
         return 2
     module = importlib.import_module(_AVOID_MODULE)
     if hasattr(module, "run"):
+        # only the options given on the command line: the demo keeps its own defaults (output folder too)
         options = {k: getattr(args, k) for k in _AVOID_OPTIONS if getattr(args, k) is not None}
-        status = module.run(out=Path(args.out), **options)
+        if args.out is not None:
+            options["out"] = Path(args.out)
+        status = module.run(**options)
     elif hasattr(module, "main"):
         status = module.main(args)
     else:
         print(f"splineopt demo: {_AVOID_MODULE} has neither run() nor main()", file=sys.stderr)
         return 2
-    return status if isinstance(status, int) else 0
+    if isinstance(status, int):
+        return status
+    files = getattr(status, "files", None)
+    if files:
+        print(f"wrote {len(files)} files into {getattr(status, 'out', '')}:")
+        for path in files:
+            print(f"  {path}")
+    ok = getattr(status, "ok", True)
+    if not ok:
+        print("splineopt demo: the avoided trajectory is not certified clear (see the report)",
+              file=sys.stderr)
+    return 0 if ok else 1
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -6,6 +6,8 @@ import csv
 import importlib.util
 import subprocess
 import sys
+import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -93,7 +95,7 @@ def test_parser_accepts_both_demo_forms():
     assert (a.target, a.robot, a.method, a.margin, a.out) == (None, "arm7", "optimal", 0.05, "d")
     b = parser.parse_args(["demo", "paper", "--out", "p"])
     assert (b.target, b.out, b.robot) == ("paper", "p", None)
-    assert parser.parse_args(["demo"]).out == cli.DEFAULT_OUT
+    assert parser.parse_args(["demo"]).out is None  # each demo picks its own default folder
 
 
 def test_paper_rejects_avoidance_options(capsys):
@@ -109,11 +111,32 @@ def test_unknown_target_is_an_argparse_error(capsys):
     assert "invalid choice" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(importlib.util.find_spec("splineopt.demo_avoid") is not None,
-                    reason="the avoidance demo is installed")
-def test_avoid_demo_missing_gives_a_clear_message(capsys, tmp_path):
+def test_avoid_demo_missing_gives_a_clear_message(capsys, tmp_path, monkeypatch):
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "splineopt.demo_avoid" else real(name, *a))
     assert cli.main(["demo", "--out", str(tmp_path)]) == 2
     assert "splineopt.demo_avoid" in capsys.readouterr().err
+
+
+def test_avoid_demo_gets_only_the_given_options(monkeypatch, capsys):
+    calls = []
+
+    class Result:
+        ok = False
+        out = "somewhere"
+        files = ["a.png", "b.json"]
+
+    fake = types.ModuleType("splineopt.demo_avoid")
+    fake.run = lambda **kw: calls.append(kw) or Result()
+    monkeypatch.setitem(sys.modules, "splineopt.demo_avoid", fake)
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: object())
+    assert cli.main(["demo", "--robot", "planar4", "--margin", "0.03"]) == 1  # not ok -> status 1
+    assert calls == [{"robot": "planar4", "margin": 0.03}]
+    assert "a.png" in capsys.readouterr().out
+    Result.ok = True
+    assert cli.main(["demo", "--method", "one-point", "--out", "d"]) == 0
+    assert calls[-1] == {"method": "one-point", "out": Path("d")}
 
 
 def test_python_dash_m_runs_the_same_cli():

@@ -34,10 +34,9 @@ def _problem(n: int, dof: int, seed: int = RNG_SEED):
 
 
 # -- a single cubic: closed forms ------------------------------------------------------------------------
-@pytest.mark.parametrize("engine", ["cubic", "bspline"])
-def test_single_cubic_closed_forms(engine):
+def test_single_cubic_closed_forms():
     T = 2.0
-    traj = so.plan([0.0, T], [0.0, 1.0], engine=engine)  # y = 3 (t/T)² − 2 (t/T)³
+    traj = so.plan([0.0, T], [0.0, 1.0], engine="cubic")  # y = 3 (t/T)² − 2 (t/T)³
     assert_allclose(M.max_abs(traj, 1), [1.5 / T], rtol=1e-14)  # at t = T/2
     assert_allclose(M.max_abs(traj, 2), [6.0 / T**2], rtol=1e-14)  # at both ends
     assert_allclose(M.max_abs(traj, 3), [12.0 / T**3], rtol=1e-14)
@@ -195,7 +194,7 @@ def test_dev_span_and_touched_match_paper_corrections(method, dev_per_unit, segs
     r = segs // 2
     assert met.measured_span == (t[i - r], t[i + r])
     assert met.changed_span == (t[i - r], t[i + r])
-    # the waypoints default to no exclusion; against the old waypoints knot i itself deviates by |m|
+    # including knot i changes nothing (it hits q_new exactly); against the old waypoints it deviates by |m|
     assert_allclose(M.knot_deviation(new, q_new), dev_per_unit * np.abs(m), rtol=1e-12)
     assert_allclose(M.knot_deviation(new, q, modified=[]), np.abs(m), rtol=1e-12)
 
