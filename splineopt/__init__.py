@@ -7,7 +7,9 @@ throughout.
 
 from __future__ import annotations
 
+from . import io, models, planner  # noqa: E402  (modules of the public API)
 from ._modify import CRITERIA, METHODS, Correction, ModificationRecord
+from .check import CheckReport, Conflict, check
 from .errors import (
     CollisionBackendError,
     DomainError,
@@ -23,13 +25,20 @@ from .errors import (
     SolverError,
     SplineoptError,
 )
+from .obstacles import Obstacle, Scene
+from .planner import AvoidResult, Limits, Planner, avoid
 from .planning import plan
+from .proximity import Proximity, clearance, distances, self_clearance
+from .robot import Robot
+from .status import Status
 from .trajectory import ENGINES, Trajectory
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "plan", "Trajectory", "ENGINES", "METHODS", "CRITERIA", "Correction", "ModificationRecord",
+    "plan", "Trajectory", "Status", "Robot", "Obstacle", "Scene", "Proximity", "distances", "clearance",
+    "self_clearance", "check", "CheckReport", "Conflict", "models", "planner", "io", "avoid", "Planner",
+    "AvoidResult", "Limits", "ENGINES", "METHODS", "CRITERIA", "Correction", "ModificationRecord",
     "SplineoptError", "InputError", "KnotError", "ShapeError", "NonFiniteError", "DomainError", "MethodError",
     "ModelError", "SolverError", "CollisionBackendError", "IllConditionedWarning", "FileFormatError",
     "ROSUnavailableError",

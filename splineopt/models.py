@@ -33,8 +33,11 @@ _OBSTACLES = {"box": "meshes/box.stl", "torus": "meshes/torus.obj"}
 
 def path(relative: str) -> Path:
     """Absolute path of a bundled model file, e.g. ``path("arm7.urdf")``."""
-    root = importlib.resources.files("splineopt._models_data")
-    p = Path(str(root.joinpath(relative)))
+    try:
+        root = Path(str(importlib.resources.files("splineopt._models_data")))
+    except ModuleNotFoundError:  # imported from a source checkout that is not installed: ../models
+        root = Path(__file__).resolve().parent.parent / "models"
+    p = root / relative
     if not p.is_file():
         raise ModelError(f"relative: no bundled model file {relative!r} (looked for {p})")
     return p
