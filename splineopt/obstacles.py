@@ -324,6 +324,28 @@ class Scene:
         if self._manager is not None:
             self._manager.update()
 
+    def set_pose(self, name: str, pose: Any) -> None:
+        """Move the static obstacle ``name`` to ``pose`` (4, 4) — e.g. a sensor's new estimate between two
+        planner calls.  Moving obstacles (pose callables) are refused: their motion is their pose function."""
+        for o in self.obstacles:
+            if o.name == name:
+                break
+        else:
+            raise InputError(f"name must be one of the scene's obstacles {self.names}, got {name!r}")
+        if o.moving:
+            raise InputError(f"obstacle {name!r} moves by its pose function; give a new Scene instead")
+        H = check_pose("pose", pose)
+        o._pose = H
+        for obj in o.objects:
+            obj.setRotation(H[:3, :3])
+            obj.setTranslation(H[:3, 3])
+        if self._manager is not None:
+            self._manager.update()
+        from .proximity import _ENGINES  # the cached distance engines of this scene re-read the poses
+
+        for eng in list(_ENGINES.get(self, {}).values()):
+            eng._update_pieces(0.0, force=True)
+
     @property
     def manager(self) -> Any:
         """The ``fcl.DynamicAABBTreeCollisionManager`` over all obstacle pieces (built on first use)."""

@@ -250,11 +250,7 @@ class Planner:
 
     def move_obstacle(self, name: str, pose: Any) -> None:
         """Give the static obstacle ``name`` a new pose (4, 4) before the next call."""
-        for o in self.scene.obstacles:
-            if o.name == name:
-                o.set_pose(pose)
-                return
-        raise InputError(f"name must be one of the scene's obstacles {self.scene.names}, got {name!r}")
+        self.scene.set_pose(name, pose)
 
     # -- the main entry -------------------------------------------------------------------------------
     def avoid(self, traj: Trajectory, *, t_now: float = 0.0, time_budget: float | None = None) -> AvoidResult:
