@@ -8,7 +8,8 @@ demo writes into the output directory
     status, timings per phase, clearance before and after, the knots moved and their displacements (norm
     per knot [rad], largest per joint [deg]), the changed span, whether the result is certified, and
     independent numbers computed here: dense-sampled clearance, the largest deviation per joint, and the
-    largest change on [t_0, t_now] and outside the changed span (both must be exactly zero);
+    largest change on [t_0, t_now) and outside the closed changed span (both must be exactly zero: the
+    span is open and at its ends, where the new pieces start, the values agree to rounding only);
 ``joints_position.png``, ``joints_velocity.png``, ``joints_acceleration.png``
     one subplot per joint, before and after, in degrees, with the changed span shaded and t_now marked;
 ``joints_change.png``
@@ -367,11 +368,11 @@ def _build_report(st: DemoSetup, res: AvoidResult, *, method: str | None, criter
     t_now, tn = spec.t_now, float(old.times[-1])
     live = ts >= t_now
     dq = new(ts) - old(ts)
-    past = ts <= t_now
+    past = ts < t_now
     outside = past.copy()
     if res.changed_span is not None:
         a, b = res.changed_span
-        outside |= (ts <= a) | (ts >= b)
+        outside |= (ts < a) | (ts > b)
     disp = res.displacements
     peaks = {key: {"before": np.degrees(np.abs(old(ts, nu)).max(axis=0)).tolist(),
                    "after": np.degrees(np.abs(new(ts, nu)).max(axis=0)).tolist()}
@@ -450,7 +451,7 @@ def _markdown(rep: dict) -> str:
         f"| knots moved | {moved} |",
         f"| knots whose value changed (‖change‖) | {affected} |",
         f"| changed span | {span_txt} |",
-        f"| largest change on [t_0, t_now] | {rep['max_change_until_t_now_rad']:.3g} rad |",
+        f"| largest change on [t_0, t_now) | {rep['max_change_until_t_now_rad']:.3g} rad |",
         f"| largest change outside the changed span | {rep['max_change_outside_span_rad']:.3g} rad |",
         "", "## Clearance [mm] on [t_now, t_n]", "",
         "| | before | after |", "|---|---|---|",
