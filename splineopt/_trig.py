@@ -1,15 +1,39 @@
 """Math kernel of the trigonometric spline (paper sec. 2.2, eq. 5; math.md §1 and §2).
 
-One segment of order ``m`` (3 gives C², 4 gives C³) lives on normalised time ``t`` in ``[0, θ]`` [rad].
-All functions here work in the *midpoint basis*: with ``s = t − θ/2`` and ``h = θ/2``,
+One segment of order ``m`` (3 gives C², 4 gives C³) lives on normalised time ``t`` in ``[0, θ]`` [rad], with
+midpoint offset ``s = t − θ/2 ∈ [−h, h]``, ``h = θ/2``.  The function space is that of eq. 5 (math.md §1):
 
-    y(s) = A0 + Σ_{k=1}^{m−1} (A_k cos ks + B_k sin ks) + B_m sin ms,
+    span{1, cos ks, sin ks (k = 1..m−1), sin ms}   (in s; eq. 5's phase Σ τ_j / 2m = θ/2 absorbed).
 
-which is eq. 5 with its phase ``Σ τ_j / 2m = θ/2`` absorbed (math.md §1).  A coefficient vector has length
-``2m`` laid out as ``[A0, A1, …, A_{m−1}, B1, …, B_m]``; arrays for many joints have shape ``(2m, dof)`` and
-for many segments ``(K, 2m, dof)``.  The end data of a segment are ``D0[r] = y^(r)(0)`` and
-``D1[r] = y^(r)(θ)`` for ``r = 0..m−1`` (normalised-time derivatives, shape ``(m, dof)``), and
-``w = [D0; D1]`` has shape ``(2m, dof)``.
+**Half-angle basis.**  Coefficients are stored in a well-conditioned basis of that same space.  With
+
+    w(s) = 4 sin²(s/2) = 2 (1 − cos s)   and   S(s) = sin s = 2 sin(s/2) cos(s/2),
+
+a segment is
+
+    y(s) = Σ_{j=0}^{m−1} c_j w^j + S · Σ_{j=0}^{m−1} d_j w^j,
+
+and a coefficient vector has length ``2m``, laid out ``[c_0, …, c_{m−1}, d_0, …, d_{m−1}]`` (even part, then
+odd part); arrays for many joints have shape ``(2m, dof)`` and for many segments ``(K, 2m, dof)``.
+It spans the same space: ``cos ks = T_k(1 − w/2)`` is a polynomial of exact degree k in w and
+``sin ks = S · U_{k−1}(1 − w/2)`` is S times one of exact degree k − 1 (Chebyshev polynomials T, U), so the
+change of basis is triangular with non-zero diagonal, with dyadic-rational entries both ways (exact in
+floating point; :func:`paper_coeffs` uses it).  Near s = 0, ``w^j = s^{2j} (1 + O(s²))`` and
+``S w^j = s^{2j+1} (1 + O(s²))``: a Taylor-like basis whose coefficients stay of the size of the data and
+whose evaluation has no cancellation (w is formed from sin(s/2), never as 1 − cos s).  The midpoint trig
+basis ``cos ks, sin ks`` of math.md §1 is nearly linearly dependent for θ ≈ π/m (cond of its end-data map
+1.1e5 at θ = π/4), which cost about 5 digits at the segment ends; in this basis the map's condition number
+is 3.1e3 (m = 4) / 55 (m = 3) at θ = π/m and the end values are reproduced to a few ulp of the data.
+
+Derivatives stay in closed form: ``dw/ds = 2S`` and ``dS/ds = cos s = 1 − w/2``, ``S² = w − w²/4``, so
+
+    d/ds [P(w) + S R(w)] = (1 − w/2) R(w) + (2w − w²/2) R'(w) + S · 2 P'(w)
+
+for polynomials P, R.  The ν-th derivative of every basis function is therefore ``P_ν(w) + S R_ν(w)`` with
+dyadic-rational coefficients, tabulated exactly at import (``_DERIV``).
+
+The end data of a segment are ``D0[r] = y^(r)(0)`` and ``D1[r] = y^(r)(θ)`` for ``r = 0..m−1``
+(normalised-time derivatives, shape ``(m, dof)``), and ``w = [D0; D1]`` has shape ``(2m, dof)``.
 
 Matrix builders are cached on ``(m, θ)`` and return read-only arrays.  The hot paths (:func:`evaluate`,
 :func:`evaluate_one`) check only what is cheap; :func:`evaluate_one` checks nothing (internal real-time
@@ -24,6 +48,7 @@ import logging
 import math
 import warnings
 from collections.abc import Callable, Iterator
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -66,22 +91,30 @@ ORDERS = (3, 4)
 MAX_NU = 4
 
 # --- conditioning bounds ------------------------------------------------------------------------------
-# Measured with cond(T) (2-norm) of the end-data -> coefficient map of :func:`transfer`; evaluating a segment
-# loses about log10(cond(T)) digits, because its coefficients grow like |T| |w| and cancel.  cond(T) is
-# symmetric about θ = π, cond(T)(θ) = cond(T)(2π − θ), and grows like θ⁻⁵ (m = 3) / θ⁻⁷ (m = 4) as θ → 0
-# and likewise as θ → 2π where the system is singular (det ∝ sin⁹(θ/2) resp. sin¹⁶(θ/2)).  Measured:
-#   m = 3: cond(T) = 532 at π/3, 1.1e6 at 0.2, 1e8 at 0.0803, 1e14 at 0.00507
-#   m = 4: cond(T) = 1.1e5 at π/4, 4.4e6 at 0.5, 1e8 at 0.334, 1e14 at 0.0479
+# Measured with cond(T) (2-norm) of the end-data -> coefficient map T of :func:`transfer` (half-angle basis);
+# evaluating a segment loses at most about log10(cond(T)) digits.  cond(T) grows like θ⁻⁵ (m = 3) / θ⁻⁷
+# (m = 4) as θ → 0 (largely the s^n scaling of the basis, which costs little accuracy) and likewise as θ → 2π,
+# where the system itself is singular (det ∝ sin⁹(θ/2) resp. sin¹⁶(θ/2), any basis).  Measured, half-angle
+# basis vs. the midpoint trig basis of math.md §1 used before (symmetric about π):
+#   m = 3: cond(T) = 55 at π/3 (old 532); 1e8 at 0.0474 and 2π − 0.1376 (old 0.0803, 2π − 0.0803);
+#          1e14 at 0.00299 and 2π − 0.00869 (old 0.00507 and 2π − 0.00507)
+#   m = 4: cond(T) = 3.1e3 at π/4 (old 1.1e5); 1e8 at 0.158 and 2π − 0.511 (old 0.334, 2π − 0.334);
+#          1e14 at 0.0219 and 2π − 0.0736 (old 0.0479, 2π − 0.0479)
+# The new basis is better conditioned than the old for θ below ≈ 1.7 (m = 3, 4) and somewhat worse above.
+# The low-end limits keep the (stricter) values measured for the old basis: they also guard the jerk system
+# Q_ff of :func:`optimal_knot_data`, whose conditioning does not depend on the basis; the high-end limits
+# are the new basis's own crossings (stricter than the old ones).
 #: Warn when cond(T) exceeds this: more than 8 of the 16 digits are lost (1e-8 relative errors).
 COND_LIMIT = 1e8
-#: θ [rad] below which cond(T) > COND_LIMIT (measured crossing rounded up: the warning errs on the safe side).
+#: θ [rad] below which the warning is given (old-basis crossing of COND_LIMIT, rounded up; cond(T) there is
+#: 6.9e6 (m = 3) / 5.2e5 (m = 4) in the half-angle basis, so the warning errs on the safe side).
 THETA_WARN_LOW = {3: 0.081, 4: 0.335}
-#: θ [rad] above which cond(T) > COND_LIMIT (the mirror image 2π − THETA_WARN_LOW).
-THETA_WARN_HIGH = {m: 2.0 * math.pi - lo for m, lo in THETA_WARN_LOW.items()}
-#: θ [rad] at or below which cond(T) ≥ 1e14 (fewer than 2 digits left): refused with KnotError.
+#: θ [rad] above which cond(T) > COND_LIMIT (measured crossing, rounded down: errs on the safe side).
+THETA_WARN_HIGH = {3: 2.0 * math.pi - 0.138, 4: 2.0 * math.pi - 0.512}
+#: θ [rad] at or below which θ is refused with KnotError (old-basis cond(T) ≥ 1e14, kept; see above).
 THETA_FLOOR = {3: 0.005, 4: 0.047}
-#: θ [rad] at or above which cond(T) ≥ 1e14 (2π − THETA_FLOOR): refused with KnotError.
-THETA_CEIL = {m: 2.0 * math.pi - lo for m, lo in THETA_FLOOR.items()}
+#: θ [rad] at or above which cond(T) ≥ 1e14 (fewer than 2 digits left): refused with KnotError.
+THETA_CEIL = {3: 2.0 * math.pi - 0.0086, 4: 2.0 * math.pi - 0.0736}
 
 #: Largest number of segments :func:`gain_matrix` builds a dense gain for (it is meant for small patches).
 GAIN_MAX_SEGMENTS = 64
@@ -97,6 +130,7 @@ _EVAL_CHUNK = 8192
 # Relative inflation of :func:`abs_bound`, covering the rounding of the bound itself and of an evaluation
 # (at most ~2m + 2 roundings of terms no larger than the bound, so a few 1e-16; 1e-12 is generous).
 _BOUND_SAFETY = 1e-12
+_EPS = float(np.finfo(float).eps)
 
 
 # --- argument checks ----------------------------------------------------------------------------------
@@ -155,27 +189,174 @@ def _dsin(nu: int, c: Any, s: Any) -> Any:
     return s if q == 0 else c if q == 1 else -s if q == 2 else -c
 
 
-# --- transfer matrix (math.md §1, midpoint split) --------------------------------------------------------
+# --- the half-angle basis: exact tables ----------------------------------------------------------------
+# A function P(w) + S R(w) is held as a pair of Fraction lists (ascending powers of w).
+
+
+def _poly_deriv(P: list[Fraction], R: list[Fraction]) -> tuple[list[Fraction], list[Fraction]]:
+    """d/ds of P(w) + S R(w): even part (1 − w/2) R + (2w − w²/2) R', odd part 2 P' (module docstring)."""
+    even = [Fraction(0)] * (len(R) + 2)
+    for k, r in enumerate(R):
+        even[k] += r  # (1 − w/2) R
+        even[k + 1] -= r / 2
+        if k:  # (2w − w²/2) k r w^(k−1)
+            even[k] += 2 * k * r
+            even[k + 1] -= Fraction(k, 2) * r
+    odd = [2 * k * p for k, p in enumerate(P)][1:]
+    return even, odd
+
+
+def _deriv_tables(m: int) -> tuple[np.ndarray, ...]:
+    """Per ν = 0..MAX_NU, the (2m, 2m) matrix mapping the features of :func:`_features` to the ν-th
+    derivatives of the 2m basis functions (exact: dyadic rationals of modest size)."""
+    funcs = [([Fraction(0)] * j + [Fraction(1)], []) for j in range(m)]
+    funcs += [([], [Fraction(0)] * j + [Fraction(1)]) for j in range(m)]
+    tables = []
+    for nu in range(MAX_NU + 1):
+        # ν even: features [w^0..w^{m−1}, S w^0..S w^{m−1}]; ν odd: [S w^0..S w^{m−2}, w^0..w^m].
+        n_s = m if nu % 2 == 0 else m - 1  # number of S-features ...
+        off_s, off_p = (m, 0) if nu % 2 == 0 else (0, m - 1)  # ... and where each kind starts
+        tab = np.zeros((2 * m, 2 * m))
+        for j, (P, R) in enumerate(funcs):
+            for k, p in enumerate(P):
+                if p:
+                    tab[off_p + k, j] = float(p)
+            for k, r in enumerate(R):
+                if r:
+                    if k >= n_s:  # cannot happen (degree bookkeeping of the module docstring)
+                        raise RuntimeError("half-angle derivative table overflow")
+                    tab[off_s + k, j] = float(r)
+        tables.append(_readonly(tab))
+        funcs = [_poly_deriv(P, R) for P, R in funcs]
+    return tuple(tables)
+
+
+def _cheb_in_w(m: int) -> tuple[list[list[Fraction]], list[list[Fraction]]]:
+    """cos ks = T_k(x) and sin ks / sin s = U_{k−1}(x) as polynomials in w (x = cos s = 1 − w/2), k = 0..m."""
+
+    def times_x(p: list[Fraction]) -> list[Fraction]:  # (1 − w/2) p
+        out = p + [Fraction(0)]
+        for k, v in enumerate(p):
+            out[k + 1] -= v / 2
+        return out
+
+    def comb(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:  # 2 a − b
+        n = max(len(a), len(b))
+        a, b = a + [Fraction(0)] * (n - len(a)), b + [Fraction(0)] * (n - len(b))
+        return [2 * u - v for u, v in zip(a, b, strict=True)]
+
+    T = [[Fraction(1)], [Fraction(1), Fraction(-1, 2)]]
+    U = [[Fraction(1)], [Fraction(2), Fraction(-1)]]
+    while len(T) <= m:
+        T.append(comb(times_x(T[-1]), T[-2]))
+        U.append(comb(times_x(U[-1]), U[-2]))
+    return T, U
+
+
+def _basis_change(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """(X, Y): midpoint-trig coefficients ``a = X @ c`` of half-angle coefficients ``c``, and ``c = Y @ a``.
+
+    The midpoint basis g = [1, cos s..cos (m−1)s, sin s..sin ms] is g = M f in the half-angle basis f, so
+    ``aᵀ g = (Mᵀ a)ᵀ f``: ``Y = Mᵀ`` and ``X = M⁻ᵀ``; M is triangular with dyadic entries, inverted exactly.
+    """
+    T, U = _cheb_in_w(m)
+    M = [[Fraction(0)] * (2 * m) for _ in range(2 * m)]
+    for k in range(m):  # cos ks (k = 0 is the constant)
+        for j, v in enumerate(T[k]):
+            M[k][j] = v
+    for k in range(1, m + 1):  # sin ks = S U_{k−1}(w)
+        for j, v in enumerate(U[k - 1]):
+            M[m - 1 + k][m + j] = v
+    # exact inverse by Gauss-Jordan over the rationals (2m ≤ 8)
+    n = 2 * m
+    A = [row[:] + [Fraction(int(i == j)) for j in range(n)] for i, row in enumerate(M)]
+    for col in range(n):
+        piv = next(r for r in range(col, n) if A[r][col] != 0)
+        A[col], A[piv] = A[piv], A[col]
+        inv = 1 / A[col][col]
+        A[col] = [v * inv for v in A[col]]
+        for r in range(n):
+            if r != col and A[r][col] != 0:
+                f = A[r][col]
+                A[r] = [u - f * v for u, v in zip(A[r], A[col], strict=True)]
+    Minv = np.array([[float(v) for v in row[n:]] for row in A])
+    return _readonly(Minv.T.copy()), _readonly(np.array([[float(v) for v in row] for row in M]).T.copy())
+
+
+#: Per m: derivative tables of the half-angle basis, ``_DERIV[m][nu]`` (2m, 2m).
+_DERIV = {m: _deriv_tables(m) for m in ORDERS}
+#: Per m and ν: for each basis function, its non-zero table terms ``(feature row, coefficient)``.
+_TERMS = {
+    m: tuple(
+        tuple(tuple((int(k), float(t[k, i])) for k in np.flatnonzero(t[:, i])) for i in range(2 * m))
+        for t in _DERIV[m]
+    )
+    for m in ORDERS
+}
+#: Per m: ``(X, Y)`` of :func:`_basis_change` (midpoint trig coefficients a = X c; c = Y a).
+_CHANGE = {m: _basis_change(m) for m in ORDERS}
+
+
+def _features(m: int, x: np.ndarray, nu: int) -> np.ndarray:
+    """Features ``w^k``, ``S w^k`` at offsets ``x`` (n,) as rows, shape (2m, n), in the order that
+    :func:`_deriv_tables` uses for ν (ν even: ``[w^0..w^{m−1}, S w^0..S w^{m−1}]``, ν odd:
+    ``[S w^0..S w^{m−2}, w^0..w^m]``)."""
+    half = 0.5 * x
+    sh = np.sin(half)
+    w = 4.0 * sh * sh  # = 2 (1 − cos x) without cancellation
+    F = np.empty((2 * m, x.size))
+    even = nu % 2 == 0
+    n_p = m if even else m + 1
+    off_s, off_p = (m, 0) if even else (0, m - 1)
+    F[off_p] = 1.0
+    for k in range(1, n_p):
+        np.multiply(F[off_p + k - 1], w, out=F[off_p + k])
+    np.multiply(2.0 * sh, np.cos(half), out=F[off_s])  # S = sin x
+    for k in range(1, 2 * m - n_p):
+        np.multiply(F[off_s + k - 1], w, out=F[off_s + k])
+    return F
+
+
+def _basis_rows(m: int, x: np.ndarray, nu: int) -> np.ndarray:
+    """ν-th derivatives of the 2m basis functions at offsets ``x`` (n,) as rows, shape (2m, n).
+
+    Sums the non-zero table terms elementwise (rather than a BLAS product), so every point's value is
+    computed the same way whatever the batch it comes in (batch-independent rounding).
+    """
+    F = _features(m, x, nu)
+    out = np.empty_like(F)
+    for i, terms in enumerate(_TERMS[m][nu]):
+        if not terms:  # the constant, differentiated
+            out[i] = 0.0
+            continue
+        k0, v0 = terms[0]
+        np.multiply(F[k0], v0, out=out[i])
+        for k, v in terms[1:]:
+            out[i] += v * F[k]
+    return out
+
+
+def _basis(m: int, x: np.ndarray, nu: int) -> np.ndarray:
+    """Values of the ν-th derivatives of the 2m basis functions at offsets ``x`` (n,), shape (n, 2m)."""
+    return _basis_rows(m, x, nu).T
+
+
+# --- transfer matrix (math.md §1, midpoint split, half-angle basis) --------------------------------------
 
 
 def _transfer_batch(m: int, thetas: np.ndarray) -> np.ndarray:
     """T for every θ in ``thetas`` (n,), shape (n, 2m, 2m); unchecked."""
     h = 0.5 * np.asarray(thetas, dtype=float)
     n = h.size
-    E = np.zeros((n, m, m))
-    O = np.zeros((n, m, m))
-    E[:, 0, 0] = 1.0
-    for k in range(1, m + 1):
-        ck, sk = np.cos(k * h), np.sin(k * h)
-        for r in range(m):
-            if k < m:
-                E[:, r, k] = k**r * _dcos(r, ck, sk)
-            O[:, r, k - 1] = k**r * _dsin(r, ck, sk)
-    Ei = np.linalg.inv(E)
-    Oi = np.linalg.inv(O)
+    # Even basis functions satisfy f^(r)(−h) = (−1)^r f^(r)(h), odd ones f^(r)(−h) = −(−1)^r f^(r)(h), so
+    # with e, o as in transfer()'s docstring: E c = e, O d = o with E[r, j] = (w^j)^(r)(h) and
+    # O[r, j] = (S w^j)^(r)(h).
+    F = np.stack([_basis(m, h, r) for r in range(m)], axis=1)  # (n, m, 2m)
+    Ei = np.linalg.inv(F[:, :, :m])
+    Oi = np.linalg.inv(F[:, :, m:])
     sign = np.array([(-1.0) ** r for r in range(m)])  # P = diag((−1)^r)
     T = np.empty((n, 2 * m, 2 * m))
-    # e = (D1 + P D0)/2, o = (D1 − P D0)/2; A = E⁻¹ e, B = O⁻¹ o.
+    # e = (D1 + P D0)/2, o = (D1 − P D0)/2; c = E⁻¹ e, d = O⁻¹ o.
     T[:, :m, :m] = 0.5 * Ei * sign
     T[:, :m, m:] = 0.5 * Ei
     T[:, m:, :m] = -0.5 * Oi * sign
@@ -189,11 +370,13 @@ def _transfer_cached(m: int, theta: float) -> np.ndarray:
 
 
 def transfer(m: int, theta: float) -> np.ndarray:
-    """Matrix mapping a segment's end data to its midpoint-basis coefficients (math.md §1, eq. 5).
+    """Matrix mapping a segment's end data to its half-angle-basis coefficients (math.md §1, eq. 5).
 
     Built with the midpoint split: with ``e_r = (D1[r] + (−1)^r D0[r]) / 2`` and
-    ``o_r = (D1[r] − (−1)^r D0[r]) / 2`` the even coefficients solve ``E A = e`` and the odd ones
-    ``O B = o``, two m×m systems, instead of the full 2m×2m system of eq. 5.
+    ``o_r = (D1[r] − (−1)^r D0[r]) / 2`` the even coefficients solve ``E c = e`` and the odd ones
+    ``O d = o``, two m×m systems in the half-angle basis (module docstring), ``E[r, j] = (w^j)^(r)(h)``,
+    ``O[r, j] = (S w^j)^(r)(h)``, instead of the full 2m×2m system of eq. 5.  cond(T) = 55 (m = 3) and
+    3.1e3 (m = 4) at θ = π/m, against 532 and 1.1e5 for the midpoint trig basis.
 
     Parameters
     ----------
@@ -205,7 +388,7 @@ def transfer(m: int, theta: float) -> np.ndarray:
     Returns
     -------
     T : ndarray, shape (2m, 2m), read-only
-        ``coeffs = T @ w`` with ``w = [D0; D1]`` and coefficients ``[A0, A1..A_{m−1}, B1..B_m]``.
+        ``coeffs = T @ w`` with ``w = [D0; D1]`` and coefficients ``[c_0..c_{m−1}, d_0..d_{m−1}]``.
 
     Raises
     ------
@@ -240,7 +423,7 @@ def segment_coeffs(m: int, theta: float, D0: Any, D1: Any) -> np.ndarray:
     Returns
     -------
     coeffs : ndarray, shape (2m, dof) or (2m,)
-        Midpoint-basis coefficients ``[A0, A1..A_{m−1}, B1..B_m]`` (1-D when ``D0`` and ``D1`` are).
+        Half-angle-basis coefficients ``[c_0..c_{m−1}, d_0..d_{m−1}]`` (1-D when ``D0`` and ``D1`` are).
     """
     m = _check_m(m)
     T = transfer(m, theta)
@@ -307,7 +490,7 @@ def evaluate(m: int, coeffs: Any, s: Any, nu: int = 0, *, seg: Any = None) -> np
     m : int
         Spline order, 3 or 4.
     coeffs : ndarray, shape (K, 2m, dof), or (N, 2m, dof) with ``seg``
-        Midpoint-basis coefficients, one segment per point (or a table of segments indexed by ``seg``).
+        Half-angle-basis coefficients, one segment per point (or a table of segments indexed by ``seg``).
     s : ndarray, shape (K,)
         Offsets ``s = t − θ/2`` from each segment's midpoint [rad].
     nu : int
@@ -322,8 +505,9 @@ def evaluate(m: int, coeffs: Any, s: Any, nu: int = 0, *, seg: Any = None) -> np
 
     Notes
     -----
-    Costs one ``cos`` and one ``sin`` per point (higher harmonics by angle addition) and 2m multiply-adds
-    per point and joint.  Points are processed in blocks of ``_EVAL_CHUNK`` so the temporaries stay in
+    Costs one ``sin`` and one ``cos`` of s/2 per point, the 2m features ``w^k``, ``S w^k`` (powers by
+    repeated multiplication), a (2m × 2m) table product for the derivative order and 2m multiply-adds per
+    point and joint.  Points are processed in blocks of ``_EVAL_CHUNK`` so the temporaries stay in
     cache (about 0.1 s for 1e6 points, m = 4, 6 joints, with or without ``seg``).  Coefficients are not
     checked for finiteness and ``seg`` is not range-checked beyond numpy's indexing (hot path).
     """
@@ -352,40 +536,6 @@ def evaluate(m: int, coeffs: Any, s: Any, nu: int = 0, *, seg: Any = None) -> np
     return out
 
 
-def _basis(m: int, x: np.ndarray, nu: int) -> np.ndarray:
-    """Values of the ν-th derivatives of the 2m basis functions at offsets ``x`` (n,), shape (n, 2m)."""
-    phi = np.empty((x.size, 2 * m))
-    phi[:, 0] = 1.0 if nu == 0 else 0.0
-    c1, s1 = np.cos(x), np.sin(x)
-    ck, sk = c1, s1
-    for k in range(1, m + 1):
-        if k > 1:
-            # cos(kx), sin(kx) by angle addition: the error grows by about 1 ulp per step (k ≤ 4).
-            ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
-        scale = float(k**nu)
-        if k < m:
-            phi[:, k] = scale * _dcos(nu, ck, sk)
-        phi[:, m - 1 + k] = scale * _dsin(nu, ck, sk)
-    return phi
-
-
-# Scalar fast path tables, per m and ν: (factor of A0, sign·k^ν of A_1..A_{m−1}, sign·k^ν of B_1..B_m,
-# whether ν is odd — then the A-terms use sin and the B-terms cos).
-_ONE_TABLE: dict[int, list[tuple[Any, ...]]] = {}
-for _m in ORDERS:
-    _ONE_TABLE[_m] = []
-    for _nu in range(MAX_NU + 1):
-        _q = _nu % 4
-        _sa = 1.0 if _q in (0, 3) else -1.0
-        _sb = 1.0 if _q in (0, 1) else -1.0
-        _ONE_TABLE[_m].append(
-            (1.0 if _nu == 0 else 0.0,)
-            + tuple(_sa * k**_nu for k in range(1, _m))
-            + tuple(_sb * k**_nu for k in range(1, _m + 1))
-            + (_nu % 2 == 1,)
-        )
-
-
 def evaluate_one(m: int, coeffs: np.ndarray, s: float, nu: int = 0) -> np.ndarray:
     """Evaluate one point of one segment: the unchecked scalar fast path (about 1.5 µs).
 
@@ -394,7 +544,7 @@ def evaluate_one(m: int, coeffs: np.ndarray, s: float, nu: int = 0) -> np.ndarra
     m : int
         Spline order, 3 or 4 (not checked).
     coeffs : ndarray, shape (2m, dof)
-        Midpoint-basis coefficients of the segment (not checked).
+        Half-angle-basis coefficients of the segment (not checked).
     s : float
         Offset from the segment midpoint [rad].
     nu : int
@@ -405,45 +555,57 @@ def evaluate_one(m: int, coeffs: np.ndarray, s: float, nu: int = 0) -> np.ndarra
     y : ndarray, shape (dof,)
         ``y^(nu)(s)``.
     """
-    cos, sin = math.cos, math.sin
+    sh = math.sin(0.5 * s)
+    w = 4.0 * sh * sh
+    S = 2.0 * sh * math.cos(0.5 * s)
+    w2 = w * w
     if m == 4:
-        f0, a1, a2, a3, b1, b2, b3, b4, odd = _ONE_TABLE[4][nu]
-        c1, s1, c2, s2, c3, s3 = cos(s), sin(s), cos(2.0 * s), sin(2.0 * s), cos(3.0 * s), sin(3.0 * s)
-        if odd:
-            phi = (f0, a1 * s1, a2 * s2, a3 * s3, b1 * c1, b2 * c2, b3 * c3, b4 * cos(4.0 * s))
+        w3 = w2 * w
+        if nu == 0:  # the features are the basis itself
+            return np.array((1.0, w, w2, w3, S, S * w, S * w2, S * w3)).dot(coeffs)
+        if nu % 2 == 0:
+            f = (1.0, w, w2, w3, S, S * w, S * w2, S * w3)
         else:
-            phi = (f0, a1 * c1, a2 * c2, a3 * c3, b1 * s1, b2 * s2, b3 * s3, b4 * sin(4.0 * s))
+            f = (S, S * w, S * w2, 1.0, w, w2, w3, w3 * w)
     else:
-        f0, a1, a2, b1, b2, b3, odd = _ONE_TABLE[3][nu]
-        c1, s1, c2, s2 = cos(s), sin(s), cos(2.0 * s), sin(2.0 * s)
-        if odd:
-            phi = (f0, a1 * s1, a2 * s2, b1 * c1, b2 * c2, b3 * cos(3.0 * s))
+        if nu == 0:
+            return np.array((1.0, w, w2, S, S * w, S * w2)).dot(coeffs)
+        if nu % 2 == 0:
+            f = (1.0, w, w2, S, S * w, S * w2)
         else:
-            phi = (f0, a1 * c1, a2 * c2, b1 * s1, b2 * s2, b3 * sin(3.0 * s))
-    return np.array(phi).dot(coeffs)
+            f = (S, S * w, 1.0, w, w2, w2 * w)
+    return np.array(f).dot(_DERIV[m][nu]).dot(coeffs)
 
 
 # --- jerk functional (math.md §1) -----------------------------------------------------------------------
 
-
-def _sinc_sum(h: np.ndarray, k: int, l: int, sign: float) -> np.ndarray:
-    """sin((k−l)h)/(k−l) + sign·sin((k+l)h)/(k+l), with the k = l limit h."""
-    first = h if k == l else np.sin((k - l) * h) / (k - l)
-    return first + sign * np.sin((k + l) * h) / (k + l)
+# Gauss-Legendre nodes for the Gram matrix.  The integrand (y''')² is a trigonometric polynomial of degree
+# ≤ 2m ≤ 8 in s on [−h, h], h < π, i.e. frequencies ≤ 8π on the reference interval [−1, 1]; 32 nodes
+# integrate cos(ωx) there to 3e-15 absolute for every ω ≤ 8π (measured; the error falls super-
+# geometrically with the node count), so the rule is exact to rounding.  Every entry of G integrates an
+# even function (a product of two even or two odd jerks), so only the 16 positive nodes are used, with
+# doubled weights: the same rule at half the cost.
+_GAUSS_NODES = 32
+_gx, _gw = np.polynomial.legendre.leggauss(_GAUSS_NODES)
+_GAUSS_X, _GAUSS_W = _gx[_gx > 0], 2.0 * _gw[_gx > 0]
 
 
 def _gram_batch(m: int, thetas: np.ndarray) -> np.ndarray:
     """G for every θ in ``thetas`` (n,), shape (n, 2m, 2m); unchecked."""
     h = 0.5 * np.asarray(thetas, dtype=float)
-    G = np.zeros((h.size, 2 * m, 2 * m))
-    # y''' = Σ_k k³ (A_k sin ks − B_k cos ks); over [−h, h]: ∫ sin ks sin ls = S_kl, ∫ cos ks cos ls = C_kl,
-    # ∫ sin ks cos ls = 0.
-    for k in range(1, m + 1):
-        for l in range(k, m + 1):
-            w = float(k**3 * l**3)
-            if l < m:
-                G[:, k, l] = G[:, l, k] = w * _sinc_sum(h, k, l, -1.0)
-            G[:, m - 1 + k, m - 1 + l] = G[:, m - 1 + l, m - 1 + k] = w * _sinc_sum(h, k, l, 1.0)
+    n = h.size
+    phi = _basis_rows(m, (h[:, None] * _GAUSS_X).reshape(-1), 3).reshape(2 * m, n, _GAUSS_X.size)
+    wphi = phi * (h[:, None] * _GAUSS_W)
+    G = np.zeros((n, 2 * m, 2 * m))
+    # The jerk of an even basis function is odd and vice versa: the even-odd blocks vanish exactly.  Sums over
+    # the nodes in a fixed order (batch-independent rounding, like _basis_rows).
+    for lo in (0, m):
+        for i in range(lo, lo + m):
+            for j in range(i, lo + m):
+                acc = wphi[i, :, 0] * phi[j, :, 0]
+                for q in range(1, _GAUSS_X.size):
+                    acc += wphi[i, :, q] * phi[j, :, q]
+                G[:, i, j] = G[:, j, i] = acc
     return G
 
 
@@ -464,11 +626,14 @@ def _q_cached(m: int, theta: float) -> np.ndarray:
 
 
 def jerk_gram(m: int, theta: float) -> np.ndarray:
-    """Gram matrix of the squared jerk in coefficient space, in closed form (math.md §1).
+    """Gram matrix of the squared jerk in half-angle coefficient space (math.md §1).
 
     ``∫_0^θ (y'''(t))² dt = cᵀ G c`` for each joint's coefficient vector ``c`` (normalised time; multiply by
-    ``c_time⁵`` for SI, eq. 6).  Even (A) and odd (B) parts are orthogonal, so G is block-diagonal with
-    ``G[A_k, A_l] = k³l³ S_kl`` and ``G[B_k, B_l] = k³l³ C_kl``; the A0 row is zero.
+    ``c_time⁵`` for SI, eq. 6).  Even (``c_j``) and odd (``d_j``) parts are orthogonal, so G is
+    block-diagonal; the ``c_0`` row is zero.  Computed by 32-point Gauss-Legendre quadrature of the basis
+    jerks, exact to rounding for these trigonometric polynomials (see ``_GAUSS_NODES``).  Mathematically
+    ``G = Xᵀ G_mid X`` with ``G_mid`` the closed form of math.md §1 and ``a = X c`` the midpoint trig
+    coefficients, but computed without that product's cancellation.
 
     Parameters
     ----------
@@ -646,10 +811,13 @@ def gain_matrix(m: int, thetas: tuple[float, ...]) -> np.ndarray:
 
 
 def paper_coeffs(m: int, theta: float, coeffs: Any) -> tuple[Any, np.ndarray, np.ndarray, Any]:
-    """Convert midpoint-basis coefficients to the form of eq. 5 (math.md §1).
+    """Convert half-angle-basis coefficients to the form of eq. 5 (math.md §1).
 
+    First to the midpoint trig basis, ``y(s) = A0 + Σ_{k<m} (A_k cos ks + B_k sin ks) + B_m sin ms``, with
+    the exact change of basis of the module docstring (``[A0, A_k, B_k] = X @ coeffs``, X dyadic), then
     ``y(t) = a0 + Σ_{k=1}^{m−1} (a_k cos kt + b_k sin kt) + a_m sin(m (t − θ/2))`` on ``t ∈ [0, θ]``, with
     ``a_k = A_k cos kh − B_k sin kh``, ``b_k = A_k sin kh + B_k cos kh``, ``a0 = A0``, ``a_m = B_m``.
+    The paper form is itself ill-conditioned near θ = π/m (large coefficients that cancel).
 
     Parameters
     ----------
@@ -658,6 +826,7 @@ def paper_coeffs(m: int, theta: float, coeffs: Any) -> tuple[Any, np.ndarray, np
     theta : float
         Normalised segment length θ [rad].
     coeffs : array_like, shape (2m,) or (2m, dof)
+        Half-angle-basis coefficients ``[c_0..c_{m−1}, d_0..d_{m−1}]``.
 
     Returns
     -------
@@ -670,11 +839,12 @@ def paper_coeffs(m: int, theta: float, coeffs: Any) -> tuple[Any, np.ndarray, np
     c = as_float_array("coeffs", coeffs, ndim=(1, 2))
     if c.shape[0] != 2 * m:
         raise ShapeError(f"coeffs must have {2 * m} rows for m = {m}, got shape {c.shape}")
-    A, B = c[1:m], c[m : 2 * m - 1]
+    mid = _CHANGE[m][0] @ c
+    A, B = mid[1:m], mid[m : 2 * m - 1]
     k = np.arange(1, m, dtype=float).reshape((m - 1,) + (1,) * (c.ndim - 1))
     a = A * np.cos(k * h) - B * np.sin(k * h)
     b = A * np.sin(k * h) + B * np.cos(k * h)
-    return c[0], a, b, c[2 * m - 1]
+    return mid[0], a, b, mid[2 * m - 1]
 
 
 def paper_evaluate(m: int, theta: float, a0: Any, a: Any, b: Any, am: Any, t: Any, nu: int = 0) -> np.ndarray:
@@ -755,16 +925,21 @@ def full_system_determinant(m: int, theta: float) -> float:
 def abs_bound(m: int, coeffs: Any, nu: int = 0) -> np.ndarray:
     """Guaranteed upper bound of ``|y^(nu)(s)|`` over the whole segment (any s, in fact).
 
+    The coefficients are converted exactly (in exact arithmetic; X of the module docstring) to the
+    midpoint trig form ``A0 + Σ_{k<m} (A_k cos ks + B_k sin ks) + B_m sin ms``; there
     ``|A_k cos(ks+φ) + B_k sin(ks+φ)| ≤ hypot(A_k, B_k)``, so
-    ``|y^(ν)| ≤ δ_{ν0}|A0| + Σ_{k<m} k^ν hypot(A_k, B_k) + m^ν |B_m|``, inflated by a relative 1e-12 to cover
-    rounding.  It never under-estimates, which collision certification relies on.
+    ``|y^(ν)| ≤ δ_{ν0}|A0| + Σ_{k<m} k^ν hypot(A_k, B_k) + m^ν |B_m|``.  The rounding of the conversion is
+    covered by adding ``4m·eps·(|X| |c|)`` weighted alike, and the result is inflated by a relative 1e-12
+    for the rounding of the bound itself.  It never under-estimates, which collision certification relies
+    on.  (It holds for every s, so it is not tight on a short segment; the same as before the change of
+    basis, since it bounds the same function.)
 
     Parameters
     ----------
     m : int
         Spline order, 3 or 4.
     coeffs : array_like, shape (..., 2m, dof)
-        Midpoint-basis coefficients (any leading batch shape).
+        Half-angle-basis coefficients (any leading batch shape).
     nu : int
         Normalised derivative order, 0..4.
 
@@ -777,11 +952,15 @@ def abs_bound(m: int, coeffs: Any, nu: int = 0) -> np.ndarray:
     c = as_float_array("coeffs", coeffs)
     if c.ndim < 2 or c.shape[-2] != 2 * m:
         raise ShapeError(f"coeffs must have shape (..., {2 * m}, dof) for m = {m}, got shape {c.shape}")
+    X = _CHANGE[m][0]
+    a = X @ c
+    err = (4 * m * _EPS) * (np.abs(X) @ np.abs(c))  # ≥ |a − X c| (2m-term dot products, exact X)
     k = np.arange(1, m, dtype=float)[:, None] ** nu
-    bound = (k * np.hypot(c[..., 1:m, :], c[..., m : 2 * m - 1, :])).sum(axis=-2)
-    bound += float(m**nu) * np.abs(c[..., 2 * m - 1, :])
+    bound = (k * (np.hypot(a[..., 1:m, :], a[..., m : 2 * m - 1, :]) + err[..., 1:m, :]
+                  + err[..., m : 2 * m - 1, :])).sum(axis=-2)  # fmt: skip
+    bound += float(m**nu) * (np.abs(a[..., 2 * m - 1, :]) + err[..., 2 * m - 1, :])
     if nu == 0:
-        bound += np.abs(c[..., 0, :])
+        bound += np.abs(a[..., 0, :]) + err[..., 0, :]
     return bound * (1.0 + _BOUND_SAFETY)
 
 

@@ -2,13 +2,15 @@
 
 Oracles: the full 2m×2m system of eq. 5 solved directly, eq. 5 evaluated literally (paper_evaluate), finite
 differences, scipy.integrate.quad, Gauss-Legendre quadrature + scipy.optimize.minimize, a dense solve of the
-normal equations, and the closed-form determinants of math.md §1.
+normal equations, the closed-form determinants and jerk Gram matrix of math.md §1, and an exact (rational)
+expansion of the half-angle basis in the midpoint trig basis.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -63,10 +65,50 @@ def end_values(m: int, theta: float, coeffs: np.ndarray) -> tuple[np.ndarray, np
     return vals[:, 0], vals[:, 1]
 
 
-def eval_sum_bound(m: int, coeffs: np.ndarray, nu: int) -> np.ndarray:
-    """Σ |c_j| |φ_j^(ν)|max: the size of the terms summed when evaluating, per joint (dof,)."""
-    k = np.r_[0.0 if nu else 1.0, np.arange(1, m) ** nu, np.arange(1, m + 1) ** nu]
-    return np.abs(coeffs).T @ k
+def eval_sum_bound(m: int, coeffs: np.ndarray, nu: int, h: float = math.pi) -> np.ndarray:
+    """Σ_j |c_j| max_{|s| ≤ h} |φ_j^(ν)(s)|: the size of the terms summed when evaluating, per joint (dof,).
+    The maxima are sampled (491 points), from the identity coefficients through tr.evaluate."""
+    s = np.linspace(-h, h, 491)
+    eye = np.broadcast_to(np.eye(2 * m), (s.size, 2 * m, 2 * m))
+    return np.abs(coeffs).T @ np.abs(tr.evaluate(m, eye, s, nu)).max(axis=0)
+
+
+def midpoint_transfer(m: int, theta: float) -> np.ndarray:
+    """The end-data map of the midpoint trig basis [1, cos ks (k < m), sin ks (k ≤ m)] used before the change
+    of basis (math.md §1), by a dense solve with phases added in floating point; for conditioning
+    comparisons."""
+    h = theta / 2
+    rows = []
+    for s in (-h, h):
+        for r in range(m):
+            ph = r * math.pi / 2
+            rows.append([1.0 if r == 0 else 0.0] + [k**r * math.cos(k * s + ph) for k in range(1, m)]
+                        + [k**r * math.sin(k * s + ph) for k in range(1, m + 1)])  # fmt: skip
+    return np.linalg.inv(np.array(rows))
+
+
+def midpoint_gram(m: int, theta: float) -> np.ndarray:
+    """Closed-form jerk Gram matrix of the midpoint trig basis (math.md §1, S_kl and C_kl)."""
+    h = theta / 2
+    G = np.zeros((2 * m, 2 * m))
+    for k in range(1, m + 1):
+        for l in range(1, m + 1):
+            d = h if k == l else math.sin((k - l) * h) / (k - l)
+            e = math.sin((k + l) * h) / (k + l)
+            if k < m and l < m:
+                G[k, l] = k**3 * l**3 * (d - e)
+            G[m - 1 + k, m - 1 + l] = k**3 * l**3 * (d + e)
+    return G
+
+
+def trig_fit(m: int, coeffs: np.ndarray) -> np.ndarray:
+    """Midpoint trig coefficients [A0, A_k, B_k] of a segment by least squares on samples of tr.evaluate over a
+    full period (an independent conversion; the trig basis is orthogonal there)."""
+    s = np.linspace(-math.pi, math.pi, 64, endpoint=False)
+    basis = np.column_stack([np.ones_like(s)] + [np.cos(k * s) for k in range(1, m)]
+                            + [np.sin(k * s) for k in range(1, m + 1)])  # fmt: skip
+    vals = tr.evaluate(m, np.broadcast_to(coeffs, (s.size,) + coeffs.shape), s)
+    return np.linalg.lstsq(basis, vals, rcond=None)[0]
 
 
 def gauss_jerk(m: int, thetas: np.ndarray, D: np.ndarray, n_nodes: int = 24) -> float:
@@ -114,9 +156,9 @@ def test_constraints_reproduced(m):
         E0, E1 = end_values(m, theta, c)
         for nu in range(m):
             # relative to the size of the terms summed (this is what rounding can reach) ...
-            scale = eval_sum_bound(m, c, nu)
-            np.testing.assert_array_less(np.abs(E0[nu] - D0[nu]), 1e-12 * scale)
-            np.testing.assert_array_less(np.abs(E1[nu] - D1[nu]), 1e-12 * scale)
+            scale = eval_sum_bound(m, c, nu, theta / 2)
+            np.testing.assert_array_less(np.abs(E0[nu] - D0[nu]), 1e-14 * scale)
+            np.testing.assert_array_less(np.abs(E1[nu] - D1[nu]), 1e-14 * scale)
         # ... and relative to the data, within the forward bound eps·cond(T)
         cond = np.linalg.cond(tr.transfer(m, theta))
         tol = 16 * EPS * cond * max(np.abs(D0).max(), np.abs(D1).max())
@@ -125,14 +167,48 @@ def test_constraints_reproduced(m):
 
 
 @pytest.mark.parametrize("m", ORDERS)
-def test_constraints_to_1e12_near_nominal_theta(m):
-    """Near θ = π/m (eq. 6 with equal intervals) the data are reproduced to ~1e-12 relative to the data."""
+def test_constraints_to_rounding_for_working_theta(m):
+    """θ ∈ [0.3, 1.5] (around π/m): end values to ≤ 2e-14 of the data scale, derivatives to ≤ 1e-11 of it and
+    to ≤ 1e-13 of the derivative's own size on the segment (the old trig basis: 1.2e-10 and 3.9e-9 for m = 4)."""
     rng = np.random.default_rng(7 + m)
-    for theta in np.linspace(0.9, 1.5, 7) * math.pi / m * (1.2 if m == 4 else 1.0):
-        D0, D1 = rng.normal(size=(m, 2)), rng.normal(size=(m, 2))
-        E0, E1 = end_values(m, theta, tr.segment_coeffs(m, theta, D0, D1))
-        np.testing.assert_allclose(E0, D0, rtol=0, atol=1e-11 if m == 4 else 1e-12)
-        np.testing.assert_allclose(E1, D1, rtol=0, atol=1e-11 if m == 4 else 1e-12)
+    for theta in np.r_[0.3, 1.5, math.pi / m, rng.uniform(0.3, 1.5, 60)]:
+        scale = rng.choice([1e-3, 1.0, 1e3])
+        D0, D1 = scale * rng.normal(size=(m, 3)), scale * rng.normal(size=(m, 3))
+        c = tr.segment_coeffs(m, theta, D0, D1)
+        E0, E1 = end_values(m, theta, c)
+        data = max(np.abs(D0).max(), np.abs(D1).max())
+        s = np.linspace(-theta / 2, theta / 2, 101)
+        for r in range(m):
+            err = max(np.abs(E0[r] - D0[r]).max(), np.abs(E1[r] - D1[r]).max())
+            assert err <= (2e-14 if r == 0 else 1e-11) * data, (theta, r)
+            own = np.abs(tr.evaluate(m, np.broadcast_to(c, (s.size,) + c.shape), s, r)).max()
+            assert err <= 1e-13 * max(data, own), (theta, r)
+
+
+@pytest.mark.parametrize("m", ORDERS)
+def test_new_basis_better_conditioned_than_midpoint_trig_basis(m):
+    """cond of the end-data map, half-angle basis vs the midpoint trig basis of math.md §1 (built here)."""
+    nominal = math.pi / m
+    c_new, c_old = np.linalg.cond(tr.transfer(m, nominal)), np.linalg.cond(midpoint_transfer(m, nominal))
+    assert c_old == pytest.approx({3: 532, 4: 1.08e5}[m], rel=0.01)  # the documented old figures
+    assert c_new == pytest.approx({3: 55.2, 4: 3.11e3}[m], rel=0.01)  # and the new ones
+    for theta in np.linspace(0.3, 1.5, 13):
+        assert np.linalg.cond(tr.transfer(m, theta)) < np.linalg.cond(midpoint_transfer(m, theta))
+
+
+@pytest.mark.parametrize("m", ORDERS)
+def test_spline_interpolates_13_random_knots_to_1e13(m):
+    """A 13-knot jerk-optimal spline (uniform and random θ) passes through every knot to ≤ 1e-13 relative."""
+    rng = np.random.default_rng(17 + m)
+    for thetas in (np.full(12, math.pi / m), rng.uniform(0.6, 1.4, 12) * math.pi / m):
+        y = 10.0 * rng.normal(size=(13, 6))
+        D = tr.optimal_knot_data(m, thetas, y, rng.normal(size=(m - 1, 6)), rng.normal(size=(m - 1, 6)))
+        C = tr.spline_coeffs(m, thetas, D)
+        left = tr.evaluate(m, C, -thetas / 2)
+        right = tr.evaluate(m, C, thetas / 2)
+        scale = np.abs(y).max()
+        np.testing.assert_allclose(left, y[:-1], rtol=0, atol=1e-13 * scale)
+        np.testing.assert_allclose(right, y[1:], rtol=0, atol=1e-13 * scale)
 
 
 @pytest.mark.parametrize("m", ORDERS)
@@ -170,7 +246,75 @@ def test_segment_coeffs_1d_and_spline_coeffs_match():
     D = rng.normal(size=(7, 4, 2))
     C = tr.spline_coeffs(4, thetas, D)
     for i in range(6):
-        np.testing.assert_allclose(C[i], tr.segment_coeffs(4, thetas[i], D[i], D[i + 1]), rtol=0, atol=1e-13)
+        ref = tr.segment_coeffs(4, thetas[i], D[i], D[i + 1])
+        np.testing.assert_allclose(C[i], ref, rtol=0, atol=8 * EPS * np.abs(ref).max())
+
+
+# --- the half-angle basis ---------------------------------------------------------------------------------
+
+
+def exact_midpoint_coeffs(m: int) -> list[list[Fraction]]:
+    """Columns j: [A0, A_k (k < m), B_k (k ≤ m)] of w^j (j < m) and sin s · w^j, w = 2 − 2 cos s, by the
+    binomial theorem and cos^n = 2^−n Σ_i C(n, i) cos((n − 2i) s), in exact arithmetic."""
+    def cos_power_series(j):  # (2 − 2 cos)^j as {k: coefficient of cos ks}
+        out = {}
+        for n in range(j + 1):
+            f = Fraction(math.comb(j, n) * 2**j * (-1) ** n, 2**n)
+            for i in range(n + 1):
+                k = abs(n - 2 * i)
+                out[k] = out.get(k, Fraction(0)) + f * math.comb(n, i)
+        return out
+
+    cols = []
+    for j in range(m):
+        col = [Fraction(0)] * (2 * m)
+        for k, v in cos_power_series(j).items():
+            col[k] += v
+        cols.append(col)
+    for j in range(m):
+        col = [Fraction(0)] * (2 * m)
+        for k, v in cos_power_series(j).items():  # sin s cos ks = (sin (k+1)s − sin (k−1)s) / 2
+            col[m + k] += v / 2
+            if k >= 2:
+                col[m + k - 2] -= v / 2
+            elif k == 0:
+                col[m] += v / 2  # sin s · 1 = sin s: (sin s − sin(−s)) / 2
+        cols.append(col)
+    return cols
+
+
+@pytest.mark.parametrize("m", ORDERS)
+def test_half_angle_basis_spans_the_same_space_exactly(m):
+    X, Y = tr._CHANGE[m]  # midpoint trig coefficients a = X c; c = Y a
+    cols = exact_midpoint_coeffs(m)
+    exact = np.array([[float(cols[j][i]) for j in range(2 * m)] for i in range(2 * m)])
+    assert all(float(v) == v for col in cols for v in col)  # dyadic: exact in floating point
+    np.testing.assert_array_equal(X, exact)
+    np.testing.assert_array_equal(X @ Y, np.eye(2 * m))  # a bijection between the two bases, exactly
+    np.testing.assert_array_equal(Y @ X, np.eye(2 * m))
+    # Y's columns, evaluated in the new basis, are 1, cos ks, sin ks (numpy's cos/sin as the oracle)
+    s = np.linspace(-math.pi, math.pi, 201)
+    vals = tr.evaluate(m, np.broadcast_to(Y, (s.size, 2 * m, 2 * m)), s)
+    ref = np.column_stack([np.ones_like(s)] + [np.cos(k * s) for k in range(1, m)]
+                          + [np.sin(k * s) for k in range(1, m + 1)])  # fmt: skip
+    np.testing.assert_allclose(vals, ref, rtol=0, atol=1e-13)
+    # and the basis behaves like s^n near 0: f(s) / s^n → 1
+    x = np.array([1e-4])
+    f = tr.evaluate(m, np.eye(2 * m)[None], x)[0]
+    powers = np.r_[2 * np.arange(m), 2 * np.arange(m) + 1]
+    np.testing.assert_allclose(f / x[0] ** powers, 1.0, rtol=1e-6)
+
+
+@pytest.mark.parametrize("m", ORDERS)
+def test_jerk_gram_equals_transformed_closed_form(m):
+    """G (half-angle basis, quadrature) == Xᵀ G_mid X with G_mid the closed form of math.md §1, to the
+    rounding of that product."""
+    X = tr._CHANGE[m][0]
+    for theta in (0.4, math.pi / m, 2.0, 4.5):
+        Gm = midpoint_gram(m, theta)
+        ref = X.T @ Gm @ X
+        tol = 64 * EPS * (np.abs(X).T @ np.abs(Gm) @ np.abs(X)) + 1e-14 * np.abs(ref).max()
+        np.testing.assert_array_less(np.abs(tr.jerk_gram(m, theta) - ref), tol)
 
 
 # --- evaluation -----------------------------------------------------------------------------------------
@@ -200,7 +344,9 @@ def test_evaluate_derivatives_match_finite_differences(m):
     for nu in range(1, tr.MAX_NU + 1):
         fd = (tr.evaluate(m, cc, s + step, nu - 1) - tr.evaluate(m, cc, s - step, nu - 1)) / (2 * step)
         # central difference error ≲ step²/6 · max|y^(ν+2)| plus rounding eps·|y|/step
-        tol = step**2 * eval_sum_bound(m, c, nu + 2).max() + 1e3 * EPS / step * eval_sum_bound(m, c, nu).max()
+        # (|y^(ν+2)| ≤ m^(ν−2) max|y^(4)| over a period for ν + 2 > 4: Bernstein's inequality, degree m)
+        top = eval_sum_bound(m, c, min(nu + 2, 4)).max() * m ** max(nu - 2, 0)
+        tol = step**2 * top + 1e3 * EPS / step * eval_sum_bound(m, c, nu).max()
         np.testing.assert_allclose(tr.evaluate(m, cc, s, nu), fd, rtol=0, atol=tol)
 
 
@@ -343,8 +489,8 @@ def test_optimal_spline_is_c_m_minus_1_at_interior_knots(m):
     for i in range(1, 6):
         left = np.stack([tr.evaluate(m, C[i - 1][None], np.array([thetas[i - 1] / 2]), nu)[0] for nu in range(m)])
         right = np.stack([tr.evaluate(m, C[i][None], np.array([-thetas[i] / 2]), nu)[0] for nu in range(m)])
-        np.testing.assert_allclose(left, right, rtol=0, atol=1e-11)
-        np.testing.assert_allclose(left, D[i], rtol=0, atol=1e-11)
+        np.testing.assert_allclose(left, right, rtol=0, atol=1e-12)  # (the old trig basis: 7e-12 here)
+        np.testing.assert_allclose(left, D[i], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("m", ORDERS)
@@ -390,7 +536,8 @@ def test_banded_solve_is_independent_of_chunking(m, monkeypatch):
         monkeypatch.setattr(tr, "_CHUNK", chunk)
         np.testing.assert_allclose(tr.optimal_knot_data(m, thetas, y, Df, Dl), ref, rtol=0, atol=1e-12)
         per_segment = np.stack([tr.segment_coeffs(m, t, ref[i], ref[i + 1]) for i, t in enumerate(thetas)])
-        np.testing.assert_allclose(tr.spline_coeffs(m, thetas, ref), per_segment, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(tr.spline_coeffs(m, thetas, ref), per_segment, rtol=0,
+                                   atol=8 * EPS * np.abs(per_segment).max())  # fmt: skip
 
 
 @pytest.mark.parametrize("m", ORDERS)
@@ -445,18 +592,17 @@ def test_abs_bound_never_underestimates(m):
             for k in range(4):
                 vals = tr.evaluate(m, np.broadcast_to(C[k], (s.size, 2 * m, 3)), s, nu)
                 assert np.all(np.abs(vals).max(axis=0) <= bound[k])
-            # no looser than the simple Σ|A_k|k^ν + |B_k|k^ν (+|A0|) bound
-            assert np.all(bound <= eval_sum_bound_batch(m, C, nu) * (1 + 1e-11))
-
-
-def eval_sum_bound_batch(m, C, nu):
-    return np.stack([eval_sum_bound(m, c, nu) for c in C])
+            # no looser than Σ|A_k|k^ν + |B_k|k^ν (+|A0|) in the midpoint trig form (independent fit)
+            for k in range(4):
+                a = np.abs(trig_fit(m, C[k]))
+                w = np.r_[1.0 if nu == 0 else 0.0, np.arange(1, m) ** nu, np.arange(1, m + 1) ** nu]
+                assert np.all(bound[k] <= (w @ a) * (1 + 1e-9) + 1e-12 * np.abs(C[k]).max())
 
 
 def test_abs_bound_is_attained_by_a_single_term():
     m, theta = 3, math.pi  # h = π/2: sin s reaches its maximum at the segment end
     c = np.zeros((6, 1))
-    c[3, 0] = -2.0  # B1
+    c[3, 0] = -2.0  # d_0, the coefficient of sin s
     s = np.linspace(-theta / 2, theta / 2, 1001)
     top = np.abs(tr.evaluate(m, np.broadcast_to(c, (s.size, 6, 1)), s)).max()
     assert top == pytest.approx(2.0, rel=1e-12)
@@ -490,13 +636,17 @@ def test_property_constraints_hold(m, theta, seed, scale):
 
 @pytest.mark.parametrize("m", ORDERS)
 def test_condition_growth_rates(m):
-    """cond(T) grows like θ⁻⁵ (m = 3) and θ⁻⁷ (m = 4) as θ → 0, and symmetrically towards 2π."""
+    """cond(T) grows like θ⁻⁵ (m = 3) and θ⁻⁷ (m = 4) as θ → 0 and as θ → 2π, in both bases (the old trig
+    basis symmetrically about π)."""
     th = np.array([0.02, 0.04, 0.08]) if m == 3 else np.array([0.08, 0.12, 0.18])
-    conds = [np.linalg.cond(tr._transfer_batch(m, np.array([t]))[0]) for t in th]
-    slope = np.polyfit(np.log(th), np.log(conds), 1)[0]
-    assert slope == pytest.approx(-(2 * m - 1), abs=0.25)
-    for t, c in zip(th, conds, strict=True):
-        assert np.linalg.cond(tr._transfer_batch(m, np.array([2 * math.pi - t]))[0]) == pytest.approx(c, rel=1e-3)
+    for ends in (th, 2 * math.pi - th):
+        conds = [np.linalg.cond(tr._transfer_batch(m, np.array([t]))[0]) for t in ends]
+        slope = np.polyfit(np.log(th), np.log(conds), 1)[0]
+        assert slope == pytest.approx(-(2 * m - 1), abs=0.25)
+    for t in th:
+        old = np.linalg.cond(midpoint_transfer(m, t))
+        assert np.linalg.cond(midpoint_transfer(m, 2 * math.pi - t)) == pytest.approx(old, rel=1e-3)
+        assert np.linalg.cond(tr._transfer_batch(m, np.array([t]))[0]) < old
 
 
 @pytest.mark.parametrize("m", ORDERS)
@@ -504,11 +654,20 @@ def test_conditioning_constants_match_measurements(m):
     def cond(t):
         return np.linalg.cond(tr._transfer_batch(m, np.array([t]))[0])
 
+    def cond_old(t):
+        return np.linalg.cond(midpoint_transfer(m, t))
+
     lo, hi = tr.THETA_WARN_LOW[m], tr.THETA_WARN_HIGH[m]
-    assert cond(lo) <= tr.COND_LIMIT < cond(0.95 * lo)
-    assert cond(hi) <= tr.COND_LIMIT < cond(2 * math.pi - 0.95 * lo)
-    assert cond(tr.THETA_FLOOR[m]) >= 1e14 > cond(1.05 * tr.THETA_FLOOR[m])
-    assert cond(tr.THETA_CEIL[m]) >= 1e14
+    # low end: the old basis's crossing, kept; the new basis is well inside the limit there (safe side)
+    assert cond_old(lo) <= tr.COND_LIMIT < cond_old(0.95 * lo)
+    assert cond(lo) <= 0.1 * tr.COND_LIMIT
+    # high end: the new basis's own crossing (stricter than the old mirror image 2π − lo)
+    assert cond(hi) <= tr.COND_LIMIT < cond(2 * math.pi - 0.95 * (2 * math.pi - hi))
+    assert hi < 2 * math.pi - lo
+    floor, ceil = tr.THETA_FLOOR[m], tr.THETA_CEIL[m]
+    assert cond_old(floor) >= 1e14 > cond_old(1.05 * floor)
+    assert cond(floor) < 1e14
+    assert cond(ceil) >= 1e14 > cond(2 * math.pi - 1.05 * (2 * math.pi - ceil))
 
 
 @pytest.mark.parametrize("m", ORDERS)
