@@ -129,6 +129,8 @@ class CheckReport:
         Why the report is not certified, in words (None when certified).
     compute_time : float
         Wall-clock time of the check [s].
+    sample_times, sample_clearances : ndarray
+        The sweep's samples [s] and the exact clearance at each [m] (bisection steps not included).
     """
 
     certified: bool
@@ -144,6 +146,8 @@ class CheckReport:
     t_span: tuple[float, float]
     reason: str | None
     compute_time: float
+    sample_times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    sample_clearances: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
 
 class _Open:
@@ -257,7 +261,15 @@ def check(
         t_span=(a, b),
         reason=reason,
         compute_time=time.perf_counter() - t_wall,
+        sample_times=_frozen(sweep.sample_t),
+        sample_clearances=_frozen(sweep.sample_d),
     )
+
+
+def _frozen(values: list[float]) -> np.ndarray:
+    arr = np.array(values, dtype=float)
+    arr.setflags(write=False)
+    return arr
 
 
 class _Sweep:
@@ -277,6 +289,8 @@ class _Sweep:
         self.uncovered: list[tuple[float, float]] = []
         self.outside: list[float] = []
         self.samples = self.evaluations = 0
+        self.sample_t: list[float] = []
+        self.sample_d: list[float] = []
         self.min_clear, self.min_time = math.inf, math.nan
         self.capped = False
         self.t = math.nan
@@ -406,6 +420,8 @@ class _Sweep:
                     tc = t + g
                     best, viol, tau, _ = self._sample(tc, g, self._speed(t, 2.0 * g))
                     self.samples += 1
+                    self.sample_t.append(tc)
+                    self.sample_d.append(best)
                     if best < self.min_clear:
                         self.min_clear, self.min_time = best, tc
                     if not viol and tau >= g:
@@ -421,6 +437,8 @@ class _Sweep:
             s = self._speed(t, h) if h > 0 else None
             best, viol, step, unproved = self._sample(t, h, s)
             self.samples += 1
+            self.sample_t.append(t)
+            self.sample_d.append(best)
             if best < self.min_clear:
                 self.min_clear, self.min_time = best, t
             # open and extend conflicts

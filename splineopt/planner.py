@@ -119,24 +119,34 @@ class AvoidResult:
 
 
 class _QP:
-    """A persistent OSQP workspace for problems min ½xᵀPx s.t. l ≤ Ax ≤ u with diagonal P and dense A.
+    """A persistent OSQP workspace for problems min ½xᵀPx + qᵀx s.t. l ≤ Ax ≤ u, P and A dense.
 
-    The sparsity pattern is fixed (diagonal P, full A of ``cap`` rows), so a new problem of the same size
-    is a numeric update of the set-up solver, warm-started from the previous solution; a larger problem
-    sets the solver up again with twice the row capacity.
+    The sparsity pattern is fixed (the upper triangle of P, all of A with ``cap`` rows), so a new problem
+    of the same size is a numeric update of the set-up solver, warm-started from the previous solution; a
+    larger problem sets the solver up again with twice the row capacity.  OSQP is called directly (not
+    through qpsolvers) because the persistent, warm-started workspace is the point here.
     """
 
-    SETTINGS = dict(verbose=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polishing=True,
+    SETTINGS = dict(verbose=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=True,
                     warm_starting=True)
 
     def __init__(self) -> None:
         self._prob: Any = None
+        self._prow = self._pcol = np.zeros(0, dtype=int)
         self._nv = 0
         self._cap = 0
         self.setups = 0
 
-    def solve(self, p_diag: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
+    def solve(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
               hi: np.ndarray) -> tuple[str, np.ndarray | None]:
+        # scale every row to unit norm (OSQP converges far faster on well-scaled rows); a zero row is
+        # either satisfied (dropped) or makes the problem infeasible at once
+        norms = np.linalg.norm(A, axis=1)
+        zero = norms <= 1e-12
+        if np.any(zero & ((lo > 1e-12) | (hi < -1e-12))):
+            return "primal infeasible (a constraint no variable can change)", None
+        keep = ~zero
+        A, lo, hi = A[keep] / norms[keep, None], lo[keep] / norms[keep], hi[keep] / norms[keep]
         nv, nc = A.shape[1], A.shape[0]
         if self._prob is None or nv != self._nv or nc > self._cap:
             cap = max(2 * nc, 16)
@@ -147,18 +157,22 @@ class _QP:
         up = np.full(self._cap, np.inf)
         lp[:nc], up[:nc] = lo, hi
         try:
-            self._prob.update(Px=p_diag, q=q, Ax=Ap.ravel(order="F"), l=lp, u=up)
+            self._prob.update(Px=P[self._prow, self._pcol], q=q, Ax=Ap.ravel(order="F"), l=lp, u=up)
             res = self._prob.solve()
         except Exception as exc:  # OSQP raises ValueError and friends on bad data
             return f"solver exception: {exc}", None
         status = str(res.info.status)
         x = res.x
-        if status != "solved" or x is None or not np.all(np.isfinite(x)):
+        # an inaccurate answer is still a candidate: the certified re-check, not the QP, decides
+        usable = status in ("solved", "solved inaccurate", "maximum iterations reached")
+        if not usable or x is None or not np.all(np.isfinite(x)):
             return status, None
         return status, np.array(x)
 
     def _setup(self, nv: int, cap: int) -> None:
-        P = sp.diags(np.ones(nv), format="csc")
+        P = sp.csc_matrix(np.triu(np.ones((nv, nv))))
+        self._pcol = np.repeat(np.arange(nv), np.diff(P.indptr))
+        self._prow = P.indices.copy()
         dense = np.ones((cap, nv))
         A = sp.csc_matrix(dense)
         prob = osqp.OSQP()
@@ -210,7 +224,9 @@ class Planner:
     witness_samples : int
         Samples per conflict interval for the first linearisation.
     weights : array_like, shape (dof,), optional
-        Weights of the displacement norm per joint (default ones).
+        Per-joint weights of the objective (default ones).  The QP minimises the weighted mean squared
+        change of the trajectory over the changed span, Σ_j w_j mean_s Δq_j(s)², a weighted ‖M‖² whose
+        metric is the corrections' influence (it counts the effect on neighbouring knots too).
     time_tol : float
         Time resolution of the checks [s].
     """
@@ -328,12 +344,13 @@ class Planner:
         for a, b in sorted(_merge(intervals, self.time_tol)):
             if time.perf_counter() > deadline:
                 break
-            tc = time.perf_counter()
-            pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
-                        time_tol=self.time_tol)
-            timings["recheck"] += time.perf_counter() - tc
-            if pre.certified:  # fixed by an earlier group's change
-                continue
+            if spans and spans[-1][1] > a:  # an earlier group's change reached here: is it still in conflict?
+                tc = time.perf_counter()
+                pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
+                            time_tol=self.time_tol)
+                timings["recheck"] += time.perf_counter() - tc
+                if pre.certified:
+                    continue
             attempt = self._fix(cur, (a, b), t_now, timings, deadline)
             iterations += attempt.iterations
             if not attempt.certified:
@@ -354,8 +371,7 @@ class Planner:
         else:
             k_out = sorted(knots_all)
             span = _hull(spans)
-            clearance = min([r.min_clearance for r in rechecks] + [self._outside_min(cur, span, t_now, tn,
-                                                                                     timings)])
+            clearance = min([r.min_clearance for r in rechecks] + [self._outside_min(report, spans)])
             return result(Status.MODIFIED, cur, k_out, _displacements(traj, cur, k_out), True, clearance,
                           iterations, None, span, report)
         # the budget ran out between groups: the state so far is not certified everywhere
@@ -373,17 +389,14 @@ class Planner:
         """q clipped into the joint limits (a trajectory may graze them between knots by rounding)."""
         return np.clip(q, self.robot.lower, self.robot.upper)
 
-    def _outside_min(self, traj: Trajectory, span: tuple[float, float], t_now: float, tn: float,
-                     timings: dict) -> float:
-        """Smallest sampled clearance outside the changed span (its certificate came from the first check)."""
-        tc = time.perf_counter()
-        out = math.inf
-        for a, b in ((t_now, span[0]), (span[1], tn)):
-            if b - a > self.time_tol:
-                out = min(out, check(traj, self.robot, self.scene, margin=self.margin, t_span=(a, b),
-                                     time_tol=self.time_tol).min_clearance)
-        timings["recheck"] += time.perf_counter() - tc
-        return out
+    @staticmethod
+    def _outside_min(report: CheckReport, spans: list[tuple[float, float]]) -> float:
+        """Smallest sampled clearance of the first check outside the changed spans (unchanged there)."""
+        t = report.sample_times
+        keep = np.ones(t.size, dtype=bool)
+        for a, b in spans:
+            keep &= (t <= a) | (t >= b)
+        return float(report.sample_clearances[keep].min()) if keep.any() else math.inf
 
     def _candidates(self, traj: Trajectory, interval: tuple[float, float], t_now: float) -> list[int]:
         n = traj.n_segments
@@ -449,6 +462,12 @@ class Planner:
         pad = 0.25 * (b - a) + self.time_tol
         witnesses = list(np.linspace(max(a - pad, lo_t), min(b + pad, hi_t), self.witness_samples))
         limit_times = np.linspace(lo_t, hi_t, 4 * k + 13)
+        # objective: the mean squared change of the trajectory over the changed span, weighted per joint,
+        # Σ_j w_j mean_s (Σ_r φ_r(s) M_rj)² = vec(M)ᵀ (G ⊗ diag(w)) vec(M); a small ridge keeps it definite
+        phi_l = np.stack([U(limit_times)[:, 0] - u0(limit_times)[:, 0] for U in units], axis=1)
+        G = phi_l.T @ phi_l / limit_times.size
+        G += 1e-9 * max(np.trace(G), 1e-12) * np.eye(k)
+        P = 2.0 * np.kron(G, np.diag(self.weights))
         M = np.zeros((k, dof))
         cand = u0
         rho = self.trust_region
@@ -467,9 +486,8 @@ class Planner:
             A = np.vstack([A, np.eye(nv)])
             lo = np.concatenate([lo, M.ravel() - rho])
             hi = np.concatenate([hi, M.ravel() + rho])
-            w = np.tile(self.weights, k)
             tq = time.perf_counter()
-            status, x = self._qp.solve(2.0 * w, np.zeros(nv), A, lo, hi)
+            status, x = self._qp.solve(P, np.zeros(nv), A, lo, hi)
             timings["qp"] += time.perf_counter() - tq
             if x is None:
                 if "infeasible" in status:
@@ -550,10 +568,15 @@ class Planner:
                 continue
             phi = np.stack([U(ts, nu)[:, 0] - u0(ts, nu)[:, 0] for U in units], axis=1)  # (T, k)
             val = cand(ts, nu)  # (T, dof)
+            reach = self.trust_region * np.abs(phi).sum(axis=1)  # most a row can change within the region
             for j in np.flatnonzero(finite):
-                R = np.zeros((ts.size, k * dof))
-                R[:, j::dof] = phi
-                base = val[:, j] - R @ mflat
+                # only rows that can become active within the trust region
+                near = (val[:, j] - reach <= lo_j[j]) | (val[:, j] + reach >= hi_j[j])
+                if not near.any():
+                    continue
+                R = np.zeros((int(near.sum()), k * dof))
+                R[:, j::dof] = phi[near]
+                base = val[near, j] - R @ mflat
                 blocks.append(R)
                 lows.append(lo_j[j] - base)
                 highs.append(hi_j[j] - base)
