@@ -125,4 +125,5 @@ class TrigPatch:
         return _trig.evaluate_one(self.m, self.coef, self.scale * (t - t_mid), nu) * (self.scale**nu)
 
     def bound(self, t_left: float, t_right: float, nu: int) -> np.ndarray:
-        return _trig.abs_bound(self.m, self.coef, nu) * (self.scale**nu)
+        half = 0.5 * self.scale * (t_right - t_left)
+        return _trig.abs_bound(self.m, self.coef, nu, half) * (self.scale**nu)

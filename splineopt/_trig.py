@@ -922,8 +922,16 @@ def full_system_determinant(m: int, theta: float) -> float:
 # --- bounds and conditioning ----------------------------------------------------------------------------
 
 
-def abs_bound(m: int, coeffs: Any, nu: int = 0) -> np.ndarray:
+#: grid points of the segment-restricted bound of :func:`abs_bound`
+_GRID = 9
+
+
+def abs_bound(m: int, coeffs: Any, nu: int = 0, half_width: Any = None) -> np.ndarray:
     """Guaranteed upper bound of ``|y^(nu)(s)|`` over the whole segment (any s, in fact).
+
+    With ``half_width`` (h = θ/2, a scalar or one per segment) the bound holds on s ∈ [−h, h] only and is
+    much tighter: the largest |y^(nu)| on a grid of 9 points with spacing 2h/8, plus h/8 times the
+    global bound of |y^(nu+1)| (any point lies within h/8 of the grid), for nu <= 3.
 
     The coefficients are converted exactly (in exact arithmetic; X of the module docstring) to the
     midpoint trig form ``A0 + Σ_{k<m} (A_k cos ks + B_k sin ks) + B_m sin ms``; there
@@ -952,6 +960,17 @@ def abs_bound(m: int, coeffs: Any, nu: int = 0) -> np.ndarray:
     c = as_float_array("coeffs", coeffs)
     if c.ndim < 2 or c.shape[-2] != 2 * m:
         raise ShapeError(f"coeffs must have shape (..., {2 * m}, dof) for m = {m}, got shape {c.shape}")
+    if half_width is not None and nu < MAX_NU:
+        lead = c.shape[:-2]
+        flat = c.reshape((-1,) + c.shape[-2:])
+        h = np.broadcast_to(np.asarray(half_width, dtype=float), lead).reshape(-1)
+        if np.any(~np.isfinite(h)) or np.any(h < 0):
+            raise ShapeError(f"half_width must be finite and >= 0, got {half_width!r}")
+        grid = np.linspace(-1.0, 1.0, _GRID)
+        vals = np.max([np.abs(evaluate(m, flat, g * h, nu)) for g in grid], axis=0)
+        slope = abs_bound(m, flat, nu + 1)
+        out = (vals + (h / (_GRID - 1))[:, None] * slope) * (1.0 + _BOUND_SAFETY) + _EPS * slope
+        return out.reshape(lead + c.shape[-1:])
     X = _CHANGE[m][0]
     a = X @ c
     err = (4 * m * _EPS) * (np.abs(X) @ np.abs(c))  # ≥ |a − X c| (2m-term dot products, exact X)

@@ -309,7 +309,8 @@ class Trajectory:
             found = []
         if self._m:
             coef = self._coef.rows(ka, kb + 1)
-            bound = _trig.abs_bound(self._m, coef, nu) * (self._scale**nu)
+            half = 0.5 * self._scale * np.diff(self.times[ka : kb + 2])
+            bound = _trig.abs_bound(self._m, coef, nu, half) * (self._scale**nu)
             bound = bound.reshape(kb + 1 - ka, self.dof)
         elif nu == 1 and ka == kb and not found:
             return _cubic_speed_bound(self._coef.row(ka), a - tl[ka], b - tl[ka])
