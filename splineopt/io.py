@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from ._validation import as_float, as_float_array
-from .errors import DomainError, FileFormatError, InputError, MethodError, ROSUnavailableError, ShapeError
+from .errors import DomainError, FileFormatError, InputError, ROSUnavailableError, ShapeError
 from .trajectory import Trajectory
 
 __all__ = [
@@ -477,15 +477,7 @@ def _ns_since(t0: float, ts: np.ndarray) -> np.ndarray:
 # -- Trajectory <-> dict --------------------------------------------------------------------------------
 def _plan_positions(traj: Trajectory) -> np.ndarray:
     """The positions the trajectory's lineage was planned with (needed to re-plan it exactly)."""
-    q = getattr(traj, "_plan_positions", None)  # kept by Trajectory along the lineage where available
-    if q is not None:
-        return q
-    if not traj.modifications:
-        return traj.positions  # a planned trajectory holds its exact input positions
-    raise MethodError(
-        "cannot save this modified trajectory exactly: it does not keep the positions it was planned with "
-        "(Trajectory needs a '_plan_positions' slot carried along modifications); save the planned "
-        "trajectory before modifying it, or sample it with to_joint_trajectory()")
+    return traj._plan_positions
 
 
 def trajectory_to_dict(traj: Trajectory) -> dict:

@@ -158,7 +158,7 @@ class _QP:
         lp[:nc], up[:nc] = lo, hi
         try:
             self._prob.update(Px=P[self._prow, self._pcol], q=q, Ax=Ap.ravel(order="F"), l=lp, u=up)
-            res = self._prob.solve()
+            res = self._prob.solve(raise_error=False)
         except Exception as exc:  # OSQP raises ValueError and friends on bad data
             return f"solver exception: {exc}", None
         status = str(res.info.status)

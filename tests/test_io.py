@@ -17,7 +17,7 @@ import pytest
 
 import splineopt as so
 from splineopt import io
-from splineopt.errors import DomainError, InputError, MethodError, NonFiniteError, ShapeError
+from splineopt.errors import DomainError, InputError, NonFiniteError, ShapeError
 
 ENGINES = ("cubic", "bspline", "trig3", "trig4")
 NS = 1_000_000_000
@@ -244,20 +244,6 @@ def test_empty_joint_trajectory_round_trips(tmp_path):
 
 
 # -- Trajectory round trips -----------------------------------------------------------------------------
-HAS_PLAN_POSITIONS = hasattr(so.Trajectory, "_plan_positions")
-
-
-@pytest.fixture
-def plan_positions(monkeypatch):
-    """Until Trajectory keeps its plan positions along modifications, tell io what they were."""
-
-    def use(q):
-        if not HAS_PLAN_POSITIONS:
-            monkeypatch.setattr(io, "_plan_positions", lambda traj: q)
-
-    return use
-
-
 MODIFICATIONS = {
     "cubic": [dict(i=4, method="trig3"), dict(i=[2, 7], method="trig4"), dict(i=5, method="quintic"),
               dict(i=0, method="trig3"), dict(i=3, method="recompute"), dict(i=8, method="trig3", t_now=4.0)],
@@ -314,10 +300,9 @@ def test_planned_trajectory_json_round_trip(tmp_path, engine):
 
 
 @pytest.mark.parametrize("case", list(MODIFICATIONS))
-def test_modified_trajectory_json_round_trip(tmp_path, case, plan_positions):
+def test_modified_trajectory_json_round_trip(tmp_path, case):
     traj, q = _modified(case)
     assert len(traj.modifications) == len(MODIFICATIONS[case])
-    plan_positions(q)
     io.save(tmp_path / "m.json", traj)
     back = io.load(tmp_path / "m.json")
     _check_traj_identical(back, traj)
@@ -327,16 +312,8 @@ def test_modified_trajectory_json_round_trip(tmp_path, case, plan_positions):
     _check_traj_identical(back.modify(k, m), traj.modify(k, m))
 
 
-@pytest.mark.skipif(HAS_PLAN_POSITIONS, reason="Trajectory keeps its plan positions")
-def test_modified_trajectory_without_plan_positions_is_refused(tmp_path):
-    traj, _ = _modified("trig3")
-    with pytest.raises(MethodError, match="planned with"):
-        io.save(tmp_path / "m.json", traj)
-
-
-def test_edited_trajectory_file_is_detected(tmp_path, plan_positions):
+def test_edited_trajectory_file_is_detected(tmp_path):
     traj, q = _modified("bspline")
-    plan_positions(q)
     data = io.trajectory_to_dict(traj)
     data["modifications"][1]["window"] = 2  # recorded as 3: the replay gives a different span
     path = tmp_path / "edited.json"
