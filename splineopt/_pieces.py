@@ -38,11 +38,14 @@ def poly_eval(coef: np.ndarray, u: np.ndarray, nu: int) -> np.ndarray:
         Derivative order, 0..3.
     """
     deg = coef.shape[1] - 1
-    out = np.zeros((coef.shape[0], coef.shape[2]))
-    for p in range(deg, nu - 1, -1):  # Horner on the nu-th derivative
-        out *= u[:, None]
-        out += _FALL[nu, p] * coef[:, p, :]
-    return out
+    # the weights of the coefficients, w[:, p] = p! / (p - nu)! u^(p - nu), then one batched contraction
+    w = np.zeros((u.shape[0], deg + 1))
+    x = np.ones_like(u)
+    for p in range(nu, deg + 1):
+        w[:, p] = _FALL[nu, p] * x
+        if p < deg:
+            x = x * u
+    return np.einsum("kp,kpd->kd", w, coef)
 
 
 def poly_eval_one(coef: np.ndarray, u: float, nu: int) -> np.ndarray:
