@@ -65,6 +65,29 @@ def hermite_cubic_coefficients(times: np.ndarray, q: np.ndarray, v: np.ndarray) 
     return coef
 
 
+def hermite_weights(s, h, nu: int):
+    """Weights of (y_k, v_k, y_{k+1}, v_{k+1}) in the nu-th time derivative of the cubic Hermite piece at
+    normalised position s = (t - t_k) / h, h = t_{k+1} - t_k [s].  Scalar s gives a tuple of 4, an array
+    s of shape (K,) an array (4, K).  At s = 0 the value weights are exactly (1, 0, 0, 0).
+    """
+    if nu == 0:
+        s2 = s * s
+        s3 = s2 * s
+        w = (2.0 * s3 - 3.0 * s2 + 1.0, (s3 - 2.0 * s2 + s) * h, 3.0 * s2 - 2.0 * s3, (s3 - s2) * h)
+    elif nu == 1:
+        s2 = s * s
+        w = ((6.0 * s2 - 6.0 * s) / h, 3.0 * s2 - 4.0 * s + 1.0, (6.0 * s - 6.0 * s2) / h, 3.0 * s2 - 2.0 * s)
+    elif nu == 2:
+        w = ((12.0 * s - 6.0) / (h * h), (6.0 * s - 4.0) / h, (6.0 - 12.0 * s) / (h * h), (6.0 * s - 2.0) / h)
+    else:
+        a = 12.0 / (h * h * h) + 0.0 * s
+        b = 6.0 / (h * h) + 0.0 * s
+        w = (a, b, -a, b)
+    if np.ndim(s):
+        return np.array(np.broadcast_arrays(*w))
+    return w
+
+
 def extended_knots(times: np.ndarray) -> np.ndarray:
     """The knot vector t' of Def. 2 as an array of length n+7: t_0 four times, t_1..t_{n-1}, t_n four times.
 
@@ -152,11 +175,14 @@ def bspline_knot_hermite(tk: np.ndarray, d: np.ndarray, k_lo: int, k_hi: int) ->
     return y, v
 
 
-def bspline_segment_coefficients(times: np.ndarray, tk: np.ndarray, d: np.ndarray, s_lo: int, s_hi: int) -> np.ndarray:
-    """Power-basis coefficients (s_hi - s_lo, 4, dof) of the B-spline on knot intervals s_lo..s_hi-1.
-
-    ``d`` holds control rows s_lo .. s_hi + 2.  A cubic piece is fixed by its end values and derivatives,
-    so the pieces follow from :func:`bspline_knot_hermite` in O(number of intervals).
-    """
-    y, v = bspline_knot_hermite(tk, d, s_lo, s_hi)
-    return hermite_cubic_coefficients(times[s_lo : s_hi + 1], y, v)
+def bspline_knot_velocities(tk: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """First derivative (n+1, dof) [rad/s] of the cubic B-spline at every knot from all its control points
+    (the derivative part of :func:`bspline_knot_hermite`, vectorised without masks: with n >= 2 every
+    denominator is a positive knot span)."""
+    n = tk.shape[0] - 7
+    r = np.arange(1, n + 3)
+    p = 3.0 * np.diff(d, axis=0) / (tk[r + 3] - tk[r])[:, None]  # derivative control points, rows 1..n+2
+    k = np.arange(n + 1)
+    e, c, b = tk[k + 4], tk[k + 3], tk[k + 2]
+    wl = (e - c) / (e - b)
+    return wl[:, None] * p[:-1] + (1.0 - wl)[:, None] * p[1:]

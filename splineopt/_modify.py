@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import _trig
-from ._algebraic import bspline_segment_coefficients
+from ._algebraic import bspline_knot_hermite, hermite_weights
 from ._bspline_corrections import CorrectionWeights, correction_weights
 from ._pieces import PolyPatch, TrigPatch
 from ._validation import as_float, as_float_array
@@ -224,12 +224,12 @@ def _weights(traj: Trajectory, k: int, method: str, criterion: str, window: int,
 @dataclass(frozen=True)
 class _BsplineUpdate:
     """A cached correction ready to apply: dense weights over a contiguous row range and the matching change
-    of the power-basis pieces, both per unit displacement."""
+    of the pieces' knot data (value and velocity at knots k_lo..), both per unit displacement."""
 
     r_lo: int
     w: np.ndarray  # (r_hi - r_lo,) control-row weights
-    s_lo: int
-    dcoef: np.ndarray  # (s_hi - s_lo, 4) change of the pieces' coefficients
+    k_lo: int
+    dknot: np.ndarray  # (K, 2) change of (y_k, v_k) at knots k_lo .. k_lo + K - 1
     span: tuple[float, float]
     effect_knots: np.ndarray
     effects: np.ndarray
@@ -248,13 +248,14 @@ def _bspline_update(traj: Trajectory, k: int, method: str, criterion: str, windo
         w = np.zeros(r_hi - r_lo)
         w[cw.rows - r_lo] = cw.weights
         n = traj.n_segments
-        s_lo, s_hi = max(r_lo - 3, 0), min(r_hi - 1, n - 1) + 1  # row r lives on segments r-3..r
-        dd = np.zeros((s_hi - s_lo + 3, 1))
-        dd[r_lo - s_lo : r_hi - s_lo, 0] = w
-        dcoef = bspline_segment_coefficients(traj.times, traj._ctx.tk, dd, s_lo, s_hi)[:, :, 0]
+        k_lo, k_hi = max(r_lo - 2, 0), min(r_hi - 1, n)  # row r enters the value and slope at knots r-2..r
+        dd = np.zeros((k_hi - k_lo + 3, 1))
+        dd[r_lo - k_lo : r_hi - k_lo, 0] = w
+        dy, dv = bspline_knot_hermite(traj._ctx.tk, dd, k_lo, k_hi)
+        dknot = np.stack([dy[:, 0], dv[:, 0]], axis=1)
         w.setflags(write=False)
-        dcoef.setflags(write=False)
-        up = _BsplineUpdate(r_lo, w, s_lo, dcoef, cw.span, cw.effect_knots, cw.effects)
+        dknot.setflags(write=False)
+        up = _BsplineUpdate(r_lo, w, k_lo, dknot, cw.span, cw.effect_knots, cw.effects)
         cache[key] = up
     return up
 
@@ -266,8 +267,8 @@ def _modify_bspline(traj: Trajectory, knots: list[int], disp: np.ndarray, method
         up = ups[0]
         a = disp[0]
         ctrl = (traj._ctrl[0], (traj._ctrl[1], (up.r_lo, up.w[:, None] * a)))
-        coef = traj._coef.set_range(up.s_lo, traj._coef.rows(up.s_lo, up.s_lo + up.dcoef.shape[0])
-                                    + up.dcoef[:, :, None] * a)
+        coef = traj._coef.set_range(up.k_lo, traj._coef.rows(up.k_lo, up.k_lo + up.dknot.shape[0])
+                                    + up.dknot[:, :, None] * a)
         return traj._derive(coef=coef, ctrl=ctrl), up.span
     # several knots: superpose the corrections with amplitudes x solving E x = m, E[s, r] = effect of
     # correction r at requested knot s, so that every requested knot is hit exactly
@@ -284,15 +285,15 @@ def _modify_bspline(traj: Trajectory, knots: list[int], disp: np.ndarray, method
     amp = np.linalg.solve(E, disp)
     r_lo = min(up.r_lo for up in ups)
     r_hi = max(up.r_lo + up.w.size for up in ups)
-    s_lo = min(up.s_lo for up in ups)
-    s_hi = max(up.s_lo + up.dcoef.shape[0] for up in ups)
+    k_lo = min(up.k_lo for up in ups)
+    k_hi = max(up.k_lo + up.dknot.shape[0] for up in ups)
     dctrl = np.zeros((r_hi - r_lo, traj.dof))
-    dcoef = np.zeros((s_hi - s_lo, 4, traj.dof))
+    dknot = np.zeros((k_hi - k_lo, 2, traj.dof))
     for up, x in zip(ups, amp):
         dctrl[up.r_lo - r_lo : up.r_lo - r_lo + up.w.size] += up.w[:, None] * x
-        dcoef[up.s_lo - s_lo : up.s_lo - s_lo + up.dcoef.shape[0]] += up.dcoef[:, :, None] * x
+        dknot[up.k_lo - k_lo : up.k_lo - k_lo + up.dknot.shape[0]] += up.dknot[:, :, None] * x
     ctrl = (traj._ctrl[0], (traj._ctrl[1], (r_lo, dctrl)))
-    coef = traj._coef.set_range(s_lo, traj._coef.rows(s_lo, s_hi) + dcoef)
+    coef = traj._coef.set_range(k_lo, traj._coef.rows(k_lo, k_hi) + dknot)
     span = (min(up.span[0] for up in ups), max(up.span[1] for up in ups))
     return traj._derive(coef=coef, ctrl=ctrl), span
 
@@ -338,7 +339,9 @@ def _piece_data(traj: Trajectory, seg: int, at_right: bool, w: int) -> np.ndarra
     M = traj._ctx.cache.get(("end", seg, at_right, w))
     if M is None:
         M = _end_matrix(traj, seg, at_right, w)
-    return M @ traj._coef.row(seg)
+    if traj._m:
+        return M @ traj._coef.row(seg)
+    return M @ traj._coef.rows(seg, seg + 2).reshape(4, -1)
 
 
 def _end_matrix(traj: Trajectory, seg: int, at_right: bool, w: int) -> np.ndarray:
@@ -354,10 +357,9 @@ def _end_matrix(traj: Trajectory, seg: int, at_right: bool, w: int) -> np.ndarra
             s = 0.5 * c * h * (1.0 if at_right else -1.0)
             eye = np.eye(2 * m)[None]
             M = np.stack([_trig.evaluate(m, eye, np.array([s]), nu)[0] * c**nu for nu in range(w)])
-        else:
-            u = h if at_right else 0.0
-            M = np.array([[math.perm(p, nu) * u ** (p - nu) if p >= nu else 0.0 for p in range(4)]
-                          for nu in range(w)])
+        else:  # Hermite knot data (y_k, v_k, y_k+1, v_k+1)
+            s = 1.0 if at_right else 0.0
+            M = np.array([hermite_weights(s, h, nu) for nu in range(w)])
         M.setflags(write=False)
         cache[key] = M
     return M

@@ -199,6 +199,16 @@ class PVec(_Trie):
         block = np.concatenate([self._leaf(int(b)) for b in u])
         return block[inv.reshape(idx.shape) * _FAN + (idx & _MASK)]
 
+    def take_window(self, idx: np.ndarray, width: int) -> np.ndarray:
+        """Rows ``idx[j] .. idx[j] + width - 1`` for every j: shape (len(idx), width, *row_shape)."""
+        if self._flat is not None:
+            f = self._flat
+            view = np.lib.stride_tricks.as_strided(
+                f, shape=(f.shape[0] - width + 1, width) + f.shape[1:], strides=(f.strides[0],) + f.strides,
+                writeable=False)
+            return view[idx]
+        return np.stack([self.take(idx + j) for j in range(width)], axis=1)
+
     def to_array(self) -> np.ndarray:
         """All rows as one read-only contiguous array (computed once, then cached)."""
         if self._flat is None:

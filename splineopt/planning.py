@@ -10,10 +10,9 @@ import numpy as np
 from . import _trig
 from ._algebraic import (
     bspline_control_points,
-    bspline_segment_coefficients,
+    bspline_knot_velocities,
     clamped_cubic_velocities,
     extended_knots,
-    hermite_cubic_coefficients,
 )
 from ._pvec import PObj, PVec
 from ._validation import check_positions, check_times, check_vector
@@ -71,17 +70,18 @@ def plan(times: Any, positions: Any, *, engine: str = "bspline", v0: Any = None,
     ctx.t_mid.setflags(write=False)
     if engine == "cubic":
         v = clamped_cubic_velocities(t, q, v0, vn)
-        coef = hermite_cubic_coefficients(t, q, v)
         n = t.size - 1
-        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(coef), patches=PObj(n),
+        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(np.stack([q, v], axis=1)), patches=PObj(n),
                                 positions=q, v0=v0, vn=vn)
     if engine == "bspline":
         tk = extended_knots(t)
         tk.setflags(write=False)
         ctx.tk = tk
         d = bspline_control_points(t, q, v0, vn)
-        coef = bspline_segment_coefficients(t, tk, d, 0, t.size - 1)
-        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(coef), ctrl=(PVec(d), ()), positions=q,
+        # the knot data of the pieces: values q (interpolated by construction) and the velocities of the
+        # B-spline from its control points
+        knots = np.stack([q, bspline_knot_velocities(tk, d)], axis=1)
+        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(knots), ctrl=(PVec(d), ()), positions=q,
                                 v0=v0, vn=vn)
     m = 3 if engine == "trig3" else 4
     coef, scale = trig_spline(t, q, v0, vn, m)

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from . import _trig
-from ._pieces import poly_abs_bound, poly_eval
+from ._algebraic import hermite_cubic_coefficients, hermite_weights
+from ._pieces import poly_abs_bound
 from ._pvec import PObj, PVec
 from ._validation import as_float, as_float_array, check_nu
 from .errors import DomainError, MethodError, NonFiniteError
@@ -248,29 +249,27 @@ class Trajectory:
             patch = self._patches.get(k)
             if patch is not None:
                 return patch.eval_one(self.times[k], self._ctx.t_mid[k], t, nu)
-        row = self._coef.row(k)
         if self._m:
             c = self._scale
-            return _trig.evaluate_one(self._m, row, c * (t - self._ctx.t_mid[k]), nu) * (c**nu)
-        u = t - self._ctx.tlist[k]
-        if nu == 0:
-            return row.T.dot((1.0, u, u * u, u * u * u))
-        if nu == 1:
-            return row.T.dot((0.0, 1.0, 2.0 * u, 3.0 * u * u))
-        if nu == 2:
-            return row.T.dot((0.0, 0.0, 2.0, 6.0 * u))
-        return 6.0 * row[3]
+            return _trig.evaluate_one(self._m, self._coef.row(k), c * (t - self._ctx.t_mid[k]), nu) * (c**nu)
+        tl = self._ctx.tlist
+        h = tl[k + 1] - tl[k]
+        block = self._coef.rows(k, k + 2).reshape(4, -1)
+        return block.T.dot(hermite_weights((t - tl[k]) / h, h, nu))
 
     def _eval_batch(self, ts: np.ndarray, nu: int) -> np.ndarray:
         """Unchecked batch evaluation of in-range times."""
         seg = np.searchsorted(self.times, ts, side="right") - 1
         np.clip(seg, 0, self.times.shape[0] - 2, out=seg)
-        coef = self._coef.take(seg)
         if self._m:
             c = self._scale
-            out = _trig.evaluate(self._m, coef, c * (ts - self._ctx.t_mid[seg]), nu) * (c**nu)
+            out = _trig.evaluate(self._m, self._coef.take(seg), c * (ts - self._ctx.t_mid[seg]), nu) * (c**nu)
         else:
-            out = poly_eval(coef, ts - self.times[seg], nu)
+            tk = self.times[seg]
+            h = self.times[seg + 1] - tk
+            w = hermite_weights((ts - tk) / h, h, nu)  # (4, K)
+            block = self._coef.take_window(seg, 2).reshape(seg.size, 4, self.dof)
+            out = np.einsum("jk,kjd->kd", w, block)
         patches = self._patches
         if patches is not None and patches.count:
             useg = np.unique(seg)
@@ -312,14 +311,16 @@ class Trajectory:
             half = 0.5 * self._scale * np.diff(self.times[ka : kb + 2])
             bound = _trig.abs_bound(self._m, coef, nu, half) * (self._scale**nu)
             bound = bound.reshape(kb + 1 - ka, self.dof)
-        elif nu == 1 and ka == kb and not found:
-            return _cubic_speed_bound(self._coef.row(ka), a - tl[ka], b - tl[ka])
         else:
+            knots = self._coef.rows(ka, kb + 2)
+            coef = hermite_cubic_coefficients(self.times[ka : kb + 2], knots[:, 0], knots[:, 1])
+            if nu == 1 and ka == kb and not found:
+                return _cubic_speed_bound(coef[0], a - tl[ka], b - tl[ka])
             segs = np.arange(ka, kb + 1)
             tls = self.times[segs]
             ua = np.maximum(a - tls, 0.0)
             ub = np.minimum(b, self.times[segs + 1]) - tls
-            bound = poly_abs_bound(self._coef.rows(ka, kb + 1), ua, ub, nu)
+            bound = poly_abs_bound(coef, ua, ub, nu)
         for k, patch in found:
             bound[k - ka] = patch.bound(tl[k], tl[k + 1], nu)
         return bound.max(axis=0)
