@@ -1,0 +1,860 @@
+"""Collision avoidance on a declared scene suite: splineopt's local ``Planner.avoid`` side by side with two
+global peers (issue 5, item 6).
+
+The suite (:func:`make_suite`) is a list of seeded scenes, each reproducible from ``(seed, index)`` alone:
+
+* robot: the 7-joint arm (``arm7``, convex links) for 60 % of the scenes, the planar arm (``planar4``) for
+  the rest;
+* trajectory: the bspline engine through 10-20 knots over 8-12 s (intervals jittered by +-30 %), smooth
+  random waypoints (a few low-frequency sinusoids per joint about the middle of the joint range), zero end
+  velocities; the dense-sampled trajectory stays inside the joint limits;
+* obstacle: one sphere or box, static or moving at constant velocity (a pose callable with its declared
+  ``max_speed`` [m/s]); it is placed from forward kinematics at a random time ``t_hit`` against the origin of
+  a distal link, along a random direction orthogonal to that point's velocity (in the plane for the planar
+  arm), so that the clearance at ``t_hit`` is ``margin - depth`` with ``depth`` "a little" (5-15 mm inside
+  the margin) or "a lot" (30-60 mm); the four combinations static / moving x little / a lot cycle;
+* ``t_now`` random in the first quarter; ``t_hit`` at least 1 s after ``t_now`` and 1 s before the end;
+  a scene is redrawn (same random stream) unless the robot keeps the margin on [t_0, t_now] and near the
+  goal, and the deepest cut on [t_now, t_n] is at most 25 mm deeper than declared.
+
+Each scene runs through three methods in this process:
+
+(a) **splineopt** -- a new :class:`splineopt.Planner` per scene, ``planner.avoid(traj, t_now=...)`` timed
+    (cold: the first call; warm: the same call again on the same planner); success = ``certified``;
+(b) **global recompute** -- the knots splineopt moved, moved by the same displacements, every other knot at
+    its planned position; ``scipy.interpolate.make_interp_spline(k=3)`` clamped (zero end velocities)
+    through all knots, then a full :func:`splineopt.check` on [t_now, t_n]; both timed; success =
+    certified.  (It also changes the already executed part [t_0, t_now]: reported as ``dev_past``.)
+(c) **global re-optimisation** (TrajOpt / Drake kinematic trajectory optimisation style) -- every B-spline
+    control point (same knot vector as splineopt's bspline engine) is a casadi ``Opti`` variable except those
+    whose support starts before t_now and the last two (end position and velocity); IPOPT minimises
+    ||d - d0||^2 subject to the clearance linearised at witness samples every ``WITNESS_STEP`` s on
+    [t_now, t_n] (distance and normal from :func:`splineopt.distances`, point Jacobians from the robot; the
+    pairs within ``margin + ACTIVATION`` get a half-space constraint asking for ``margin + BUFFER``, the
+    planner's defaults), joint position limits on the control points (sufficient by the convex hull
+    property) and a box trust region; an outer SQP loop re-linearises at the new solution (adding the
+    conflict times the check found) for up to ``SQP_ROUNDS`` rounds; success = the spline is certified by
+    :func:`splineopt.check` on [t_now, t_n].
+
+Figures per method and robot: success rate, latency median / p95 / max, the largest deviation from the
+original outside splineopt's changed span (dense samples on [t_0, t_n]) and on [t_0, t_now], peak |v|, |a|,
+|jerk| on [t_now, t_n] against the original (ratio), and the mean displacement of the knots that moved.
+Targets (7-joint arm): avoid() median <= 2 ms and p95 <= 10 ms, success rate >= the global optimiser's, and
+>= 50x faster than it (ratio of medians).
+
+Usage::
+
+    python benchmarks/avoid_suite.py [--quick] [--scenes N] [--seed S] [--out DIR]
+
+Writes ``avoid_suite.json`` (every scene's parameters and per-method results) and ``avoid_suite.md`` into
+``benchmarks/results/`` (git-ignored) and prints the markdown tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import casadi
+import numpy as np
+import scipy
+from scipy.interpolate import BSpline, make_interp_spline
+
+import splineopt as so
+from splineopt import Obstacle, Planner, Scene, check, clearance, distances, models, plan
+
+logger = logging.getLogger("avoid_suite")
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+#: required clearance [m] for every method
+MARGIN = 0.02
+#: scenes index % 5 in these slots use the 7-joint arm (60 %), the others the planar arm
+ARM7_SLOTS = (0, 2, 4)
+DEFAULT_SCENES = 60
+QUICK_SCENES = 10
+DEFAULT_SEED = 2024
+#: depth classes [m] inside the margin at t_hit: uniform in these ranges
+DEPTHS = {"little": (0.005, 0.015), "lot": (0.030, 0.060)}
+#: the four scene kinds, cycled per robot
+KINDS = (("static", "little"), ("static", "lot"), ("moving", "little"), ("moving", "lot"))
+#: link frames an obstacle is placed against
+ANCHORS = {"arm7": ("link5", "link6", "link7"), "planar4": ("link3", "link4", "tool")}
+#: fraction of each joint's half range the random motion may use
+MOTION_SHARE = {"arm7": 0.45, "planar4": 0.55}
+#: distance [rad] the dense-sampled trajectory keeps from the joint limits
+LIMIT_GAP = 0.05
+#: grid step [s] of the dense samples (deviation, peaks, scene validation)
+DENSE_STEP = 5e-3
+#: extra clearance [m] the robot keeps at t_now and on the last second (so start / goal are not in conflict)
+END_GAP = 0.01
+#: a scene's deepest cut may exceed its declared depth by this much [m]
+EXTRA_DEPTH = 0.025
+#: moving obstacles: speed range [m/s]
+SPEEDS = (0.02, 0.08)
+MAX_DRAWS = 200
+
+# -- the global re-optimisation --------------------------------------------------------------------------
+#: witness sample step [s] of the linearised clearance constraints
+WITNESS_STEP = 0.02
+#: pairs within margin + ACTIVATION [m] get a constraint (the planner's default)
+ACTIVATION = 0.05
+#: the linearised constraints ask for margin + BUFFER [m] (the planner's default)
+BUFFER = 0.003
+#: box trust region on the change of a control point per SQP round [rad]
+TRUST_REGION = 0.6
+SQP_ROUNDS = 5
+IPOPT_OPTIONS = {"print_time": False, "record_time": True, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                 "ipopt.max_iter": 500}
+
+METHODS = ("splineopt", "recompute", "global_opt")
+
+
+# ============================================================================================================
+# scenes
+# ============================================================================================================
+@dataclass
+class SceneSpec:
+    """One declared scene (every number needed to rebuild it; angles [rad], lengths [m], times [s])."""
+
+    index: int
+    seed: int
+    robot: str
+    motion: str  # "static" | "moving"
+    depth_class: str  # "little" | "lot"
+    times: list[float]
+    waypoints: list[list[float]]
+    t_now: float
+    t_hit: float
+    anchor: str
+    direction: list[float]
+    shape: str  # "sphere" | "box"
+    size: list[float]  # sphere: [radius]; box: edge lengths
+    rotation: list[list[float]]
+    depth: float  # inside the margin at t_hit: clearance(t_hit) = MARGIN - depth
+    centre: list[float]  # at t_hit
+    velocity: list[float]  # obstacle velocity [m/s] (zeros when static)
+    max_speed: float
+    draws: int  # how many draws the scene took
+    min_clearance_dense: float = math.nan  # deepest point of the original on [t_now, t_n], DENSE_STEP grid
+    min_clearance_time: float = math.nan
+
+
+@dataclass
+class Built:
+    spec: SceneSpec
+    robot: so.Robot
+    traj: so.Trajectory
+    scene: Scene
+
+
+_ROBOTS: dict[str, so.Robot] = {}
+
+
+def get_robot(name: str) -> so.Robot:
+    if name not in _ROBOTS:
+        _ROBOTS[name] = models.robot(name)
+    return _ROBOTS[name]
+
+
+def _pose(R: np.ndarray, c: np.ndarray) -> np.ndarray:
+    H = np.eye(4)
+    H[:3, :3] = R
+    H[:3, 3] = c
+    return H
+
+
+def make_obstacle(spec: SceneSpec) -> Obstacle:
+    """The scene's obstacle: at ``spec.centre`` at ``t_hit``, moving with ``spec.velocity`` if moving."""
+    R = np.array(spec.rotation)
+    c0 = np.array(spec.centre)
+    v = np.array(spec.velocity)
+    if spec.motion == "moving":
+        t_hit = spec.t_hit
+
+        def pose(t: float) -> np.ndarray:
+            return _pose(R, c0 + v * (t - t_hit))
+
+        motion: dict[str, Any] = {"pose": pose, "max_speed": spec.max_speed}
+    else:
+        motion = {"pose": _pose(R, c0)}
+    if spec.shape == "sphere":
+        return Obstacle.sphere(spec.size[0], name="obstacle", **motion)
+    return Obstacle.box(spec.size, name="obstacle", **motion)
+
+
+def _random_rotation(rng: np.random.Generator, planar: bool) -> np.ndarray:
+    if planar:  # about z only: the box keeps faces parallel to the plane of motion
+        a = rng.uniform(-math.pi, math.pi)
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    Q, Rr = np.linalg.qr(rng.standard_normal((3, 3)))
+    Q = Q * np.sign(np.diag(Rr))
+    if np.linalg.det(Q) < 0:
+        Q[:, 0] = -Q[:, 0]
+    return Q
+
+
+def _random_trajectory(rng: np.random.Generator, robot: so.Robot, name: str):
+    """Knot times and waypoints of a smooth random motion inside the joint limits (or None)."""
+    n_knots = int(rng.integers(10, 21))
+    duration = rng.uniform(8.0, 12.0)
+    h = rng.uniform(0.7, 1.3, n_knots - 1)
+    times = np.concatenate([[0.0], np.cumsum(h / h.sum() * duration)])
+    times[-1] = round(duration, 6)
+    lo, hi = robot.lower, robot.upper
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    amp = MOTION_SHARE[name] * half
+    q = np.empty((n_knots, robot.dof))
+    for j in range(robot.dof):
+        w = rng.uniform(0.15, 0.6, 3) * 2 * math.pi / duration * 4  # 0.6 .. 2.4 periods over the run
+        ph = rng.uniform(0, 2 * math.pi, 3)
+        a = rng.dirichlet(np.ones(3)) * amp[j] * rng.uniform(0.4, 1.0)
+        wave = (a[:, None] * np.sin(w[:, None] * times + ph[:, None])).sum(axis=0)
+        q[:, j] = mid[j] + rng.uniform(-0.3, 0.3) * half[j] + wave
+    traj = plan(times, q, engine="bspline")
+    ts = np.arange(0.0, times[-1], DENSE_STEP)
+    qs = traj(ts)
+    if np.any(qs < lo + LIMIT_GAP) or np.any(qs > hi - LIMIT_GAP):
+        return None
+    return times, q, traj
+
+
+def _place(robot: so.Robot, q: np.ndarray, t: float, p: np.ndarray, n: np.ndarray, shape: str,
+           size: np.ndarray, R: np.ndarray, target: float) -> np.ndarray | None:
+    """Centre c = p + s n with clearance(q) = target (bisection on s), or None."""
+    ob = (Obstacle.sphere(size[0], pose=_pose(R, p), name="probe") if shape == "sphere"
+          else Obstacle.box(size, pose=_pose(R, p), name="probe"))
+    sc = Scene([ob])
+
+    def f(s: float) -> float:
+        sc.set_pose("probe", _pose(R, p + s * n))
+        return clearance(robot, sc, q, t=t) - target
+
+    lo, hi = 0.0, 0.1
+    if f(lo) >= 0.0:
+        return None
+    while f(hi) < 0.0:
+        lo, hi = hi, 2.0 * hi
+        if hi > 10.0:
+            return None
+    for _ in range(45):
+        mid = 0.5 * (lo + hi)
+        if f(mid) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return p + hi * n
+
+
+def make_scene(index: int, seed: int = DEFAULT_SEED, *, robot: str | None = None, kind: tuple | None = None,
+               shapes: tuple[str, ...] = ("sphere", "box")) -> SceneSpec:
+    """Scene ``index`` of the suite with ``seed`` (deterministic: depends on (seed, index) only)."""
+    rng = np.random.default_rng([seed, index])
+    name = robot or _robot_of(index)
+    if kind is None:
+        # the k-th scene of this robot takes the k-th kind in the cycle
+        same = sum(1 for i in range(index) if _robot_of(i) == name) if robot is None else index
+        kind = KINDS[same % len(KINDS)]
+    motion, depth_class = kind
+    rob = get_robot(name)
+    planar = name == "planar4"
+    for draw in range(1, MAX_DRAWS + 1):
+        made = _random_trajectory(rng, rob, name)
+        if made is None:
+            continue
+        times, q, traj = made
+        tn = float(times[-1])
+        t_now = rng.uniform(0.0, 0.25 * tn)
+        if t_now + 2.0 > tn - 1.0:
+            continue
+        t_hit = rng.uniform(t_now + 1.0, tn - 1.0)
+        anchor = ANCHORS[name][int(rng.integers(len(ANCHORS[name])))]
+        qh = traj(t_hit)
+        p = rob.fk(qh)[anchor][:3, 3]
+        vel = rob.point_jacobian(qh, anchor, np.zeros(3), frame="world") @ traj(t_hit, 1)
+        d = rng.standard_normal(3)
+        if planar:
+            d[2] = 0.0
+            vel = vel.copy()
+            vel[2] = 0.0
+        vv = float(vel @ vel)
+        if vv > 1e-12:
+            d = d - (d @ vel) / vv * vel
+        if np.linalg.norm(d) < 1e-6:
+            continue
+        n = d / np.linalg.norm(d)
+        shape = shapes[int(rng.integers(len(shapes)))]
+        size = (np.array([rng.uniform(0.04, 0.10)]) if shape == "sphere"
+                else rng.uniform(0.06, 0.16, 3) if not planar else np.array([*rng.uniform(0.06, 0.16, 2), 0.3]))
+        R = _random_rotation(rng, planar)
+        depth = rng.uniform(*DEPTHS[depth_class])
+        if motion == "moving":
+            u = rng.standard_normal(3)
+            if planar:
+                u[2] = 0.0
+            v = u / np.linalg.norm(u) * rng.uniform(*SPEEDS)
+        else:
+            v = np.zeros(3)
+        centre = _place(rob, qh, t_hit, p, n, shape, size, R, MARGIN - depth)
+        if centre is None:
+            continue
+        spec = SceneSpec(index, seed, name, motion, depth_class, times.tolist(), q.tolist(), float(t_now),
+                         float(t_hit), anchor, n.tolist(), shape, size.tolist(), R.tolist(), float(depth),
+                         centre.tolist(), v.tolist(), float(np.linalg.norm(v)), draw)
+        if _validate(spec, rob, traj):
+            return spec
+    raise RuntimeError(f"scene {index}: no valid draw in {MAX_DRAWS}")
+
+
+def _robot_of(index: int) -> str:
+    """Scenes 0, 2, 4 of every five use the 7-joint arm, 1 and 3 the planar arm."""
+    return "arm7" if index % 5 in ARM7_SLOTS else "planar4"
+
+
+def _validate(spec: SceneSpec, robot: so.Robot, traj: so.Trajectory) -> bool:
+    """Keep the margin (+ END_GAP) on [t_0, t_now] and on the last second; the deepest cut on [t_now, t_n]
+    is at most EXTRA_DEPTH deeper than declared.  Stores the deepest cut in ``spec``."""
+    sc = Scene([make_obstacle(spec)])
+    tn = float(traj.times[-1])
+    ts = np.append(np.arange(0.0, tn, 2 * DENSE_STEP), tn)
+    qs = traj(ts)
+    d = np.array([clearance(robot, sc, q, t=float(t)) for t, q in zip(ts, qs)])
+    past = ts <= spec.t_now
+    end = ts >= tn - 1.0
+    if d[past].min() < MARGIN + END_GAP or d[end].min() < MARGIN + END_GAP:
+        return False
+    live = ~past
+    k = int(np.argmin(np.where(live, d, np.inf)))
+    if d[k] < MARGIN - spec.depth - EXTRA_DEPTH:
+        return False
+    spec.min_clearance_dense, spec.min_clearance_time = float(d[k]), float(ts[k])
+    return True
+
+
+def make_suite(n_scenes: int = DEFAULT_SCENES, seed: int = DEFAULT_SEED, **kw: Any) -> list[SceneSpec]:
+    """The declared suite: scenes 0 .. n_scenes-1 of ``seed``."""
+    return [make_scene(i, seed, **kw) for i in range(n_scenes)]
+
+
+def build(spec: SceneSpec) -> Built:
+    rob = get_robot(spec.robot)
+    traj = plan(spec.times, spec.waypoints, engine="bspline")
+    return Built(spec, rob, traj, Scene([make_obstacle(spec)]))
+
+
+# ============================================================================================================
+# a scipy BSpline in check()'s trajectory protocol
+# ============================================================================================================
+class SplineTrajectory:
+    """A scipy :class:`~scipy.interpolate.BSpline` (cubic, vector valued) wrapped for :func:`splineopt.check`.
+
+    ``speed_bound(t0, t1)`` is guaranteed: the derivative is a quadratic B-spline whose value lies in the
+    convex hull of the control points active on the interval, so their largest |c_j| bounds |q'_j|.
+    ``knots_affecting`` returns every knot (a global rebuild changes everything).
+    """
+
+    def __init__(self, spline: BSpline, times: np.ndarray) -> None:
+        self.spline = spline
+        self.times = np.asarray(times, float)
+        self.dof = int(np.asarray(spline.c).shape[1])
+        self.duration = float(self.times[-1] - self.times[0])
+        self._d = spline.derivative(1)
+        self._dt = np.asarray(self._d.t)
+        self._dc = np.abs(np.asarray(self._d.c))
+        self._derivs = {0: spline, 1: self._d}
+
+    def __call__(self, t: Any, nu: int = 0) -> np.ndarray:
+        s = self._derivs.get(nu)
+        if s is None:
+            s = self._derivs[nu] = self.spline.derivative(nu)
+        return np.asarray(s(t))
+
+    def speed_bound(self, t0: float, t1: float) -> np.ndarray:
+        a, b = (t0, t1) if t0 <= t1 else (t1, t0)
+        k = 2
+        tt = self._dt
+        last = tt.size - k - 2
+        ia = min(max(int(np.searchsorted(tt, a, side="right")) - 1, k), last)
+        ib = min(max(int(np.searchsorted(tt, b, side="right")) - 1, k), last)
+        return self._dc[ia - k: ib + 1].max(axis=0)
+
+    def knots_affecting(self, t0: float, t1: float) -> np.ndarray:
+        return np.arange(self.times.size)
+
+
+# ============================================================================================================
+# the methods
+# ============================================================================================================
+def dense_grid(t0: float, t1: float) -> np.ndarray:
+    n = max(int(math.ceil((t1 - t0) / DENSE_STEP)), 1)
+    return np.linspace(t0, t1, n + 1)
+
+
+def quality(orig: Any, new: Any, spec: SceneSpec, span: tuple[float, float] | None) -> dict[str, float]:
+    """Deviation and smoothness figures of ``new`` against ``orig`` on dense samples."""
+    times = np.asarray(orig.times)
+    t0, tn = float(times[0]), float(times[-1])
+    ts = dense_grid(t0, tn)
+    dq = np.abs(new(ts) - orig(ts))
+    past = ts <= spec.t_now
+    outside = np.ones(ts.size, bool) if span is None else (ts <= span[0]) | (ts >= span[1])
+    live = ~past
+    out = {"dev_outside_rad": float(dq[outside].max()) if outside.any() else 0.0,
+           "dev_past_rad": float(dq[past].max()) if past.any() else 0.0,
+           "dev_max_rad": float(dq.max()),
+           "jump_v_t_now": float(np.abs(new(spec.t_now, 1) - orig(spec.t_now, 1)).max())}
+    for nu, key in ((1, "v"), (2, "a"), (3, "j")):
+        po = float(np.abs(orig(ts[live], nu)).max())
+        pn = float(np.abs(new(ts[live], nu)).max())
+        out[f"peak_{key}_ratio"] = pn / po if po > 0 else math.inf
+    kt = times[1:-1]
+    kt = kt[kt > spec.t_now]
+    disp = np.linalg.norm(new(kt) - orig(kt), axis=1) if kt.size else np.zeros(0)
+    moved = disp[disp > 1e-9]
+    out["mean_disp_rad"] = float(moved.mean()) if moved.size else 0.0
+    out["knots_moved"] = int(moved.size)
+    return out
+
+
+def run_splineopt(b: Built) -> tuple[dict[str, Any], so.AvoidResult]:
+    """(a): a new Planner, avoid() timed cold and warm."""
+    spec = b.spec
+    planner = Planner(b.robot, b.scene, margin=MARGIN)
+    t = time.perf_counter()
+    res = planner.avoid(b.traj, t_now=spec.t_now)
+    cold = time.perf_counter() - t
+    t = time.perf_counter()
+    res2 = planner.avoid(b.traj, t_now=spec.t_now)
+    warm = time.perf_counter() - t
+    rec: dict[str, Any] = {
+        "success": bool(res.certified), "status": res.status.name, "reason": res.reason,
+        "latency_s": cold, "latency_warm_s": warm, "warm_same_status": res2.status is res.status,
+        "timings_s": dict(res.timings), "timings_warm_s": dict(res2.timings), "iterations": res.iterations,
+        "modified_knots": list(res.modified_knots), "displacements_rad": np.asarray(res.displacements).tolist(),
+        "changed_span_s": None if res.changed_span is None else list(res.changed_span),
+        "min_clearance_m": res.min_clearance,
+        "check_samples": None if res.report is None else res.report.samples,
+    }
+    rec.update(quality(b.traj, res.trajectory, spec, res.changed_span))
+    return rec, res
+
+
+def run_recompute(b: Built, res: so.AvoidResult) -> tuple[dict[str, Any], SplineTrajectory | None]:
+    """(b): the same knots moved by the same displacements, a scipy rebuild through all knots, a check."""
+    spec = b.spec
+    times = np.asarray(b.traj.times)
+    tn = float(times[-1])
+    q = np.array(spec.waypoints)
+    knots = list(res.modified_knots)
+    if knots:
+        q[knots] += np.asarray(res.displacements)
+    zero = np.zeros(b.traj.dof)
+    t = time.perf_counter()
+    spl = make_interp_spline(times, q, k=3, bc_type=([(1, zero)], [(1, zero)]))
+    tr = SplineTrajectory(spl, times)
+    t_build = time.perf_counter() - t
+    t = time.perf_counter()
+    rep = check(tr, b.robot, b.scene, margin=MARGIN, t_span=(spec.t_now, tn))
+    t_check = time.perf_counter() - t
+    rec: dict[str, Any] = {"success": bool(rep.certified), "latency_s": t_build + t_check, "build_s": t_build,
+                           "check_s": t_check, "min_clearance_m": rep.min_clearance, "reason": rep.reason}
+    rec.update(quality(b.traj, tr, spec, res.changed_span))
+    return rec, tr
+
+
+def _witness_rows(b: Built, spl: BSpline, ts: np.ndarray, free: np.ndarray, d_fixed_part: np.ndarray):
+    """Linearised clearance rows A x >= lb in x = vec(D[free]) (row-major, control point by joint)."""
+    rob, dof = b.robot, b.traj.dof
+    Bm = BSpline.design_matrix(ts, spl.t, 3).toarray()  # (S, n+3)
+    qs = Bm @ np.asarray(spl.c)
+    fixed_q = Bm[:, ~free] @ d_fixed_part  # the fixed control points' share of q(s)
+    Bf = Bm[:, free]
+    rows, lbs = [], []
+    for i, s in enumerate(ts):
+        qi = np.clip(qs[i], rob.lower, rob.upper)
+        for p in distances(rob, b.scene, qi, t=float(s)):
+            if p.distance >= MARGIN + ACTIVATION:
+                continue
+            if not (np.all(np.isfinite(p.normal)) and np.all(np.isfinite(p.point_robot))):
+                continue
+            J = rob.point_jacobian(qi, p.link, p.point_robot, frame="world")
+            g = J.T @ p.normal  # (dof,)
+            rows.append(np.outer(Bf[i], g).ravel())
+            # d + gᵀ (q(x) - q_i) >= margin + buffer, q(x) = Bf x + fixed_q
+            lbs.append(MARGIN + BUFFER - p.distance + g @ qs[i] - g @ fixed_q[i])
+    if not rows:
+        return np.zeros((0, int(free.sum()) * dof)), np.zeros(0)
+    return np.array(rows), np.array(lbs)
+
+
+def run_global_opt(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
+    """(c): every free control point a casadi variable, IPOPT, an outer SQP loop, a full check per round."""
+    spec = b.spec
+    traj, rob = b.traj, b.robot
+    dof = traj.dof
+    tk = np.asarray(traj.knot_vector)
+    d0 = np.array(traj.control_points)
+    nc = d0.shape[0]
+    times = np.asarray(traj.times)
+    tn = float(times[-1])
+    free = tk[:nc] >= spec.t_now  # support [tk_r, tk_{r+4}] starts at or after t_now
+    free[-2:] = False  # end position and velocity
+    nf = int(free.sum())
+    x0 = d0[free].ravel()
+    lo = np.minimum(np.tile(rob.lower, nf), x0)
+    hi = np.maximum(np.tile(rob.upper, nf), x0)
+    d_fixed = d0[~free]
+    grid = np.append(np.arange(spec.t_now, tn, WITNESS_STEP), tn)
+    extra: list[float] = []
+    x = x0.copy()
+    timing = {"linearise": 0.0, "solve": 0.0, "ipopt": 0.0, "build": 0.0, "check": 0.0}
+    t_all = time.perf_counter()
+    success, reason, rounds, rep, tr = False, "no round", 0, None, None
+    ipopt_status = None
+    for it in range(1, SQP_ROUNDS + 1):
+        rounds = it
+        d = d0.copy()
+        d[free] = x.reshape(nf, dof)
+        spl_cur = BSpline(tk, d, 3)
+        t = time.perf_counter()
+        ts = np.unique(np.concatenate([grid, np.clip(extra, spec.t_now, tn)]))
+        A, lb = _witness_rows(b, spl_cur, ts, free, d_fixed)
+        timing["linearise"] += time.perf_counter() - t
+        t = time.perf_counter()
+        opti = casadi.Opti()
+        X = opti.variable(nf * dof)
+        opti.minimize(casadi.sumsqr(X - x0))
+        if A.shape[0]:
+            opti.subject_to(casadi.DM(A) @ X >= casadi.DM(lb))
+        opti.subject_to(opti.bounded(casadi.DM(np.maximum(lo, x - TRUST_REGION)), X,
+                                     casadi.DM(np.minimum(hi, x + TRUST_REGION))))
+        opti.set_initial(X, x)
+        opti.solver("ipopt", IPOPT_OPTIONS)
+        try:
+            sol = opti.solve()
+            x_new = np.asarray(sol.value(X), float).ravel()
+            stats = sol.stats()
+        except RuntimeError as exc:  # IPOPT did not converge: keep its last iterate as the candidate
+            stats = opti.stats()
+            x_new = np.asarray(opti.debug.value(X), float).ravel()
+            reason = f"IPOPT: {stats.get('return_status', exc)}"
+        timing["solve"] += time.perf_counter() - t
+        timing["ipopt"] += float(stats.get("t_wall_total", 0.0))
+        ipopt_status = stats.get("return_status")
+        if not np.all(np.isfinite(x_new)):
+            reason = f"IPOPT returned non-finite values ({ipopt_status})"
+            break
+        x = x_new
+        t = time.perf_counter()
+        d = d0.copy()
+        d[free] = x.reshape(nf, dof)
+        tr = SplineTrajectory(BSpline(tk, d, 3), times)
+        timing["build"] += time.perf_counter() - t
+        t = time.perf_counter()
+        rep = check(tr, rob, b.scene, margin=MARGIN, t_span=(spec.t_now, tn))
+        timing["check"] += time.perf_counter() - t
+        if rep.certified:
+            success, reason = True, None
+            break
+        reason = rep.reason
+        for c in rep.conflicts:
+            extra += [c.t_start, c.t_end] + ([c.t_min] if math.isfinite(c.t_min) else [])
+        extra += [0.5 * (u + v) for u, v in rep.uncovered]
+    latency = time.perf_counter() - t_all
+    rec: dict[str, Any] = {"success": success, "latency_s": latency, "rounds": rounds, "timings_s": timing,
+                           "reason": reason, "ipopt_status": ipopt_status, "variables": nf * dof,
+                           "min_clearance_m": None if rep is None else rep.min_clearance}
+    if tr is not None:
+        rec.update(quality(traj, tr, spec, None))
+    return rec, tr
+
+
+def run_scene(spec: SceneSpec, *, methods: tuple[str, ...] = METHODS) -> dict[str, Any]:
+    """Every method on one scene; returns the scene record with a result per method (and the objects
+    under ``"_objects"``, dropped before writing JSON)."""
+    b = build(spec)
+    out: dict[str, Any] = {"scene": asdict(spec), "results": {}, "_objects": {"built": b}}
+    rec, res = run_splineopt(b)
+    out["results"]["splineopt"] = rec
+    out["_objects"]["splineopt"] = res
+    if "recompute" in methods:
+        rec_b, tr_b = run_recompute(b, res)
+        # the deviation outside the span is measured against splineopt's span for both global methods
+        out["results"]["recompute"] = rec_b
+        out["_objects"]["recompute"] = tr_b
+    if "global_opt" in methods:
+        rec_c, tr_c = run_global_opt(b)
+        if tr_c is not None and res.changed_span is not None:
+            rec_c.update({k: v for k, v in quality(b.traj, tr_c, spec, res.changed_span).items()
+                          if k == "dev_outside_rad"})
+        out["results"]["global_opt"] = rec_c
+        out["_objects"]["global_opt"] = tr_c
+    return out
+
+
+# ============================================================================================================
+# summary
+# ============================================================================================================
+def _pct(xs: list[float], p: float) -> float:
+    return float(np.percentile(xs, p)) if xs else math.nan
+
+
+def failure_class(rec: dict[str, Any]) -> str:
+    """``conflict`` (a sample below the margin), ``uncovered`` (clear at every sample but not certified
+    between them), or the splineopt status / solver words otherwise."""
+    reason = rec.get("reason") or ""
+    if "conflict(s)" in reason:
+        return "conflict"
+    if "could not be certified" in reason:
+        return "uncovered"
+    if rec.get("status"):
+        return rec["status"]
+    return reason.split(":")[0] or "unknown"
+
+
+def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Figures per robot and method, the splineopt phase breakdown, and the targets (7-joint arm)."""
+    summary: dict[str, Any] = {}
+    for robot in sorted({r["scene"]["robot"] for r in records}):
+        rs = [r for r in records if r["scene"]["robot"] == robot]
+        per: dict[str, Any] = {}
+        for m in METHODS:
+            got = [r["results"][m] for r in rs if m in r["results"]]
+            if not got:
+                continue
+            ok = [g for g in got if g["success"]]
+            lat = [g["latency_s"] for g in got]
+            fails = [failure_class(g) for g in got if not g["success"]]
+            row = {"scenes": len(got), "success_rate": len(ok) / len(got),
+                   "failures": {c: fails.count(c) for c in sorted(set(fails))},
+                   "latency_median_ms": 1e3 * _pct(lat, 50), "latency_p95_ms": 1e3 * _pct(lat, 95),
+                   "latency_max_ms": 1e3 * max(lat)}
+            for key in ("dev_outside_rad", "dev_past_rad"):
+                vals = [g[key] for g in got if key in g]
+                row[key + "_max"] = max(vals) if vals else math.nan
+                row[key + "_median"] = _pct(vals, 50)
+            for key in ("peak_v_ratio", "peak_a_ratio", "peak_j_ratio", "mean_disp_rad"):
+                vals = [g[key] for g in ok if key in g]
+                row[key + "_median"] = _pct(vals, 50)
+                row[key + "_max"] = max(vals) if vals else math.nan
+            if m == "splineopt":
+                warm = [g["latency_warm_s"] for g in got]
+                row.update({"warm_median_ms": 1e3 * _pct(warm, 50), "warm_p95_ms": 1e3 * _pct(warm, 95),
+                            "warm_max_ms": 1e3 * max(warm)})
+                phases = ("check", "linearise", "qp", "modify", "recheck", "total")
+                row["phase_median_ms"] = {p: 1e3 * _pct([g["timings_s"][p] for g in got], 50) for p in phases}
+                row["phase_mean_share"] = {p: float(np.mean([g["timings_s"][p] / g["timings_s"]["total"]
+                                                              for g in got])) for p in phases[:-1]}
+                row["statuses"] = {s: sum(g["status"] == s for g in got) for s in sorted({g["status"] for g in got})}
+            if m == "global_opt":
+                row["ipopt_median_ms"] = 1e3 * _pct([g["timings_s"]["ipopt"] for g in got], 50)
+                row["rounds_median"] = _pct([g["rounds"] for g in got], 50)
+            per[m] = row
+        if "global_opt" in per:
+            ratios = [r["results"]["global_opt"]["latency_s"] / r["results"]["splineopt"]["latency_s"] for r in rs
+                      if "global_opt" in r["results"]]
+            per["speedup"] = {"ratio_of_medians": per["global_opt"]["latency_median_ms"]
+                              / per["splineopt"]["latency_median_ms"],
+                              "per_scene_median": _pct(ratios, 50), "per_scene_min": min(ratios),
+                              "ipopt_only_ratio_of_medians": per["global_opt"]["ipopt_median_ms"]
+                              / per["splineopt"]["latency_median_ms"]}
+        kinds = {}
+        for motion, depth in KINDS:
+            sub = [r for r in rs if r["scene"]["motion"] == motion and r["scene"]["depth_class"] == depth]
+            if sub:
+                kinds[f"{motion}/{depth}"] = {
+                    m: {"scenes": len(sub), "success": sum(r["results"][m]["success"] for r in sub),
+                        "latency_median_ms": 1e3 * _pct([r["results"][m]["latency_s"] for r in sub], 50)}
+                    for m in METHODS if m in sub[0]["results"]}
+        per["by_kind"] = kinds
+        per["by_shape"] = {
+            shape: {m: {"scenes": len(sub), "success": sum(r["results"][m]["success"] for r in sub)}
+                    for m in METHODS if m in sub[0]["results"]}
+            for shape in ("sphere", "box")
+            for sub in [[r for r in rs if r["scene"]["shape"] == shape]] if sub}
+        summary[robot] = per
+    a = summary.get("arm7")
+    if a and "global_opt" in a:
+        s = a["splineopt"]
+        summary["targets_arm7"] = {
+            "median_le_2ms": {"value_ms": s["latency_median_ms"], "pass": s["latency_median_ms"] <= 2.0},
+            "p95_le_10ms": {"value_ms": s["latency_p95_ms"], "pass": s["latency_p95_ms"] <= 10.0},
+            "success_ge_global": {"splineopt": s["success_rate"], "global_opt": a["global_opt"]["success_rate"],
+                                  "pass": s["success_rate"] >= a["global_opt"]["success_rate"]},
+            "speedup_ge_50x": {"value": a["speedup"]["ratio_of_medians"],
+                               "pass": a["speedup"]["ratio_of_medians"] >= 50.0},
+        }
+    return summary
+
+
+def _f(x: float, fmt: str = ".3g") -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
+
+
+def _ratio(row: dict[str, Any], key: str) -> str:
+    return f"{_f(row[f'peak_{key}_ratio_median'], '.4g')} / {_f(row[f'peak_{key}_ratio_max'], '.4g')}"
+
+
+def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: int) -> str:
+    lines = [f"# avoid() suite: {n_scenes} scenes, seed {seed}", "",
+             f"margin {MARGIN} m; {env['cpus']} CPUs, load average before {env['loadavg_before'][0]:.2f}, after "
+             f"{env['loadavg_after'][0]:.2f}; commit {env['commit'][:10]}; casadi {env['casadi']}, "
+             f"scipy {env['scipy']}", "",
+             "Latency: splineopt = first avoid() call of a new Planner (warm = the same call again); recompute = "
+             "scipy rebuild + full check; global_opt = all SQP rounds (linearise + IPOPT + check).  Deviation "
+             "outside = max |Δq| [rad] outside splineopt's changed span on [t_0, t_n]; past = on [t_0, t_now].  "
+             "Peak ratios new / original (on [t_now, t_n], successes only): median / max over the scenes; "
+             "mean disp = median over the scenes of the mean |Δq(t_k)| of the knots that moved [rad].", ""]
+    head = ("| robot | method | n | success | median ms | p95 ms | max ms | dev outside max | dev past max | "
+            "peak v | peak a | peak jerk | mean disp |")
+    lines += [head, "|" + "---|" * 13]
+    for robot in ("arm7", "planar4"):
+        per = summary.get(robot)
+        if not per:
+            continue
+        for m in METHODS:
+            r = per.get(m)
+            if not r:
+                continue
+            lines.append(
+                f"| {robot} | {m} | {r['scenes']} | {100 * r['success_rate']:.0f} % | {_f(r['latency_median_ms'])} | "
+                f"{_f(r['latency_p95_ms'])} | {_f(r['latency_max_ms'])} | {_f(r['dev_outside_rad_max'])} | "
+                f"{_f(r['dev_past_rad_max'])} | {_ratio(r, 'v')} | {_ratio(r, 'a')} | {_ratio(r, 'j')} | "
+                f"{_f(r['mean_disp_rad_median'])} |")
+    lines.append("")
+    for robot in ("arm7", "planar4"):
+        per = summary.get(robot)
+        if not per:
+            continue
+        s = per["splineopt"]
+        lines.append(f"**{robot}** failures by kind: "
+                     + "; ".join(f"{m} {per[m]['failures'] or 'none'}" for m in METHODS if m in per) + ".  ")
+        lines.append("Success by obstacle shape: " + "; ".join(
+            f"{shape}: " + ", ".join(f"{m} {c['success']}/{c['scenes']}" for m, c in row.items())
+            for shape, row in per["by_shape"].items()) + ".  ")
+        lines.append(f"splineopt warm call: median {_f(s['warm_median_ms'])} ms, p95 "
+                     f"{_f(s['warm_p95_ms'])} ms; statuses {s['statuses']}.  Phases (median ms): "
+                     + ", ".join(f"{k} {_f(v)}" for k, v in s["phase_median_ms"].items())
+                     + "; mean share of total: "
+                     + ", ".join(f"{k} {100 * v:.0f} %" for k, v in s["phase_mean_share"].items()) + ".")
+        if "speedup" in per:
+            sp = per["speedup"]
+            lines.append(f"Speed-up over global_opt: {_f(sp['ratio_of_medians'])}x (ratio of medians), per-scene "
+                         f"median {_f(sp['per_scene_median'])}x, min {_f(sp['per_scene_min'])}x; IPOPT time alone "
+                         f"/ splineopt: {_f(sp['ipopt_only_ratio_of_medians'])}x; global_opt median "
+                         f"{_f(per['global_opt']['rounds_median'])} SQP rounds.")
+        lines.append("")
+        lines += ["| kind | " + " | ".join(f"{m} ok / n (median ms)" for m in METHODS) + " |", "|---|---|---|---|"]
+        for kind, row in per["by_kind"].items():
+            cells = [f"{row[m]['success']} / {row[m]['scenes']} ({_f(row[m]['latency_median_ms'])})"
+                     if m in row else "—" for m in METHODS]
+            lines.append(f"| {kind} | " + " | ".join(cells) + " |")
+        lines.append("")
+    t = summary.get("targets_arm7")
+    if t:
+        lines += ["## Targets (7-joint arm, one obstacle, convex links)", "", "| target | measured | |",
+                  "|---|---|---|",
+                  f"| avoid() median <= 2 ms | {_f(t['median_le_2ms']['value_ms'])} ms | "
+                  f"{'PASS' if t['median_le_2ms']['pass'] else 'MISS'} |",
+                  f"| avoid() p95 <= 10 ms | {_f(t['p95_le_10ms']['value_ms'])} ms | "
+                  f"{'PASS' if t['p95_le_10ms']['pass'] else 'MISS'} |",
+                  f"| success >= global optimiser's | {100 * t['success_ge_global']['splineopt']:.0f} % vs "
+                  f"{100 * t['success_ge_global']['global_opt']:.0f} % | "
+                  f"{'PASS' if t['success_ge_global']['pass'] else 'MISS'} |",
+                  f"| >= 50x faster than it | {_f(t['speedup_ge_50x']['value'])}x | "
+                  f"{'PASS' if t['speedup_ge_50x']['pass'] else 'MISS'} |", ""]
+    return "\n".join(lines)
+
+
+def environment() -> dict[str, Any]:
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                                check=False).stdout.strip()
+    except OSError:
+        commit = ""
+    return {"python": sys.version.split()[0], "numpy": np.__version__, "scipy": scipy.__version__,
+            "casadi": casadi.__version__, "machine": platform.machine(), "cpus": os.cpu_count(),
+            "loadavg_before": os.getloadavg(), "commit": commit}
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items() if not k.startswith("_")}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def warm_up(seed: int) -> None:
+    """One scene per robot through every method, not recorded (imports, IPOPT, OSQP and FCL set-up)."""
+    for robot in ("arm7", "planar4"):
+        run_scene(make_scene(10_000, seed, robot=robot, kind=("static", "lot")))
+
+
+def run_suite(n_scenes: int, seed: int, *, progress: Callable[[str], None] | None = None,
+              warm: bool = True) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    env = environment()
+    specs = make_suite(n_scenes, seed)
+    if warm:
+        warm_up(seed)
+    records = []
+    for spec in specs:
+        rec = run_scene(spec)
+        records.append(rec)
+        if progress is not None:
+            r = rec["results"]
+            progress(f"scene {spec.index:3d} {spec.robot:7s} {spec.motion}/{spec.depth_class:6s} "
+                     + "  ".join(f"{m}: {'ok' if r[m]['success'] else '--'} {1e3 * r[m]['latency_s']:8.1f} ms"
+                                 for m in METHODS))
+    env["loadavg_after"] = os.getloadavg()
+    return records, env
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help=f"{QUICK_SCENES} scenes")
+    ap.add_argument("--scenes", type=int, default=None, help=f"number of scenes (default {DEFAULT_SCENES})")
+    ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args(argv)
+    n = args.scenes if args.scenes is not None else (QUICK_SCENES if args.quick else DEFAULT_SCENES)
+    if n < 1:
+        ap.error("--scenes must be >= 1")
+    t0 = time.perf_counter()
+    records, env = run_suite(n, args.seed, progress=lambda s: print(s, flush=True))
+    summary = summarise(records)
+    md = markdown(summary, env, n, args.seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    payload = {"environment": env, "seed": args.seed, "scenes": n, "margin_m": MARGIN,
+               "settings": {"witness_step_s": WITNESS_STEP, "activation_m": ACTIVATION, "buffer_m": BUFFER,
+                            "trust_region_rad": TRUST_REGION, "sqp_rounds": SQP_ROUNDS, "dense_step_s": DENSE_STEP},
+               "summary": summary, "records": records, "wall_s": time.perf_counter() - t0}
+    (args.out / "avoid_suite.json").write_text(json.dumps(_jsonable(payload), indent=1), encoding="utf-8")
+    (args.out / "avoid_suite.md").write_text(md + "\n", encoding="utf-8")
+    print()
+    print(md)
+    print(f"wrote {args.out / 'avoid_suite.json'} and {args.out / 'avoid_suite.md'} "
+          f"({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
