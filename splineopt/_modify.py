@@ -12,7 +12,7 @@ import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -64,9 +64,8 @@ class Correction:
     note: str
 
 
-@dataclass(frozen=True)
-class ModificationRecord:
-    """One entry of :attr:`Trajectory.modifications`."""
+class ModificationRecord(NamedTuple):
+    """One entry of :attr:`Trajectory.modifications` (immutable)."""
 
     knots: tuple[int, ...]
     displacements: np.ndarray  # (len(knots), dof) [rad]
@@ -415,7 +414,7 @@ def _patch_interior(traj: Trajectory, k: int, x: np.ndarray, t_now: float | None
         objs = (PolyPatch(coefs[0]), PolyPatch(coefs[1]))
     else:
         objs = (TrigPatch(order, c, coefs[0]), TrigPatch(order, c, coefs[1]))
-    return traj._derive(patches=traj._patches.set_items((a, k), objs)), (tl[a], tl[b])
+    return traj._derive(patches=traj._patches.set_range(a, objs)), (tl[a], tl[b])
 
 
 def _patch(traj: Trajectory, knots: list[int], disp: np.ndarray, t_now: float | None, *, kind: str,
@@ -453,7 +452,7 @@ def _patch(traj: Trajectory, knots: list[int], disp: np.ndarray, t_now: float | 
                 objs = [PolyPatch(co) for co in coefs]
             else:
                 objs = [TrigPatch(order, c, co) for co in coefs]
-            patches = patches.set_items(range(a, b), objs)
+            patches = patches.set_range(a, objs)
         lo_span, hi_span = min(lo_span, tl[a]), max(hi_span, tl[b])
     if traj.engine == "cubic":
         return traj._derive(patches=patches), (lo_span, hi_span)

@@ -13,7 +13,6 @@ All functions are vectorised over pieces and points and have an unchecked scalar
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -91,11 +90,14 @@ def poly_abs_bound(coef: np.ndarray, ua: np.ndarray, ub: np.ndarray, nu: int) ->
     return out
 
 
-@dataclass(frozen=True)
 class PolyPatch:
-    """A polynomial piece replacing one segment (the quintic patch of paper 3.1)."""
+    """A polynomial piece replacing one segment (the quintic patch of paper 3.1); immutable by convention
+    (its array is read-only)."""
 
-    coef: np.ndarray  # (p+1, dof), ascending, local time u = t - t_left [s]
+    __slots__ = ("coef",)
+
+    def __init__(self, coef: np.ndarray) -> None:
+        self.coef = coef  # (p+1, dof), ascending, local time u = t - t_left [s]
 
     def eval(self, t_left: float, t_mid: float, t: np.ndarray, nu: int) -> np.ndarray:
         k = t.shape[0]
@@ -109,13 +111,16 @@ class PolyPatch:
         return poly_abs_bound(c, np.zeros(1), np.array([t_right - t_left]), nu)[0]
 
 
-@dataclass(frozen=True)
 class TrigPatch:
-    """A trigonometric piece of order m replacing one segment (the combined patch of paper 3.2)."""
+    """A trigonometric piece of order m replacing one segment (the combined patch of paper 3.2); immutable by
+    convention (its array is read-only)."""
 
-    m: int
-    scale: float  # c [rad/s]
-    coef: np.ndarray  # (2m, dof), midpoint basis of math.md §1
+    __slots__ = ("m", "scale", "coef")
+
+    def __init__(self, m: int, scale: float, coef: np.ndarray) -> None:
+        self.m = m
+        self.scale = scale  # c [rad/s]
+        self.coef = coef  # (2m, dof), the kernel's basis (splineopt._trig)
 
     def eval(self, t_left: float, t_mid: float, t: np.ndarray, nu: int) -> np.ndarray:
         k = t.shape[0]

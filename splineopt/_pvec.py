@@ -74,6 +74,18 @@ class _Trie:
             node = node[(leaf_id >> (_BITS * level)) & _MASK]
         return node
 
+    def _path_to_leaf(self, new_root: list, b: int) -> tuple[list, int]:
+        """Copy the internal nodes on the path to leaf ``b`` below ``new_root`` (itself a fresh copy);
+        return the (copied) parent node and the leaf's slot in it."""
+        node = new_root
+        for level in range(self._levels - 1, 0, -1):
+            slot = (b >> (_BITS * level)) & _MASK
+            old = node[slot]
+            child = [None] * _FAN if old is None else old.copy()
+            node[slot] = child
+            node = child
+        return node, b & _MASK
+
     def _assoc(self, idx: Sequence[int], put) -> list:
         """Return a new root where, for every k in ``idx``, ``put(leaf, k & 63, j)`` wrote row j."""
         root = self._root_list()
@@ -298,6 +310,27 @@ class PObj(_Trie):
         obj = PObj.__new__(PObj)
         _Trie.__init__(obj, self._n, self._levels, root)
         obj.count = self.count + delta[0]
+        return obj
+
+    def set_range(self, start: int, values: Sequence[Any]) -> PObj:
+        """A new PObj with entries ``start .. start+len(values)-1`` set to ``values`` (the common case of
+        :meth:`set_items`: consecutive entries within one leaf take a short path)."""
+        stop = start + len(values)
+        if (start >> _BITS) != ((stop - 1) >> _BITS):
+            return self.set_items(range(start, stop), values)
+        new_root = self._root_list().copy()
+        parent, slot = self._path_to_leaf(new_root, start >> _BITS)
+        old = parent[slot]
+        leaf = [None] * _FAN if old is None else old.copy()
+        lo = start & _MASK
+        delta = 0
+        for j, v in enumerate(values):
+            delta += (v is not None) - (leaf[lo + j] is not None)
+            leaf[lo + j] = v
+        parent[slot] = leaf
+        obj = PObj.__new__(PObj)
+        _Trie.__init__(obj, self._n, self._levels, new_root)
+        obj.count = self.count + delta
         return obj
 
     def items(self) -> list[tuple[int, Any]]:
