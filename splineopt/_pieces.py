@@ -74,8 +74,8 @@ def poly_abs_bound(coef: np.ndarray, ua: np.ndarray, ub: np.ndarray, nu: int) ->
         if deg - nu == 2:
             a = _FALL[nu, nu + 2] * coef[:, nu + 2, :]
             b = _FALL[nu, nu + 1] * coef[:, nu + 1, :]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                uv = np.where(a != 0, -b / (2 * np.where(a != 0, a, 1.0)), ua[:, None])
+            nz = a != 0
+            uv = np.where(nz, -b / (2.0 * np.where(nz, a, 1.0)), ua[:, None])  # no division by zero
             uv = np.clip(uv, ua[:, None], ub[:, None])
             c0 = _FALL[nu, nu] * coef[:, nu, :]
             vals.append(np.abs(c0 + b * uv + a * uv * uv))

@@ -313,9 +313,9 @@ class Trajectory:
             bound = bound.reshape(kb + 1 - ka, self.dof)
         else:
             knots = self._coef.rows(ka, kb + 2)
-            coef = hermite_cubic_coefficients(self.times[ka : kb + 2], knots[:, 0], knots[:, 1])
             if nu == 1 and ka == kb and not found:
-                return _cubic_speed_bound(coef[0], a - tl[ka], b - tl[ka])
+                return _cubic_speed_bound(knots, tl[ka + 1] - tl[ka], a - tl[ka], b - tl[ka])
+            coef = hermite_cubic_coefficients(self.times[ka : kb + 2], knots[:, 0], knots[:, 1])
             segs = np.arange(ka, kb + 1)
             tls = self.times[segs]
             ua = np.maximum(a - tls, 0.0)
@@ -394,20 +394,23 @@ class Trajectory:
         return _modify_impl().correction(self, i, method=method, criterion=criterion, window=window, t_now=t_now)
 
 
-def _cubic_speed_bound(row: np.ndarray, ua: float, ub: float) -> np.ndarray:
-    """max |y'(u)| over [ua, ub] for one cubic piece ``row`` (4, dof): ends and the vertex of y'."""
-    c1, c2, c3 = row[1], row[2], row[3]
-    va = np.abs(c1 + ua * (2.0 * c2 + 3.0 * ua * c3))
-    vb = np.abs(c1 + ub * (2.0 * c2 + 3.0 * ub * c3))
-    out = np.maximum(va, vb)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = -c2 / (3.0 * c3)
-    inside = (uv > ua) & (uv < ub)
-    if inside.any():
-        uvi = uv[inside]
-        vv = np.abs(c1[inside] + uvi * (2.0 * c2[inside] + 3.0 * uvi * c3[inside]))
-        out[inside] = np.maximum(out[inside], vv)
-    return out
+def _cubic_speed_bound(knots: np.ndarray, h: float, ua: float, ub: float) -> np.ndarray:
+    """max |y'(u)| over [ua, ub] for one cubic Hermite piece with knot data ``knots`` (2, 2, dof) and length
+    ``h`` [s]: the ends and the vertex of the quadratic y'.  Plain floats: for a handful of joints this beats
+    a dozen small numpy calls."""
+    (y0, v0), (y1, v1) = knots.tolist()
+    out = []
+    for a0, b0, a1, b1 in zip(y0, v0, y1, v1):
+        delta = (a1 - a0) / h
+        c2 = (3.0 * delta - 2.0 * b0 - b1) / h
+        c3 = (b0 + b1 - 2.0 * delta) / (h * h)
+        best = max(abs(b0 + ua * (2.0 * c2 + 3.0 * ua * c3)), abs(b0 + ub * (2.0 * c2 + 3.0 * ub * c3)))
+        if c3 != 0.0:
+            uv = -c2 / (3.0 * c3)
+            if ua < uv < ub:
+                best = max(best, abs(b0 + uv * (2.0 * c2 + 3.0 * uv * c3)))
+        out.append(best)
+    return np.array(out)
 
 
 def _modify_impl():
