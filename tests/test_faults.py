@@ -1,0 +1,363 @@
+"""Fault injection into the collision-aware planner (issue 6, item 3).
+
+Faults are injected with ``monkeypatch``: into the planner's OSQP workspace (through a stand-in for the
+``osqp`` module that :mod:`splineopt.planner` uses, so that the correction LPs, which reach OSQP through
+qpsolvers, are untouched), into ``splineopt.planner._QP.solve``, into the B-spline corrections' LP solver,
+into python-fcl's ``distance`` and the proximity engine's ``exact``, and into the planner's clock.  Every
+fault must end in a failure status (documented in :class:`splineopt.Status`) with the cause in ``reason``:
+never an exception, never a certified or ``ok`` result, and the input trajectory stays bit-identical.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import types
+
+import fcl
+import numpy as np
+import osqp
+import pytest
+
+import splineopt as so
+from splineopt import _bspline_corrections, demo_avoid
+from splineopt import planner as planner_mod
+from splineopt import proximity as proximity_mod
+from splineopt.planner import Planner, avoid
+
+MARGIN = 0.02
+FAILURES = (so.Status.INFEASIBLE, so.Status.SOLVER_FAILED, so.Status.CHECK_FAILED, so.Status.BUDGET_EXCEEDED)
+
+
+@pytest.fixture
+def scene():
+    """A fresh planar-arm demo scene (fresh trajectory: no correction weights cached in its lineage)."""
+    return demo_avoid.setup("planar4")
+
+
+def _samples(traj) -> list[np.ndarray]:
+    ts = np.linspace(float(traj.times[0]), float(traj.times[-1]), 1001)
+    return [traj(ts, nu) for nu in range(3)] + [np.array(traj.times), np.array(traj.positions)]
+
+
+def _run(st, **kw):
+    """avoid() on the scene; asserts the result is a failure, not certified, and the input untouched."""
+    before = _samples(st.trajectory)
+    res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now, **kw)
+    assert res.status in FAILURES, (res.status, res.reason)
+    assert not res.certified and not res.ok
+    assert isinstance(res.reason, str) and res.reason
+    for a, b in zip(before, _samples(st.trajectory)):
+        np.testing.assert_array_equal(a, b)
+    return res
+
+
+def test_the_unfaulted_scene_is_modified(scene):
+    """The baseline: without faults the same scene is fixed (so the faults below are what fails it)."""
+    res = avoid(scene.trajectory, scene.robot, scene.scene, margin=MARGIN, t_now=scene.spec.t_now)
+    assert res.status is so.Status.MODIFIED
+
+
+# -- the QP solver -------------------------------------------------------------------------------------
+def _fake_osqp(monkeypatch, *, status=None, x=None, solve_raises=None, setup_raises=None, update_raises=None):
+    """Give splineopt.planner an ``osqp`` whose OSQP answers as told; returns the list of solve calls."""
+    calls = []
+
+    class FaultyOSQP(osqp.OSQP):
+        def setup(self, *a, **k):
+            if setup_raises is not None:
+                raise setup_raises
+            return super().setup(*a, **k)
+
+        def update(self, *a, **k):
+            if update_raises is not None:
+                raise update_raises
+            return super().update(*a, **k)
+
+        def solve(self, *a, **k):
+            calls.append(1)
+            if solve_raises is not None:
+                raise solve_raises
+            real = super().solve(*a, **k)
+            xr = np.array(real.x, dtype=float)
+            info = types.SimpleNamespace(**{**vars(real.info), "status": status or real.info.status})
+            return types.SimpleNamespace(**{**vars(real), "x": xr if x is None else x(xr), "info": info})
+
+    monkeypatch.setattr(planner_mod, "osqp", types.SimpleNamespace(OSQP=FaultyOSQP))
+    return calls
+
+
+def test_osqp_primal_infeasible(scene, monkeypatch):
+    calls = _fake_osqp(monkeypatch, status="primal infeasible", x=lambda x: np.full_like(x, np.nan))
+    res = _run(scene)
+    assert calls
+    assert res.status is so.Status.INFEASIBLE
+    assert "primal infeasible" in res.reason
+
+
+def test_osqp_inaccurate_without_a_solution(scene, monkeypatch):
+    _fake_osqp(monkeypatch, status="solved inaccurate", x=lambda x: np.full_like(x, np.nan))
+    res = _run(scene)
+    assert res.status is so.Status.SOLVER_FAILED
+    assert "solved inaccurate" in res.reason
+
+
+def test_osqp_inaccurate_and_useless(scene, monkeypatch):
+    """Inaccurate answers that never help (x = 0: no change): the re-check never certifies, and the reason
+    must still carry the solver's words."""
+    calls = _fake_osqp(monkeypatch, status="solved inaccurate", x=lambda x: np.zeros_like(x))
+    res = _run(scene)
+    assert calls
+    assert res.status in (so.Status.INFEASIBLE, so.Status.SOLVER_FAILED)
+    assert "inaccurate" in res.reason
+
+
+def test_osqp_inaccurate_but_good_is_only_accepted_when_certified(scene, monkeypatch):
+    """An inaccurate label on the true answer: the certified re-check decides, so the result is either
+    certified by an independent check() or a failure."""
+    _fake_osqp(monkeypatch, status="solved inaccurate")
+    st = scene
+    res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now)
+    if res.ok:
+        rep = so.check(res.trajectory, st.robot, st.scene, margin=MARGIN, t_span=(st.spec.t_now, 10.0))
+        assert rep.certified
+    else:
+        assert res.status in FAILURES and not res.certified
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_osqp_non_finite_solution(scene, monkeypatch, bad):
+    _fake_osqp(monkeypatch, status="solved", x=lambda x: np.full_like(x, bad))
+    res = _run(scene)
+    assert res.status is so.Status.SOLVER_FAILED
+    assert "OSQP" in res.reason
+    # "OSQP: solved" alone would not say what went wrong
+    assert "finite" in res.reason.lower() or "nan" in res.reason.lower(), res.reason
+
+
+def test_osqp_solve_raises(scene, monkeypatch):
+    _fake_osqp(monkeypatch, solve_raises=RuntimeError("osqp exploded"))
+    res = _run(scene)
+    assert res.status is so.Status.SOLVER_FAILED
+    assert "osqp exploded" in res.reason
+
+
+def test_osqp_update_raises(scene, monkeypatch):
+    _fake_osqp(monkeypatch, update_raises=ValueError("update rejected the data"))
+    res = _run(scene)
+    assert res.status is so.Status.SOLVER_FAILED
+    assert "update rejected the data" in res.reason
+
+
+def test_osqp_setup_raises(scene, monkeypatch):
+    _fake_osqp(monkeypatch, setup_raises=ValueError("setup rejected the problem"))
+    res = _run(scene)
+    assert res.status is so.Status.SOLVER_FAILED
+    assert "setup rejected the problem" in res.reason
+
+
+@pytest.mark.parametrize("answer, status, words", [
+    (("primal infeasible", None), so.Status.INFEASIBLE, "primal infeasible"),
+    (("dual infeasible", None), so.Status.INFEASIBLE, "dual infeasible"),
+    (("solved inaccurate", None), so.Status.SOLVER_FAILED, "solved inaccurate"),
+    (("maximum iterations reached", None), so.Status.SOLVER_FAILED, "maximum iterations reached"),
+    (("unsolved", None), so.Status.SOLVER_FAILED, "unsolved"),
+])
+def test_qp_wrapper_answers(scene, monkeypatch, answer, status, words):
+    monkeypatch.setattr(planner_mod._QP, "solve", lambda self, *a: answer)
+    res = _run(scene)
+    assert res.status is status
+    assert words in res.reason
+
+
+def test_qp_wrapper_raises(scene, monkeypatch):
+    def boom(self, *a):
+        raise RuntimeError("qp wrapper exploded")
+
+    monkeypatch.setattr(planner_mod._QP, "solve", boom)
+    res = _run(scene)
+    assert res.status is so.Status.SOLVER_FAILED
+    assert "qp wrapper exploded" in res.reason
+
+
+def test_correction_lp_solver_fails(scene, monkeypatch):
+    """The optimal B-spline correction solves an LP through qpsolvers; its failure inside avoid() is a
+    solver failure too (avoid's docstring: never raises for solver failures)."""
+
+    def boom(*a, **k):
+        raise RuntimeError("lp exploded")
+
+    monkeypatch.setattr(_bspline_corrections.qpsolvers, "solve_problem", boom)
+    res = _run(scene)
+    assert res.status is so.Status.SOLVER_FAILED
+    assert "lp exploded" in res.reason
+
+
+# -- the collision backend -----------------------------------------------------------------------------
+def _fault_fcl(monkeypatch, mode, after=None):
+    """Patch python-fcl's distance: 'nan' distance, 'nan-witness' points, or 'raise'.  With ``after`` a
+    dict {"armed": bool}, the fault is active only once armed."""
+    real = fcl.distance
+
+    def faulty(o1, o2, request, result):
+        if after is not None and not after["armed"]:
+            return real(o1, o2, request, result)
+        if mode == "raise":
+            raise RuntimeError("fcl exploded")
+        d = real(o1, o2, request, result)
+        if mode == "nan":
+            return math.nan
+        result.nearest_points = [np.full(3, np.nan), np.full(3, np.nan)]
+        return d
+
+    monkeypatch.setattr(fcl, "distance", faulty)
+
+
+@pytest.mark.parametrize("mode, words", [("nan", "non-finite"), ("nan-witness", ""), ("raise", "fcl exploded")])
+def test_check_reports_backend_faults(scene, monkeypatch, mode, words):
+    """check() is documented never to raise for FCL failures: certified=False and a reason."""
+    _fault_fcl(monkeypatch, mode)
+    rep = so.check(scene.trajectory, scene.robot, scene.scene, margin=MARGIN, t_span=(scene.spec.t_now, 10.0))
+    assert not rep.certified
+    assert rep.reason and words in rep.reason
+
+
+@pytest.mark.parametrize("mode", ["nan", "nan-witness", "raise"])
+def test_avoid_with_backend_faults(scene, monkeypatch, mode):
+    _fault_fcl(monkeypatch, mode)
+    res = _run(scene)
+    assert res.status in (so.Status.CHECK_FAILED, so.Status.INFEASIBLE)
+
+
+def test_avoid_with_an_engine_failure(scene, monkeypatch):
+    def exact(self, e, p):
+        raise so.CollisionBackendError("injected backend failure")
+
+    monkeypatch.setattr(proximity_mod.ProximityEngine, "exact", exact)
+    res = _run(scene)
+    assert res.status is so.Status.CHECK_FAILED
+    assert "injected backend failure" in res.reason
+
+
+@pytest.mark.parametrize("mode", ["nan", "nan-witness", "raise"])
+def test_backend_fault_after_the_first_check(scene, monkeypatch, mode):
+    """The backend fails only once the first check is done: during the end tests, the linearisation and
+    the re-checks.  Still a failure status, never an exception."""
+    armed = {"armed": False}
+    real_check = planner_mod.check
+
+    def check_then_arm(*a, **k):
+        rep = real_check(*a, **k)
+        armed["armed"] = True
+        return rep
+
+    monkeypatch.setattr(planner_mod, "check", check_then_arm)
+    _fault_fcl(monkeypatch, mode, after=armed)
+    res = _run(scene)
+    assert armed["armed"]
+    assert res.status in (so.Status.CHECK_FAILED, so.Status.INFEASIBLE)
+
+
+# -- the time budget -----------------------------------------------------------------------------------
+class _Clock:
+    """Stands in for the planner's ``time`` module: real time until ``expire()``, then a day later."""
+
+    def __init__(self) -> None:
+        self.offset = 0.0
+
+    def perf_counter(self) -> float:
+        return time.perf_counter() + self.offset
+
+    def expire(self) -> None:
+        self.offset = 86400.0
+
+
+def test_budget_expires_after_the_first_qp(scene, monkeypatch):
+    clock = _Clock()
+    monkeypatch.setattr(planner_mod, "time", clock)
+    real = planner_mod._QP.solve
+
+    def solve_then_expire(self, *a):
+        out = real(self, *a)
+        clock.expire()
+        return out
+
+    monkeypatch.setattr(planner_mod._QP, "solve", solve_then_expire)
+    st = scene
+    before = _samples(st.trajectory)
+    res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now, time_budget=10.0)
+    for a, b in zip(before, _samples(st.trajectory)):
+        np.testing.assert_array_equal(a, b)
+    if res.status is so.Status.MODIFIED:  # the first QP answer was already certified: that is allowed
+        assert res.certified
+        return
+    assert res.status is so.Status.BUDGET_EXCEEDED, (res.status, res.reason)
+    assert "budget" in res.reason
+    if res.certified:
+        rep = so.check(res.trajectory, st.robot, st.scene, margin=MARGIN, t_span=(st.spec.t_now, 10.0))
+        assert rep.certified
+    else:
+        assert res.trajectory is st.trajectory
+
+
+def test_budget_expires_after_the_first_check(scene, monkeypatch):
+    clock = _Clock()
+    monkeypatch.setattr(planner_mod, "time", clock)
+    real_check = planner_mod.check
+
+    def check_then_expire(*a, **k):
+        rep = real_check(*a, **k)
+        clock.expire()
+        return rep
+
+    monkeypatch.setattr(planner_mod, "check", check_then_expire)
+    res = _run(scene, time_budget=10.0)
+    assert res.status is so.Status.BUDGET_EXCEEDED
+    assert res.trajectory is scene.trajectory
+    assert res.iterations == 0
+
+
+def _back_and_forth():
+    """The planar demo there and back (20 s, 21 knots) with a ball near the tip at 4 s and at 16 s: two
+    conflicts whose fixes do not overlap."""
+    spec = demo_avoid.SCENES["planar4"]
+    rob = so.models.robot("planar4")
+    w = np.array(spec.waypoints)
+    q = np.vstack([w, w[-2::-1]])
+    traj = so.plan(np.arange(21.0), q)
+    obs = []
+    for t in (4.0, 16.0):
+        H = np.eye(4)
+        H[:3, 3] = 1.05 * rob.fk(traj(t))["tool"][:3, 3]
+        obs.append(so.Obstacle.sphere(0.06, pose=H, name=f"ball{int(t)}"))
+    return rob, traj, so.Scene(obs)
+
+
+def test_budget_expires_between_two_fixes(monkeypatch):
+    rob, traj, sc = _back_and_forth()
+    groups = []
+    real_fix = Planner._fix
+    clock = _Clock()
+
+    def fix_then_expire(self, *a):
+        att = real_fix(self, *a)
+        groups.append(att.certified)
+        if att.certified:
+            clock.expire()
+        return att
+
+    baseline = avoid(traj, rob, sc, margin=MARGIN, t_now=2.0)
+    assert baseline.status is so.Status.MODIFIED, baseline.reason
+    monkeypatch.setattr(Planner, "_fix", fix_then_expire)
+    monkeypatch.setattr(planner_mod, "time", clock)
+    before = _samples(traj)
+    res = avoid(traj, rob, sc, margin=MARGIN, t_now=2.0, time_budget=10.0)
+    assert groups == [True]  # the first conflict was fixed, then the budget ran out
+    assert res.status is so.Status.BUDGET_EXCEEDED
+    for a, b in zip(before, _samples(traj)):
+        np.testing.assert_array_equal(a, b)
+    # honest: the returned trajectory is certified iff check() certifies it; the documented contract is
+    # "the best certified trajectory found so far (the input if none)"
+    rep = so.check(res.trajectory, rob, sc, margin=MARGIN, t_span=(2.0, 20.0))
+    assert res.certified == rep.certified
+    assert res.certified or res.trajectory is traj, "a partly fixed, uncertified trajectory was returned"

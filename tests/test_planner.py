@@ -1,0 +1,587 @@
+"""End-to-end tests of the collision-aware planner, :func:`splineopt.planner.avoid` and
+:class:`splineopt.planner.Planner` (issue 5, "Tests" and "Bad input").
+
+The oracle is independent of the library's collision path: forward kinematics straight from pinocchio
+(a data object of its own), every collision element rebuilt as the convex hull of its bounding points in
+python ``coal`` (a different FCL binding, with its GJK tolerance tightened to 1e-12), every obstacle rebuilt
+in coal from the parameters the test chose.  It is sampled at ten times as many times as the library's own
+certified check of the returned trajectory used, plus those sample times; :func:`splineopt.clearance`
+(python-fcl) is evaluated at the same times as a second oracle.  Both must stay at or above the margin.
+"""
+
+from __future__ import annotations
+
+import math
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import left_limit, right_limit
+
+import splineopt as so
+from splineopt import demo_avoid
+from splineopt.planner import Limits, Planner, avoid
+
+MARGIN = 0.02
+T_NOW = 2.0
+#: "at or above the margin" for the oracles [m]: rounding only
+ORACLE_TOL = 1e-9
+#: the dense oracle samples this many times as many instants as the library's certified check
+DENSITY = 10
+#: continuity at the knots: jump of q^(nu) relative to max |q^(nu)| (true jumps are O(1))
+JUMP_RTOL = 1e-10
+#: coal's GJK stopping tolerance [m] (its default 1e-6 would blur the comparison)
+GJK_TOL = 1e-12
+
+
+# -- the independent oracle ------------------------------------------------------------------------------
+def _hull(points: np.ndarray):
+    pts = coal.StdVec_Vec3s()
+    for p in np.asarray(points, float):
+        pts.append(p)
+    return coal.Convex.convexHull(pts, False, None)
+
+
+def _pose(centre) -> np.ndarray:
+    H = np.eye(4)
+    H[:3, 3] = centre
+    return H
+
+
+class Oracle:
+    """Clearance [m] of a robot against obstacles given as (coal geometry, pose(t) -> (4, 4)) pairs."""
+
+    def __init__(self, robot: so.Robot, obstacles: list) -> None:
+        assert robot.model.nq == robot.dof  # revolute joints only: q is pinocchio's configuration
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.elements = []
+        for e in robot.elements:
+            assert e.inflation == 0.0 and e.kind in ("convex", "primitive")  # the hull is the shape
+            self.elements.append((e.joint, pin.SE3(e.offset[:3, :3].copy(), e.offset[:3, 3].copy()),
+                                  _hull(e.points)))
+        self.obstacles = obstacles
+        self.request = coal.DistanceRequest()
+        self.request.gjk_tolerance = GJK_TOL
+        self.request.enable_signed_distance = True
+
+    def __call__(self, q: np.ndarray, t: float) -> float:
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, float))
+        best = math.inf
+        for geom_o, pose_fn in self.obstacles:
+            H = pose_fn(t)
+            To = coal.Transform3s(H[:3, :3].copy(), H[:3, 3].copy())
+            for joint, offset, geom in self.elements:
+                M = self.data.oMi[joint] * offset
+                Te = coal.Transform3s(M.rotation.copy(), M.translation.copy())
+                res = coal.DistanceResult()
+                best = min(best, coal.distance(geom, Te, geom_o, To, self.request, res))
+        return best
+
+
+def sphere(radius, centre, name="ball"):
+    H = _pose(centre)
+    return so.Obstacle.sphere(radius, pose=H, name=name), (coal.Sphere(radius), lambda t, H=H: H)
+
+
+def box(size, centre, name="crate"):
+    H = _pose(centre)
+    return so.Obstacle.box(size, pose=H, name=name), (coal.Box(*size), lambda t, H=H: H)
+
+
+def cylinder(radius, length, centre, name="post"):
+    H = _pose(centre)
+    return so.Obstacle.cylinder(radius, length, pose=H, name=name), (coal.Cylinder(radius, length),
+                                                                      lambda t, H=H: H)
+
+
+class Case:
+    """A robot, its trajectory, a scene and the oracle's view of the same scene."""
+
+    def __init__(self, robot, traj, pairs, t_now=T_NOW, margin=MARGIN):
+        self.robot, self.traj, self.t_now, self.margin = robot, traj, t_now, margin
+        self.scene = so.Scene([p[0] for p in pairs])
+        self.oracle = Oracle(robot, [p[1] for p in pairs])
+
+
+def demo_case(name: str) -> Case:
+    st = demo_avoid.setup(name)
+    spec = st.spec
+    if spec.shape == "sphere":
+        pair = sphere(spec.radius, st.centre, name=st.obstacle.name)
+    else:
+        pair = cylinder(spec.radius, spec.length, st.centre, name=st.obstacle.name)
+    return Case(st.robot, st.trajectory, [pair], t_now=spec.t_now)
+
+
+def own_case(name: str) -> Case:
+    """Scenes built here with obstacles placed from forward kinematics of the demo trajectories."""
+    st = demo_avoid.setup("planar4" if name.startswith("planar4") else "arm7")
+    rob, traj = st.robot, st.trajectory
+    if name == "planar4-ball":  # a ball just beyond the tip at t = 5 s: the tip must pull in
+        tip = rob.fk(traj(5.0))["tool"][:3, 3]
+        pairs = [sphere(0.06, 1.05 * tip)]
+    elif name == "arm7-crate":  # a crate on top of the wrist at t = 6 s: two knots move jointly
+        wrist = rob.fk(traj(6.0))["link7"][:3, 3]
+        pairs = [box([0.12, 0.12, 0.12], wrist + [0.0, 0.0, 0.06])]
+    else:
+        raise KeyError(name)
+    return Case(rob, traj, pairs)
+
+
+def dense_times(case: Case, res, final_report: so.CheckReport) -> np.ndarray:
+    n = DENSITY * max(final_report.samples, res.report.samples if res.report is not None else 0)
+    tn = float(case.traj.times[-1])
+    return np.unique(np.concatenate([np.linspace(case.t_now, tn, n), final_report.sample_times]))
+
+
+SCENES = ["arm7-demo", "planar4-demo", "planar4-ball", "arm7-crate"]
+_CACHE: dict = {}
+
+
+@pytest.fixture(params=SCENES)
+def solved(request):
+    """(case, result, final certified check of the returned trajectory), built once per scene."""
+    name = request.param
+    if name not in _CACHE:
+        case = demo_case(name.split("-")[0]) if name.endswith("-demo") else own_case(name)
+        res = avoid(case.traj, case.robot, case.scene, margin=case.margin, t_now=case.t_now)
+        final = so.check(res.trajectory, case.robot, case.scene, margin=case.margin,
+                         t_span=(case.t_now, float(case.traj.times[-1])))
+        _CACHE[name] = (case, res, final)
+    return _CACHE[name]
+
+
+# -- the oracle itself -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_oracle_agrees_with_the_library_at_random_configurations(name):
+    """Guard against a vacuous oracle: coal and python-fcl agree on the distance of random configurations
+    (python-fcl's GJK over-estimates by up to ~1e-3 relative plus 1e-5 m, see splineopt.proximity)."""
+    rng = np.random.default_rng(7)
+    case = demo_case(name)
+    lo, hi = case.robot.lower, case.robot.upper
+    agree = 0
+    for _ in range(40):
+        q = rng.uniform(lo, hi)
+        d_lib = so.clearance(case.robot, case.scene, q)
+        d_or = case.oracle(q, 0.0)
+        assert d_or <= d_lib + 1e-12 + 1e-3 * abs(d_lib)  # GJK (both bindings) never under-estimates much
+        assert abs(d_or - d_lib) <= 1e-5 + 1e-3 * abs(d_lib)
+        agree += 1
+    assert agree == 40
+
+
+def test_oracle_sphere_distance_is_analytic():
+    """A sphere against one planar4 box link at a known pose: the exact distance is analytic."""
+    rob = so.models.robot("planar4")
+    q = np.zeros(4)  # every link along +x: link4's box spans x in [1.2, 1.5], |y|, |z| <= 0.03
+    _, pair = sphere(0.1, [1.5 + 0.25, 0.0, 0.0])
+    d = Oracle(rob, [pair])(q, 0.0)
+    assert d == pytest.approx(0.15, abs=1e-9)
+    _, pair = sphere(0.1, [1.3, 0.0, 0.5])
+    assert Oracle(rob, [pair])(q, 0.0) == pytest.approx(0.5 - 0.03 - 0.1, abs=1e-9)
+
+
+# -- end to end on the scenes ------------------------------------------------------------------------------
+def test_scene_starts_in_conflict(solved):
+    case, res, _ = solved
+    assert res.report is not None and not res.report.certified
+    assert res.report.conflicts
+    # the oracle sees the conflict of the input too
+    ts = np.linspace(case.t_now, float(case.traj.times[-1]), 801)
+    assert min(case.oracle(q, t) for q, t in zip(case.traj(ts), ts)) < case.margin
+
+
+def test_result_is_modified_and_certified(solved):
+    case, res, final = solved
+    assert res.status is so.Status.MODIFIED, res.reason
+    assert res.certified and res.ok and res.reason is None
+    assert final.certified, final.reason
+    assert res.min_clearance >= case.margin
+    assert res.iterations >= 1
+    assert set(res.timings) == {"check", "linearise", "qp", "modify", "recheck", "total"}
+    assert all(v >= 0.0 for v in res.timings.values())
+
+
+def test_dense_independent_sampling_agrees(solved):
+    case, res, final = solved
+    ts = dense_times(case, res, final)
+    assert ts.size >= DENSITY * final.samples
+    qs = res.trajectory(ts)
+    d_coal = np.array([case.oracle(q, t) for q, t in zip(qs, ts)])
+    d_fcl = np.array([so.clearance(case.robot, case.scene, np.clip(q, case.robot.lower, case.robot.upper), t=t)
+                      for q, t in zip(qs, ts)])
+    k = int(np.argmin(d_coal))
+    assert d_coal[k] >= case.margin - ORACLE_TOL, f"coal: clearance {d_coal[k]} m at t = {ts[k]} s"
+    k = int(np.argmin(d_fcl))
+    assert d_fcl[k] >= case.margin - ORACLE_TOL, f"fcl: clearance {d_fcl[k]} m at t = {ts[k]} s"
+    # and the configurations stay within the joint limits (the planner enforces them by default)
+    assert np.all(qs >= case.robot.lower - 1e-9) and np.all(qs <= case.robot.upper + 1e-9)
+
+
+def test_identical_before_t_now_and_outside_the_changed_span(solved):
+    case, res, _ = solved
+    old, new = case.traj, res.trajectory
+    t0, tn = float(old.times[0]), float(old.times[-1])
+    ts = np.linspace(t0, tn, 4001)
+    ta, tb = res.changed_span
+    assert ta >= case.t_now and tb <= tn and ta < tb
+    past = ts[ts < case.t_now]
+    away = ts[(ts < ta) | (ts > tb)]
+    assert past.size > 100
+    for nu in range(3):
+        np.testing.assert_array_equal(new(past, nu), old(past, nu))
+        np.testing.assert_array_equal(new(away, nu), old(away, nu))
+    # ...and the change is real inside the span
+    inside = ts[(ts > ta) & (ts < tb)]
+    assert np.abs(new(inside) - old(inside)).max() > 1e-4
+
+
+def test_c2_at_every_knot(solved):
+    _, res, _ = solved
+    new = res.trajectory
+    ts = np.linspace(float(new.times[0]), float(new.times[-1]), 4001)
+    for nu in range(3):
+        scale = float(np.abs(new(ts, nu)).max())
+        for k in range(1, new.n_segments):
+            jump = float(np.abs(left_limit(new, k, nu) - right_limit(new, k, nu)).max())
+            assert jump <= JUMP_RTOL * scale, (k, nu, jump, scale)
+
+
+def test_knots_outside_the_span_still_interpolated_exactly(solved):
+    case, res, _ = solved
+    old, new = case.traj, res.trajectory
+    ta, tb = res.changed_span
+    t = old.times
+    outside = [k for k in range(t.size) if t[k] < ta or t[k] > tb]
+    assert outside
+    for k in outside:
+        np.testing.assert_array_equal(new(float(t[k])), old(float(t[k])))
+        if k > 0:  # from the piece on the left too
+            np.testing.assert_array_equal(left_limit(new, k, 0), left_limit(old, k, 0))
+    # the knots that are not modified and not reported affected keep their values too
+    for k in range(t.size):
+        if k not in res.modified_knots and k not in res.affected_knots:
+            np.testing.assert_array_equal(new(float(t[k])), old(float(t[k])))
+
+
+def test_displacements_are_the_knot_changes(solved):
+    case, res, _ = solved
+    old, new = case.traj, res.trajectory
+    knots = list(res.modified_knots)
+    assert knots and knots == sorted(set(knots))
+    assert res.displacements.shape == (len(knots), old.dof)
+    ta, tb = res.changed_span
+    for k, m in zip(knots, res.displacements):
+        t = float(old.times[k])
+        assert case.t_now < t and ta < t < tb
+        np.testing.assert_allclose(m, new(t) - old(t), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(left_limit(new, k, 0) - left_limit(old, k, 0), m, rtol=0, atol=1e-12)
+        assert np.linalg.norm(m) > 0.0
+    # affected knots: exactly those inside the open span whose value changed
+    t = old.times
+    want = [k for k in range(t.size) if ta < t[k] < tb and np.any(new(float(t[k])) != old(float(t[k])))]
+    assert list(res.affected_knots) == want
+    assert set(knots) <= set(want)
+
+
+def test_input_trajectory_is_left_intact(solved):
+    case, res, _ = solved
+    assert res.trajectory is not case.traj
+    # the planned positions are still interpolated by the input
+    np.testing.assert_array_equal(case.traj(case.traj.times), case.traj.positions)
+    assert case.traj.changed_span is None
+
+
+# -- statuses ----------------------------------------------------------------------------------------------
+def _planar4():
+    st = demo_avoid.setup("planar4")
+    return st.robot, st.trajectory
+
+
+def _arm7():
+    st = demo_avoid.setup("arm7")
+    return st.robot, st.trajectory
+
+
+def _samples(traj):
+    ts = np.linspace(float(traj.times[0]), float(traj.times[-1]), 2001)
+    return [traj(ts, nu) for nu in range(3)]
+
+
+@pytest.mark.parametrize("which, link, radius", [("planar4", "link2", 0.25), ("arm7", "link5", 0.35)])
+def test_engulfing_obstacle_is_infeasible_with_a_reason(which, link, radius):
+    rob, traj = _planar4() if which == "planar4" else _arm7()
+    centre = rob.fk(traj(5.5))[link][:3, 3]
+    ob, pair = sphere(radius, centre, name="blob")
+    oracle = Oracle(rob, [pair])
+    # the blob swallows the path over several seconds but leaves both ends clear
+    assert oracle(traj(T_NOW), T_NOW) > MARGIN and oracle(traj(10.0), 10.0) > MARGIN
+    ts = np.linspace(T_NOW, 10.0, 161)
+    inside = ts[[oracle(q, t) < 0.0 for q, t in zip(traj(ts), ts)]]
+    assert inside.max() - inside.min() >= 2.0
+    before = _samples(traj)
+    res = avoid(traj, rob, so.Scene([ob]), margin=MARGIN, t_now=T_NOW)
+    assert res.status is so.Status.INFEASIBLE
+    assert isinstance(res.reason, str) and len(res.reason) > 10
+    assert not res.certified and not res.ok
+    for a, b in zip(before, _samples(traj)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_tight_limits_are_infeasible_with_a_reason():
+    st = demo_avoid.setup("planar4")
+    traj = st.trajectory
+    ts = np.linspace(0.0, 10.0, 2001)
+    lim = Limits(velocity=1.0001 * np.abs(traj(ts, 1)).max(axis=0),
+                 acceleration=1.0001 * np.abs(traj(ts, 2)).max(axis=0))
+    res = avoid(traj, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now, limits=lim)
+    assert res.status is so.Status.INFEASIBLE
+    assert "infeasible" in res.reason
+    assert not res.certified
+
+
+def test_limits_that_leave_room_are_respected():
+    st = demo_avoid.setup("planar4")
+    traj = st.trajectory
+    ts = np.linspace(0.0, 10.0, 2001)
+    vmax = 1.5 * np.abs(traj(ts, 1)).max(axis=0)
+    amax = 3.0 * np.abs(traj(ts, 2)).max(axis=0)
+    res = avoid(traj, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now,
+                limits=Limits(velocity=vmax, acceleration=amax))
+    assert res.status is so.Status.MODIFIED, res.reason
+    a, b = res.changed_span
+    tt = np.linspace(a, b, 4001)
+    assert np.all(np.abs(res.trajectory(tt, 1)) <= vmax * (1 + 1e-6))
+    assert np.all(np.abs(res.trajectory(tt, 2)) <= amax * (1 + 1e-6))
+
+
+@pytest.mark.parametrize("at, status", [(T_NOW, so.Status.START_IN_COLLISION), (10.0, so.Status.GOAL_IN_COLLISION)])
+def test_fixed_ends_in_collision(at, status):
+    rob, traj = _planar4()
+    tip = rob.fk(traj(at))["tool"][:3, 3]
+    ob, pair = sphere(0.05, tip)
+    assert Oracle(rob, [pair])(traj(at), at) < 0.0
+    res = avoid(traj, rob, so.Scene([ob]), margin=MARGIN, t_now=T_NOW)
+    assert res.status is status
+    assert res.reason and not res.certified
+    assert res.trajectory is traj
+    assert res.modified_knots == () and res.displacements.shape == (0, 4)
+
+
+def test_start_in_collision_at_a_later_t_now():
+    rob, traj = _planar4()
+    t_now = 3.25
+    ob, _ = sphere(0.05, rob.fk(traj(t_now))["tool"][:3, 3])
+    res = avoid(traj, rob, so.Scene([ob]), margin=MARGIN, t_now=t_now)
+    assert res.status is so.Status.START_IN_COLLISION
+
+
+def test_empty_scene_is_clear():
+    rob, traj = _planar4()
+    for scene in (so.Scene([]), []):
+        res = avoid(traj, rob, scene, margin=MARGIN, t_now=T_NOW)
+        assert res.status is so.Status.CLEAR and res.ok and res.certified
+        assert res.trajectory is traj
+        assert res.modified_knots == () and res.displacements.shape == (0, 4)
+        assert res.reason is None and res.changed_span is None
+
+
+def test_already_clear_is_returned_unchanged():
+    rob, traj = _arm7()
+    ob, pair = sphere(0.1, [2.0, 2.0, 2.0])
+    oracle = Oracle(rob, [pair])
+    ts = np.linspace(T_NOW, 10.0, 501)
+    assert min(oracle(q, t) for q, t in zip(traj(ts), ts)) > MARGIN
+    res = avoid(traj, rob, so.Scene([ob]), margin=MARGIN, t_now=T_NOW)
+    assert res.status is so.Status.CLEAR and res.certified
+    assert res.trajectory is traj
+    assert res.modified_knots == () and res.iterations == 0
+    assert res.min_clearance >= MARGIN
+
+
+# -- a moving obstacle -------------------------------------------------------------------------------------
+T_CROSS = 5.0
+V_CROSS = 1.0  # [m/s]
+
+
+def _moving_case():
+    """An upright cylinder sliding head-on along the planar arm's tip path: at T_CROSS its axis passes
+    through the tip (so the tip is inside it then), before and after it is far along the path."""
+    rob, traj = _planar4()
+    q = traj(T_CROSS)
+    tip = rob.fk(q)["tool"][:3, 3]
+    vel = rob.point_jacobian(q, "tool", np.zeros(3)) @ traj(T_CROSS, 1)
+    u = -vel / np.linalg.norm(vel)
+
+    def pose_fn(t):
+        return _pose(tip + u * V_CROSS * (float(t) - T_CROSS))
+
+    ob = so.Obstacle.cylinder(0.06, 0.2, pose=pose_fn, max_speed=V_CROSS, name="slider")
+    return Case(rob, traj, [(ob, (coal.Cylinder(0.06, 0.2), pose_fn))])
+
+
+def test_moving_obstacle_is_avoided_where_it_crosses():
+    case = _moving_case()
+    tn = float(case.traj.times[-1])
+    # at the analytic crossing the tip is on the cylinder's axis: penetration
+    assert case.oracle(case.traj(T_CROSS), T_CROSS) < -0.05
+    # the same obstacle frozen at its pose of T_NOW is nowhere near the path: the conflict comes from motion
+    frozen = so.Obstacle.cylinder(0.06, 0.2, pose=case.scene.obstacles[0].pose(T_NOW), name="frozen")
+    assert so.check(case.traj, case.robot, so.Scene([frozen]), margin=MARGIN, t_span=(T_NOW, tn)).certified
+    res = avoid(case.traj, case.robot, case.scene, margin=MARGIN, t_now=case.t_now)
+    rep = res.report
+    assert rep.conflicts
+    assert any(c.t_start <= T_CROSS <= c.t_end for c in rep.conflicts)
+    # the oracle's violation set of the input (1 ms grid) lies within the reported conflicts and vice versa
+    ts = np.arange(T_NOW, tn, 1e-3)
+    bad = ts[[case.oracle(q, t) < MARGIN for q, t in zip(case.traj(ts), ts)]]
+    lo, hi = min(c.t_start for c in rep.conflicts), max(c.t_end for c in rep.conflicts)
+    assert lo <= bad.min() and bad.max() <= hi
+    assert bad.min() - lo <= 2e-3 and hi - bad.max() <= 2e-3
+    assert hi - lo < 1.0
+    # avoided, around the crossing, and the oracle with the moving pose agrees
+    assert res.status is so.Status.MODIFIED, res.reason
+    a, b = res.changed_span
+    assert a < T_CROSS < b
+    final = so.check(res.trajectory, case.robot, case.scene, margin=MARGIN, t_span=(T_NOW, tn))
+    assert final.certified
+    dense = dense_times(case, res, final)
+    d = np.array([case.oracle(q, t) for q, t in zip(res.trajectory(dense), dense)])
+    assert d.min() >= MARGIN - ORACLE_TOL, (d.min(), dense[int(np.argmin(d))])
+
+
+def test_limit_violation_after_a_certified_recheck_is_not_a_check_failure(monkeypatch):
+    """A re-check that certifies the clearance while the candidate leaves the kinematic limits (OSQP's
+    1e-6 accuracy against the 1e-9 tolerance of the limit test is enough for that) is no failed check:
+    the planner must iterate on or report INFEASIBLE naming the limits, never CHECK_FAILED ("the re-check
+    could not certify").  Here every candidate is reported outside the limits."""
+    st = demo_avoid.setup("planar4")
+    calls = []
+
+    def never_within(self, traj, ts):
+        calls.append(ts.size)
+        return False
+
+    monkeypatch.setattr(Planner, "_limits_ok", never_within)
+    res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now)
+    assert calls, "the limit test was never reached"
+    assert not res.certified
+    assert res.status is so.Status.INFEASIBLE, (res.status, res.reason)
+    assert "limit" in res.reason
+
+
+# -- Planner reuse -----------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_planner_reuse_with_a_moved_obstacle(name):
+    st = demo_avoid.setup(name)
+    spec = st.spec
+    planner = Planner(st.robot, st.scene, margin=MARGIN)
+    r1 = planner.avoid(st.trajectory, t_now=spec.t_now)
+    assert r1.status is so.Status.MODIFIED, r1.reason
+    setups = planner._qp.setups
+    assert setups >= 1
+    new_centre = st.centre + np.array([0.0, 0.0, 0.01]) if name == "arm7" else 1.01 * st.centre
+    planner.move_obstacle(st.obstacle.name, _pose(new_centre))
+    r2 = planner.avoid(st.trajectory, t_now=spec.t_now)
+    assert r2.status is so.Status.MODIFIED, r2.reason
+    assert len(r2.modified_knots) == len(r1.modified_knots)  # same-size QPs
+    assert planner._qp.setups == setups  # the workspace was updated, not set up again
+    assert planner.calls == 2
+    assert not np.array_equal(r1.displacements, r2.displacements)
+    # the second answer is certified against the moved obstacle, by the oracle too
+    pair = (sphere(spec.radius, new_centre)[1] if spec.shape == "sphere"
+            else cylinder(spec.radius, spec.length, new_centre)[1])
+    oracle = Oracle(st.robot, [pair])
+    ts = np.linspace(spec.t_now, 10.0, 2001)
+    d = [oracle(q, t) for q, t in zip(r2.trajectory(ts), ts)]
+    assert min(d) >= MARGIN - ORACLE_TOL
+
+
+# -- budget ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("budget", [1e-9, 1e-6])
+def test_tiny_time_budget(budget):
+    st = demo_avoid.setup("arm7")
+    res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now, time_budget=budget)
+    assert res.status is so.Status.BUDGET_EXCEEDED
+    assert res.reason and "budget" in res.reason
+    if res.certified:
+        final = so.check(res.trajectory, st.robot, st.scene, margin=MARGIN, t_span=(st.spec.t_now, 10.0))
+        assert final.certified
+    else:
+        assert res.trajectory is st.trajectory
+
+
+# -- bad input ---------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def small():
+    st = demo_avoid.setup("planar4")
+    return st.robot, st.trajectory, st.scene
+
+
+def _traj3():
+    return so.plan([0.0, 1.0, 2.0, 3.0], np.zeros((4, 3)))
+
+
+BAD = [
+    # (label, kwargs overriding the call, exception type, message fragments)
+    ("joint counts differ", dict(traj="traj3"), so.ShapeError, ["3", "4"]),
+    ("negative margin", dict(margin=-0.01), so.InputError, ["margin"]),
+    ("NaN margin", dict(margin=float("nan")), so.InputError, ["margin"]),
+    ("inf margin", dict(margin=float("inf")), so.InputError, ["margin"]),
+    ("velocity limit shape", dict(limits=Limits(velocity=np.ones(3))), so.ShapeError, ["limits.velocity", "(4,)"]),
+    ("velocity limit 2-D", dict(limits=Limits(velocity=np.ones((2, 4)))), so.InputError, ["limits.velocity"]),
+    ("negative velocity limit", dict(limits=Limits(velocity=-np.ones(4))), so.DomainError, ["limits.velocity"]),
+    ("zero acceleration limit", dict(limits=Limits(acceleration=np.zeros(4))), so.DomainError,
+     ["limits.acceleration"]),
+    ("NaN velocity limit", dict(limits=Limits(velocity=np.array([1.0, np.nan, 1.0, 1.0]))), so.NonFiniteError,
+     ["limits.velocity"]),
+    ("NaN acceleration limit", dict(limits=Limits(acceleration=np.full(4, np.nan))), so.NonFiniteError,
+     ["limits.acceleration"]),
+    ("limits not a Limits", dict(limits={"velocity": 1.0}), so.InputError, ["limits"]),
+    ("NaN budget", dict(time_budget=float("nan")), so.InputError, ["time_budget"]),
+    ("negative budget", dict(time_budget=-1.0), so.InputError, ["time_budget"]),
+    ("zero budget", dict(time_budget=0.0), so.InputError, ["time_budget"]),
+    ("t_now before t_0", dict(t_now=-0.5), so.DomainError, ["t_now", "-0.5"]),
+    ("t_now after t_n", dict(t_now=10.5), so.DomainError, ["t_now", "10.5"]),
+    ("NaN t_now", dict(t_now=float("nan")), so.InputError, ["t_now"]),
+    ("robot not a Robot", dict(robot="robot"), so.InputError, ["robot"]),
+    ("traj not a Trajectory", dict(traj="array"), so.InputError, ["traj"]),
+    ("scene not obstacles", dict(scene=42), so.InputError, ["scene"]),
+]
+
+
+@pytest.mark.parametrize("label, over, exc, fragments", BAD, ids=[b[0] for b in BAD])
+def test_bad_input(small, label, over, exc, fragments):
+    robot, traj, scene = small
+    kw = dict(traj=traj, robot=robot, scene=scene, margin=MARGIN, t_now=T_NOW)
+    kw.update(over)
+    if kw["traj"] == "traj3":
+        kw["traj"] = _traj3()
+    elif kw["traj"] == "array":
+        kw["traj"] = np.zeros((4, 4))
+    args = (kw.pop("traj"), kw.pop("robot"), kw.pop("scene"))
+    with pytest.raises(exc) as info:
+        avoid(*args, **kw)
+    msg = str(info.value)
+    for frag in fragments:
+        assert frag in msg, (label, msg)
+
+
+def test_bad_input_through_the_planner(small):
+    robot, traj, scene = small
+    with pytest.raises(so.InputError, match="margin"):
+        Planner(robot, scene, margin=-1.0)
+    planner = Planner(robot, scene, margin=MARGIN)
+    with pytest.raises(so.ShapeError, match="3 joints but the robot has 4"):
+        planner.avoid(_traj3())
+    with pytest.raises(so.DomainError, match="t_now"):
+        planner.avoid(traj, t_now=11.0)
+    with pytest.raises(so.InputError, match="time_budget"):
+        planner.avoid(traj, time_budget=float("nan"))
+    with pytest.raises(so.InputError, match="name"):
+        planner.move_obstacle("no such obstacle", np.eye(4))
+    with pytest.raises(so.NonFiniteError):
+        planner.move_obstacle(scene.names[0], np.full((4, 4), np.nan))
+    assert planner.calls <= 3
