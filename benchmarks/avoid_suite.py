@@ -432,15 +432,18 @@ def run_splineopt(b: Built) -> tuple[dict[str, Any], so.AvoidResult]:
     """(a): a new Planner, avoid() timed cold and warm."""
     spec = b.spec
     planner = Planner(b.robot, b.scene, margin=MARGIN)
+    c = time.process_time()
     t = time.perf_counter()
     res = planner.avoid(b.traj, t_now=spec.t_now)
     cold = time.perf_counter() - t
+    cold_cpu = time.process_time() - c
     t = time.perf_counter()
     res2 = planner.avoid(b.traj, t_now=spec.t_now)
     warm = time.perf_counter() - t
     rec: dict[str, Any] = {
         "success": bool(res.certified), "status": res.status.name, "reason": res.reason,
-        "latency_s": cold, "latency_warm_s": warm, "warm_same_status": res2.status is res.status,
+        "latency_s": cold, "latency_cpu_s": cold_cpu, "latency_warm_s": warm,
+        "warm_same_status": res2.status is res.status,
         "timings_s": dict(res.timings), "timings_warm_s": dict(res2.timings), "iterations": res.iterations,
         "modified_knots": list(res.modified_knots), "displacements_rad": np.asarray(res.displacements).tolist(),
         "changed_span_s": None if res.changed_span is None else list(res.changed_span),
@@ -461,6 +464,7 @@ def run_recompute(b: Built, res: so.AvoidResult) -> tuple[dict[str, Any], Spline
     if knots:
         q[knots] += np.asarray(res.displacements)
     zero = np.zeros(b.traj.dof)
+    c = time.process_time()
     t = time.perf_counter()
     spl = make_interp_spline(times, q, k=3, bc_type=([(1, zero)], [(1, zero)]))
     tr = SplineTrajectory(spl, times)
@@ -468,7 +472,9 @@ def run_recompute(b: Built, res: so.AvoidResult) -> tuple[dict[str, Any], Spline
     t = time.perf_counter()
     rep = check(tr, b.robot, b.scene, margin=MARGIN, t_span=(spec.t_now, tn))
     t_check = time.perf_counter() - t
-    rec: dict[str, Any] = {"success": bool(rep.certified), "latency_s": t_build + t_check, "build_s": t_build,
+    cpu = time.process_time() - c
+    rec: dict[str, Any] = {"success": bool(rep.certified), "latency_s": t_build + t_check, "latency_cpu_s": cpu,
+                           "build_s": t_build,
                            "check_s": t_check, "min_clearance_m": rep.min_clearance, "reason": rep.reason}
     rec.update(quality(b.traj, tr, spec, res.changed_span))
     return rec, tr
@@ -520,6 +526,7 @@ def run_global_opt(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
     extra: list[float] = []
     x = x0.copy()
     timing = {"linearise": 0.0, "solve": 0.0, "ipopt": 0.0, "build": 0.0, "check": 0.0}
+    c_all = time.process_time()
     t_all = time.perf_counter()
     success, reason, rounds, rep, tr = False, "no round", 0, None, None
     ipopt_status = None
@@ -573,7 +580,9 @@ def run_global_opt(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
             extra += [c.t_start, c.t_end] + ([c.t_min] if math.isfinite(c.t_min) else [])
         extra += [0.5 * (u + v) for u, v in rep.uncovered]
     latency = time.perf_counter() - t_all
-    rec: dict[str, Any] = {"success": success, "latency_s": latency, "rounds": rounds, "timings_s": timing,
+    cpu = time.process_time() - c_all
+    rec: dict[str, Any] = {"success": success, "latency_s": latency, "latency_cpu_s": cpu, "rounds": rounds,
+                           "timings_s": timing,
                            "reason": reason, "ipopt_status": ipopt_status, "variables": nf * dof,
                            "min_clearance_m": None if rep is None else rep.min_clearance}
     if tr is not None:
@@ -640,9 +649,11 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
             row = {"scenes": len(got), "success_rate": len(ok) / len(got),
                    "failures": {c: fails.count(c) for c in sorted(set(fails))},
                    "latency_median_ms": 1e3 * _pct(lat, 50), "latency_p95_ms": 1e3 * _pct(lat, 95),
-                   "latency_max_ms": 1e3 * max(lat)}
+                   "latency_max_ms": 1e3 * max(lat),
+                   "cpu_median_ms": 1e3 * _pct([g["latency_cpu_s"] for g in got], 50),
+                   "cpu_p95_ms": 1e3 * _pct([g["latency_cpu_s"] for g in got], 95)}
             for key in ("dev_outside_rad", "dev_past_rad"):
-                vals = [g[key] for g in got if key in g]
+                vals = [g[key] for g in ok if key in g]
                 row[key + "_max"] = max(vals) if vals else math.nan
                 row[key + "_median"] = _pct(vals, 50)
             for key in ("peak_v_ratio", "peak_a_ratio", "peak_j_ratio", "mean_disp_rad"):
@@ -665,7 +676,12 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
         if "global_opt" in per:
             ratios = [r["results"]["global_opt"]["latency_s"] / r["results"]["splineopt"]["latency_s"] for r in rs
                       if "global_opt" in r["results"]]
-            per["speedup"] = {"ratio_of_medians": per["global_opt"]["latency_median_ms"]
+            cpu_ratios = [r["results"]["global_opt"]["latency_cpu_s"] / r["results"]["splineopt"]["latency_cpu_s"]
+                          for r in rs if "global_opt" in r["results"]]
+            per["speedup"] = {"cpu_per_scene_median": _pct(cpu_ratios, 50),
+                              "cpu_ratio_of_medians": per["global_opt"]["cpu_median_ms"]
+                              / per["splineopt"]["cpu_median_ms"],
+                              "ratio_of_medians": per["global_opt"]["latency_median_ms"]
                               / per["splineopt"]["latency_median_ms"],
                               "per_scene_median": _pct(ratios, 50), "per_scene_min": min(ratios),
                               "ipopt_only_ratio_of_medians": per["global_opt"]["ipopt_median_ms"]
@@ -713,13 +729,14 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
              f"{env['loadavg_after'][0]:.2f}; commit {env['commit'][:10]}; casadi {env['casadi']}, "
              f"scipy {env['scipy']}", "",
              "Latency: splineopt = first avoid() call of a new Planner (warm = the same call again); recompute = "
-             "scipy rebuild + full check; global_opt = all SQP rounds (linearise + IPOPT + check).  Deviation "
-             "outside = max |Δq| [rad] outside splineopt's changed span on [t_0, t_n]; past = on [t_0, t_now].  "
+             "scipy rebuild + full check; global_opt = all SQP rounds (linearise + IPOPT + check); wall clock, "
+             "CPU = process time of the same call.  Dev outside = max |Δq| [rad] outside splineopt's changed "
+             "span on [t_0, t_n] (median / max over the successes); past = on [t_0, t_now].  "
              "Peak ratios new / original (on [t_now, t_n], successes only): median / max over the scenes; "
              "mean disp = median over the scenes of the mean |Δq(t_k)| of the knots that moved [rad].", ""]
-    head = ("| robot | method | n | success | median ms | p95 ms | max ms | dev outside max | dev past max | "
-            "peak v | peak a | peak jerk | mean disp |")
-    lines += [head, "|" + "---|" * 13]
+    head = ("| robot | method | n | success | median ms | p95 ms | max ms | CPU median ms | dev outside | "
+            "dev past max | peak v | peak a | peak jerk | mean disp |")
+    lines += [head, "|" + "---|" * 14]
     for robot in ("arm7", "planar4"):
         per = summary.get(robot)
         if not per:
@@ -730,7 +747,8 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
                 continue
             lines.append(
                 f"| {robot} | {m} | {r['scenes']} | {100 * r['success_rate']:.0f} % | {_f(r['latency_median_ms'])} | "
-                f"{_f(r['latency_p95_ms'])} | {_f(r['latency_max_ms'])} | {_f(r['dev_outside_rad_max'])} | "
+                f"{_f(r['latency_p95_ms'])} | {_f(r['latency_max_ms'])} | {_f(r['cpu_median_ms'])} | "
+                f"{_f(r['dev_outside_rad_median'])} / {_f(r['dev_outside_rad_max'])} | "
                 f"{_f(r['dev_past_rad_max'])} | {_ratio(r, 'v')} | {_ratio(r, 'a')} | {_ratio(r, 'j')} | "
                 f"{_f(r['mean_disp_rad_median'])} |")
     lines.append("")
@@ -752,7 +770,8 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
         if "speedup" in per:
             sp = per["speedup"]
             lines.append(f"Speed-up over global_opt: {_f(sp['ratio_of_medians'])}x (ratio of medians), per-scene "
-                         f"median {_f(sp['per_scene_median'])}x, min {_f(sp['per_scene_min'])}x; IPOPT time alone "
+                         f"median {_f(sp['per_scene_median'])}x, min {_f(sp['per_scene_min'])}x; in CPU time "
+                         f"{_f(sp['cpu_ratio_of_medians'])}x; IPOPT time alone "
                          f"/ splineopt: {_f(sp['ipopt_only_ratio_of_medians'])}x; global_opt median "
                          f"{_f(per['global_opt']['rounds_median'])} SQP rounds.")
         lines.append("")
