@@ -37,7 +37,7 @@ import scipy.sparse as sp
 
 from ._validation import as_float, as_float_array
 from .check import CheckReport, check
-from .errors import DomainError, InputError, MethodError, ShapeError
+from .errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
 from .proximity import as_scene, distances
 from .robot import Robot
 from .status import Status
@@ -148,9 +148,15 @@ class _QP:
         keep = ~zero
         A, lo, hi = A[keep] / norms[keep, None], lo[keep] / norms[keep], hi[keep] / norms[keep]
         nv, nc = A.shape[1], A.shape[0]
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(A)) and np.all(~np.isnan(lo))
+                and np.all(~np.isnan(hi))):
+            return "non-finite problem data", None
         if self._prob is None or nv != self._nv or nc > self._cap:
-            cap = max(2 * nc, 16)
-            self._setup(nv, cap)
+            try:
+                self._setup(nv, max(2 * nc, 16))
+            except Exception as exc:  # OSQP raises ValueError and friends on set-up
+                self._prob = None
+                return f"solver set-up failed: {exc}", None
         Ap = np.zeros((self._cap, nv))
         Ap[:nc] = A
         lp = np.full(self._cap, -np.inf)
@@ -165,8 +171,10 @@ class _QP:
         x = res.x
         # an inaccurate answer is still a candidate: the certified re-check, not the QP, decides
         usable = status in ("solved", "solved inaccurate", "maximum iterations reached")
-        if not usable or x is None or not np.all(np.isfinite(x)):
+        if not usable or x is None:
             return status, None
+        if not np.all(np.isfinite(x)):
+            return f"{status} with a non-finite solution", None
         return status, np.array(x)
 
     def _setup(self, nv: int, cap: int) -> None:
@@ -313,72 +321,80 @@ class Planner:
             return AvoidResult(status, tr, tuple(knots), M, clearance, certified, iterations, dict(timings),
                                reason, span, affected, report)
 
-        if len(self.scene) == 0:
-            return result(Status.CLEAR, traj, [], empty, True, math.inf, 0, None)
+        def run() -> AvoidResult:
+            if len(self.scene) == 0:
+                return result(Status.CLEAR, traj, [], empty, True, math.inf, 0, None)
 
-        tc = time.perf_counter()
-        report = check(traj, self.robot, self.scene, margin=self.margin, t_span=(t_now, tn),
-                       time_tol=self.time_tol)
-        timings["check"] += time.perf_counter() - tc
-        if report.certified:
-            return result(Status.CLEAR, traj, [], empty, True, report.min_clearance, 0, None, report=report)
-        intervals = [(c.t_start, c.t_end) for c in report.conflicts] + list(report.uncovered)
-        if not intervals:
-            return result(Status.CHECK_FAILED, traj, [], empty, False, report.min_clearance, 0,
-                          report.reason or "the check could not certify the trajectory", report=report)
-        # the fixed ends
-        if min(a for a, _ in intervals) <= t_now + self.time_tol and self._clearance(traj, t_now) < self.margin:
-            return result(Status.START_IN_COLLISION, traj, [], empty, False, report.min_clearance, 0,
-                          f"the robot is closer than the margin {self.margin} m at t_now = {t_now} s",
-                          report=report)
-        if max(b for _, b in intervals) >= tn - self.time_tol and self._clearance(traj, tn) < self.margin:
-            return result(Status.GOAL_IN_COLLISION, traj, [], empty, False, report.min_clearance, 0,
-                          f"the goal configuration q(t_n) is closer than the margin {self.margin} m",
-                          report=report)
+            tc = time.perf_counter()
+            report = check(traj, self.robot, self.scene, margin=self.margin, t_span=(t_now, tn),
+                           time_tol=self.time_tol)
+            timings["check"] += time.perf_counter() - tc
+            if report.certified:
+                return result(Status.CLEAR, traj, [], empty, True, report.min_clearance, 0, None, report=report)
+            intervals = [(c.t_start, c.t_end) for c in report.conflicts] + list(report.uncovered)
+            if not intervals:
+                return result(Status.CHECK_FAILED, traj, [], empty, False, report.min_clearance, 0,
+                              report.reason or "the check could not certify the trajectory", report=report)
+            # the fixed ends
+            if min(a for a, _ in intervals) <= t_now + self.time_tol and self._clearance(traj, t_now) < self.margin:
+                return result(Status.START_IN_COLLISION, traj, [], empty, False, report.min_clearance, 0,
+                              f"the robot is closer than the margin {self.margin} m at t_now = {t_now} s",
+                              report=report)
+            if max(b for _, b in intervals) >= tn - self.time_tol and self._clearance(traj, tn) < self.margin:
+                return result(Status.GOAL_IN_COLLISION, traj, [], empty, False, report.min_clearance, 0,
+                              f"the goal configuration q(t_n) is closer than the margin {self.margin} m",
+                              report=report)
 
-        cur = traj
-        knots_all: dict[int, np.ndarray] = {}
-        spans: list[tuple[float, float]] = []
-        rechecks: list[CheckReport] = []
-        iterations = 0
-        for a, b in sorted(_merge(intervals, self.time_tol)):
-            if time.perf_counter() > deadline:
-                break
-            if spans and spans[-1][1] > a:  # an earlier group's change reached here: is it still in conflict?
-                tc = time.perf_counter()
-                pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
-                            time_tol=self.time_tol)
-                timings["recheck"] += time.perf_counter() - tc
-                if pre.certified:
-                    continue
-            attempt = self._fix(cur, (a, b), t_now, timings, deadline)
-            iterations += attempt.iterations
-            if not attempt.certified:
-                status = attempt.status or Status.INFEASIBLE
-                if status is Status.INFEASIBLE and time.perf_counter() > deadline:
-                    status = Status.BUDGET_EXCEEDED
-                best = cur if status is Status.BUDGET_EXCEEDED else attempt.traj
-                k_out = sorted(knots_all) if best is cur else sorted(set(knots_all) | set(attempt.knots))
-                M_out = _displacements(traj, best, k_out)
-                span = _hull(spans + ([best.changed_span] if best is attempt.traj and best.changed_span else []))
-                return result(status, best, k_out, M_out, False, report.min_clearance, iterations,
-                              attempt.reason, span, report)
-            cur = attempt.traj
-            for k in attempt.knots:
-                knots_all[k] = np.zeros(dof)
-            spans.append(attempt.traj.changed_span)
-            rechecks.append(attempt.report)
-        else:
-            k_out = sorted(knots_all)
-            span = _hull(spans)
-            clearance = min([r.min_clearance for r in rechecks] + [self._outside_min(report, spans)])
-            return result(Status.MODIFIED, cur, k_out, _displacements(traj, cur, k_out), True, clearance,
-                          iterations, None, span, report)
-        # the budget ran out between groups: the state so far is not certified everywhere
-        k_out = sorted(knots_all)
-        return result(Status.BUDGET_EXCEEDED, cur, k_out, _displacements(traj, cur, k_out), False,
-                      report.min_clearance, iterations, "time_budget spent before every conflict was fixed",
-                      _hull(spans) if spans else None, report)
+            cur = traj
+            knots_all: dict[int, np.ndarray] = {}
+            spans: list[tuple[float, float]] = []
+            rechecks: list[CheckReport] = []
+            iterations = 0
+            for a, b in sorted(_merge(intervals, self.time_tol)):
+                if time.perf_counter() > deadline:
+                    break
+                if spans and spans[-1][1] > a:  # an earlier group's change reached here: is it still in conflict?
+                    tc = time.perf_counter()
+                    pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
+                                time_tol=self.time_tol)
+                    timings["recheck"] += time.perf_counter() - tc
+                    if pre.certified:
+                        continue
+                attempt = self._fix(cur, (a, b), t_now, timings, deadline)
+                iterations += attempt.iterations
+                if not attempt.certified:
+                    status = attempt.status or Status.INFEASIBLE
+                    if status is Status.INFEASIBLE and time.perf_counter() > deadline:
+                        status = Status.BUDGET_EXCEEDED
+                    # out of budget, the best certified state is the input (a partial fix is not certified)
+                    best = traj if status is Status.BUDGET_EXCEEDED else attempt.traj
+                    k_out = [] if best is traj else sorted(set(knots_all) | set(attempt.knots))
+                    M_out = _displacements(traj, best, k_out)
+                    span = _hull(spans + ([best.changed_span] if best is attempt.traj and best.changed_span else []))
+                    return result(status, best, k_out, M_out, False, report.min_clearance, iterations,
+                                  attempt.reason, span, report)
+                cur = attempt.traj
+                for k in attempt.knots:
+                    knots_all[k] = np.zeros(dof)
+                spans.append(attempt.traj.changed_span)
+                rechecks.append(attempt.report)
+            else:
+                k_out = sorted(knots_all)
+                span = _hull(spans)
+                clearance = min([r.min_clearance for r in rechecks] + [self._outside_min(report, spans)])
+                return result(Status.MODIFIED, cur, k_out, _displacements(traj, cur, k_out), True, clearance,
+                              iterations, None, span, report)
+            # the budget ran out between groups: the partial fix is not certified everywhere, so the best
+            # certified state is the input
+            return result(Status.BUDGET_EXCEEDED, traj, [], empty, False, report.min_clearance, iterations,
+                          "time_budget spent before every conflict was fixed", None, report)
+
+
+        try:
+            return run()
+        except CollisionBackendError as exc:  # a query outside check() failed: a status, never an exception
+            return result(Status.CHECK_FAILED, traj, [], empty, False, math.nan, 0,
+                          f"collision backend failure: {exc}")
 
     # -- internals ------------------------------------------------------------------------------------
     def _clearance(self, traj: Trajectory, t: float) -> float:
@@ -422,6 +438,9 @@ class Planner:
                 att = self._sqp(base, knots, interval, t_now, timings, deadline)
             except MethodError as exc:  # this knot set cannot respect t_now with this method
                 att = _Attempt(base, knots, np.zeros((nk, base.dof)), None, False, str(exc), 0)
+            except SolverError as exc:  # a correction's LP was not solved
+                att = _Attempt(base, knots, np.zeros((nk, base.dof)), None, False,
+                               f"correction LP failed: {exc} (status {exc.status})", 0, Status.SOLVER_FAILED)
             total_it += att.iterations
             att.iterations = total_it
             if att.certified or att.status is Status.SOLVER_FAILED or time.perf_counter() > deadline:
@@ -487,14 +506,19 @@ class Planner:
             lo = np.concatenate([lo, M.ravel() - rho])
             hi = np.concatenate([hi, M.ravel() + rho])
             tq = time.perf_counter()
-            status, x = self._qp.solve(P, np.zeros(nv), A, lo, hi)
+            try:
+                status, x = self._qp.solve(P, np.zeros(nv), A, lo, hi)
+            except Exception as exc:  # never let a solver failure escape as an exception
+                status, x = f"solver exception: {exc}", None
             timings["qp"] += time.perf_counter() - tq
             if x is None:
-                if "infeasible" in status:
+                if "infeasible" in status and "non-finite" not in status:
                     return _Attempt(cand, knots, M, None, False,
                                     f"the linearised QP is {status} for knots {knots} (limits, trust region "
                                     f"{rho:.3g} rad)", it)
                 return _Attempt(cand, knots, M, None, False, f"OSQP: {status}", it, Status.SOLVER_FAILED)
+            if status != "solved":
+                reason = f"no certified fix within the iteration cap (last QP: OSQP {status})"
             M = x.reshape(k, dof)
             tm = time.perf_counter()
             cand = base.modify(knots, M, **kw)
@@ -504,8 +528,11 @@ class Planner:
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
                         time_tol=self.time_tol)
             timings["recheck"] += time.perf_counter() - tc
-            if rep.certified and self._limits_ok(cand, limit_times):
-                return _Attempt(cand, knots, M, rep, True, None, it)
+            if rep.certified:
+                if self._limits_ok(cand, limit_times):
+                    return _Attempt(cand, knots, M, rep, True, None, it)
+                reason = "clear of the obstacles, but the limits are violated at samples"
+                continue  # the limit rows stay in the next QP, linearised at the new candidate
             new = [c.t_min if math.isfinite(c.t_min) else 0.5 * (c.t_start + c.t_end) for c in rep.conflicts]
             new += [0.5 * (u + v) for u, v in rep.uncovered]
             for c in rep.conflicts:
@@ -578,14 +605,14 @@ class Planner:
                 R[:, j::dof] = phi[near]
                 base = val[near, j] - R @ mflat
                 blocks.append(R)
-                lows.append(lo_j[j] - base)
-                highs.append(hi_j[j] - base)
+                lows.append(lo_j[j] + _LIMIT_SAFETY - base)
+                highs.append(hi_j[j] - _LIMIT_SAFETY - base)
         if not blocks:
             return np.zeros((0, k * dof)), np.zeros(0), np.zeros(0)
         return np.vstack(blocks), np.concatenate(lows), np.concatenate(highs)
 
     def _limits_ok(self, traj: Trajectory, ts: np.ndarray) -> bool:
-        tol = 1e-9
+        tol = 0.0
         if self.limits.position:
             q = traj(ts)
             if np.any(q < self.robot.lower - tol) or np.any(q > self.robot.upper + tol):
@@ -617,6 +644,8 @@ def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, m
         Bad arguments (joint counts that differ, a negative or NaN margin, budget or limits, t_now outside
         the trajectory).
     """
+    if not isinstance(traj, Trajectory):
+        raise InputError(f"traj must be a splineopt.Trajectory, got {type(traj).__name__}")
     if method is not None and traj.engine != "bspline" and method == "optimal":
         method = None
     planner = Planner(robot, scene, margin=margin, method=method, criterion=criterion, window=window,
@@ -625,6 +654,11 @@ def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, m
 
 
 # -- helpers --------------------------------------------------------------------------------------------
+#: the QP keeps this far inside every limit (rad, rad/s, rad/s²) so that OSQP's tolerance (eps 1e-6 on
+#: unit-scaled rows) cannot put a sample over it
+_LIMIT_SAFETY = 1e-5
+
+
 def _positive_int(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)) or value < 1:
         raise InputError(f"{name} must be an integer >= 1, got {value!r}")

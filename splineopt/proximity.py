@@ -156,15 +156,20 @@ class ProximityEngine:
         if not placed[e]:
             self.robot._update_object(e)
             placed[e] = True
-        res = fcl.DistanceResult()
-        d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.request, res)
-        self.queries += 1
-        if d <= 0.0:
-            if not self._depth_rows[e][p]:
-                return 0.0, False, res
+        try:
             res = fcl.DistanceResult()
-            d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.signed_request, res)
+            d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.request, res)
             self.queries += 1
+            if d <= 0.0:
+                if not self._depth_rows[e][p]:
+                    return 0.0, False, res
+                res = fcl.DistanceResult()
+                d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.signed_request, res)
+                self.queries += 1
+        except Exception as exc:  # python-fcl raises plain RuntimeErrors and friends: wrap, never leak
+            raise CollisionBackendError(
+                f"FCL failed for link {self.robot.elements[e].link!r} and obstacle "
+                f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
         if not math.isfinite(d):
             raise CollisionBackendError(
                 f"FCL returned a non-finite distance ({d}) for link {self.robot.elements[e].link!r} and "
