@@ -281,7 +281,9 @@ def _random_obstacle(rng, centre: np.ndarray, t_hit: float, k: int, planar: bool
     if planar:
         vel[2] = 0.0
 
-    def pose(t, centre=centre.copy(), vel=vel, R=R):
+    centre = np.array(centre, dtype=float)
+
+    def pose(t, centre=centre, vel=vel, R=R):
         H = np.eye(4)
         H[:3, :3] = R
         H[:3, 3] = centre + vel * (t - t_hit)
