@@ -308,9 +308,10 @@ def scene_case(seed: int, counts: dict) -> list[str]:
     robot, twin = _robot(name)
     n = int(rng.integers(6, 12))
     t = np.r_[0.0, np.cumsum(rng.uniform(0.6, 1.4, n))]
-    lo, hi = 0.8 * robot.lower, 0.8 * robot.upper
+    span = robot.upper - robot.lower
+    lo, hi = robot.lower + 0.1 * span, robot.upper - 0.1 * span
     q = np.empty((n + 1, robot.dof))
-    q[0] = rng.uniform(0.5 * lo, 0.5 * hi)
+    q[0] = rng.uniform(robot.lower + 0.3 * span, robot.upper - 0.3 * span)
     for k in range(1, n + 1):
         q[k] = np.clip(q[k - 1] + rng.normal(0.0, 0.15, robot.dof), lo, hi)
     engine, method = [("bspline", "optimal"), ("cubic", "trig3"), ("cubic", "trig4"), ("cubic", "quintic"),
