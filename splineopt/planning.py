@@ -9,8 +9,6 @@ import numpy as np
 
 from . import _trig
 from ._algebraic import (
-    bspline_control_points,
-    bspline_knot_velocities,
     clamped_cubic_velocities,
     extended_knots,
 )
@@ -77,11 +75,13 @@ def plan(times: Any, positions: Any, *, engine: str = "bspline", v0: Any = None,
         tk = extended_knots(t)
         tk.setflags(write=False)
         ctx.tk = tk
-        d = bspline_control_points(t, q, v0, vn)
-        # the knot data of the pieces: values q (interpolated by construction) and the velocities of the
-        # B-spline from its control points
-        knots = np.stack([q, bspline_knot_velocities(tk, d)], axis=1)
-        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(knots), ctrl=(PVec(d), ()), positions=q,
+        # The interpolating B-spline with the end conditions of math.md §3 is the clamped cubic spline
+        # (the same curve): its pieces' knot data come from the clamped solve, and its control points (eq.
+        # 7-9) are solved only when asked for (Trajectory.control_points) -- modifications need only the
+        # knot vector, since they change the pieces by cached linear maps of the control-point changes.
+        v = clamped_cubic_velocities(t, q, v0, vn)
+        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(np.stack([q, v], axis=1)), ctrl=(None, ()),
+                                positions=q,
                                 v0=v0, vn=vn)
     m = 3 if engine == "trig3" else 4
     coef, scale = trig_spline(t, q, v0, vn, m)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import _trig
-from ._algebraic import hermite_cubic_coefficients, hermite_weights
+from ._algebraic import bspline_control_points, hermite_cubic_coefficients, hermite_weights
 from ._pieces import poly_abs_bound
 from ._pvec import PObj, PVec
 from ._validation import as_float, as_float_array, check_nu
@@ -163,6 +163,10 @@ class Trajectory:
         if self._ctrl is None:
             raise MethodError(f"control_points exist for engine 'bspline' only, this one is {self.engine!r}")
         base, log = self._ctrl
+        if base is None:  # not solved at planning time (see planning.plan): eq. 7-9 on the plan data
+            base = PVec(bspline_control_points(self.times, self._plan_positions, self._v0, self._vn))
+            if not log:
+                self._ctrl = (base, ())
         if log:
             # replay the corrections made since the last materialisation (modify() only logs them, so a
             # change costs O(1) whether or not anybody reads the control points)

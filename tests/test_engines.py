@@ -294,3 +294,23 @@ def test_property_interpolation_and_continuity(engine, problem):
         for k in range(1, t.size - 1):
             jump = np.abs(left_limit(traj, k, nu) - right_limit(traj, k, nu)).max()
             assert jump <= JUMP_RTOL * sc, (nu, k, jump, sc)
+
+
+def test_bspline_pieces_agree_with_their_control_points():
+    """The B-spline's pieces come from the clamped solve; its eq. 7-9 control points (solved lazily) give the
+    same knot velocities and, through scipy's BSpline, the same curve."""
+    from scipy.interpolate import BSpline
+
+    from splineopt._algebraic import bspline_knot_velocities
+
+    rng = np.random.default_rng(11)
+    for n in (2, 3, 7, 40):
+        t = np.cumsum(rng.uniform(0.2, 2.0, n + 1))
+        q = rng.normal(size=(n + 1, 3))
+        traj = so.plan(t, q, engine="bspline", v0=rng.normal(size=3), vn=rng.normal(size=3))
+        d = traj.control_points
+        scale = np.abs(q).max() / (t[-1] - t[0])
+        v = bspline_knot_velocities(traj.knot_vector, d)
+        assert np.allclose(v, traj(t, 1), rtol=0, atol=1e-11 * scale * n)
+        xs = np.linspace(t[0], t[-1], 301)
+        assert np.allclose(BSpline(traj.knot_vector, d, 3)(xs), traj(xs), rtol=0, atol=1e-12 * np.abs(q).max() * n)
