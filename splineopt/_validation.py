@@ -100,7 +100,8 @@ def check_times(times: Any, *, min_knots: int, engine: str) -> np.ndarray:
 
 
 def check_positions(positions: Any, n_knots: int) -> tuple[np.ndarray, bool]:
-    """Validate positions of shape (n+1,) or (n+1, dof); return a 2-D copy and whether input was 1-D."""
+    """Validate positions of shape (n+1,) or (n+1, dof); return them 2-D (possibly a view of the input: copy
+    before keeping them) and whether the input was 1-D."""
     q = as_float_array("positions", positions, ndim=(1, 2))
     scalar = q.ndim == 1
     if scalar:
@@ -112,7 +113,7 @@ def check_positions(positions: Any, n_knots: int) -> tuple[np.ndarray, bool]:
         )
     if q.shape[1] < 1:
         raise ShapeError(f"positions must have at least one joint column, got shape {q.shape}")
-    return np.array(q, dtype=float, order="C"), scalar
+    return q, scalar
 
 
 def check_vector(name: str, value: Any, dof: int, default: float = 0.0) -> np.ndarray:

@@ -58,18 +58,21 @@ def plan(times: Any, positions: Any, *, engine: str = "bspline", v0: Any = None,
     """
     if engine not in ENGINES:
         raise MethodError(f"engine must be one of {', '.join(map(repr, ENGINES))}; got {engine!r}")
-    t = check_times(times, min_knots=MIN_KNOTS[engine], engine=engine)
-    q, _ = check_positions(positions, t.size)
+    t = np.array(check_times(times, min_knots=MIN_KNOTS[engine], engine=engine))  # ours: frozen below
+    q, _ = check_positions(positions, t.size)  # may be the caller's array: copied into our own below
     dof = q.shape[1]
     v0 = check_vector("v0", v0, dof)
     vn = check_vector("vn", vn, dof)
     t.setflags(write=False)
     ctx = _Context(times=t, t_mid=0.5 * (t[:-1] + t[1:]))
     ctx.t_mid.setflags(write=False)
+    if engine in ("cubic", "bspline"):
+        knots = np.empty((t.size, 2, dof))  # Hermite knot data (value, velocity) of the pieces
+        knots[:, 0] = q
+        q = knots[:, 0]
+        knots[:, 1] = clamped_cubic_velocities(t, q, v0, vn)
     if engine == "cubic":
-        v = clamped_cubic_velocities(t, q, v0, vn)
-        n = t.size - 1
-        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(np.stack([q, v], axis=1)), patches=PObj(n),
+        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(knots), patches=PObj(t.size - 1),
                                 positions=q, v0=v0, vn=vn)
     if engine == "bspline":
         tk = extended_knots(t)
@@ -79,10 +82,9 @@ def plan(times: Any, positions: Any, *, engine: str = "bspline", v0: Any = None,
         # (the same curve): its pieces' knot data come from the clamped solve, and its control points (eq.
         # 7-9) are solved only when asked for (Trajectory.control_points) -- modifications need only the
         # knot vector, since they change the pieces by cached linear maps of the control-point changes.
-        v = clamped_cubic_velocities(t, q, v0, vn)
-        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(np.stack([q, v], axis=1)), ctrl=(None, ()),
-                                positions=q,
+        return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(knots), ctrl=(None, ()), positions=q,
                                 v0=v0, vn=vn)
+    q = np.array(q)
     m = 3 if engine == "trig3" else 4
     coef, scale = trig_spline(t, q, v0, vn, m)
     return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(coef), m=m, scale=scale, positions=q,

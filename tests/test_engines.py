@@ -314,3 +314,15 @@ def test_bspline_pieces_agree_with_their_control_points():
         assert np.allclose(v, traj(t, 1), rtol=0, atol=1e-11 * scale * n)
         xs = np.linspace(t[0], t[-1], 301)
         assert np.allclose(BSpline(traj.knot_vector, d, 3)(xs), traj(xs), rtol=0, atol=1e-12 * np.abs(q).max() * n)
+
+
+@pytest.mark.parametrize("engine", so.ENGINES)
+def test_plan_neither_freezes_nor_aliases_the_callers_arrays(engine):
+    t = np.linspace(0.0, 2.0, 6)
+    q = np.random.default_rng(3).normal(size=(6, 2))
+    traj = so.plan(t, q, engine=engine)
+    assert t.flags.writeable and q.flags.writeable
+    before = traj(np.linspace(0.0, 2.0, 50))
+    q += 1.0
+    t[1] = 0.05
+    assert np.array_equal(traj(np.linspace(0.0, 2.0, 50)), before)
