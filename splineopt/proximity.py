@@ -1,39 +1,68 @@
-"""Distance queries between a robot's links and a scene's obstacles (python-fcl).
+"""Distance queries between a robot's links and a scene's obstacles (python-fcl and coal).
 
 Every pair (collision element, obstacle piece) first gets a cheap lower bound from bounding spheres
-(``|c_e - c_o| - r_e - r_o``); exact FCL distance queries are made in the order of these bounds and stop
-as soon as the bound exceeds the best distance found, so far-away pairs cost no FCL call.
+(``|c_e - c_o| - r_e - r_o``); exact distance queries are made in the order of these bounds and stop
+as soon as the bound exceeds the best distance found, so far-away pairs cost no query.
 
-Queries: the unsigned FCL query is made first (FCL solves sphere / capsule pairs in closed form there; other
-pairs go through GJK, which python-fcl 0.7 stops early: it over-estimates distances by up to about 1e-3 of
-the distance plus 1e-5 m, measured); only a pair it finds in collision gets the signed query.
-:func:`splineopt.check` therefore certifies with a separating-plane lower bound
-(:meth:`ProximityEngine.certified_lower`), not with FCL's number.
+Backends.  python-fcl 0.7 solves sphere / capsule pairs in closed form (exact); every other convex pair goes
+through its GJK, which stops early and can be inconsistent: distances too large by up to about 1e-3 of the
+distance plus 1e-5 m in general, and for some poses far worse (planar4 box links against a box: 0.2558 m
+reported for a true 0.1818 m, the witness points carrying a spurious offset).  Those pairs (boxes,
+cylinders, convex hulls, and capsules or spheres against them) are therefore answered by ``coal`` (the
+successor of hpp-fcl; installed with pinocchio) on equal shapes built once per element / piece
+(:func:`coal_geometry`), with GJK / EPA tolerance ``COAL_GJK_TOLERANCE``; its signed distance comes from
+the same call.  Measured over random planar4 and arm7 configurations against random boxes, spheres and
+cylinders (about 21000 pairs): coal is 10 % faster per query than FCL (13.4 vs 14.9 us for planar4,
+15.6 vs 17.2 us for arm7, Python call included), its witness points are ``|d|`` apart to 1e-15 m and its
+distance is within 3e-7 m of the separating-plane lower bound along its witness direction (usually 3e-9 m),
+while FCL's distance exceeded coal's by up to 1.9e-3 m.  So coal is the primary backend of these pairs
+(``COAL_PRIMARY``).  A coal answer with non-finite or inconsistent witness points (seen for a sphere centred
+exactly on a box face) is not used: FCL answers that query (``ProximityEngine.coal_fallbacks``).
+python-fcl keeps the closed-form pairs, BVH meshes (coal is not given those) and the broadphase
+(:func:`clearance` with ``method="broadphase"``, which
+reports FCL's values).
 
-Signed distances: for convex shapes and primitives FCL (``enable_signed_distance``) returns the penetration
-depth as a negative distance.  For a pair involving a BVH mesh it does not: an overlapping pair is reported
+With ``ProximityEngine.coal_primary = False`` FCL answers first and coal is a second opinion: an FCL answer
+whose witness points are not ``d`` apart, or whose separating-plane bound is below ``d``, by more than
+``FCL_ABS_TOL + FCL_REL_TOL * d`` (1e-6 m + 1e-4 d; FCL's consistent answers stayed below 1e-11 for the
+witness test and mostly below 1 % of this tolerance for the plane test), and every FCL penetration of such
+a pair, is replaced by coal's (``ProximityEngine.second_opinions`` counts them; 0.6 % of separated pairs
+in the measurement above).  That mode is accurate to this tolerance only.
+
+:func:`splineopt.check` certifies with a separating-plane lower bound
+(:meth:`ProximityEngine.certified_lower`)
+along the answer's witness direction, never with a GJK number as it is.
+
+Signed distances: for convex shapes and primitives the penetration depth is returned as a negative
+distance (coal's EPA; FCL's ``enable_signed_distance`` for the closed-form pairs).  For a pair involving a
+BVH mesh it is not: an overlapping pair is reported
 with ``distance = 0.0`` and ``depth_known = False`` ("in collision, depth unknown"; the true signed distance
 is <= 0).  :func:`clearance` then returns 0.0 and :func:`splineopt.check` always treats the pair as in
 collision, whatever the margin.  A BVH is a surface: a robot part entirely inside a closed BVH mesh is
 not in contact with any triangle and gets a positive distance -- decompose such obstacles into convex pieces
-(``Obstacle.from_trimesh(..., decompose=...)``) where that matters.  FCL answers with a NaN distance or
+(``Obstacle.from_trimesh(..., decompose=...)``) where that matters.  Answers with a NaN distance or
 witness point raise :class:`splineopt.CollisionBackendError` and are never used.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import weakref
 from dataclasses import dataclass, field
 from typing import Any
 
+import coal
 import fcl
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from ._validation import as_float
 from .errors import CollisionBackendError, InputError, MethodError
 from .obstacles import Obstacle, Scene
 from .robot import Robot
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["Proximity", "distances", "clearance", "self_clearance", "ProximityEngine"]
 
@@ -71,6 +100,79 @@ class Proximity:
     def in_collision(self) -> bool:
         """Whether the link touches or penetrates the obstacle."""
         return self.distance <= 0.0
+
+#: Shapes with a coal equivalent (:func:`coal_geometry`); BVH meshes stay with FCL.
+_COAL_KINDS = frozenset({"Box", "Sphere", "Capsule", "Cylinder", "Convex"})
+#: An FCL GJK answer ``d`` [m] is accepted when its witness points are ``d`` apart and the separating-plane
+#: bound is not below ``d``, both within ``FCL_ABS_TOL + FCL_REL_TOL * d`` [m] (see the module docstring).
+FCL_ABS_TOL, FCL_REL_TOL = 1e-6, 1e-4
+#: coal's GJK / EPA tolerance (coal's default is 1e-6).
+COAL_GJK_TOLERANCE = 1e-9
+#: Whether coal is the primary backend of convex pairs FCL solves by GJK (see the module docstring).
+COAL_PRIMARY = True
+
+
+class _CoalAnswer:
+    """A distance answer from coal in the shape of ``fcl.DistanceResult`` (``nearest_points``) plus the normal.
+
+    ``nearest_points = (on the robot, on the obstacle)`` [m], world frame; ``normal`` (3,) points from the
+    obstacle to the robot (the :attr:`Proximity.normal` convention).
+    """
+
+    __slots__ = ("nearest_points", "normal", "min_distance")
+
+    def __init__(self, d: float, pr: np.ndarray, po: np.ndarray, normal: np.ndarray) -> None:
+        self.min_distance = d
+        self.nearest_points = (pr, po)
+        self.normal = normal
+
+
+def coal_geometry(geom: Any, points: np.ndarray, inflation: float) -> Any:
+    """The coal shape equal to the python-fcl shape ``geom``; None for a BVH mesh (FCL only).
+
+    Primitives get the same dimensions (``fcl.Box.side``, ``radius``, ``lz``: coal uses the same full-length
+    convention for cylinders and capsules); an ``fcl.Convex`` becomes the convex hull of ``points`` (m, 3)
+    [m], the hull vertices it was built from (``inflation`` is then 0).
+    """
+    if isinstance(geom, fcl.Box):
+        return coal.Box(*(float(s) for s in geom.side))
+    if isinstance(geom, fcl.Sphere):
+        return coal.Sphere(float(geom.radius))
+    if isinstance(geom, fcl.Capsule):
+        return coal.Capsule(float(geom.radius), float(geom.lz))
+    if isinstance(geom, fcl.Cylinder):
+        return coal.Cylinder(float(geom.radius), float(geom.lz))
+    if isinstance(geom, fcl.Convex):
+        if inflation != 0.0:
+            raise CollisionBackendError(f"a convex hull with inflation {inflation} has no coal equivalent")
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        hull = ConvexHull(pts)
+        verts = coal.StdVec_Vec3s()
+        for x in pts:
+            verts.append(x)
+        tris = coal.StdVec_Triangle()
+        for (a, b, c), eq in zip(hull.simplices, hull.equations):
+            if np.cross(pts[b] - pts[a], pts[c] - pts[a]) @ eq[:3] < 0.0:  # outward orientation
+                b, c = c, b
+            tris.append(coal.Triangle(int(a), int(b), int(c)))
+        return coal.Convex(verts, tris)
+    return None
+
+
+def _cylinder_axis(geom: Any) -> tuple[float, float] | None:
+    """``(radius, half length)`` [m] of an ``fcl.Cylinder`` (exact support in the plane bound), else None."""
+    if isinstance(geom, fcl.Cylinder):
+        return float(geom.radius), 0.5 * float(geom.lz)
+    return None
+
+
+def _support(n_local: np.ndarray, pts: np.ndarray, infl: float, cyl: tuple[float, float] | None) -> float:
+    """``max_{x in shape} n.x`` for a unit ``n_local`` (3,) in the shape frame [m] (vertex set + inflation)."""
+    if cyl is not None:  # a z-axis cylinder: exact, tighter than its capsule bounding set
+        r, h = cyl
+        nz = float(n_local[2])
+        return h * abs(nz) + r * math.sqrt(max(1.0 - nz * nz, 0.0))
+    return float((pts @ n_local).max()) + infl
 
 
 class ProximityEngine:
@@ -127,7 +229,26 @@ class ProximityEngine:
         self._oMf = robot.data.oMf
         self._robot_objects = robot._objects
         self._placed = [False] * self.n_elements
+        # coal: the second opinion (or the primary answer, see ``coal_primary``) for convex pairs that FCL
+        # solves by GJK; shapes are built on first use, transforms at query time
+        self._elem_cyl = [_cylinder_axis(x.geometry) for x in robot.elements]
+        self._piece_cyl = [_cylinder_axis(g) for o in scene.obstacles for g in o.pieces]
+        self._elem_fcl = [(x.geometry, np.asarray(x.points, float), x.inflation) for x in robot.elements]
+        self._piece_fcl = [(g, o._points[k], o._inflations[k]) for o in scene.obstacles
+                           for k, g in enumerate(o.pieces)]
+        self._coal_elem: list[Any] = [None] * self.n_elements
+        self._coal_piece: list[Any] = [None] * len(pieces)
+        e_coal = [type(x.geometry).__name__ in _COAL_KINDS for x in robot.elements]
+        p_coal = [type(g).__name__ in _COAL_KINDS for o in scene.obstacles for g in o.pieces]
+        self._gjk_rows = [[a and b and not c for b, c in zip(p_coal, row)] for a, row in zip(e_coal, self._exact_rows)]
+        self.coal_request = coal.DistanceRequest()
+        self.coal_request.gjk_tolerance = COAL_GJK_TOLERANCE
+        self.coal_request.epa_tolerance = COAL_GJK_TOLERANCE
+        self.coal_primary = COAL_PRIMARY
         self.queries = 0
+        self.coal_queries = 0
+        self.second_opinions = 0
+        self.coal_fallbacks = 0
         self._update_pieces(0.0, force=True)
 
     def _update_pieces(self, t: float, force: bool = False) -> None:
@@ -150,8 +271,16 @@ class ProximityEngine:
     def exact(self, e: int, p: int) -> tuple[float, bool, Any]:
         """Exact distance of element ``e`` and piece ``p`` at the current state.
 
-        Returns ``(distance, depth_known, fcl.DistanceResult)``; see the module docstring for unknown depth.
+        Returns ``(distance, depth_known, answer)`` with ``answer`` an ``fcl.DistanceResult`` or, when coal
+        answered, a :class:`_CoalAnswer` (both carry ``nearest_points``); see the module docstring for
+        unknown depth and for when coal answers.
         """
+        gjk = self._gjk_rows[e][p]
+        if gjk and self.coal_primary:
+            ans = self._coal_exact(e, p)
+            if ans is not None:
+                return ans
+            gjk = False  # coal's answer was unusable: FCL's, as it is
         placed = self._placed
         if not placed[e]:
             self.robot._update_object(e)
@@ -163,6 +292,11 @@ class ProximityEngine:
             if d <= 0.0:
                 if not self._depth_rows[e][p]:
                     return 0.0, False, res
+                if gjk:  # FCL's EPA depth is approximate: coal's is the answer
+                    self.second_opinions += 1
+                    ans = self._coal_exact(e, p)
+                    if ans is not None:
+                        return ans
                 res = fcl.DistanceResult()
                 d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.signed_request, res)
                 self.queries += 1
@@ -175,33 +309,95 @@ class ProximityEngine:
                 f"FCL returned a non-finite distance ({d}) for link {self.robot.elements[e].link!r} and "
                 f"obstacle {self.scene.names[self.piece_obstacle[p]]!r}"
             )
-        return float(d), True, res
+        d = float(d)
+        if gjk and d > 0.0 and not self._consistent(e, p, d, res):
+            self.second_opinions += 1
+            ans = self._coal_exact(e, p)
+            if ans is not None:
+                return ans
+        return d, True, res
+
+    def _consistent(self, e: int, p: int, d: float, res: Any) -> bool:
+        """Whether FCL's GJK answer ``d > 0`` [m] of a convex pair is self-consistent.
+
+        Consistent means: the witness points are ``d`` apart and the separating-plane bound along their
+        direction is not below ``d``, both within ``FCL_ABS_TOL + FCL_REL_TOL * d``.  A GJK that stopped
+        early or drifted (python-fcl 0.7, see the module docstring) fails one of the two.
+        """
+        pr, po = res.nearest_points
+        v = np.subtract(pr, po)
+        w = math.sqrt(float(v @ v))
+        tol = FCL_ABS_TOL + FCL_REL_TOL * d
+        if not (abs(w - d) <= tol and w > 0.0):  # also catches NaN witness points
+            return False
+        return self._plane_gap(e, p, v / w) >= d - tol
+
+    def _plane_gap(self, e: int, p: int, n: np.ndarray) -> float:
+        """``min_{x in element} n.x - max_{y in piece} n.y`` [m] for a unit ``n`` (3,): a distance lower bound.
+
+        Evaluated with exact support functions (vertex sets plus inflation; cylinders in closed form).
+        """
+        M = self._oMf[self._frames[e]]
+        pts_e, infl_e = self._elem_points[e]
+        lo = float(n @ M.translation) - _support(-(n @ M.rotation), pts_e, infl_e, self._elem_cyl[e])
+        H = self._piece_pose[p]()
+        pts_o, infl_o = self._piece_points[p]
+        hi = float(n @ H[:3, 3]) + _support(n @ H[:3, :3], pts_o, infl_o, self._piece_cyl[p])
+        return lo - hi
+
+    def _coal_exact(self, e: int, p: int) -> tuple[float, bool, Any] | None:
+        """coal's signed distance of convex pair ``(e, p)`` now: ``(d, True, _CoalAnswer)``, None if unusable.
+
+        Unusable: a non-finite distance, witness point or normal, or witness points not ``|d|`` apart
+        (counted in ``coal_fallbacks``; the caller then uses FCL's answer).
+        """
+        ge = self._coal_elem[e]
+        if ge is None:
+            ge = self._coal_elem[e] = coal_geometry(*self._elem_fcl[e])
+        gp = self._coal_piece[p]
+        if gp is None:
+            gp = self._coal_piece[p] = coal_geometry(*self._piece_fcl[p])
+        H = self._piece_pose[p]()
+        try:
+            r = coal.DistanceResult()
+            d = coal.distance(ge, coal.Transform3s(self._oMf[self._frames[e]]), gp,
+                              coal.Transform3s(H[:3, :3], H[:3, 3]), self.coal_request, r)
+            self.queries += 1
+            self.coal_queries += 1
+            pr = np.array(r.getNearestPoint1(), dtype=float)
+            po = np.array(r.getNearestPoint2(), dtype=float)
+            n = -np.array(r.normal, dtype=float)
+        except Exception as exc:  # coal raises its own exception types: wrap, never leak
+            raise CollisionBackendError(
+                f"coal failed for link {self.robot.elements[e].link!r} and obstacle "
+                f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
+        gap = float(np.linalg.norm(pr - po))
+        if not (math.isfinite(d) and math.isfinite(gap) and np.all(np.isfinite(n))
+                and abs(gap - abs(d)) <= FCL_ABS_TOL + FCL_REL_TOL * abs(d)):
+            # seen for a sphere centred on a box face (NaN witness points): FCL answers instead
+            self.coal_fallbacks += 1
+            logger.debug("coal answer unusable (d=%s, witness gap %s): FCL answers", d, gap)
+            return None
+        return float(d), True, _CoalAnswer(float(d), pr, po, n)
 
     def certified_lower(self, e: int, p: int, d: float, res: Any) -> float:
         """A guaranteed lower bound of the distance of a separated convex pair [m].
 
-        FCL's GJK stops at a tolerance and over-estimates distances (by up to ~1e-4 m measured in
-        python-fcl 0.7 for box/cylinder pairs).  A separating-plane bound is exact arithmetic: with
-        ``n`` the unit direction of FCL's witness points (obstacle to robot),
-        ``min_{x in robot} n.x - max_{y in obstacle} n.y`` bounds the distance below, evaluated on
-        bounding sets (vertices plus inflation) that contain the shapes.  Pairs FCL solves in closed form
-        (spheres and capsules) return ``d``; BVH pieces (non-convex) return ``d`` too (no plane bound exists).
+        A GJK answer (FCL's or coal's) may over-estimate a distance by its tolerance.  A separating-plane
+        bound is exact arithmetic: with ``n`` the unit direction of the witness points (obstacle to robot),
+        ``min_{x in robot} n.x - max_{y in obstacle} n.y`` bounds the distance below, evaluated with the
+        support functions of the shapes (vertex sets plus inflation, cylinders in closed form).  Pairs FCL
+        solves in closed form (spheres and capsules) return ``d``; BVH pieces (non-convex) return ``d`` too
+        (no plane bound exists).
         """
         if self._exact_rows[e][p] or not self._convex_rows[e][p] or d <= 0.0:
             return d
         pr, po = res.nearest_points
-        v = pr - po
-        nv = math.sqrt(v @ v)
+        v = np.subtract(pr, po)
+        nv = math.sqrt(float(v @ v))
         if not nv > 0.0:
             return 0.0
-        n = v / nv
-        M = self._oMf[self._frames[e]]
-        pts_e, infl_e = self._elem_points[e]
-        lo = float((pts_e @ (n @ M.rotation)).min()) + float(n @ M.translation) - infl_e
-        H = self._piece_pose[p]()
-        pts_o, infl_o = self._piece_points[p]
-        hi = float((pts_o @ (n @ H[:3, :3])).max()) + float(n @ H[:3, 3]) + infl_o
-        return min(d, lo - hi)
+        return min(d, self._plane_gap(e, p, v / nv))
 
     def proximity(self, e: int, p: int, d: float, known: bool, res: Any) -> Proximity:
         """Build the :class:`Proximity` of a pair from an :meth:`exact` answer (validating witnesses)."""
@@ -213,6 +409,8 @@ class ProximityEngine:
                 f"FCL returned non-finite witness points for link {link!r} and obstacle {obstacle!r}"
             )
         v = pr - po if d > 0 else po - pr
+        if isinstance(res, _CoalAnswer):  # coal's normal is defined at contact and in penetration too
+            v = res.normal
         nv = float(np.linalg.norm(v))
         if not known or nv < 1e-9 * max(1.0, abs(d)) or nv < 1e-12:
             v = self.element_centre[e] - self.piece_centre[p]

@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
+import coal
 import fcl
 import numpy as np
 import pytest
+from scipy.optimize import minimize
+from scipy.spatial import ConvexHull
 
+import splineopt
 import splineopt.models as models
+from splineopt.check import check
 from splineopt.errors import CollisionBackendError, ShapeError
 from splineopt.obstacles import Obstacle, Scene
 from splineopt.proximity import clearance, distances, engine_for, self_clearance
@@ -142,29 +149,218 @@ def _random_scene(rng, n):
     return Scene(obs)
 
 
-def test_distances_match_brute_force_fcl_loop():
+def _coal_shape(geom, points):
+    # the oracle's own coal shapes: primitives by dimension, hulls through coal.Convex of scipy's hull
+    if isinstance(geom, fcl.Box):
+        return coal.Box(*geom.side)
+    if isinstance(geom, fcl.Sphere):
+        return coal.Sphere(geom.radius)
+    if isinstance(geom, fcl.Capsule):
+        return coal.Capsule(geom.radius, geom.lz)
+    if isinstance(geom, fcl.Cylinder):
+        return coal.Cylinder(geom.radius, geom.lz)
+    hull = ConvexHull(points)
+    verts, tris = coal.StdVec_Vec3s(), coal.StdVec_Triangle()
+    for x in points:
+        verts.append(np.asarray(x, float))
+    for a, b, c in hull.simplices:
+        tris.append(coal.Triangle(int(a), int(b), int(c)))
+    return coal.Convex(verts, tris)
+
+
+def _coal_link_distances(robot, scene, q):
+    """Per link, the smallest coal signed distance over its elements and all obstacle pieces."""
+    req = coal.DistanceRequest()
+    req.gjk_tolerance = req.epa_tolerance = 1e-10
+    objs = robot.collision_objects(q)
+    out, seen = {}, {}
+    for el in robot.elements:
+        i = seen.get(el.link, 0)
+        seen[el.link] = i + 1
+        o = objs[el.link][i]
+        ge = _coal_shape(el.geometry, np.asarray(el.points))
+        tf = coal.Transform3s(np.asarray(o.getRotation()), np.asarray(o.getTranslation()))
+        for ob in scene:
+            H = ob.pose()
+            for g, pts in zip(ob.pieces, ob._points):
+                d = coal.distance(ge, tf, _coal_shape(g, pts), coal.Transform3s(H[:3, :3], H[:3, 3]), req,
+                                  coal.DistanceResult())
+                out[el.link] = min(out.get(el.link, np.inf), d)
+    return out
+
+
+def test_distances_match_coal_oracle_and_methods_agree():
     rng = np.random.default_rng(RNG_SEED)
     robot = models.robot("arm7")
-    req = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
-    sreq = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
     for _ in range(8):
         scene = _random_scene(rng, 6)
         q = rng.uniform(robot.lower, robot.upper)
         got = {p.link: p for p in distances(robot, scene, q)}
-        objs = robot.collision_objects(q)
-        for link, items in objs.items():
-            best = np.inf
-            for o in scene:
-                for ob in o.objects:
-                    for it in items:
-                        d = fcl.distance(it, ob, req, fcl.DistanceResult())
-                        if d <= 0:
-                            d = fcl.distance(it, ob, sreq, fcl.DistanceResult())
-                        best = min(best, d)
-            assert got[link].distance == pytest.approx(best, abs=1e-12)
+        want = _coal_link_distances(robot, scene, q)
+        for link, p in got.items():
+            assert p.distance == pytest.approx(want[link], abs=1e-6)
+            if p.distance > 0:  # witnesses consistent with the distance, normal along them
+                assert np.linalg.norm(p.point_robot - p.point_obstacle) == pytest.approx(p.distance, abs=1e-9)
+                np.testing.assert_allclose(p.normal * p.distance, p.point_robot - p.point_obstacle, atol=1e-9)
         c = [clearance(robot, scene, q, method=m) for m in ("spheres", "loop", "broadphase")]
         assert c[0] == pytest.approx(min(p.distance for p in got.values()), abs=1e-12)
-        np.testing.assert_allclose(c, c[0], atol=TOL)
+        assert c[1] == pytest.approx(c[0], abs=1e-12)
+        # the broadphase reports python-fcl's values: within FCL's GJK error of the exact clearance
+        if c[0] > 0:
+            assert c[0] - 1e-9 <= c[2] <= c[0] * (1 + GJK_REL) + GJK_ABS
+
+
+# ---------------------------------------------------------------------------------------------------------
+# python-fcl 0.7 inconsistent GJK answer (planar4 box links against a box): coal answers
+
+REPRO_Q = np.array([1.103669, 0.003354, -0.785302, 0.053921])
+
+
+def _repro_scene():
+    H = np.eye(4)
+    H[:3, :3] = [[-0.6185029187151422, -0.7857825014218949, 0.0], [0.7857825014218949, -0.6185029187151422, 0.0],
+                 [0.0, 0.0, 1.0]]
+    H[:3, 3] = [-0.09114990677255462, 0.48980404920452203, 0.0]
+    return Scene([Obstacle.box([0.14274230418938905, 0.12891854147867074, 0.3], pose=H, name="box")])
+
+
+def _project(x, kind, dims):
+    """Projection of local points x (3,) onto a box / sphere / cylinder (closed forms)."""
+    if kind == "box":
+        return np.clip(x, -dims, dims)
+    if kind == "sphere":
+        n = np.linalg.norm(x)
+        return x if n <= dims else x * (dims / n)
+    r, h = dims
+    rho = np.linalg.norm(x[:2])
+    xy = x[:2] if rho <= r else x[:2] * (r / rho)
+    return np.r_[xy, np.clip(x[2], -h, h)]
+
+
+def _slsqp_distance(P, kind, dims, H):
+    """min over the convex hull of world points P (m, 3) of the distance to a primitive posed at H (SLSQP)."""
+    R, t = H[:3, :3], H[:3, 3]
+    L = (P - t) @ R  # local coordinates of the hull vertices
+
+    def f(w):
+        x = w @ L
+        g = x - _project(x, kind, dims)
+        return float(g @ g), 2.0 * (L @ g)
+
+    m = len(P)
+    res = minimize(f, np.full(m, 1.0 / m), jac=True, bounds=[(0.0, 1.0)] * m, method="SLSQP",
+                   constraints=[{"type": "eq", "fun": lambda w: w.sum() - 1.0, "jac": lambda w: np.ones(m)}],
+                   options={"ftol": 1e-16, "maxiter": 1000})
+    return math.sqrt(max(res.fun, 0.0))
+
+
+def _posed_points(robot, q):
+    objs = robot.collision_objects(q)
+    seen, out = {}, []
+    for el in robot.elements:
+        i = seen.get(el.link, 0)
+        seen[el.link] = i + 1
+        o = objs[el.link][i]
+        out.append((el.link, np.asarray(el.points) @ np.asarray(o.getRotation()).T + np.asarray(o.getTranslation())))
+    return out
+
+
+def test_reproducer_gives_the_true_distance():
+    robot, scene = models.robot("planar4"), _repro_scene()
+    box = scene.obstacles[0]
+    half = np.asarray(box.pieces[0].side) / 2
+    got = {p.link: p for p in distances(robot, scene, REPRO_Q)}
+    for link, P in _posed_points(robot, REPRO_Q):
+        want = _slsqp_distance(P, "box", half, box.pose())
+        assert got[link].distance == pytest.approx(want, abs=1e-6)
+    assert got["link2"].distance == pytest.approx(0.1818, abs=1e-4)  # FCL said 0.2558
+    # FCL first, coal as second opinion: the inconsistent answer is detected and replaced
+    eng = engine_for(robot, scene)
+    eng.coal_primary = False
+    try:
+        lb = eng.set_state(REPRO_Q, 0.0)
+        n0 = eng.second_opinions
+        e = [el.link for el in robot.elements].index("link2")
+        d, known, res = eng.exact(e, 0)
+        assert eng.second_opinions == n0 + 1 and known
+        assert d == pytest.approx(got["link2"].distance, abs=1e-9)
+        assert eng.certified_lower(e, 0, d, res) == pytest.approx(d, abs=1e-7)
+        assert lb[e, 0] <= d
+    finally:
+        eng.coal_primary = True
+
+
+@pytest.mark.parametrize("name", ["planar4", "arm7"])
+def test_random_primitives_match_slsqp_hull_distance(name):
+    rng = np.random.default_rng(RNG_SEED + 1)
+    robot = models.robot(name)
+    checked = 0
+    for trial in range(6 if name == "arm7" else 10):
+        kinds, obs = [], []
+        for i in range(3):
+            H = np.eye(4)
+            H[:3, :3] = rpy_matrix(rng.uniform(-np.pi, np.pi, 3))
+            H[:3, 3] = rng.uniform([-0.9, -0.9, -0.2], [0.9, 0.9, 1.0])
+            k = (trial + i) % 3
+            if k == 0:
+                size = rng.uniform(0.05, 0.4, 3)
+                obs.append(Obstacle.box(size, pose=H, name=f"o{i}"))
+                kinds.append(("box", size / 2, H))
+            elif k == 1:
+                r = float(rng.uniform(0.03, 0.2))
+                obs.append(Obstacle.sphere(r, pose=H, name=f"o{i}"))
+                kinds.append(("sphere", r, H))
+            else:
+                r, h = (float(v) for v in rng.uniform([0.03, 0.05], [0.2, 0.4]))
+                obs.append(Obstacle.cylinder(r, h, pose=H, name=f"o{i}"))
+                kinds.append(("cyl", (r, h / 2), H))
+        scene = Scene(obs)
+        q = rng.uniform(robot.lower, robot.upper)
+        got = {p.link: p.distance for p in distances(robot, scene, q)}
+        want: dict[str, float] = {}
+        for link, P in _posed_points(robot, q):
+            c = P.mean(axis=0)
+            rad = float(np.linalg.norm(P - c, axis=1).max())
+            for kind, dims, H in kinds:
+                x = (c - H[:3, 3]) @ H[:3, :3]
+                if np.linalg.norm(x - _project(x, kind, dims)) - rad >= want.get(link, np.inf):
+                    continue  # a bounding-sphere lower bound: this obstacle cannot be the nearest
+                want[link] = min(want.get(link, np.inf), _slsqp_distance(P, kind, dims, H))
+        for link, w in want.items():
+            if w > 1e-3:  # the oracle is a distance, not a depth
+                assert got[link] == pytest.approx(w, abs=1e-6), (trial, link)
+                checked += 1
+    assert checked >= 15
+
+
+def test_penetration_depth_of_sphere_in_box_link():
+    rng = np.random.default_rng(RNG_SEED + 2)
+    robot = models.robot("planar4")
+    el = robot.elements[1]
+    half = np.asarray(el.geometry.side) / 2
+    for _ in range(10):
+        q = rng.uniform(robot.lower, robot.upper)
+        o = robot.collision_objects(q)[el.link][0]
+        R, t = np.asarray(o.getRotation()), np.asarray(o.getTranslation())
+        c_loc = rng.uniform(-half, half) * 0.8
+        r = float(rng.uniform(0.01, 0.05))
+        scene = Scene([Obstacle.sphere(r, pose=np.r_[np.c_[np.eye(3), R @ c_loc + t], [[0, 0, 0, 1]]])])
+        depth = float(np.min(half - np.abs(c_loc))) + r  # centre inside the box: nearest face plus radius
+        got = {p.link: p for p in distances(robot, scene, q)}[el.link]
+        assert got.depth_known and got.distance <= 0.0
+        # another link may be nearer; this element's own depth is at least as deep
+        assert got.distance == pytest.approx(-depth, abs=1e-6) or got.distance < -depth
+
+
+def test_check_certifies_the_reproducer_stretch():
+    robot, scene = models.robot("planar4"), _repro_scene()
+    times = np.linspace(0.0, 1.0, 5)
+    pos = REPRO_Q + 0.01 * np.random.default_rng(RNG_SEED).standard_normal((5, 4))
+    traj = splineopt.plan(times, pos)
+    rep = check(traj, robot, scene, margin=0.01)
+    assert rep.certified, rep.reason
+    assert rep.min_clearance > 0.01
+    assert min(clearance(robot, scene, traj(t)) for t in np.linspace(0.0, 1.0, 201)) > 0.01
 
 
 def test_moving_obstacle_is_placed_at_t(tmp_path):
