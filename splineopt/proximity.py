@@ -12,10 +12,12 @@ cylinders, convex hulls, and capsules or spheres against them) are therefore ans
 successor of hpp-fcl; installed with pinocchio) on equal shapes built once per element / piece
 (:func:`coal_geometry`), with GJK / EPA tolerance ``COAL_GJK_TOLERANCE``; its signed distance comes from
 the same call.  Measured over random planar4 and arm7 configurations against random boxes, spheres and
-cylinders (about 21000 pairs): coal is 10 % faster per query than FCL (13.4 vs 14.9 us for planar4,
-15.6 vs 17.2 us for arm7, Python call included), its witness points are ``|d|`` apart to 1e-15 m and its
-distance is within 3e-7 m of the separating-plane lower bound along its witness direction (usually 3e-9 m),
-while FCL's distance exceeded coal's by up to 1.9e-3 m.  So coal is the primary backend of these pairs
+cylinders (about 21000 near pairs) coal took 13.4 vs 14.9 us per query (planar4) and 15.6 vs 17.2 us (arm7),
+but in ``benchmarks/collision.py`` (far pairs, where FCL's GJK stops fast) the engine query became slower
+(arm7 vs one box 32 -> 55 us, 20-obstacle loop 3 -> 13 us per pair); caching the coal transforms is the
+next step.  Its witness points are ``|d|`` apart to 1e-15 m and its distance is within 3e-7 m of the
+separating-plane lower bound along its witness direction, while FCL's exceeded coal's by up to 1.9e-3 m.
+Accuracy decided: So coal is the primary backend of these pairs
 (``COAL_PRIMARY``).  A coal answer with non-finite or inconsistent witness points (seen for a sphere centred
 exactly on a box face) is not used: FCL answers that query (``ProximityEngine.coal_fallbacks``).
 python-fcl keeps the closed-form pairs, BVH meshes (coal is not given those) and the broadphase
