@@ -17,7 +17,7 @@ but in ``benchmarks/collision.py`` (far pairs, where FCL's GJK stops fast) the e
 (arm7 vs one box 32 -> 55 us, 20-obstacle loop 3 -> 13 us per pair); caching the coal transforms is the
 next step.  Its witness points are ``|d|`` apart to 1e-15 m and its distance is within 3e-7 m of the
 separating-plane lower bound along its witness direction, while FCL's exceeded coal's by up to 1.9e-3 m.
-Accuracy decided: So coal is the primary backend of these pairs
+Accuracy decided: coal is the primary backend of these pairs
 (``COAL_PRIMARY``).  A coal answer with non-finite or inconsistent witness points (seen for a sphere centred
 exactly on a box face) is not used: FCL answers that query (``ProximityEngine.coal_fallbacks``).
 python-fcl keeps the closed-form pairs, BVH meshes (coal is not given those) and the broadphase
