@@ -39,7 +39,8 @@ bisection to ``time_tol`` (the reported interval encloses the sampled violations
 unknown depth (a BVH mesh, see :mod:`splineopt.proximity`) always counts as a violation.
 
 Distances used for the proof are certified lower bounds: the bounding-sphere bound, FCL's closed-form
-sphere / capsule distances, or a separating-plane bound along FCL's witness direction for the other convex
+sphere / capsule distances, or a separating-plane bound along the witness direction of the distance query
+(coal's for convex pairs, FCL's otherwise) for the other convex
 pairs (FCL's own GJK value over-estimates slightly, see :mod:`splineopt.proximity`).  Pairs with a BVH mesh
 (non-convex) use FCL's value as it is: for them the certificate is as exact as FCL's per-triangle distance.
 """

@@ -155,9 +155,12 @@ def test_depth_unknown_pair_is_a_conflict_whatever_the_margin(planar):
 
 
 def test_backend_failure_is_reported_not_raised(planar, monkeypatch):
+    import coal
     import fcl
 
+    # both distance backends answer NaN (coal is asked first for convex pairs, FCL is the fallback)
     monkeypatch.setattr(fcl, "distance", lambda *a: float("nan"))
+    monkeypatch.setattr(coal, "distance", lambda *a: float("nan"))
     tr = CubicTraj([0, 1], np.zeros((2, 4)))
     rep = check(tr, planar, Scene([Obstacle.sphere(0.1, pose=at([0.3, 0.3, 0]))]))
     assert not rep.certified and "collision backend failure" in rep.reason

@@ -14,6 +14,7 @@ import math
 import time
 import types
 
+import coal
 import fcl
 import numpy as np
 import osqp
@@ -195,9 +196,20 @@ def test_correction_lp_solver_fails(scene, monkeypatch):
 
 # -- the collision backend -----------------------------------------------------------------------------
 def _fault_fcl(monkeypatch, mode, after=None):
-    """Patch python-fcl's distance: 'nan' distance, 'nan-witness' points, or 'raise'.  With ``after`` a
-    dict {"armed": bool}, the fault is active only once armed."""
+    """Patch the distance backends: python-fcl's distance gives a 'nan' distance, 'nan-witness' points, or
+    raises ('raise'); coal (asked first for convex pairs) raises or answers NaN, so that the engine falls
+    back to the faulty FCL.  With ``after`` a dict {"armed": bool}, the faults are active only once armed."""
     real = fcl.distance
+    real_coal = coal.distance
+
+    def faulty_coal(*args):
+        if after is not None and not after["armed"]:
+            return real_coal(*args)
+        if mode == "raise":
+            raise RuntimeError("fcl exploded (coal too)")
+        return math.nan
+
+    monkeypatch.setattr(coal, "distance", faulty_coal)
 
     def faulty(o1, o2, request, result):
         if after is not None and not after["armed"]:
