@@ -240,6 +240,7 @@ class ProximityEngine:
                            for k, g in enumerate(o.pieces)]
         self._coal_elem: list[Any] = [None] * self.n_elements
         self._coal_piece: list[Any] = [None] * len(pieces)
+        self._coal_piece_tf: list[Any] = [None] * len(pieces)  # (pose array, coal.Transform3s) per piece
         e_coal = [type(x.geometry).__name__ in _COAL_KINDS for x in robot.elements]
         p_coal = [type(g).__name__ in _COAL_KINDS for o in scene.obstacles for g in o.pieces]
         self._gjk_rows = [[a and b and not c for b, c in zip(p_coal, row)] for a, row in zip(e_coal, self._exact_rows)]
@@ -360,10 +361,13 @@ class ProximityEngine:
         if gp is None:
             gp = self._coal_piece[p] = coal_geometry(*self._piece_fcl[p])
         H = self._piece_pose[p]()
+        cached = self._coal_piece_tf[p]
+        if cached is None or cached[0] is not H:  # poses are replaced, never mutated: identity tells
+            cached = self._coal_piece_tf[p] = (H, coal.Transform3s(H[:3, :3], H[:3, 3]))
         try:
             r = coal.DistanceResult()
-            d = coal.distance(ge, coal.Transform3s(self._oMf[self._frames[e]]), gp,
-                              coal.Transform3s(H[:3, :3], H[:3, 3]), self.coal_request, r)
+            d = coal.distance(ge, coal.Transform3s(self._oMf[self._frames[e]]), gp, cached[1],
+                              self.coal_request, r)
             self.queries += 1
             self.coal_queries += 1
             pr = np.array(r.getNearestPoint1(), dtype=float)
@@ -373,8 +377,9 @@ class ProximityEngine:
             raise CollisionBackendError(
                 f"coal failed for link {self.robot.elements[e].link!r} and obstacle "
                 f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
-        gap = float(np.linalg.norm(pr - po))
-        if not (math.isfinite(d) and math.isfinite(gap) and np.all(np.isfinite(n))
+        dv = pr - po
+        gap = math.sqrt(float(dv @ dv))
+        if not (math.isfinite(d) and math.isfinite(gap) and math.isfinite(float(n @ n))
                 and abs(gap - abs(d)) <= FCL_ABS_TOL + FCL_REL_TOL * abs(d)):
             # seen for a sphere centred on a box face (NaN witness points): FCL answers instead
             self.coal_fallbacks += 1
