@@ -114,3 +114,25 @@ def test_scene_names_and_broadphase():
     assert sc.manager.size() == 3
     with pytest.raises(InputError, match=r"obstacles\[1\]"):
         Scene([obs[0], "not an obstacle"])
+
+
+def test_set_pose_moves_a_static_obstacle_like_a_fresh_scene():
+    import splineopt as so
+
+    robot = so.models.robot("arm7")
+    q = 0.5 * (robot.lower + robot.upper)
+    H = np.eye(4)
+    H[:3, 3] = [0.5, 0.1, 0.4]
+    scene = so.Scene([so.Obstacle.box([0.2, 0.2, 0.2], pose=H, name="box")])
+    so.clearance(robot, scene, q)  # builds and caches the distance engine of this scene
+    for shift in ([0.05, 0.03, -0.02], [0.3, -0.2, 0.1]):
+        H2 = H.copy()
+        H2[:3, 3] += shift
+        scene.set_pose("box", H2)
+        fresh = so.Scene([so.Obstacle.box([0.2, 0.2, 0.2], pose=H2, name="box")])
+        assert so.clearance(robot, scene, q) == so.clearance(robot, fresh, q)
+    with pytest.raises(so.InputError, match="name"):
+        scene.set_pose("nope", H)
+    moving = so.Scene([so.Obstacle.sphere(0.1, pose=lambda t: H, max_speed=0.0, name="ball")])
+    with pytest.raises(so.InputError, match="moves"):
+        moving.set_pose("ball", H)
