@@ -57,8 +57,6 @@ import json
 import logging
 import math
 import os
-import platform
-import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -67,11 +65,13 @@ from typing import Any, Callable
 
 import casadi
 import numpy as np
-import scipy
 from scipy.interpolate import BSpline, make_interp_spline
 
 import splineopt as so
 from splineopt import Obstacle, Planner, Scene, check, clearance, distances, models, plan
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _bench  # noqa: E402  (the benchmarks' shared helper, next to this script)
 
 logger = logging.getLogger("avoid_suite")
 
@@ -798,14 +798,9 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
 
 
 def environment() -> dict[str, Any]:
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                                check=False).stdout.strip()
-    except OSError:
-        commit = ""
-    return {"python": sys.version.split()[0], "numpy": np.__version__, "scipy": scipy.__version__,
-            "casadi": casadi.__version__, "machine": platform.machine(), "cpus": os.cpu_count(),
-            "loadavg_before": os.getloadavg(), "commit": commit}
+    env = _bench.environment(casadi=casadi.__version__)
+    env["loadavg_before"] = env.pop("loadavg")
+    return env
 
 
 def _jsonable(x: Any) -> Any:

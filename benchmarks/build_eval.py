@@ -24,20 +24,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
-import subprocess
 import sys
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
-import scipy
 from scipy.interpolate import CubicSpline, make_interp_spline
 
 import splineopt as so
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _bench  # noqa: E402  (the benchmarks' shared helper, next to this script)
 
 DOF = 7
 SIZES = (10, 100, 1_000, 10_000, 100_000)
@@ -59,18 +58,7 @@ CLOCK = time.perf_counter
 
 def environment() -> dict:
     """Versions, commit and load, stored with the results."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
-                                check=False, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "splineopt"],
-                               cwd=root, capture_output=True, text=True, check=False,
-                               timeout=10).stdout.strip()
-    except OSError:
-        commit, dirty = "", ""
-    return {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
-            "machine": platform.machine(), "cpus": os.cpu_count(), "loadavg": os.getloadavg(),
-            "commit": commit, "splineopt_dirty": bool(dirty), "clock": CLOCK.__name__}
+    return _bench.environment(CLOCK.__name__)
 
 
 def problem(n: int) -> tuple[np.ndarray, np.ndarray]:
