@@ -267,7 +267,13 @@ class Trajectory:
         np.clip(seg, 0, self.times.shape[0] - 2, out=seg)
         if self._m:
             c = self._scale
-            out = _trig.evaluate(self._m, self._coef.take(seg), c * (ts - self._ctx.t_mid[seg]), nu) * (c**nu)
+            s = c * (ts - self._ctx.t_mid[seg])
+            table = self._coef._flat
+            if table is not None:  # index the segment table directly: no (K, 2m, dof) gather
+                out = _trig.evaluate(self._m, table, s, nu, seg=seg)
+            else:
+                out = _trig.evaluate(self._m, self._coef.take(seg), s, nu)
+            out *= c**nu
         else:
             tk = self.times[seg]
             h = self.times[seg + 1] - tk
