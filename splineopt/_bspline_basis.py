@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ._algebraic import extended_knots as _unchecked_extended_knots
 from ._validation import check_nu, check_times
 from .errors import DomainError, InputError
 
@@ -55,8 +56,7 @@ def extended_knots(times: Any) -> np.ndarray:
     ShapeError, NonFiniteError
         ``times`` is not a finite 1-D array.
     """
-    t = check_times(times, min_knots=MIN_KNOTS, engine="bspline")
-    return np.concatenate((np.full(DEGREE, t[0]), t, np.full(DEGREE, t[-1])))
+    return _unchecked_extended_knots(check_times(times, min_knots=MIN_KNOTS, engine="bspline"))
 
 
 def find_span(tk: np.ndarray, t: float) -> int:
