@@ -28,6 +28,8 @@ def as_float_array(name: str, value: Any, *, ndim: int | tuple[int, ...] | None 
     NonFiniteError
         ``value`` contains NaN or infinity.
     """
+    if np.iscomplexobj(value):
+        raise ShapeError(f"{name} must be real-valued, got a complex array (its imaginary part would be lost)")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:

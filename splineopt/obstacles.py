@@ -286,7 +286,11 @@ class Scene:
     def __init__(self, obstacles: Sequence[Obstacle] | Obstacle) -> None:
         if isinstance(obstacles, Obstacle):
             obstacles = [obstacles]
-        obs = list(obstacles)
+        try:
+            obs = list(obstacles)
+        except TypeError as exc:
+            raise InputError(f"obstacles must be an Obstacle or a sequence of them, got "
+                             f"{type(obstacles).__name__}") from exc
         for i, o in enumerate(obs):
             if not isinstance(o, Obstacle):
                 raise InputError(f"obstacles[{i}] must be an Obstacle, got {type(o).__name__}")

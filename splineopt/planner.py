@@ -35,6 +35,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from ._modify import CRITERIA, METHODS
 from ._validation import as_float, as_float_array
 from .check import CheckReport, check
 from .errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
@@ -239,7 +240,7 @@ class Planner:
         Time resolution of the checks [s].
     """
 
-    def __init__(self, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = "optimal",
+    def __init__(self, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = None,
                  criterion: str = "S", window: int = 2, limits: Limits | None = None, max_knots: int = 3,
                  max_iterations: int = 8, trust_region: float = 0.6, buffer: float = 0.003,
                  activation: float = 0.05, witness_samples: int = 9, weights: Any = None,
@@ -249,9 +250,14 @@ class Planner:
         self.robot = robot
         self.scene = as_scene(scene)
         self.margin = as_float("margin", margin, minimum=0.0)
+        if method is not None and method not in _ALL_METHODS:
+            raise MethodError(f"method must be one of {', '.join(map(repr, _ALL_METHODS))} or None (the "
+                              f"engine's default); got {method!r}")
+        if criterion not in CRITERIA:
+            raise MethodError(f"criterion must be one of {', '.join(map(repr, CRITERIA))}; got {criterion!r}")
         self.method = method
         self.criterion = criterion
-        self.window = window
+        self.window = _positive_int("window", window)
         self.limits = _check_limits(limits, robot.dof)
         self.max_knots = _positive_int("max_knots", max_knots)
         self.max_iterations = _positive_int("max_iterations", max_iterations)
@@ -296,6 +302,9 @@ class Planner:
             raise InputError(f"traj must be a splineopt.Trajectory, got {type(traj).__name__}")
         if traj.dof != self.robot.dof:
             raise ShapeError(f"traj has {traj.dof} joints but the robot has {self.robot.dof}")
+        if self.method is not None and self.method not in METHODS[traj.engine]:
+            raise MethodError(f"method {self.method!r} does not apply to a {traj.engine!r} trajectory; use one of "
+                              f"{', '.join(map(repr, METHODS[traj.engine]))} or None")
         t_now = as_float("t_now", t_now)
         t0, tn = float(traj.times[0]), float(traj.times[-1])
         if not t0 <= t_now <= tn:
@@ -654,6 +663,9 @@ def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, m
 
 
 # -- helpers --------------------------------------------------------------------------------------------
+#: every modification method of every engine (the trajectory's engine decides which apply)
+_ALL_METHODS = tuple(dict.fromkeys(m for ms in METHODS.values() for m in ms))
+
 #: the QP keeps this far inside every limit (rad, rad/s, rad/s²) so that OSQP's tolerance (eps 1e-6 on
 #: unit-scaled rows) cannot put a sample over it
 _LIMIT_SAFETY = 1e-5

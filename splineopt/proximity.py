@@ -114,6 +114,48 @@ COAL_GJK_TOLERANCE = 1e-9
 COAL_PRIMARY = True
 
 
+def _core_segment(geom: Any, R: np.ndarray, c: np.ndarray) -> tuple[list, list, float]:
+    """The core segment (end points, world frame) and radius of an fcl Sphere or Capsule (axis z)."""
+    r = float(geom.radius)
+    if isinstance(geom, fcl.Sphere):
+        p = np.asarray(c, dtype=float).tolist()
+        return p, p, r
+    half = 0.5 * float(geom.lz)
+    axis = np.asarray(R, dtype=float)[:, 2] * half
+    c = np.asarray(c, dtype=float)
+    return (c - axis).tolist(), (c + axis).tolist(), r
+
+
+def _closest_points_of_segments(p1: list, q1: list, p2: list, q2: list) -> tuple[list, list]:
+    """Closest points of segments [p1, q1] and [p2, q2] (3-D, plain floats; Ericson, Real-Time Collision
+    Detection, sec. 5.1.9, written out for degenerate segments too)."""
+    d1 = [b - a for a, b in zip(p1, q1)]
+    d2 = [b - a for a, b in zip(p2, q2)]
+    r = [a - b for a, b in zip(p1, p2)]
+    a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
+    e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
+    f = d2[0] * r[0] + d2[1] * r[1] + d2[2] * r[2]
+    tiny = 1e-30
+    if a <= tiny and e <= tiny:
+        s = t = 0.0
+    elif a <= tiny:
+        s, t = 0.0, min(max(f / e, 0.0), 1.0)
+    else:
+        c = d1[0] * r[0] + d1[1] * r[1] + d1[2] * r[2]
+        if e <= tiny:
+            s, t = min(max(-c / a, 0.0), 1.0), 0.0
+        else:
+            b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2]
+            denom = a * e - b * b
+            s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 0.0 else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                s, t = min(max(-c / a, 0.0), 1.0), 0.0
+            elif t > 1.0:
+                s, t = min(max((b - c) / a, 0.0), 1.0), 1.0
+    return [x + s * k for x, k in zip(p1, d1)], [x + t * k for x, k in zip(p2, d2)]
+
+
 class _CoalAnswer:
     """A distance answer from coal in the shape of ``fcl.DistanceResult`` (``nearest_points``) plus the normal.
 
@@ -278,6 +320,8 @@ class ProximityEngine:
         answered, a :class:`_CoalAnswer` (both carry ``nearest_points``); see the module docstring for
         unknown depth and for when coal answers.
         """
+        if self._exact_rows[e][p]:
+            return self._closed_form(e, p)
         gjk = self._gjk_rows[e][p]
         if gjk and self.coal_primary:
             ans = self._coal_exact(e, p)
@@ -347,6 +391,29 @@ class ProximityEngine:
         pts_o, infl_o = self._piece_points[p]
         hi = float(n @ H[:3, 3]) + _support(n @ H[:3, :3], pts_o, infl_o, self._piece_cyl[p])
         return lo - hi
+
+    def _closed_form(self, e: int, p: int) -> tuple[float, bool, Any]:
+        """Signed distance of a sphere/capsule pair in closed form: the distance of the two core segments
+        (points for spheres) minus both radii, with witness points and normal (never FCL's query: its signed
+        answer for a penetrating sphere-capsule pair was measured positive)."""
+        M = self._oMf[self._frames[e]]
+        a0, a1, ra = _core_segment(self._elem_fcl[e][0], M.rotation, M.translation)
+        H = self._piece_pose[p]()
+        b0, b1, rb = _core_segment(self._piece_fcl[p][0], H[:3, :3], H[:3, 3])
+        pa, pb = _closest_points_of_segments(a0, a1, b0, b1)
+        v = [x - y for x, y in zip(pa, pb)]
+        length = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        self.queries += 1
+        if length > 1e-15:
+            n = [x / length for x in v]
+        else:  # the core segments meet: any unit direction normal to them separates as well as another
+            c = self.element_centre[e] - self.piece_centre[p]
+            nc = float(np.linalg.norm(c))
+            n = (c / nc).tolist() if nc > 1e-15 else [0.0, 0.0, 1.0]
+        d = length - ra - rb
+        pr = np.array([x - ra * k for x, k in zip(pa, n)])
+        po = np.array([x + rb * k for x, k in zip(pb, n)])
+        return d, True, _CoalAnswer(d, pr, po, np.array(n))
 
     def _coal_exact(self, e: int, p: int) -> tuple[float, bool, Any] | None:
         """coal's signed distance of convex pair ``(e, p)`` now: ``(d, True, _CoalAnswer)``, None if unusable.
@@ -488,6 +555,8 @@ def distances(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0) -> list[Pro
     list of Proximity
         One per collision link (in ``robot.collision_links`` order), world frame.
     """
+    if not isinstance(robot, Robot):
+        raise InputError(f"robot must be a splineopt.Robot, got {type(robot).__name__}")
     sc = as_scene(scene)
     qv = robot.check_q(q)
     tt = as_float("t", t)
@@ -511,6 +580,8 @@ def clearance(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0, method: str
     ``"broadphase"`` (FCL's dynamic AABB tree of the scene, one tree query per robot element; when a BVH
     mesh is involved every penetration is reported as 0.0 there, since the tree does not say which pair).
     """
+    if not isinstance(robot, Robot):
+        raise InputError(f"robot must be a splineopt.Robot, got {type(robot).__name__}")
     sc = as_scene(scene)
     qv = robot.check_q(q)
     tt = t if type(t) is float and math.isfinite(t) else as_float("t", t)

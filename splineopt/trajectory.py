@@ -303,8 +303,11 @@ class Trajectory:
         quintic pieces.  Units [rad/s] for nu = 1.  Cost O(number of segments in the interval).
         """
         tl = self._ctx.tlist
-        a = max(float(t_start), tl[0])
-        b = min(float(t_end), tl[-1])
+        t_start, t_end = float(t_start), float(t_end)
+        if not (math.isfinite(t_start) and math.isfinite(t_end)):
+            raise NonFiniteError(f"t_start and t_end must be finite [s], got ({t_start}, {t_end})")
+        a = max(t_start, tl[0])
+        b = min(t_end, tl[-1])
         if b < a:
             a, b = b, a
         last = len(tl) - 2
@@ -348,6 +351,7 @@ class Trajectory:
                         window: int = 2) -> np.ndarray:
         """Knot indices whose modification (by ``method``, default: the engine's) can change the trajectory
         somewhere in the open interval (t_start, t_end) [s]."""
+        t_start, t_end = as_float("t_start", t_start), as_float("t_end", t_end)
         r = self.reach(method, window)
         n = self.n_segments
         lo = int(np.searchsorted(self.times, t_start, side="right")) - 1  # t_lo <= t_start

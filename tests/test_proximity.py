@@ -387,9 +387,14 @@ def test_fcl_nan_answers_raise(monkeypatch, tmp_path):
 
     with pytest.raises(CollisionBackendError, match="witness"):
         eng.proximity(0, 0, 0.5, True, FakeResult())
+    # sphere/capsule pairs are closed-form (no backend); a box pair goes to coal, then FCL: both answer NaN
+    import coal
+
+    box = Scene([Obstacle.box([0.2, 0.2, 0.2], pose=np.eye(4) + np.pad(np.array([[1.0], [0], [0]]), ((0, 1), (3, 0))))])
     monkeypatch.setattr(fcl, "distance", lambda *a: float("nan"))
+    monkeypatch.setattr(coal, "distance", lambda *a: float("nan"))
     with pytest.raises(CollisionBackendError, match="non-finite distance"):
-        clearance(robot, scene, np.zeros(1))
+        clearance(robot, box, np.zeros(1))
 
 
 def test_bad_q(tmp_path):
@@ -412,3 +417,25 @@ def test_self_clearance_excludes_adjacent_links_and_matches_fcl():
     assert d == pytest.approx(ref, abs=GJK_ABS)
     straight, _, _ = self_clearance(robot, np.zeros(4))
     assert straight > 0.0
+
+
+def test_closest_points_of_segments_against_brute_force():
+    """The closed form behind sphere/capsule pairs: segment-segment closest points vs a dense grid search,
+    including degenerate (point) segments and parallel ones."""
+    from splineopt.proximity import _closest_points_of_segments
+
+    rng = np.random.default_rng(5)
+    u = np.linspace(0.0, 1.0, 401)
+    for case in range(200):
+        p1, q1, p2, q2 = rng.normal(size=(4, 3))
+        if case % 5 == 0:
+            q1 = p1.copy()  # a point
+        if case % 7 == 0:
+            q2 = p2 + (q1 - p1)  # parallel
+        a, b = _closest_points_of_segments(p1.tolist(), q1.tolist(), p2.tolist(), q2.tolist())
+        got = np.linalg.norm(np.subtract(a, b))
+        A = p1 + u[:, None] * (q1 - p1)
+        B = p2 + u[:, None] * (q2 - p2)
+        brute = np.sqrt(((A[:, None, :] - B[None, :, :]) ** 2).sum(-1)).min()
+        assert got <= brute + 1e-12
+        assert got >= brute - 2e-2 * max(np.linalg.norm(q1 - p1), np.linalg.norm(q2 - p2), 1e-9)
