@@ -202,9 +202,20 @@ def _min_row(traj: Trajectory, t_now: float | None) -> int:
     return int(np.searchsorted(traj._ctx.tk, t_now, side="left"))
 
 
+def _effective_min_row(traj: Trajectory, k: int, method: str, window: int, t_now: float | None) -> int:
+    """The t_now row limit as it matters for knot k: 0 when the correction's rows all lie at or above it (then
+    the weights are those without t_now, and one cache entry serves every such t_now)."""
+    min_row = _min_row(traj, t_now)
+    if k == 0 or k == traj.n_segments:
+        lowest = 0 if k == 0 else k + 2
+    else:
+        lowest = {"one-point": k + 1, "three-point": k, "five-point": k - 1}.get(method, k + 1 - window)
+    return 0 if min_row <= lowest else min_row
+
+
 def _weights(traj: Trajectory, k: int, method: str, criterion: str, window: int,
              t_now: float | None) -> CorrectionWeights:
-    min_row = _min_row(traj, t_now)
+    min_row = _effective_min_row(traj, k, method, window, t_now)
     key = ("bspline", k, method, criterion if method == "optimal" else None,
            window if method == "optimal" else None, min_row)
     cache = traj._ctx.cache
@@ -236,7 +247,7 @@ class _BsplineUpdate:
 
 def _bspline_update(traj: Trajectory, k: int, method: str, criterion: str, window: int,
                     t_now: float | None) -> _BsplineUpdate:
-    min_row = _min_row(traj, t_now)
+    min_row = _effective_min_row(traj, k, method, window, t_now)
     optimal = method == "optimal"
     key = ("bspline-update", k, method, criterion if optimal else None, window if optimal else None, min_row)
     cache = traj._ctx.cache
