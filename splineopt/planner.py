@@ -128,7 +128,9 @@ class _QP:
     through qpsolvers) because the persistent, warm-started workspace is the point here.
     """
 
-    SETTINGS = dict(verbose=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=True,
+    # polishing off: its "not needed" note goes to stdout whatever verbose says, and the certified re-check,
+    # not the QP's last digits, decides
+    SETTINGS = dict(verbose=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=False,
                     warm_starting=True)
 
     def __init__(self) -> None:
@@ -221,7 +223,8 @@ class Planner:
     limits : Limits, optional
         Velocity / acceleration limits to respect (and joint position limits unless disabled).
     max_knots : int
-        Most knots moved jointly for one conflict.
+        Knot sets of 1 .. max_knots nearest knots are tried in turn; a conflict spanning more knots than that
+        gets one more try with as many knots as it spans plus two (at most 12).
     max_iterations : int
         Most QP iterations per knot set.
     trust_region : float
@@ -441,7 +444,14 @@ class Planner:
                             f"[{interval[0]:.4g}, {interval[1]:.4g}] s", 0)
         last: _Attempt | None = None
         total_it = 0
-        for nk in range(1, min(self.max_knots, len(cands)) + 1):
+        sizes = list(range(1, min(self.max_knots, len(cands)) + 1))
+        # a conflict longer than a few knot intervals needs about as many knots as it spans (densely
+        # knotted trajectories): one more, wider attempt after the small ones
+        inside = int(np.count_nonzero((base.times >= interval[0]) & (base.times <= interval[1])))
+        wide = min(len(cands), inside + 2, _WIDEST)
+        if wide > sizes[-1]:
+            sizes.append(wide)
+        for nk in sizes:
             knots = sorted(cands[:nk])
             try:
                 att = self._sqp(base, knots, interval, t_now, timings, deadline)
@@ -663,6 +673,9 @@ def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, m
 
 
 # -- helpers --------------------------------------------------------------------------------------------
+#: the most knots one conflict is given when it spans many knot intervals
+_WIDEST = 12
+
 #: every modification method of every engine (the trajectory's engine decides which apply)
 _ALL_METHODS = tuple(dict.fromkeys(m for ms in METHODS.values() for m in ms))
 
