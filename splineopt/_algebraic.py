@@ -13,17 +13,19 @@ from scipy.linalg import lapack
 
 def _tridiag_solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve a tridiagonal system for many right-hand sides (LAPACK gtsv, no pivoting issues here:
-    every system solved in this module is strictly diagonally dominant)."""
+    every system solved in this module is strictly diagonally dominant).  All arguments are overwritten
+    (pass ``rhs`` in Fortran order to spare LAPACK a copy)."""
     if diag.size == 1:
         return rhs / diag[0]
     _, _, _, x, info = lapack.dgtsv(lower, diag, upper, rhs, overwrite_dl=True, overwrite_d=True,
-                                    overwrite_du=True, overwrite_b=False)
+                                    overwrite_du=True, overwrite_b=True)
     if info != 0:  # pragma: no cover - impossible for diagonally dominant systems
         raise np.linalg.LinAlgError(f"tridiagonal solve failed (LAPACK info {info})")
     return x
 
 
-def clamped_cubic_velocities(times: np.ndarray, q: np.ndarray, v0: np.ndarray, vn: np.ndarray) -> np.ndarray:
+def clamped_cubic_velocities(times: np.ndarray, q: np.ndarray, v0: np.ndarray, vn: np.ndarray,
+                             out: np.ndarray | None = None) -> np.ndarray:
     """Knot velocities [rad/s] of the clamped cubic spline (C² at the interior knots, eq. 2-3).
 
     Parameters
@@ -34,18 +36,25 @@ def clamped_cubic_velocities(times: np.ndarray, q: np.ndarray, v0: np.ndarray, v
         Knot positions [rad].
     v0, vn : ndarray, shape (dof,)
         End velocities [rad/s].
+    out : ndarray, shape (n+1, dof), optional
+        Where to write the result (a strided view is fine).
     """
     h = np.diff(times)
-    delta = np.diff(q, axis=0) / h[:, None]
+    delta = np.diff(q, axis=0)
+    delta /= h[:, None]
     n = h.size
-    v = np.empty_like(q)
+    v = np.empty_like(q) if out is None else out
     v[0] = v0
     v[-1] = vn
     if n == 1:
         return v
     # row i (knot 1..n-1): h_i v_{i-1} + 2 (h_{i-1} + h_i) v_i + h_{i-1} v_{i+1} = 3 (h_i D_{i-1} + h_{i-1} D_i)
     hl, hr = h[:-1], h[1:]
-    rhs = 3.0 * (hr[:, None] * delta[:-1] + hl[:, None] * delta[1:])
+    rhs = np.empty((n - 1, q.shape[1]), order="F")  # LAPACK's layout: no copy inside gtsv
+    np.multiply(delta[:-1], hr[:, None], out=rhs)
+    delta[1:] *= hl[:, None]
+    rhs += delta[1:]
+    rhs *= 3.0
     rhs[0] -= hr[0] * v0
     rhs[-1] -= hl[-1] * vn
     diag = 2.0 * (hl + hr)

@@ -70,7 +70,7 @@ def plan(times: Any, positions: Any, *, engine: str = "bspline", v0: Any = None,
         knots = np.empty((t.size, 2, dof))  # Hermite knot data (value, velocity) of the pieces
         knots[:, 0] = q
         q = knots[:, 0]
-        knots[:, 1] = clamped_cubic_velocities(t, q, v0, vn)
+        clamped_cubic_velocities(t, q, v0, vn, out=knots[:, 1])
     if engine == "cubic":
         return Trajectory._make(ctx=ctx, engine=engine, coef=PVec(knots), patches=PObj(t.size - 1),
                                 positions=q, v0=v0, vn=vn)
