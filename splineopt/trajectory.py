@@ -427,11 +427,17 @@ def _cubic_speed_bound(knots: np.ndarray, h: float, ua: float, ub: float) -> np.
     return np.array(out)
 
 
-def _modify_impl():
-    """The modification module (imported on first use: it imports this one)."""
-    from . import _modify
+_MODIFY_MODULE: Any = None
 
-    return _modify
+
+def _modify_impl():
+    """The modification module (imported on first use: it imports this one), kept once imported."""
+    global _MODIFY_MODULE
+    if _MODIFY_MODULE is None:
+        from . import _modify
+
+        _MODIFY_MODULE = _modify
+    return _MODIFY_MODULE
 
 
 _DEFAULT_METHOD = {"cubic": "trig3", "bspline": "optimal", "trig3": "local", "trig4": "local"}
