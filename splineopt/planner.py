@@ -39,7 +39,7 @@ from ._modify import CRITERIA, METHODS
 from ._validation import as_float, as_float_array
 from .check import CheckReport, check
 from .errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
-from .proximity import as_scene, distances
+from .proximity import as_scene, clearance, distances
 from .robot import Robot
 from .status import Status
 from .trajectory import Trajectory
@@ -413,6 +413,15 @@ class Planner:
         prox = distances(self.robot, self.scene, self._within(traj(t)), t=t)
         return min((p.distance for p in prox), default=math.inf)
 
+    def _probe(self, traj: Trajectory, ts: np.ndarray) -> list[float]:
+        """The times among ``ts`` at which the clearance is below the margin (plain samples, no certificate)."""
+        qs = traj(ts)
+        bad = []
+        for s, q in zip(ts, qs):
+            if clearance(self.robot, self.scene, self._within(q), t=float(s)) < self.margin:
+                bad.append(float(s))
+        return bad
+
     def _within(self, q: np.ndarray) -> np.ndarray:
         """q clipped into the joint limits (a trajectory may graze them between knots by rounding)."""
         return np.clip(q, self.robot.lower, self.robot.upper)
@@ -500,6 +509,7 @@ class Planner:
         pad = 0.25 * (b - a) + self.time_tol
         witnesses = list(np.linspace(max(a - pad, lo_t), min(b + pad, hi_t), self.witness_samples))
         limit_times = np.linspace(lo_t, hi_t, 4 * k + 13)
+        probe_times = np.linspace(lo_t, hi_t, 4 * self.witness_samples + 1)
         # objective: the mean squared change of the trajectory over the changed span, weighted per joint,
         # Σ_j w_j mean_s (Σ_r φ_r(s) M_rj)² = vec(M)ᵀ (G ⊗ diag(w)) vec(M); a small ridge keeps it definite
         phi_l = np.stack([U(limit_times)[:, 0] - u0(limit_times)[:, 0] for U in units], axis=1)
@@ -510,6 +520,7 @@ class Planner:
         cand = u0
         rho = self.trust_region
         reason = "no certified fix within the iteration cap"
+        qp_note = ""  # the solver's words when its last answer was not a clean "solved"
         for it in range(1, self.max_iterations + 1):
             if time.perf_counter() > deadline:
                 return _Attempt(cand, knots, M, None, False, "time_budget spent", it - 1)
@@ -537,11 +548,22 @@ class Planner:
                                     f"{rho:.3g} rad)", it)
                 return _Attempt(cand, knots, M, None, False, f"OSQP: {status}", it, Status.SOLVER_FAILED)
             if status != "solved":
-                reason = f"no certified fix within the iteration cap (last QP: OSQP {status})"
+                qp_note = f"; last QP: OSQP {status}"
+            else:
+                qp_note = ""
             M = x.reshape(k, dof)
             tm = time.perf_counter()
             cand = base.modify(knots, M, **kw)
             timings["modify"] += time.perf_counter() - tm
+            # a cheap probe first: where plain samples of the changed span already violate the margin, the
+            # certified re-check would only confirm it; those samples become witnesses of the next step
+            tc = time.perf_counter()
+            bad = self._probe(cand, probe_times)
+            timings["recheck"] += time.perf_counter() - tc
+            if bad:
+                witnesses.extend(bad)
+                reason = "the probe samples of the changed span still violate the margin"
+                continue
             tc = time.perf_counter()
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
@@ -560,7 +582,8 @@ class Planner:
             if not rep.conflicts and not rep.uncovered:
                 reason = rep.reason or "the re-check could not certify the changed span"
                 return _Attempt(cand, knots, M, rep, False, reason, it, Status.CHECK_FAILED)
-        return _Attempt(cand, knots, M, None, False, f"{reason} ({self.max_iterations}) for knots {knots}",
+        return _Attempt(cand, knots, M, None, False,
+                        f"{reason} after {self.max_iterations} iterations for knots {knots}{qp_note}",
                         self.max_iterations)
 
     def _constraints(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
