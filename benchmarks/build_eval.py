@@ -176,11 +176,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="time with the wall clock (default) or the process CPU time")
     args = ap.parse_args(argv)
     global CLOCK
-    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
+    CLOCK = _bench.clock(args.clock)
     env_start = environment()
-    dirty = " (splineopt modified)" if env_start["splineopt_dirty"] else ""
-    print(f"clock: {args.clock}; load average at start {env_start['loadavg'][0]:.2f} on {env_start['cpus']} "
-          f"CPUs; commit {env_start['commit'][:10]}{dirty}")
+    _bench.announce(args.clock, env_start)
     sizes, batch = (QUICK_SIZES, QUICK_BATCH) if args.quick else (SIZES, BATCH)
     rows = []
     t0 = time.perf_counter()

@@ -17,9 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import trimesh
+from _oracles import hulls, sphere_clearance
 from scipy.interpolate import make_interp_spline
-from scipy.spatial import ConvexHull
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,43 +53,14 @@ def records():
 
 
 # -- the oracle ------------------------------------------------------------------------------------------
-def _hulls(robot):
-    out = []
-    for e in robot.elements:
-        assert e.inflation == 0.0  # both bundled robots: convex hulls / boxes without a swept radius
-        h = ConvexHull(np.asarray(e.points, float))
-        out.append((h.equations[:, :3], -h.equations[:, 3], trimesh.Trimesh(h.points, h.simplices)))
-    return out
-
-
 def oracle_clearance(robot, spec, traj, ts):
     """Exact clearance [m] where it is below margin + 5 cm, else a lower bound above it, at each time."""
-    hulls = _hulls(robot)
+    element_hulls = hulls(robot)
     c0, v, radius = np.array(spec.centre), np.array(spec.velocity), spec.size[0]
-    far = suite.MARGIN + 0.05
-    out = np.empty(ts.size)
-    for k, t in enumerate(ts):
-        core = c0 + v * (t - spec.t_hit)
-        objs = robot.collision_objects(traj(float(t)))
-        seen: dict[str, int] = {}
-        best = math.inf
-        for e, (A, b, mesh) in zip(robot.elements, hulls):
-            i = seen.get(e.link, 0)
-            seen[e.link] = i + 1
-            R, p = np.asarray(objs[e.link][i].getRotation()), np.asarray(objs[e.link][i].getTranslation())
-            x = R.T @ (core - p)
-            bound = float((A @ x - b).max())  # <= the distance outside, = minus the depth inside
-            if bound - radius > far or bound <= 0.0:
-                d = bound
-            else:
-                _, dist, _ = trimesh.proximity.closest_point(mesh, x[None, :])
-                d = float(dist[0])
-            best = min(best, d - radius)
-        out[k] = best
-    return out
+    return np.array([sphere_clearance(robot, element_hulls, traj(float(t)), c0 + v * (t - spec.t_hit), radius,
+                                      suite.MARGIN + 0.05) for t in ts])
 
 
-# -- scenes ----------------------------------------------------------------------------------------------
 def test_scenes_are_reproducible_and_distinct():
     a = suite.make_scene(3, SEED)
     b = suite.make_scene(3, SEED)

@@ -17,8 +17,7 @@ import struct
 
 import numpy as np
 import pytest
-import trimesh
-from scipy.spatial import ConvexHull
+from _oracles import hulls, sphere_clearance
 
 from splineopt import DomainError, MethodError, ModelError, NonFiniteError, cli, demo_avoid, models
 from splineopt.obstacles import Obstacle, Scene
@@ -70,15 +69,6 @@ def demo(request):
 
 
 # -- the oracle ------------------------------------------------------------------------------------------
-def _hulls(robot):
-    out = []
-    for e in robot.elements:
-        assert e.inflation == 0.0  # both bundled robots: convex hulls / boxes, no swept radius
-        h = ConvexHull(np.asarray(e.points, float))
-        out.append((h.equations[:, :3], -h.equations[:, 3], trimesh.Trimesh(h.points, h.simplices)))
-    return out
-
-
 def _posed_vertices(robot, q):
     objs = robot.collision_objects(q)
     seen: dict[str, int] = {}
@@ -99,29 +89,9 @@ def _core(report, z_plane=None):
     return c, ob["radius_m"]
 
 
-def oracle_clearance(robot, hulls, core, radius, qs, margin):
+def oracle_clearance(robot, element_hulls, core, radius, qs, margin):
     """Exact clearance [m] where it is <= margin, else a lower bound above the margin, for each q in qs."""
-    out = np.empty(len(qs))
-    for k, q in enumerate(qs):
-        objs = robot.collision_objects(q)
-        seen: dict[str, int] = {}
-        best = math.inf
-        for e, (A, b, mesh) in zip(robot.elements, hulls):
-            i = seen.get(e.link, 0)
-            seen[e.link] = i + 1
-            R, p = np.asarray(objs[e.link][i].getRotation()), np.asarray(objs[e.link][i].getTranslation())
-            x = R.T @ (core - p)  # the core point in the element frame
-            bound = float((A @ x - b).max())
-            if bound - radius > margin:
-                d = bound
-            elif bound <= 0.0:  # inside the hull: the depth is the distance to the nearest face
-                d = bound
-            else:
-                _, dist, _ = trimesh.proximity.closest_point(mesh, x[None, :])
-                d = float(dist[0])
-            best = min(best, d - radius)
-        out[k] = best
-    return out
+    return np.array([sphere_clearance(robot, element_hulls, q, core, radius, margin) for q in qs])
 
 
 def _load(result):
@@ -198,7 +168,7 @@ def test_obstacle_cuts_the_path_shortly_after_t_now(demo):
     q_hit = st.trajectory(spec.t_hit)
     assert clearance(st.robot, st.scene, q_hit) == pytest.approx(-spec.depth, abs=1e-9)
     core, radius = _core(rep, z_plane=0.0)
-    exact = oracle_clearance(st.robot, _hulls(st.robot), core, radius, [q_hit], margin=math.inf)
+    exact = oracle_clearance(st.robot, hulls(st.robot), core, radius, [q_hit], margin=math.inf)
     assert exact[0] == pytest.approx(-spec.depth, abs=PLACEMENT_TOL)
     conflicts = rep["clearance_before"]["conflicts"]
     assert conflicts
@@ -221,10 +191,10 @@ def test_independent_dense_clearance_stays_above_the_margin(demo):
             zs = _posed_vertices(robot, q)[:, 2]
             assert np.all(np.abs(zs - ob["centre_m"][2]) < 0.5 * ob["length_m"])
     core, radius = _core(rep, z_plane=0.0)
-    cl = oracle_clearance(robot, _hulls(robot), core, radius, traj(ts), margin)
+    cl = oracle_clearance(robot, hulls(robot), core, radius, traj(ts), margin)
     assert cl.min() > margin, f"clearance {cl.min()} m at t = {ts[cl.argmin()]} s below the margin {margin} m"
     # and the original trajectory really is in collision on the same grid
-    before = oracle_clearance(robot, _hulls(robot), core, radius, demo.setup.trajectory(ts), margin)
+    before = oracle_clearance(robot, hulls(robot), core, radius, demo.setup.trajectory(ts), margin)
     assert before.min() < 0.0
 
 
