@@ -414,10 +414,17 @@ def _patch_interior(traj: Trajectory, k: int, x: np.ndarray, t_now: float | None
     if t_now is not None and tl[a] < t_now:
         return _patch(traj, [k], x[None], t_now, kind=kind, order=order)  # raises with the full message
     L, c = _patch_map(traj, kind, order, a, b)
-    w = 3 if kind == "quintic" else order
-    z = np.concatenate((_piece_data(traj, a - 1, True, w), _piece_data(traj, k, False, 1) + x,
-                        _piece_data(traj, b, False, w)))
-    coefs = (L @ z).reshape(2, -1, traj.dof)
+    patches = traj._patches
+    if patches is None or not patches.count or all(patches.get(s) is None for s in range(k - 2, k + 2)):
+        # the neighbours are base pieces: one cached map from their stored rows to the new pieces
+        L2, lx = _fused_patch_map(traj, kind, order, k, L)
+        block = traj._coef.rows(k - 2, k + (3 if traj._m == 0 else 2))
+        coefs = (L2 @ block.reshape(L2.shape[1], -1) + lx * x).reshape(2, -1, traj.dof)
+    else:
+        w = 3 if kind == "quintic" else order
+        z = np.concatenate((_piece_data(traj, a - 1, True, w), _piece_data(traj, k, False, 1) + x,
+                            _piece_data(traj, b, False, w)))
+        coefs = (L @ z).reshape(2, -1, traj.dof)
     coefs.setflags(write=False)
     if traj.engine != "cubic":
         return traj._derive(coef=traj._coef.set_range(a, coefs)), (tl[a], tl[b])
@@ -426,6 +433,36 @@ def _patch_interior(traj: Trajectory, k: int, x: np.ndarray, t_now: float | None
     else:
         objs = (TrigPatch(order, c, coefs[0]), TrigPatch(order, c, coefs[1]))
     return traj._derive(patches=traj._patches.set_range(a, objs)), (tl[a], tl[b])
+
+
+def _fused_patch_map(traj: Trajectory, kind: str, order: int, k: int,
+                     L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For a one-knot patch at k over base neighbours: L2 mapping the stored rows around k (knot data of
+    knots k-2..k+2 for polynomial bases, segment rows k-2..k+1 for trigonometric ones) to the new pieces,
+    and the column lx (N*P, 1) of the knot's own displacement; cached per knot (times only)."""
+    key = ("fused", kind, order, k)
+    cache = traj._ctx.cache
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
+    w = 3 if kind == "quintic" else order
+    if traj._m == 0:  # rows: (y, v) of knots k-2 .. k+2 -> 10 rows
+        S = np.zeros((2 * w + 1, 10))
+        S[:w, 0:4] = _end_matrix(traj, k - 2, True, w)
+        S[w, 4] = 1.0  # y_k
+        S[w + 1 :, 6:10] = _end_matrix(traj, k + 1, False, w)
+    else:  # rows: segments k-2 .. k+1, 2m coefficients each
+        p = 2 * traj._m
+        S = np.zeros((2 * w + 1, 4 * p))
+        S[:w, 0:p] = _end_matrix(traj, k - 2, True, w)
+        S[w, 2 * p : 3 * p] = _end_matrix(traj, k, False, 1)[0]
+        S[w + 1 :, 3 * p : 4 * p] = _end_matrix(traj, k + 1, False, w)
+    L2 = L @ S
+    lx = L[:, w : w + 1].copy()
+    L2.setflags(write=False)
+    lx.setflags(write=False)
+    cache[key] = (L2, lx)
+    return L2, lx
 
 
 def _patch(traj: Trajectory, knots: list[int], disp: np.ndarray, t_now: float | None, *, kind: str,
