@@ -39,7 +39,7 @@ from ._modify import CRITERIA, METHODS
 from ._validation import as_float, as_float_array
 from .check import CheckReport, check
 from .errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
-from .proximity import as_scene, clearance, distances
+from .proximity import as_scene, clearance, distances, engine_for
 from .robot import Robot
 from .status import Status
 from .trajectory import Trajectory
@@ -599,15 +599,21 @@ class Planner:
         qs = cand(ws)
         mflat = M.ravel()
         need = self.margin + self.buffer
+        eng = engine_for(self.robot, self.scene)
+        reach = self.margin + self.activation
         for j, s in enumerate(ws):
             q = self._within(qs[j])
-            for p in distances(self.robot, self.scene, q, t=float(s)):
-                if p.distance >= self.margin + self.activation:
+            jac_ready = False
+            for p in eng.link_proximities(q, float(s), within=reach):
+                if p.distance >= reach:
                     continue
                 n = p.normal
                 if not np.all(np.isfinite(n)) or not np.all(np.isfinite(p.point_robot)):
                     return None, None, None
-                J = self.robot.point_jacobian(q, p.link, p.point_robot, frame="world")
+                if not jac_ready:  # once per witness configuration
+                    self.robot._jacobians_at(q)
+                    jac_ready = True
+                J = self.robot._point_jacobian_now(self.robot._frame_id(p.link), p.point_robot)
                 g = J.T @ n  # (dof,)
                 row = (phi[j][:, None] * g[None, :]).ravel()
                 rows.append(row)

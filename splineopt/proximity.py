@@ -494,6 +494,20 @@ class ProximityEngine:
         return Proximity(link, obstacle, d, pr, po, v / nv, known)
 
     # ------------------------------------------------------------------------------------------------
+    def link_proximities(self, q: np.ndarray, t: float, within: float = math.inf) -> list[Proximity]:
+        """The closest pair of every collision link at (q, t) (unchecked); with ``within`` [m] only the links
+        whose bounding spheres come closer than that (the others cannot be within it)."""
+        lb = self.set_state(q, t)
+        out = []
+        link_of = self.robot.element_link
+        for li in range(len(self.robot.collision_links)):
+            elems = np.nonzero(link_of == li)[0]
+            if within < math.inf and float(lb[elems].min()) >= within:
+                continue
+            d, e, p, known, res = self.min_over(lb, elems)
+            out.append(self.proximity(e, p, d, known, res))
+        return out
+
     def min_over(self, lb: np.ndarray, elements: np.ndarray | None = None) -> tuple[float, int, int, bool, Any]:
         """Smallest exact distance over the pairs of ``elements`` (all if None), pruned by ``lb``."""
         sub = lb if elements is None else lb[elements]
@@ -562,14 +576,7 @@ def distances(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0) -> list[Pro
     tt = as_float("t", t)
     if len(sc) == 0:
         return []
-    eng = engine_for(robot, sc)
-    lb = eng.set_state(qv, tt)
-    out = []
-    for li, _ in enumerate(robot.collision_links):
-        elems = np.nonzero(robot.element_link == li)[0]
-        d, e, p, known, res = eng.min_over(lb, elems)
-        out.append(eng.proximity(e, p, d, known, res))
-    return out
+    return engine_for(robot, sc).link_proximities(qv, tt)
 
 
 def clearance(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0, method: str = "spheres") -> float:

@@ -499,14 +499,19 @@ class Robot:
             raise ShapeError(f"point must have shape (3,), got {p.shape}")
         if frame not in ("local", "world"):
             raise MethodError(f"frame must be 'local' or 'world', got {frame!r}")
-        model, data = self.model, self.data
-        qp = self._pin_q(qv)
-        pin.computeJointJacobians(model, data, qp)
-        pin.updateFramePlacements(model, data)
-        J = np.asarray(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)).reshape(6, -1)
-        M = data.oMf[fid]
-        pw = M.act(p) if frame == "local" else p
-        r = pw - M.translation
+        self._jacobians_at(qv)
+        M = self.data.oMf[fid]
+        return self._point_jacobian_now(fid, M.act(p) if frame == "local" else p)
+
+    def _jacobians_at(self, q: np.ndarray) -> None:
+        """Unchecked: joint Jacobians and frame placements at q, for :meth:`_point_jacobian_now`."""
+        pin.computeJointJacobians(self.model, self.data, self._pin_q(q))
+        pin.updateFramePlacements(self.model, self.data)
+
+    def _point_jacobian_now(self, fid: int, point_world: np.ndarray) -> np.ndarray:
+        """Unchecked: (3, dof) Jacobian of a world point fixed on frame ``fid`` after :meth:`_jacobians_at`."""
+        J = np.asarray(pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)).reshape(6, -1)
+        r = point_world - self.data.oMf[fid].translation
         skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
         return J[:3] - skew @ J[3:]
 
