@@ -281,7 +281,7 @@ def _problems(draw):
 
 
 @pytest.mark.parametrize("engine", ENGINES)
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(problem=_problems())
 def test_property_interpolation_and_continuity(engine, problem):
     t, q = problem

@@ -536,7 +536,7 @@ def _modifications(draw):
     return engine, method, t, q, knots, m
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(case=_modifications())
 def test_property_modification_is_local_exact_and_smooth(case):
     engine, method, t, q, knots, m = case

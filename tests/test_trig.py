@@ -610,7 +610,7 @@ def test_abs_bound_is_attained_by_a_single_term():
     assert tr.abs_bound(m, c)[0] >= top
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(
     m=st.sampled_from(ORDERS),
     theta=st.floats(0.5, 2.5),
