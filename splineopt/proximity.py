@@ -444,9 +444,10 @@ class ProximityEngine:
             raise CollisionBackendError(
                 f"coal failed for link {self.robot.elements[e].link!r} and obstacle "
                 f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
-        dv = pr - po
-        gap = math.sqrt(float(dv @ dv))
-        if not (math.isfinite(d) and math.isfinite(gap) and math.isfinite(float(n @ n))
+        x, y, z = (pr - po).tolist()  # plain floats: overflow gives inf quietly, no numpy warning
+        a, b, c = n.tolist()
+        gap = math.sqrt(x * x + y * y + z * z)
+        if not (math.isfinite(d) and math.isfinite(gap) and math.isfinite(a * a + b * b + c * c)
                 and abs(gap - abs(d)) <= FCL_ABS_TOL + FCL_REL_TOL * abs(d)):
             # seen for a sphere centred on a box face (NaN witness points): FCL answers instead
             self.coal_fallbacks += 1
