@@ -132,6 +132,9 @@ class CheckReport:
         Wall-clock time of the check [s].
     sample_times, sample_clearances : ndarray
         The sweep's samples [s] and the exact clearance at each [m] (bisection steps not included).
+    complete : bool
+        False when the sweep did not reach the end of ``t_span`` (a collision-backend failure or
+        ``max_samples``): then nothing after the stop is known, conflicts included.
     """
 
     certified: bool
@@ -149,6 +152,7 @@ class CheckReport:
     compute_time: float
     sample_times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     sample_clearances: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    complete: bool = True
 
 
 class _Open:
@@ -235,6 +239,7 @@ def check(
     except CollisionBackendError as exc:
         reason = f"collision backend failure: {exc}"
         logger.warning("check(): %s", reason)
+    complete = reason is None and not sweep.capped
     conflicts = tuple(sorted(sweep.conflicts, key=lambda c: (c.t_start, c.link, c.obstacle)))
     uncovered = tuple(sweep.uncovered)
     if reason is None:
@@ -248,6 +253,8 @@ def check(
             )
         elif sweep.capped:
             reason = f"the sweep stopped after max_samples = {max_samples} samples at t = {sweep.t:.6g} s"
+        if sweep.capped and (conflicts or uncovered):
+            reason += f"; the sweep stopped after max_samples = {max_samples} samples at t = {sweep.t:.6g} s"
     return CheckReport(
         certified=reason is None,
         min_clearance=float(sweep.min_clear),
@@ -264,6 +271,7 @@ def check(
         compute_time=time.perf_counter() - t_wall,
         sample_times=_frozen(sweep.sample_t),
         sample_clearances=_frozen(sweep.sample_d),
+        complete=complete,
     )
 
 

@@ -343,6 +343,9 @@ class Planner:
             timings["check"] += time.perf_counter() - tc
             if report.certified:
                 return result(Status.CLEAR, traj, [], empty, True, report.min_clearance, 0, None, report=report)
+            if not report.complete:  # the sweep stopped early: nothing after the stop is known
+                return result(Status.CHECK_FAILED, traj, [], empty, False, report.min_clearance, 0,
+                              report.reason or "the check did not cover [t_now, t_n]", report=report)
             intervals = [(c.t_start, c.t_end) for c in report.conflicts] + list(report.uncovered)
             if not intervals:
                 return result(Status.CHECK_FAILED, traj, [], empty, False, report.min_clearance, 0,

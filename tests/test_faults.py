@@ -373,3 +373,29 @@ def test_budget_expires_between_two_fixes(monkeypatch):
     rep = so.check(res.trajectory, rob, sc, margin=MARGIN, t_span=(2.0, 20.0))
     assert res.certified == rep.certified
     assert res.certified or res.trajectory is traj, "a partly fixed, uncertified trajectory was returned"
+
+
+def test_a_check_that_stops_early_never_leads_to_modified(scene, monkeypatch):
+    """The first check finds a conflict, then the backend fails once before the end of the span: the rest of
+    the trajectory is unknown, so avoid() must not fix the conflict it saw and report the result clear (the
+    re-checks of the changed span would pass: the backend works again)."""
+    real = proximity_mod.ProximityEngine.exact
+    calls = {"n": 0, "limit": math.inf}
+
+    def exact_then_fail(self, e, p):  # one failure, late in the first sweep; fine again afterwards
+        calls["n"] += 1
+        if calls["n"] == calls["limit"] + 1:
+            raise so.CollisionBackendError("injected failure late in the sweep")
+        return real(self, e, p)
+
+    monkeypatch.setattr(proximity_mod.ProximityEngine, "exact", exact_then_fail)
+    span = (scene.spec.t_now, 10.0)
+    full = so.check(scene.trajectory, scene.robot, scene.scene, margin=MARGIN, t_span=span)
+    assert full.complete and full.conflicts
+    calls["n"], calls["limit"] = 0, int(0.8 * calls["n"])  # fail after the conflict, before the end
+    rep = so.check(scene.trajectory, scene.robot, scene.scene, margin=MARGIN, t_span=span)
+    assert not rep.complete and not rep.certified and rep.conflicts
+    calls["n"] = 0
+    res = _run(scene)
+    assert res.status is so.Status.CHECK_FAILED and not res.certified
+    assert "injected failure" in res.reason
