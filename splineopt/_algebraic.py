@@ -1,8 +1,10 @@
 """Planning of the algebraic engines: the clamped cubic spline (paper 2.1) and the interpolating cubic
 B-spline (paper 2.3, eq. 7-9 with the end-condition factor 1/3 of math.md §3).
 
-Both solves are tridiagonal, O(n) in time and memory, for all joints at once.  The B-spline is also
-converted to local power-basis pieces (one per knot interval) for evaluation.
+Both solves are tridiagonal, O(n) in time and memory, for all joints at once.  The pieces of both engines
+are cubic Hermite pieces stored as knot data (value and velocity at every knot, :func:`hermite_weights`);
+the B-spline's knot data follow from its control points (:func:`bspline_knot_hermite`), which is how its
+corrections change the pieces.
 """
 
 from __future__ import annotations

@@ -1,13 +1,16 @@
-"""Evaluation of the pieces a trajectory is made of.
+"""Polynomial evaluation helpers and the patch pieces that replace single segments.
 
-Two kinds of piece exist:
+The base pieces of a trajectory are evaluated in :mod:`splineopt.trajectory` (cubic Hermite knot data for
+the cubic and B-spline engines, the trigonometric kernel :mod:`splineopt._trig` for the trig engines).
+Patches replace segments of a cubic trajectory:
 
-* polynomial pieces in local time ``u = t - t_k`` with ascending coefficients ``c_0 .. c_p`` (cubic segments
-  of the cubic and B-spline engines, quintic patches), and
-* trigonometric pieces of order m in the midpoint basis of math.md §1, on normalised time
-  ``s = c (t - (t_k + t_{k+1}) / 2)`` with the time scale ``c`` [rad/s] of eq. 6.
+* :class:`PolyPatch` — a polynomial in local time ``u = t - t_k`` with ascending coefficients ``c_0 .. c_p``
+  (the quintic patch of paper 3.1), and
+* :class:`TrigPatch` — a trigonometric piece of order m on normalised time ``s = c (t - (t_k + t_{k+1}) / 2)``
+  with the time scale ``c`` [rad/s] of eq. 6 (the combined patch of paper 3.2), coefficients in the
+  kernel's basis.
 
-All functions are vectorised over pieces and points and have an unchecked scalar fast path.
+The helpers are vectorised over pieces and points; the patches also have an unchecked scalar path.
 """
 
 from __future__ import annotations
