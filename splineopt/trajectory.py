@@ -441,8 +441,3 @@ def _modify_impl():
 
 
 _DEFAULT_METHOD = {"cubic": "trig3", "bspline": "optimal", "trig3": "local", "trig4": "local"}
-
-
-def _finite_time_scale(n: int, m: int, total: float) -> float:
-    """Eq. 6: the common scale c = n π / (m T_tot) [rad/s] mapping seconds to normalised time."""
-    return n * math.pi / (m * total)
