@@ -475,11 +475,6 @@ def _ns_since(t0: float, ts: np.ndarray) -> np.ndarray:
 
 
 # -- Trajectory <-> dict --------------------------------------------------------------------------------
-def _plan_positions(traj: Trajectory) -> np.ndarray:
-    """The positions the trajectory's lineage was planned with (needed to re-plan it exactly)."""
-    return traj._plan_positions
-
-
 def trajectory_to_dict(traj: Trajectory) -> dict:
     """The JSON content for a trajectory: format tag, plan inputs and modification history.
 
@@ -505,7 +500,7 @@ def trajectory_to_dict(traj: Trajectory) -> dict:
         "kind": _KIND_TRAJ,
         "engine": traj.engine,
         "times": traj.times.tolist(),
-        "positions": np.asarray(_plan_positions(traj), dtype=float).tolist(),
+        "positions": np.asarray(traj._plan_positions, dtype=float).tolist(),  # the lineage's plan input
         "v0": np.asarray(traj._v0, dtype=float).tolist(),
         "vn": np.asarray(traj._vn, dtype=float).tolist(),
         "modifications": mods,
