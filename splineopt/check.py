@@ -133,8 +133,11 @@ class CheckReport:
     sample_times, sample_clearances : ndarray
         The sweep's samples [s] and the exact clearance at each [m] (bisection steps not included).
     complete : bool
-        False when the sweep did not reach the end of ``t_span`` (a collision-backend failure or
-        ``max_samples``): then nothing after the stop is known, conflicts included.
+        False when the sweep did not reach the end of ``t_span`` (a collision-backend failure, a
+        non-finite bound, ``max_samples`` or ``time_budget``): then nothing after the stop is known,
+        conflicts included.
+    budget_exceeded : bool
+        True when the sweep stopped because ``time_budget`` was spent.
     """
 
     certified: bool
@@ -153,6 +156,7 @@ class CheckReport:
     sample_times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     sample_clearances: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     complete: bool = True
+    budget_exceeded: bool = False
 
 
 class _Open:
@@ -183,6 +187,7 @@ def check(
     t_span: tuple[float, float] | None = None,
     time_tol: float = 1e-3,
     max_samples: int = 1_000_000,
+    time_budget: float | None = None,
 ) -> CheckReport:
     """Check a trajectory against a scene; certify the clearance between the samples.
 
@@ -200,12 +205,24 @@ def check(
     time_tol : float
         Time resolution [s] of conflict ends and the smallest step of the sweep.
     max_samples : int
-        Safety cap on the sweep; when reached the report is not certified.
+        Safety cap on the sweep; when reached the report is not certified.  Without it the sweep takes at
+        most ``2 ceil((t_end - t_start) / time_tol) + 2`` samples (every forward sample but the last advances
+        by at least ``time_tol``; at most one centred sample precedes each).
+    time_budget : float, optional
+        Wall-clock budget [s].  The sweep looks at the clock before every evaluation and stops when the
+        budget is spent (``complete=False``, ``budget_exceeded=True``, not certified), so the call returns
+        within the budget plus the cost of one evaluation (one FK and the distance queries of one sample,
+        about 0.1–1 ms) plus the set-up.
 
     Returns
     -------
     CheckReport
         FCL failures are reported with ``certified=False`` and a ``reason``, never raised.
+
+    Raises
+    ------
+    DomainError
+        ``time_tol`` below the float resolution of the times (the sweep could not advance).
     """
     t_wall = time.perf_counter()
     _check_traj(traj, robot)
@@ -221,17 +238,26 @@ def check(
             a, b = (float(x) for x in t_span)
         except (TypeError, ValueError) as exc:
             raise InputError(f"t_span must be a pair (t_start, t_end) [s], got {t_span!r}") from exc
-        if not (math.isfinite(a) and math.isfinite(b)) or not a < b:
-            raise DomainError(f"t_span must be finite with t_start < t_end, got {t_span!r}")
+        if not (math.isfinite(a) and math.isfinite(b)) or not a <= b:
+            raise DomainError(f"t_span must be finite with t_start <= t_end, got {t_span!r}")
         span_tol = 1e-12 * max(1.0, abs(t0), abs(t1))
         if a < t0 - span_tol or b > t1 + span_tol:
             raise DomainError(f"t_span {t_span!r} must lie within the trajectory's times [{t0}, {t1}]")
         a, b = max(a, t0), min(b, t1)
+    resolution = float(np.spacing(max(abs(a), abs(b))))
+    if tol < 4.0 * resolution:
+        raise DomainError(
+            f"time_tol = {tol!r} s must be at least 4 times the float resolution {resolution:.3g} s of the "
+            f"times near {max(abs(a), abs(b)):.6g} s (the sweep steps by time_tol)"
+        )
+    deadline = math.inf
+    if time_budget is not None:
+        deadline = t_wall + as_float("time_budget", time_budget, minimum=0.0, allow_equal=False)
     if len(sc) == 0:
         return CheckReport(True, math.inf, a, (), (), 0, 0, 0, (), m, (a, b), None,
                            time.perf_counter() - t_wall)
     eng = engine_for(robot, sc)
-    sweep = _Sweep(traj, robot, sc, eng, m, tol)
+    sweep = _Sweep(traj, robot, sc, eng, m, tol, deadline)
     q0 = eng.queries
     reason = None
     try:
@@ -239,7 +265,10 @@ def check(
     except CollisionBackendError as exc:
         reason = f"collision backend failure: {exc}"
         logger.warning("check(): %s", reason)
-    complete = reason is None and not sweep.capped
+    except _Unprovable as exc:
+        reason = str(exc)
+        logger.warning("check(): %s", reason)
+    complete = reason is None and not sweep.capped and not sweep.out_of_time
     conflicts = tuple(sorted(sweep.conflicts, key=lambda c: (c.t_start, c.link, c.obstacle)))
     uncovered = tuple(sweep.uncovered)
     if reason is None:
@@ -251,10 +280,13 @@ def check(
                 f"{len(uncovered)} stretch(es), {total:.3g} s in total, could not be certified: the clearance "
                 f"comes within the time tolerance of the margin"
             )
-        elif sweep.capped:
-            reason = f"the sweep stopped after max_samples = {max_samples} samples at t = {sweep.t:.6g} s"
-        if sweep.capped and (conflicts or uncovered):
-            reason += f"; the sweep stopped after max_samples = {max_samples} samples at t = {sweep.t:.6g} s"
+        stop = None
+        if sweep.capped:
+            stop = f"the sweep stopped after max_samples = {max_samples} samples at t = {sweep.t:.6g} s"
+        elif sweep.out_of_time:
+            stop = f"time_budget = {time_budget} s spent; the sweep stopped at t = {sweep.t:.6g} s"
+        if stop is not None:
+            reason = stop if reason is None else f"{reason}; {stop}"
     return CheckReport(
         certified=reason is None,
         min_clearance=float(sweep.min_clear),
@@ -272,7 +304,12 @@ def check(
         sample_times=_frozen(sweep.sample_t),
         sample_clearances=_frozen(sweep.sample_d),
         complete=complete,
+        budget_exceeded=sweep.out_of_time,
     )
+
+
+class _Unprovable(Exception):
+    """The sweep met a value its proof cannot use (a non-finite bound): the span is not certified."""
 
 
 def _frozen(values: list[float]) -> np.ndarray:
@@ -284,10 +321,15 @@ def _frozen(values: list[float]) -> np.ndarray:
 class _Sweep:
     """State of one forward sweep of :func:`check`."""
 
-    def __init__(self, traj: Any, robot: Robot, scene: Scene, eng: Any, margin: float, tol: float) -> None:
+    def __init__(self, traj: Any, robot: Robot, scene: Scene, eng: Any, margin: float, tol: float,
+                 deadline: float = math.inf) -> None:
         self.traj, self.robot, self.scene, self.eng = traj, robot, scene, eng
         self.m, self.tol = margin, tol
-        self.R = robot.element_radii
+        self.deadline = deadline
+        self.out_of_time = False
+        self.R = robot.radii_base
+        # the prismatic strokes enter the radii: (velocity index, D) with R(stroke) = R0 + sum stroke_v D
+        self.slides = [(int(v), robot.radii_slide[k]) for k, v in enumerate(robot.slide_joints)]
         self.V = eng.piece_speed
         self.elink = robot.element_link
         self.pobs = eng.piece_obstacle
@@ -317,8 +359,16 @@ class _Sweep:
             raise InputError(f"traj.speed_bound({t}, {t + h}) must return {self.robot.dof} finite values >= 0")
         return s
 
-    def _pair_speed(self, s: np.ndarray) -> np.ndarray:
-        return (self.R @ s)[:, None] + self.V[None, :]
+    def _link_speed(self, q: np.ndarray, h: float, s: np.ndarray) -> np.ndarray:
+        """Speed bound (n_elements,) [m/s] of every element's points while the joints move at most ``s``
+        [rad/s] for ``h`` [s] from ``q``: the radii at the prismatic strokes ``|q_v| + s_v h`` actually
+        reachable in that time (never the joint limits)."""
+        v_el = self.R @ s
+        for v, D in self.slides:
+            v_el = v_el + (abs(float(q[v])) + float(s[v]) * h) * (D @ s)
+        if not np.all(np.isfinite(v_el)):
+            raise _Unprovable(f"the speed bound of the robot's links is not finite near q = {q.tolist()}")
+        return v_el
 
     def _sample(self, t: float, h: float, s: np.ndarray | None):
         """Evaluate the sample at ``t`` for a proposed step ``h`` with speed bound ``s``.
@@ -339,8 +389,10 @@ class _Sweep:
         lb = eng.set_state(q, t)
         npc = lb.shape[1]
         lbl = lb.ravel().tolist()
+        if not math.isfinite(sum(lbl)):
+            raise _Unprovable(f"a bounding-sphere distance is not finite at t = {t!r} s")
         if s is not None:
-            Ll = ((self.R @ s)[:, None] + self.V[None, :]).ravel().tolist()
+            Ll = (self._link_speed(q, h, s)[:, None] + self.V[None, :]).ravel().tolist()
         else:
             Ll = [0.0] * len(lbl)
         order = sorted(range(len(lbl)), key=lbl.__getitem__)
@@ -414,6 +466,11 @@ class _Sweep:
             self.t = t
             if t >= b and not open_ and self.samples > 0:
                 return  # covered up to b (a stretch that was not is listed in uncovered)
+            if time.perf_counter() > self.deadline:
+                self.out_of_time = True
+                for key, c in open_.items():
+                    self._close(key, c, t)
+                return
             last = t >= b
             if island is not None and island[0] <= t:
                 t_prev, t = island[2], max(t, island[1])
@@ -479,12 +536,16 @@ class _Sweep:
                 step = min(tol, b - t)
                 if unproved:
                     self._add_uncovered(t, t + step)
-            t_prev, t = t, min(t + step, b)
+            t_next = min(t + step, b)
+            if not t_next > t:
+                raise _Unprovable(f"the sweep cannot advance from t = {t!r} s by {step!r} s in floating point")
+            t_prev, t = t, t_next
             guess = max(1.5 * step, tol)
 
     def _refine(self, key: tuple[int, int], lo: float, hi: float, *, start: bool) -> float:
-        """Bisect the margin crossing of ``key`` in [lo, hi]; return the outer end (clear side)."""
-        while hi - lo > self.tol:
+        """Bisect the margin crossing of ``key`` in [lo, hi]; return the outer end (clear side).  When the
+        budget is spent the bracket stays as it is (its outer end encloses the violation)."""
+        while hi - lo > self.tol and time.perf_counter() <= self.deadline:
             mid = 0.5 * (lo + hi)
             bad, _, _ = self._pair_violates(key, mid)
             if bad == start:

@@ -9,7 +9,8 @@ geometry from the pose origin).
 Non-convex meshes (:meth:`Obstacle.from_file`, :meth:`Obstacle.from_trimesh`): with ``decompose="auto"``
 (default) a mesh that is convex becomes one ``fcl.Convex``; a non-convex one is split into convex pieces
 with CoACD when the optional package ``coacd`` is importable (``pip install coacd``), and is otherwise
-kept as one ``fcl.BVHModel`` whose penetrations are reported "in collision, depth unknown".  In this
+kept as one ``fcl.BVHModel`` whose penetrations are reported "in collision, depth unknown"; a body
+entirely inside the solid the mesh bounds counts as in collision too (:mod:`splineopt.containment`).  In this
 installation ``coacd`` is not a dependency, so the BVH path is the one taken unless it is installed.
 """
 
@@ -24,6 +25,7 @@ import numpy as np
 import trimesh
 
 from ._validation import as_float, as_float_array
+from .containment import MeshSolid
 from .errors import InputError, MethodError, ModelError, NonFiniteError, ShapeError
 from .robot import bvh_from_mesh, capsule_points, check_mesh, convex_from_mesh, load_mesh
 
@@ -69,6 +71,9 @@ class Obstacle:
     name : str
     pieces : list of fcl.CollisionGeometry
         The shapes, in the obstacle frame.
+    solids : list of MeshSolid or None
+        Per piece: the solid a BVH mesh bounds (its inside is tested, see :mod:`splineopt.containment`);
+        None for convex pieces.
     kind : str
         ``"primitive"``, ``"convex"``, ``"decomposed"`` or ``"mesh"`` (a BVH).
     depth_known : bool
@@ -79,6 +84,13 @@ class Obstacle:
         Declared bound of the pose origin's speed [m/s] (0 for a static obstacle).
     max_angular_speed : float
         Declared bound of the angular speed [rad/s].
+    version : int
+        Incremented by every change of the static pose (:meth:`set_pose`).  Everything that caches
+        pose-dependent data of this obstacle (distance engines, broadphase trees) compares it before use,
+        so an obstacle shared by several :class:`Scene` objects or planners is never seen at a stale pose,
+        whichever of them moved it.
+
+    Thread safety: an Obstacle is mutable (its pose); share it between threads only if no thread moves it.
     """
 
     def __init__(
@@ -93,6 +105,7 @@ class Obstacle:
         name: str = "obstacle",
         max_speed: float | None = None,
         max_angular_speed: float | None = None,
+        solids: Sequence[MeshSolid | None] | None = None,
     ) -> None:
         if not isinstance(name, str) or not name:
             raise InputError(f"name must be a non-empty string, got {name!r}")
@@ -100,6 +113,7 @@ class Obstacle:
         self.pieces = list(pieces)
         self.kind = kind
         self.depth_known = bool(depth_known)
+        self.solids = list(solids) if solids is not None else [None] * len(self.pieces)
         self._points = [np.asarray(p, float).reshape(-1, 3) for p in points]
         self._inflations = [float(x) for x in inflations]
         allpts = np.vstack(self._points)
@@ -129,6 +143,7 @@ class Obstacle:
             )
             H = check_pose("pose", np.eye(4) if pose is None else pose)
         self._pose = H
+        self.version = 0
         self.objects = [fcl.CollisionObject(g, fcl.Transform(H[:3, :3], H[:3, 3])) for g in self.pieces]
 
     # ------------------------------------------------------------------------------------------------
@@ -147,6 +162,21 @@ class Obstacle:
         if self._pose_fn is None:
             return self._pose.copy()
         return check_pose(f"pose({t}) of obstacle {self.name!r}", self._pose_fn(float(t)))
+
+    def set_pose(self, pose: Any) -> None:
+        """Give this static obstacle a new pose (4, 4) (a sensor's new estimate between two planner calls).
+
+        Moving obstacles (pose callables) are refused: their motion is their pose function.  Increments
+        :attr:`version`, so every scene and planner holding this obstacle sees the new pose.
+        """
+        if self._pose_fn is not None:
+            raise InputError(f"obstacle {self.name!r} moves by its pose function; give a new Scene instead")
+        H = check_pose("pose", pose)
+        self._pose = H
+        for obj in self.objects:
+            obj.setRotation(H[:3, :3])
+            obj.setTranslation(H[:3, 3])
+        self.version += 1
 
     def _place(self, t: float) -> np.ndarray:
         """Move the fcl objects to the pose at ``t`` (moving obstacles only); return the pose."""
@@ -236,7 +266,8 @@ class Obstacle:
         if not mesh.is_watertight:
             logger.info("obstacle %r: the mesh is not watertight; it is kept as a BVH surface", name)
         return cls([bvh_from_mesh(mesh)], [np.asarray(mesh.vertices, float)], [0.0], kind="mesh",
-                   depth_known=False, pose=pose, name=name, **motion)
+                   depth_known=False, pose=pose, name=name, solids=[MeshSolid(mesh.vertices, mesh.faces)],
+                   **motion)
 
     @classmethod
     def from_file(
@@ -297,18 +328,19 @@ class Scene:
         names = [o.name for o in obs]
         dup = {n for n in names if names.count(n) > 1}
         if dup:
-            # make names unique by suffixing the index, keeping the first occurrence
+            # scene names are made unique by suffixing the occurrence index (the obstacles keep theirs)
             seen: dict[str, int] = {}
-            for o in obs:
-                k = seen.get(o.name, 0)
-                seen[o.name] = k + 1
-                if o.name in dup:
-                    o.name = f"{o.name}{k}"
+            for i, n in enumerate(names):
+                k = seen.get(n, 0)
+                seen[n] = k + 1
+                if n in dup:
+                    names[i] = f"{n}{k}"
         self.obstacles = tuple(obs)
-        self.names = tuple(o.name for o in obs)
+        self.names = tuple(names)
         self.moving = any(o.moving for o in obs)
         self._manager: Any = None
         self._manager_owner: list[int] = []
+        self._manager_versions: tuple[int, ...] = ()
 
     def __len__(self) -> int:
         return len(self.obstacles)
@@ -329,30 +361,22 @@ class Scene:
             self._manager.update()
 
     def set_pose(self, name: str, pose: Any) -> None:
-        """Move the static obstacle ``name`` to ``pose`` (4, 4) — e.g. a sensor's new estimate between two
-        planner calls.  Moving obstacles (pose callables) are refused: their motion is their pose function."""
-        for o in self.obstacles:
-            if o.name == name:
-                break
-        else:
+        """Move the static obstacle ``name`` to ``pose`` (4, 4) (see :meth:`Obstacle.set_pose`)."""
+        if name not in self.names:
             raise InputError(f"name must be one of the scene's obstacles {self.names}, got {name!r}")
-        if o.moving:
-            raise InputError(f"obstacle {name!r} moves by its pose function; give a new Scene instead")
-        H = check_pose("pose", pose)
-        o._pose = H
-        for obj in o.objects:
-            obj.setRotation(H[:3, :3])
-            obj.setTranslation(H[:3, 3])
-        if self._manager is not None:
-            self._manager.update()
-        from .proximity import _ENGINES  # the cached distance engines of this scene re-read the poses
+        self.obstacles[self.names.index(name)].set_pose(pose)
 
-        for eng in list(_ENGINES.get(self, {}).values()):
-            eng._update_pieces(0.0, force=True)
+    def versions(self) -> tuple[int, ...]:
+        """The :attr:`Obstacle.version` of every obstacle, in order (compare to detect pose changes)."""
+        return tuple(o.version for o in self.obstacles)
 
     @property
     def manager(self) -> Any:
-        """The ``fcl.DynamicAABBTreeCollisionManager`` over all obstacle pieces (built on first use)."""
+        """The ``fcl.DynamicAABBTreeCollisionManager`` over all obstacle pieces (built on first use, refit
+        when an obstacle's pose changed since)."""
+        if self._manager is not None and self._manager_versions != self.versions():
+            self._manager.update()
+            self._manager_versions = self.versions()
         if self._manager is None:
             objs, owner = [], []
             for i, o in enumerate(self.obstacles):
@@ -362,4 +386,5 @@ class Scene:
             m.registerObjects(objs)
             m.setup()
             self._manager, self._manager_owner = m, owner
+            self._manager_versions = self.versions()
         return self._manager

@@ -339,10 +339,13 @@ class Planner:
 
             tc = time.perf_counter()
             report = check(traj, self.robot, self.scene, margin=self.margin, t_span=(t_now, tn),
-                           time_tol=self.time_tol)
+                           time_tol=self.time_tol, time_budget=_remaining(deadline))
             timings["check"] += time.perf_counter() - tc
             if report.certified:
                 return result(Status.CLEAR, traj, [], empty, True, report.min_clearance, 0, None, report=report)
+            if report.budget_exceeded:
+                return result(Status.BUDGET_EXCEEDED, traj, [], empty, False, report.min_clearance, 0,
+                              report.reason, report=report)
             if not report.complete:  # the sweep stopped early: nothing after the stop is known
                 return result(Status.CHECK_FAILED, traj, [], empty, False, report.min_clearance, 0,
                               report.reason or "the check did not cover [t_now, t_n]", report=report)
@@ -371,7 +374,7 @@ class Planner:
                 if spans and spans[-1][1] > a:  # an earlier group's change reached here: is it still in conflict?
                     tc = time.perf_counter()
                     pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
-                                time_tol=self.time_tol)
+                                time_tol=self.time_tol, time_budget=_remaining(deadline))
                     timings["recheck"] += time.perf_counter() - tc
                     if pre.certified:
                         continue
@@ -570,8 +573,10 @@ class Planner:
             tc = time.perf_counter()
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
-                        time_tol=self.time_tol)
+                        time_tol=self.time_tol, time_budget=_remaining(deadline))
             timings["recheck"] += time.perf_counter() - tc
+            if rep.budget_exceeded:
+                return _Attempt(cand, knots, M, None, False, "time_budget spent", it)
             if rep.certified:
                 if self._limits_ok(cand, limit_times):
                     return _Attempt(cand, knots, M, rep, True, None, it)
@@ -714,6 +719,13 @@ _ALL_METHODS = tuple(dict.fromkeys(m for ms in METHODS.values() for m in ms))
 #: the QP keeps this far inside every limit (rad, rad/s, rad/s²) so that OSQP's tolerance (eps 1e-6 on
 #: unit-scaled rows) cannot put a sample over it
 _LIMIT_SAFETY = 1e-5
+
+
+def _remaining(deadline: float) -> float | None:
+    """The budget left until ``deadline`` [s] for a :func:`check` call (None: no deadline)."""
+    if deadline == math.inf:
+        return None
+    return max(deadline - time.perf_counter(), 1e-9)
 
 
 def _positive_int(name: str, value: Any) -> int:

@@ -203,6 +203,14 @@ def coal_geometry(geom: Any, points: np.ndarray, inflation: float) -> Any:
     return None
 
 
+def _representatives(solid: Any, points: np.ndarray) -> np.ndarray:
+    """Points of a body, one per connected component, in its own frame: a mesh solid's component vertices,
+    else the centroid of the bounding set's points (inside a convex shape, which is connected)."""
+    if solid is not None:
+        return solid.representatives
+    return np.asarray(points, dtype=float).reshape(-1, 3).mean(axis=0, keepdims=True)
+
+
 def _cylinder_axis(geom: Any) -> tuple[float, float] | None:
     """``(radius, half length)`` [m] of an ``fcl.Cylinder`` (exact support in the plane bound), else None."""
     if isinstance(geom, fcl.Cylinder):
@@ -294,14 +302,31 @@ class ProximityEngine:
         self.coal_queries = 0
         self.second_opinions = 0
         self.coal_fallbacks = 0
+        # inside tests of BVH meshes (see splineopt.containment): the solids, and one point per connected
+        # component of every element / piece in its own frame
+        self._elem_solid = [x.solid for x in robot.elements]
+        self._piece_solid = [o.solids[k] for o in scene.obstacles for k in range(len(o.pieces))]
+        self._elem_reps = [_representatives(x.solid, x.points) for x in robot.elements]
+        self._piece_reps = [_representatives(o.solids[k], o._points[k]) for o in scene.obstacles
+                            for k in range(len(o.pieces))]
+        self._solid_rows = [[a is not None or b is not None for b in self._piece_solid] for a in self._elem_solid]
+        self.containment_tests = 0
+        self._versions: tuple[int, ...] = ()
         self._update_pieces(0.0, force=True)
 
     def _update_pieces(self, t: float, force: bool = False) -> None:
-        if not (force or self.scene.moving):
-            return
-        self.scene.place(t)
+        """Place the pieces at time ``t``: moving obstacles always, static ones when their
+        :attr:`Obstacle.version` changed since the last placement (whoever moved them)."""
+        scene = self.scene
+        if scene.moving:
+            scene.place(t)
+        elif not force:
+            versions = scene.versions()
+            if versions == self._versions:
+                return
+        self._versions = scene.versions()
         for k, i in enumerate(self.piece_obstacle):
-            H = self.scene.obstacles[i]._pose
+            H = scene.obstacles[i]._pose
             self.piece_centre[k] = H[:3, :3] @ self._piece_local[k] + H[:3, 3]
 
     def set_state(self, q: np.ndarray, t: float) -> np.ndarray:
@@ -339,6 +364,8 @@ class ProximityEngine:
             if d <= 0.0:
                 if not self._depth_rows[e][p]:
                     return 0.0, False, res
+            elif self._solid_rows[e][p] and self._nested(e, p):
+                return 0.0, False, res
                 if gjk:  # FCL's EPA depth is approximate: coal's is the answer
                     self.second_opinions += 1
                     ans = self._coal_exact(e, p)
@@ -363,6 +390,26 @@ class ProximityEngine:
             if ans is not None:
                 return ans
         return d, True, res
+
+    def _nested(self, e: int, p: int) -> bool:
+        """Whether element ``e`` lies inside the solid of mesh piece ``p`` or the other way round, for a pair
+        whose surfaces are apart (one point per connected component decides, see splineopt.containment)."""
+        self.containment_tests += 1
+        M = self._oMf[self._frames[e]]
+        Re, ce = np.asarray(M.rotation), np.asarray(M.translation)
+        H = self._piece_pose[p]()
+        Rp, cp = H[:3, :3], H[:3, 3]
+        solid = self._piece_solid[p]
+        if solid is not None:
+            for x in self._elem_reps[e]:
+                if solid.contains(Rp.T @ (Re @ x + ce - cp)):
+                    return True
+        solid = self._elem_solid[e]
+        if solid is not None:
+            for x in self._piece_reps[p]:
+                if solid.contains(Re.T @ (Rp @ x + cp - ce)):
+                    return True
+        return False
 
     def _consistent(self, e: int, p: int, d: float, res: Any) -> bool:
         """Whether FCL's GJK answer ``d > 0`` [m] of a convex pair is self-consistent.

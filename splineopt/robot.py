@@ -21,10 +21,16 @@ configuration-independent ``r_{j,e}`` such that every point ``p`` of the element
 ``|v_p| <= sum_j |qdot_j| r_{j,e}``.  For a revolute joint ``r_{j,e}`` bounds the distance from ``p`` to the
 axis of joint ``j``: the distance of the next joint origin on the chain to the axis (constant, it is fixed in
 the body of ``j``), plus the lengths of the further joint offsets (constant by rigidity; a prismatic joint on
-the way adds its largest stroke), plus the element's largest distance from its own joint origin (triangle
+the way adds its stroke ``|q|``), plus the element's largest distance from its own joint origin (triangle
 inequality).  For the element's own joint the exact largest distance to the axis is used.  A prismatic joint
 contributes ``r = 1`` [m/m].  The geometry is bounded through the vertices of a set that contains it
-(hull vertices, or capsule / cylinder segment end points plus the radius), so the bound is sound.
+(hull vertices, or capsule / cylinder segment end points plus the radius), so the bound is sound.  The
+radii are affine in the prismatic strokes (:meth:`Robot.speed_radii`); :func:`splineopt.check` evaluates
+them at the strokes the trajectory can reach over each step, never at the joint limits, so a slider driven
+outside its URDF range (or one without a range) keeps the certificate sound.
+
+Joint limits follow URDF: a ``<limit>`` without ``lower`` / ``upper`` means 0 for both (a revolute or
+prismatic joint without ``<limit>`` is taken as unbounded); continuous joints have none.
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ import pinocchio as pin
 import trimesh
 
 from ._validation import as_float_array
+from .containment import MeshSolid
 from .errors import DomainError, InputError, MethodError, ModelError, ShapeError
 
 __all__ = ["Robot", "CollisionElement", "COLLISION_MODES"]
@@ -77,6 +84,8 @@ class CollisionElement:
         Points in the geometry frame whose convex hull, inflated by ``inflation`` [m], contains the geometry.
     inflation : float
         See ``points`` [m].
+    solid : MeshSolid or None
+        For a BVH mesh (``kind="mesh"``): the solid it bounds, geometry frame (inside tests).
     """
 
     link: str
@@ -87,6 +96,7 @@ class CollisionElement:
     depth_known: bool
     points: np.ndarray
     inflation: float
+    solid: Any = None
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -232,7 +242,12 @@ class Robot:
         [rad/s] or [m/s]; NaN where the URDF gives none.
     elements : tuple of CollisionElement
     element_radii : ndarray, shape (n_elements, dof)
-        Speed radii ``r_{j,e}`` [m/rad] (see the module docstring).
+        Speed radii ``r_{j,e}`` [m/rad] (see the module docstring) for prismatic joints within their limits
+        (``inf`` where such a radius depends on an unbounded slider); see :meth:`speed_radii`.
+    radii_base, slide_joints, radii_slide
+        The radii as an affine function of the prismatic strokes (see :meth:`_radii_decomposition`):
+        ``radii_base`` (n_elements, dof) at zero stroke, ``slide_joints`` (P,) the prismatic joints whose
+        stroke enters some radius, ``radii_slide`` (P, n_elements, dof) the 0/1 coefficients.
     link_radii : ndarray, shape (n_collision_links, dof)
         ``r_{j,l}``: the largest element radius of each collision link.
     collision : str
@@ -308,7 +323,8 @@ class Robot:
         ]
         self.data = model.createData()
         self._sphere_radii = np.array(radii)
-        self.element_radii = self._speed_radii()
+        self.radii_base, self.slide_joints, self.radii_slide = self._radii_decomposition()
+        self.element_radii = self.speed_radii()
         n_links = len(self.collision_links)
         self.link_radii = np.zeros((n_links, self.dof))
         for k, e_link in enumerate(self.element_link):
@@ -560,10 +576,11 @@ class Robot:
         self._axis_table = table
         return table
 
-    def _speed_radii(self) -> np.ndarray:
+    def _speed_radii(self, stroke: np.ndarray) -> np.ndarray:
+        """Speed radii (n_elements, dof) [m/rad] for prismatic joints within ``|q_j| <= stroke_j`` [m]
+        (see the module docstring); ``stroke`` (dof,) is read for prismatic joints only."""
         model = self.model
         table = self._joint_axis_table()
-        stroke = np.maximum(np.abs(self.lower), np.abs(self.upper))
         R = np.zeros((len(self.elements), self.dof))
         for k, e in enumerate(self.elements):
             pts = e.points @ e.offset[:3, :3].T + e.offset[:3, 3]  # in the frame of joint e.joint
@@ -586,6 +603,47 @@ class Robot:
                     R[k, v] = 1.0 if prism else perp + slide + bound
                 bound += float(np.linalg.norm(oc)) + slide
                 child, i = i, int(model.parents[i])
+        return R
+
+    def _radii_decomposition(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(R0, slide_joints, D)`` with ``R(stroke) = R0 + sum_p stroke_p D[p]`` for every stroke >= 0.
+
+        The radii are affine in the strokes of the prismatic joints with 0/1 coefficients (a stroke is added
+        once to the radius of every revolute joint above it), so the unit strokes give the decomposition.
+        ``slide_joints`` (P,) are the prismatic velocity indices whose stroke enters some radius, ``D``
+        (P, n_elements, dof).
+        """
+        zero = np.zeros(self.dof)
+        R0 = self._speed_radii(zero)
+        prismatic = sorted(v for v, _, prism in self._joint_axis_table().values() if prism)
+        joints, D = [], []
+        for v in prismatic:
+            unit = zero.copy()
+            unit[v] = 1.0
+            d = self._speed_radii(unit) - R0
+            if np.any(d != 0.0):
+                joints.append(v)
+                D.append(d)
+        return R0, np.array(joints, dtype=int), np.array(D).reshape(len(joints), len(self.elements), self.dof)
+
+    def speed_radii(self, stroke: Any = None) -> np.ndarray:
+        """Speed radii ``r_{j,e}`` (n_elements, dof) [m/rad] valid while every prismatic joint ``j`` stays
+        within ``|q_j| <= stroke[j]`` [m] (default: its joint limits, where finite).
+
+        A radius that depends on an unbounded stroke is ``inf``.  :func:`splineopt.check` does not rely on the
+        limits: it bounds the strokes from the configurations the trajectory actually visits.
+        """
+        if stroke is None:
+            s = np.maximum(np.abs(self.lower), np.abs(self.upper))
+        else:
+            s = as_float_array("stroke", stroke, ndim=1)
+            if s.shape != (self.dof,) or np.any(s < 0) or np.any(np.isnan(s)):
+                raise ShapeError(f"stroke must have shape ({self.dof},) with entries >= 0 [m], got {s}")
+        R = self.radii_base.copy()
+        for p, v in enumerate(self.slide_joints.tolist()):
+            D = self.radii_slide[p]
+            with np.errstate(invalid="ignore"):
+                R += np.where(D > 0.0, D * s[v], 0.0)
         return R
 
     def self_pairs(self) -> list[tuple[int, int]]:
@@ -679,9 +737,10 @@ def _make_element(
     base: Path,
     what: str,
 ) -> CollisionElement:
-    def elem(geom: Any, kind: str, depth: bool, pts: np.ndarray, infl: float, pose: np.ndarray | None = None):
+    def elem(geom: Any, kind: str, depth: bool, pts: np.ndarray, infl: float, pose: np.ndarray | None = None,
+             solid: MeshSolid | None = None):
         off = offset if pose is None else offset @ pose
-        return CollisionElement(lname, joint, off, geom, kind, depth, pts, infl)
+        return CollisionElement(lname, joint, off, geom, kind, depth, pts, infl, solid)
 
     mesh: trimesh.Trimesh | None = None
     if g.tag == "box":
@@ -726,7 +785,8 @@ def _make_element(
     if mode == "convex":
         geom, verts = convex_from_mesh(mesh, what)
         return elem(geom, "convex", True, verts, 0.0)
-    return elem(bvh_from_mesh(mesh), "mesh", False, np.asarray(mesh.vertices, float), 0.0)
+    return elem(bvh_from_mesh(mesh), "mesh", False, np.asarray(mesh.vertices, float), 0.0,
+                solid=MeshSolid(mesh.vertices, mesh.faces))
 
 
 def _parse_limits(root: ET.Element, model: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -743,15 +803,15 @@ def _parse_limits(root: ET.Element, model: Any) -> tuple[np.ndarray, np.ndarray,
             continue
         jtype = el.get("type")
         try:
-            if jtype != "continuous":
-                if lim.get("lower") is not None:
-                    lower[j.idx_v] = float(lim.get("lower"))
-                if lim.get("upper") is not None:
-                    upper[j.idx_v] = float(lim.get("upper"))
+            if jtype != "continuous":  # URDF: lower and upper default to 0
+                lower[j.idx_v] = float(lim.get("lower", "0"))
+                upper[j.idx_v] = float(lim.get("upper", "0"))
             if lim.get("velocity") is not None:
                 vel[j.idx_v] = float(lim.get("velocity"))
         except ValueError as exc:
             raise ModelError(f"joint {model.names[i]!r}: <limit> has a non-numeric attribute") from exc
+        if np.isnan(lower[j.idx_v]) or np.isnan(upper[j.idx_v]):
+            raise ModelError(f"joint {model.names[i]!r}: <limit> lower / upper must be numbers, not NaN")
         if lower[j.idx_v] > upper[j.idx_v]:
             raise ModelError(f"joint {model.names[i]!r}: lower limit exceeds upper limit")
     return lower, upper, vel
