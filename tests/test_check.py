@@ -230,3 +230,64 @@ def test_rotating_obstacle_certification_is_sound(planar):
     # and outside the reported spans the dense clearance respects the margin
     inside = np.array([any(lo - 1e-9 <= t <= hi + 1e-9 for lo, hi in spans) for t in ts])
     assert np.all(d[~inside] >= 0.02 - 1e-9)
+
+
+def test_degenerate_span_is_one_exact_sample(planar):
+    tr = CubicTraj(np.array([0.0, 1.0, 2.0]), np.array([[0.0, 0.3, 0.2, 0.1], [0.5, 0.3, 0.2, 0.1],
+                                                      [1.0, 0.3, 0.2, 0.1]]))
+    q_end = np.asarray(tr(2.0), float)
+    tool = planar.fk(q_end)["tool"][:3, 3]
+    on = Scene([Obstacle.sphere(0.05, pose=at(tool), name="ball")])
+    off = Scene([Obstacle.sphere(0.05, pose=at(tool + [0.0, 0.0, 1.0]), name="ball")])
+    rep = check(tr, planar, off, margin=0.02, t_span=(2.0, 2.0))
+    assert rep.certified and rep.samples == 1 and rep.t_span == (2.0, 2.0)
+    rep = check(tr, planar, on, margin=0.02, t_span=(2.0, 2.0))
+    assert not rep.certified and rep.conflicts and rep.conflicts[0].t_start == 2.0
+
+
+def test_time_tol_below_the_float_resolution_is_refused(planar):
+    big = 1e14
+    tr = CubicTraj(np.array([big, big + 100.0]), np.zeros((2, 4)))
+    with pytest.raises(DomainError, match="time_tol"):
+        check(tr, planar, Scene([Obstacle.sphere(0.1, pose=at([5, 0, 0]))]), time_tol=1e-3)
+    rep = check(tr, planar, Scene([Obstacle.sphere(0.1, pose=at([5, 0, 0]))]), time_tol=1.0)
+    assert rep.certified
+
+
+def _grazing(planar, margin, duration=100.0):
+    """joint 1 sweeps around z while a ball on the z axis stays 10 um above the margin from link 1."""
+    t = np.linspace(0.0, duration, 11)
+    q = np.column_stack([np.linspace(-3.0, 3.0, 11), np.zeros((11, 3))])
+    r = 0.1
+    ball = Obstacle.sphere(r, pose=at([0.0, 0.0, 0.03 + margin + 1e-5 + r]), name="ball")
+    return CubicTraj(t, q), Scene([ball])
+
+
+def test_time_budget_is_kept_inside_the_sweep(planar):
+    import time
+
+    tr, sc = _grazing(planar, 0.02)
+    t0 = time.perf_counter()
+    rep = check(tr, planar, sc, margin=0.02, time_budget=0.01)
+    elapsed = time.perf_counter() - t0
+    assert not rep.certified and not rep.complete and rep.budget_exceeded
+    assert "time_budget" in rep.reason
+    assert elapsed < 1.0  # the unbudgeted sweep of this scene takes ~10 s
+    rep = check(tr, planar, sc, margin=0.02, t_span=(0.0, 1.0))
+    assert not rep.budget_exceeded and rep.complete and rep.uncovered and not rep.certified
+    with pytest.raises(DomainError):
+        check(tr, planar, sc, margin=0.02, time_budget=0.0)
+
+
+def test_shared_obstacle_moved_through_another_scene_is_seen(planar):
+    tr = CubicTraj(np.array([0.0, 1.0, 2.0]), np.array([[-0.5, 0.3, 0.2, 0.1], [0.0, 0.3, 0.2, 0.1],
+                                                      [0.5, 0.3, 0.2, 0.1]]))
+    tool = planar.fk(np.asarray(tr(1.0), float))["tool"][:3, 3]
+    ball = Obstacle.sphere(0.05, pose=at([3.0, 3.0, 3.0]), name="ball")
+    world, mine = Scene([ball]), Scene([ball])
+    assert check(tr, planar, mine, margin=0.02).certified
+    world.set_pose("ball", at(tool))
+    rep = check(tr, planar, mine, margin=0.02)
+    assert not rep.certified and rep.conflicts
+    fresh = Scene([Obstacle.sphere(0.05, pose=at(tool), name="ball")])
+    assert rep.min_clearance == pytest.approx(check(tr, planar, fresh, margin=0.02).min_clearance)

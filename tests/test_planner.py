@@ -378,6 +378,37 @@ def test_start_in_collision_at_a_later_t_now():
     assert res.status is so.Status.START_IN_COLLISION
 
 
+@pytest.mark.parametrize("in_collision", [False, True])
+def test_t_now_at_the_end_is_the_goal_point(in_collision):
+    """avoid(t_now=t_n): the remainder is the single goal configuration, checked exactly."""
+    rob, traj = _planar4()
+    tn = float(traj.times[-1])
+    tip = rob.fk(traj(tn))["tool"][:3, 3]
+    ob, pair = sphere(0.05, tip if in_collision else tip + [0.0, 0.0, 1.0])
+    assert (Oracle(rob, [pair])(traj(tn), tn) < MARGIN) == in_collision
+    res = avoid(traj, rob, so.Scene([ob]), margin=MARGIN, t_now=tn)
+    assert res.trajectory is traj
+    if in_collision:
+        assert res.status is so.Status.START_IN_COLLISION and not res.certified
+    else:
+        assert res.status is so.Status.CLEAR and res.certified
+
+
+def test_budget_is_kept_on_a_grazing_trajectory():
+    """A 100 s trajectory 10 um above the margin: the unbudgeted first sweep crawls for seconds."""
+    import time
+
+    rob, _ = _planar4()
+    t = np.linspace(0.0, 100.0, 11)
+    traj = so.plan(t, np.column_stack([np.linspace(-3.0, 3.0, 11), np.zeros((11, 3))]))
+    ob, _ = sphere(0.1, [0.0, 0.0, 0.03 + MARGIN + 1e-5 + 0.1])
+    t0 = time.perf_counter()
+    res = Planner(rob, so.Scene([ob]), margin=MARGIN).avoid(traj, t_now=0.0, time_budget=0.01)
+    assert time.perf_counter() - t0 < 1.0
+    assert res.status is so.Status.BUDGET_EXCEEDED and not res.certified and res.trajectory is traj
+    assert "time_budget" in res.reason
+
+
 def test_empty_scene_is_clear():
     rob, traj = _planar4()
     for scene in (so.Scene([]), []):

@@ -292,3 +292,67 @@ def test_bad_configurations():
     assert not r.within_limits([0, 3.0, 0, 0]) and r.within_limits(np.zeros(4))
     with pytest.raises(ModelError, match="bundled robots"):
         models.robot("r2d2")
+
+
+_SLIDER_URDF = """<robot name="rp"><link name="base"/>
+<joint name="j1" type="revolute"><parent link="base"/><child link="link1"/><axis xyz="0 0 1"/>
+<limit lower="-3.14" upper="3.14" velocity="2" effort="1"/></joint>
+<link name="link1"><collision><origin xyz="0.1 0 0"/><geometry><box size="0.2 0.04 0.04"/></geometry></collision>
+</link>
+<joint name="j2" type="prismatic"><parent link="link1"/><child link="link2"/><origin xyz="0.2 0 0"/>
+<axis xyz="1 0 0"/>{limit}</joint>
+<link name="link2"><collision><origin xyz="0.05 0 0.02"/><geometry><box size="0.1 0.04 0.04"/></geometry>
+</collision></link>
+<joint name="j3" type="revolute"><parent link="link2"/><child link="link3"/><origin xyz="0.1 0 0"/>
+<axis xyz="0 1 0"/><limit lower="-3" upper="3" velocity="2" effort="1"/></joint>
+<link name="link3"><collision><origin xyz="0.1 0 0"/><geometry><cylinder radius="0.02" length="0.2"/></geometry>
+</collision></link></robot>"""
+
+
+def _slider_robot(tmp_path, limit='<limit lower="0" upper="0.05" velocity="1" effort="1"/>'):
+    path = tmp_path / "rp.urdf"
+    path.write_text(_SLIDER_URDF.format(limit=limit))
+    return Robot.from_urdf(path)
+
+
+def test_limit_without_lower_upper_follows_the_urdf_default(tmp_path):
+    robot = _slider_robot(tmp_path, limit='<limit velocity="1" effort="1"/>')
+    assert robot.lower[1] == 0.0 and robot.upper[1] == 0.0
+    assert np.all(np.isfinite(robot.element_radii))
+
+
+def test_speed_radii_are_affine_in_the_slider_stroke(tmp_path):
+    robot = _slider_robot(tmp_path)
+    assert robot.slide_joints.tolist() == [1]
+    rng = np.random.default_rng(RNG_SEED)
+    for _ in range(5):
+        stroke = np.array([0.0, rng.uniform(0.0, 3.0), 0.0])
+        np.testing.assert_allclose(robot.speed_radii(stroke), robot._speed_radii(stroke), atol=1e-15)
+    np.testing.assert_allclose(robot.speed_radii(), robot._speed_radii(np.array([0.0, 0.05, 0.0])))
+    with pytest.raises(ShapeError, match="stroke"):
+        robot.speed_radii([0.0, -1.0, 0.0])
+
+
+def test_speed_radii_bound_point_speeds_at_any_stroke(tmp_path):
+    """Oracle: finite differences of the world positions of every element's bounding points, with the slider
+    far outside its URDF range; |v_p| <= sum_j |qdot_j| r_j(stroke) with stroke >= |q_slider|."""
+    import pinocchio as pin
+
+    robot = _slider_robot(tmp_path)
+    data = robot.model.createData()
+    rng = np.random.default_rng(RNG_SEED)
+
+    def points(q):
+        pin.forwardKinematics(robot.model, data, q)
+        return [(data.oMi[e.joint].homogeneous @ e.offset)[:3, :3] @ e.points.T
+                + (data.oMi[e.joint].homogeneous @ e.offset)[:3, 3:] for e in robot.elements]
+
+    h = 1e-7
+    for _ in range(200):
+        q = rng.uniform([-3.0, -4.0, -3.0], [3.0, 4.0, 3.0])
+        qd = rng.normal(0.0, 1.0, 3)
+        R = robot.speed_radii(np.abs(q) + 1e-6)
+        p0, p1 = points(q), points(q + h * qd)
+        for k, e in enumerate(robot.elements):
+            speed = np.linalg.norm((p1[k] - p0[k]) / h, axis=0).max()
+            assert speed <= np.abs(qd) @ R[k] + 1e-5
