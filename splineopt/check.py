@@ -1,4 +1,4 @@
-"""Collision check of a trajectory with clearance certified between the samples (issue 4, item 5).
+"""Collision check of a trajectory with clearance certified between the samples.
 
 Trajectory protocol
 -------------------
@@ -38,11 +38,31 @@ least ``(margin - d) / L_eo``, which sets the step inside a conflict.  Conflict 
 bisection to ``time_tol`` (the reported interval encloses the sampled violations).  A pair in collision with
 unknown depth (a BVH mesh, see :mod:`splineopt.proximity`) always counts as a violation.
 
-Distances used for the proof are certified lower bounds: the bounding-sphere bound, FCL's closed-form
+Distances used for the proof are certified lower bounds: the bounding-sphere bound, closed-form
 sphere / capsule distances, or a separating-plane bound along the witness direction of the distance query
-(coal's for convex pairs, FCL's otherwise) for the other convex
-pairs (FCL's own GJK value over-estimates slightly, see :mod:`splineopt.proximity`).  Pairs with a BVH mesh
-(non-convex) use FCL's value as it is: for them the certificate is as exact as FCL's per-triangle distance.
+(coal's for convex pairs, FCL's otherwise).  Pairs with a BVH mesh (non-convex) use FCL's per-triangle value;
+a body inside the solid such a mesh bounds is in collision with unknown depth (see
+:mod:`splineopt.containment`).
+
+What a certificate assumes
+--------------------------
+``certified=True`` is a proof, under exactly these assumptions, that every point of every collision element
+stays at least ``margin`` from every obstacle piece at every time of ``t_span``:
+
+- geometry: the robot's collision elements and the obstacles' pieces as built (convex hulls of meshes in
+  ``"convex"`` mode, fitted capsules in ``"capsule"`` mode, BVH surfaces plus their winding-number inside in
+  ``"mesh"`` mode); the distances of the backends are exact up to their tolerance only where a plane bound
+  cannot be formed (BVH pairs);
+- motion: ``traj.speed_bound`` is a true bound of the joint speeds; obstacles move no faster than their
+  declared ``max_speed`` / ``max_angular_speed``; static obstacles keep their pose during the call;
+- joints: any finite configuration -- the speed radii are evaluated at the prismatic strokes the trajectory
+  can reach over each step (``|q_j| + s_j h``), so joint limits are not assumed (configurations outside
+  them are listed in ``outside_limits`` for information);
+- numbers: every value entering the proof is finite; a non-finite bound, a backend failure, ``max_samples``
+  or ``time_budget`` ends the sweep with ``complete=False`` and no certificate;
+- time resolution: a step that would be shorter than ``time_tol`` is not taken as proof; such stretches are
+  ``uncovered`` (not certified).  ``time_tol`` must be at least four times the float resolution of the
+  times, so every step is representable.
 """
 
 from __future__ import annotations

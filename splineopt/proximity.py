@@ -40,9 +40,10 @@ distance (coal's EPA; FCL's ``enable_signed_distance`` for the closed-form pairs
 BVH mesh it is not: an overlapping pair is reported
 with ``distance = 0.0`` and ``depth_known = False`` ("in collision, depth unknown"; the true signed distance
 is <= 0).  :func:`clearance` then returns 0.0 and :func:`splineopt.check` always treats the pair as in
-collision, whatever the margin.  A BVH is a surface: a robot part entirely inside a closed BVH mesh is
-not in contact with any triangle and gets a positive distance -- decompose such obstacles into convex pieces
-(``Obstacle.from_trimesh(..., decompose=...)``) where that matters.  Answers with a NaN distance or
+collision, whatever the margin.  A BVH is a surface, so a separated answer is
+followed by an inside test (:mod:`splineopt.containment`): a body inside the solid a mesh bounds (or a mesh
+inside a robot link kept as a mesh) is reported in collision with depth unknown.  The broadphase method of
+:func:`clearance` reports FCL's values without that test.  Answers with a NaN distance or
 witness point raise :class:`splineopt.CollisionBackendError` and are never used.
 """
 

@@ -39,3 +39,149 @@ def sphere_clearance(robot, element_hulls, q, core: np.ndarray, radius: float, e
             d = float(dist[0])
         best = min(best, d - radius)
     return best
+
+
+# -- added for issue 9 (tests/test_certificate_trust.py, tests/test_selfcheck_trust.py) -------------------
+# Oracles that share no state with the library's distance engines: forward kinematics from a separate
+# pinocchio Data (so that configurations outside the robot's joint limits can be evaluated), closed-form
+# sphere/box distances, Bullet's getClosestPoints, and trimesh's point-in-mesh test.
+
+
+def element_poses(robot, qs: np.ndarray) -> np.ndarray:
+    """World poses (k, n_elements, 4, 4) of the robot's collision elements at configurations ``qs`` (k, dof),
+    from pinocchio's joint placements and the element offsets (no limit check: any finite q)."""
+    import pinocchio as pin
+
+    model = robot.model
+    assert model.nq == model.nv, "oracle: continuous joints (nq != nv) are not supported"
+    data = model.createData()
+    qs = np.atleast_2d(np.asarray(qs, float))
+    out = np.empty((qs.shape[0], len(robot.elements), 4, 4))
+    for i, q in enumerate(qs):
+        pin.forwardKinematics(model, data, q)
+        for k, e in enumerate(robot.elements):
+            out[i, k] = data.oMi[e.joint].homogeneous @ e.offset
+    return out
+
+
+def element_boxes(robot) -> np.ndarray:
+    """Half extents (n_elements, 3) of the robot's box elements (all elements must be fcl boxes)."""
+    import fcl
+
+    half = []
+    for e in robot.elements:
+        assert isinstance(e.geometry, fcl.Box) and e.inflation == 0.0, "oracle: box elements only"
+        half.append(np.asarray(e.geometry.side, float) / 2.0)
+    return np.array(half)
+
+
+def box_sphere_distances(poses: np.ndarray, half: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray:
+    """Exact signed distances (k,) [m] between a sphere and the nearest of the boxes: ``poses`` (k, n, 4, 4)
+    box frames, ``half`` (n, 3) half extents.  Outside a box: |x - clamp(x)| - r; inside: -(min_i h_i - |x_i|) - r
+    (the penetration depth of a sphere centre inside a box is the distance to the nearest face)."""
+    R, p = poses[..., :3, :3], poses[..., :3, 3]
+    x = np.einsum("knji,knj->kni", R, centre[None, None, :] - p)  # centre in each box frame
+    ax = np.abs(x)
+    outside = np.linalg.norm(np.maximum(ax - half[None], 0.0), axis=-1)
+    inside = np.min(half[None] - ax, axis=-1)
+    d = np.where(outside > 0.0, outside, -inside) - radius
+    return d.min(axis=1)
+
+
+def box_corners(poses: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """World corners (k, n*8, 3) of the boxes (poses (k, n, 4, 4), half extents (n, 3))."""
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3)
+    local = signs[None, :, :] * half[:, None, :]  # (n, 8, 3)
+    w = np.einsum("knij,nmj->knmi", poses[..., :3, :3], local) + poses[..., None, :3, 3]
+    return w.reshape(poses.shape[0], -1, 3)
+
+
+def l_prism(x0: float, x1: float, x2: float, y0: float, y1: float, y2: float, z0: float, z1: float) -> trimesh.Trimesh:
+    """A closed L-shaped prism: the polygon (x0,y0) (x1,y0) (x1,y1) (x2,y1) (x2,y2) (x0,y2) extruded over
+    [z0, z1] (x0 < x2 < x1, y0 < y1 < y2): the union of [x0,x1]x[y0,y1] and [x0,x2]x[y1,y2], non-convex."""
+    assert x0 < x2 < x1 and y0 < y1 < y2 and z0 < z1
+    poly = [(x0, y0), (x1, y0), (x1, y1), (x2, y1), (x2, y2), (x0, y2)]  # counter-clockwise, reflex vertex 3
+    n = len(poly)
+    v = np.array([(x, y, z0) for x, y in poly] + [(x, y, z1) for x, y in poly], float)
+    fan = [(3, 4, 5), (3, 5, 0), (3, 0, 1), (3, 1, 2)]  # the L is star-shaped from its reflex vertex
+    faces = [(a + n, b + n, c + n) for a, b, c in fan] + [(a, c, b) for a, b, c in fan]
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [(i, j, j + n), (i, j + n, i + n)]
+    mesh = trimesh.Trimesh(v, np.array(faces), process=True)
+    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+    return mesh
+
+
+class Bullet:
+    """Bullet (pybullet, DIRECT client) as a second collision path: the robot's elements rebuilt as Bullet
+    shapes (boxes, spheres, cylinders, capsules; any other element as the convex hull of its points) and
+    primitive obstacles given by parameters.  Placement from :func:`element_poses`."""
+
+    def __init__(self, robot, obstacles: list[tuple]) -> None:
+        import fcl
+        import pybullet as pb
+
+        self.pb = pb
+        self.cid = pb.connect(pb.DIRECT)
+        self.robot = robot
+        self.bodies = []
+        for e in robot.elements:
+            assert e.inflation == 0.0, "oracle: elements without a swept radius only"
+            g = e.geometry
+            if isinstance(g, fcl.Box):
+                s = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=list(np.asarray(g.side, float) / 2),
+                                            physicsClientId=self.cid)
+            elif isinstance(g, fcl.Sphere):
+                s = pb.createCollisionShape(pb.GEOM_SPHERE, radius=float(g.radius), physicsClientId=self.cid)
+            else:
+                pts = np.asarray(e.points, float)
+                s = pb.createCollisionShape(pb.GEOM_MESH, vertices=pts.tolist(), physicsClientId=self.cid)
+            self.bodies.append(pb.createMultiBody(0.0, s, physicsClientId=self.cid))
+        self.obstacles = []
+        for kind, size, H in obstacles:
+            if kind == "sphere":
+                s = pb.createCollisionShape(pb.GEOM_SPHERE, radius=float(size), physicsClientId=self.cid)
+            elif kind == "box":
+                s = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=list(np.asarray(size, float) / 2),
+                                            physicsClientId=self.cid)
+            else:
+                raise ValueError(kind)
+            b = pb.createMultiBody(0.0, s, physicsClientId=self.cid)
+            self._place(b, H)
+            self.obstacles.append(b)
+
+    def _place(self, body: int, H: np.ndarray) -> None:
+        from scipy.spatial.transform import Rotation
+
+        quat = Rotation.from_matrix(np.asarray(H[:3, :3], float)).as_quat()  # (x, y, z, w), Bullet's order
+        self.pb.resetBasePositionAndOrientation(body, list(H[:3, 3]), list(quat), physicsClientId=self.cid)
+
+    def clearance(self, qs: np.ndarray, cutoff: float = 0.5) -> np.ndarray:
+        """Smallest signed distance (k,) [m] at each configuration (``cutoff`` when nothing is that close)."""
+        poses = element_poses(self.robot, qs)
+        out = np.full(poses.shape[0], float(cutoff))
+        for i in range(poses.shape[0]):
+            for k, b in enumerate(self.bodies):
+                self._place(b, poses[i, k])
+            for b in self.bodies:
+                for o in self.obstacles:
+                    for c in self.pb.getClosestPoints(b, o, cutoff, physicsClientId=self.cid):
+                        out[i] = min(out[i], float(c[8]))
+        return out
+
+    def close(self) -> None:
+        self.pb.disconnect(physicsClientId=self.cid)
+
+
+def fresh_dense_min(robot, make_obstacles, traj, ts: np.ndarray) -> tuple[float, float]:
+    """(min, argmin time) of ``splineopt.clearance`` over the samples ``ts`` on a fresh Scene built from
+    fresh obstacles (``make_obstacles()`` returns new Obstacle objects): no cache shared with the code under
+    test.  ``robot`` must accept every sampled configuration (give a twin with wide limits if needed)."""
+    import splineopt as so
+
+    scene = so.Scene(make_obstacles())
+    qs = traj(ts)
+    d = np.array([so.clearance(robot, scene, q, t=float(t)) for q, t in zip(qs, ts)])
+    k = int(np.argmin(d))
+    return float(d[k]), float(ts[k])
