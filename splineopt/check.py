@@ -208,6 +208,7 @@ def check(
     time_tol: float = 1e-3,
     max_samples: int = 1_000_000,
     time_budget: float | None = None,
+    hierarchy: bool = True,
 ) -> CheckReport:
     """Check a trajectory against a scene; certify the clearance between the samples.
 
@@ -233,6 +234,10 @@ def check(
         budget is spent (``complete=False``, ``budget_exceeded=True``, not certified), so the call returns
         within the budget plus the cost of one evaluation (one FK and the distance queries of one sample,
         about 0.1–1 ms) plus the set-up.
+    hierarchy : bool
+        Prove whole intervals first by swept bounding spheres (see ``_Sweep._coarse``), sweeping sample by
+        sample only where that is inconclusive.  The certificate means the same either way; False gives
+        the plain sweep (more samples, a denser ``sample_times``).
 
     Returns
     -------
@@ -281,7 +286,7 @@ def check(
     q0 = eng.queries
     reason = None
     try:
-        sweep.run(a, b, max_samples)
+        sweep.cover(a, b, max_samples, bool(hierarchy))
     except CollisionBackendError as exc:
         reason = f"collision backend failure: {exc}"
         logger.warning("check(): %s", reason)
@@ -328,6 +333,10 @@ def check(
     )
 
 
+#: Intervals of the first level of the coarse pass, and the levels of halving below it.
+COARSE_INTERVALS, COARSE_DEPTH = 16, 5
+
+
 class _Unprovable(Exception):
     """The sweep met a value its proof cannot use (a non-finite bound): the span is not certified."""
 
@@ -350,6 +359,9 @@ class _Sweep:
         self.R = robot.radii_base
         # the prismatic strokes enter the radii: (velocity index, D) with R(stroke) = R0 + sum stroke_v D
         self.slides = [(int(v), robot.radii_slide[k]) for k, v in enumerate(robot.slide_joints)]
+        # the bounding-sphere centre of element e lies within its sphere radius of every point of the
+        # element's bounding set, so a revolute joint moving e adds that radius to the centre's speed radius
+        self.sphere_rev = robot.element_radius_rev
         self.V = eng.piece_speed
         self.elink = robot.element_link
         self.pobs = eng.piece_obstacle
@@ -372,6 +384,11 @@ class _Sweep:
         if q.shape != (self.robot.dof,) or not np.all(np.isfinite(q)):
             raise InputError(f"traj({t}) must return {self.robot.dof} finite positions, got {q!r}")
         return q
+
+    def _note_limits(self, q: np.ndarray, t: float) -> None:
+        """List ``t`` in ``outside_limits`` (at most 100) when ``q`` is outside the joint limits."""
+        if len(self.outside) < 100 and bool(((q < self.robot.lower) | (q > self.robot.upper)).any()):
+            self.outside.append(t)
 
     def _speed(self, t: float, h: float) -> np.ndarray:
         s = np.asarray(self.traj.speed_bound(t, t + h), dtype=float).reshape(-1)
@@ -404,8 +421,7 @@ class _Sweep:
         m, tol = self.m, self.tol
         q = self._q(t)
         self.evaluations += 1
-        if len(self.outside) < 100 and bool(((q < self.robot.lower) | (q > self.robot.upper)).any()):
-            self.outside.append(t)
+        self._note_limits(q, t)
         lb = eng.set_state(q, t)
         npc = lb.shape[1]
         lbl = lb.ravel().tolist()
@@ -476,6 +492,77 @@ class _Sweep:
         return (best < self.m or not known), best, known
 
     # --------------------------------------------------------------------------------------------
+    def cover(self, a: float, b: float, max_samples: int, hierarchy: bool) -> None:
+        """Certify [a, b]: whole intervals by swept bounding spheres first (:meth:`_coarse`), then the
+        forward sweep (:meth:`run`) on the stretches that stay inconclusive."""
+        if not hierarchy or not b > a:
+            self.run(a, b, max_samples)
+            return
+        spans, best_t = self._coarse(a, b)
+        if self.out_of_time:
+            return
+        for u, v in spans:
+            self.run(u, v, max_samples - self.samples)
+            if self.capped or self.out_of_time:
+                return
+        if self.samples == 0 and best_t is not None:
+            # every interval was proved by the coarse pass: one exact sample where it came closest gives
+            # min_clearance (no violation is possible there)
+            best, _, _, _ = self._sample(best_t, 0.0, None)
+            self.samples += 1
+            self.sample_t.append(best_t)
+            self.sample_d.append(best)
+            self.min_clear, self.min_time = best, best_t
+
+    def _coarse(self, a: float, b: float) -> tuple[list[tuple[float, float]], float | None]:
+        """Interval bounds of a time hierarchy over [a, b].
+
+        For an interval of half length ``r`` around ``w`` with joint speed bound ``s``, every element's
+        bounding-sphere centre stays within ``v_c r`` of its place at ``w`` (``v_c``: the speed bound of the
+        centre, the element radii plus the sphere radius per revolute joint that moves it, at the strokes
+        reachable from ``q(w)``), and every obstacle piece within ``V r``.  So ``lb(w) - (v_c + V) r``, with
+        ``lb`` the bounding-sphere bound at ``w``, bounds the distance on the whole interval; where it is
+        ``>= margin`` for every pair the interval is proved.  Others are halved while the bound at their
+        middle clears the margin, down to ``COARSE_DEPTH`` levels; the rest are returned (merged) for the
+        exact sweep, with the middle time of the smallest bound among the proved intervals.
+        """
+        m = self.m
+        todo = [(a + (b - a) * k / COARSE_INTERVALS, a + (b - a) * (k + 1) / COARSE_INTERVALS, 0)
+                for k in range(COARSE_INTERVALS)]
+        todo.reverse()
+        exact: list[tuple[float, float]] = []
+        best_lb, best_t = math.inf, None
+        eng = self.eng
+        while todo:
+            if time.perf_counter() > self.deadline:
+                self.out_of_time = True
+                return [], None
+            u, v, depth = todo.pop()
+            w, r = 0.5 * (u + v), 0.5 * (v - u)
+            q = self._q(w)
+            self._note_limits(q, w)
+            s = self._speed(u, v - u)
+            lb = eng.set_state(q, w)
+            self.evaluations += 1
+            v_c = self._link_speed(q, r, s) + self.sphere_rev @ s
+            bound = lb - (v_c[:, None] + self.V[None, :]) * r
+            low = float(bound.min())
+            if not math.isfinite(low):
+                raise _Unprovable(f"a coarse distance bound is not finite on [{u!r}, {v!r}] s")
+            if low >= m:
+                if low < best_lb:
+                    best_lb, best_t = low, w
+                continue
+            if depth < COARSE_DEPTH and float(lb.min()) > m and r > self.tol:
+                todo.append((w, v, depth + 1))
+                todo.append((u, w, depth + 1))
+                continue
+            if exact and exact[-1][1] == u:
+                exact[-1] = (exact[-1][0], v)
+            else:
+                exact.append((u, v))
+        return exact, best_t
+
     def run(self, a: float, b: float, max_samples: int) -> None:
         tol = self.tol
         open_: dict[tuple[int, int], _Open] = {}

@@ -325,6 +325,18 @@ class Robot:
         self._sphere_radii = np.array(radii)
         self.radii_base, self.slide_joints, self.radii_slide = self._radii_decomposition()
         self.element_radii = self.speed_radii()
+        revolute = np.zeros(self.dof, dtype=bool)
+        for v, _, prism in self._joint_axis_table().values():
+            revolute[v] = not prism
+        # (n_elements, dof): the bounding-sphere radius where a revolute joint moves the element (an
+        # ancestor of its joint), else 0; added to the radii it bounds the speed of the sphere's centre
+        self.element_radius_rev = np.zeros((len(self.elements), self.dof))
+        for k, e in enumerate(self.elements):
+            i = e.joint
+            while i > 0:
+                if model.joints[i].nv > 0 and revolute[model.joints[i].idx_v]:
+                    self.element_radius_rev[k, model.joints[i].idx_v] = self._sphere_radii[k]
+                i = int(model.parents[i])
         n_links = len(self.collision_links)
         self.link_radii = np.zeros((n_links, self.dof))
         for k, e_link in enumerate(self.element_link):

@@ -91,11 +91,16 @@ def test_certification_is_sound_on_random_trajectories(planar):
     assert n_cert >= 2 and n_conf >= 2  # both outcomes exercised
 
 
-def test_certified_span_with_moving_robot_and_far_obstacle(planar):
+@pytest.mark.parametrize("hierarchy", [False, True])
+def test_certified_span_with_moving_robot_and_far_obstacle(planar, hierarchy):
     tr = CubicTraj([0, 1, 2], [[0, 0, 0, 0], [1, 0.5, -0.5, 0.2], [0, 0, 0, 0]])
-    rep = check(tr, planar, Scene([Obstacle.sphere(0.2, pose=at([3.0, 0, 0]))]), margin=0.5)
+    rep = check(tr, planar, Scene([Obstacle.sphere(0.2, pose=at([3.0, 0, 0]))]), margin=0.5, hierarchy=hierarchy)
     assert rep.certified and rep.reason is None
-    assert rep.min_clearance >= 0.5 and rep.samples >= 2 and rep.queries >= 1
+    assert rep.min_clearance >= 0.5 and rep.queries >= 1
+    if hierarchy:  # intervals proved by swept spheres, one exact sample for min_clearance
+        assert rep.samples == 1 and rep.evaluations >= 2
+    else:
+        assert rep.samples >= 2
 
 
 def test_tunnelling_thin_obstacle_is_caught(planar):
