@@ -88,7 +88,7 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class Conflict:
-    """A time interval in which one link comes closer than the margin to one obstacle.
+    """A time interval in which one link comes closer than the margin to one obstacle or to another link.
 
     Attributes
     ----------
@@ -96,6 +96,7 @@ class Conflict:
         The interval [s]; each end is within ``time_tol`` of the true crossing of the margin, on the outside.
     link : str
     obstacle : str
+        The obstacle's name; for ``kind="self"`` the other link.
     min_distance : float
         The smallest distance sampled in the interval [m] (negative: penetration depth; 0.0 with
         ``depth_known=False``: in collision, depth unknown).
@@ -105,6 +106,8 @@ class Conflict:
         False if some sample found the pair in collision with unknown depth.
     t_min : float
         Time of ``min_distance`` [s].
+    kind : str
+        ``"obstacle"`` or ``"self"`` (two links of the robot, see :mod:`splineopt.self_collision`).
     """
 
     t_start: float
@@ -115,6 +118,7 @@ class Conflict:
     knots: np.ndarray = field(repr=False)
     depth_known: bool = True
     t_min: float = float("nan")
+    kind: str = "obstacle"
 
 
 @dataclass(frozen=True)
@@ -126,7 +130,7 @@ class CheckReport:
     certified : bool
         True iff the clearance is proved ``>= margin`` on the whole ``t_span``.
     min_clearance : float
-        The smallest clearance at the samples [m] (exact at every sample).
+        The smallest clearance to the obstacles at the samples [m] (exact at every sample).
     min_clearance_time : float
         Where it occurred [s].
     conflicts : tuple of Conflict
@@ -158,6 +162,9 @@ class CheckReport:
         conflicts included.
     budget_exceeded : bool
         True when the sweep stopped because ``time_budget`` was spent.
+    min_self_clearance : float
+        The smallest distance between two checked links of the robot at the samples [m] (``inf`` when
+        ``self_collision=False`` or no pair was evaluated exactly).
     """
 
     certified: bool
@@ -177,6 +184,7 @@ class CheckReport:
     sample_clearances: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     complete: bool = True
     budget_exceeded: bool = False
+    min_self_clearance: float = math.inf
 
 
 class _Open:
@@ -209,6 +217,8 @@ def check(
     max_samples: int = 1_000_000,
     time_budget: float | None = None,
     hierarchy: bool = True,
+    self_collision: bool = True,
+    self_margin: float = 0.0,
 ) -> CheckReport:
     """Check a trajectory against a scene; certify the clearance between the samples.
 
@@ -238,6 +248,12 @@ def check(
         Prove whole intervals first by swept bounding spheres (see ``_Sweep._coarse``), sweeping sample by
         sample only where that is inconclusive.  The certificate means the same either way; False gives
         the plain sweep (more samples, a denser ``sample_times``).
+    self_collision : bool
+        Certify the robot's own link pairs too (:meth:`splineopt.Robot.self_pairs`: different links that are
+        not an allowed pair), by the same argument with the relative speed of the two links.  Their
+        conflicts have ``kind="self"``.
+    self_margin : float
+        Required clearance between the robot's own links [m], >= 0 (``margin`` is for obstacles).
 
     Returns
     -------
@@ -278,12 +294,13 @@ def check(
     deadline = math.inf
     if time_budget is not None:
         deadline = t_wall + as_float("time_budget", time_budget, minimum=0.0, allow_equal=False)
-    if len(sc) == 0:
+    eng = engine_for(robot, sc)
+    if len(sc) == 0 and (not self_collision or eng.self_pairs.n == 0):
         return CheckReport(True, math.inf, a, (), (), 0, 0, 0, (), m, (a, b), None,
                            time.perf_counter() - t_wall)
-    eng = engine_for(robot, sc)
-    sweep = _Sweep(traj, robot, sc, eng, m, tol, deadline)
-    q0 = eng.queries
+    sm = as_float("self_margin", self_margin, minimum=0.0)
+    sweep = _Sweep(traj, robot, sc, eng, m, tol, deadline, bool(self_collision), sm)
+    q0 = eng.queries + eng.self_pairs.queries
     reason = None
     try:
         sweep.cover(a, b, max_samples, bool(hierarchy))
@@ -298,7 +315,10 @@ def check(
     uncovered = tuple(sweep.uncovered)
     if reason is None:
         if conflicts:
+            n_self = sum(c.kind == "self" for c in conflicts)
             reason = f"{len(conflicts)} conflict(s) with clearance below the margin {m} m"
+            if n_self:
+                reason += f" ({n_self} between the robot's own links)"
         elif uncovered:
             total = sum(h - lo for lo, h in uncovered)
             reason = (
@@ -320,7 +340,7 @@ def check(
         uncovered=uncovered,
         samples=sweep.samples,
         evaluations=sweep.evaluations,
-        queries=eng.queries - q0,
+        queries=eng.queries + eng.self_pairs.queries - q0,
         outside_limits=tuple(sweep.outside),
         margin=m,
         t_span=(a, b),
@@ -330,6 +350,7 @@ def check(
         sample_clearances=_frozen(sweep.sample_d),
         complete=complete,
         budget_exceeded=sweep.out_of_time,
+        min_self_clearance=float(sweep.min_self),
     )
 
 
@@ -351,8 +372,15 @@ class _Sweep:
     """State of one forward sweep of :func:`check`."""
 
     def __init__(self, traj: Any, robot: Robot, scene: Scene, eng: Any, margin: float, tol: float,
-                 deadline: float = math.inf) -> None:
+                 deadline: float = math.inf, self_collision: bool = True, self_margin: float = 0.0) -> None:
         self.traj, self.robot, self.scene, self.eng = traj, robot, scene, eng
+        # pairs are numbered flat: element / piece pairs first (row-major), then the self pairs
+        self.sp = eng.self_pairs if self_collision else None
+        self.n_obs = eng.n_elements * eng.n_pieces
+        self.n_self = self.sp.n if self.sp is not None else 0
+        self.self_m = self_margin
+        self.margins = [margin] * self.n_obs + [self_margin] * self.n_self
+        self.margin_vec = np.array(self.margins)
         self.m, self.tol = margin, tol
         self.deadline = deadline
         self.out_of_time = False
@@ -375,6 +403,7 @@ class _Sweep:
         self.sample_t: list[float] = []
         self.sample_d: list[float] = []
         self.min_clear, self.min_time = math.inf, math.nan
+        self.min_self = math.inf
         self.capped = False
         self.t = math.nan
 
@@ -396,100 +425,139 @@ class _Sweep:
             raise InputError(f"traj.speed_bound({t}, {t + h}) must return {self.robot.dof} finite values >= 0")
         return s
 
-    def _link_speed(self, q: np.ndarray, h: float, s: np.ndarray) -> np.ndarray:
-        """Speed bound (n_elements,) [m/s] of every element's points while the joints move at most ``s``
-        [rad/s] for ``h`` [s] from ``q``: the radii at the prismatic strokes ``|q_v| + s_v h`` actually
-        reachable in that time (never the joint limits)."""
-        v_el = self.R @ s
+    def _radii(self, q: np.ndarray, h: float, s: np.ndarray) -> np.ndarray:
+        """Speed radii (n_elements, dof) while the joints move at most ``s`` [rad/s] for ``h`` [s] from ``q``:
+        at the prismatic strokes ``|q_v| + s_v h`` actually reachable in that time (never the limits)."""
+        R = self.R
         for v, D in self.slides:
-            v_el = v_el + (abs(float(q[v])) + float(s[v]) * h) * (D @ s)
-        if not np.all(np.isfinite(v_el)):
-            raise _Unprovable(f"the speed bound of the robot's links is not finite near q = {q.tolist()}")
-        return v_el
+            R = R + (abs(float(q[v])) + float(s[v]) * h) * D
+        return R
+
+    def _pair_speeds(self, R: np.ndarray, s: np.ndarray) -> list[float]:
+        """Speed bounds [m/s] of every pair (flat order) for element radii ``R`` and joint speeds ``s``."""
+        v_el = R @ s
+        L = (v_el[:, None] + self.V[None, :]).ravel()
+        if self.n_self:
+            L = np.concatenate([L, self.sp.speeds(R, s)])
+        if not np.all(np.isfinite(L)):
+            raise _Unprovable("a speed bound of the robot's links is not finite")
+        return L.tolist()
+
+    def _bounds(self, q: np.ndarray, t: float) -> list[float]:
+        """Place robot and scene at (q, t); the bounding-sphere bounds of every pair (flat order)."""
+        lb = self.eng.set_state(q, t)
+        lbl = lb.ravel().tolist()
+        if self.n_self:
+            lbl += self.sp.lower_bounds().tolist()
+        if not math.isfinite(sum(lbl)):
+            raise _Unprovable(f"a bounding-sphere distance is not finite at t = {t!r} s")
+        return lbl
+
+    def _exact(self, k: int) -> tuple[float, bool, Any]:
+        if k < self.n_obs:
+            return self.eng.exact(*divmod(k, self.eng.n_pieces))
+        return self.sp.exact(k - self.n_obs)
+
+    def _certified(self, k: int, d: float, res: Any) -> float:
+        if k < self.n_obs:
+            e, p = divmod(k, self.eng.n_pieces)
+            return self.eng.certified_lower(e, p, d, res)
+        return self.sp.certified_lower(k - self.n_obs, d, res)
+
+    def _key(self, k: int) -> tuple[int, int, int]:
+        """The conflict key of pair ``k``: (0, link, obstacle) or (1, link a, link b)."""
+        if k < self.n_obs:
+            e, p = divmod(k, self.eng.n_pieces)
+            return 0, self.elink_list[e], self.pobs_list[p]
+        j = k - self.n_obs
+        return 1, self.sp.link_a[j], self.sp.link_b[j]
 
     def _sample(self, t: float, h: float, s: np.ndarray | None):
         """Evaluate the sample at ``t`` for a proposed step ``h`` with speed bound ``s``.
 
-        Pairs are visited in the order of their bounding-sphere bound.  A pair gets an FCL query when its
+        Pairs are visited in the order of their bounding-sphere bound.  A pair gets an exact query when its
         sphere bound could be the smallest distance at ``t`` or could cover less than the current step; a
         clear pair then gets its certified (separating-plane) distance when that could limit the step.
-        Returns ``(best, violations, step, unproved)``: the exact clearance at ``t``; ``{(link, obstacle):
-        (min distance, depth_known)}``; the covered step; and whether some clear pair covers less than
-        ``tol`` (so a floored step would be unproved for it).
+        Returns ``(best, violations, step, unproved)``: the exact clearance to the obstacles at ``t``;
+        ``{key: (min distance, depth_known)}`` (see :meth:`_key`); the covered step; and whether some clear
+        pair covers less than ``tol`` (so a floored step would be unproved for it).
         """
-        eng = self.eng
-        m, tol = self.m, self.tol
+        tol = self.tol
         q = self._q(t)
         self.evaluations += 1
         self._note_limits(q, t)
-        lb = eng.set_state(q, t)
-        npc = lb.shape[1]
-        lbl = lb.ravel().tolist()
-        if not math.isfinite(sum(lbl)):
-            raise _Unprovable(f"a bounding-sphere distance is not finite at t = {t!r} s")
+        lbl = self._bounds(q, t)
         if s is not None:
-            Ll = (self._link_speed(q, h, s)[:, None] + self.V[None, :]).ravel().tolist()
+            Ll = self._pair_speeds(self._radii(q, h, s), s)
         else:
             Ll = [0.0] * len(lbl)
         order = sorted(range(len(lbl)), key=lbl.__getitem__)
         tau = h
-        best = math.inf
-        viol: dict[tuple[int, int], tuple[float, bool]] = {}
+        best = [math.inf, math.inf]  # the exact clearance at t: to the obstacles, between the links
+        viol: dict[tuple[int, int, int], tuple[float, bool]] = {}
         unproved = False
         covers: dict[int, float] = {}
         bad: set[int] = set()
-        elink, pobs = self.elink_list, self.pobs_list
+        margins = self.margins
+        n_obs = self.n_obs
         for k in order:
             low = lbl[k]
             L = Ll[k]
-            if low >= best and low - m >= tau * L:
+            m = margins[k]
+            kind = 0 if k < n_obs else 1
+            if low >= best[kind] and low - m >= tau * L:
                 continue
-            e, p = divmod(k, npc)
-            d, known, res = eng.exact(e, p)
-            if d < best:
-                best = d
+            d, known, res = self._exact(k)
+            if d < best[kind]:
+                best[kind] = d
             if d < m or not known:
                 bad.add(k)
-                key = (elink[e], pobs[p])
+                key = self._key(k)
                 old = viol.get(key)
                 viol[key] = (d, known) if old is None else (min(old[0], d), old[1] and known)
                 if L > 0.0:  # the violation persists at least this long
                     tau = min(tau, (m - (d if known else 0.0)) / L)
                 continue
             if L > 0.0 and low - m < tau * L:  # the sphere bound does not cover the step: certify
-                cover = max(eng.certified_lower(e, p, d, res) - m, 0.0) / L
+                cover = max(self._certified(k, d, res) - m, 0.0) / L
                 covers[k] = cover
                 if cover < tau:
                     tau = cover
+        if best[1] < self.min_self:
+            self.min_self = best[1]
         if tau < tol:  # would a floored step be unproved for a clear pair?
             for k in range(len(lbl)):
                 if k in bad:
                     continue
                 cover = covers.get(k)
                 if cover is None:
-                    cover = (lbl[k] - m) / Ll[k] if Ll[k] > 0.0 else math.inf
+                    cover = (lbl[k] - margins[k]) / Ll[k] if Ll[k] > 0.0 else math.inf
                 if cover < tol:
                     unproved = True
                     break
-        return best, viol, tau, unproved
+        return best[0], viol, tau, unproved
 
-    def _pair_violates(self, key: tuple[int, int], t: float) -> tuple[bool, float, bool]:
-        """Whether link/obstacle ``key`` violates the margin at ``t`` (bisection predicate)."""
-        eng = self.eng
-        lb = eng.set_state(self._q(t), t)
+    def _pair_violates(self, key: tuple[int, int, int], t: float) -> tuple[bool, float, bool]:
+        """Whether the pair group ``key`` (see :meth:`_key`) violates the margin at ``t`` (bisection)."""
+        lbl = self._bounds(self._q(t), t)
         self.evaluations += 1
-        elems = np.nonzero(self.elink == key[0])[0]
-        pieces = np.nonzero(self.pobs == key[1])[0]
+        if key[0] == 0:
+            npc = self.eng.n_pieces
+            ks = [e * npc + p for e in np.nonzero(self.elink == key[1])[0].tolist()
+                  for p in np.nonzero(self.pobs == key[2])[0].tolist()]
+        else:
+            ks = [self.n_obs + j for j in range(self.n_self)
+                  if self.sp.link_a[j] == key[1] and self.sp.link_b[j] == key[2]]
+        m = self.m if key[0] == 0 else self.self_m
         best, known = math.inf, True
-        for e in elems:
-            for p in pieces:
-                if lb[e, p] >= self.m and lb[e, p] >= best:
-                    continue
-                dd, kn, _ = eng.exact(int(e), int(p))
-                if dd < best or not kn:
-                    best = min(best, dd)
-                    known = known and kn
-        return (best < self.m or not known), best, known
+        for k in ks:
+            if lbl[k] >= m and lbl[k] >= best:
+                continue
+            dd, kn, _ = self._exact(k)
+            if dd < best or not kn:
+                best = min(best, dd)
+                known = known and kn
+        return (best < m or not known), best, known
 
     # --------------------------------------------------------------------------------------------
     def cover(self, a: float, b: float, max_samples: int, hierarchy: bool) -> None:
@@ -526,13 +594,11 @@ class _Sweep:
         middle clears the margin, down to ``COARSE_DEPTH`` levels; the rest are returned (merged) for the
         exact sweep, with the middle time of the smallest bound among the proved intervals.
         """
-        m = self.m
         todo = [(a + (b - a) * k / COARSE_INTERVALS, a + (b - a) * (k + 1) / COARSE_INTERVALS, 0)
                 for k in range(COARSE_INTERVALS)]
         todo.reverse()
         exact: list[tuple[float, float]] = []
         best_lb, best_t = math.inf, None
-        eng = self.eng
         while todo:
             if time.perf_counter() > self.deadline:
                 self.out_of_time = True
@@ -542,18 +608,18 @@ class _Sweep:
             q = self._q(w)
             self._note_limits(q, w)
             s = self._speed(u, v - u)
-            lb = eng.set_state(q, w)
+            lb = np.array(self._bounds(q, w))
             self.evaluations += 1
-            v_c = self._link_speed(q, r, s) + self.sphere_rev @ s
-            bound = lb - (v_c[:, None] + self.V[None, :]) * r
+            v_c = np.array(self._pair_speeds(self._radii(q, r, s) + self.sphere_rev, s))
+            bound = lb - v_c * r - self.margin_vec
             low = float(bound.min())
             if not math.isfinite(low):
                 raise _Unprovable(f"a coarse distance bound is not finite on [{u!r}, {v!r}] s")
-            if low >= m:
+            if low >= 0.0:
                 if low < best_lb:
                     best_lb, best_t = low, w
                 continue
-            if depth < COARSE_DEPTH and float(lb.min()) > m and r > self.tol:
+            if depth < COARSE_DEPTH and float((lb - self.margin_vec).min()) > 0.0 and r > self.tol:
                 todo.append((w, v, depth + 1))
                 todo.append((u, w, depth + 1))
                 continue
@@ -661,9 +727,10 @@ class _Sweep:
                 lo = mid
         return lo if start else hi
 
-    def _close(self, key: tuple[int, int], c: _Open, t_end: float) -> None:
-        link = self.robot.collision_links[key[0]]
-        obstacle = self.scene.names[key[1]]
+    def _close(self, key: tuple[int, int, int], c: _Open, t_end: float) -> None:
+        link = self.robot.collision_links[key[1]]
+        kind = "obstacle" if key[0] == 0 else "self"
+        obstacle = self.scene.names[key[2]] if key[0] == 0 else self.robot.collision_links[key[2]]
         prev = self._last_of.get(key)
         if prev is not None and c.t_start - prev.t_end <= self.tol:  # merge with the pair's previous one
             self.conflicts.remove(prev)
@@ -674,7 +741,7 @@ class _Sweep:
         else:
             lo = c.t_start
         knots = np.asarray(self.traj.knots_affecting(lo, t_end), dtype=int)
-        conflict = Conflict(lo, t_end, link, obstacle, c.min_d, knots, c.known, c.t_min)
+        conflict = Conflict(lo, t_end, link, obstacle, c.min_d, knots, c.known, c.t_min, kind)
         self.conflicts.append(conflict)
         self._last_of[key] = conflict
 

@@ -39,7 +39,7 @@ from ._modify import CRITERIA, METHODS
 from ._validation import as_float, as_float_array
 from .check import CheckReport, check
 from .errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
-from .proximity import as_scene, clearance, distances, engine_for
+from .proximity import as_scene, clearance, engine_for
 from .robot import Robot
 from .status import Status
 from .trajectory import Trajectory
@@ -241,13 +241,17 @@ class Planner:
         metric is the corrections' influence (it counts the effect on neighbouring knots too).
     time_tol : float
         Time resolution of the checks [s].
+    self_collision : bool
+        Certify (and keep) the clearance between the robot's own links too (see :func:`splineopt.check`).
+    self_margin : float
+        Required clearance between the robot's own links [m], >= 0.
     """
 
     def __init__(self, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = None,
                  criterion: str = "S", window: int = 2, limits: Limits | None = None, max_knots: int = 3,
                  max_iterations: int = 8, trust_region: float = 0.6, buffer: float = 0.003,
                  activation: float = 0.05, witness_samples: int = 9, weights: Any = None,
-                 time_tol: float = 1e-3) -> None:
+                 time_tol: float = 1e-3, self_collision: bool = True, self_margin: float = 0.0) -> None:
         if not isinstance(robot, Robot):
             raise InputError(f"robot must be a splineopt.Robot, got {type(robot).__name__}")
         self.robot = robot
@@ -269,6 +273,8 @@ class Planner:
         self.activation = as_float("activation", activation, minimum=0.0)
         self.witness_samples = _positive_int("witness_samples", witness_samples)
         self.time_tol = as_float("time_tol", time_tol, minimum=0.0, allow_equal=False)
+        self.self_collision = bool(self_collision)
+        self.self_margin = as_float("self_margin", self_margin, minimum=0.0)
         w = np.ones(robot.dof) if weights is None else as_float_array("weights", weights, ndim=1)
         if w.shape != (robot.dof,) or np.any(w <= 0):
             raise ShapeError(f"weights must have shape ({robot.dof},) with positive entries, got {w}")
@@ -334,12 +340,12 @@ class Planner:
                                reason, span, affected, report)
 
         def run() -> AvoidResult:
-            if len(self.scene) == 0:
+            if len(self.scene) == 0 and not self.self_collision:
                 return result(Status.CLEAR, traj, [], empty, True, math.inf, 0, None)
 
             tc = time.perf_counter()
             report = check(traj, self.robot, self.scene, margin=self.margin, t_span=(t_now, tn),
-                           time_tol=self.time_tol, time_budget=_remaining(deadline))
+                           time_tol=self.time_tol, time_budget=_remaining(deadline), **self._check_kw)
             timings["check"] += time.perf_counter() - tc
             if report.certified:
                 return result(Status.CLEAR, traj, [], empty, True, report.min_clearance, 0, None, report=report)
@@ -354,11 +360,11 @@ class Planner:
                 return result(Status.CHECK_FAILED, traj, [], empty, False, report.min_clearance, 0,
                               report.reason or "the check could not certify the trajectory", report=report)
             # the fixed ends
-            if min(a for a, _ in intervals) <= t_now + self.time_tol and self._clearance(traj, t_now) < self.margin:
+            if min(a for a, _ in intervals) <= t_now + self.time_tol and self._violated_at(traj(t_now), t_now):
                 return result(Status.START_IN_COLLISION, traj, [], empty, False, report.min_clearance, 0,
                               f"the robot is closer than the margin {self.margin} m at t_now = {t_now} s",
                               report=report)
-            if max(b for _, b in intervals) >= tn - self.time_tol and self._clearance(traj, tn) < self.margin:
+            if max(b for _, b in intervals) >= tn - self.time_tol and self._violated_at(traj(tn), tn):
                 return result(Status.GOAL_IN_COLLISION, traj, [], empty, False, report.min_clearance, 0,
                               f"the goal configuration q(t_n) is closer than the margin {self.margin} m",
                               report=report)
@@ -374,7 +380,7 @@ class Planner:
                 if spans and spans[-1][1] > a:  # an earlier group's change reached here: is it still in conflict?
                     tc = time.perf_counter()
                     pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
-                                time_tol=self.time_tol, time_budget=_remaining(deadline))
+                                time_tol=self.time_tol, time_budget=_remaining(deadline), **self._check_kw)
                     timings["recheck"] += time.perf_counter() - tc
                     if pre.certified:
                         continue
@@ -415,18 +421,26 @@ class Planner:
                           f"collision backend failure: {exc}")
 
     # -- internals ------------------------------------------------------------------------------------
-    def _clearance(self, traj: Trajectory, t: float) -> float:
-        prox = distances(self.robot, self.scene, self._within(traj(t)), t=t)
-        return min((p.distance for p in prox), default=math.inf)
+    @property
+    def _check_kw(self) -> dict[str, Any]:
+        return dict(self_collision=self.self_collision, self_margin=self.self_margin)
+
+    def _violated_at(self, q: np.ndarray, t: float) -> bool:
+        """Whether configuration ``q`` at time ``t`` [s] is closer than the margin to an obstacle, or (with
+        self-collision on) closer than ``self_margin`` between two checked links (plain, no certificate)."""
+        qv = self._within(q)
+        if len(self.scene) and clearance(self.robot, self.scene, qv, t=float(t)) < self.margin:
+            return True
+        if self.self_collision:
+            eng = engine_for(self.robot, self.scene)
+            eng.set_state(qv, float(t))
+            return eng.self_pairs.min_distance()[0] < self.self_margin
+        return False
 
     def _probe(self, traj: Trajectory, ts: np.ndarray) -> list[float]:
-        """The times among ``ts`` at which the clearance is below the margin (plain samples, no certificate)."""
+        """The times among ``ts`` at which a margin is violated (plain samples, no certificate)."""
         qs = traj(ts)
-        bad = []
-        for s, q in zip(ts, qs):
-            if clearance(self.robot, self.scene, self._within(q), t=float(s)) < self.margin:
-                bad.append(float(s))
-        return bad
+        return [float(s) for s, q in zip(ts, qs) if self._violated_at(q, float(s))]
 
     def _within(self, q: np.ndarray) -> np.ndarray:
         """q clipped into the joint limits (a trajectory may graze them between knots by rounding)."""
@@ -573,7 +587,7 @@ class Planner:
             tc = time.perf_counter()
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
-                        time_tol=self.time_tol, time_budget=_remaining(deadline))
+                        time_tol=self.time_tol, time_budget=_remaining(deadline), **self._check_kw)
             timings["recheck"] += time.perf_counter() - tc
             if rep.budget_exceeded:
                 return _Attempt(cand, knots, M, None, False, "time_budget spent", it)
@@ -626,6 +640,24 @@ class Planner:
                 row = (phi[j][:, None] * g[None, :]).ravel()
                 rows.append(row)
                 lo.append(need - p.distance + row @ mflat)
+            if self.self_collision:
+                sp = eng.self_pairs
+                eng.set_state(q, float(s))
+                for k_pair, d, _, pa, pb, n in sp.near(self.self_margin + self.activation):
+                    if not np.all(np.isfinite(n)):
+                        return None, None, None
+                    if not jac_ready:
+                        self.robot._jacobians_at(q)
+                        jac_ready = True
+                    la, lb = sp.names(k_pair)
+                    Ja = self.robot._point_jacobian_now(self.robot._frame_id(la), pa)
+                    Jb = self.robot._point_jacobian_now(self.robot._frame_id(lb), pb)
+                    g = (Ja - Jb).T @ n  # d distance / dq (dof,)
+                    if not np.linalg.norm(g) > 1e-9:  # the normal is one the joints cannot change
+                        continue
+                    row = (phi[j][:, None] * g[None, :]).ravel()
+                    rows.append(row)
+                    lo.append(self.self_margin + self.buffer - d + row @ mflat)
         A = np.array(rows).reshape(-1, k * dof)
         lo_a = np.array(lo)
         hi_a = np.full(lo_a.size, np.inf)

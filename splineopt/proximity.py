@@ -60,10 +60,19 @@ import fcl
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from ._distance_kernels import (
+    CoalAnswer,
+    closest_points_of_segments,
+    core_segment,
+    cylinder_axis,
+    representatives,
+    support,
+)
 from ._validation import as_float
 from .errors import CollisionBackendError, InputError, MethodError
 from .obstacles import Obstacle, Scene
 from .robot import Robot
+from .self_collision import SelfPairs
 
 logger = logging.getLogger(__name__)
 
@@ -115,63 +124,6 @@ COAL_GJK_TOLERANCE = 1e-9
 COAL_PRIMARY = True
 
 
-def _core_segment(geom: Any, R: np.ndarray, c: np.ndarray) -> tuple[list, list, float]:
-    """The core segment (end points, world frame) and radius of an fcl Sphere or Capsule (axis z)."""
-    r = float(geom.radius)
-    if isinstance(geom, fcl.Sphere):
-        p = np.asarray(c, dtype=float).tolist()
-        return p, p, r
-    half = 0.5 * float(geom.lz)
-    axis = np.asarray(R, dtype=float)[:, 2] * half
-    c = np.asarray(c, dtype=float)
-    return (c - axis).tolist(), (c + axis).tolist(), r
-
-
-def _closest_points_of_segments(p1: list, q1: list, p2: list, q2: list) -> tuple[list, list]:
-    """Closest points of segments [p1, q1] and [p2, q2] (3-D, plain floats; Ericson, Real-Time Collision
-    Detection, sec. 5.1.9, written out for degenerate segments too)."""
-    d1 = [b - a for a, b in zip(p1, q1)]
-    d2 = [b - a for a, b in zip(p2, q2)]
-    r = [a - b for a, b in zip(p1, p2)]
-    a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
-    e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
-    f = d2[0] * r[0] + d2[1] * r[1] + d2[2] * r[2]
-    tiny = 1e-30
-    if a <= tiny and e <= tiny:
-        s = t = 0.0
-    elif a <= tiny:
-        s, t = 0.0, min(max(f / e, 0.0), 1.0)
-    else:
-        c = d1[0] * r[0] + d1[1] * r[1] + d1[2] * r[2]
-        if e <= tiny:
-            s, t = min(max(-c / a, 0.0), 1.0), 0.0
-        else:
-            b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2]
-            denom = a * e - b * b
-            s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 0.0 else 0.0
-            t = (b * s + f) / e
-            if t < 0.0:
-                s, t = min(max(-c / a, 0.0), 1.0), 0.0
-            elif t > 1.0:
-                s, t = min(max((b - c) / a, 0.0), 1.0), 1.0
-    return [x + s * k for x, k in zip(p1, d1)], [x + t * k for x, k in zip(p2, d2)]
-
-
-class _CoalAnswer:
-    """A distance answer from coal in the shape of ``fcl.DistanceResult`` (``nearest_points``) plus the normal.
-
-    ``nearest_points = (on the robot, on the obstacle)`` [m], world frame; ``normal`` (3,) points from the
-    obstacle to the robot (the :attr:`Proximity.normal` convention).
-    """
-
-    __slots__ = ("nearest_points", "normal", "min_distance")
-
-    def __init__(self, d: float, pr: np.ndarray, po: np.ndarray, normal: np.ndarray) -> None:
-        self.min_distance = d
-        self.nearest_points = (pr, po)
-        self.normal = normal
-
-
 def coal_geometry(geom: Any, points: np.ndarray, inflation: float) -> Any:
     """The coal shape equal to the python-fcl shape ``geom``; None for a BVH mesh (FCL only).
 
@@ -202,30 +154,6 @@ def coal_geometry(geom: Any, points: np.ndarray, inflation: float) -> Any:
             tris.append(coal.Triangle(int(a), int(b), int(c)))
         return coal.Convex(verts, tris)
     return None
-
-
-def _representatives(solid: Any, points: np.ndarray) -> np.ndarray:
-    """Points of a body, one per connected component, in its own frame: a mesh solid's component vertices,
-    else the centroid of the bounding set's points (inside a convex shape, which is connected)."""
-    if solid is not None:
-        return solid.representatives
-    return np.asarray(points, dtype=float).reshape(-1, 3).mean(axis=0, keepdims=True)
-
-
-def _cylinder_axis(geom: Any) -> tuple[float, float] | None:
-    """``(radius, half length)`` [m] of an ``fcl.Cylinder`` (exact support in the plane bound), else None."""
-    if isinstance(geom, fcl.Cylinder):
-        return float(geom.radius), 0.5 * float(geom.lz)
-    return None
-
-
-def _support(n_local: np.ndarray, pts: np.ndarray, infl: float, cyl: tuple[float, float] | None) -> float:
-    """``max_{x in shape} n.x`` for a unit ``n_local`` (3,) in the shape frame [m] (vertex set + inflation)."""
-    if cyl is not None:  # a z-axis cylinder: exact, tighter than its capsule bounding set
-        r, h = cyl
-        nz = float(n_local[2])
-        return h * abs(nz) + r * math.sqrt(max(1.0 - nz * nz, 0.0))
-    return float((pts @ n_local).max()) + infl
 
 
 class ProximityEngine:
@@ -284,8 +212,8 @@ class ProximityEngine:
         self._placed = [False] * self.n_elements
         # coal: the second opinion (or the primary answer, see ``coal_primary``) for convex pairs that FCL
         # solves by GJK; shapes are built on first use, transforms at query time
-        self._elem_cyl = [_cylinder_axis(x.geometry) for x in robot.elements]
-        self._piece_cyl = [_cylinder_axis(g) for o in scene.obstacles for g in o.pieces]
+        self._elem_cyl = [cylinder_axis(x.geometry) for x in robot.elements]
+        self._piece_cyl = [cylinder_axis(g) for o in scene.obstacles for g in o.pieces]
         self._elem_fcl = [(x.geometry, np.asarray(x.points, float), x.inflation) for x in robot.elements]
         self._piece_fcl = [(g, o._points[k], o._inflations[k]) for o in scene.obstacles
                            for k, g in enumerate(o.pieces)]
@@ -307,11 +235,12 @@ class ProximityEngine:
         # component of every element / piece in its own frame
         self._elem_solid = [x.solid for x in robot.elements]
         self._piece_solid = [o.solids[k] for o in scene.obstacles for k in range(len(o.pieces))]
-        self._elem_reps = [_representatives(x.solid, x.points) for x in robot.elements]
-        self._piece_reps = [_representatives(o.solids[k], o._points[k]) for o in scene.obstacles
+        self._elem_reps = [representatives(x.solid, x.points) for x in robot.elements]
+        self._piece_reps = [representatives(o.solids[k], o._points[k]) for o in scene.obstacles
                             for k in range(len(o.pieces))]
         self._solid_rows = [[a is not None or b is not None for b in self._piece_solid] for a in self._elem_solid]
         self.containment_tests = 0
+        self._self_pairs: SelfPairs | None = None
         self._versions: tuple[int, ...] = ()
         self._update_pieces(0.0, force=True)
 
@@ -343,7 +272,7 @@ class ProximityEngine:
         """Exact distance of element ``e`` and piece ``p`` at the current state.
 
         Returns ``(distance, depth_known, answer)`` with ``answer`` an ``fcl.DistanceResult`` or, when coal
-        answered, a :class:`_CoalAnswer` (both carry ``nearest_points``); see the module docstring for
+        answered, a :class:`CoalAnswer` (both carry ``nearest_points``); see the module docstring for
         unknown depth and for when coal answers.
         """
         if self._exact_rows[e][p]:
@@ -432,23 +361,47 @@ class ProximityEngine:
 
         Evaluated with exact support functions (vertex sets plus inflation; cylinders in closed form).
         """
-        M = self._oMf[self._frames[e]]
-        pts_e, infl_e = self._elem_points[e]
-        lo = float(n @ M.translation) - _support(-(n @ M.rotation), pts_e, infl_e, self._elem_cyl[e])
         H = self._piece_pose[p]()
         pts_o, infl_o = self._piece_points[p]
-        hi = float(n @ H[:3, 3]) + _support(n @ H[:3, :3], pts_o, infl_o, self._piece_cyl[p])
-        return lo - hi
+        hi = float(n @ H[:3, 3]) + support(n @ H[:3, :3], pts_o, infl_o, self._piece_cyl[p])
+        return self.element_support_min(e, n) - hi
+
+    def element_support_min(self, e: int, n: np.ndarray) -> float:
+        """``min_{x in element e} n.x`` [m] at the current placement, for a unit ``n`` (3,)."""
+        M = self._oMf[self._frames[e]]
+        pts_e, infl_e = self._elem_points[e]
+        return float(n @ M.translation) - support(-(n @ M.rotation), pts_e, infl_e, self._elem_cyl[e])
+
+    def element_support_max(self, e: int, n: np.ndarray) -> float:
+        """``max_{x in element e} n.x`` [m] at the current placement, for a unit ``n`` (3,)."""
+        M = self._oMf[self._frames[e]]
+        pts_e, infl_e = self._elem_points[e]
+        return float(n @ M.translation) + support(n @ M.rotation, pts_e, infl_e, self._elem_cyl[e])
+
+    def coal_element(self, e: int) -> Any:
+        """The coal shape of element ``e`` (built on first use)."""
+        ge = self._coal_elem[e]
+        if ge is None:
+            ge = self._coal_elem[e] = coal_geometry(*self._elem_fcl[e])
+        return ge
+
+    @property
+    def self_pairs(self) -> SelfPairs:
+        """The robot's self-collision pairs on this engine's placement (built on first use)."""
+        sp = self._self_pairs
+        if sp is None:
+            sp = self._self_pairs = SelfPairs(self)
+        return sp
 
     def _closed_form(self, e: int, p: int) -> tuple[float, bool, Any]:
         """Signed distance of a sphere/capsule pair in closed form: the distance of the two core segments
         (points for spheres) minus both radii, with witness points and normal (never FCL's query: its signed
         answer for a penetrating sphere-capsule pair was measured positive)."""
         M = self._oMf[self._frames[e]]
-        a0, a1, ra = _core_segment(self._elem_fcl[e][0], M.rotation, M.translation)
+        a0, a1, ra = core_segment(self._elem_fcl[e][0], M.rotation, M.translation)
         H = self._piece_pose[p]()
-        b0, b1, rb = _core_segment(self._piece_fcl[p][0], H[:3, :3], H[:3, 3])
-        pa, pb = _closest_points_of_segments(a0, a1, b0, b1)
+        b0, b1, rb = core_segment(self._piece_fcl[p][0], H[:3, :3], H[:3, 3])
+        pa, pb = closest_points_of_segments(a0, a1, b0, b1)
         v = [x - y for x, y in zip(pa, pb)]
         length = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
         self.queries += 1
@@ -461,17 +414,15 @@ class ProximityEngine:
         d = length - ra - rb
         pr = np.array([x - ra * k for x, k in zip(pa, n)])
         po = np.array([x + rb * k for x, k in zip(pb, n)])
-        return d, True, _CoalAnswer(d, pr, po, np.array(n))
+        return d, True, CoalAnswer(d, pr, po, np.array(n))
 
     def _coal_exact(self, e: int, p: int) -> tuple[float, bool, Any] | None:
-        """coal's signed distance of convex pair ``(e, p)`` now: ``(d, True, _CoalAnswer)``, None if unusable.
+        """coal's signed distance of convex pair ``(e, p)`` now: ``(d, True, CoalAnswer)``, None if unusable.
 
         Unusable: a non-finite distance, witness point or normal, or witness points not ``|d|`` apart
         (counted in ``coal_fallbacks``; the caller then uses FCL's answer).
         """
-        ge = self._coal_elem[e]
-        if ge is None:
-            ge = self._coal_elem[e] = coal_geometry(*self._elem_fcl[e])
+        ge = self.coal_element(e)
         gp = self._coal_piece[p]
         if gp is None:
             gp = self._coal_piece[p] = coal_geometry(*self._piece_fcl[p])
@@ -501,7 +452,7 @@ class ProximityEngine:
             self.coal_fallbacks += 1
             logger.debug("coal answer unusable (d=%s, witness gap %s): FCL answers", d, gap)
             return None
-        return float(d), True, _CoalAnswer(float(d), pr, po, n)
+        return float(d), True, CoalAnswer(float(d), pr, po, n)
 
     def certified_lower(self, e: int, p: int, d: float, res: Any) -> float:
         """A guaranteed lower bound of the distance of a separated convex pair [m].
@@ -532,7 +483,7 @@ class ProximityEngine:
                 f"FCL returned non-finite witness points for link {link!r} and obstacle {obstacle!r}"
             )
         v = pr - po if d > 0 else po - pr
-        if isinstance(res, _CoalAnswer):  # coal's normal is defined at contact and in penetration too
+        if isinstance(res, CoalAnswer):  # coal's normal is defined at contact and in penetration too
             v = res.normal
         nv = float(np.linalg.norm(v))
         if not known or nv < 1e-9 * max(1.0, abs(d)) or nv < 1e-12:
@@ -547,7 +498,9 @@ class ProximityEngine:
         """The closest pair of every collision link at (q, t) (unchecked); with ``within`` [m] only the links
         whose bounding spheres come closer than that (the others cannot be within it)."""
         lb = self.set_state(q, t)
-        out = []
+        out: list[Proximity] = []
+        if self.n_pieces == 0:
+            return out
         link_of = self.robot.element_link
         for li in range(len(self.robot.collision_links)):
             elems = np.nonzero(link_of == li)[0]

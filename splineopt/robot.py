@@ -331,11 +331,15 @@ class Robot:
         # (n_elements, dof): the bounding-sphere radius where a revolute joint moves the element (an
         # ancestor of its joint), else 0; added to the radii it bounds the speed of the sphere's centre
         self.element_radius_rev = np.zeros((len(self.elements), self.dof))
+        # (n_elements, dof) bool: joint j moves element e (an ancestor of its joint, or its own joint)
+        self.element_moved_by = np.zeros((len(self.elements), self.dof), dtype=bool)
         for k, e in enumerate(self.elements):
             i = e.joint
             while i > 0:
-                if model.joints[i].nv > 0 and revolute[model.joints[i].idx_v]:
-                    self.element_radius_rev[k, model.joints[i].idx_v] = self._sphere_radii[k]
+                if model.joints[i].nv > 0:
+                    self.element_moved_by[k, model.joints[i].idx_v] = True
+                    if revolute[model.joints[i].idx_v]:
+                        self.element_radius_rev[k, model.joints[i].idx_v] = self._sphere_radii[k]
                 i = int(model.parents[i])
         n_links = len(self.collision_links)
         self.link_radii = np.zeros((n_links, self.dof))

@@ -422,7 +422,7 @@ def test_self_clearance_excludes_adjacent_links_and_matches_fcl():
 def test_closest_points_of_segments_against_brute_force():
     """The closed form behind sphere/capsule pairs: segment-segment closest points vs a dense grid search,
     including degenerate (point) segments and parallel ones."""
-    from splineopt.proximity import _closest_points_of_segments
+    from splineopt._distance_kernels import closest_points_of_segments
 
     rng = np.random.default_rng(5)
     u = np.linspace(0.0, 1.0, 401)
@@ -432,7 +432,7 @@ def test_closest_points_of_segments_against_brute_force():
             q1 = p1.copy()  # a point
         if case % 7 == 0:
             q2 = p2 + (q1 - p1)  # parallel
-        a, b = _closest_points_of_segments(p1.tolist(), q1.tolist(), p2.tolist(), q2.tolist())
+        a, b = closest_points_of_segments(p1.tolist(), q1.tolist(), p2.tolist(), q2.tolist())
         got = np.linalg.norm(np.subtract(a, b))
         A = p1 + u[:, None] * (q1 - p1)
         B = p2 + u[:, None] * (q2 - p2)

@@ -353,6 +353,6 @@ def test_speed_radii_bound_point_speeds_at_any_stroke(tmp_path):
         qd = rng.normal(0.0, 1.0, 3)
         R = robot.speed_radii(np.abs(q) + 1e-6)
         p0, p1 = points(q), points(q + h * qd)
-        for k, e in enumerate(robot.elements):
+        for k in range(len(robot.elements)):
             speed = np.linalg.norm((p1[k] - p0[k]) / h, axis=0).max()
             assert speed <= np.abs(qd) @ R[k] + 1e-5

@@ -1,0 +1,224 @@
+"""Distances between the robot's own collision elements, for the certified check and the planner.
+
+The pairs checked are :meth:`splineopt.Robot.self_pairs` (different links, not an allowed pair).  Each pair
+gets the same three answers as an element / obstacle pair of :class:`splineopt.proximity.ProximityEngine`:
+a bounding-sphere lower bound, an exact signed distance (closed form for sphere / capsule pairs, coal's
+GJK / EPA for other convex pairs, FCL for BVH meshes -- with the inside test of
+:mod:`splineopt.containment` where a mesh is involved) and a certified separating-plane lower bound.
+
+Relative speed.  The distance of two bodies does not change under a motion common to both, so only the
+joints that move one of them and not the other count: in the frame of their last common ancestor, every
+point of element ``a`` moves at most ``sum_j s_j r_{j,a}`` over the joints ``j`` that move ``a`` but not
+``b``, and likewise for ``b``.  :attr:`SelfPairs.exclusive_a` / ``exclusive_b`` (n_pairs, dof) hold those
+joint masks.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import coal
+import fcl
+import numpy as np
+
+from ._distance_kernels import CoalAnswer, closest_points_of_segments, core_segment
+from .errors import CollisionBackendError
+
+__all__ = ["SelfPairs"]
+
+
+class SelfPairs:
+    """The self-collision pairs of one robot, evaluated at the robot's current placement.
+
+    Parameters
+    ----------
+    engine : ProximityEngine
+        Supplies the placed robot (``set_state``), the coal shapes of the elements and the support
+        functions.  Call ``engine.set_state(q, t)`` before :meth:`lower_bounds` / :meth:`exact`.
+    """
+
+    def __init__(self, engine: Any) -> None:
+        self.engine = engine
+        robot = engine.robot
+        self.robot = robot
+        pairs = robot.self_pairs()
+        self.pairs = pairs
+        self.n = len(pairs)
+        self.a = np.array([a for a, _ in pairs], dtype=int)
+        self.b = np.array([b for _, b in pairs], dtype=int)
+        radii = engine.element_radius
+        self.radius_sum = radii[self.a] + radii[self.b] if self.n else np.zeros(0)
+        moved = robot.element_moved_by
+        self.exclusive_a = moved[self.a] & ~moved[self.b] if self.n else np.zeros((0, robot.dof), bool)
+        self.exclusive_b = moved[self.b] & ~moved[self.a] if self.n else np.zeros((0, robot.dof), bool)
+        self.link_a = [int(robot.element_link[a]) for a in self.a]
+        self.link_b = [int(robot.element_link[b]) for b in self.b]
+        kinds = [type(x.geometry).__name__ for x in robot.elements]
+        closed = {"Sphere", "Capsule"}
+        coalable = {"Box", "Sphere", "Capsule", "Cylinder", "Convex"}
+        self._closed = [kinds[a] in closed and kinds[b] in closed for a, b in pairs]
+        self._coal = [kinds[a] in coalable and kinds[b] in coalable for a, b in pairs]
+        self._depth = [robot.elements[a].depth_known and robot.elements[b].depth_known for a, b in pairs]
+        self._solid = [robot.elements[a].solid is not None or robot.elements[b].solid is not None
+                       for a, b in pairs]
+        self._fcl_request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
+        self.queries = 0
+
+    # ------------------------------------------------------------------------------------------------
+    def lower_bounds(self) -> np.ndarray:
+        """Bounding-sphere lower bounds (n_pairs,) [m] at the current placement."""
+        c = self.engine.element_centre
+        diff = c[self.a] - c[self.b]
+        return np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self.radius_sum
+
+    def speeds(self, radii: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Relative speed bounds (n_pairs,) [m/s] for element speed radii ``radii`` (n_elements, dof) and
+        joint speed bounds ``s`` (dof,)."""
+        ra = radii[self.a] * self.exclusive_a
+        rb = radii[self.b] * self.exclusive_b
+        return ra @ s + rb @ s
+
+    def exact(self, k: int) -> tuple[float, bool, Any]:
+        """Signed distance of pair ``k`` now: ``(distance, depth_known, answer)`` (see the module docstring);
+        ``answer.nearest_points`` are (on element a, on element b) [m], world frame."""
+        eng = self.engine
+        a, b = self.pairs[k]
+        self.queries += 1
+        if self._closed[k]:
+            return self._closed_form(a, b)
+        if self._coal[k]:
+            ans = self._coal_exact(a, b)
+            if ans is not None:
+                return ans
+        robot = eng.robot
+        oa, ob = robot._update_object(a), robot._update_object(b)
+        try:
+            res = fcl.DistanceResult()
+            d = float(fcl.distance(oa, ob, self._fcl_request, res))
+        except Exception as exc:  # python-fcl raises plain RuntimeErrors: wrap, never leak
+            raise CollisionBackendError(f"FCL failed for links {self.names(k)}: {exc}") from exc
+        if not math.isfinite(d):
+            raise CollisionBackendError(f"FCL returned a non-finite self-distance ({d}) for links {self.names(k)}")
+        if d <= 0.0 and not self._depth[k]:
+            return 0.0, False, res
+        if d > 0.0 and self._solid[k] and self._nested(a, b):
+            return 0.0, False, res
+        if d <= 0.0:
+            signed = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+            res = fcl.DistanceResult()
+            d = float(fcl.distance(oa, ob, signed, res))
+        return d, True, res
+
+    def near(self, within: float) -> list[tuple[int, float, bool, np.ndarray, np.ndarray, np.ndarray]]:
+        """The pairs whose distance may be below ``within`` [m] at the current placement, with their exact
+        answer: ``(pair, distance, depth_known, point on a, point on b, unit normal from b to a)``."""
+        out = []
+        lb = self.lower_bounds()
+        for k in np.nonzero(lb < within)[0].tolist():
+            d, known, res = self.exact(k)
+            if d >= within:
+                continue
+            pa, pb = (np.array(x, dtype=float) for x in res.nearest_points)
+            if isinstance(res, CoalAnswer):
+                v = res.normal
+            else:
+                v = pa - pb if d > 0 else pb - pa
+            nv = float(np.linalg.norm(v))
+            if not known or not nv > 1e-12:
+                a, b = self.pairs[k]
+                v = self.engine.element_centre[a] - self.engine.element_centre[b]
+                nv = float(np.linalg.norm(v))
+            n = v / nv if nv > 0.0 else np.full(3, np.nan)
+            out.append((k, d, known, pa, pb, n))
+        return out
+
+    def min_distance(self) -> tuple[float, int]:
+        """The smallest exact distance over the pairs at the current placement and its pair (-1: none)."""
+        lb = self.lower_bounds()
+        best, arg = math.inf, -1
+        for k in np.argsort(lb).tolist():
+            if lb[k] >= best:
+                break
+            d = self.exact(k)[0]
+            if d < best:
+                best, arg = d, k
+        return best, arg
+
+    def certified_lower(self, k: int, d: float, res: Any) -> float:
+        """A guaranteed lower bound of the distance of a separated pair [m] (separating-plane bound along the
+        witness direction for convex pairs, ``d`` for closed-form and BVH pairs)."""
+        if self._closed[k] or not self._coal[k] or d <= 0.0:
+            return d
+        pa, pb = res.nearest_points
+        v = np.subtract(pa, pb)
+        nv = math.sqrt(float(v @ v))
+        if not nv > 0.0:
+            return 0.0
+        a, b = self.pairs[k]
+        n = v / nv
+        eng = self.engine
+        return min(d, eng.element_support_min(a, n) - eng.element_support_max(b, n))
+
+    def names(self, k: int) -> tuple[str, str]:
+        """The two links of pair ``k``."""
+        a, b = self.pairs[k]
+        return self.robot.elements[a].link, self.robot.elements[b].link
+
+    # ------------------------------------------------------------------------------------------------
+    def _pose(self, e: int) -> tuple[np.ndarray, np.ndarray]:
+        M = self.engine._oMf[self.engine._frames[e]]
+        return np.asarray(M.rotation), np.asarray(M.translation)
+
+    def _closed_form(self, a: int, b: int) -> tuple[float, bool, Any]:
+        eng = self.engine
+        Ra, ca = self._pose(a)
+        Rb, cb = self._pose(b)
+        a0, a1, ra = core_segment(eng._elem_fcl[a][0], Ra, ca)
+        b0, b1, rb = core_segment(eng._elem_fcl[b][0], Rb, cb)
+        pa, pb = closest_points_of_segments(a0, a1, b0, b1)
+        v = np.subtract(pa, pb)
+        length = float(np.linalg.norm(v))
+        if length > 1e-15:
+            n = v / length
+        else:
+            c = eng.element_centre[a] - eng.element_centre[b]
+            nc = float(np.linalg.norm(c))
+            n = c / nc if nc > 1e-15 else np.array([0.0, 0.0, 1.0])
+        d = length - ra - rb
+        return d, True, CoalAnswer(d, np.asarray(pa) - ra * n, np.asarray(pb) + rb * n, n)
+
+    def _coal_exact(self, a: int, b: int) -> tuple[float, bool, Any] | None:
+        eng = self.engine
+        ga, gb = eng.coal_element(a), eng.coal_element(b)
+        try:
+            r = coal.DistanceResult()
+            d = coal.distance(ga, coal.Transform3s(eng._oMf[eng._frames[a]]), gb,
+                              coal.Transform3s(eng._oMf[eng._frames[b]]), eng.coal_request, r)
+            pa = np.array(r.getNearestPoint1(), dtype=float)
+            pb = np.array(r.getNearestPoint2(), dtype=float)
+            n = -np.array(r.normal, dtype=float)
+        except Exception as exc:  # coal raises its own exception types: wrap, never leak
+            raise CollisionBackendError(f"coal failed for links {self.names(self.pairs.index((a, b)))}: "
+                                        f"{exc}") from exc
+        gap = float(np.linalg.norm(pa - pb))
+        if not (math.isfinite(d) and math.isfinite(gap) and np.all(np.isfinite(n))
+                and abs(gap - abs(d)) <= 1e-6 + 1e-4 * abs(d)):
+            return None  # FCL answers instead
+        return float(d), True, CoalAnswer(float(d), pa, pb, n)
+
+    def _nested(self, a: int, b: int) -> bool:
+        """Whether one element lies inside the other's mesh solid (surfaces apart)."""
+        eng = self.engine
+        Ra, ca = self._pose(a)
+        Rb, cb = self._pose(b)
+        for (Ro, co, solid), (Ri, ci, reps) in (
+            ((Rb, cb, eng._elem_solid[b]), (Ra, ca, eng._elem_reps[a])),
+            ((Ra, ca, eng._elem_solid[a]), (Rb, cb, eng._elem_reps[b])),
+        ):
+            if solid is None:
+                continue
+            for x in reps:
+                if solid.contains(Ro.T @ (Ri @ x + ci - co)):
+                    return True
+        return False
