@@ -301,8 +301,10 @@ class Planner:
         t_now : float
             The robot is at ``t_now`` [s]; [t_0, t_now] is never changed.
         time_budget : float, optional
-            Wall-clock budget [s]; when spent, the best certified state so far is returned with
-            ``BUDGET_EXCEEDED``.
+            Wall-clock budget [s] (default :data:`DEFAULT_TIME_BUDGET`; ``math.inf`` for none).  Every phase
+            watches it (the certified checks before every evaluation); when spent, the input trajectory
+            is returned, not certified, with ``BUDGET_EXCEEDED``.  The call returns within the budget plus
+            the cost of the step under way (one QP, one modification, one sample of a check: about 1-10 ms).
         """
         t_wall = time.perf_counter()
         self.calls += 1
@@ -318,8 +320,11 @@ class Planner:
         t0, tn = float(traj.times[0]), float(traj.times[-1])
         if not t0 <= t_now <= tn:
             raise DomainError(f"t_now must lie in the trajectory's domain [{t0!r}, {tn!r}] s, got {t_now!r}")
-        deadline = math.inf
-        if time_budget is not None:
+        if time_budget is None:
+            time_budget = DEFAULT_TIME_BUDGET
+        if isinstance(time_budget, (int, float)) and time_budget == math.inf:
+            deadline = math.inf
+        else:
             deadline = t_wall + as_float("time_budget", time_budget, minimum=0.0, allow_equal=False)
         dof = traj.dof
         empty = np.zeros((0, dof))
@@ -742,6 +747,10 @@ def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, m
 
 
 # -- helpers --------------------------------------------------------------------------------------------
+#: the wall-clock budget [s] of an avoid() call that names none: about ten times a typical certified answer
+#: on the bundled arms, so an infeasible scene answers in bounded time
+DEFAULT_TIME_BUDGET = 2.0
+
 #: the most knots one conflict is given when it spans many knot intervals
 _WIDEST = 12
 

@@ -409,6 +409,24 @@ def test_budget_is_kept_on_a_grazing_trajectory():
     assert "time_budget" in res.reason
 
 
+def test_default_budget_bounds_a_call_that_names_none():
+    """The grazing 100 s trajectory (an unbudgeted first sweep crawls for about 10 s): without a
+    time_budget the call ends within DEFAULT_TIME_BUDGET, not certified."""
+    import time
+
+    from splineopt.planner import DEFAULT_TIME_BUDGET
+
+    rob, _ = _planar4()
+    t = np.linspace(0.0, 100.0, 11)
+    traj = so.plan(t, np.column_stack([np.linspace(-3.0, 3.0, 11), np.zeros((11, 3))]))
+    ob, _ = sphere(0.1, [0.0, 0.0, 0.03 + MARGIN + 1e-5 + 0.1])
+    t0 = time.perf_counter()
+    res = Planner(rob, so.Scene([ob]), margin=MARGIN).avoid(traj, t_now=0.0)
+    elapsed = time.perf_counter() - t0
+    assert res.status is so.Status.BUDGET_EXCEEDED and not res.certified
+    assert DEFAULT_TIME_BUDGET <= elapsed < 2.0 * DEFAULT_TIME_BUDGET
+
+
 def test_empty_scene_is_clear():
     rob, traj = _planar4()
     for scene in (so.Scene([]), []):
