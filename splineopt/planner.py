@@ -478,6 +478,25 @@ class Planner:
                             f"[{interval[0]:.4g}, {interval[1]:.4g}] s", 0)
         last: _Attempt | None = None
         total_it = 0
+        # densely knotted: one band of knots moved along a smooth displacement profile with few parameters,
+        # as wide as the conflict (plus padding), before the small knot sets
+        band = self._band(base, interval, t_now)
+        for nb in _BAND_PROFILES if len(band) >= _BAND_MIN_KNOTS else ():
+            if nb > len(band) or time.perf_counter() > deadline:
+                break
+            Phi = _bump_basis(base.times[band], nb)
+            try:
+                att = self._sqp(base, band, interval, t_now, timings, deadline, Phi, _band_method(base))
+            except MethodError as exc:
+                att = _Attempt(base, band, np.zeros((len(band), base.dof)), None, False, str(exc), 0)
+            except SolverError as exc:
+                att = _Attempt(base, band, np.zeros((len(band), base.dof)), None, False,
+                               f"correction LP failed: {exc} (status {exc.status})", 0, Status.SOLVER_FAILED)
+            total_it += att.iterations
+            att.iterations = total_it
+            if att.certified or att.status is Status.SOLVER_FAILED or time.perf_counter() > deadline:
+                return att
+            last = att
         sizes = list(range(1, min(self.max_knots, len(cands)) + 1))
         # a conflict longer than a few knot intervals needs about as many knots as it spans (densely
         # knotted trajectories): one more, wider attempt after the small ones
@@ -501,30 +520,49 @@ class Planner:
             last = att
         return last
 
-    def _influence(self, base: Trajectory, knots: list[int], t_now: float,
-                   ) -> tuple[Trajectory, list[Trajectory]]:
-        """U_0 = base.modify(knots, 0) and the unit trajectories U_r (knot r moved by one radian in every
-        joint): the change is affine, q_M(s) = U_0(s) + Σ_r (U_r(s) − U_0(s)) M_r."""
+    def _band(self, base: Trajectory, interval: tuple[float, float], t_now: float) -> list[int]:
+        """The knots of the band for a conflict on ``interval``: every interior knot within the interval
+        widened by half its length and at least ``_BAND_PAD`` [s] each side, whose band-method correction
+        stays after ``t_now``."""
+        a, b = interval
+        pad = max(0.5 * (b - a), _BAND_PAD)
+        t = base.times
+        reach = base.reach(_band_method(base))
+        n = base.n_segments
+        return [k for k in range(1, n) if a - pad <= t[k] <= b + pad and t[max(k - reach, 0)] >= t_now]
+
+    def _influence(self, base: Trajectory, knots: list[int], t_now: float, Phi: np.ndarray | None = None,
+                   method: str | None = None) -> tuple[Trajectory, list[Trajectory]]:
+        """U_0 = base.modify(knots, 0) and the unit trajectories U_r: knot r moved by one radian in every
+        joint, or with a profile basis ``Phi`` (len(knots), nb) the knots moved by column r.  The change is
+        affine, q(s) = U_0(s) + Σ_r (U_r(s) − U_0(s)) M_r with M the knot displacements or the profile
+        coefficients."""
         dof = base.dof
         zero = np.zeros((len(knots), dof))
-        kw = dict(method=self.method, criterion=self.criterion, window=self.window,
-                  t_now=t_now if t_now > base.times[0] else None)
+        kw = dict(method=self.method if method is None else method, criterion=self.criterion,
+                  window=self.window, t_now=t_now if t_now > base.times[0] else None)
         u0 = base.modify(knots, zero, **kw)
         units = []
-        for r in range(len(knots)):
-            e = zero.copy()
-            e[r] = 1.0
+        for r in range(len(knots) if Phi is None else Phi.shape[1]):
+            if Phi is None:
+                e = zero.copy()
+                e[r] = 1.0
+            else:
+                e = np.repeat(Phi[:, r : r + 1], dof, axis=1)
             units.append(base.modify(knots, e, **kw))
         return u0, units
 
     def _sqp(self, base: Trajectory, knots: list[int], interval: tuple[float, float], t_now: float,
-             timings: dict, deadline: float) -> _Attempt:
+             timings: dict, deadline: float, Phi: np.ndarray | None = None, method: str | None = None,
+             ) -> _Attempt:
+        """Sequential QP over the displacements of ``knots`` -- or, with a profile basis ``Phi``
+        (len(knots), nb), over the nb profile coefficients per joint (knot displacements ``Phi @ M``)."""
         dof = base.dof
-        k = len(knots)
+        k = len(knots) if Phi is None else Phi.shape[1]
         tm = time.perf_counter()
-        kw = dict(method=self.method, criterion=self.criterion, window=self.window,
-                  t_now=t_now if t_now > base.times[0] else None)
-        u0, units = self._influence(base, knots, t_now)
+        kw = dict(method=self.method if method is None else method, criterion=self.criterion,
+                  window=self.window, t_now=t_now if t_now > base.times[0] else None)
+        u0, units = self._influence(base, knots, t_now, Phi, method)
         timings["modify"] += time.perf_counter() - tm
         span = u0.changed_span
         for U in units:
@@ -578,7 +616,7 @@ class Planner:
                 qp_note = ""
             M = x.reshape(k, dof)
             tm = time.perf_counter()
-            cand = base.modify(knots, M, **kw)
+            cand = base.modify(knots, M if Phi is None else Phi @ M, **kw)
             timings["modify"] += time.perf_counter() - tm
             # a cheap probe first: where plain samples of the changed span already violate the margin, the
             # certified re-check would only confirm it; those samples become witnesses of the next step
@@ -750,6 +788,34 @@ def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, m
 #: the wall-clock budget [s] of an avoid() call that names none: about ten times a typical certified answer
 #: on the bundled arms, so an infeasible scene answers in bounded time
 DEFAULT_TIME_BUDGET = 2.0
+
+#: band corrections (densely knotted trajectories): the profile sizes tried in turn, the fewest knots a
+#: band needs (fewer: the knot sets below are enough), and the least widening of the conflict [s] each side
+_BAND_PROFILES = (3, 5)
+_BAND_MIN_KNOTS = 6
+_BAND_PAD = 0.3
+
+
+def _band_method(traj: Trajectory) -> str | None:
+    """The correction a band uses: B-splines the one-point correction (a band's joint solve is always
+    regular: tridiagonal, diagonally dominant), the other engines their default."""
+    return "one-point" if traj.engine == "bspline" else None
+
+
+def _bump_basis(times: np.ndarray, nb: int) -> np.ndarray:
+    """(len(times), nb) displacement profiles over the band ``times`` [s]: ``nb`` cubic B-spline bumps on a
+    uniform grid, each zero with its first two derivatives at the band's ends, peak value 1."""
+    ta, tb = float(times[0]), float(times[-1])
+    w = (tb - ta) / (nb + 3)
+    out = np.zeros((len(times), nb))
+    for j in range(nb):
+        u = np.abs((times - (ta + (2 + j) * w)) / w)
+        inner = u < 1.0
+        outer = (u >= 1.0) & (u < 2.0)
+        out[inner, j] = (4.0 - 6.0 * u[inner] ** 2 + 3.0 * u[inner] ** 3) / 4.0
+        out[outer, j] = (2.0 - u[outer]) ** 3 / 4.0
+    return out
+
 
 #: the most knots one conflict is given when it spans many knot intervals
 _WIDEST = 12
