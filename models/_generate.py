@@ -9,6 +9,13 @@
   ``Rx(alpha) Tx(a) Rz(theta) Tz(d) = Rx(alpha) Tx(a) Tz(d) Rz(theta)``.  Collision geometry: one convex
   capsule-shaped STL mesh per link (``meshes/arm7_link*.stl``), sized by hand to roughly enclose the real
   links -- an approximation, not Franka's geometry.
+* ``planar4.srdf``, ``arm7.srdf``: the allowed-collision lists (``<disable_collisions>``), derived by the
+  rule of ``splineopt.Robot.from_urdf`` without SRDF: adjacent links (on one moving body, or on the two
+  bodies one joint connects; reason "Adjacent") and pairs in collision in every one of 200 seeded random
+  configurations (reason "Always"; none on either robot).  A pair that collides in some configurations only
+  stays checked: it is a real self-collision of the model (arm7's link5 / link7 overlap when joint 6 is
+  below about 0.25 rad or above about 3.15 rad).  Also a group "arm" of every joint and a group state
+  "home".  Regenerate them alone with ``python models/_generate.py --srdf``.
 * ``meshes/box.stl``: a 1 m unit cube centred at the origin (12 faces).
 * ``meshes/torus.obj``: a non-convex torus, major radius 0.3 m, minor radius 0.08 m, 1000 faces.
 """
@@ -140,7 +147,38 @@ def arm7() -> str:
     return "\n".join(out) + "\n"
 
 
+HOME = {
+    "planar4": [0.0, 0.0, 0.0, 0.0],
+    "arm7": [0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398],  # the Panda's "ready" pose [rad]
+}
+
+
+def srdf(name: str) -> str:
+    """The SRDF of a bundled robot, from its URDF (see the module docstring)."""
+    from splineopt.robot import Robot, never_separating_pairs
+
+    robot = Robot.from_urdf(HERE / f"{name}.urdf")
+    robot.allowed_pairs = robot.adjacent_pairs
+    always = never_separating_pairs(robot)
+    out = ['<?xml version="1.0"?>', f'<robot name="{name}">', '  <group name="arm">']
+    out += [f'    <joint name="{j}"/>' for j in robot.joint_names]
+    out += ["  </group>", '  <group_state name="home" group="arm">']
+    out += [f'    <joint name="{j}" value="{v}"/>' for j, v in zip(robot.joint_names, HOME[name])]
+    out += ["  </group_state>"]
+    for reason, pairs in (("Adjacent", robot.adjacent_pairs), ("Always", always)):
+        for a, b in sorted(tuple(sorted(pr)) for pr in pairs):
+            out.append(f'  <disable_collisions link1="{a}" link2="{b}" reason="{reason}"/>')
+    out.append("</robot>")
+    return "\n".join(out) + "\n"
+
+
 def main() -> None:
+    import sys
+
+    if "--srdf" in sys.argv[1:]:
+        for name in ("planar4", "arm7"):
+            (HERE / f"{name}.srdf").write_text(srdf(name))
+        return
     (HERE / "planar4.urdf").write_text(planar4())
     (HERE / "arm7.urdf").write_text(arm7())
     mesh_dir = HERE / "meshes"
@@ -150,6 +188,8 @@ def main() -> None:
     trimesh.creation.box([1.0, 1.0, 1.0]).export(mesh_dir / "box.stl")
     torus = trimesh.creation.torus(major_radius=0.3, minor_radius=0.08, major_sections=25, minor_sections=20)
     torus.export(mesh_dir / "torus.obj")
+    for name in ("planar4", "arm7"):
+        (HERE / f"{name}.srdf").write_text(srdf(name))
 
 
 if __name__ == "__main__":

@@ -41,18 +41,19 @@ import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import fcl
 import numpy as np
 import pinocchio as pin
 import trimesh
 
+from ._srdf import Srdf, read_srdf, state_value
 from ._validation import as_float_array
 from .containment import MeshSolid
 from .errors import DomainError, InputError, MethodError, ModelError, ShapeError
 
-__all__ = ["Robot", "CollisionElement", "COLLISION_MODES"]
+__all__ = ["Robot", "CollisionElement", "COLLISION_MODES", "never_separating_pairs", "NEVER_SEPARATE_SAMPLES"]
 
 logger = logging.getLogger(__name__)
 
@@ -60,6 +61,17 @@ COLLISION_MODES = ("convex", "capsule", "mesh")
 
 #: Relative safety inflation of fitted capsules, so that rounding never leaves a vertex outside.
 _CAPSULE_INFLATION = 1e-9
+
+#: Random configurations drawn by :func:`never_separating_pairs` (MoveIt's setup assistant samples the same
+#: way; 200 draws leave a pair that separates in 5 % of the configuration space in the list with probability
+#: 0.95**200 < 4e-5).
+NEVER_SEPARATE_SAMPLES = 200
+
+#: Seed of those draws, so that a robot's allowed pairs do not change from one load to the next.
+NEVER_SEPARATE_SEED = 20240
+
+#: Pinocchio stores "no limit" as the largest double; magnitudes above this are read as unbounded.
+_PIN_NO_LIMIT = 1e300
 
 
 @dataclass(frozen=True)
@@ -225,13 +237,23 @@ def capsule_points(radius: float, length: float) -> tuple[np.ndarray, float]:
 class Robot:
     """A serial or tree robot: pinocchio kinematics plus python-fcl collision geometry per link.
 
-    Build it with :meth:`from_urdf` or :func:`splineopt.models.robot`.
+    Build it with :meth:`from_urdf`, :meth:`from_mjcf`, :meth:`from_pinocchio` or
+    :func:`splineopt.models.robot`.
 
     Attributes
     ----------
     dof : int
-        Number of joint coordinates (one per revolute / prismatic / continuous joint).
+        Number of planned joint coordinates (one per revolute / prismatic / continuous joint that is not
+        locked).
     joint_names : tuple of str, length dof
+        The planned joints, in the model's (tree) order.
+    locked : dict of str to float
+        The locked joints and the values [rad] / [m] they are locked at (empty when every joint is planned).
+    adjacent_pairs : frozenset of frozenset of str
+        Link pairs that are adjacent: on the same moving body (rigidly attached, also through fixed or locked
+        joints) or on the two bodies one moving joint connects.
+    allowed_pairs : frozenset of frozenset of str
+        Link pairs excluded from self-collision checks (see :meth:`from_urdf` for the rule).
     link_names : tuple of str
         Every URDF link, in pinocchio's frame order.
     collision_links : tuple of str
@@ -264,7 +286,9 @@ class Robot:
         lower: np.ndarray | None = None,
         upper: np.ndarray | None = None,
         velocity_limit: np.ndarray | None = None,
-        adjacent: Sequence[tuple[str, str]] = (),
+        adjacent: Iterable[Iterable[str]] = (),
+        allowed: Iterable[Iterable[str]] | None = None,
+        locked: Mapping[str, float] | None = None,
     ) -> None:
         self.model = model
         self.name = name
@@ -289,6 +313,9 @@ class Robot:
         self.collision_links = tuple(links)
         self.element_link = np.array([links.index(e.link) for e in self.elements], dtype=int)
         self.adjacent_pairs = frozenset(frozenset(p) for p in adjacent)
+        self.allowed_pairs = self.adjacent_pairs if allowed is None else frozenset(frozenset(p) for p in allowed)
+        self.locked = {str(k): float(v) for k, v in (locked or {}).items()}
+        self._self_pairs_cache: tuple[frozenset, list[tuple[int, int]]] | None = None
         self._q_pin = pin.neutral(model)
         # one operational frame per element at the geometry's pose, so that pinocchio's C++
         # updateFramePlacements gives every element pose without a Python-level SE3 product
@@ -351,8 +378,11 @@ class Robot:
         *,
         collision: str = "convex",
         package_dirs: Sequence[str | os.PathLike] | None = None,
+        srdf: str | os.PathLike | None = None,
+        joints: str | Sequence[str] | None = None,
+        locked: Mapping[str, float] | None = None,
     ) -> Robot:
-        """Load a robot from a URDF file.
+        """Load a robot from a URDF file, optionally with its SRDF and a subset of planned joints.
 
         Parameters
         ----------
@@ -361,16 +391,44 @@ class Robot:
         collision : {"convex", "capsule", "mesh"}
             How mesh collision geometry is represented (see the module docstring).
         package_dirs : sequence of path-like, optional
-            Directories in which ``package://NAME/...`` mesh URIs are resolved (``DIR/NAME/...``).  The URDF's
-            folder and its parents are always tried after them.
+            Directories in which ``package://NAME/...`` mesh URIs are resolved (``DIR/NAME/...``, then
+            ``DIR/...``).  After them come the entries of ``ROS_PACKAGE_PATH`` (colon-separated package roots
+            or folders holding packages), then ``PREFIX/share`` for every prefix of ``AMENT_PREFIX_PATH``,
+            then the URDF's folder and its parents.
+        srdf : path-like, optional
+            An SRDF file: its ``<disable_collisions>`` pairs are :attr:`allowed_pairs` (plus the links rigidly
+            attached to one body), its groups name planned joints, its group states give locked values.
+        joints : str or sequence of str, optional
+            The planned joints: joint names, or the name of an SRDF group (needs ``srdf``).  Default: every
+            moving joint not in ``locked``.  :attr:`joint_names` lists them in the model's order.
+        locked : mapping of str to float, optional
+            Values [rad] (revolute) / [m] (prismatic) of joints that are not planned.  A joint neither
+            planned nor in ``locked`` is locked at its value in the SRDF group state "default", else in the
+            first group state that has it, else (a URDF ``<mimic>`` joint) at the mimicked joint's locked
+            value times the multiplier plus the offset, else at pinocchio's neutral value clipped into its
+            limits.
+
+        Notes
+        -----
+        Locked joints are removed with ``pinocchio.buildReducedModel``: the links they carry become part of
+        the body above them.  Without ``srdf``, :attr:`allowed_pairs` holds the adjacent links
+        (:attr:`adjacent_pairs`) and the pairs that never separate: in collision (distance <= 0) in every
+        one of :data:`NEVER_SEPARATE_SAMPLES` seeded random configurations within the limits (see
+        :func:`never_separating_pairs`).  Pairs that collide in some configurations only are kept: they are
+        real self-collisions.
 
         Raises
         ------
         ModelError
-            The file is missing or malformed, a mesh file is missing (the message names the link and path) or
-            unusable.
+            The URDF or SRDF file is missing or malformed, a mesh file is missing (the message names the link
+            and path) or unusable, an SRDF group state puts a joint outside its limits.
         MethodError
             Unknown ``collision``.
+        InputError
+            Unknown or duplicate names in ``joints``, a group name without ``srdf``, an unknown group, an
+            unknown or planned joint in ``locked``.
+        DomainError
+            A ``locked`` value outside the joint's limits.
         """
         if collision not in COLLISION_MODES:
             raise MethodError(f"collision must be one of {COLLISION_MODES}, got {collision!r}")
@@ -385,24 +443,164 @@ class Robot:
         if root.tag != "robot":
             raise ModelError(f"path: the URDF file {p} has root element <{root.tag}>, expected <robot>")
         try:
-            model = pin.buildModelFromXML(text)
+            full = pin.buildModelFromXML(text)
         except (ValueError, RuntimeError) as exc:
             raise ModelError(f"path: pinocchio could not parse the URDF file {p} ({exc})") from exc
-        dirs = [Path(d) for d in (package_dirs or ())]
+        srdf_data = _read_srdf_for(srdf, full)
+        lower, upper, vel = _parse_limits(root, full)
+        limits = _limits_by_name(full, lower, upper, vel)
+        lock_ids, qref, values = _select_joints(full, limits, srdf_data, joints, locked, _mimic_joints(root))
+        model = pin.buildReducedModel(full, lock_ids, qref) if lock_ids else full
+        dirs = [Path(d) for d in (package_dirs or ())] + _env_package_dirs()
         dirs += [p.parent, *list(p.parent.parents)[:4]]
         elements = _parse_collisions(root, model, collision, dirs, p.parent)
-        lower, upper, vel = _parse_limits(root, model)
-        adjacent = _adjacent_links(root)
-        return cls(
-            model,
-            elements,
-            name=root.get("name", p.stem),
-            collision=collision,
-            lower=lower,
-            upper=upper,
-            velocity_limit=vel,
-            adjacent=adjacent,
-        )
+        return cls._assemble(model, elements, limits, name=root.get("name", p.stem), collision=collision,
+                             srdf=srdf_data, locked=values)
+
+    @classmethod
+    def from_pinocchio(
+        cls,
+        model: Any,
+        collision_model: Any,
+        *,
+        collision: str = "convex",
+        srdf: str | os.PathLike | None = None,
+        joints: str | Sequence[str] | None = None,
+        locked: Mapping[str, float] | None = None,
+    ) -> Robot:
+        """Build a robot from a pinocchio model and its collision geometry model.
+
+        The caller's objects are copied (``pin.Model(model)``, ``pin.GeometryModel(collision_model)``) and never
+        changed.  Every ``pin.GeometryObject`` becomes one :class:`CollisionElement` of the link named by
+        its ``parentFrame`` (a BODY frame; else the object's own name): coal ``Box``, ``Sphere``, ``Capsule``
+        and ``Cylinder`` stay primitives, ``Convex`` and BVH meshes follow ``collision``.  Unbounded shapes
+        (``Plane``, ``Halfspace``) are skipped with a warning.
+
+        Parameters
+        ----------
+        model : pinocchio.Model
+            Kinematics with revolute, continuous, prismatic and fixed joints only.
+        collision_model : pinocchio.GeometryModel
+            Its collision geometry (e.g. ``pin.buildGeomFromUrdf(..., pin.COLLISION)``).
+        collision, srdf, joints, locked
+            As in :meth:`from_urdf`.  Limits are the model's ``lowerPositionLimit`` / ``upperPositionLimit`` /
+            ``velocityLimit`` (pinocchio's "no limit", the largest double, reads as unbounded / NaN).
+
+        Raises
+        ------
+        InputError
+            ``model`` or ``collision_model`` is not a pinocchio object of that type; see :meth:`from_urdf`
+            for ``joints`` and ``locked``.
+        ModelError
+            A geometry object of an unsupported shape or with an invalid parent; see :meth:`from_urdf`.
+        """
+        if not isinstance(model, pin.Model):
+            raise InputError(f"model must be a pinocchio.Model, got {type(model).__name__}")
+        if not isinstance(collision_model, pin.GeometryModel):
+            raise InputError(f"collision_model must be a pinocchio.GeometryModel, got "
+                             f"{type(collision_model).__name__}")
+        if collision not in COLLISION_MODES:
+            raise MethodError(f"collision must be one of {COLLISION_MODES}, got {collision!r}")
+        full = pin.Model(model)
+        geom = pin.GeometryModel(collision_model)
+        return cls._from_pin_copies(full, geom, collision=collision, srdf=srdf, joints=joints, locked=locked,
+                                    name=str(model.name) or "robot")
+
+    @classmethod
+    def from_mjcf(
+        cls,
+        path: str | os.PathLike,
+        *,
+        collision: str = "convex",
+        joints: Sequence[str] | None = None,
+        locked: Mapping[str, float] | None = None,
+    ) -> Robot:
+        """Load a robot from a MuJoCo MJCF file through pinocchio's MJCF parser.
+
+        Kinematics from ``pin.buildModelFromMJCF``, collision geometry from ``pin.buildGeomFromMJCF(...,
+        pin.COLLISION)`` (box, sphere, capsule, cylinder, mesh; see :meth:`from_pinocchio`).  MJCF angles
+        follow the file's ``<compiler angle=...>`` (MuJoCo's default is degrees); the robot's limits are
+        in [rad].  Allowed pairs follow the rule of :meth:`from_urdf` without SRDF.
+
+        Parameters
+        ----------
+        path : path-like
+            The MJCF file.
+        collision, joints, locked
+            As in :meth:`from_urdf` (``joints``: joint names).
+
+        Raises
+        ------
+        ModelError
+            The file is missing, not well-formed XML, or pinocchio cannot parse it; see :meth:`from_pinocchio`.
+        """
+        if collision not in COLLISION_MODES:
+            raise MethodError(f"collision must be one of {COLLISION_MODES}, got {collision!r}")
+        p = Path(path)
+        if not p.is_file():
+            raise ModelError(f"path: MJCF file not found: {p}")
+        try:
+            root = ET.parse(p).getroot()
+        except ET.ParseError as exc:
+            raise ModelError(f"path: the MJCF file {p} is not well-formed XML ({exc})") from exc
+        if root.tag != "mujoco":
+            raise ModelError(f"path: the MJCF file {p} has root element <{root.tag}>, expected <mujoco>")
+        try:
+            model = pin.buildModelFromMJCF(str(p))
+            geom = pin.buildGeomFromMJCF(model, str(p), pin.COLLISION)
+        except (ValueError, RuntimeError) as exc:
+            raise ModelError(f"path: pinocchio could not parse the MJCF file {p} ({exc})") from exc
+        return cls._from_pin_copies(model, geom, collision=collision, srdf=None, joints=joints, locked=locked,
+                                    name=root.get("model", p.stem))
+
+    @classmethod
+    def _from_pin_copies(
+        cls, full: Any, geom: Any, *, collision: str, srdf: Any, joints: Any, locked: Any, name: str
+    ) -> Robot:
+        """:meth:`from_pinocchio` on objects it may change (copies, or models it built itself)."""
+        srdf_data = _read_srdf_for(srdf, full)
+        lower, upper, vel = _pin_limits(full)
+        limits = _limits_by_name(full, lower, upper, vel)
+        lock_ids, qref, values = _select_joints(full, limits, srdf_data, joints, locked, {})
+        if lock_ids:
+            model, geom = pin.buildReducedModel(full, geom, lock_ids, qref)
+        else:
+            model = full
+        elements = []
+        for go in geom.geometryObjects:
+            el = _element_from_geometry(model, go, collision)
+            if el is not None:
+                elements.append(el)
+        return cls._assemble(model, elements, limits, name=name, collision=collision, srdf=srdf_data,
+                             locked=values)
+
+    @classmethod
+    def _assemble(
+        cls,
+        model: Any,
+        elements: Sequence[CollisionElement],
+        limits: Mapping[str, tuple[float, float, float]],
+        *,
+        name: str,
+        collision: str,
+        srdf: Srdf | None,
+        locked: Mapping[str, float],
+    ) -> Robot:
+        """The robot on the (reduced) ``model``, with its limits and allowed pairs."""
+        dof = int(model.nv)
+        lower, upper, vel = np.full(dof, -np.inf), np.full(dof, np.inf), np.full(dof, np.nan)
+        for i in range(1, model.njoints):
+            j = model.joints[i]
+            if j.nv == 1:
+                lower[j.idx_v], upper[j.idx_v], vel[j.idx_v] = limits[model.names[i]]
+        rigid, adjacent = _body_pairs(model, elements)
+        robot = cls(model, elements, name=name, collision=collision, lower=lower, upper=upper,
+                    velocity_limit=vel, adjacent=adjacent, locked=locked)
+        if srdf is not None:
+            robot.allowed_pairs = srdf.disabled | rigid
+        else:
+            robot.allowed_pairs = robot.adjacent_pairs | never_separating_pairs(robot)
+        return robot
 
     # ------------------------------------------------------------------------------------------------
     def __repr__(self) -> str:
@@ -659,14 +857,19 @@ class Robot:
         return R
 
     def self_pairs(self) -> list[tuple[int, int]]:
-        """Element index pairs for self-collision checks: different, non-adjacent links."""
+        """Element index pairs ``(a, b)``, ``a < b``, for self-collision checks: elements of different links
+        whose link pair is not in :attr:`allowed_pairs`."""
+        cache = self._self_pairs_cache
+        if cache is not None and cache[0] is self.allowed_pairs:
+            return list(cache[1])
         pairs = []
         for a in range(len(self.elements)):
             for b in range(a + 1, len(self.elements)):
                 la, lb = self.elements[a].link, self.elements[b].link
-                if la != lb and frozenset((la, lb)) not in self.adjacent_pairs:
+                if la != lb and frozenset((la, lb)) not in self.allowed_pairs:
                     pairs.append((a, b))
-        return pairs
+        self._self_pairs_cache = (self.allowed_pairs, pairs)
+        return list(pairs)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -749,47 +952,79 @@ def _make_element(
     base: Path,
     what: str,
 ) -> CollisionElement:
-    def elem(geom: Any, kind: str, depth: bool, pts: np.ndarray, infl: float, pose: np.ndarray | None = None,
-             solid: MeshSolid | None = None):
-        off = offset if pose is None else offset @ pose
-        return CollisionElement(lname, joint, off, geom, kind, depth, pts, infl, solid)
-
-    mesh: trimesh.Trimesh | None = None
+    """The element of a URDF ``<geometry>`` child ``g`` (box, sphere, cylinder, capsule or mesh)."""
     if g.tag == "box":
-        sx, sy, sz = _floats(g, "size", 3, what)
+        return shape_element("box", _floats(g, "size", 3, what), None, lname, joint, offset, mode, what)
+    if g.tag == "sphere":
+        return shape_element("sphere", _floats(g, "radius", 1, what), None, lname, joint, offset, mode, what)
+    if g.tag in ("cylinder", "capsule"):
+        dims = _floats(g, "radius", 1, what) + _floats(g, "length", 1, what)
+        return shape_element(g.tag, dims, None, lname, joint, offset, mode, what)
+    if g.tag != "mesh":
+        raise ModelError(f"{what}: unsupported collision geometry <{g.tag}>")
+    fname = g.get("filename")
+    if not fname:
+        raise ModelError(f"{what}: <mesh> has no filename")
+    path = _resolve(fname, dirs, base)
+    if not path.is_file():
+        raise ModelError(f"{what}: mesh file not found: {fname!r} (looked for {path})")
+    mesh = load_mesh(path, what)
+    if g.get("scale"):
+        try:
+            scale = [float(x) for x in g.get("scale", "").split()]
+        except ValueError as exc:
+            raise ModelError(f"{what}: mesh scale is not numeric") from exc
+        mesh = mesh.copy()
+        mesh.apply_scale(scale if len(scale) == 3 else scale[0])
+    return shape_element("mesh", (), mesh, lname, joint, offset, mode, what)
+
+
+def shape_element(
+    kind: str,
+    dims: Sequence[float],
+    mesh: trimesh.Trimesh | None,
+    lname: str,
+    joint: int,
+    offset: np.ndarray,
+    mode: str,
+    what: str,
+) -> CollisionElement:
+    """A :class:`CollisionElement` of one shape in collision mode ``mode``.
+
+    Parameters
+    ----------
+    kind : {"box", "sphere", "cylinder", "capsule", "mesh"}
+        The shape; ``dims`` are the box's full side lengths (3,) [m], the sphere's radius (1,) [m], or the
+        cylinder's / capsule's radius and full length (2,) [m] along its z axis; a mesh comes as ``mesh``.
+    lname, joint, offset
+        As in :class:`CollisionElement` (``offset``: pose of the shape in the frame of ``joint``).
+    mode : {"convex", "capsule", "mesh"}
+        See the module docstring.
+    what : str
+        Where the shape comes from, for error messages.
+    """
+    def elem(geom: Any, k: str, depth: bool, pts: np.ndarray, infl: float, pose: np.ndarray | None = None,
+             solid: MeshSolid | None = None) -> CollisionElement:
+        off = offset if pose is None else offset @ pose
+        return CollisionElement(lname, joint, off, geom, k, depth, pts, infl, solid)
+
+    if kind == "box":
+        sx, sy, sz = (float(d) for d in dims)
         if mode != "capsule":
             corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3) * [sx, sy, sz] / 2
             return elem(fcl.Box(sx, sy, sz), "primitive", True, corners, 0.0)
         mesh = trimesh.creation.box([sx, sy, sz])
-    elif g.tag == "sphere":
-        (r,) = _floats(g, "radius", 1, what)
+    elif kind == "sphere":
+        r = float(dims[0])
         return elem(fcl.Sphere(r), "primitive", True, np.zeros((1, 3)), r)
-    elif g.tag in ("cylinder", "capsule"):
-        (r,) = _floats(g, "radius", 1, what)
-        (length,) = _floats(g, "length", 1, what)
+    elif kind in ("cylinder", "capsule"):
+        r, length = float(dims[0]), float(dims[1])
         pts, infl = capsule_points(r, length)
-        if g.tag == "capsule" or mode == "capsule":  # a capsule encloses the cylinder
+        if kind == "capsule" or mode == "capsule":  # a capsule encloses the cylinder
             return elem(fcl.Capsule(r, length), "capsule", True, pts, infl)
         return elem(fcl.Cylinder(r, length), "primitive", True, pts, infl)
-    elif g.tag == "mesh":
-        fname = g.get("filename")
-        if not fname:
-            raise ModelError(f"{what}: <mesh> has no filename")
-        path = _resolve(fname, dirs, base)
-        if not path.is_file():
-            raise ModelError(f"{what}: mesh file not found: {fname!r} (looked for {path})")
-        mesh = load_mesh(path, what)
-        if g.get("scale"):
-            try:
-                scale = [float(x) for x in g.get("scale", "").split()]
-            except ValueError as exc:
-                raise ModelError(f"{what}: mesh scale is not numeric") from exc
-            mesh = mesh.copy()
-            mesh.apply_scale(scale if len(scale) == 3 else scale[0])
-    else:
-        raise ModelError(f"{what}: unsupported collision geometry <{g.tag}>")
-    if mesh is None:  # unreachable: every branch above returns or sets the mesh
-        raise ModelError(f"{what}: no geometry could be built")
+    elif kind != "mesh" or mesh is None:
+        raise ModelError(f"{what}: unsupported collision geometry {kind!r}")
     if mode == "capsule":
         r, length, pose = fit_capsule(np.asarray(mesh.vertices, float))
         pts, infl = capsule_points(r, length)
@@ -829,10 +1064,256 @@ def _parse_limits(root: ET.Element, model: Any) -> tuple[np.ndarray, np.ndarray,
     return lower, upper, vel
 
 
-def _adjacent_links(root: ET.Element) -> list[tuple[str, str]]:
-    out = []
-    for j in root.findall("joint"):
-        p, c = j.find("parent"), j.find("child")
-        if p is not None and c is not None:
-            out.append((p.get("link", ""), c.get("link", "")))
+# ----------------------------------------------------------------------------------------------------------
+# planned / locked joints, limits, allowed pairs
+
+
+def _read_srdf_for(srdf: str | os.PathLike | None, model: Any) -> Srdf | None:
+    if srdf is None:
+        return None
+    if not isinstance(srdf, (str, os.PathLike)):
+        raise InputError(f"srdf must be a path to an SRDF file, got {type(srdf).__name__}")
+    links = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
+    return read_srdf(srdf, links)
+
+
+def _limits_by_name(
+    model: Any, lower: np.ndarray, upper: np.ndarray, vel: np.ndarray
+) -> dict[str, tuple[float, float, float]]:
+    """``{joint name: (lower, upper, velocity)}`` of every 1-dof joint of ``model`` from per-velocity arrays."""
+    out = {}
+    for i in range(1, model.njoints):
+        j = model.joints[i]
+        if j.nv == 1:
+            out[model.names[i]] = (float(lower[j.idx_v]), float(upper[j.idx_v]), float(vel[j.idx_v]))
     return out
+
+
+def _pin_limits(model: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Limits (per velocity index) read from a pinocchio model; continuous joints are unbounded."""
+    dof = model.nv
+    lower, upper, vel = np.full(dof, -np.inf), np.full(dof, np.inf), np.full(dof, np.nan)
+    for i in range(1, model.njoints):
+        j = model.joints[i]
+        if j.nv != 1:
+            continue
+        v = float(model.velocityLimit[j.idx_v])
+        vel[j.idx_v] = v if np.isfinite(v) and abs(v) < _PIN_NO_LIMIT else np.nan
+        if j.nq == 1:
+            lo, hi = float(model.lowerPositionLimit[j.idx_q]), float(model.upperPositionLimit[j.idx_q])
+            lower[j.idx_v] = lo if abs(lo) < _PIN_NO_LIMIT else -np.inf
+            upper[j.idx_v] = hi if abs(hi) < _PIN_NO_LIMIT else np.inf
+            if lower[j.idx_v] > upper[j.idx_v]:
+                raise ModelError(f"model: joint {model.names[i]!r} has lower limit {lo} above upper limit {hi}")
+    return lower, upper, vel
+
+
+def _mimic_joints(root: ET.Element) -> dict[str, tuple[str, float, float]]:
+    """``{joint: (mimicked joint, multiplier, offset)}`` of the URDF ``<mimic>`` tags."""
+    out = {}
+    for j in root.findall("joint"):
+        m = j.find("mimic")
+        if m is None or not m.get("joint"):
+            continue
+        try:
+            out[j.get("name", "")] = (m.get("joint", ""), float(m.get("multiplier", "1")), float(m.get("offset", "0")))
+        except ValueError as exc:
+            raise ModelError(f"joint {j.get('name')!r}: <mimic> has a non-numeric multiplier / offset") from exc
+    return out
+
+
+def _select_joints(
+    model: Any,
+    limits: Mapping[str, tuple[float, float, float]],
+    srdf: Srdf | None,
+    joints: str | Sequence[str] | None,
+    locked: Mapping[str, float] | None,
+    mimic: Mapping[str, tuple[str, float, float]],
+) -> tuple[list[int], np.ndarray, dict[str, float]]:
+    """Validate ``joints`` / ``locked``; return the joint ids to lock, the reference configuration (pinocchio
+    layout) and the locked values by name (see :meth:`Robot.from_urdf` for the rule)."""
+    moving = [model.names[i] for i in range(1, model.njoints) if model.joints[i].nv > 0]
+    given: dict[str, float] = {}
+    if locked is not None:
+        if not isinstance(locked, Mapping):
+            raise InputError(f"locked must be a mapping of joint name to value, got {type(locked).__name__}")
+        for k, v in locked.items():
+            if k not in moving:
+                raise InputError(f"locked: unknown joint {k!r}; the moving joints are {moving}")
+            try:
+                val = float(v)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"locked[{k!r}] must be a number [rad] or [m], got {v!r}") from exc
+            if not np.isfinite(val):
+                raise InputError(f"locked[{k!r}] must be finite, got {val}")
+            given[k] = val
+    if joints is None:
+        planned = [n for n in moving if n not in given]
+    elif isinstance(joints, str):
+        if srdf is None:
+            raise InputError(f"joints: {joints!r} is read as an SRDF group name, which needs srdf; pass a list "
+                             f"of joint names otherwise")
+        planned = srdf.group_joints(joints, model)
+    else:
+        try:
+            planned = list(joints)
+        except TypeError as exc:
+            raise InputError(f"joints must be a sequence of joint names or a group name, got "
+                             f"{type(joints).__name__}") from exc
+        for n in planned:
+            if not isinstance(n, str):
+                raise InputError(f"joints must hold joint names (str), got {n!r}")
+            if n not in moving:
+                kind = "a fixed joint" if model.existFrame(n) else "an unknown joint"
+                raise InputError(f"joints: {n!r} is {kind}; the moving joints are {moving}")
+        dup = sorted({n for n in planned if planned.count(n) > 1})
+        if dup:
+            raise InputError(f"joints: duplicate joint names {dup}")
+    if not planned:
+        raise InputError("joints: no joint is left to plan")
+    both = [n for n in given if n in planned]
+    if both:
+        raise InputError(f"locked: joints {both} are planned (in joints); a joint is either planned or locked")
+    values: dict[str, float] = {}
+    to_lock = [n for n in moving if n not in planned]
+    for n in to_lock:
+        lo, hi, _ = limits[n]
+        st = state_value(srdf, n)
+        if n in given:
+            values[n], source = given[n], f"locked[{n!r}]"
+        elif st is not None:
+            values[n], source = st[0], f"srdf: group_state {st[1]!r}, joint {n!r},"
+        elif n in mimic and mimic[n][0] in values:
+            src, mult, off = mimic[n]
+            values[n], source = mult * values[src] + off, f"path: joint {n!r} (mimic of {src!r})"
+        else:  # pinocchio's neutral value of a 1-dof joint is 0
+            values[n], source = float(np.clip(0.0, lo, hi)), f"joint {n!r}"
+        if not lo <= values[n] <= hi:
+            err = DomainError if n in given else ModelError
+            raise err(f"{source} = {values[n]:.6g} is outside the limits [{lo:.6g}, {hi:.6g}] of joint {n!r}")
+    q = pin.neutral(model)
+    ids = []
+    for n in to_lock:
+        jid = int(model.getJointId(n))
+        j = model.joints[jid]
+        if j.nq == 2:
+            q[j.idx_q], q[j.idx_q + 1] = np.cos(values[n]), np.sin(values[n])
+        else:
+            q[j.idx_q] = values[n]
+        ids.append(jid)
+    return ids, q, values
+
+
+def _body_pairs(model: Any, elements: Sequence[CollisionElement]) -> tuple[frozenset, frozenset]:
+    """``(rigid, adjacent)`` link pairs: links on the same pinocchio joint (one rigid body), and those plus
+    the links of a joint and of its parent joint."""
+    joint_of: dict[str, int] = {f.name: int(f.parentJoint) for f in model.frames if f.type == pin.FrameType.BODY}
+    for e in elements:
+        joint_of.setdefault(e.link, e.joint)
+    by_joint: dict[int, list[str]] = {}
+    for link, j in joint_of.items():
+        by_joint.setdefault(j, []).append(link)
+    rigid, adjacent = set(), set()
+    for j, links in by_joint.items():
+        for a in range(len(links)):
+            for b in range(a + 1, len(links)):
+                rigid.add(frozenset((links[a], links[b])))
+        if j > 0:
+            for la in links:
+                for lb in by_joint.get(int(model.parents[j]), []):
+                    adjacent.add(frozenset((la, lb)))
+    return frozenset(rigid), frozenset(rigid | adjacent)
+
+
+def never_separating_pairs(
+    robot: Robot, *, samples: int = NEVER_SEPARATE_SAMPLES, seed: int = NEVER_SEPARATE_SEED
+) -> frozenset:
+    """Link pairs in collision in every one of ``samples`` random configurations.
+
+    The configurations are uniform within the joint limits (``[-pi, pi]`` [rad] where a limit is infinite),
+    drawn with ``numpy.random.default_rng(seed)``.  A pair counts as in collision when the FCL distance of
+    some pair of their elements is <= 0 [m]; only the pairs of :meth:`Robot.self_pairs` are tried.  A pair
+    that separates in even one configuration is a real self-collision candidate and is not returned.
+
+    Returns
+    -------
+    frozenset of frozenset of str
+        The link pairs.
+    """
+    if not isinstance(samples, int) or samples < 1:
+        raise InputError(f"samples must be a positive int, got {samples!r}")
+    by_links: dict[frozenset, list[tuple[int, int]]] = {}
+    for a, b in robot.self_pairs():
+        by_links.setdefault(frozenset((robot.elements[a].link, robot.elements[b].link)), []).append((a, b))
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    rng = np.random.default_rng(seed)
+    request = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=False)
+    for _ in range(samples):
+        if not by_links:
+            break
+        robot._fk(rng.uniform(lo, hi))
+        for k in range(len(robot.elements)):
+            robot._update_object(k)
+        objs = robot._objects
+        by_links = {
+            key: pairs
+            for key, pairs in by_links.items()
+            if any(fcl.distance(objs[a], objs[b], request, fcl.DistanceResult()) <= 0.0 for a, b in pairs)
+        }
+    return frozenset(by_links)
+
+
+def _env_package_dirs() -> list[Path]:
+    """Package search folders from ``ROS_PACKAGE_PATH`` (entries as they are) and ``AMENT_PREFIX_PATH``
+    (``PREFIX/share``)."""
+    dirs = [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    dirs += [Path(d) / "share" for d in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if d]
+    return dirs
+
+
+# ----------------------------------------------------------------------------------------------------------
+# pinocchio geometry objects
+
+
+def _element_from_geometry(model: Any, go: Any, mode: str) -> CollisionElement | None:
+    """The element of a ``pin.GeometryObject`` on ``model`` (None for an unbounded shape, with a warning)."""
+    import coal
+
+    what = f"geometry object {go.name!r}"
+    joint = int(go.parentJoint)
+    if not 0 <= joint < model.njoints:
+        raise ModelError(f"collision_model: {what} has parent joint {joint}, the model has {model.njoints}")
+    pf = int(go.parentFrame)
+    frame = model.frames[pf] if 0 <= pf < model.nframes else None
+    if frame is not None and frame.type == pin.FrameType.BODY and int(frame.parentJoint) == joint:
+        link = frame.name
+    else:
+        link = go.name
+    offset = np.asarray(go.placement.homogeneous, float).copy()
+    shape = go.geometry
+    if isinstance(shape, (coal.Plane, coal.Halfspace)):
+        warnings.warn(f"{what}: an unbounded {type(shape).__name__} is not robot geometry; skipped", stacklevel=4)
+        return None
+    if isinstance(shape, coal.Box):
+        dims = [2.0 * float(x) for x in shape.halfSide]
+        return shape_element("box", dims, None, link, joint, offset, mode, what)
+    if isinstance(shape, coal.Sphere):
+        return shape_element("sphere", [float(shape.radius)], None, link, joint, offset, mode, what)
+    if isinstance(shape, (coal.Capsule, coal.Cylinder)):
+        kind = "capsule" if isinstance(shape, coal.Capsule) else "cylinder"
+        dims = [float(shape.radius), 2.0 * float(shape.halfLength)]
+        return shape_element(kind, dims, None, link, joint, offset, mode, what)
+    if isinstance(shape, coal.ConvexBase):
+        pts = np.asarray(shape.points(), float).reshape(-1, 3)
+        mesh = check_mesh(trimesh.convex.convex_hull(pts), what)
+        return shape_element("mesh", (), mesh, link, joint, offset, mode, what)
+    if isinstance(shape, coal.BVHModelBase):
+        verts = np.asarray(shape.vertices(), float).reshape(-1, 3)
+        tris = [shape.tri_indices(i) for i in range(int(shape.num_tris))]
+        faces = np.array([[t[0], t[1], t[2]] for t in tris], dtype=np.int64).reshape(-1, 3)
+        mesh = check_mesh(trimesh.Trimesh(verts, faces, process=False), what)
+        mesh.merge_vertices()
+        return shape_element("mesh", (), mesh, link, joint, offset, mode, what)
+    raise ModelError(f"collision_model: {what} has an unsupported shape {type(shape).__name__} (supported: Box, "
+                     f"Sphere, Capsule, Cylinder, Convex, BVH meshes)")
