@@ -89,7 +89,8 @@ class Srdf:
                     raise ModelError(f"{what} names a joint {ref!r} the robot does not have")
             elif el.tag == "link":
                 fid = _body_frame(model, ref, what)
-                prev = model.frames[int(model.frames[fid].previousFrame)]
+                f = model.frames[fid]
+                prev = model.frames[int(f.parentFrame if hasattr(f, "parentFrame") else f.previousFrame)]
                 if prev.type == pin.FrameType.JOINT:
                     add(prev.name)
             elif el.tag == "chain":
