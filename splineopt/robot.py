@@ -1,7 +1,8 @@
-"""Robot kinematics and collision geometry from URDF files.
+"""Robot kinematics and collision geometry from URDF (+ SRDF), MJCF or pinocchio models.
 
-Kinematics come from pinocchio (``pin.buildModelFromXML``); the ``<collision>`` elements are parsed here so
-that missing meshes are reported with the link and the path, and each becomes a python-fcl object:
+Kinematics come from pinocchio (``pin.buildModelFromXML``); the URDF ``<collision>`` elements are parsed here
+so that missing meshes are reported with the link and the path, and each becomes a python-fcl object
+(:meth:`Robot.from_mjcf` and :meth:`Robot.from_pinocchio` map pinocchio's ``GeometryObject`` s instead):
 
 ``collision="convex"`` (default)
     the convex hull of each mesh as ``fcl.Convex`` -- FCL returns a true signed distance (penetration depth).
@@ -28,6 +29,15 @@ contributes ``r = 1`` [m/m].  The geometry is bounded through the vertices of a 
 radii are affine in the prismatic strokes (:meth:`Robot.speed_radii`); :func:`splineopt.check` evaluates
 them at the strokes the trajectory can reach over each step, never at the joint limits, so a slider driven
 outside its URDF range (or one without a range) keeps the certificate sound.
+
+Planned and locked joints
+-------------------------
+``joints=`` (names, or an SRDF group) picks the planned joints; the others are locked (``locked=``, an SRDF
+group state, a URDF mimic, or the neutral value) and removed with ``pinocchio.buildReducedModel``, so that
+:attr:`Robot.dof` counts the planned joints only and every collision element hangs on the joint of the
+reduced model that moves it.  Self-collision checks skip :attr:`Robot.allowed_pairs`: the SRDF's
+``<disable_collisions>`` (plus links rigid to one body) when an SRDF is given, else the adjacent links and
+the pairs that never separate (:func:`never_separating_pairs`).
 
 Joint limits follow URDF: a ``<limit>`` without ``lower`` / ``upper`` means 0 for both (a revolute or
 prismatic joint without ``<limit>`` is taken as unbounded); continuous joints have none.
