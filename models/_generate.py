@@ -12,10 +12,14 @@
 * ``planar4.srdf``, ``arm7.srdf``: the allowed-collision lists (``<disable_collisions>``), derived by the
   rule of ``splineopt.Robot.from_urdf`` without SRDF: adjacent links (on one moving body, or on the two
   bodies one joint connects; reason "Adjacent") and pairs in collision in every one of 200 seeded random
-  configurations (reason "Always"; none on either robot).  A pair that collides in some configurations only
-  stays checked: it is a real self-collision of the model (arm7's link5 / link7 overlap when joint 6 is
-  below about 0.25 rad or above about 3.15 rad).  Also a group "arm" of every joint and a group state
-  "home".  Regenerate them alone with ``python models/_generate.py --srdf``.
+  configurations (reason "Always"; none on either robot), plus the reviewed pairs of ``REVIEWED``: on arm7
+  the next-but-one links link0/link2, link1/link3, link2/link4 and link3/link5, which the link between
+  holds apart (over 3000 random configurations their distance stays within 2-55 mm and never reaches 0;
+  checked, they would make every certificate crawl at the time resolution), and link5/link7, whose
+  hand-sized capsules overlap near joint 6's limits where the Panda's own hulls stay apart (the Panda's SRDF
+  disables the same five pairs, as "Never" and "Default").  Every other pair stays checked: arm7 then
+  self-collides in about 2 % of random configurations, all folded poses of the base and the distal links.
+  Also a group "arm" of every joint and a group state "home".  Regenerate them alone with ``python models/_generate.py --srdf``.
 * ``meshes/box.stl``: a 1 m unit cube centred at the origin (12 faces).
 * ``meshes/torus.obj``: a non-convex torus, major radius 0.3 m, minor radius 0.08 m, 1000 faces.
 """
@@ -153,6 +157,14 @@ HOME = {
 }
 
 
+#: pairs disabled after review (see the module docstring): (link, link, SRDF reason)
+REVIEWED = {
+    "planar4": (),
+    "arm7": (("link0", "link2", "Never"), ("link1", "link3", "Never"), ("link2", "link4", "Never"),
+             ("link3", "link5", "Never"), ("link5", "link7", "Default")),
+}
+
+
 def srdf(name: str) -> str:
     """The SRDF of a bundled robot, from its URDF (see the module docstring)."""
     from splineopt.robot import Robot, never_separating_pairs
@@ -168,6 +180,8 @@ def srdf(name: str) -> str:
     for reason, pairs in (("Adjacent", robot.adjacent_pairs), ("Always", always)):
         for a, b in sorted(tuple(sorted(pr)) for pr in pairs):
             out.append(f'  <disable_collisions link1="{a}" link2="{b}" reason="{reason}"/>')
+    for a, b, reason in REVIEWED[name]:
+        out.append(f'  <disable_collisions link1="{a}" link2="{b}" reason="{reason}"/>')
     out.append("</robot>")
     return "\n".join(out) + "\n"
 

@@ -429,13 +429,25 @@ def test_pairs_that_never_separate_are_allowed_and_the_others_checked(tmp_path):
 # ----------------------------------------------------------------------------------------- bundled robots
 
 
+def _generate_module():
+    import importlib.util
+
+    path = Path(__file__).resolve().parent.parent / "models" / "_generate.py"
+    spec = importlib.util.spec_from_file_location("_generate", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def test_bundled_robots_ship_their_srdf():
     for name in ("arm7", "planar4"):
         assert models.path(f"{name}.srdf").is_file()
         r = models.robot(name)
         ref = Robot.from_urdf(models.path(f"{name}.urdf"))
-        # the shipped list is the rule's answer: adjacency, and no pair never separates
-        assert r.allowed_pairs == ref.allowed_pairs == ref.adjacent_pairs
+        # the shipped list is the rule's answer (adjacency; no pair never separates) plus the reviewed pairs
+        assert ref.allowed_pairs == ref.adjacent_pairs
+        reviewed = {frozenset((a, b)) for a, b, _ in _generate_module().REVIEWED[name]}
+        assert r.allowed_pairs == ref.adjacent_pairs | reviewed
     pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
     if pyproject.is_file():
         assert '"*.srdf"' in pyproject.read_text()

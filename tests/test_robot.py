@@ -193,10 +193,14 @@ def test_collision_modes_build_fcl_objects(mode):
 
 
 def test_adjacent_pairs_excluded_from_self_pairs():
-    r = models.robot("arm7")
+    r = Robot.from_urdf(models.path("arm7.urdf"))  # without the bundled SRDF: the adjacency rule alone
     names = [(r.elements[a].link, r.elements[b].link) for a, b in r.self_pairs()]
     assert ("link0", "link2") in names
     assert ("link0", "link1") not in names and ("link3", "link4") not in names
+    shipped = models.robot("arm7")  # its SRDF also allows the reviewed pairs (models/_generate.py)
+    names = [(shipped.elements[a].link, shipped.elements[b].link) for a, b in shipped.self_pairs()]
+    assert ("link0", "link2") not in names and ("link5", "link7") not in names
+    assert ("link0", "link7") in names
 
 
 @needs_erd
