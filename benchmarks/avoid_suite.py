@@ -120,6 +120,13 @@ IPOPT_OPTIONS = {"print_time": False, "record_time": True, "ipopt.print_level": 
 
 METHODS = ("splineopt", "recompute", "global_opt")
 
+# -- the dense variant -------------------------------------------------------------------------------------
+#: knot spacings [s] of the dense variant: each scene's trajectory re-planned through its own curve
+DENSE_SPACINGS = (0.1, 0.05, 0.02)
+#: dense targets: success within this many points of the sparse suite, median within this factor of it
+DENSE_SUCCESS_POINTS = 3.0
+DENSE_MEDIAN_FACTOR = 3.0
+
 
 # ============================================================================================================
 # scenes
@@ -348,10 +355,23 @@ def make_suite(n_scenes: int = DEFAULT_SCENES, seed: int = DEFAULT_SEED, **kw: A
     return [make_scene(i, seed, **kw) for i in range(n_scenes)]
 
 
-def build(spec: SceneSpec) -> Built:
+def build(spec: SceneSpec, spacing: float | None = None) -> Built:
+    """The scene's robot, trajectory and obstacle; with ``spacing`` [s] the trajectory is the dense variant
+    (:func:`densify`)."""
     rob = get_robot(spec.robot)
     traj = plan(spec.times, spec.waypoints, engine="bspline")
+    if spacing is not None:
+        traj = densify(traj, spacing)
     return Built(spec, rob, traj, Scene([make_obstacle(spec)]))
+
+
+def densify(traj: so.Trajectory, spacing: float) -> so.Trajectory:
+    """The same curve re-planned (bspline) through its own values at knots ``spacing`` [s] apart (the last
+    interval adjusted), with its own end velocities: the trajectory another planner would hand over."""
+    t0, tn = float(traj.times[0]), float(traj.times[-1])
+    n = max(int(round((tn - t0) / spacing)), 2)
+    ts = np.linspace(t0, tn, n + 1)
+    return plan(ts, traj(ts), engine="bspline", v0=traj(t0, 1), vn=traj(tn, 1))
 
 
 # ============================================================================================================
@@ -842,12 +862,101 @@ def run_suite(n_scenes: int, seed: int, *, progress: Callable[[str], None] | Non
     return records, env
 
 
+def run_dense(specs: list[SceneSpec], *, progress: Callable[[str], None] | None = None,
+              with_global: bool = True) -> list[dict[str, Any]]:
+    """splineopt (and the global re-optimisation) on the dense variant of every scene at every spacing."""
+    out = []
+    for spec in specs:
+        for spacing in DENSE_SPACINGS:
+            b = build(spec, spacing)
+            rec, res = run_splineopt(b)
+            row: dict[str, Any] = {"index": spec.index, "robot": spec.robot, "spacing_s": spacing,
+                                   "knots": int(b.traj.n_segments + 1), "splineopt": rec,
+                                   "budget_s": so.planner.DEFAULT_TIME_BUDGET}
+            if with_global:
+                row["global_opt"], _ = run_global_opt(b)
+            out.append(row)
+            if progress is not None:
+                g = row.get("global_opt")
+                progress(f"dense {spacing:.2f} s scene {spec.index:3d} {spec.robot:7s} splineopt: "
+                         f"{'ok' if rec['success'] else '--'} {1e3 * rec['latency_s']:8.1f} ms ({rec['status']})"
+                         + (f"  global_opt: {'ok' if g['success'] else '--'} {1e3 * g['latency_s']:8.1f} ms"
+                            if g else ""))
+    return out
+
+
+def summarise_dense(dense: list[dict[str, Any]], summary: dict[str, Any]) -> dict[str, Any]:
+    """Per robot and spacing: success, latency, changed span, budget use; the targets of the dense variant
+    against the sparse suite's figures in ``summary``."""
+    out: dict[str, Any] = {}
+    for robot in sorted({d["robot"] for d in dense}):
+        sparse = summary.get(robot, {}).get("splineopt")
+        rows = {}
+        for spacing in DENSE_SPACINGS:
+            ds = [d for d in dense if d["robot"] == robot and d["spacing_s"] == spacing]
+            if not ds:
+                continue
+            so_ = [d["splineopt"] for d in ds]
+            lat = [r["latency_s"] for r in so_]
+            spans = [r["changed_span_s"][1] - r["changed_span_s"][0] for r in so_
+                     if r["success"] and r["changed_span_s"]]
+            row = {"scenes": len(ds), "knots_median": _pct([d["knots"] for d in ds], 50),
+                   "success_rate": float(np.mean([r["success"] for r in so_])),
+                   "latency_median_ms": 1e3 * _pct(lat, 50), "latency_p95_ms": 1e3 * _pct(lat, 95),
+                   "latency_max_ms": 1e3 * max(lat),
+                   "span_median_s": _pct(spans, 50), "span_max_s": max(spans) if spans else math.nan,
+                   "worst_budget_use": max(r["latency_s"] / d["budget_s"] for r, d in zip(so_, ds)),
+                   "statuses": {st: sum(r["status"] == st for r in so_) for st in sorted({r["status"] for r in so_})}}
+            if all("global_opt" in d for d in ds):
+                row["global_success_rate"] = float(np.mean([d["global_opt"]["success"] for d in ds]))
+                row["global_median_ms"] = 1e3 * _pct([d["global_opt"]["latency_s"] for d in ds], 50)
+            if sparse:
+                row["targets"] = {
+                    "success_within_3_points": {
+                        "value": row["success_rate"], "sparse": sparse["success_rate"],
+                        "pass": 100 * (sparse["success_rate"] - row["success_rate"]) <= DENSE_SUCCESS_POINTS},
+                    "median_le_3x_sparse": {
+                        "value_ms": row["latency_median_ms"], "sparse_ms": sparse["latency_median_ms"],
+                        "pass": row["latency_median_ms"] <= DENSE_MEDIAN_FACTOR * sparse["latency_median_ms"]},
+                    "within_2x_budget": {"value": row["worst_budget_use"], "pass": row["worst_budget_use"] <= 2.0}}
+                if "global_success_rate" in row:
+                    row["targets"]["success_ge_global"] = {
+                        "value": row["success_rate"], "global": row["global_success_rate"],
+                        "pass": row["success_rate"] >= row["global_success_rate"]}
+            rows[f"{spacing:g}"] = row
+        out[robot] = rows
+    return out
+
+
+def markdown_dense(dsum: dict[str, Any]) -> str:
+    lines = ["## Dense variant (the same scenes re-planned through their own curve at the given knot spacing)", "",
+             "| robot | spacing s | knots (median) | success | global_opt success | median ms | p95 ms | max ms | "
+             "changed span median / max s | worst call / budget | statuses |", "|" + "---|" * 11]
+    targets = []
+    for robot, rows in dsum.items():
+        for spacing, r in rows.items():
+            lines.append(
+                f"| {robot} | {spacing} | {_f(r['knots_median'])} | {100 * r['success_rate']:.0f} % | "
+                f"{_f(100 * r.get('global_success_rate', math.nan), '.0f')} % | {_f(r['latency_median_ms'])} | "
+                f"{_f(r['latency_p95_ms'])} | {_f(r['latency_max_ms'])} | {_f(r['span_median_s'])} / "
+                f"{_f(r['span_max_s'])} | {_f(r['worst_budget_use'])} | {r['statuses']} |")
+            for name, t in r.get("targets", {}).items():
+                pct = name.startswith("success")  # rates shown in percent
+                shown = ", ".join(f"{k} {_f(100 * v if pct else v)}" for k, v in t.items() if k != "pass")
+                targets.append(f"| {robot} {spacing} s | {name} | {shown} | {'PASS' if t['pass'] else 'MISS'} |")
+    lines += ["", "| scenes | target | measured | |", "|---|---|---|---|"] + targets + [""]
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help=f"{QUICK_SCENES} scenes")
     ap.add_argument("--scenes", type=int, default=None, help=f"number of scenes (default {DEFAULT_SCENES})")
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--dense", action="store_true",
+                    help=f"also the dense variant (knots every {', '.join(map(str, DENSE_SPACINGS))} s)")
+    ap.add_argument("--dense-no-global", action="store_true", help="dense variant without the global peer")
     args = ap.parse_args(argv)
     n = args.scenes if args.scenes is not None else (QUICK_SCENES if args.quick else DEFAULT_SCENES)
     if n < 1:
@@ -856,11 +965,17 @@ def main(argv: list[str] | None = None) -> int:
     records, env = run_suite(n, args.seed, progress=lambda s: print(s, flush=True))
     summary = summarise(records)
     md = markdown(summary, env, n, args.seed)
+    dense: list[dict[str, Any]] = []
+    if args.dense:
+        dense = run_dense([r["_objects"]["built"].spec for r in records],
+                          progress=lambda s: print(s, flush=True), with_global=not args.dense_no_global)
+        summary["dense"] = summarise_dense(dense, summary)
+        md += "\n" + markdown_dense(summary["dense"])
     args.out.mkdir(parents=True, exist_ok=True)
     payload = {"environment": env, "seed": args.seed, "scenes": n, "margin_m": MARGIN,
                "settings": {"witness_step_s": WITNESS_STEP, "activation_m": ACTIVATION, "buffer_m": BUFFER,
                             "trust_region_rad": TRUST_REGION, "sqp_rounds": SQP_ROUNDS, "dense_step_s": DENSE_STEP},
-               "summary": summary, "records": records, "wall_s": time.perf_counter() - t0}
+               "summary": summary, "records": records, "dense": dense, "wall_s": time.perf_counter() - t0}
     (args.out / "avoid_suite.json").write_text(json.dumps(_jsonable(payload), indent=1), encoding="utf-8")
     (args.out / "avoid_suite.md").write_text(md + "\n", encoding="utf-8")
     print()
