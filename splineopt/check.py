@@ -354,8 +354,9 @@ def check(
     )
 
 
-#: Intervals of the first level of the coarse pass, and the levels of halving below it.
-COARSE_INTERVALS, COARSE_DEPTH = 16, 5
+#: The coarse pass: at least COARSE_INTERVALS intervals of at most COARSE_STEP [s] on its first level, and
+#: COARSE_DEPTH levels of halving below it.
+COARSE_INTERVALS, COARSE_STEP, COARSE_DEPTH = 8, 0.5, 4
 
 
 class _Unprovable(Exception):
@@ -594,8 +595,8 @@ class _Sweep:
         middle clears the margin, down to ``COARSE_DEPTH`` levels; the rest are returned (merged) for the
         exact sweep, with the middle time of the smallest bound among the proved intervals.
         """
-        todo = [(a + (b - a) * k / COARSE_INTERVALS, a + (b - a) * (k + 1) / COARSE_INTERVALS, 0)
-                for k in range(COARSE_INTERVALS)]
+        n0 = max(COARSE_INTERVALS, math.ceil((b - a) / COARSE_STEP))
+        todo = [(a + (b - a) * k / n0, a + (b - a) * (k + 1) / n0, 0) for k in range(n0)]
         todo.reverse()
         exact: list[tuple[float, float]] = []
         best_lb, best_t = math.inf, None
