@@ -525,8 +525,12 @@ def _witness_rows(b: Built, spl: BSpline, ts: np.ndarray, free: np.ndarray, d_fi
     return np.array(rows), np.array(lbs)
 
 
-def run_global_opt(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
-    """(c): every free control point a casadi variable, IPOPT, an outer SQP loop, a full check per round."""
+def run_global_opt(b: Built, horizon: float | None = None) -> tuple[dict[str, Any], SplineTrajectory | None]:
+    """(c): every free control point a casadi variable, IPOPT, an outer SQP loop, a full check per round.
+
+    With ``horizon`` [s] (long trajectories: the receding-horizon form a global optimiser is run in) only the
+    control points whose support lies in [t_now, t_now + horizon] are free and the witnesses cover that
+    window; success is still the certified check of the whole [t_now, t_n]."""
     spec = b.spec
     traj, rob = b.traj, b.robot
     dof = traj.dof
@@ -537,12 +541,15 @@ def run_global_opt(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
     tn = float(times[-1])
     free = tk[:nc] >= spec.t_now  # support [tk_r, tk_{r+4}] starts at or after t_now
     free[-2:] = False  # end position and velocity
+    t_win = tn if horizon is None else min(tn, spec.t_now + horizon)
+    if horizon is not None:
+        free &= tk[4 : nc + 4] <= t_win
     nf = int(free.sum())
     x0 = d0[free].ravel()
     lo = np.minimum(np.tile(rob.lower, nf), x0)
     hi = np.maximum(np.tile(rob.upper, nf), x0)
     d_fixed = d0[~free]
-    grid = np.append(np.arange(spec.t_now, tn, WITNESS_STEP), tn)
+    grid = np.append(np.arange(spec.t_now, t_win, WITNESS_STEP), t_win)
     extra: list[float] = []
     x = x0.copy()
     timing = {"linearise": 0.0, "solve": 0.0, "ipopt": 0.0, "build": 0.0, "check": 0.0}
@@ -556,7 +563,7 @@ def run_global_opt(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
         d[free] = x.reshape(nf, dof)
         spl_cur = BSpline(tk, d, 3)
         t = time.perf_counter()
-        ts = np.unique(np.concatenate([grid, np.clip(extra, spec.t_now, tn)]))
+        ts = np.unique(np.concatenate([grid, np.clip(extra, spec.t_now, t_win)]))
         A, lb = _witness_rows(b, spl_cur, ts, free, d_fixed)
         timing["linearise"] += time.perf_counter() - t
         t = time.perf_counter()

@@ -39,6 +39,7 @@ import sys
 import time
 import tracemalloc
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -128,7 +129,24 @@ def _drone(t: float) -> np.ndarray:
     return H
 
 
-def run(*, knots: int, mods: int, avoid_every: int, seed: int, use_tracemalloc: bool) -> dict:
+#: the global peer's horizon [s] on the long soak trajectory (see avoid_suite.run_global_opt)
+PEER_HORIZON = 10.0
+#: issue target: MODIFIED (certified) in at least this share of the avoid events the global peer solves
+PEER_SHARE = 0.8
+
+
+def _peer(robot: so.Robot, traj: so.Trajectory, scene: so.Scene, t_now: float) -> bool:
+    """Whether the global re-optimisation (benchmarks/avoid_suite.py, receding horizon) certifies the event."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import avoid_suite  # noqa: PLC0415  (a sibling script, imported only with --peer)
+
+    spec = SimpleNamespace(t_now=t_now)
+    rec, _ = avoid_suite.run_global_opt(avoid_suite.Built(spec, robot, traj, scene), horizon=PEER_HORIZON)
+    return bool(rec["success"])
+
+
+def run(*, knots: int, mods: int, avoid_every: int, seed: int, use_tracemalloc: bool, peer: bool = False,
+        ) -> dict:
     rng = np.random.default_rng(seed)
     robot = models.robot("arm7")
     t_build = time.perf_counter()
@@ -150,6 +168,7 @@ def run(*, knots: int, mods: int, avoid_every: int, seed: int, use_tracemalloc: 
     lat_mod: list[float] = []
     lat_avoid: list[float] = []
     statuses: dict[str, int] = {}
+    peer_events: list[tuple[str, bool, bool]] = []  # (splineopt status, certified, peer certified)
     refused = 0
     t_end = float(t[-1]) - 3.0
     wall = time.perf_counter()
@@ -180,6 +199,8 @@ def run(*, knots: int, mods: int, avoid_every: int, seed: int, use_tracemalloc: 
             res = planner.avoid(cur, t_now=t_now, time_budget=AVOID_BUDGET)
             lat_avoid.append(time.perf_counter() - a)
             statuses[res.status.value] = statuses.get(res.status.value, 0) + 1
+            if peer:
+                peer_events.append((res.status.value, res.certified, _peer(robot, cur, scene, t_now)))
             if res.ok and res.trajectory is not cur:
                 modified.update(res.modified_knots)
                 if res.changed_span is not None:
@@ -231,7 +252,11 @@ def run(*, knots: int, mods: int, avoid_every: int, seed: int, use_tracemalloc: 
     m_first, m_last, m_ratio = tenth(lat_mod)
     a_first, a_last, a_ratio = tenth(lat_avoid)
     drift_ok = m_ratio <= DRIFT_BOUND and (math.isnan(a_ratio) or a_ratio <= DRIFT_BOUND)
+    solved = [e for e in peer_events if e[2]]
+    peer_share = (sum(e[0] == "modified" and e[1] for e in solved) / len(solved)) if solved else math.nan
     return dict(
+        peer_events=len(peer_events), peer_solved=len(solved), peer_modified_share=peer_share,
+        peer_clear=sum(e[0] == "clear" for e in solved), peer_target=PEER_SHARE,
         commit=_commit(), python=platform.python_version(), seed=seed, knots=n + 1, duration_s=float(t[-1] - t[0]),
         modifications=len(lat_mod), refused=refused, avoid_calls=len(lat_avoid), avoid_statuses=statuses,
         events=events, measured_events=measured, build_s=t_build, run_s=wall, modified_knots=len(modified),
@@ -257,11 +282,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tracemalloc", action="store_true",
                     help="bound the Python heap growth (tracemalloc) instead of the RSS; slows every call down")
     ap.add_argument("--out", type=Path, default=None, help="write the figures as JSON")
+    ap.add_argument("--peer", action="store_true",
+                    help=f"also run the global re-optimisation on every avoid event ({PEER_HORIZON:g} s horizon)")
     args = ap.parse_args(argv)
     knots = args.knots or (2_001 if args.quick else 10_001)
     mods = args.mods or (1_000 if args.quick else 10_000)
     r = run(knots=knots, mods=mods, avoid_every=args.avoid_every, seed=args.seed,
-            use_tracemalloc=args.tracemalloc)
+            use_tracemalloc=args.tracemalloc, peer=args.peer)
     mib = 1024 * 1024
     lines = [
         f"soak: {r['knots']} knots ({r['duration_s']:.1f} s), {r['modifications']} modifications "
@@ -289,6 +316,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{DRIFT_BOUND:g})  -> {'PASS' if r['drift_ok'] else 'FAIL'}",
         f"soak: {'PASS' if r['ok'] else 'FAIL'}",
     ]
+    if r["peer_events"]:
+        share = r["peer_modified_share"]
+        lines.insert(-1, f"  global peer solved {r['peer_solved']} of {r['peer_events']} avoid events; splineopt "
+                         f"MODIFIED (certified) in {100 * share:.0f} % of those ({r['peer_clear']} CLEAR) (target "
+                         f">= {100 * PEER_SHARE:.0f} %)  -> {'PASS' if share >= PEER_SHARE else 'MISS'}")
     sys.stdout.write("\n".join(lines) + "\n")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
