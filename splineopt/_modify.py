@@ -174,6 +174,7 @@ def modify(traj: Trajectory, i: Any, m: Any, *, method: str | None, criterion: s
     new.changed_span = span
     new._plan_positions = traj._plan_positions
     new._history = (traj._history, ModificationRecord(tuple(knots), disp, method, span, criterion, window, t_now))
+    new._pinned(span, t_now, traj)
     return new
 
 

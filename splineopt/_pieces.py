@@ -21,10 +21,15 @@ import numpy as np
 
 from . import _trig
 
-#: falling factorials p! / (p - nu)! for p = 0..5, nu = 0..3 (zero where p < nu)
+#: falling factorials p! / (p - nu)! for p = 0..5, nu = 0..5 (zero where p < nu)
 _FALL = np.array(
-    [[math.perm(p, nu) if p >= nu else 0 for p in range(6)] for nu in range(4)], dtype=float
+    [[math.perm(p, nu) if p >= nu else 0 for p in range(6)] for nu in range(6)], dtype=float
 )
+#: grid points per interval of the polynomial bound beyond quadratic derivatives
+_IGRID = 5
+#: relative inflation of the bounds for their own rounding (a few ulp; 1e-12 is generous)
+_BOUND_SAFETY = 1e-12
+_EPS = float(np.finfo(float).eps)
 
 
 def poly_eval(coef: np.ndarray, u: np.ndarray, nu: int) -> np.ndarray:
@@ -61,16 +66,36 @@ def poly_eval_one(coef: np.ndarray, u: float, nu: int) -> np.ndarray:
     return np.dot(w, coef)
 
 
+def _coefficient_sum_bound(coef: np.ndarray, umax: np.ndarray, nu: int) -> np.ndarray:
+    """Σ_p p!/(p-ν)! |c_p| umax^(p-ν), a bound of |y^(nu)| on |u| <= umax (K, 1), shape (K, dof)."""
+    deg = coef.shape[1] - 1
+    out = np.zeros((coef.shape[0], coef.shape[2]))
+    x = np.ones_like(umax)
+    for p in range(nu, deg + 1):
+        out += _FALL[nu, p] * np.abs(coef[:, p, :]) * x
+        x = x * umax
+    return out
+
+
 def poly_abs_bound(coef: np.ndarray, ua: np.ndarray, ub: np.ndarray, nu: int) -> np.ndarray:
-    """Upper bounds of |y^(nu)| on [ua, ub] for polynomial pieces (exact max for cubic velocity).
+    """Guaranteed upper bounds of |y^(nu)| on [ua, ub] for polynomial pieces.
+
+    Where the ν-th derivative is at most quadratic the bound is its exact maximum (ends and vertex).
+    Otherwise: the largest |y^(ν)| on a grid of ``_IGRID`` points (spacing δ) plus ``M δ²/8``, M the exact
+    maximum of |y^(ν+2)| (quadratic or lower for the quintic patches); linear interpolation between grid
+    points is off by at most ``M δ²/8``.  Inflated by a relative 1e-12 and ``16·eps`` times the sum of the
+    absolute terms for rounding.
 
     Parameters
     ----------
     coef : ndarray, shape (K, p+1, dof)
     ua, ub : ndarray, shape (K,)
-        Local interval of each piece [s].
+        Local interval of each piece [s], ``ua <= ub``.
+    nu : int
+        Derivative order, 0..3.
     """
     deg = coef.shape[1] - 1
+    umax = np.maximum(np.abs(ua), np.abs(ub))[:, None]
     if deg - nu <= 2:
         # the nu-th derivative is at most quadratic: its extremes lie at the ends or at the vertex
         vals = [np.abs(poly_eval(coef, ua, nu)), np.abs(poly_eval(coef, ub, nu))]
@@ -82,15 +107,17 @@ def poly_abs_bound(coef: np.ndarray, ua: np.ndarray, ub: np.ndarray, nu: int) ->
             uv = np.clip(uv, ua[:, None], ub[:, None])
             c0 = _FALL[nu, nu] * coef[:, nu, :]
             vals.append(np.abs(c0 + b * uv + a * uv * uv))
-        return np.max(vals, axis=0)
-    # general: sum of |coefficient| * max |u|^k over the interval
-    umax = np.maximum(np.abs(ua), np.abs(ub))[:, None]
-    out = np.zeros((coef.shape[0], coef.shape[2]))
-    x = np.ones_like(umax)
-    for p in range(nu, deg + 1):
-        out += _FALL[nu, p] * np.abs(coef[:, p, :]) * x
-        x = x * umax
-    return out
+        top = np.max(vals, axis=0)
+    else:
+        K = coef.shape[0]
+        width = ub - ua
+        x = ua[:, None] + width[:, None] * np.linspace(0.0, 1.0, _IGRID)
+        x[:, -1] = ub
+        pts = np.repeat(coef, _IGRID, axis=0)
+        vals = np.abs(poly_eval(pts, x.reshape(-1), nu)).reshape(K, _IGRID, -1).max(axis=1)
+        delta = width / (_IGRID - 1)
+        top = vals + poly_abs_bound(coef, ua, ub, nu + 2) * (0.125 * delta * delta)[:, None]
+    return top * (1.0 + _BOUND_SAFETY) + (16 * _EPS) * _coefficient_sum_bound(coef, umax, nu)
 
 
 class PolyPatch:
@@ -109,9 +136,9 @@ class PolyPatch:
     def eval_one(self, t_left: float, t_mid: float, t: float, nu: int) -> np.ndarray:
         return poly_eval_one(self.coef, t - t_left, nu)
 
-    def bound(self, t_left: float, t_right: float, nu: int) -> np.ndarray:
-        c = self.coef[None]
-        return poly_abs_bound(c, np.zeros(1), np.array([t_right - t_left]), nu)[0]
+    def bound(self, t_left: float, t_mid: float, ta: float, tb: float, nu: int) -> np.ndarray:
+        """Guaranteed bound of |q^(nu)| on [ta, tb] (within the piece), shape (dof,)."""
+        return poly_abs_bound(self.coef[None], np.array([ta - t_left]), np.array([tb - t_left]), nu)[0]
 
 
 class TrigPatch:
@@ -135,6 +162,9 @@ class TrigPatch:
     def eval_one(self, t_left: float, t_mid: float, t: float, nu: int) -> np.ndarray:
         return _trig.evaluate_one(self.m, self.coef, self.scale * (t - t_mid), nu) * (self.scale**nu)
 
-    def bound(self, t_left: float, t_right: float, nu: int) -> np.ndarray:
-        half = 0.5 * self.scale * (t_right - t_left)
-        return _trig.abs_bound(self.m, self.coef, nu, half) * (self.scale**nu)
+    def bound(self, t_left: float, t_mid: float, ta: float, tb: float, nu: int) -> np.ndarray:
+        """Guaranteed bound of |q^(nu)| on [ta, tb] (within the piece), shape (dof,)."""
+        c = self.scale
+        out = _trig.interval_bound(self.m, self.coef[None], np.array([c * (ta - t_mid)]),
+                                   np.array([c * (tb - t_mid)]), nu)[0]
+        return out * (c**nu) * (1.0 + _BOUND_SAFETY)

@@ -30,6 +30,9 @@ logger = logging.getLogger(__name__)
 #: the engines :func:`splineopt.plan` accepts
 ENGINES = ("bspline", "cubic", "trig3", "trig4")
 
+#: relative inflation of speed_bound for the rounding of the bound and of an evaluation (a few ulp)
+_BOUND_SAFETY = 1e-12
+
 #: batch evaluation works through the points in chunks of this many (bounds temporary memory)
 _CHUNK = 1 << 16
 
@@ -81,7 +84,7 @@ class Trajectory:
 
     __slots__ = (
         "times", "engine", "dof", "changed_span", "_ctx", "_coef", "_m", "_scale", "_patches",
-        "_ctrl", "_positions", "_plan_positions", "_v0", "_vn", "_history",
+        "_ctrl", "_positions", "_plan_positions", "_v0", "_vn", "_history", "_pins",
     )
 
     def __init__(self) -> None:  # pragma: no cover - instances come from plan() and modify()
@@ -110,6 +113,7 @@ class Trajectory:
         obj._v0 = v0
         obj._vn = vn
         obj._history = history
+        obj._pins = None
         return obj
 
     def _derive(self, *, coef: PVec | None = None, ctrl: tuple | None = None,
@@ -131,6 +135,7 @@ class Trajectory:
         obj._v0 = self._v0
         obj._vn = self._vn
         obj._history = self._history
+        obj._pins = self._pins
         return obj
 
     # -- basic attributes ------------------------------------------------------------------------------
@@ -249,6 +254,8 @@ class Trajectory:
 
     def _eval_one(self, k: int, t: float, nu: int) -> np.ndarray:
         """Unchecked scalar evaluation on segment k."""
+        if self._pins is not None and t == self._ctx.tlist[k] and k in self._pins:
+            return self._pins[k]._eval_one(k, t, nu)
         if self._patches is not None and self._patches.count:
             patch = self._patches.get(k)
             if patch is not None:
@@ -293,14 +300,42 @@ class Trajectory:
                 sel = np.flatnonzero(seg == k)
                 if sel.size:
                     out[sel] = patch.eval(self.times[k], self._ctx.t_mid[k], ts[sel], nu)
+        if self._pins is not None:
+            for k, parent in self._pins.items():
+                hit = ts == self.times[k]
+                if hit.any():
+                    out[hit] = parent._eval_batch(ts, nu)[hit]
         return out
+
+    def _pinned(self, span: tuple[float, float], t_now: float | None, parent: Trajectory) -> None:
+        """Set the pinned knots of this trajectory, just derived from ``parent`` by a change on the open
+        interval ``span``.
+
+        When the change starts exactly at ``t_now`` (then a knot t_k), the new pieces would give slightly
+        different values at t_k itself (and a different third derivative); instead, evaluation at exactly
+        t_k is delegated to ``parent`` (to the trajectory the pin came from, if ``parent`` pins t_k too),
+        so that the closed interval [t_0, t_now] stays bit-for-bit as it was, batch by batch.  Pins inside
+        the closed span of a later change are dropped.  A pin keeps its source trajectory alive; there is
+        at most one pin per knot.
+        """
+        lo, hi = span
+        tl = self._ctx.tlist
+        old = parent._pins or {}
+        pins = {k: v for k, v in old.items() if not lo <= tl[k] <= hi}
+        if t_now is not None and lo == t_now:
+            k = bisect_right(tl, t_now) - 1
+            pins[k] = old.get(k, parent)
+        self._pins = pins or None
 
     # -- bounds and locality (used by collision certification and the planner) -----------------------
     def speed_bound(self, t_start: float, t_end: float, nu: int = 1) -> np.ndarray:
         """A guaranteed upper bound of |q^(nu)_j(t)| over t in [t_start, t_end], shape (dof,).
 
-        Exact (the true maximum) on cubic pieces for nu = 1, a safe over-estimate on trigonometric and
-        quintic pieces.  Units [rad/s] for nu = 1.  Cost O(number of segments in the interval).
+        The true maximum on cubic pieces (inflated by a relative 1e-12 for rounding); on trigonometric and
+        quintic pieces the largest value on a 5-point grid of the sub-interval plus a guaranteed bound of
+        the interpolation error (:func:`splineopt._trig.interval_bound`,
+        :func:`splineopt._pieces.poly_abs_bound`), typically within a few per cent of the maximum.  Units
+        [rad/s] for nu = 1.  Cost O(number of segments in the interval).
         """
         tl = self._ctx.tlist
         t_start, t_end = float(t_start), float(t_end)
@@ -320,13 +355,15 @@ class Trajectory:
         else:
             found = []
         if self._m:
-            coef = self._coef.rows(ka, kb + 1)
-            half = 0.5 * self._scale * np.diff(self.times[ka : kb + 2])
-            bound = _trig.abs_bound(self._m, coef, nu, half) * (self._scale**nu)
-            bound = bound.reshape(kb + 1 - ka, self.dof)
+            c = self._scale
+            lo = np.maximum(a, self.times[ka : kb + 1])
+            hi = np.minimum(b, self.times[ka + 1 : kb + 2])
+            tm = self._ctx.t_mid[ka : kb + 1]
+            bound = _trig.interval_bound(self._m, self._coef.rows(ka, kb + 1), c * (lo - tm), c * (hi - tm), nu)
+            bound *= (c**nu) * (1.0 + _BOUND_SAFETY)
         else:
             knots = self._coef.rows(ka, kb + 2)
-            if nu == 1 and ka == kb and not found:
+            if nu == 1 and ka == kb and not found and self._pins is None:
                 return _cubic_speed_bound(knots, tl[ka + 1] - tl[ka], a - tl[ka], b - tl[ka])
             coef = hermite_cubic_coefficients(self.times[ka : kb + 2], knots[:, 0], knots[:, 1])
             segs = np.arange(ka, kb + 1)
@@ -335,7 +372,13 @@ class Trajectory:
             ub = np.minimum(b, self.times[segs + 1]) - tls
             bound = poly_abs_bound(coef, ua, ub, nu)
         for k, patch in found:
-            bound[k - ka] = patch.bound(tl[k], tl[k + 1], nu)
+            bound[k - ka] = patch.bound(tl[k], self._ctx.t_mid[k], max(a, tl[k]), min(b, tl[k + 1]), nu)
+        if self._pins is not None:
+            for k, parent in self._pins.items():
+                if ka <= k <= kb and a <= tl[k] <= b:
+                    at = parent._eval_batch(np.array([tl[k]]), nu)[0]
+                    pinned = np.maximum(np.abs(parent._eval_one(k, tl[k], nu)), np.abs(at)) * (1.0 + _BOUND_SAFETY)
+                    bound[k - ka] = np.maximum(bound[k - ka], pinned)
         return bound.max(axis=0)
 
     def reach(self, method: str | None = None, window: int = 2) -> int:
@@ -378,7 +421,11 @@ class Trajectory:
         window : int
             Control points on each side of d_i that the ``"optimal"`` correction may move.
         t_now : float, optional
-            The robot is already at ``t_now`` [s]: the trajectory on [t_0, t_now] stays exactly as it was.
+            The robot is already at ``t_now`` [s]: the trajectory on the closed interval [t_0, t_now] stays
+            exactly as it was, bit for bit, for every derivative.  When the change starts exactly at
+            ``t_now`` (a knot), the values at that instant are kept ("pinned") and the new pieces apply for
+            t > t_now; derivatives of order 3 (and, by rounding, lower ones in the last bits) then jump at
+            t_now.
 
         Returns
         -------
@@ -423,7 +470,7 @@ def _cubic_speed_bound(knots: np.ndarray, h: float, ua: float, ub: float) -> np.
             uv = -c2 / (3.0 * c3)
             if ua < uv < ub:
                 best = max(best, abs(b0 + uv * (2.0 * c2 + 3.0 * uv * c3)))
-        out.append(best)
+        out.append(best * (1.0 + _BOUND_SAFETY))
     return np.array(out)
 
 

@@ -374,19 +374,50 @@ def test_t_now_honoured_or_refused(engine, method):
         assert new.changed_span[0] >= t_now
         past = dense(traj)
         past = np.append(past[past < t_now], t_now)
-        for nu in range(4):
-            assert np.array_equal(new(past[:-1], nu), traj(past[:-1], nu)), (t_now, nu)
-        for nu in range(CONTINUITY[engine] + 1):  # C² at t_now (also when t_now is a knot)
-            np.testing.assert_allclose(new(t_now, nu), traj(t_now, nu), rtol=0,
+        for nu in range(4):  # the closed interval [t_0, t_now], t_now on a knot too: bit for bit
+            assert np.array_equal(new(past, nu), traj(past, nu)), (t_now, nu)
+            assert np.array_equal(new(t_now, nu), traj(t_now, nu)), (t_now, nu)
+        t_right = float(np.nextafter(t_now, np.inf))
+        for nu in range(CONTINUITY[engine] + 1):  # continuous across t_now (from the right)
+            np.testing.assert_allclose(new(t_right, nu), traj(t_now, nu), rtol=0,
                                        atol=JUMP_RTOL * deriv_scale(traj, nu))
-        if frac > 0:  # t_now inside an untouched segment: bit for bit there too
-            for nu in range(4):
-                assert np.array_equal(new(t_now, nu), traj(t_now, nu))
         assert _hit_error(traj, new, [i], m) <= HIT_RTOL * scale
         assert np.all(knot_jumps(new, CONTINUITY[engine]) <= JUMP_RTOL)
         if engine == "bspline":
             c = traj.correction(i, method=method, t_now=t_now)
             assert np.all(c.knot_effects[t <= t_now] == 0.0)
+
+
+@pytest.mark.parametrize("engine,method", LOCAL_CASES)
+def test_t_now_on_a_knot_keeps_the_closed_past_bit_for_bit(engine, method):
+    """t_now exactly on knot t_j: every derivative 0..3 at t_now and before is unchanged, by the scalar and
+    the batch path and whatever else the batch holds, also after further changes, and the speed bound still
+    covers the kept values at t_now."""
+    rng = np.random.default_rng(seed_of("t_now-knot", engine, method))
+    traj, _ = random_traj(rng, engine, N, DOF)
+    t = traj.times
+    if method == "recompute":
+        pytest.skip("recompute refuses t_now > t_0 (test_recompute_refuses_t_now)")
+    tried = 0
+    for j in range(1, 4):
+        t_now = float(t[j])
+        # the nearest knot the method can move without touching [t_0, t_now] (test_t_now_honoured_or_refused)
+        near = j + {"one-point": 2, "three-point": 3, "five-point": 4}.get(method, 1)
+        new = traj.modify(near, rng.normal(0.0, 0.5, DOF), method=method, t_now=t_now)
+        newer = new.modify(near + 2, rng.normal(0.0, 0.5, DOF), method=method, t_now=t_now)
+        assert new.changed_span[0] == t_now or method in ("one-point", "three-point", "five-point")
+        tried += 1
+        past = dense(traj)
+        past = np.append(past[past < t_now], t_now)
+        mixed = np.concatenate([[t_now], past[::7], [t_now], dense(traj)[-5:]])
+        keep = past[::7].size + 2
+        for nu in range(4):
+            for changed in (new, newer):
+                assert np.array_equal(changed(past, nu), traj(past, nu)), (j, nu)
+                assert np.array_equal(changed(mixed, nu)[:keep], traj(mixed, nu)[:keep]), (j, nu)
+                assert np.array_equal(changed(t_now, nu), traj(t_now, nu)), (j, nu)
+                assert np.all(changed.speed_bound(t_now, t_now + 1e-3, nu) >= np.abs(traj(t_now, nu)))
+    assert tried
 
 
 def test_recompute_refuses_t_now(rng):

@@ -1,0 +1,99 @@
+"""Trajectory.speed_bound: a guaranteed bound of |q^(nu)| on any interval, and a tight one.
+
+Oracle: dense evaluation (2001 points per interval) of the trajectory itself.  Intervals: inside one
+segment, sweep-sized steps of 1-20 ms, and spans over 1-3 segments; every engine and every patch kind.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import splineopt as so
+
+#: the median ratio bound / dense maximum asserted for every engine (the polynomial engines' bound is the
+#: exact maximum; the grid bounds of the trigonometric and quintic pieces are measured at about 1.01)
+TIGHT_MEDIAN = 1.1
+#: no single interval may be looser than this on the trigonometric engines (measured worst about 2.3)
+TIGHT_MAX = 10.0
+
+
+def _cases(rng):
+    n = 10
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.5, 1.5, n - 1))])
+    q = rng.standard_normal((n, 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", so.IllConditionedWarning)
+        out = {e: so.plan(t, q, engine=e) for e in ("cubic", "bspline", "trig3", "trig4")}
+        base = out["cubic"]
+        for method in ("quintic", "trig3", "trig4"):
+            out[f"cubic+{method}"] = base.modify(int(rng.integers(2, n - 2)), rng.normal(0, 0.3, 3), method=method)
+        out["trig4+local"] = out["trig4"].modify([3, 6], rng.normal(0, 0.3, (2, 3)))
+    return out
+
+
+def _interval(rng, traj):
+    t = traj.times
+    kind = rng.integers(3)
+    if kind == 0:
+        k = int(rng.integers(traj.n_segments))
+        a, b = np.sort(rng.uniform(t[k], t[k + 1], 2))
+    elif kind == 1:
+        a = rng.uniform(t[0], t[-1] - 0.02)
+        b = a + rng.uniform(0.001, 0.02)
+    else:
+        k = int(rng.integers(traj.n_segments - 3))
+        a = rng.uniform(t[k], t[k + 1])
+        b = min(a + rng.uniform(1.0, 3.0), t[-1])
+    return float(a), float(b)
+
+
+def test_speed_bound_never_below_the_dense_maximum_and_tight():
+    rng = np.random.default_rng(483)
+    ratios: dict[str, list[float]] = {}
+    for _ in range(12):
+        for label, traj in _cases(rng).items():
+            for _ in range(6):
+                a, b = _interval(rng, traj)
+                if rng.random() < 0.2:  # an interval ending exactly on a knot
+                    b = float(traj.times[traj.segment_of(b)])
+                    a = min(a, b)
+                ts = np.linspace(a, b, 2001)
+                for nu in (1, 2):
+                    dense = np.abs(traj(ts, nu)).max(axis=0)
+                    bound = traj.speed_bound(a, b, nu)
+                    assert bound.shape == (3,)
+                    assert np.all(bound >= dense), (label, a, b, nu, bound - dense)
+                    ok = dense > 1e-9
+                    ratios.setdefault(label, []).extend((bound[ok] / dense[ok]).tolist())
+    for label, r in ratios.items():
+        assert np.median(r) <= TIGHT_MEDIAN, (label, np.median(r))
+        if label.startswith("trig") or "trig" in label:
+            assert max(r) <= TIGHT_MAX, (label, max(r))
+
+
+@pytest.mark.parametrize("m", [3, 4])
+def test_interval_bound_on_single_segments_with_finite_differences(m):
+    """The kernel bound itself, against a dense maximum, on random coefficients and sub-intervals of
+    segments of every usable length (also nu = 0 and 3)."""
+    from splineopt import _trig
+
+    rng = np.random.default_rng(7 + m)
+    for _ in range(200):
+        theta = rng.uniform(_trig.THETA_FLOOR[m] * 1.5, 3.0)
+        h = theta / 2
+        c = rng.standard_normal((1, 2 * m, 2)) * 10.0 ** rng.uniform(-3, 3)
+        sa, sb = np.sort(rng.uniform(-h, h, 2))
+        s = np.linspace(sa, sb, 2001)
+        for nu in range(4):
+            dense = np.abs(_trig.evaluate(m, np.broadcast_to(c, (s.size,) + c.shape[1:]), s, nu)).max(axis=0)
+            bound = _trig.interval_bound(m, c, np.array([sa]), np.array([sb]), nu)[0]
+            assert np.all(bound >= dense)
+            if nu == 3:  # first-order remainder (no 5th-derivative table): guaranteed, not asserted tight
+                continue
+            # the excess over the maximum is the interpolation remainder, at most (width/4)²/8 <= 0.07 times a
+            # bound of |y^(nu+2)| (random coefficients: the ratio to the maximum itself can be large)
+            width = sb - sa
+            assert np.all(bound - dense <= (width / 4) ** 2 / 8 * _trig.abs_bound(m, c[0], nu + 2) * 1.0001)
