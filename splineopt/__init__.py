@@ -24,6 +24,7 @@ from .errors import (
     ShapeError,
     SolverError,
     SplineoptError,
+    TimeResolutionError,
 )
 from .obstacles import Obstacle, Scene
 from .planner import AvoidResult, Limits, Planner, avoid
@@ -41,5 +42,6 @@ __all__ = [
     "AvoidResult", "Limits", "ENGINES", "METHODS", "CRITERIA", "Correction", "ModificationRecord",
     "SplineoptError", "InputError", "KnotError", "ShapeError", "NonFiniteError", "DomainError", "MethodError",
     "ModelError", "SolverError", "CollisionBackendError", "IllConditionedWarning", "FileFormatError",
+    "TimeResolutionError",
     "ROSUnavailableError",
 ]

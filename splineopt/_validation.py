@@ -11,11 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DomainError, InputError, KnotError, NonFiniteError, ShapeError
+from .errors import DomainError, InputError, KnotError, NonFiniteError, ShapeError, TimeResolutionError
 
 #: The smallest knot interval accepted, relative to the trajectory duration.  Below it the banded systems
 #: lose more than about 8 of their 16 digits (their conditioning grows like the squared ratio of intervals).
 MIN_RELATIVE_INTERVAL = 1e-8
+#: the fewest float spacings (at the largest |time|) a knot interval must span (see :func:`check_times`)
+MIN_STEPS_PER_INTERVAL = 1e6
 
 
 def as_float_array(name: str, value: Any, *, ndim: int | tuple[int, ...] | None = None) -> np.ndarray:
@@ -76,7 +78,14 @@ def as_index(name: str, value: Any, n: int) -> int:
 
 
 def check_times(times: Any, *, min_knots: int, engine: str) -> np.ndarray:
-    """Validate knot times: 1-D, finite, strictly increasing, intervals above the documented minimum."""
+    """Validate knot times: 1-D, finite, strictly increasing, intervals above the documented minimum.
+
+    Every interval must also span at least ``MIN_STEPS_PER_INTERVAL`` float spacings at the largest |t|
+    (:class:`~splineopt.errors.TimeResolutionError` otherwise), so that each interval holds at least a
+    million representable instants: sampling, a collision sweep's steps and the local times ``t − t_k`` of
+    the evaluation then resolve an interval to 1e-6 of its length, whatever the absolute time.  (Near
+    t = 1e14 s the spacing is 1/64 s, so intervals must be at least 15 625 s long; subtract times[0].)
+    """
     t = as_float_array("times", times, ndim=1)
     if t.size < min_knots:
         raise KnotError(
@@ -97,6 +106,15 @@ def check_times(times: Any, *, min_knots: int, engine: str) -> np.ndarray:
         raise KnotError(
             f"times has an interval of {hmin:.3g} s between knots {k} and {k + 1}, below the minimum "
             f"{MIN_RELATIVE_INTERVAL:g} x duration = {MIN_RELATIVE_INTERVAL * span:.3g} s"
+        )
+    tmax = float(np.max(np.abs(t[[0, -1]])))
+    spacing = float(np.spacing(tmax))
+    if hmin < MIN_STEPS_PER_INTERVAL * spacing:
+        k = int(np.argmin(h))
+        raise TimeResolutionError(
+            f"times: knot spacing {hmin:.3g} s (between knots {k} and {k + 1}) is below "
+            f"{MIN_STEPS_PER_INTERVAL:.0e} x the float spacing {spacing:.3g} s at t = {tmax:.3g} s; shift the "
+            f"times towards 0 (e.g. subtract times[0]) or use longer intervals"
         )
     return t
 

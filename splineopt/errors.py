@@ -38,6 +38,10 @@ class KnotError(InputError):
     """Knot times are not strictly increasing, too close together, or too few for the engine."""
 
 
+class TimeResolutionError(KnotError):
+    """Knot times so large that their floating-point spacing is too coarse for the knot intervals."""
+
+
 class ShapeError(InputError):
     """An array argument has the wrong shape; the message prints the shapes involved."""
 

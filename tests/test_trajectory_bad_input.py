@@ -231,3 +231,15 @@ def test_minimum_knot_trajectory_can_be_modified(engine):
     for i in range(k):
         new = traj.modify(i, [0.5])
         assert abs(new(float(traj.times[i]))[0] - (traj(float(traj.times[i]))[0] + 0.5)) <= 1e-12
+
+
+@pytest.mark.parametrize("engine", ["cubic", "bspline", "trig3", "trig4"])
+def test_plan_refuses_times_coarser_than_their_float_spacing(engine):
+    # near 1e14 s the float spacing is 1/64 s: 0.5 s intervals hold only 32 representable instants
+    with pytest.raises(so.TimeResolutionError, match=r"times: knot spacing 0\.5 s .* float spacing 0\.0156 s"):
+        so.plan(1e14 + 0.5 * np.arange(6), np.zeros(6), engine=engine)
+    assert issubclass(so.TimeResolutionError, so.KnotError) and issubclass(so.TimeResolutionError, ValueError)
+    # the same intervals near 0, and long enough intervals near 1e14, are accepted
+    so.plan(0.5 * np.arange(6), np.zeros(6), engine=engine)
+    traj = so.plan(1e14 + 2e4 * np.arange(6), np.arange(6.0), engine=engine)
+    assert traj(1e14 + 2e4) == pytest.approx(1.0, abs=1e-9)
