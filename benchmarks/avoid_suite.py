@@ -1,5 +1,5 @@
 """Collision avoidance on a declared scene suite: splineopt's local ``Planner.avoid`` side by side with two
-global peers (issue 5, item 6).
+global peers.
 
 The suite (:func:`make_suite`) is a list of seeded scenes, each reproducible from ``(seed, index)`` alone:
 

@@ -1,4 +1,4 @@
-"""Collision benchmarks (issue 4): clearance queries and certified check() for the 7-joint arm.
+"""Collision benchmarks: clearance queries and certified check() for the 7-joint arm.
 
 Run ``python benchmarks/collision.py``.  Prints median times over repeated runs; targets:
 one configuration against one convex obstacle <= 50 us, check() of a 2 s span <= 5 ms.

@@ -1,4 +1,4 @@
-"""Soak test (issue 6, item 4): one long trajectory through many successive online modifications and avoid()
+"""Soak test: one long trajectory through many successive online modifications and avoid()
 events with advancing t_now.
 
 One B-spline trajectory of the 7-joint arm7 (default 10 001 knots, ~500 s) is modified 10 000 times with

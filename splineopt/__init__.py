@@ -3,13 +3,20 @@
 The front doors are :func:`plan` (build a trajectory with any engine), :meth:`Trajectory.modify` (move a
 knot locally) and, for collision-aware use, :func:`splineopt.planner.avoid`.  SI units and radians
 throughout.
+
+``import splineopt`` loads the spline side only (numpy and scipy); the geometry and planner names
+(``Robot``, ``Scene``, ``check``, ``avoid``, ``models``, ...) are imported on first use, together with
+their backends (pinocchio, coal, python-fcl, trimesh, osqp).
 """
 
 from __future__ import annotations
 
-from . import io, models, planner  # noqa: E402  (modules of the public API)
-from ._modify import CRITERIA, METHODS, Correction, ModificationRecord
-from .check import CheckReport, Conflict, check
+import importlib
+import sys
+import types
+from typing import Any
+
+from . import io
 from .errors import (
     CollisionBackendError,
     DomainError,
@@ -26,15 +33,58 @@ from .errors import (
     SplineoptError,
     TimeResolutionError,
 )
-from .obstacles import Obstacle, Scene
-from .planner import AvoidResult, Limits, Planner, avoid
-from .planning import plan
-from .proximity import Proximity, clearance, distances, self_clearance
-from .robot import Robot
-from .status import Status
-from .trajectory import ENGINES, Trajectory
+from .trajectory import CRITERIA, ENGINES, METHODS, Correction, ModificationRecord, Trajectory, plan
 
 __version__ = "0.1.0"
+
+#: names resolved on first use: name -> (module, attribute or None for the module itself)
+_LAZY = {
+    "models": (".models", None),
+    "planner": (".planner", None),
+    "Status": (".status", "Status"),
+    "Robot": (".robot", "Robot"),
+    "Obstacle": (".obstacles", "Obstacle"),
+    "Scene": (".obstacles", "Scene"),
+    "Proximity": (".proximity", "Proximity"),
+    "distances": (".proximity", "distances"),
+    "clearance": (".proximity", "clearance"),
+    "self_clearance": (".proximity", "self_clearance"),
+    "check": (".check", "check"),
+    "CheckReport": (".check", "CheckReport"),
+    "Conflict": (".check", "Conflict"),
+    "avoid": (".planner", "avoid"),
+    "Planner": (".planner", "Planner"),
+    "AvoidResult": (".planner", "AvoidResult"),
+    "Limits": (".planner", "Limits"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    entry = _LAZY.get(name)
+    if entry is None:
+        raise AttributeError(f"module 'splineopt' has no attribute {name!r}")
+    module = importlib.import_module(entry[0], __name__)
+    value = module if entry[1] is None else getattr(module, entry[1])
+    globals()[name] = value  # resolved once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+class _Package(types.ModuleType):
+    """The package module: importing the submodule ``splineopt.check`` must not replace the function
+    ``splineopt.check`` (the import system sets a package attribute per imported submodule)."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "check" and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
 
 __all__ = [
     "plan", "Trajectory", "Status", "Robot", "Obstacle", "Scene", "Proximity", "distances", "clearance",
@@ -42,6 +92,5 @@ __all__ = [
     "AvoidResult", "Limits", "ENGINES", "METHODS", "CRITERIA", "Correction", "ModificationRecord",
     "SplineoptError", "InputError", "KnotError", "ShapeError", "NonFiniteError", "DomainError", "MethodError",
     "ModelError", "SolverError", "CollisionBackendError", "IllConditionedWarning", "FileFormatError",
-    "TimeResolutionError",
-    "ROSUnavailableError",
+    "ROSUnavailableError", "TimeResolutionError",
 ]

@@ -11,7 +11,15 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DomainError, InputError, KnotError, NonFiniteError, ShapeError, TimeResolutionError
+from .errors import (
+    DomainError,
+    FileFormatError,
+    InputError,
+    KnotError,
+    NonFiniteError,
+    ShapeError,
+    TimeResolutionError,
+)
 
 #: The smallest knot interval accepted, relative to the trajectory duration.  Below it the banded systems
 #: lose more than about 8 of their 16 digits (their conditioning grows like the squared ratio of intervals).
@@ -67,9 +75,38 @@ def as_float(name: str, value: Any, *, minimum: float | None = None, allow_equal
     return x
 
 
+def is_integer(value: Any) -> bool:
+    """True for Python and numpy integers, False for bool and everything else."""
+    return isinstance(value, (numbers.Integral, np.integer)) and not isinstance(value, bool)
+
+
+def as_int(name: str, value: Any, *, lo: int | None = None, hi: int | None = None, what: str = "an integer") -> int:
+    """Return ``value`` as an int in ``lo..hi`` (either end optional).
+
+    Raises :class:`~splineopt.errors.InputError` naming ``name`` for a non-integer (bool included) and
+    :class:`~splineopt.errors.DomainError` for one out of range.  The one integer validator of the package.
+    """
+    if type(value) is int and (lo is None or value >= lo) and (hi is None or value <= hi):
+        return value
+    if not is_integer(value):
+        raise InputError(f"{name} must be {what}, got {value!r} ({type(value).__name__})")
+    v = int(value)
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        if hi is None:
+            expected = f">= {lo}"
+        elif lo is None:
+            expected = f"<= {hi}"
+        else:
+            expected = f"in {lo}..{hi}"
+        raise DomainError(f"{name} must be {expected}, got {v}")
+    return v
+
+
 def as_index(name: str, value: Any, n: int) -> int:
-    """Return ``value`` as an integer index in ``0..n`` (inclusive)."""
-    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+    """Return ``value`` as an integer knot index in ``0..n`` (inclusive)."""
+    if type(value) is int and 0 <= value <= n:
+        return value
+    if not is_integer(value):
         raise InputError(f"{name} must be an integer knot index, got {value!r} ({type(value).__name__})")
     i = int(value)
     if not 0 <= i <= n:
@@ -152,9 +189,55 @@ def check_vector(name: str, value: Any, dof: int, default: float = 0.0) -> np.nd
 
 def check_nu(nu: Any, max_nu: int = 3) -> int:
     """Validate a derivative order."""
-    if isinstance(nu, bool) or not isinstance(nu, (numbers.Integral, np.integer)):
+    if not is_integer(nu):
         raise InputError(f"nu must be an integer derivative order in 0..{max_nu}, got {nu!r}")
     nu = int(nu)
     if not 0 <= nu <= max_nu:
         raise DomainError(f"nu must be a derivative order in 0..{max_nu}, got {nu}")
     return nu
+
+
+# -- members of files read back (JSON objects, CSV cells) -----------------------------------------------
+def check_fields(d: dict, where: str, *, required: set, optional: set) -> None:
+    """Raise FileFormatError naming ``where`` for missing or unknown members of ``d``."""
+    missing = sorted(required - d.keys())
+    if missing:
+        raise FileFormatError(f"{where}: missing field(s) {missing}")
+    unknown = sorted(d.keys() - required - optional)
+    if unknown:
+        raise FileFormatError(f"{where}: unknown field(s) {unknown}")
+
+
+def file_str(x: Any, loc: str) -> str:
+    """``x`` if it is a string (read from a file), else FileFormatError naming ``loc``."""
+    if not isinstance(x, str):
+        raise FileFormatError(f"{loc} must be a string, got {x!r}")
+    return x
+
+
+def file_floats(x: Any, loc: str, *, ndim: int) -> np.ndarray:
+    """A JSON number / list / list of lists as a float array of ``ndim`` dimensions, strictly typed."""
+
+    def ok(v: Any, depth: int) -> bool:
+        if depth == 0:
+            return isinstance(v, (int, float)) and not isinstance(v, bool)
+        if depth == 1:
+            return type(v) is list and all(type(e) is float or (type(e) is int) for e in v)
+        return type(v) is list and all(ok(e, depth - 1) for e in v)
+
+    if not ok(x, ndim):
+        kind = "a number" if ndim == 0 else ("a list of numbers" if ndim == 1 else "a list of lists of numbers")
+        raise FileFormatError(f"{loc} must be {kind}, got {short_repr(x)}")
+    try:
+        arr = np.array(x, dtype=float)
+        if arr.ndim == ndim and np.isfinite(arr).all():
+            return arr
+        return as_float_array(loc, x, ndim=ndim)  # raises with the precise message
+    except (ValueError, OverflowError) as exc:  # ragged rows, integers beyond float range, inf
+        raise FileFormatError(f"{loc}: {exc}") from exc
+
+
+def short_repr(x: Any) -> str:
+    """repr(x), cut to 60 characters."""
+    r = repr(x)
+    return r if len(r) <= 60 else r[:57] + "..."

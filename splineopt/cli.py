@@ -5,7 +5,7 @@
     splineopt demo paper [--out DIR]                                   # the paper's section 4
     splineopt demo [--robot R] [--method M] [--margin X] [--out DIR]   # the obstacle-avoidance demo
 
-``demo`` without a target runs :mod:`splineopt.demo_avoid` when that module is installed: its
+``demo`` without a target runs :mod:`splineopt.demo.avoid` when that module is installed: its
 ``run(**options)`` is called with only the options given on the command line (``out`` included), so it keeps
 its own defaults; lacking ``run``, its ``main(args)`` gets the parsed :class:`argparse.Namespace`.  The exit
 status is 0 when the demo's result is ``ok``, 1 otherwise.
@@ -32,7 +32,7 @@ DEFAULT_OUT = "splineopt-out"
 #: the demo targets after ``splineopt demo``; none means the avoidance demo
 DEMO_TARGETS = ("paper",)
 
-_AVOID_MODULE = "splineopt.demo_avoid"
+_AVOID_MODULE = "splineopt.demo.avoid"
 _AVOID_OPTIONS = ("robot", "method", "margin")
 
 
@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser(
         "demo",
         help="run a demo",
-        description="Without a target: the obstacle-avoidance demo (splineopt.demo_avoid). "
+        description="Without a target: the obstacle-avoidance demo (splineopt.demo.avoid). "
                     "'paper': reproduce the paper's section 4 (figures 1-6 and metrics tables).",
     )
     demo.add_argument("target", nargs="?", choices=DEMO_TARGETS, default=None,
@@ -75,7 +75,7 @@ def _setup_logging(args: argparse.Namespace) -> None:
 
 
 def _demo_paper(args: argparse.Namespace) -> int:
-    from . import demo_paper
+    from .demo import paper as demo_paper
 
     result = demo_paper.run(Path(args.out if args.out is not None else DEFAULT_OUT))
     for md in result.tables.values():

@@ -35,14 +35,13 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from ._modify import CRITERIA, METHODS
 from ._validation import as_float, as_float_array
 from .check import CheckReport, check
 from .errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
 from .proximity import as_scene, clearance, distances, engine_for
 from .robot import Robot
 from .status import Status
-from .trajectory import Trajectory
+from .trajectory import CRITERIA, METHODS, Trajectory
 
 __all__ = ["avoid", "Planner", "AvoidResult", "Limits", "Status"]
 

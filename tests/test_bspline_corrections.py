@@ -1,4 +1,4 @@
-"""Tests of splineopt._bspline_basis and splineopt._bspline_corrections.
+"""Tests of splineopt.splines.bspline_basis and splineopt.modify (B-spline corrections).
 
 Oracles: scipy.interpolate.BSpline (basis values, derivatives, the curve before/after a correction),
 scipy.optimize.linprog with HiGHS (the S and minmax LPs built independently from BSpline.design_matrix),
@@ -16,9 +16,10 @@ from scipy.interpolate import BSpline
 from scipy.linalg import null_space
 from scipy.optimize import linprog
 
-import splineopt._bspline_corrections as corr
-from splineopt._bspline_basis import basis_values, extended_knots, find_span, knot_collocation
-from splineopt._bspline_corrections import CorrectionWeights, correction_weights
+import splineopt.modify.bspline_optimal as corr
+from splineopt.splines.bspline_basis import basis_values, extended_knots, find_span, knot_collocation
+from splineopt.modify import Correction
+from splineopt.modify.bspline_weights import correction_weights
 from splineopt.errors import DomainError, InputError, KnotError, MethodError, ShapeError, SolverError
 
 ATOL = 1e-12  # exact fractions: the polish solves the vertex equations exactly, so only rounding remains
@@ -46,7 +47,7 @@ def effect_by_scipy(tk, cw, rng, dof=3):
     c = rng.normal(size=(n + 3, dof))
     m = rng.normal(size=dof) + np.array([1.5, -1.5, 2.0])[:dof]
     c_new = c.copy()
-    c_new[cw.rows] += cw.weights[:, None] * m[None, :]
+    c_new[cw.indices] += cw.weights[:, None] * m[None, :]
     t = tk[3:-3]
     old, new = BSpline(tk, c, 3), BSpline(tk, c_new, 3)
     return (new(t) - old(t)) / m[None, :], old, new
@@ -164,13 +165,13 @@ def test_uniform_one_and_three_point(n, h, t0):
     tk = uniform_tk(n, h, t0)
     i = n // 2
     cw = correction_weights(tk, i, method="one-point")
-    np.testing.assert_array_equal(cw.rows, [i + 1])
+    np.testing.assert_array_equal(cw.indices, [i + 1])
     np.testing.assert_allclose(cw.weights, [3 / 2], rtol=0, atol=ATOL)
     check_effects(cw, {-1: 1 / 4, 1: 1 / 4})
     assert cw.span == (tk[i + 1], tk[i + 5]) == (t0 + h * (i - 2), t0 + h * (i + 2))
 
     cw = correction_weights(tk, i, method="three-point")
-    np.testing.assert_array_equal(cw.rows, [i, i + 1, i + 2])
+    np.testing.assert_array_equal(cw.indices, [i, i + 1, i + 2])
     np.testing.assert_allclose(cw.weights, [-3 / 8, 27 / 16, -3 / 8], rtol=0, atol=ATOL)
     check_effects(cw, {-2: -1 / 16, -1: 1 / 32, 1: 1 / 32, 2: -1 / 16})
     assert np.isclose(cw.span[0], t0 + h * (i - 3)) and np.isclose(cw.span[1], t0 + h * (i + 3))
@@ -186,7 +187,7 @@ def test_uniform_five_point_and_optimal(n, h, t0):
     i = n // 2
     for method in ("five-point", "optimal"):
         cw = correction_weights(tk, i, method=method, criterion="S", window=2)
-        np.testing.assert_array_equal(cw.rows, np.arange(i - 1, i + 4))
+        np.testing.assert_array_equal(cw.indices, np.arange(i - 1, i + 4))
         np.testing.assert_allclose(cw.weights, THEOREM1, rtol=0, atol=ATOL)
         check_effects(cw, THEOREM1_EFFECTS)
 
@@ -197,7 +198,7 @@ def test_uniform_five_point_and_optimal(n, h, t0):
         assert abs(abs(e[j]) - 1 / 70) <= ATOL
 
     cw = correction_weights(tk, i, method="optimal", criterion="S", window=1)
-    np.testing.assert_array_equal(cw.rows, [i, i + 1, i + 2])
+    np.testing.assert_array_equal(cw.indices, [i, i + 1, i + 2])
     np.testing.assert_allclose(cw.weights, [-3 / 7, 12 / 7, -3 / 7], rtol=0, atol=ATOL)
     check_effects(cw, {-2: -1 / 14, -1: 0.0, 1: 0.0, 2: -1 / 14})
 
@@ -280,11 +281,11 @@ def test_every_method_interpolates_on_random_knots():
         for i in range(n + 1):
             for method, crit, w in valid_methods(n, i):
                 cw = correction_weights(tk, i, method=method, criterion=crit or "S", window=w)
-                assert isinstance(cw, CorrectionWeights)
+                assert isinstance(cw, Correction)
                 assert cw.method == method and cw.criterion == crit
                 check_against_scipy(tk, cw, rng)
                 if method == "optimal" and 0 < i < n:
-                    assert not set(cw.rows.tolist()) & {0, 1, n + 1, n + 2}
+                    assert not set(cw.indices.tolist()) & {0, 1, n + 1, n + 2}
 
 
 def lp_oracle(tk, i, rows, criterion):
@@ -339,7 +340,7 @@ def test_l2_matches_null_space_least_squares():
         A = design(tk)
         for i in range(1, n):
             cw = correction_weights(tk, i, method="optimal", criterion="L2", window=2)
-            rows = cw.rows
+            rows = cw.indices
             K = [k for k in range(n + 1) if k != i and np.any(A[k, rows] != 0)]
             AK, a = A[np.ix_(K, rows)], A[i, rows]
             d0 = a / (a @ a)
@@ -400,7 +401,7 @@ def test_end_knots(method):
     n = 9
     for i, row, dv in ((0, 0, -3 / (t[1] - t[0])), (n, n + 2, 3 / (t[n] - t[n - 1]))):
         cw = correction_weights(tk, i, method=method)
-        np.testing.assert_array_equal(cw.rows, [row])
+        np.testing.assert_array_equal(cw.indices, [row])
         np.testing.assert_array_equal(cw.weights, [1.0])
         np.testing.assert_array_equal(cw.effect_knots, [i])
         assert "velocity" in cw.note
@@ -423,7 +424,7 @@ def test_min_row_is_honoured():
                 continue
             for crit in ("S", "minmax", "L2"):
                 cw = correction_weights(tk, i, method="optimal", criterion=crit, window=2, min_row=min_row)
-                assert cw.rows.min() >= min_row
+                assert cw.indices.min() >= min_row
                 if min_row > i - 1:
                     assert "min_row" in cw.note
                 change, old, new = effect_by_scipy(tk, cw, rng)
@@ -441,9 +442,9 @@ def test_min_row_is_honoured():
 def test_window_shrunk_near_ends_is_noted():
     tk = uniform_tk(10)
     cw = correction_weights(tk, 1, method="optimal", window=3)
-    assert cw.rows.min() >= 2 and "shrunk on the left" in cw.note and "d_0" in cw.note
+    assert cw.indices.min() >= 2 and "shrunk on the left" in cw.note and "d_0" in cw.note
     cw = correction_weights(tk, 9, method="optimal", window=3)
-    assert cw.rows.max() <= 10 and "shrunk on the right" in cw.note
+    assert cw.indices.max() <= 10 and "shrunk on the right" in cw.note
     cw = correction_weights(tk, 5, method="optimal", window=2)
     assert "shrunk" not in cw.note
 
@@ -452,14 +453,14 @@ def test_smallest_knot_vector():
     tk = extended_knots([0.0, 0.7, 2.0])  # n = 2: only row 2 is admissible at knot 1
     for crit in ("S", "minmax", "L2"):
         cw = correction_weights(tk, 1, method="optimal", criterion=crit)
-        np.testing.assert_array_equal(cw.rows, [2])
+        np.testing.assert_array_equal(cw.indices, [2])
         np.testing.assert_array_equal(cw.effect_knots, [1])
         check_against_scipy(tk, cw, np.random.default_rng(0))
 
 
 def test_results_are_read_only():
     cw = correction_weights(uniform_tk(10), 5, method="optimal")
-    for arr in (cw.rows, cw.weights, cw.effect_knots, cw.effects):
+    for arr in (cw.indices, cw.weights, cw.effect_knots, cw.effects):
         with pytest.raises(ValueError):
             arr[0] = 0
     with pytest.raises(AttributeError):
@@ -548,7 +549,7 @@ def test_bad_input():
         correction_weights(tk, 9, method="optimal")
     with pytest.raises(DomainError, match="i must"):
         correction_weights(tk, -1, method="optimal")
-    with pytest.raises(MethodError, match="'one-point', 'three-point', 'five-point', 'optimal'"):
+    with pytest.raises(MethodError, match="'optimal', 'one-point', 'three-point', 'five-point'"):
         correction_weights(tk, 3, method="two-point")
     with pytest.raises(MethodError, match="'S', 'minmax', 'L2'"):
         correction_weights(tk, 3, method="optimal", criterion="L1")
@@ -594,9 +595,19 @@ def test_property_random_knot_vectors(intervals, data):
         assert "no admissible control row" in str(exc)
         assert max(2, min_row, i + 1 - window) > min(n, i + 2)
         return
-    assert cw.rows.min() >= min_row
-    assert np.all(np.diff(cw.rows) > 0) and np.all(np.diff(cw.effect_knots) > 0)
+    assert cw.indices.min() >= min_row
+    assert np.all(np.diff(cw.indices) > 0) and np.all(np.diff(cw.effect_knots) > 0)
     if 0 < i < n:
-        assert cw.rows.min() >= 2 and cw.rows.max() <= n
-    assert cw.span == (tk[cw.rows.min()], tk[cw.rows.max() + 4])
+        assert cw.indices.min() >= 2 and cw.indices.max() <= n
+    assert cw.span == (tk[cw.indices.min()], tk[cw.indices.max() + 4])
     check_against_scipy(tk, cw, np.random.default_rng(i))
+
+
+def test_lp_at_osqp_iteration_limit_is_solved_exactly():
+    """A degenerate S-LP on which OSQP stops at its iteration limit (with every retry): the exact simplex
+    fallback answers it, and the correction still interpolates and matches scipy."""
+    t = np.concatenate(([0.0], np.cumsum([1, 1, 1, 1, 1, 1, 0.125, 1, 0.15625, 1, 3, 5.0])))
+    tk = extended_knots(t)
+    cw = correction_weights(tk, 9, method="optimal", criterion="S", window=1)
+    assert cw.effects[cw.effect_knots == 9][0] == 1.0
+    check_against_scipy(tk, cw, np.random.default_rng(9))

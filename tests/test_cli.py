@@ -114,9 +114,9 @@ def test_unknown_target_is_an_argparse_error(capsys):
 def test_avoid_demo_missing_gives_a_clear_message(capsys, tmp_path, monkeypatch):
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name == "splineopt.demo_avoid" else real(name, *a))
+                        lambda name, *a: None if name == "splineopt.demo.avoid" else real(name, *a))
     assert cli.main(["demo", "--out", str(tmp_path)]) == 2
-    assert "splineopt.demo_avoid" in capsys.readouterr().err
+    assert "splineopt.demo.avoid" in capsys.readouterr().err
 
 
 def test_avoid_demo_gets_only_the_given_options(monkeypatch, capsys):
@@ -127,9 +127,9 @@ def test_avoid_demo_gets_only_the_given_options(monkeypatch, capsys):
         out = "somewhere"
         files = ["a.png", "b.json"]
 
-    fake = types.ModuleType("splineopt.demo_avoid")
+    fake = types.ModuleType("splineopt.demo.avoid")
     fake.run = lambda **kw: calls.append(kw) or Result()
-    monkeypatch.setitem(sys.modules, "splineopt.demo_avoid", fake)
+    monkeypatch.setitem(sys.modules, "splineopt.demo.avoid", fake)
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: object())
     assert cli.main(["demo", "--robot", "planar4", "--margin", "0.03"]) == 1  # not ok -> status 1
     assert calls == [{"robot": "planar4", "margin": 0.03}]

@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 from _oracles import hulls, sphere_clearance
 
-from splineopt import DomainError, MethodError, ModelError, NonFiniteError, cli, demo_avoid, models
+from splineopt import DomainError, MethodError, ModelError, NonFiniteError, cli, models
+from splineopt.demo import avoid as demo_avoid
 from splineopt.obstacles import Obstacle, Scene
 from splineopt.planner import avoid
 from splineopt.proximity import clearance

@@ -1,4 +1,4 @@
-"""Determinism and concurrency (issue 6, item 5).
+"""Determinism and concurrency.
 
 The same inputs give bit-identical outputs across runs: planning, modification, the collision check and
 avoid(), each rebuilt from scratch (fresh robot, scene and trajectory objects) for the second run.  Two
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import splineopt as so
-from splineopt import demo_avoid
+from splineopt.demo import avoid as demo_avoid
 from splineopt.planner import Planner, avoid
 
 MARGIN = 0.02

@@ -1,4 +1,4 @@
-"""The spline engines through the public API: plan(), Trajectory evaluation and attributes (issue 2)."""
+"""The spline engines through the public API: plan(), Trajectory evaluation and attributes."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from scipy.interpolate import CubicSpline, make_interp_spline
 import splineopt as so
 
 ENGINES = so.ENGINES
-#: relative agreement with scipy required by issue 2 (relative to the scale of each derivative)
+#: relative agreement with scipy required (relative to the scale of each derivative)
 SCIPY_RTOL = 1e-10
 #: knot interpolation, relative to the data scale.  Cubic pieces: a banded solve, rounding only.  Trig pieces
 #: lose about log10(cond(T)) digits (math.md §1: cond(T) grows like θ^-5 / θ^-7); on the intervals drawn here
@@ -301,7 +301,7 @@ def test_bspline_pieces_agree_with_their_control_points():
     same knot velocities and, through scipy's BSpline, the same curve."""
     from scipy.interpolate import BSpline
 
-    from splineopt._algebraic import bspline_knot_velocities
+    from splineopt.splines.algebraic import bspline_knot_velocities
 
     rng = np.random.default_rng(11)
     for n in (2, 3, 7, 40):

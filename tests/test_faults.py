@@ -21,7 +21,8 @@ import osqp
 import pytest
 
 import splineopt as so
-from splineopt import _bspline_corrections, demo_avoid
+from splineopt.demo import avoid as demo_avoid
+from splineopt.modify import bspline_optimal as _bspline_corrections
 from splineopt import planner as planner_mod
 from splineopt import proximity as proximity_mod
 from splineopt.planner import Planner, avoid

@@ -1,4 +1,4 @@
-"""Exchange formats (issue 5 item 5): ROS JointTrajectory sampling, JSON / CSV save and load, exact round trips.
+"""Exchange formats: ROS JointTrajectory sampling, JSON / CSV save and load, exact round trips.
 
 Oracles: the trajectory's own evaluation ``traj(t, nu)`` at independently built sample times, exact decimal
 arithmetic (``decimal``) for the nanosecond rounding, and bit-for-bit comparison (``tobytes``) after every

@@ -1,5 +1,5 @@
 """Local modification through the public API: Trajectory.modify, correction, knots_affecting, speed_bound
-(issue 3; math.md §2-§4)."""
+(math.md §2-§4)."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ import splineopt as so
 CASES = [(e, m) for e in so.ENGINES for m in so.METHODS[e]]
 #: the pairs that work at every knot of a non-uniform trajectory (five-point needs uniform knots)
 LOCAL_CASES = [(e, m) for e, m in CASES if m != "five-point"]
-#: the modified knot is hit to this, relative to the data scale (issue 3)
+#: the modified knot is hit to this, relative to the data scale
 HIT_RTOL = 1e-12
 #: continuity at the knots: jump relative to the scale of the derivative (true jumps are O(1))
 JUMP_RTOL = 1e-10

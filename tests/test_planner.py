@@ -20,7 +20,7 @@ import pytest
 from conftest import left_limit, right_limit
 
 import splineopt as so
-from splineopt import demo_avoid
+from splineopt.demo import avoid as demo_avoid
 from splineopt.planner import Limits, Planner, avoid
 
 MARGIN = 0.02

@@ -1,11 +1,11 @@
-"""Persistent row arrays (splineopt._pvec) against a plain numpy oracle."""
+"""Persistent row arrays (splineopt.splines.pvec) against a plain numpy oracle."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from splineopt._pvec import PObj, PVec
+from splineopt.splines.pvec import PObj, PVec
 
 SIZES = [1, 63, 64, 65, 4096, 4097, 300000]
 

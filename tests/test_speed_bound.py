@@ -78,7 +78,8 @@ def test_speed_bound_never_below_the_dense_maximum_and_tight():
 def test_interval_bound_on_single_segments_with_finite_differences(m):
     """The kernel bound itself, against a dense maximum, on random coefficients and sub-intervals of
     segments of every usable length (also nu = 0 and 3)."""
-    from splineopt import _trig
+    from splineopt.splines import trig as _trig
+    from splineopt.splines import trig_bounds
 
     rng = np.random.default_rng(7 + m)
     for _ in range(200):
@@ -89,11 +90,11 @@ def test_interval_bound_on_single_segments_with_finite_differences(m):
         s = np.linspace(sa, sb, 2001)
         for nu in range(4):
             dense = np.abs(_trig.evaluate(m, np.broadcast_to(c, (s.size,) + c.shape[1:]), s, nu)).max(axis=0)
-            bound = _trig.interval_bound(m, c, np.array([sa]), np.array([sb]), nu)[0]
+            bound = trig_bounds.interval_bound(m, c, np.array([sa]), np.array([sb]), nu)[0]
             assert np.all(bound >= dense)
             if nu == 3:  # first-order remainder (no 5th-derivative table): guaranteed, not asserted tight
                 continue
             # the excess over the maximum is the interpolation remainder, at most (width/4)²/8 <= 0.07 times a
             # bound of |y^(nu+2)| (random coefficients: the ratio to the maximum itself can be large)
             width = sb - sa
-            assert np.all(bound - dense <= (width / 4) ** 2 / 8 * _trig.abs_bound(m, c[0], nu + 2) * 1.0001)
+            assert np.all(bound - dense <= (width / 4) ** 2 / 8 * trig_bounds.abs_bound(m, c[0], nu + 2) * 1.0001)

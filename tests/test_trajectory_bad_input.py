@@ -224,7 +224,7 @@ def test_correction_bad_input(case_id, kwargs, exc, match):
 # -- the smallest trajectories each engine accepts can be modified ---------------------------------------
 @pytest.mark.parametrize("engine", so.ENGINES)
 def test_minimum_knot_trajectory_can_be_modified(engine):
-    from splineopt.planning import MIN_KNOTS
+    from splineopt.trajectory import MIN_KNOTS
 
     k = MIN_KNOTS[engine]
     traj = so.plan(np.linspace(0.0, 1.5, k), np.arange(1.0, k + 1.0)[:, None], engine=engine)

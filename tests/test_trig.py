@@ -1,4 +1,4 @@
-"""Tests of the trigonometric-spline kernel, splineopt._trig, against independent oracles.
+"""Tests of the trigonometric-spline kernel, splineopt.splines.trig / trig_jerk / trig_bounds, against independent oracles.
 
 Oracles: the full 2m×2m system of eq. 5 solved directly, eq. 5 evaluated literally (paper_evaluate), finite
 differences, scipy.integrate.quad, Gauss-Legendre quadrature + scipy.optimize.minimize, a dense solve of the
@@ -19,7 +19,9 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 from scipy.optimize import minimize
 
-from splineopt import _trig as tr
+import _trig_oracles as oracle
+from splineopt.splines import trig as tr
+from splineopt.splines import trig_bounds, trig_jerk
 from splineopt.errors import (
     DomainError,
     IllConditionedWarning,
@@ -130,7 +132,7 @@ def dense_optimum(m: int, thetas: np.ndarray, D: np.ndarray) -> np.ndarray:
     size = (n + 1) * m
     Qt = np.zeros((size, size))
     for i, th in enumerate(thetas):
-        Qt[i * m : (i + 2) * m, i * m : (i + 2) * m] += tr.jerk_q(m, th)
+        Qt[i * m : (i + 2) * m, i * m : (i + 2) * m] += trig_jerk.jerk_q(m, th)
     free = [i * m + r for i in range(1, n) for r in range(1, m)]
     fixed = [j for j in range(size) if j not in free]
     flat = D.reshape(size, -1)
@@ -202,7 +204,7 @@ def test_spline_interpolates_13_random_knots_to_1e13(m):
     rng = np.random.default_rng(17 + m)
     for thetas in (np.full(12, math.pi / m), rng.uniform(0.6, 1.4, 12) * math.pi / m):
         y = 10.0 * rng.normal(size=(13, 6))
-        D = tr.optimal_knot_data(m, thetas, y, rng.normal(size=(m - 1, 6)), rng.normal(size=(m - 1, 6)))
+        D = trig_jerk.optimal_knot_data(m, thetas, y, rng.normal(size=(m - 1, 6)), rng.normal(size=(m - 1, 6)))
         C = tr.spline_coeffs(m, thetas, D)
         left = tr.evaluate(m, C, -thetas / 2)
         right = tr.evaluate(m, C, thetas / 2)
@@ -218,7 +220,7 @@ def test_transfer_agrees_with_full_system_of_eq5(m):
     for theta in (0.7, math.pi / m, 1.9, 3.0):
         w = rng.normal(size=(2 * m, 2))
         full = np.linalg.solve(full_system(m, theta), w)  # rows a0, a1.., b1.., a_m
-        a0, a, b, am = tr.paper_coeffs(m, theta, tr.transfer(m, theta) @ w)
+        a0, a, b, am = oracle.paper_coeffs(m, theta, tr.transfer(m, theta) @ w)
         np.testing.assert_allclose(a0, full[0], atol=1e-11)
         np.testing.assert_allclose(a, full[1:m], atol=1e-11)
         np.testing.assert_allclose(b, full[m : 2 * m - 1], atol=1e-11)
@@ -231,8 +233,8 @@ def test_transfer_cached_and_read_only():
     assert not T.flags.writeable
     with pytest.raises(ValueError):
         T[0, 0] = 1.0
-    assert not tr.jerk_gram(4, 0.8).flags.writeable
-    assert not tr.jerk_q(4, 0.8).flags.writeable
+    assert not trig_jerk.jerk_gram(4, 0.8).flags.writeable
+    assert not trig_jerk.jerk_q(4, 0.8).flags.writeable
 
 
 def test_segment_coeffs_1d_and_spline_coeffs_match():
@@ -314,7 +316,7 @@ def test_jerk_gram_equals_transformed_closed_form(m):
         Gm = midpoint_gram(m, theta)
         ref = X.T @ Gm @ X
         tol = 64 * EPS * (np.abs(X).T @ np.abs(Gm) @ np.abs(X)) + 1e-14 * np.abs(ref).max()
-        np.testing.assert_array_less(np.abs(tr.jerk_gram(m, theta) - ref), tol)
+        np.testing.assert_array_less(np.abs(trig_jerk.jerk_gram(m, theta) - ref), tol)
 
 
 # --- evaluation -----------------------------------------------------------------------------------------
@@ -327,10 +329,10 @@ def test_evaluate_matches_paper_form(m):
     for theta in (0.5, math.pi / m, 2.2):
         c = rng.normal(size=(2 * m, 3))
         t = rng.uniform(0, theta, 50)
-        a0, a, b, am = tr.paper_coeffs(m, theta, c)
+        a0, a, b, am = oracle.paper_coeffs(m, theta, c)
         for nu in range(tr.MAX_NU + 1):
             got = tr.evaluate(m, np.broadcast_to(c, (50, 2 * m, 3)), t - theta / 2, nu)
-            ref = tr.paper_evaluate(m, theta, a0, a, b, am, t, nu)
+            ref = oracle.paper_evaluate(m, theta, a0, a, b, am, t, nu)
             np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * eval_sum_bound(m, c, nu).max())
 
 
@@ -385,21 +387,21 @@ def test_evaluate_bad_inputs():
 def test_full_system_determinant_formulas():
     for theta in np.linspace(0.3, 6.0, 12):
         sh = math.sin(theta / 2)
-        assert tr.full_system_determinant(3, theta) == pytest.approx(512 * sh**9, rel=1e-9)
-        assert tr.full_system_determinant(4, theta) == pytest.approx(-9 * 2**17 * sh**16, rel=1e-9)
+        assert oracle.full_system_determinant(3, theta) == pytest.approx(512 * sh**9, rel=1e-9)
+        assert oracle.full_system_determinant(4, theta) == pytest.approx(-9 * 2**17 * sh**16, rel=1e-9)
         # the test helper (phase added in floating point) agrees, up to the column order's sign
         for m in ORDERS:
             assert abs(np.linalg.det(full_system(m, theta))) == pytest.approx(
-                abs(tr.full_system_determinant(m, theta)), rel=1e-9
+                abs(oracle.full_system_determinant(m, theta)), rel=1e-9
             )
     for m in ORDERS:  # singular at 2π
-        assert abs(tr.full_system_determinant(m, 2 * math.pi)) < 1e-9
+        assert abs(oracle.full_system_determinant(m, 2 * math.pi)) < 1e-9
 
 
 @pytest.mark.parametrize("m", ORDERS)
 def test_dropping_the_phase_makes_uniform_theta_singular(m):
     """math.md §1: with sin(mt) as the last term the system is singular at θ = π/m; eq. 5's phase fixes it."""
-    ref = abs(tr.full_system_determinant(m, math.pi / m))  # 1 for m = 3, 0.25 for m = 4
+    ref = abs(oracle.full_system_determinant(m, math.pi / m))  # 1 for m = 3, 0.25 for m = 4
     assert ref > 0.1
     assert abs(np.linalg.det(full_system(m, math.pi / m))) == pytest.approx(ref, rel=1e-9)
     assert abs(np.linalg.det(full_system(m, math.pi / m, last="sin"))) < 1e-9 * ref
@@ -415,7 +417,7 @@ def test_dropping_the_phase_makes_uniform_theta_singular(m):
 def test_jerk_gram_matches_quadrature(m):
     rng = np.random.default_rng(51 + m)
     for theta in (0.4, math.pi / m, 2.0, 4.5):
-        G = tr.jerk_gram(m, theta)
+        G = trig_jerk.jerk_gram(m, theta)
         np.testing.assert_array_equal(G, G.T)
         assert np.linalg.eigvalsh(G).min() > -1e-12 * np.abs(G).max()
         c = rng.normal(size=2 * m)
@@ -433,7 +435,7 @@ def test_jerk_q_in_end_data_space(m):
     rng = np.random.default_rng(61 + m)
     theta = 1.3
     w = rng.normal(size=2 * m)
-    Q = tr.jerk_q(m, theta)
+    Q = trig_jerk.jerk_q(m, theta)
     c = tr.transfer(m, theta) @ w
     c1 = c[None, :, None]
     ref, _ = quad(lambda t: float(tr.evaluate(m, c1, np.array([t - theta / 2]), 3)[0, 0] ** 2),
@@ -453,7 +455,7 @@ def test_optimal_knot_data_vs_minimize_and_dense(m):
     rng = np.random.default_rng(71 + m)
     n = 4
     thetas, y, Df, Dl = random_problem(rng, m, n, dof=1)
-    D = tr.optimal_knot_data(m, thetas, y, Df, Dl)
+    D = trig_jerk.optimal_knot_data(m, thetas, y, Df, Dl)
     assert D.shape == (n + 1, m, 1)
     np.testing.assert_array_equal(D[:, 0], y)
     np.testing.assert_array_equal(D[0, 1:], Df)
@@ -484,7 +486,7 @@ def test_optimal_knot_data_vs_minimize_and_dense(m):
 def test_optimal_spline_is_c_m_minus_1_at_interior_knots(m):
     rng = np.random.default_rng(81 + m)
     thetas, y, Df, Dl = random_problem(rng, m, 6, dof=3)
-    D = tr.optimal_knot_data(m, thetas, y, Df, Dl)
+    D = trig_jerk.optimal_knot_data(m, thetas, y, Df, Dl)
     C = tr.spline_coeffs(m, thetas, D)
     for i in range(1, 6):
         left = np.stack([tr.evaluate(m, C[i - 1][None], np.array([thetas[i - 1] / 2]), nu)[0] for nu in range(m)])
@@ -498,20 +500,20 @@ def test_gain_matrix_agrees_with_optimal_knot_data(m):
     rng = np.random.default_rng(91 + m)
     for n in (2, 3):
         thetas, y, Df, Dl = random_problem(rng, m, n, dof=2, lo=0.5, hi=1.6)  # unequal intervals
-        D = tr.optimal_knot_data(m, thetas, y, Df, Dl)
-        K = tr.gain_matrix(m, tuple(thetas))
+        D = trig_jerk.optimal_knot_data(m, thetas, y, Df, Dl)
+        K = trig_jerk.gain_matrix(m, tuple(thetas))
         assert K.shape == ((n - 1) * (m - 1), 2 * m + n - 1)
         assert not K.flags.writeable
-        assert tr.gain_matrix(m, tuple(thetas)) is K
+        assert trig_jerk.gain_matrix(m, tuple(thetas)) is K
         z = np.concatenate([D[0], y[1:n], D[n]])
         np.testing.assert_allclose(K @ z, D[1:n, 1:].reshape(-1, 2), rtol=0, atol=1e-11)
 
 
 def test_gain_matrix_bad_inputs():
     with pytest.raises(ShapeError, match="2..64"):
-        tr.gain_matrix(3, (1.0,))
+        trig_jerk.gain_matrix(3, (1.0,))
     with pytest.raises(KnotError, match="outside the usable range"):
-        tr.gain_matrix(3, (1.0, -1.0))
+        trig_jerk.gain_matrix(3, (1.0, -1.0))
 
 
 @pytest.mark.parametrize("m", ORDERS)
@@ -519,7 +521,7 @@ def test_single_segment_has_no_unknowns(m):
     rng = np.random.default_rng(101)
     y = rng.normal(size=(2, 2))
     Df, Dl = rng.normal(size=(m - 1, 2)), rng.normal(size=(m - 1, 2))
-    D = tr.optimal_knot_data(m, [1.0], y, Df, Dl)
+    D = trig_jerk.optimal_knot_data(m, [1.0], y, Df, Dl)
     np.testing.assert_array_equal(D[:, 0], y)
     np.testing.assert_array_equal(D[0, 1:], Df)
     np.testing.assert_array_equal(D[1, 1:], Dl)
@@ -530,11 +532,11 @@ def test_banded_solve_is_independent_of_chunking(m, monkeypatch):
     rng = np.random.default_rng(111 + m)
     thetas, y, Df, Dl = random_problem(rng, m, 40, dof=2)
     thetas[::3] = 1.0  # repeated values within a chunk
-    ref = tr.optimal_knot_data(m, thetas, y, Df, Dl)
+    ref = trig_jerk.optimal_knot_data(m, thetas, y, Df, Dl)
     np.testing.assert_allclose(dense_optimum(m, thetas, ref), ref[1:40, 1:].reshape(-1, 2), rtol=0, atol=1e-10)
     for chunk in (1, 2, 7):
         monkeypatch.setattr(tr, "_CHUNK", chunk)
-        np.testing.assert_allclose(tr.optimal_knot_data(m, thetas, y, Df, Dl), ref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(trig_jerk.optimal_knot_data(m, thetas, y, Df, Dl), ref, rtol=0, atol=1e-12)
         per_segment = np.stack([tr.segment_coeffs(m, t, ref[i], ref[i + 1]) for i, t in enumerate(thetas)])
         np.testing.assert_allclose(tr.spline_coeffs(m, thetas, ref), per_segment, rtol=0,
                                    atol=8 * EPS * np.abs(per_segment).max())  # fmt: skip
@@ -549,12 +551,12 @@ def test_banded_solve_large_n(m):
     thetas[n // 2 :] = rng.uniform(0.8, 1.2, n - n // 2) * math.pi / m
     y = np.cumsum(rng.normal(size=(n + 1, 2)), axis=0) * 0.01
     zero = np.zeros((m - 1, 2))
-    D = tr.optimal_knot_data(m, thetas, y, zero, zero)
+    D = trig_jerk.optimal_knot_data(m, thetas, y, zero, zero)
     assert D.shape == (n + 1, m, 2)
     assert np.all(np.isfinite(D))
     # global optimum => every knot's derivatives are optimal given its neighbours' data
     for i in (1, 2, 8191, 8192, 8193, n // 2, n - 1):
-        K = tr.gain_matrix(m, (thetas[i - 1], thetas[i]))
+        K = trig_jerk.gain_matrix(m, (thetas[i - 1], thetas[i]))
         z = np.concatenate([D[i - 1], y[i : i + 1], D[i + 1]])
         np.testing.assert_allclose(K @ z, D[i, 1:], rtol=0, atol=1e-10)
 
@@ -564,17 +566,17 @@ def test_optimal_knot_data_bad_inputs():
     y = np.zeros((3, 2))
     e = np.zeros((2, 2))
     with pytest.raises(ShapeError, match=r"y must have shape \(N\+1, dof\) = \(3, dof\)"):
-        tr.optimal_knot_data(3, th, np.zeros((4, 2)), e, e)
+        trig_jerk.optimal_knot_data(3, th, np.zeros((4, 2)), e, e)
     with pytest.raises(ShapeError, match="D_first must have shape"):
-        tr.optimal_knot_data(3, th, y, np.zeros((3, 2)), e)
+        trig_jerk.optimal_knot_data(3, th, y, np.zeros((3, 2)), e)
     with pytest.raises(ShapeError, match="D_last must have shape"):
-        tr.optimal_knot_data(3, th, y, e, np.zeros((2, 3)))
+        trig_jerk.optimal_knot_data(3, th, y, e, np.zeros((2, 3)))
     with pytest.raises(NonFiniteError, match="y must be finite"):
-        tr.optimal_knot_data(3, th, np.full((3, 2), np.nan), e, e)
+        trig_jerk.optimal_knot_data(3, th, np.full((3, 2), np.nan), e, e)
     with pytest.raises(KnotError, match=r"thetas\[1\]"):
-        tr.optimal_knot_data(3, [1.0, 7.0], y, e, e)
+        trig_jerk.optimal_knot_data(3, [1.0, 7.0], y, e, e)
     with pytest.raises(ShapeError, match="at least one segment"):
-        tr.optimal_knot_data(3, [], y[:1], e, e)
+        trig_jerk.optimal_knot_data(3, [], y[:1], e, e)
 
 
 # --- bounds ---------------------------------------------------------------------------------------------
@@ -587,7 +589,7 @@ def test_abs_bound_never_underestimates(m):
         C = rng.normal(size=(4, 2 * m, 3)) * rng.uniform(0.1, 10, (4, 2 * m, 1))
         s = np.linspace(-theta / 2, theta / 2, 2001)
         for nu in range(tr.MAX_NU + 1):
-            bound = tr.abs_bound(m, C, nu)
+            bound = trig_bounds.abs_bound(m, C, nu)
             assert bound.shape == (4, 3)
             for k in range(4):
                 vals = tr.evaluate(m, np.broadcast_to(C[k], (s.size, 2 * m, 3)), s, nu)
@@ -606,8 +608,8 @@ def test_abs_bound_is_attained_by_a_single_term():
     s = np.linspace(-theta / 2, theta / 2, 1001)
     top = np.abs(tr.evaluate(m, np.broadcast_to(c, (s.size, 6, 1)), s)).max()
     assert top == pytest.approx(2.0, rel=1e-12)
-    assert tr.abs_bound(m, c)[0] == pytest.approx(top, rel=1e-11)
-    assert tr.abs_bound(m, c)[0] >= top
+    assert trig_bounds.abs_bound(m, c)[0] == pytest.approx(top, rel=1e-11)
+    assert trig_bounds.abs_bound(m, c)[0] >= top
 
 
 @settings(max_examples=60, deadline=None, derandomize=True)
@@ -628,7 +630,7 @@ def test_property_constraints_hold(m, theta, seed, scale):
     s = rng.uniform(-theta / 2, theta / 2, 200)
     for nu in range(m + 1):
         vals = tr.evaluate(m, np.broadcast_to(c, (200, 2 * m, 2)), s, nu)
-        assert np.all(np.abs(vals) <= tr.abs_bound(m, c, nu))
+        assert np.all(np.abs(vals) <= trig_bounds.abs_bound(m, c, nu))
 
 
 # --- conditioning ---------------------------------------------------------------------------------------
@@ -694,12 +696,12 @@ def test_bad_order_and_theta():
     with pytest.raises(InputError, match="m must be the spline order 3 or 4"):
         tr.transfer(2, 1.0)
     with pytest.raises(InputError, match="m must be"):
-        tr.jerk_gram(True, 1.0)
+        trig_jerk.jerk_gram(True, 1.0)
     with pytest.raises(NonFiniteError, match="theta must be finite"):
-        tr.jerk_q(3, float("inf"))
+        trig_jerk.jerk_q(3, float("inf"))
     with pytest.raises(ShapeError, match=r"D0 must have shape \(3,\) or \(3, dof\)"):
         tr.segment_coeffs(3, 1.0, np.zeros(4), np.zeros(3))
     with pytest.raises(ShapeError, match="same shape"):
         tr.segment_coeffs(3, 1.0, np.zeros((3, 2)), np.zeros((3, 1)))
     with pytest.raises(ShapeError, match=r"coeffs must have shape \(\.\.\., 6, dof\)"):
-        tr.abs_bound(3, np.zeros(6))
+        trig_bounds.abs_bound(3, np.zeros(6))

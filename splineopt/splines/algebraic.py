@@ -10,7 +10,6 @@ corrections change the pieces.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
 
 
 def _tridiag_solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -19,6 +18,8 @@ def _tridiag_solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: 
     (pass ``rhs`` in Fortran order to spare LAPACK a copy)."""
     if diag.size == 1:
         return rhs / diag[0]
+    from scipy.linalg import lapack  # deferred: scipy.linalg is loaded on the first plan, not on import
+
     _, _, _, x, info = lapack.dgtsv(lower, diag, upper, rhs, overwrite_dl=True, overwrite_d=True,
                                     overwrite_du=True, overwrite_b=True)
     if info != 0:  # pragma: no cover - impossible for diagonally dominant systems
@@ -97,15 +98,6 @@ def hermite_weights(s, h, nu: int):
     if np.ndim(s):
         return np.array(np.broadcast_arrays(*w))
     return w
-
-
-def extended_knots(times: np.ndarray) -> np.ndarray:
-    """The knot vector t' of Def. 2 as an array of length n+7: t_0 four times, t_1..t_{n-1}, t_n four times.
-
-    Array index p holds the paper's t'_{p-1}; control-point row r (the paper's d_{r-1}) has its basis
-    function supported on [tk[r], tk[r+4]].
-    """
-    return np.concatenate([np.repeat(times[0], 4), times[1:-1], np.repeat(times[-1], 4)])
 
 
 def bspline_control_points(times: np.ndarray, q: np.ndarray, v0: np.ndarray, vn: np.ndarray) -> np.ndarray:

@@ -1,7 +1,7 @@
 """Polynomial evaluation helpers and the patch pieces that replace single segments.
 
-The base pieces of a trajectory are evaluated in :mod:`splineopt.trajectory` (cubic Hermite knot data for
-the cubic and B-spline engines, the trigonometric kernel :mod:`splineopt._trig` for the trig engines).
+The base pieces of a trajectory are cubic Hermite knot data (:mod:`.algebraic`) for the cubic and B-spline
+engines and trigonometric segments (:mod:`.trig`) for the trig engines.
 Patches replace segments of a cubic trajectory:
 
 * :class:`PolyPatch` — a polynomial in local time ``u = t - t_k`` with ascending coefficients ``c_0 .. c_p``
@@ -19,7 +19,8 @@ import math
 
 import numpy as np
 
-from . import _trig
+from . import trig as _trig
+from .trig_bounds import interval_bound
 
 #: falling factorials p! / (p - nu)! for p = 0..5, nu = 0..5 (zero where p < nu)
 _FALL = np.array(
@@ -165,6 +166,6 @@ class TrigPatch:
     def bound(self, t_left: float, t_mid: float, ta: float, tb: float, nu: int) -> np.ndarray:
         """Guaranteed bound of |q^(nu)| on [ta, tb] (within the piece), shape (dof,)."""
         c = self.scale
-        out = _trig.interval_bound(self.m, self.coef[None], np.array([c * (ta - t_mid)]),
+        out = interval_bound(self.m, self.coef[None], np.array([c * (ta - t_mid)]),
                                    np.array([c * (tb - t_mid)]), nu)[0]
         return out * (c**nu) * (1.0 + _BOUND_SAFETY)

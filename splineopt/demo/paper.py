@@ -24,10 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import MethodError
-from .metrics import compute_metrics, metrics_table, write_csv
-from .planning import plan
-from .trajectory import ENGINES, Trajectory
+from ..errors import MethodError
+from ..metrics import compute_metrics, metrics_table, write_csv
+from ..trajectory import ENGINES, Trajectory, plan
 
 __all__ = ["PAPER_TIMES", "PAPER_POSITIONS_DEG", "CHANGES_DEG", "KNOT", "DemoResult", "run"]
 
@@ -169,7 +168,7 @@ def _merge_coinciding(curves: Sequence[tuple[str, Trajectory, dict]]) -> list[tu
     return out
 
 
-def _figure(curves: Sequence[tuple[str, Trajectory, dict]], nu: int, ylabel: str, title: str,
+def new_figure(curves: Sequence[tuple[str, Trajectory, dict]], nu: int, ylabel: str, title: str,
             path: Path, waypoints: np.ndarray | None) -> Path:
     from matplotlib.figure import Figure  # imported here: matplotlib is needed by the demo only
 
@@ -226,7 +225,7 @@ def run(out: str | Path = "splineopt-out") -> DemoResult:
     curves = _merge_coinciding([(e, planned[e], _STYLES[e]) for e in ENGINES])
     for nu, (qname, ylabel) in enumerate(_QUANTITIES):
         path = result.out / f"engines_{qname}.png"
-        result.files.append(_figure(curves, nu, ylabel, f"Section 4 example: {qname} of every engine", path,
+        result.files.append(new_figure(curves, nu, ylabel, f"Section 4 example: {qname} of every engine", path,
                                     q if nu == 0 else None))
 
     # (b) the small and the large change of q_2
@@ -250,7 +249,7 @@ def run(out: str | Path = "splineopt-out") -> DemoResult:
         for nu, (qname, ylabel) in enumerate(_QUANTITIES):
             title = f"Fig. {fig_no}: {qname}, {name} change q$_{KNOT}$ := {new_deg:g}°"
             path = result.out / f"fig{fig_no}_{name}_{qname}.png"
-            result.files.append(_figure(curves, nu, ylabel, title, path, q_new if nu == 0 else None))
+            result.files.append(new_figure(curves, nu, ylabel, title, path, q_new if nu == 0 else None))
             fig_no += 1
     logger.info("wrote %d files into %s", len(result.files), result.out)
     return result

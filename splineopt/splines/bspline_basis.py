@@ -18,14 +18,11 @@ integer arguments (cheaply); the knot vector is validated once, by :func:`extend
 
 from __future__ import annotations
 
-import numbers
 from typing import Any
 
 import numpy as np
 
-from ._algebraic import extended_knots as _unchecked_extended_knots
-from ._validation import check_nu, check_times
-from .errors import DomainError, InputError
+from .._validation import as_int, check_nu, check_times
 
 __all__ = ["DEGREE", "extended_knots", "find_span", "basis_values", "knot_collocation"]
 
@@ -56,7 +53,16 @@ def extended_knots(times: Any) -> np.ndarray:
     ShapeError, NonFiniteError
         ``times`` is not a finite 1-D array.
     """
-    return _unchecked_extended_knots(check_times(times, min_knots=MIN_KNOTS, engine="bspline"))
+    return knot_vector(check_times(times, min_knots=MIN_KNOTS, engine="bspline"))
+
+
+def knot_vector(times: np.ndarray) -> np.ndarray:
+    """:func:`extended_knots` of already validated times (unchecked).
+
+    Array index p holds the paper's t'_{p-1}; control-point row r (the paper's d_{r-1}) has its basis
+    function supported on [tk[r], tk[r+4]].
+    """
+    return np.concatenate([np.repeat(times[0], 4), times[1:-1], np.repeat(times[-1], 4)])
 
 
 def find_span(tk: np.ndarray, t: float) -> int:
@@ -82,15 +88,6 @@ def find_span(tk: np.ndarray, t: float) -> int:
     k = int(np.searchsorted(tk[3 : n + 4], t, side="right")) - 1
     k = min(max(k, 0), n - 1)
     return k + 3
-
-
-def _check_int(name: str, value: Any, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
-        raise InputError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
-    v = int(value)
-    if not lo <= v <= hi:
-        raise DomainError(f"{name} must lie in {lo}..{hi}, got {v}")
-    return v
 
 
 def basis_values(tk: np.ndarray, span: int, t: float, nu: int = 0) -> np.ndarray:
@@ -127,7 +124,7 @@ def basis_values(tk: np.ndarray, span: int, t: float, nu: int = 0) -> np.ndarray
         ``span`` or ``nu`` is not an integer in range.
     """
     n = tk.shape[0] - 7
-    s = _check_int("span", span, 3, n + 2)
+    s = as_int("span", span, lo=3, hi=n + 2)
     nu = check_nu(nu, DEGREE)
     return _local_basis(tk[s - 3 : s + 5].tolist(), float(t), nu)
 
@@ -195,6 +192,6 @@ def knot_collocation(tk: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         ``N_r(t_k)`` (they sum to 1).
     """
     n = tk.shape[0] - 7
-    k = _check_int("k", k, 0, n)
+    k = as_int("k", k, lo=0, hi=n)
     r0, vals = _knot_values(tk, n, k)
     return np.arange(r0, r0 + len(vals)), np.array(vals)

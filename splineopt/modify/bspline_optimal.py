@@ -1,0 +1,352 @@
+"""The optimal B-spline correction (math.md §4): over a window of admissible control rows, minimise the
+effects on the other knots by their sum (an LP), maximum (an LP) or sum of squares (closed form).
+
+The LPs go through :func:`qpsolvers.solve_problem` (OSQP by default) and are then polished to an exact
+vertex.  qpsolvers and the solver backend are imported on the first LP, not with the package; the module
+attribute ``qpsolvers`` resolves to the qpsolvers module (the seam the fault-injection tests patch).
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from typing import Any
+
+import numpy as np
+
+from ..errors import MethodError, SolverError
+from .bspline_common import Correction, _finish, _local_collocation
+
+__all__ = ["optimal_correction"]
+
+logger = logging.getLogger(__name__)
+
+
+def _qpsolvers() -> Any:
+    """The qpsolvers module, imported on first use (it imports its solver backends)."""
+    import qpsolvers
+
+    return qpsolvers
+
+
+def __getattr__(name: str) -> Any:
+    if name == "qpsolvers":
+        return _qpsolvers()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def check_solver(solver: str) -> None:
+    """Raise MethodError unless ``solver`` is one of ``qpsolvers.available_solvers``."""
+    available = _qpsolvers().available_solvers
+    if solver not in available:
+        raise MethodError(f"solver must be one of qpsolvers.available_solvers = {list(available)}; got {solver!r}")
+
+#: Relative slack when comparing the polished vertex's objective with the solver's.  The LP solver is run to
+#: ``LP_EPS`` and the objective is a sum of at most a dozen effects, so 1e-6 leaves ample room above the
+#: solver's error while still rejecting a wrong vertex (different vertices differ by ~1e-2 relative).
+POLISH_OBJ_RTOL = 1e-6
+#: Relative slack on the minmax feasibility ``|e_k| <= z`` of a polished vertex (rounding only: a degenerate
+#: vertex has further effects exactly at ``z``).
+POLISH_FEAS_RTOL = 1e-11
+#: Slack on the dual certificate of a polished vertex (``|mu| <= 1``, ``w >= 0``): rounding of a p x p solve.
+DUAL_TOL = 1e-9
+#: Absolute/relative stopping tolerance asked of the LP solver (OSQP's ``eps_abs``/``eps_rel``).
+LP_EPS = 1e-9
+
+
+def _osqp_settings() -> dict[str, Any]:
+    settings: dict[str, Any] = {"eps_abs": LP_EPS, "eps_rel": LP_EPS, "max_iter": 20000}
+    try:
+        import osqp
+
+        major = int(str(osqp.__version__).split(".")[0])
+    except (ImportError, ValueError, AttributeError):
+        major = 0
+    if major >= 1:  # OSQP 1.x renamed "polish" and warns unless raise_error is given
+        settings.update(polishing=True, raise_error=False)
+    else:
+        settings.update(polish=True)
+    return settings
+
+
+#: Extra settings passed to a solver, by name (others run with their defaults); built on the first LP.
+_SOLVER_SETTINGS: dict[str, dict[str, Any]] = {}
+#: Setting changes tried, in order, when a solver stops without an optimal answer.  OSQP's adaptive step
+#: occasionally stalls on these small degenerate LPs (2 of ~2600 random cases hit the iteration limit);
+#: a fixed step or no over-relaxation then converges.
+_SOLVER_RETRIES: dict[str, list[dict[str, Any]]] = {"osqp": [{"adaptive_rho": False}, {"alpha": 1.0}]}
+
+
+def _solver_status(solution: Any) -> str:
+    extras = getattr(solution, "extras", None) or {}
+    info = extras.get("info") if isinstance(extras, dict) else None
+    for obj in (info, extras):
+        if obj is None:
+            continue
+        status = getattr(obj, "status", None)
+        if status is None and isinstance(obj, dict):
+            status = obj.get("status")
+        if status is not None:
+            return str(status)
+    return f"found={getattr(solution, 'found', None)}"
+
+
+def _csc(m: np.ndarray) -> Any:
+    """Dense to CSC through the raw constructor (about 4x cheaper than ``csc_matrix(dense)`` here)."""
+    from scipy import sparse
+
+    nz = m.T != 0.0  # column-major pattern
+    row_idx = np.nonzero(nz)[1].astype(np.int32)
+    indptr = np.concatenate(([0], np.cumsum(nz.sum(axis=1)))).astype(np.int32)
+    return sparse.csc_matrix((m.T[nz], row_idx, indptr), shape=m.shape)
+
+
+def _solve_lp(c: np.ndarray, G: np.ndarray, h: np.ndarray, Aeq: np.ndarray, beq: np.ndarray, solver: str,
+              what: str) -> np.ndarray:
+    """min c.x s.t. G x <= h, Aeq x = beq through qpsolvers; raise SolverError unless solved."""
+    nx = c.shape[0]
+    # Sparse matrices: OSQP wants them and qpsolvers would otherwise convert (and warn) on every call.
+    from scipy import sparse
+
+    qpsolvers = _qpsolvers()
+    problem = qpsolvers.Problem(sparse.csc_matrix((nx, nx)), c, _csc(G), h, _csc(Aeq), beq)
+    if solver == "osqp" and solver not in _SOLVER_SETTINGS:
+        _SOLVER_SETTINGS[solver] = _osqp_settings()
+    base = _SOLVER_SETTINGS.get(solver, {})
+    status = "unknown"
+    for extra in [{}, *_SOLVER_RETRIES.get(solver, [])]:
+        try:
+            solution = qpsolvers.solve_problem(problem, solver=solver, **{**base, **extra})
+        except Exception as exc:  # a backend failure is wrapped, never leaked
+            raise SolverError(f"{what}: solver {solver!r} failed: {exc}", status=type(exc).__name__) from exc
+        x = getattr(solution, "x", None)
+        if getattr(solution, "found", False) and x is not None and np.all(np.isfinite(x)):
+            return np.asarray(x, dtype=float)
+        status = _solver_status(solution)
+        logger.debug("%s: solver %r stopped with status %r (settings %r)", what, solver, status, extra)
+    if "maximum iterations" in status:
+        # a first-order solver can stall on a degenerate LP; an exact simplex answers it (then polished)
+        x = _solve_lp_exact(c, G, h, Aeq, beq)
+        if x is not None:
+            logger.info("%s: solver %r stopped at its iteration limit; solved by scipy's HiGHS instead",
+                        what, solver)
+            return x
+    raise SolverError(
+        f"{what}: solver {solver!r} did not find an optimal solution (status: {status})", status=status
+    )
+
+
+def _solve_lp_exact(c: np.ndarray, G: np.ndarray, h: np.ndarray, Aeq: np.ndarray,
+                    beq: np.ndarray) -> np.ndarray | None:
+    """The same LP with scipy's HiGHS (dual simplex), free variables; None unless it reports optimal."""
+    from scipy.optimize import linprog
+
+    res = linprog(c, A_ub=G, b_ub=h, A_eq=Aeq, b_eq=beq, bounds=(None, None), method="highs")
+    if res.status != 0 or res.x is None or not np.all(np.isfinite(res.x)):
+        return None
+    return np.asarray(res.x, dtype=float)
+
+
+def _project(a: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """Closest point to ``delta`` on the hyperplane ``a . delta = 1``."""
+    return delta + a * (1.0 - a @ delta) / (a @ a)
+
+
+def _try_solve(B: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
+    try:
+        x = np.linalg.solve(B, rhs)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(x)):
+        return None
+    if np.max(np.abs(B @ x - rhs)) > 1e-12 * (1.0 + np.max(np.abs(B)) * np.max(np.abs(x))):
+        return None
+    return x
+
+
+def _certified_sum(AK: np.ndarray, a: np.ndarray, zero: list[int], d: np.ndarray) -> bool:
+    """Exact optimality certificate of an S-LP vertex (subgradient / dual condition).
+
+    ``d`` minimises ``sum|AK d|`` on ``a.d = 1`` iff some ``mu`` with ``|mu_k| <= 1`` and ``lam`` satisfy
+    ``sum_{k not in Z} sign(e_k) AK_k + sum_{k in Z} mu_k AK_k = lam a`` (Z: the zero set); p equations,
+    p unknowns.
+    """
+    e = AK @ d
+    rest = np.ones(AK.shape[0], dtype=bool)
+    rest[zero] = False
+    g = np.sign(e[rest]) @ AK[rest]
+    sol = _try_solve(np.column_stack((AK[zero].T, -a)), -g)
+    return sol is not None and float(np.max(np.abs(sol[:-1]), initial=0.0)) <= 1.0 + DUAL_TOL
+
+
+def _certified_max(AK: np.ndarray, a: np.ndarray, act: list[int], sign: np.ndarray) -> bool:
+    """Exact optimality certificate of a minmax-LP vertex: weights ``w >= 0``, ``sum w = 1`` and ``lam``
+    with ``sum_{k in S} w_k sign_k AK_k = lam a`` (S: the p active knots)."""
+    p = a.shape[0]
+    M = np.zeros((p + 1, p + 1))
+    M[:p, :p] = (sign[act, None] * AK[act]).T
+    M[:p, p] = -a
+    M[p, :p] = 1.0
+    rhs = np.zeros(p + 1)
+    rhs[p] = 1.0
+    sol = _try_solve(M, rhs)
+    return sol is not None and float(np.min(sol[:p])) >= -DUAL_TOL
+
+
+def _polish_sum(AK: np.ndarray, a: np.ndarray, d_hat: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Exact vertex of min sum|AK d| s.t. a.d = 1 near the solver's answer ``d_hat`` (projected).
+
+    A vertex of this LP has ``p - 1`` zero effects.  The zero set is read from the solver's smallest
+    ``|e_k|``; nearby zero sets (among the ``p + 1`` smallest, in order of how small the solver had them)
+    are tried next.  The first vertex with an exact optimality certificate is returned; failing that, the
+    first one whose objective is no worse than the solver's (to ``POLISH_OBJ_RTOL``).
+    """
+    p, q = a.shape[0], AK.shape[0]
+    e_hat = AK @ d_hat
+    obj_hat = float(np.sum(np.abs(e_hat)))
+    tol = POLISH_OBJ_RTOL * (1.0 + obj_hat)
+    order = np.argsort(np.abs(e_hat), kind="stable")
+    pool = order[: min(q, p + 1)].tolist()
+
+    def candidates():
+        first = tuple(pool[: p - 1])
+        yield first
+        rest = [z for z in itertools.combinations(pool, p - 1) if z != first]
+        yield from sorted(rest, key=lambda z: float(np.sum(np.abs(e_hat[list(z)]))))
+
+    rhs = np.zeros(p)
+    rhs[-1] = 1.0
+    second = None
+    for z in candidates():
+        z = list(z)
+        d = _try_solve(np.vstack((AK[z], a)), rhs)
+        if d is None or float(np.sum(np.abs(AK @ d))) > obj_hat + tol:
+            continue
+        if _certified_sum(AK, a, z, d):
+            return d, True
+        if second is None:
+            second = d
+    return (second, True) if second is not None else (d_hat, False)
+
+
+def _polish_max(AK: np.ndarray, a: np.ndarray, d_hat: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Exact vertex of min max|AK d| s.t. a.d = 1 near the solver's answer ``d_hat`` (projected).
+
+    A vertex has ``p`` effects at ``±z`` (set and signs read from the solver's largest ``|e_k|``); nearby
+    active sets among the ``p + 1`` largest are tried next.  As for :func:`_polish_sum`, a certified
+    vertex is preferred, then one no worse than the solver's answer.
+    """
+    p, q = a.shape[0], AK.shape[0]
+    e_hat = AK @ d_hat
+    obj_hat = float(np.max(np.abs(e_hat)))
+    tol = POLISH_OBJ_RTOL * (1.0 + obj_hat)
+    sign = np.where(e_hat >= 0.0, 1.0, -1.0)
+    order = np.argsort(-np.abs(e_hat), kind="stable")
+    pool = order[: min(q, p + 1)].tolist()
+
+    def candidates():
+        first = tuple(pool[:p])
+        yield first
+        rest = [s for s in itertools.combinations(pool, p) if s != first]
+        yield from sorted(rest, key=lambda s: -float(np.sum(np.abs(e_hat[list(s)]))))
+
+    rhs = np.zeros(p + 1)
+    rhs[-1] = 1.0
+    second = None
+    for act in candidates():
+        act = list(act)
+        B = np.zeros((p + 1, p + 1))
+        B[:p, :p] = sign[act, None] * AK[act]
+        B[:p, p] = -1.0
+        B[p, :p] = a
+        x = _try_solve(B, rhs)
+        if x is None:
+            continue
+        d, z = x[:p], x[p]
+        zmax = float(np.max(np.abs(AK @ d)))
+        if not (z >= 0.0 and zmax <= z * (1.0 + POLISH_FEAS_RTOL) + 1e-15 and zmax <= obj_hat + tol):
+            continue
+        if _certified_max(AK, a, act, sign):
+            return d, True
+        if second is None:
+            second = d
+    return (second, True) if second is not None else (d_hat, False)
+
+
+def _least_squares(AK: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """min ||AK d||^2 s.t. a.d = 1: solve the KKT system [[2 AK^T AK, a], [a^T, 0]] [d; lam] = [0; 1]."""
+    p = a.shape[0]
+    K = np.zeros((p + 1, p + 1))
+    K[:p, :p] = 2.0 * AK.T @ AK
+    K[:p, p] = a
+    K[p, :p] = a
+    rhs = np.zeros(p + 1)
+    rhs[-1] = 1.0
+    x = _try_solve(K, rhs)
+    if x is None:  # singular KKT (effects that can be cancelled in several ways): minimum-norm solution
+        x = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    return x[:p]
+
+
+def optimal_correction(tk: np.ndarray, n: int, i: int, criterion: str, window: int, min_row: int,
+                       solver: str) -> Correction:
+    """The optimal correction of knot ``i`` (validated arguments; see :func:`.bspline_weights.correction_weights`)."""
+    centre = i + 1  # paper d_i
+    lo_want, hi_want = centre - window, centre + window
+    lo, hi = max(lo_want, 2, min_row), min(hi_want, n)
+    notes = []
+    if lo > lo_want:
+        why = []
+        if lo_want < 2:
+            why.append("d_-1 and d_0 are kept: start position and velocity")
+        if min_row > max(lo_want, 2):
+            why.append(f"rows below min_row={min_row} are kept: curve before t_now")
+        notes.append(f"window shrunk on the left to row {lo} ({', '.join(why)})")
+    if hi < hi_want:
+        notes.append(
+            f"window shrunk on the right to row {hi} (d_{n} and d_{n + 1} are kept: end velocity, position)"
+        )
+    if lo > hi or hi < i or lo > i + 2:
+        raise MethodError(
+            f"knot {i} cannot be corrected with min_row={min_row} (t_now <= tk[{min_row}] = "
+            f"{float(tk[min(min_row, n + 6)]):.6g} s) and window={window}: no admissible control row "
+            f"(rows 2..{n}, >= min_row, within the window {lo_want}..{hi_want}) has a basis function that is "
+            f"non-zero at t_{i}"
+        )
+    rows = np.arange(lo, hi + 1)
+    knots, A = _local_collocation(tk, n, rows)
+    ii = int(np.searchsorted(knots, i))
+    a = A[ii]
+    AK = np.delete(A, ii, axis=0)
+    p, q = rows.shape[0], AK.shape[0]
+    base = f"optimal ({criterion}) over rows {lo}..{hi} (d_{lo - 1}..d_{hi - 1})"
+    if p == 1:
+        delta = np.array([1.0 / a[0]])
+    elif q <= p - 1:  # every other effect can be cancelled: the unique zero-effect correction is optimal
+        B = np.vstack((AK, a))
+        rhs = np.zeros(q + 1)
+        rhs[-1] = 1.0
+        delta = np.linalg.lstsq(B, rhs, rcond=None)[0]
+    elif criterion == "L2":
+        delta = _least_squares(AK, a)
+    else:
+        eye = np.eye(q)
+        what = f"{criterion}-optimal correction of knot {i}"
+        if criterion == "S":  # x = [d (p), s (q)]: min sum s, AK d - s <= 0, -AK d - s <= 0, a.d = 1
+            c = np.concatenate((np.zeros(p), np.ones(q)))
+            G = np.block([[AK, -eye], [-AK, -eye]])
+            Aeq = np.concatenate((a, np.zeros(q)))[None, :]
+        else:  # x = [d (p), z]: min z, AK d - z <= 0, -AK d - z <= 0, a.d = 1
+            c = np.concatenate((np.zeros(p), [1.0]))
+            ones = np.ones((q, 1))
+            G = np.block([[AK, -ones], [-AK, -ones]])
+            Aeq = np.concatenate((a, [0.0]))[None, :]
+        x = _solve_lp(c, G, np.zeros(2 * q), Aeq, np.ones(1), solver, what)
+        d_hat = _project(a, x[:p])
+        polish = _polish_sum if criterion == "S" else _polish_max
+        delta, ok = polish(AK, a, d_hat)
+        if not ok:
+            logger.warning("%s: polishing to an exact vertex failed; using the solver's answer", what)
+            notes.append("polish to an exact vertex failed: solver's answer projected onto e_i = 1")
+    note = "; ".join([base, *notes])
+    return _finish(tk, n, i, "optimal", criterion, rows, delta, note, (knots, A))
