@@ -6,6 +6,7 @@ expected.  The real-time paths call the unchecked internals directly.
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Any
 
@@ -77,6 +78,8 @@ def as_float(name: str, value: Any, *, minimum: float | None = None, allow_equal
 
 def is_integer(value: Any) -> bool:
     """True for Python and numpy integers, False for bool and everything else."""
+    if type(value) is int:
+        return True
     return isinstance(value, (numbers.Integral, np.integer)) and not isinstance(value, bool)
 
 
@@ -144,8 +147,8 @@ def check_times(times: Any, *, min_knots: int, engine: str) -> np.ndarray:
             f"times has an interval of {hmin:.3g} s between knots {k} and {k + 1}, below the minimum "
             f"{MIN_RELATIVE_INTERVAL:g} x duration = {MIN_RELATIVE_INTERVAL * span:.3g} s"
         )
-    tmax = float(np.max(np.abs(t[[0, -1]])))
-    spacing = float(np.spacing(tmax))
+    tmax = max(abs(float(t[0])), abs(float(t[-1])))
+    spacing = math.ulp(tmax)
     if hmin < MIN_STEPS_PER_INTERVAL * spacing:
         k = int(np.argmin(h))
         raise TimeResolutionError(

@@ -114,7 +114,7 @@ def correct(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterio
         a = disp[0]
         coef = p.coef.set_range(up.k_lo, p.coef.rows(up.k_lo, up.k_lo + up.dknot.shape[0])
                                 + up.dknot[:, :, None] * a)
-        return p._replace(coef=coef), (up.r_lo, up.w[:, None] * a), up.span
+        return Pieces(p.ctx, coef, p.patches, p.m, p.scale), (up.r_lo, up.w[:, None] * a), up.span
     pos = {k: s for s, k in enumerate(knots)}
     E = np.eye(len(knots))
     for r, up in enumerate(ups):
@@ -137,6 +137,6 @@ def correct(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterio
         dknot[up.k_lo - k_lo : up.k_lo - k_lo + up.dknot.shape[0]] += up.dknot[:, :, None] * x
     coef = p.coef.set_range(k_lo, p.coef.rows(k_lo, k_hi) + dknot)
     span = (min(up.span[0] for up in ups), max(up.span[1] for up in ups))
-    return p._replace(coef=coef), (r_lo, dctrl), span
+    return Pieces(p.ctx, coef, p.patches, p.m, p.scale), (r_lo, dctrl), span
 
 

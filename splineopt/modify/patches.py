@@ -132,12 +132,12 @@ def _patch_interior(p: Pieces, k: int, x: np.ndarray, t_now: float | None, kind:
         coefs = (L @ z).reshape(2, -1, p.coef.row_shape[-1])
     coefs.setflags(write=False)
     if p.patches is None:  # the base data themselves are rewritten
-        return p._replace(coef=p.coef.set_range(a, coefs)), (tl[a], tl[b])
+        return Pieces(p.ctx, p.coef.set_range(a, coefs), p.patches, p.m, p.scale), (tl[a], tl[b])
     if kind == "quintic":
         objs = (PolyPatch(coefs[0]), PolyPatch(coefs[1]))
     else:
         objs = (TrigPatch(order, c, coefs[0]), TrigPatch(order, c, coefs[1]))
-    return p._replace(patches=p.patches.set_range(a, objs)), (tl[a], tl[b])
+    return Pieces(p.ctx, p.coef, p.patches.set_range(a, objs), p.m, p.scale), (tl[a], tl[b])
 
 
 def _fused_patch_map(p: Pieces, kind: str, order: int, k: int,
@@ -213,8 +213,8 @@ def patch(p: Pieces, knots: list[int], disp: np.ndarray, t_now: float | None, *,
             patches = patches.set_range(a, objs)
         lo_span, hi_span = min(lo_span, tl[a]), max(hi_span, tl[b])
     if p.patches is not None:
-        return p._replace(patches=patches), (lo_span, hi_span)
-    return p._replace(coef=new_coef), (lo_span, hi_span)
+        return Pieces(p.ctx, p.coef, patches, p.m, p.scale), (lo_span, hi_span)
+    return Pieces(p.ctx, new_coef, p.patches, p.m, p.scale), (lo_span, hi_span)
 
 
 def _trig_patch(m: int, thetas: tuple, left: np.ndarray, inner: np.ndarray, right: np.ndarray,

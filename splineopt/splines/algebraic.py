@@ -9,7 +9,21 @@ corrections change the pieces.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+
+_DGTSV: Any = None
+
+
+def _dgtsv() -> Any:
+    """LAPACK's dgtsv; scipy.linalg is imported on the first plan, not with the package."""
+    global _DGTSV
+    if _DGTSV is None:
+        from scipy.linalg import lapack
+
+        _DGTSV = lapack.dgtsv
+    return _DGTSV
 
 
 def _tridiag_solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -18,9 +32,7 @@ def _tridiag_solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: 
     (pass ``rhs`` in Fortran order to spare LAPACK a copy)."""
     if diag.size == 1:
         return rhs / diag[0]
-    from scipy.linalg import lapack  # deferred: scipy.linalg is loaded on the first plan, not on import
-
-    _, _, _, x, info = lapack.dgtsv(lower, diag, upper, rhs, overwrite_dl=True, overwrite_d=True,
+    _, _, _, x, info = _dgtsv()(lower, diag, upper, rhs, overwrite_dl=True, overwrite_d=True,
                                     overwrite_du=True, overwrite_b=True)
     if info != 0:  # pragma: no cover - impossible for diagonally dominant systems
         raise np.linalg.LinAlgError(f"tridiagonal solve failed (LAPACK info {info})")

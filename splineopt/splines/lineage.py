@@ -10,7 +10,7 @@ the modification kernels (:mod:`splineopt.modify`) take and return.
 Thread safety: a Lineage may be shared by trajectories used from several threads.  Its cache is a dict
 whose single operations are atomic under the GIL; two threads missing the same key both compute the
 (identical) value and one of them is kept.  The one lazily built field, :attr:`Lineage.tlist`, is built
-under the lineage's lock.
+under :attr:`Lineage.lock`.
 """
 
 from __future__ import annotations
@@ -28,6 +28,9 @@ __all__ = ["Lineage", "Pieces", "CACHE_MAX_ENTRIES"]
 #: out).  Every entry is a few small matrices (at most ~10 kB), so a full cache stays below ~100 MB; a
 #: lineage that modifies the same few thousand knots again and again keeps all of them.
 CACHE_MAX_ENTRIES = 8192
+
+
+_LAZY_LOCK = threading.Lock()
 
 
 class BoundedCache(dict):
@@ -65,7 +68,7 @@ class Lineage:
         Correction weights, patch maps, end matrices, keyed by what they depend on.
     """
 
-    __slots__ = ("times", "t_mid", "tk", "cache", "_tlist", "_lock")
+    __slots__ = ("times", "t_mid", "tk", "cache", "_tlist")
 
     def __init__(self, times: np.ndarray, tk: np.ndarray | None = None) -> None:
         self.times = times
@@ -75,14 +78,19 @@ class Lineage:
         self.tk = tk
         self.cache = BoundedCache()
         self._tlist: list | None = None
-        self._lock = threading.Lock()
+
+    @property
+    def lock(self) -> threading.Lock:
+        """The lock under which values built on first use are published (one for every lineage: they are
+        built once each, so it is rarely contended)."""
+        return _LAZY_LOCK
 
     @property
     def tlist(self) -> list:
         """The knot times as a Python list: bisect on it beats numpy for one point (built on first use)."""
         tl = self._tlist
         if tl is None:
-            with self._lock:
+            with _LAZY_LOCK:
                 if self._tlist is None:
                     self._tlist = self.times.tolist()
                 tl = self._tlist

@@ -81,9 +81,10 @@ def check_common(times: np.ndarray, criterion: str, window: Any, t_now: Any) -> 
     """The criterion, ``window`` (int >= 1) and ``t_now`` (None or a time in [t_0, t_n] [s])."""
     if criterion not in CRITERIA:
         raise MethodError(f"criterion must be one of {', '.join(map(repr, CRITERIA))}; got {criterion!r}")
-    if not is_integer(window) or window < 1:
-        raise InputError(f"window must be an integer >= 1 (control points each side), got {window!r}")
-    window = int(window)
+    if type(window) is not int or window < 1:
+        if not is_integer(window) or window < 1:
+            raise InputError(f"window must be an integer >= 1 (control points each side), got {window!r}")
+        window = int(window)
     if t_now is not None:
         t_now = as_float("t_now", t_now)
         if not times[0] <= t_now <= times[-1]:

@@ -71,7 +71,7 @@ class Trajectory:
     #: the fewest knots the engine accepts
     MIN_KNOTS: ClassVar[int] = 2
 
-    __slots__ = ("times", "engine", "dof", "changed_span", "_ctx", "_coef", "_patches", "_positions",
+    __slots__ = ("times", "engine", "dof", "changed_span", "_ctx", "_coef", "_patches", "_p", "_positions",
                  "_plan_positions", "_v0", "_vn", "_history", "_pins")
 
     def __init__(self) -> None:  # pragma: no cover - instances come from plan() and modify()
@@ -89,6 +89,7 @@ class Trajectory:
         obj._ctx = pieces.ctx
         obj._coef = pieces.coef
         obj._patches = pieces.patches
+        obj._p = pieces
         positions.setflags(write=False)
         obj._positions = positions
         obj._plan_positions = positions
@@ -104,7 +105,7 @@ class Trajectory:
 
     def _pieces(self) -> Pieces:
         """This trajectory's pieces, as the kernels of :mod:`splineopt.modify` take them."""
-        return Pieces(self._ctx, self._coef, self._patches, 0, 0.0)
+        return self._p
 
     def _derive(self, pieces: Pieces) -> Trajectory:
         """A new trajectory of the same type sharing this one's data except for ``pieces``."""
@@ -116,6 +117,7 @@ class Trajectory:
         obj._ctx = self._ctx
         obj._coef = pieces.coef
         obj._patches = pieces.patches
+        obj._p = pieces
         obj._positions = None
         obj._plan_positions = self._plan_positions
         obj._v0 = self._v0
@@ -358,6 +360,8 @@ class Trajectory:
         later change are dropped.  A pin keeps its source trajectory alive; there is at most one per knot.
         """
         lo, hi = span
+        if parent._pins is None and lo != t_now:  # the common case: nothing pinned, nothing to pin
+            return
         tl = self._ctx.tlist
         old = parent._pins or {}
         pins = {k: v for k, v in old.items() if not lo <= tl[k] <= hi}
@@ -387,5 +391,5 @@ class Trajectory:
 
 def _lock(ctx: Lineage) -> threading.Lock:
     """The lineage's lock, which guards the values built on first use."""
-    return ctx._lock
+    return ctx.lock
 

@@ -53,9 +53,6 @@ class TrigTrajectory(Trajectory):
         obj._m = self._m
         obj._scale = self._scale
 
-    def _pieces(self) -> Pieces:
-        return Pieces(self._ctx, self._coef, None, self._m, self._scale)
-
     def _eval_one(self, k: int, t: float, nu: int) -> np.ndarray:
         c = self._scale
         return _trig.evaluate_one(self._m, self._coef.row(k), c * (t - self._ctx.t_mid[k]), nu) * (c**nu)
