@@ -301,7 +301,7 @@ def test_bspline_pieces_agree_with_their_control_points():
     same knot velocities and, through scipy's BSpline, the same curve."""
     from scipy.interpolate import BSpline
 
-    from splineopt.splines.algebraic import bspline_knot_velocities
+    from _bspline_oracles import bspline_knot_velocities
 
     rng = np.random.default_rng(11)
     for n in (2, 3, 7, 40):

@@ -151,7 +151,7 @@ class TrigPatch:
     def __init__(self, m: int, scale: float, coef: np.ndarray) -> None:
         self.m = m
         self.scale = scale  # c [rad/s]
-        self.coef = coef  # (2m, dof), the kernel's basis (splineopt._trig)
+        self.coef = coef  # (2m, dof), the kernel's basis (splineopt.splines.trig)
 
     def eval(self, t_left: float, t_mid: float, t: np.ndarray, nu: int) -> np.ndarray:
         k = t.shape[0]

@@ -14,6 +14,7 @@ from .._validation import is_integer
 from ..errors import InputError
 from ..modify.bspline import correct, correction_for
 from ..modify.bspline_common import Correction
+from ..modify.bspline_weights import BSPLINE_METHODS
 from ..splines.algebraic import bspline_control_points, clamped_cubic_velocities
 from ..splines.bspline_basis import MIN_KNOTS, knot_vector
 from ..splines.lineage import Lineage, Pieces
@@ -28,7 +29,7 @@ __all__ = ["BSplineTrajectory"]
 class BSplineTrajectory(HermiteTrajectory):
     """A trajectory of the ``"bspline"`` engine (see :class:`~splineopt.trajectory.Trajectory`)."""
 
-    METHODS = ("optimal", "one-point", "three-point", "five-point")
+    METHODS = BSPLINE_METHODS
     MIN_KNOTS = MIN_KNOTS
 
     # (base, log): base control points (a PVec, or None before they are first solved) and a linked log
