@@ -6,16 +6,27 @@ expected.  The real-time paths call the unchecked internals directly.
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Any
 
 import numpy as np
 
-from .errors import DomainError, InputError, KnotError, NonFiniteError, ShapeError
+from .errors import (
+    DomainError,
+    FileFormatError,
+    InputError,
+    KnotError,
+    NonFiniteError,
+    ShapeError,
+    TimeResolutionError,
+)
 
 #: The smallest knot interval accepted, relative to the trajectory duration.  Below it the banded systems
 #: lose more than about 8 of their 16 digits (their conditioning grows like the squared ratio of intervals).
 MIN_RELATIVE_INTERVAL = 1e-8
+#: the fewest float spacings (at the largest |time|) a knot interval must span (see :func:`check_times`)
+MIN_STEPS_PER_INTERVAL = 1e6
 
 
 def as_float_array(name: str, value: Any, *, ndim: int | tuple[int, ...] | None = None) -> np.ndarray:
@@ -65,9 +76,40 @@ def as_float(name: str, value: Any, *, minimum: float | None = None, allow_equal
     return x
 
 
+def is_integer(value: Any) -> bool:
+    """True for Python and numpy integers, False for bool and everything else."""
+    if type(value) is int:
+        return True
+    return isinstance(value, (numbers.Integral, np.integer)) and not isinstance(value, bool)
+
+
+def as_int(name: str, value: Any, *, lo: int | None = None, hi: int | None = None, what: str = "an integer") -> int:
+    """Return ``value`` as an int in ``lo..hi`` (either end optional).
+
+    Raises :class:`~splineopt.errors.InputError` naming ``name`` for a non-integer (bool included) and
+    :class:`~splineopt.errors.DomainError` for one out of range.  The one integer validator of the package.
+    """
+    if type(value) is int and (lo is None or value >= lo) and (hi is None or value <= hi):
+        return value
+    if not is_integer(value):
+        raise InputError(f"{name} must be {what}, got {value!r} ({type(value).__name__})")
+    v = int(value)
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        if hi is None:
+            expected = f">= {lo}"
+        elif lo is None:
+            expected = f"<= {hi}"
+        else:
+            expected = f"in {lo}..{hi}"
+        raise DomainError(f"{name} must be {expected}, got {v}")
+    return v
+
+
 def as_index(name: str, value: Any, n: int) -> int:
-    """Return ``value`` as an integer index in ``0..n`` (inclusive)."""
-    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+    """Return ``value`` as an integer knot index in ``0..n`` (inclusive)."""
+    if type(value) is int and 0 <= value <= n:
+        return value
+    if not is_integer(value):
         raise InputError(f"{name} must be an integer knot index, got {value!r} ({type(value).__name__})")
     i = int(value)
     if not 0 <= i <= n:
@@ -76,7 +118,14 @@ def as_index(name: str, value: Any, n: int) -> int:
 
 
 def check_times(times: Any, *, min_knots: int, engine: str) -> np.ndarray:
-    """Validate knot times: 1-D, finite, strictly increasing, intervals above the documented minimum."""
+    """Validate knot times: 1-D, finite, strictly increasing, intervals above the documented minimum.
+
+    Every interval must also span at least ``MIN_STEPS_PER_INTERVAL`` float spacings at the largest |t|
+    (:class:`~splineopt.errors.TimeResolutionError` otherwise), so that each interval holds at least a
+    million representable instants: sampling, a collision sweep's steps and the local times ``t − t_k`` of
+    the evaluation then resolve an interval to 1e-6 of its length, whatever the absolute time.  (Near
+    t = 1e14 s the spacing is 1/64 s, so intervals must be at least 15 625 s long; subtract times[0].)
+    """
     t = as_float_array("times", times, ndim=1)
     if t.size < min_knots:
         raise KnotError(
@@ -97,6 +146,15 @@ def check_times(times: Any, *, min_knots: int, engine: str) -> np.ndarray:
         raise KnotError(
             f"times has an interval of {hmin:.3g} s between knots {k} and {k + 1}, below the minimum "
             f"{MIN_RELATIVE_INTERVAL:g} x duration = {MIN_RELATIVE_INTERVAL * span:.3g} s"
+        )
+    tmax = max(abs(float(t[0])), abs(float(t[-1])))
+    spacing = math.ulp(tmax)
+    if hmin < MIN_STEPS_PER_INTERVAL * spacing:
+        k = int(np.argmin(h))
+        raise TimeResolutionError(
+            f"times: knot spacing {hmin:.3g} s (between knots {k} and {k + 1}) is below "
+            f"{MIN_STEPS_PER_INTERVAL:.0e} x the float spacing {spacing:.3g} s at t = {tmax:.3g} s; shift the "
+            f"times towards 0 (e.g. subtract times[0]) or use longer intervals"
         )
     return t
 
@@ -134,9 +192,55 @@ def check_vector(name: str, value: Any, dof: int, default: float = 0.0) -> np.nd
 
 def check_nu(nu: Any, max_nu: int = 3) -> int:
     """Validate a derivative order."""
-    if isinstance(nu, bool) or not isinstance(nu, (numbers.Integral, np.integer)):
+    if not is_integer(nu):
         raise InputError(f"nu must be an integer derivative order in 0..{max_nu}, got {nu!r}")
     nu = int(nu)
     if not 0 <= nu <= max_nu:
         raise DomainError(f"nu must be a derivative order in 0..{max_nu}, got {nu}")
     return nu
+
+
+# -- members of files read back (JSON objects, CSV cells) -----------------------------------------------
+def check_fields(d: dict, where: str, *, required: set, optional: set) -> None:
+    """Raise FileFormatError naming ``where`` for missing or unknown members of ``d``."""
+    missing = sorted(required - d.keys())
+    if missing:
+        raise FileFormatError(f"{where}: missing field(s) {missing}")
+    unknown = sorted(d.keys() - required - optional)
+    if unknown:
+        raise FileFormatError(f"{where}: unknown field(s) {unknown}")
+
+
+def file_str(x: Any, loc: str) -> str:
+    """``x`` if it is a string (read from a file), else FileFormatError naming ``loc``."""
+    if not isinstance(x, str):
+        raise FileFormatError(f"{loc} must be a string, got {x!r}")
+    return x
+
+
+def file_floats(x: Any, loc: str, *, ndim: int) -> np.ndarray:
+    """A JSON number / list / list of lists as a float array of ``ndim`` dimensions, strictly typed."""
+
+    def ok(v: Any, depth: int) -> bool:
+        if depth == 0:
+            return isinstance(v, (int, float)) and not isinstance(v, bool)
+        if depth == 1:
+            return type(v) is list and all(type(e) is float or (type(e) is int) for e in v)
+        return type(v) is list and all(ok(e, depth - 1) for e in v)
+
+    if not ok(x, ndim):
+        kind = "a number" if ndim == 0 else ("a list of numbers" if ndim == 1 else "a list of lists of numbers")
+        raise FileFormatError(f"{loc} must be {kind}, got {short_repr(x)}")
+    try:
+        arr = np.array(x, dtype=float)
+        if arr.ndim == ndim and np.isfinite(arr).all():
+            return arr
+        return as_float_array(loc, x, ndim=ndim)  # raises with the precise message
+    except (ValueError, OverflowError) as exc:  # ragged rows, integers beyond float range, inf
+        raise FileFormatError(f"{loc}: {exc}") from exc
+
+
+def short_repr(x: Any) -> str:
+    """repr(x), cut to 60 characters."""
+    r = repr(x)
+    return r if len(r) <= 60 else r[:57] + "..."

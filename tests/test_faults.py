@@ -21,9 +21,10 @@ import osqp
 import pytest
 
 import splineopt as so
-from splineopt import _bspline_corrections, demo_avoid
 from splineopt import planner as planner_mod
 from splineopt import proximity as proximity_mod
+from splineopt.demo import avoid as demo_avoid
+from splineopt.modify import bspline_optimal as _bspline_corrections
 from splineopt.planner import Planner, avoid
 
 MARGIN = 0.02

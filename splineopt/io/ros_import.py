@@ -24,10 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from ._validation import as_float
-from .errors import DomainError, InputError, NonFiniteError, ShapeError
-from .planning import plan
-from .trajectory import ENGINES, Trajectory
+from .._validation import as_float
+from ..errors import DomainError, InputError, NonFiniteError, ShapeError
+from ..trajectory import ENGINES, MIN_KNOTS, Trajectory, plan
 
 __all__ = ["from_joint_trajectory", "reduce_knots", "Reduction"]
 
@@ -168,8 +167,7 @@ def reduce_knots(times: Any, positions: Any, tol: float, *, engine: str = "bspli
     if engine not in ENGINES:
         raise InputError(f"engine must be one of {ENGINES}, got {engine!r}")
     n = len(t)
-    min_knots = 3 if engine == "bspline" else 2
-    kept = np.unique(np.r_[0, n // 2, n - 1]) if min_knots == 3 and n >= 3 else np.array([0, n - 1])
+    kept = np.unique(np.round(np.linspace(0, n - 1, min(MIN_KNOTS[engine], n))).astype(int))
     for _ in range(_MAX_ROUNDS):
         traj = plan(t[kept], q[kept], engine=engine, v0=v0, vn=vn)
         dev = np.abs(traj(t) - q).max(axis=1)

@@ -1,4 +1,4 @@
-"""Tests of splineopt.jt_import: JointTrajectory / dict / message input, joint reordering, knot reduction,
+"""Tests of splineopt.io.ros_import: JointTrajectory / dict / message input, joint reordering, knot reduction,
 bad input naming the point index."""
 
 from __future__ import annotations
@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 import splineopt as so
-from splineopt.io import JointTrajectory
-from splineopt.jt_import import from_joint_trajectory, reduce_knots
+from splineopt.io import JointTrajectory, from_joint_trajectory, reduce_knots
 
 RNG_SEED = 483
 
@@ -93,3 +92,17 @@ def test_unknown_or_missing_joint_names():
         from_joint_trajectory(jt, joint_names=["a", "a", "b"])
     with pytest.raises(so.InputError, match="tol"):
         from_joint_trajectory(jt, tol=0.0)
+
+
+def test_to_joint_trajectory_from_t_start_replaces_the_rest():
+    tr = _traj()
+    jt = tr.to_joint_trajectory(["a", "b", "c"], dt=0.1, t_start=2.25, include_knots=True)
+    ts = 2.25 + np.asarray(jt.times)
+    assert jt.times[0] == 0.0 and ts[-1] == pytest.approx(5.0)
+    # time_from_start is rounded to the nanosecond: positions agree to that times the speed
+    np.testing.assert_allclose(jt.positions, tr(ts), atol=1e-8)
+    assert np.isclose(ts, 2.5, atol=1e-9).any() and not np.isclose(ts, 1.0, atol=1e-9).any()  # knots after t_start
+    back = from_joint_trajectory(jt, joint_names=["a", "b", "c"])
+    np.testing.assert_allclose(back(np.asarray(jt.times)), jt.positions, atol=1e-12)
+    with pytest.raises(so.DomainError, match="t_start"):
+        tr.to_joint_trajectory(dt=0.1, t_start=6.0)

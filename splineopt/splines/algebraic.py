@@ -9,8 +9,21 @@ corrections change the pieces.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from scipy.linalg import lapack
+
+_DGTSV: Any = None
+
+
+def _dgtsv() -> Any:
+    """LAPACK's dgtsv; scipy.linalg is imported on the first plan, not with the package."""
+    global _DGTSV
+    if _DGTSV is None:
+        from scipy.linalg import lapack
+
+        _DGTSV = lapack.dgtsv
+    return _DGTSV
 
 
 def _tridiag_solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -19,7 +32,7 @@ def _tridiag_solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: 
     (pass ``rhs`` in Fortran order to spare LAPACK a copy)."""
     if diag.size == 1:
         return rhs / diag[0]
-    _, _, _, x, info = lapack.dgtsv(lower, diag, upper, rhs, overwrite_dl=True, overwrite_d=True,
+    _, _, _, x, info = _dgtsv()(lower, diag, upper, rhs, overwrite_dl=True, overwrite_d=True,
                                     overwrite_du=True, overwrite_b=True)
     if info != 0:  # pragma: no cover - impossible for diagonally dominant systems
         raise np.linalg.LinAlgError(f"tridiagonal solve failed (LAPACK info {info})")
@@ -99,15 +112,6 @@ def hermite_weights(s, h, nu: int):
     return w
 
 
-def extended_knots(times: np.ndarray) -> np.ndarray:
-    """The knot vector t' of Def. 2 as an array of length n+7: t_0 four times, t_1..t_{n-1}, t_n four times.
-
-    Array index p holds the paper's t'_{p-1}; control-point row r (the paper's d_{r-1}) has its basis
-    function supported on [tk[r], tk[r+4]].
-    """
-    return np.concatenate([np.repeat(times[0], 4), times[1:-1], np.repeat(times[-1], 4)])
-
-
 def bspline_control_points(times: np.ndarray, q: np.ndarray, v0: np.ndarray, vn: np.ndarray) -> np.ndarray:
     """Control points (n+3, dof) of the interpolating cubic B-spline, eq. 7-9 with c_1, c_2 of math.md §3.
 
@@ -184,16 +188,3 @@ def bspline_knot_hermite(tk: np.ndarray, d: np.ndarray, k_lo: int, k_hi: int) ->
     p2 = np.divide(3.0 * (d[j + 2] - d[j + 1]), den2, out=np.zeros_like(y), where=den2 > 0)
     v = wl[:, None] * p1 + wr[:, None] * p2
     return y, v
-
-
-def bspline_knot_velocities(tk: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """First derivative (n+1, dof) [rad/s] of the cubic B-spline at every knot from all its control points
-    (the derivative part of :func:`bspline_knot_hermite`, vectorised without masks: with n >= 2 every
-    denominator is a positive knot span)."""
-    n = tk.shape[0] - 7
-    r = np.arange(1, n + 3)
-    p = 3.0 * np.diff(d, axis=0) / (tk[r + 3] - tk[r])[:, None]  # derivative control points, rows 1..n+2
-    k = np.arange(n + 1)
-    e, c, b = tk[k + 4], tk[k + 3], tk[k + 2]
-    wl = (e - c) / (e - b)
-    return wl[:, None] * p[:-1] + (1.0 - wl)[:, None] * p[1:]

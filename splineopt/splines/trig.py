@@ -18,7 +18,7 @@ odd part); arrays for many joints have shape ``(2m, dof)`` and for many segments
 It spans the same space: ``cos ks = T_k(1 − w/2)`` is a polynomial of exact degree k in w and
 ``sin ks = S · U_{k−1}(1 − w/2)`` is S times one of exact degree k − 1 (Chebyshev polynomials T, U), so the
 change of basis is triangular with non-zero diagonal, with dyadic-rational entries both ways (exact in
-floating point; :func:`paper_coeffs` uses it).  Near s = 0, ``w^j = s^{2j} (1 + O(s²))`` and
+floating point).  Near s = 0, ``w^j = s^{2j} (1 + O(s²))`` and
 ``S w^j = s^{2j+1} (1 + O(s²))``: a Taylor-like basis whose coefficients stay of the size of the data and
 whose evaluation has no cancellation (w is formed from sin(s/2), never as 1 − cos s).  The midpoint trig
 basis ``cos ks, sin ks`` of math.md §1 is nearly linearly dependent for θ ≈ π/m (cond of its end-data map
@@ -37,8 +37,8 @@ The end data of a segment are ``D0[r] = y^(r)(0)`` and ``D1[r] = y^(r)(θ)`` for
 
 Matrix builders are cached on ``(m, θ)`` and return read-only arrays.  The hot paths (:func:`evaluate`,
 :func:`evaluate_one`) check only what is cheap; :func:`evaluate_one` checks nothing (internal real-time
-path).  :func:`paper_coeffs` and :func:`paper_evaluate` evaluate eq. 5 literally and exist as an
-independent check for tests and documentation only.
+path).  The jerk functional and the jerk-optimal knot data are in :mod:`.trig_jerk`, the guaranteed
+bounds in :mod:`.trig_bounds`.
 """
 
 from __future__ import annotations
@@ -52,10 +52,9 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
-from ._validation import as_float, as_float_array, check_nu
-from .errors import IllConditionedWarning, InputError, KnotError, ShapeError, SolverError
+from .._validation import as_float, as_float_array, check_nu
+from ..errors import IllConditionedWarning, InputError, KnotError, ShapeError
 
 __all__ = [
     "ORDERS",
@@ -65,20 +64,11 @@ __all__ = [
     "THETA_WARN_HIGH",
     "THETA_FLOOR",
     "THETA_CEIL",
-    "GAIN_MAX_SEGMENTS",
     "transfer",
     "segment_coeffs",
     "spline_coeffs",
     "evaluate",
     "evaluate_one",
-    "jerk_gram",
-    "jerk_q",
-    "optimal_knot_data",
-    "gain_matrix",
-    "paper_coeffs",
-    "paper_evaluate",
-    "full_system_determinant",
-    "abs_bound",
     "check_conditioning",
 ]
 
@@ -91,33 +81,26 @@ ORDERS = (3, 4)
 MAX_NU = 4
 
 # --- conditioning bounds ------------------------------------------------------------------------------
-# Measured with cond(T) (2-norm) of the end-data -> coefficient map T of :func:`transfer` (half-angle basis);
-# evaluating a segment loses at most about log10(cond(T)) digits.  cond(T) grows like θ⁻⁵ (m = 3) / θ⁻⁷
-# (m = 4) as θ → 0 (largely the s^n scaling of the basis, which costs little accuracy) and likewise as θ → 2π,
-# where the system itself is singular (det ∝ sin⁹(θ/2) resp. sin¹⁶(θ/2), any basis).  Measured, half-angle
-# basis vs. the midpoint trig basis of math.md §1 used before (symmetric about π):
-#   m = 3: cond(T) = 55 at π/3 (old 532); 1e8 at 0.0474 and 2π − 0.1376 (old 0.0803, 2π − 0.0803);
-#          1e14 at 0.00299 and 2π − 0.00869 (old 0.00507 and 2π − 0.00507)
-#   m = 4: cond(T) = 3.1e3 at π/4 (old 1.1e5); 1e8 at 0.158 and 2π − 0.511 (old 0.334, 2π − 0.334);
-#          1e14 at 0.0219 and 2π − 0.0736 (old 0.0479, 2π − 0.0479)
-# The new basis is better conditioned than the old for θ below ≈ 1.7 (m = 3, 4) and somewhat worse above.
-# The low-end limits keep the (stricter) values measured for the old basis: they also guard the jerk system
-# Q_ff of :func:`optimal_knot_data`, whose conditioning does not depend on the basis; the high-end limits
-# are the new basis's own crossings (stricter than the old ones).
+# Measured with cond(T) (2-norm) of the end-data -> coefficient map T of :func:`transfer`; evaluating a
+# segment loses at most about log10(cond(T)) digits.  cond(T) grows like θ⁻⁵ (m = 3) / θ⁻⁷ (m = 4) as
+# θ → 0 (largely the s^n scaling of the basis, which costs little accuracy) and likewise as θ → 2π, where
+# the system itself is singular (det ∝ sin⁹(θ/2) resp. sin¹⁶(θ/2), any basis).  Measured:
+#   m = 3: cond(T) = 55 at π/3; 1e8 at 0.0474 and 2π − 0.1376; 1e14 at 0.00299 and 2π − 0.00869
+#   m = 4: cond(T) = 3.1e3 at π/4; 1e8 at 0.158 and 2π − 0.511; 1e14 at 0.0219 and 2π − 0.0736
+# The low-end limits are stricter than these crossings: they also guard the jerk system Q_ff of
+# :func:`splineopt.splines.trig_jerk.optimal_knot_data`, whose conditioning does not depend on the basis
+# (the midpoint trig basis of math.md §1 crosses 1e8 at 0.0803 / 0.334 and 1e14 at 0.00507 / 0.0479).
 #: Warn when cond(T) exceeds this: more than 8 of the 16 digits are lost (1e-8 relative errors).
 COND_LIMIT = 1e8
-#: θ [rad] below which the warning is given (old-basis crossing of COND_LIMIT, rounded up; cond(T) there is
-#: 6.9e6 (m = 3) / 5.2e5 (m = 4) in the half-angle basis, so the warning errs on the safe side).
+#: θ [rad] below which the warning is given (the midpoint basis's crossing of COND_LIMIT, rounded up;
+#: cond(T) there is 6.9e6 (m = 3) / 5.2e5 (m = 4), so the warning errs on the safe side).
 THETA_WARN_LOW = {3: 0.081, 4: 0.335}
 #: θ [rad] above which cond(T) > COND_LIMIT (measured crossing, rounded down: errs on the safe side).
 THETA_WARN_HIGH = {3: 2.0 * math.pi - 0.138, 4: 2.0 * math.pi - 0.512}
-#: θ [rad] at or below which θ is refused with KnotError (old-basis cond(T) ≥ 1e14, kept; see above).
+#: θ [rad] at or below which θ is refused with KnotError (the midpoint basis's cond(T) ≥ 1e14; see above).
 THETA_FLOOR = {3: 0.005, 4: 0.047}
 #: θ [rad] at or above which cond(T) ≥ 1e14 (fewer than 2 digits left): refused with KnotError.
 THETA_CEIL = {3: 2.0 * math.pi - 0.0086, 4: 2.0 * math.pi - 0.0736}
-
-#: Largest number of segments :func:`gain_matrix` builds a dense gain for (it is meant for small patches).
-GAIN_MAX_SEGMENTS = 64
 
 # Number of segments whose matrices are built at once in the batched paths; bounds temporary memory to
 # about _CHUNK * (2m)² floats (4 MiB for m = 4) whatever N is.
@@ -126,11 +109,6 @@ _CHUNK = 8192
 # Points per block in :func:`evaluate`: a block's basis values and gathered coefficients (8192 × 2m × dof
 # floats, 3 MiB for m = 4, dof = 6) stay in cache; measured 2-3x faster than one pass over 1e6 points.
 _EVAL_CHUNK = 8192
-
-# Relative inflation of :func:`abs_bound`, covering the rounding of the bound itself and of an evaluation
-# (at most ~2m + 2 roundings of terms no larger than the bound, so a few 1e-16; 1e-12 is generous).
-_BOUND_SAFETY = 1e-12
-_EPS = float(np.finfo(float).eps)
 
 
 # --- argument checks ----------------------------------------------------------------------------------
@@ -575,412 +553,6 @@ def evaluate_one(m: int, coeffs: np.ndarray, s: float, nu: int = 0) -> np.ndarra
         else:
             f = (S, S * w, 1.0, w, w2, w2 * w)
     return np.array(f).dot(_DERIV[m][nu]).dot(coeffs)
-
-
-# --- jerk functional (math.md §1) -----------------------------------------------------------------------
-
-# Gauss-Legendre nodes for the Gram matrix.  The integrand (y''')² is a trigonometric polynomial of degree
-# ≤ 2m ≤ 8 in s on [−h, h], h < π, i.e. frequencies ≤ 8π on the reference interval [−1, 1]; 32 nodes
-# integrate cos(ωx) there to 3e-15 absolute for every ω ≤ 8π (measured; the error falls super-
-# geometrically with the node count), so the rule is exact to rounding.  Every entry of G integrates an
-# even function (a product of two even or two odd jerks), so only the 16 positive nodes are used, with
-# doubled weights: the same rule at half the cost.
-_GAUSS_NODES = 32
-_gx, _gw = np.polynomial.legendre.leggauss(_GAUSS_NODES)
-_GAUSS_X, _GAUSS_W = _gx[_gx > 0], 2.0 * _gw[_gx > 0]
-
-
-def _gram_batch(m: int, thetas: np.ndarray) -> np.ndarray:
-    """G for every θ in ``thetas`` (n,), shape (n, 2m, 2m); unchecked."""
-    h = 0.5 * np.asarray(thetas, dtype=float)
-    n = h.size
-    phi = _basis_rows(m, (h[:, None] * _GAUSS_X).reshape(-1), 3).reshape(2 * m, n, _GAUSS_X.size)
-    wphi = phi * (h[:, None] * _GAUSS_W)
-    G = np.zeros((n, 2 * m, 2 * m))
-    # The jerk of an even basis function is odd and vice versa: the even-odd blocks vanish exactly.  Sums over
-    # the nodes in a fixed order (batch-independent rounding, like _basis_rows).
-    for lo in (0, m):
-        for i in range(lo, lo + m):
-            for j in range(i, lo + m):
-                acc = wphi[i, :, 0] * phi[j, :, 0]
-                for q in range(1, _GAUSS_X.size):
-                    acc += wphi[i, :, q] * phi[j, :, q]
-                G[:, i, j] = G[:, j, i] = acc
-    return G
-
-
-def _q_batch(m: int, thetas: np.ndarray) -> np.ndarray:
-    T = _transfer_batch(m, thetas)
-    Q = np.swapaxes(T, 1, 2) @ _gram_batch(m, thetas) @ T
-    return 0.5 * (Q + np.swapaxes(Q, 1, 2))
-
-
-@functools.lru_cache(maxsize=1024)
-def _gram_cached(m: int, theta: float) -> np.ndarray:
-    return _readonly(_gram_batch(m, np.array([theta]))[0])
-
-
-@functools.lru_cache(maxsize=1024)
-def _q_cached(m: int, theta: float) -> np.ndarray:
-    return _readonly(_q_batch(m, np.array([theta]))[0])
-
-
-def jerk_gram(m: int, theta: float) -> np.ndarray:
-    """Gram matrix of the squared jerk in half-angle coefficient space (math.md §1).
-
-    ``∫_0^θ (y'''(t))² dt = cᵀ G c`` for each joint's coefficient vector ``c`` (normalised time; multiply by
-    ``c_time⁵`` for SI, eq. 6).  Even (``c_j``) and odd (``d_j``) parts are orthogonal, so G is
-    block-diagonal; the ``c_0`` row is zero.  Computed by 32-point Gauss-Legendre quadrature of the basis
-    jerks, exact to rounding for these trigonometric polynomials (see ``_GAUSS_NODES``).  Mathematically
-    ``G = Xᵀ G_mid X`` with ``G_mid`` the closed form of math.md §1 and ``a = X c`` the midpoint trig
-    coefficients, but computed without that product's cancellation.
-
-    Parameters
-    ----------
-    m : int
-        Spline order, 3 or 4.
-    theta : float
-        Normalised segment length θ [rad].
-
-    Returns
-    -------
-    G : ndarray, shape (2m, 2m), read-only, symmetric positive semi-definite
-    """
-    m = _check_m(m)
-    return _gram_cached(m, _check_theta(m, theta))
-
-
-def jerk_q(m: int, theta: float) -> np.ndarray:
-    """Squared-jerk matrix in end-data space: ``∫_0^θ (y''')² dt = wᵀ Q w`` per joint, ``Q = Tᵀ G T``.
-
-    Parameters
-    ----------
-    m : int
-        Spline order, 3 or 4.
-    theta : float
-        Normalised segment length θ [rad].
-
-    Returns
-    -------
-    Q : ndarray, shape (2m, 2m), read-only, symmetric positive semi-definite
-        Acts on ``w = [D0; D1]``.
-    """
-    m = _check_m(m)
-    return _q_cached(m, _check_theta(m, theta))
-
-
-# --- jerk-optimal knot derivatives (paper sec. 2.2, math.md §1) ------------------------------------------
-
-
-def optimal_knot_data(m: int, thetas: Any, y: Any, D_first: Any, D_last: Any) -> np.ndarray:
-    """Jerk-optimal knot derivatives of a trigonometric spline through given positions.
-
-    The "optimisation procedure" of paper sec. 2.2 (math.md §1): with all positions and the derivatives of
-    order 1..m−1 at the first and last knot fixed, the derivatives of order 1..m−1 at the interior knots
-    minimise ``Σ_i ∫ (y''')² dt`` over all segments, in closed form ``x* = −Q_ff⁻¹ Q_fz z``.  ``Q_ff`` is
-    block-tridiagonal with (m−1)×(m−1) blocks and SPD; it is solved banded (Cholesky,
-    :func:`scipy.linalg.solveh_banded`) for all joints at once in O(N) time and memory.
-
-    Parameters
-    ----------
-    m : int
-        Spline order, 3 or 4.
-    thetas : array_like, shape (N,)
-        Normalised segment lengths θ_i [rad], N ≥ 1.
-    y : array_like, shape (N+1, dof)
-        Knot positions [rad].
-    D_first, D_last : array_like, shape (m−1, dof)
-        Fixed derivatives of order 1..m−1 at the first and last knot, normalised time (divide SI
-        derivatives by ``c**r``, c of eq. 6 [rad/s]).
-
-    Returns
-    -------
-    D : ndarray, shape (N+1, m, dof)
-        Full knot data, ``D[i, r] = y^(r)`` at knot i; ``D[:, 0] = y``, ``D[0, 1:] = D_first``,
-        ``D[N, 1:] = D_last``.  With N = 1 there are no free unknowns.
-
-    Raises
-    ------
-    SolverError
-        ``Q_ff`` is not numerically positive definite (only for θ in the range flagged by
-        :func:`check_conditioning`).
-    """
-    m = _check_m(m)
-    th = _check_thetas(m, thetas)
-    n = th.size
-    q = as_float_array("y", y, ndim=2)
-    if q.shape[0] != n + 1:
-        raise ShapeError(f"y must have shape (N+1, dof) = ({n + 1}, dof) for thetas of shape {th.shape}, "
-                         f"got shape {q.shape}")  # fmt: skip
-    dof = q.shape[1]
-    ends = []
-    for name, value in (("D_first", D_first), ("D_last", D_last)):
-        v = as_float_array(name, value, ndim=2)
-        if v.shape != (m - 1, dof):
-            raise ShapeError(f"{name} must have shape (m−1, dof) = ({m - 1}, {dof}), got shape {v.shape}")
-        ends.append(v)
-    D = np.zeros((n + 1, m, dof))
-    D[:, 0] = q
-    D[0, 1:] = ends[0]
-    D[n, 1:] = ends[1]
-    if n == 1:
-        return D
-    b = m - 1  # block size: unknowns per interior knot
-    nb = n - 1  # interior knots
-    u = 2 * b - 1  # upper bandwidth of Q_ff
-    ab = np.zeros((u + 1, nb, b))  # upper band storage, ab[u + i − j, j]; column j = p·b + c ↔ [p, c]
-    rhs = np.zeros((nb, b, dof))
-    for a, z, Q in _chunks(m, th, _q_batch):
-        # Segment i (a ≤ i < z) joins knots i and i+1; its unknowns are knot i (block i−1, Q rows 1..m−1)
-        # and knot i+1 (block i, Q rows m+1..2m−1).  Free entries of D are still zero here, so Q @ w is
-        # the fixed part's gradient Q_fz z.
-        w = np.concatenate([D[a:z], D[a + 1 : z + 1]], axis=1)
-        g = Q @ w
-        lo, hi = max(a, 1), z  # segments whose left knot is interior (i ≥ 1)
-        if hi > lo:
-            rhs[lo - 1 : hi - 1] -= g[lo - a : hi - a, 1:m]
-            blk = Q[lo - a : hi - a, 1:m, 1:m]
-            for r in range(b):
-                for c in range(r, b):
-                    ab[u + r - c, lo - 1 : hi - 1, c] += blk[:, r, c]
-        lo, hi = a, min(z, n - 1)  # segments whose right knot is interior (i ≤ N − 2)
-        if hi > lo:
-            rhs[lo:hi] -= g[: hi - lo, m + 1 :]
-            blk = Q[: hi - lo, m + 1 :, m + 1 :]
-            for r in range(b):
-                for c in range(r, b):
-                    ab[u + r - c, lo:hi, c] += blk[:, r, c]
-        lo, hi = max(a, 1), min(z, n - 1)  # segments with both knots interior: off-diagonal block
-        if hi > lo:
-            off = Q[lo - a : hi - a, 1:m, m + 1 :]  # rows knot i (block i−1), cols knot i+1 (block i)
-            for r in range(b):
-                for c in range(b):
-                    ab[u + r - c - b, lo:hi, c] = off[:, r, c]
-    try:
-        x = scipy.linalg.solveh_banded(ab.reshape(u + 1, nb * b), rhs.reshape(nb * b, dof), lower=False,
-                                       check_finite=False)  # fmt: skip
-    except np.linalg.LinAlgError as exc:
-        raise SolverError(
-            f"the jerk system Q_ff is not numerically positive definite (thetas in [{th.min():.3g}, "
-            f"{th.max():.3g}] rad; see check_conditioning)",
-            status="not positive definite",
-        ) from exc
-    D[1:n, 1:] = x.reshape(nb, b, dof)
-    return D
-
-
-@functools.lru_cache(maxsize=256)
-def _gain_cached(m: int, thetas: tuple[float, ...]) -> np.ndarray:
-    n = len(thetas)
-    size = (n + 1) * m
-    Qt = np.zeros((size, size))
-    for i, th in enumerate(thetas):
-        Qt[i * m : (i + 2) * m, i * m : (i + 2) * m] += _q_cached(m, th)
-    free = [i * m + r for i in range(1, n) for r in range(1, m)]
-    fixed = list(range(m)) + [i * m for i in range(1, n)] + [n * m + r for r in range(m)]
-    K = -np.linalg.solve(Qt[np.ix_(free, free)], Qt[np.ix_(free, fixed)])
-    return _readonly(K)
-
-
-def gain_matrix(m: int, thetas: tuple[float, ...]) -> np.ndarray:
-    """Gain of the jerk-optimal interior knot derivatives of a small patch: ``x* = K @ z`` (math.md §2).
-
-    Parameters
-    ----------
-    m : int
-        Spline order, 3 or 4.
-    thetas : tuple of float, length N, 2 ≤ N ≤ GAIN_MAX_SEGMENTS
-        Normalised lengths θ_i [rad] of the patch's segments (N = 2 for the sec. 3.2 patch).
-
-    Returns
-    -------
-    K : ndarray, shape ((N−1)(m−1), 2m + N − 1), read-only
-        Columns act on ``z = [y_0, y'_0, …, y_0^(m−1), y_1, …, y_{N−1}, y_N, y'_N, …, y_N^(m−1)]``: the full
-        data at the first knot, the interior positions, the full data at the last knot (normalised-time
-        derivatives).  Rows give ``x = [y'_1, …, y_1^(m−1), y'_2, …, y_{N−1}^(m−1)]``, knot by knot.
-        Equals what :func:`optimal_knot_data` returns for the same data.
-    """
-    m = _check_m(m)
-    th = _check_thetas(m, thetas)
-    if not 2 <= th.size <= GAIN_MAX_SEGMENTS:
-        raise ShapeError(f"thetas must hold 2..{GAIN_MAX_SEGMENTS} segment lengths, got {th.size}")
-    return _gain_cached(m, tuple(float(v) for v in th))
-
-
-# --- eq. 5 literally (independent check) ---------------------------------------------------------------
-
-
-def paper_coeffs(m: int, theta: float, coeffs: Any) -> tuple[Any, np.ndarray, np.ndarray, Any]:
-    """Convert half-angle-basis coefficients to the form of eq. 5 (math.md §1).
-
-    First to the midpoint trig basis, ``y(s) = A0 + Σ_{k<m} (A_k cos ks + B_k sin ks) + B_m sin ms``, with
-    the exact change of basis of the module docstring (``[A0, A_k, B_k] = X @ coeffs``, X dyadic), then
-    ``y(t) = a0 + Σ_{k=1}^{m−1} (a_k cos kt + b_k sin kt) + a_m sin(m (t − θ/2))`` on ``t ∈ [0, θ]``, with
-    ``a_k = A_k cos kh − B_k sin kh``, ``b_k = A_k sin kh + B_k cos kh``, ``a0 = A0``, ``a_m = B_m``.
-    The paper form is itself ill-conditioned near θ = π/m (large coefficients that cancel).
-
-    Parameters
-    ----------
-    m : int
-        Spline order, 3 or 4.
-    theta : float
-        Normalised segment length θ [rad].
-    coeffs : array_like, shape (2m,) or (2m, dof)
-        Half-angle-basis coefficients ``[c_0..c_{m−1}, d_0..d_{m−1}]``.
-
-    Returns
-    -------
-    a0 : float or ndarray, shape (dof,)
-    a, b : ndarray, shape (m−1,) or (m−1, dof)
-    am : float or ndarray, shape (dof,)
-    """
-    m = _check_m(m)
-    h = 0.5 * _check_theta(m, theta)
-    c = as_float_array("coeffs", coeffs, ndim=(1, 2))
-    if c.shape[0] != 2 * m:
-        raise ShapeError(f"coeffs must have {2 * m} rows for m = {m}, got shape {c.shape}")
-    mid = _CHANGE[m][0] @ c
-    A, B = mid[1:m], mid[m : 2 * m - 1]
-    k = np.arange(1, m, dtype=float).reshape((m - 1,) + (1,) * (c.ndim - 1))
-    a = A * np.cos(k * h) - B * np.sin(k * h)
-    b = A * np.sin(k * h) + B * np.cos(k * h)
-    return mid[0], a, b, mid[2 * m - 1]
-
-
-def paper_evaluate(m: int, theta: float, a0: Any, a: Any, b: Any, am: Any, t: Any, nu: int = 0) -> np.ndarray:
-    """Evaluate eq. 5 (or its ``nu``-th derivative) directly at normalised times ``t`` in ``[0, θ]``.
-
-    Uses ``d^ν/dt^ν cos(kt) = k^ν cos(kt + νπ/2)`` with the phase added in floating point — deliberately a
-    different computation from :func:`evaluate`.  For tests and documentation only.
-
-    Parameters
-    ----------
-    m : int
-        Spline order, 3 or 4.
-    theta : float
-        Normalised segment length θ [rad].
-    a0, a, b, am
-        As returned by :func:`paper_coeffs`.
-    t : array_like, shape (K,)
-        Normalised times [rad].
-    nu : int
-        Derivative order, 0..4.
-
-    Returns
-    -------
-    y : ndarray, shape (K, dof) or (K,)
-    """
-    m = _check_m(m)
-    nu = check_nu(nu, MAX_NU)
-    th = _check_theta(m, theta)
-    tt = as_float_array("t", t, ndim=1)[:, None]
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    a0 = np.asarray(a0, dtype=float)
-    ph = nu * math.pi / 2
-    y = np.zeros((tt.shape[0],) + a0.shape)
-    if nu == 0:
-        y = y + a0
-    for k in range(1, m):
-        ck = (k**nu * np.cos(k * tt + ph)).reshape((-1,) + (1,) * a0.ndim)
-        sk = (k**nu * np.sin(k * tt + ph)).reshape((-1,) + (1,) * a0.ndim)
-        y = y + a[k - 1] * ck + b[k - 1] * sk
-    sm = (m**nu * np.sin(m * (tt - th / 2) + ph)).reshape((-1,) + (1,) * a0.ndim)
-    return y + np.asarray(am, dtype=float) * sm
-
-
-def full_system_determinant(m: int, theta: float) -> float:
-    """Determinant of the full 2m×2m constraint system of eq. 5 (phase θ/2 in the last term).
-
-    Rows: ``y^(r)(0)`` for r = 0..m−1, then ``y^(r)(θ)``; columns: ``a0, a1, b1, …, a_{m−1}, b_{m−1}, a_m``.
-    In this ordering the determinant is ``512 sin⁹(θ/2)`` for m = 3 and ``−9·2¹⁷ sin¹⁶(θ/2)`` for m = 4
-    (math.md §1): singular only at θ = 2kπ.  (Any other ordering changes only the sign.)
-
-    Parameters
-    ----------
-    m : int
-        Spline order, 3 or 4.
-    theta : float
-        Normalised segment length θ [rad] (any finite value).
-    """
-    m = _check_m(m)
-    th = as_float("theta", theta)
-    M = np.zeros((2 * m, 2 * m))
-    for half, t in enumerate((0.0, th)):
-        for r in range(m):
-            row = M[half * m + r]
-            row[0] = 1.0 if r == 0 else 0.0
-            for k in range(1, m):
-                ck, sk = math.cos(k * t), math.sin(k * t)
-                row[2 * k - 1] = k**r * _dcos(r, ck, sk)
-                row[2 * k] = k**r * _dsin(r, ck, sk)
-            x = m * (t - th / 2)
-            row[2 * m - 1] = m**r * _dsin(r, math.cos(x), math.sin(x))
-    return float(np.linalg.det(M))
-
-
-# --- bounds and conditioning ----------------------------------------------------------------------------
-
-
-#: grid points of the segment-restricted bound of :func:`abs_bound`
-_GRID = 9
-
-
-def abs_bound(m: int, coeffs: Any, nu: int = 0, half_width: Any = None) -> np.ndarray:
-    """Guaranteed upper bound of ``|y^(nu)(s)|`` over the whole segment (any s, in fact).
-
-    With ``half_width`` (h = θ/2, a scalar or one per segment) the bound holds on s ∈ [−h, h] only and is
-    much tighter: the largest |y^(nu)| on a grid of 9 points with spacing 2h/8, plus h/8 times the
-    global bound of |y^(nu+1)| (any point lies within h/8 of the grid), for nu <= 3.
-
-    The coefficients are converted exactly (in exact arithmetic; X of the module docstring) to the
-    midpoint trig form ``A0 + Σ_{k<m} (A_k cos ks + B_k sin ks) + B_m sin ms``; there
-    ``|A_k cos(ks+φ) + B_k sin(ks+φ)| ≤ hypot(A_k, B_k)``, so
-    ``|y^(ν)| ≤ δ_{ν0}|A0| + Σ_{k<m} k^ν hypot(A_k, B_k) + m^ν |B_m|``.  The rounding of the conversion is
-    covered by adding ``4m·eps·(|X| |c|)`` weighted alike, and the result is inflated by a relative 1e-12
-    for the rounding of the bound itself.  It never under-estimates, which collision certification relies
-    on.  (It holds for every s, so it is not tight on a short segment; the same as before the change of
-    basis, since it bounds the same function.)
-
-    Parameters
-    ----------
-    m : int
-        Spline order, 3 or 4.
-    coeffs : array_like, shape (..., 2m, dof)
-        Half-angle-basis coefficients (any leading batch shape).
-    nu : int
-        Normalised derivative order, 0..4.
-
-    Returns
-    -------
-    bound : ndarray, shape (..., dof)
-    """
-    m = _check_m(m)
-    nu = check_nu(nu, MAX_NU)
-    c = as_float_array("coeffs", coeffs)
-    if c.ndim < 2 or c.shape[-2] != 2 * m:
-        raise ShapeError(f"coeffs must have shape (..., {2 * m}, dof) for m = {m}, got shape {c.shape}")
-    if half_width is not None and nu < MAX_NU:
-        lead = c.shape[:-2]
-        flat = c.reshape((-1,) + c.shape[-2:])
-        h = np.broadcast_to(np.asarray(half_width, dtype=float), lead).reshape(-1)
-        if np.any(~np.isfinite(h)) or np.any(h < 0):
-            raise ShapeError(f"half_width must be finite and >= 0, got {half_width!r}")
-        grid = np.linspace(-1.0, 1.0, _GRID)
-        vals = np.max([np.abs(evaluate(m, flat, g * h, nu)) for g in grid], axis=0)
-        slope = abs_bound(m, flat, nu + 1)
-        out = (vals + (h / (_GRID - 1))[:, None] * slope) * (1.0 + _BOUND_SAFETY) + _EPS * slope
-        return out.reshape(lead + c.shape[-1:])
-    X = _CHANGE[m][0]
-    a = X @ c
-    err = (4 * m * _EPS) * (np.abs(X) @ np.abs(c))  # ≥ |a − X c| (2m-term dot products, exact X)
-    k = np.arange(1, m, dtype=float)[:, None] ** nu
-    bound = (k * (np.hypot(a[..., 1:m, :], a[..., m : 2 * m - 1, :]) + err[..., 1:m, :]
-                  + err[..., m : 2 * m - 1, :])).sum(axis=-2)  # fmt: skip
-    bound += float(m**nu) * (np.abs(a[..., 2 * m - 1, :]) + err[..., 2 * m - 1, :])
-    if nu == 0:
-        bound += np.abs(a[..., 0, :]) + err[..., 0, :]
-    return bound * (1.0 + _BOUND_SAFETY)
 
 
 def check_conditioning(m: int, thetas: Any) -> None:
