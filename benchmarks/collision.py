@@ -18,16 +18,17 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import splineopt.models as models  # noqa: E402
-from splineopt.check import check  # noqa: E402
-from splineopt.obstacles import Obstacle, Scene  # noqa: E402
-from splineopt.proximity import clearance, engine_for  # noqa: E402
+from splineopt.geometry.certify import check  # noqa: E402
+from splineopt.geometry.obstacles import Obstacle, Scene  # noqa: E402
+from splineopt.geometry.proximity import engine_for  # noqa: E402
+from splineopt.geometry.queries import clearance  # noqa: E402
 
 SEED = 483
 HOME = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
 
 
 def at(xyz, rpy=(0.0, 0.0, 0.0)):
-    from splineopt.robot import rpy_matrix
+    from splineopt.geometry.elements import rpy_matrix
 
     H = np.eye(4)
     H[:3, :3] = rpy_matrix(rpy)

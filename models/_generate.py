@@ -167,7 +167,8 @@ REVIEWED = {
 
 def srdf(name: str) -> str:
     """The SRDF of a bundled robot, from its URDF (see the module docstring)."""
-    from splineopt.robot import Robot, never_separating_pairs
+    from splineopt.geometry.allowed_pairs import never_separating_pairs
+    from splineopt.geometry.robot import Robot
 
     robot = Robot.from_urdf(HERE / f"{name}.urdf")
     robot.allowed_pairs = robot.adjacent_pairs

@@ -12,8 +12,6 @@ their backends (pinocchio, coal, python-fcl, trimesh, osqp).
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import Any
 
 from . import io
@@ -41,17 +39,18 @@ __version__ = "0.1.0"
 _LAZY = {
     "models": (".models", None),
     "planner": (".planner", None),
-    "Status": (".status", "Status"),
-    "Robot": (".robot", "Robot"),
-    "Obstacle": (".obstacles", "Obstacle"),
-    "Scene": (".obstacles", "Scene"),
-    "Proximity": (".proximity", "Proximity"),
-    "distances": (".proximity", "distances"),
-    "clearance": (".proximity", "clearance"),
-    "self_clearance": (".proximity", "self_clearance"),
-    "check": (".check", "check"),
-    "CheckReport": (".check", "CheckReport"),
-    "Conflict": (".check", "Conflict"),
+    "geometry": (".geometry", None),
+    "Status": (".planner.status", "Status"),
+    "Robot": (".geometry.robot", "Robot"),
+    "Obstacle": (".geometry.obstacles", "Obstacle"),
+    "Scene": (".geometry.obstacles", "Scene"),
+    "Proximity": (".geometry.proximity", "Proximity"),
+    "distances": (".geometry.queries", "distances"),
+    "clearance": (".geometry.queries", "clearance"),
+    "self_clearance": (".geometry.queries", "self_clearance"),
+    "check": (".geometry.certify", "check"),
+    "CheckReport": (".geometry.reports", "CheckReport"),
+    "Conflict": (".geometry.reports", "Conflict"),
     "avoid": (".planner", "avoid"),
     "Planner": (".planner", "Planner"),
     "AvoidResult": (".planner", "AvoidResult"),
@@ -73,17 +72,7 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))
 
 
-class _Package(types.ModuleType):
-    """The package module: importing the submodule ``splineopt.check`` must not replace the function
-    ``splineopt.check`` (the import system sets a package attribute per imported submodule)."""
 
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name == "check" and isinstance(value, types.ModuleType):
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from .errors import ModelError
-from .obstacles import Obstacle
-from .robot import Robot
+from .geometry.obstacles import Obstacle
+from .geometry.robot import Robot
 
 __all__ = ["robot", "obstacle", "available", "path"]
 

@@ -7,10 +7,10 @@ import pytest
 from _traj_double import CubicTraj
 
 import splineopt.models as models
-from splineopt.check import check
 from splineopt.errors import DomainError, InputError, ShapeError
-from splineopt.obstacles import Obstacle, Scene
-from splineopt.proximity import engine_for
+from splineopt.geometry.certify import check
+from splineopt.geometry.obstacles import Obstacle, Scene
+from splineopt.geometry.proximity import engine_for
 
 RNG_SEED = 483
 

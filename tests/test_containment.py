@@ -8,7 +8,7 @@ import pytest
 import trimesh
 
 import splineopt as so
-from splineopt.containment import MeshSolid, component_points, winding_numbers
+from splineopt.geometry.containment import MeshSolid, component_points, winding_numbers
 
 RNG_SEED = 483
 

@@ -21,9 +21,9 @@ from _oracles import hulls, sphere_clearance
 
 from splineopt import DomainError, MethodError, ModelError, NonFiniteError, cli, models
 from splineopt.demo import avoid as demo_avoid
-from splineopt.obstacles import Obstacle, Scene
+from splineopt.geometry.obstacles import Obstacle, Scene
+from splineopt.geometry.queries import clearance
 from splineopt.planner import avoid
-from splineopt.proximity import clearance
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 #: the oracle's grid step on [t_now, t_n] [s]: 1 ms, more than ten times finer than the check's time_tol

@@ -1,9 +1,10 @@
-"""Fault injection into the collision-aware planner (issue 6, item 3).
+"""Fault injection into the collision-aware planner.
 
-Faults are injected with ``monkeypatch``: into the planner's OSQP workspace (through a stand-in for the
-``osqp`` module that :mod:`splineopt.planner` uses, so that the correction LPs, which reach OSQP through
-qpsolvers, are untouched), into ``splineopt.planner._QP.solve``, into the B-spline corrections' LP solver,
-into python-fcl's ``distance`` and the proximity engine's ``exact``, and into the planner's clock.  Every
+Faults go in through the planner's injected seams -- its QP backend (``Planner(qp=...)``) and its clock
+(``Planner(clock=...)``) -- and, with ``monkeypatch``, into the OSQP module the default backend uses
+(:mod:`splineopt.planner.qp`; the correction LPs reach OSQP through qpsolvers and are untouched), the
+B-spline corrections' LP solver, python-fcl's and coal's ``distance``, the proximity engine's ``exact`` and
+the planner's ``check``; every patched seam counts its calls and the test asserts it was hit.  Every
 fault must end in a failure status (documented in :class:`splineopt.Status`) with the cause in ``reason``:
 never an exception, never a certified or ``ok`` result, and the input trajectory stays bit-identical.
 """
@@ -21,11 +22,13 @@ import osqp
 import pytest
 
 import splineopt as so
-from splineopt import planner as planner_mod
-from splineopt import proximity as proximity_mod
 from splineopt.demo import avoid as demo_avoid
+from splineopt.geometry import proximity as proximity_mod
 from splineopt.modify import bspline_optimal as _bspline_corrections
 from splineopt.planner import Planner, avoid
+from splineopt.planner import core as planner_mod
+from splineopt.planner import qp as qp_mod
+from splineopt.planner.qp import OSQPBackend
 
 MARGIN = 0.02
 FAILURES = (so.Status.INFEASIBLE, so.Status.SOLVER_FAILED, so.Status.CHECK_FAILED, so.Status.BUDGET_EXCEEDED)
@@ -85,7 +88,7 @@ def _fake_osqp(monkeypatch, *, status=None, x=None, solve_raises=None, setup_rai
             info = types.SimpleNamespace(**{**vars(real.info), "status": status or real.info.status})
             return types.SimpleNamespace(**{**vars(real), "x": xr if x is None else x(xr), "info": info})
 
-    monkeypatch.setattr(planner_mod, "osqp", types.SimpleNamespace(OSQP=FaultyOSQP))
+    monkeypatch.setattr(qp_mod, "osqp", types.SimpleNamespace(OSQP=FaultyOSQP))
     return calls
 
 
@@ -165,32 +168,47 @@ def test_osqp_setup_raises(scene, monkeypatch):
     (("maximum iterations reached", None), so.Status.SOLVER_FAILED, "maximum iterations reached"),
     (("unsolved", None), so.Status.SOLVER_FAILED, "unsolved"),
 ])
-def test_qp_wrapper_answers(scene, monkeypatch, answer, status, words):
-    monkeypatch.setattr(planner_mod._QP, "solve", lambda self, *a: answer)
-    res = _run(scene)
+def test_qp_backend_answers(scene, answer, status, words):
+    calls = []
+
+    class Backend:
+        def solve(self, *a):
+            calls.append(1)
+            return answer
+
+    res = _run(scene, qp=Backend())
+    assert calls
     assert res.status is status
     assert words in res.reason
 
 
-def test_qp_wrapper_raises(scene, monkeypatch):
-    def boom(self, *a):
-        raise RuntimeError("qp wrapper exploded")
+def test_qp_backend_raises(scene):
+    calls = []
 
-    monkeypatch.setattr(planner_mod._QP, "solve", boom)
-    res = _run(scene)
+    class Backend:
+        def solve(self, *a):
+            calls.append(1)
+            raise RuntimeError("qp backend exploded")
+
+    res = _run(scene, qp=Backend())
+    assert calls
     assert res.status is so.Status.SOLVER_FAILED
-    assert "qp wrapper exploded" in res.reason
+    assert "qp backend exploded" in res.reason
 
 
 def test_correction_lp_solver_fails(scene, monkeypatch):
     """The optimal B-spline correction solves an LP through qpsolvers; its failure inside avoid() is a
     solver failure too (avoid's docstring: never raises for solver failures)."""
 
+    calls = []
+
     def boom(*a, **k):
+        calls.append(1)
         raise RuntimeError("lp exploded")
 
     monkeypatch.setattr(_bspline_corrections.qpsolvers, "solve_problem", boom)
     res = _run(scene)
+    assert calls
     assert res.status is so.Status.SOLVER_FAILED
     assert "lp exploded" in res.reason
 
@@ -273,12 +291,15 @@ def test_backend_fault_after_the_first_check(scene, monkeypatch, mode):
 
 # -- the time budget -----------------------------------------------------------------------------------
 class _Clock:
-    """Stands in for the planner's ``time`` module: real time until ``expire()``, then a day later."""
+    """The planner's injected clock (``clock=_Clock().perf_counter``): real time until ``expire()``, then a
+    day later; counts its reads."""
 
     def __init__(self) -> None:
         self.offset = 0.0
+        self.reads = 0
 
     def perf_counter(self) -> float:
+        self.reads += 1
         return time.perf_counter() + self.offset
 
     def expire(self) -> None:
@@ -287,18 +308,19 @@ class _Clock:
 
 def test_budget_expires_after_the_first_qp(scene, monkeypatch):
     clock = _Clock()
-    monkeypatch.setattr(planner_mod, "time", clock)
-    real = planner_mod._QP.solve
+    real = OSQPBackend()
 
-    def solve_then_expire(self, *a):
-        out = real(self, *a)
-        clock.expire()
-        return out
+    class Backend:
+        def solve(self, *a):
+            out = real.solve(*a)
+            clock.expire()
+            return out
 
-    monkeypatch.setattr(planner_mod._QP, "solve", solve_then_expire)
     st = scene
     before = _samples(st.trajectory)
-    res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now, time_budget=10.0)
+    res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now, time_budget=10.0,
+                clock=clock.perf_counter, qp=Backend())
+    assert clock.offset > 0.0  # the backend was called: the clock expired
     for a, b in zip(before, _samples(st.trajectory)):
         np.testing.assert_array_equal(a, b)
     if res.status is so.Status.MODIFIED:  # the first QP answer was already certified: that is allowed
@@ -315,7 +337,6 @@ def test_budget_expires_after_the_first_qp(scene, monkeypatch):
 
 def test_budget_expires_after_the_first_check(scene, monkeypatch):
     clock = _Clock()
-    monkeypatch.setattr(planner_mod, "time", clock)
     real_check = planner_mod.check
 
     def check_then_expire(*a, **k):
@@ -324,7 +345,8 @@ def test_budget_expires_after_the_first_check(scene, monkeypatch):
         return rep
 
     monkeypatch.setattr(planner_mod, "check", check_then_expire)
-    res = _run(scene, time_budget=10.0)
+    res = _run(scene, time_budget=10.0, clock=clock.perf_counter)
+    assert clock.offset > 0.0  # the check seam was hit
     assert res.status is so.Status.BUDGET_EXCEEDED
     assert res.trajectory is scene.trajectory
     assert res.iterations == 0
@@ -362,9 +384,8 @@ def test_budget_expires_between_two_fixes(monkeypatch):
     baseline = avoid(traj, rob, sc, margin=MARGIN, t_now=2.0)
     assert baseline.status is so.Status.MODIFIED, baseline.reason
     monkeypatch.setattr(Planner, "_fix", fix_then_expire)
-    monkeypatch.setattr(planner_mod, "time", clock)
     before = _samples(traj)
-    res = avoid(traj, rob, sc, margin=MARGIN, t_now=2.0, time_budget=10.0)
+    res = avoid(traj, rob, sc, margin=MARGIN, t_now=2.0, time_budget=10.0, clock=clock.perf_counter)
     assert groups == [True]  # the first conflict was fixed, then the budget ran out
     assert res.status is so.Status.BUDGET_EXCEEDED
     for a, b in zip(before, _samples(traj)):

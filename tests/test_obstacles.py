@@ -10,13 +10,13 @@ import trimesh
 
 import splineopt.models as models
 from splineopt.errors import InputError, MethodError, ModelError, NonFiniteError, ShapeError
-from splineopt.obstacles import Obstacle, Scene, check_pose
+from splineopt.geometry.obstacles import Obstacle, Scene, check_pose
 
 HAS_COACD = importlib.util.find_spec("coacd") is not None
 
 
 def pose_at(xyz, rpy=(0.0, 0.0, 0.0)):
-    from splineopt.robot import rpy_matrix
+    from splineopt.geometry.elements import rpy_matrix
 
     H = np.eye(4)
     H[:3, :3] = rpy_matrix(rpy)

@@ -53,7 +53,8 @@ def test_every_public_name_resolves():
         assert getattr(so, name) is not None, name
     assert callable(so.check) and callable(so.avoid) and so.planner.avoid is so.avoid
     assert so.models.robot is not None and so.io.save is not None and so.io.load is not None
-    assert issubclass(so.Status, object) and so.Scene is so.obstacles.Scene
+    assert issubclass(so.Status, object) and so.Scene is so.geometry.obstacles.Scene
+    assert so.check is so.geometry.check and so.Status is so.planner.Status
     with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
         so.nonexistent  # noqa: B018
 

@@ -13,11 +13,13 @@ from scipy.spatial import ConvexHull
 
 import splineopt
 import splineopt.models as models
-from splineopt.check import check
 from splineopt.errors import CollisionBackendError, ShapeError
-from splineopt.obstacles import Obstacle, Scene
-from splineopt.proximity import clearance, distances, engine_for, self_clearance
-from splineopt.robot import Robot, rpy_matrix
+from splineopt.geometry.certify import check
+from splineopt.geometry.elements import rpy_matrix
+from splineopt.geometry.obstacles import Obstacle, Scene
+from splineopt.geometry.proximity import engine_for
+from splineopt.geometry.queries import clearance, distances, self_clearance
+from splineopt.geometry.robot import Robot
 
 RNG_SEED = 483
 TOL = 1e-9  # pairs FCL solves in closed form (sphere / capsule / box-box in its unsigned query)
@@ -422,7 +424,7 @@ def test_self_clearance_excludes_adjacent_links_and_matches_fcl():
 def test_closest_points_of_segments_against_brute_force():
     """The closed form behind sphere/capsule pairs: segment-segment closest points vs a dense grid search,
     including degenerate (point) segments and parallel ones."""
-    from splineopt._distance_kernels import closest_points_of_segments
+    from splineopt.geometry.kernels import closest_points_of_segments
 
     rng = np.random.default_rng(5)
     u = np.linspace(0.0, 1.0, 401)

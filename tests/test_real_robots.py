@@ -13,8 +13,9 @@ from test_robot import ERD, RNG_SEED, _check_radii, needs_erd, random_q
 
 import splineopt.models as models
 from splineopt.errors import DomainError, InputError, ModelError
-from splineopt.proximity import self_clearance
-from splineopt.robot import NEVER_SEPARATE_SAMPLES, Robot, never_separating_pairs
+from splineopt.geometry.allowed_pairs import NEVER_SEPARATE_SAMPLES, never_separating_pairs
+from splineopt.geometry.queries import self_clearance
+from splineopt.geometry.robot import Robot
 
 PANDA_ARM = tuple(f"panda_joint{i}" for i in range(1, 8))
 #: The Panda SRDF's group state "default" (arm joints) [rad].

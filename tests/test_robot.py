@@ -10,7 +10,8 @@ import pytest
 
 import splineopt.models as models
 from splineopt.errors import DomainError, MethodError, ModelError, NonFiniteError, ShapeError
-from splineopt.robot import Robot, fit_capsule
+from splineopt.geometry.elements import fit_capsule
+from splineopt.geometry.robot import Robot
 
 RNG_SEED = 483
 

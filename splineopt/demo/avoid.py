@@ -15,7 +15,7 @@ demo writes into the output directory
 ``joints_change.png``
     the change q_new - q_old of every joint and its first two derivatives (zero outside the changed span);
 ``clearance.png``
-    clearance over time before and after (dense sampling with :func:`splineopt.proximity.clearance`), with
+    clearance over time before and after (dense sampling with :func:`splineopt.clearance`), with
     the margin line;
 ``closest_approach.png``
     the robot at its closest approach to the obstacle, before and after: a headless 3-D render of the

@@ -149,7 +149,7 @@ def clearance_figure(st: DemoSetup, res: AvoidResult, ts: np.ndarray, before: np
     ax.set_xlabel("time [s]")
     ax.set_ylabel("clearance robot – obstacle [mm]")
     ax.set_title(f"Clearance before and after avoid() ({st.spec.robot}; {live.sum()} samples on "
-                 f"[t_now, t_n], splineopt.proximity.clearance)")
+                 f"[t_now, t_n], splineopt.clearance)")
     path = out / "clearance.png"
     fig.savefig(path)
     return path

@@ -12,9 +12,9 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull
 
+from ..geometry.queries import distances
+from ..geometry.robot import Robot
 from ..planner import AvoidResult
-from ..proximity import distances
-from ..robot import Robot
 from ..trajectory import Trajectory
 from .figures import NEW_COLOR, OLD_STYLE, new_figure
 from .scenes import DemoSetup

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..check import CheckReport
+from ..geometry.reports import CheckReport
 from ..planner import AvoidResult
 from ..trajectory import Trajectory
 from .scenes import DemoSetup

@@ -10,10 +10,10 @@ import numpy as np
 import trimesh
 
 from ..errors import MethodError, ModelError
+from ..geometry.obstacles import Obstacle, Scene
+from ..geometry.queries import clearance
+from ..geometry.robot import Robot
 from ..models import robot as load_robot
-from ..obstacles import Obstacle, Scene
-from ..proximity import clearance
-from ..robot import Robot
 from ..trajectory import METHODS, Trajectory, plan
 
 logger = logging.getLogger(__name__)

@@ -325,7 +325,7 @@ def sample(traj: Any, joint_names: Any = None, dt: float = 0.01, *,
     ----------
     traj : Trajectory
     joint_names : sequence of str or Robot, optional
-        One name per joint, or a :class:`splineopt.robot.Robot` (its ``joint_names`` are used).  Default
+        One name per joint, or a :class:`splineopt.Robot` (its ``joint_names`` are used).  Default
         ``"joint1"``, ..., ``"joint<dof>"``.
     dt : float
         Sampling step [s], at least 1e-9 (the resolution of ``time_from_start``).
@@ -341,10 +341,11 @@ def sample(traj: Any, joint_names: Any = None, dt: float = 0.01, *,
     JointTrajectory
         Points at t_s, t_s + dt, t_s + 2 dt, ... (the float ``t_s + k * dt``, t_s = ``t_start`` or t_0) below
         t_n, then t_n itself (and, with ``include_knots``, every t_i after t_s), in increasing order.
-        ``positions`` [rad], ``velocities`` [rad/s] and ``accelerations`` [rad/s²] are ``traj(t, nu)`` for nu = 0, 1, 2 at those
-        times; ``effort`` is empty.  ``time_from_start`` is t - t_s **rounded to the nearest nanosecond**
-        (exactly, ties to even), split into ``sec`` and ``nanosec`` in [0, 10⁹).  Where two sample times
-        round to the same nanosecond only one is kept: t_n before a knot before a grid time.
+        ``positions`` [rad], ``velocities`` [rad/s] and ``accelerations`` [rad/s²] are ``traj(t, nu)`` for
+        nu = 0, 1, 2 at those times; ``effort`` is empty.  ``time_from_start`` is t - t_s **rounded to the
+        nearest nanosecond** (exactly, ties to even), split into ``sec`` and ``nanosec`` in [0, 10⁹).  Where
+        two sample times round to the same nanosecond only one is kept: t_n before a knot before a grid
+        time.
 
     Raises
     ------

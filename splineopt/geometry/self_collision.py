@@ -22,8 +22,8 @@ import coal
 import fcl
 import numpy as np
 
-from ._distance_kernels import CoalAnswer, closest_points_of_segments, core_segment
-from .errors import CollisionBackendError
+from ..errors import CollisionBackendError
+from .kernels import CoalAnswer, closest_points_of_segments, core_segment
 
 __all__ = ["SelfPairs"]
 

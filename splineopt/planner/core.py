@@ -28,182 +28,31 @@ import logging
 import math
 import numbers
 import time
-from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
 
-from ._validation import as_float, as_float_array
-from .check import CheckReport, check
-from .errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
-from .proximity import as_scene, clearance, engine_for
-from .robot import Robot
+from .._validation import as_float, as_float_array
+from ..errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
+from ..geometry.certify import check
+from ..geometry.obstacles import as_scene
+from ..geometry.proximity import engine_for
+from ..geometry.queries import clearance
+from ..geometry.reports import CheckReport
+from ..geometry.robot import Robot
+from ..trajectory import CRITERIA, METHODS, Trajectory
+from .bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES, band_method, bump_basis
+from .linearise import Linearisation
+from .qp import OSQPBackend, QPBackend
+from .results import Attempt, AvoidResult, Limits, check_limits
 from .status import Status
-from .trajectory import CRITERIA, METHODS, Trajectory
 
-__all__ = ["avoid", "Planner", "AvoidResult", "Limits", "Status"]
+__all__ = ["avoid", "Planner", "DEFAULT_TIME_BUDGET"]
 
 logger = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
-class Limits:
-    """Kinematic limits enforced at the samples of the changed span.
-
-    Attributes
-    ----------
-    velocity : ndarray, shape (dof,), optional
-        Largest |q̇_j| [rad/s].
-    acceleration : ndarray, shape (dof,), optional
-        Largest |q̈_j| [rad/s²].
-    position : bool
-        Also keep q within the robot's joint limits [rad] (default True).
-    """
-
-    velocity: np.ndarray | None = None
-    acceleration: np.ndarray | None = None
-    position: bool = True
-
-
-@dataclass(frozen=True)
-class AvoidResult:
-    """What :func:`avoid` returns.
-
-    Attributes
-    ----------
-    status : Status
-    trajectory : Trajectory
-        The (possibly) modified trajectory; for a failure status the best attempt or the input.
-    modified_knots : tuple of int
-        The knots whose displacement was chosen.
-    displacements : ndarray, shape (len(modified_knots), dof)
-        The displacement m_i of each modified knot [rad].
-    min_clearance : float
-        The smallest clearance found by the final checks on [t_now, t_n] at their samples [m].
-    certified : bool
-        The returned trajectory is certified to keep ``margin`` on [t_now, t_n].
-    iterations : int
-        QP iterations in total.
-    timings : dict of str to float
-        Wall-clock time per phase [s]: ``check``, ``linearise``, ``qp``, ``modify``, ``recheck``, ``total``.
-    reason : str or None
-        Why the status is not CLEAR / MODIFIED, in words.
-    changed_span : tuple of float or None
-        The hull of the changed spans [s].
-    affected_knots : tuple of int
-        Knots whose value changed (the modified ones and, for B-spline corrections, small effects on
-        neighbours inside the changed span).
-    report : CheckReport or None
-        The first check of the input trajectory.
-    """
-
-    status: Status
-    trajectory: Trajectory
-    modified_knots: tuple[int, ...]
-    displacements: np.ndarray
-    min_clearance: float
-    certified: bool
-    iterations: int
-    timings: dict[str, float]
-    reason: str | None = None
-    changed_span: tuple[float, float] | None = None
-    affected_knots: tuple[int, ...] = ()
-    report: CheckReport | None = field(default=None, repr=False)
-
-    @property
-    def ok(self) -> bool:
-        """True when the returned trajectory is certified clear."""
-        return self.status.ok
-
-
-class _QP:
-    """A persistent OSQP workspace for problems min ½xᵀPx + qᵀx s.t. l ≤ Ax ≤ u, P and A dense.
-
-    The sparsity pattern is fixed (the upper triangle of P, all of A with ``cap`` rows), so a new problem
-    of the same size is a numeric update of the set-up solver, warm-started from the previous solution; a
-    larger problem sets the solver up again with twice the row capacity.  OSQP is called directly (not
-    through qpsolvers) because the persistent, warm-started workspace is the point here.
-    """
-
-    # polishing off: its "not needed" note goes to stdout whatever verbose says, and the certified re-check,
-    # not the QP's last digits, decides
-    SETTINGS = dict(verbose=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=False,
-                    warm_starting=True)
-
-    def __init__(self) -> None:
-        self._prob: Any = None
-        self._prow = self._pcol = np.zeros(0, dtype=int)
-        self._nv = 0
-        self._cap = 0
-        self.setups = 0
-
-    def solve(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
-              hi: np.ndarray) -> tuple[str, np.ndarray | None]:
-        # scale every row to unit norm (OSQP converges far faster on well-scaled rows); a zero row is
-        # either satisfied (dropped) or makes the problem infeasible at once
-        norms = np.linalg.norm(A, axis=1)
-        zero = norms <= 1e-12
-        if np.any(zero & ((lo > 1e-12) | (hi < -1e-12))):
-            return "primal infeasible (a constraint no variable can change)", None
-        keep = ~zero
-        A, lo, hi = A[keep] / norms[keep, None], lo[keep] / norms[keep], hi[keep] / norms[keep]
-        nv, nc = A.shape[1], A.shape[0]
-        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(A)) and np.all(~np.isnan(lo))
-                and np.all(~np.isnan(hi))):
-            return "non-finite problem data", None
-        if self._prob is None or nv != self._nv or nc > self._cap:
-            try:
-                self._setup(nv, max(2 * nc, 16))
-            except Exception as exc:  # OSQP raises ValueError and friends on set-up
-                self._prob = None
-                return f"solver set-up failed: {exc}", None
-        Ap = np.zeros((self._cap, nv))
-        Ap[:nc] = A
-        lp = np.full(self._cap, -np.inf)
-        up = np.full(self._cap, np.inf)
-        lp[:nc], up[:nc] = lo, hi
-        try:
-            self._prob.update(Px=P[self._prow, self._pcol], q=q, Ax=Ap.ravel(order="F"), l=lp, u=up)
-            res = self._prob.solve(raise_error=False)
-        except Exception as exc:  # OSQP raises ValueError and friends on bad data
-            return f"solver exception: {exc}", None
-        status = str(res.info.status)
-        x = res.x
-        # an inaccurate answer is still a candidate: the certified re-check, not the QP, decides
-        usable = status in ("solved", "solved inaccurate", "maximum iterations reached")
-        if not usable or x is None:
-            return status, None
-        if not np.all(np.isfinite(x)):
-            return f"{status} with a non-finite solution", None
-        return status, np.array(x)
-
-    def _setup(self, nv: int, cap: int) -> None:
-        P = sp.csc_matrix(np.triu(np.ones((nv, nv))))
-        self._pcol = np.repeat(np.arange(nv), np.diff(P.indptr))
-        self._prow = P.indices.copy()
-        dense = np.ones((cap, nv))
-        A = sp.csc_matrix(dense)
-        prob = osqp.OSQP()
-        prob.setup(P, np.zeros(nv), A, np.full(cap, -np.inf), np.full(cap, np.inf), **self.SETTINGS)
-        self._prob, self._nv, self._cap = prob, nv, cap
-        self.setups += 1
-
-
-@dataclass
-class _Attempt:
-    traj: Trajectory
-    knots: list[int]
-    M: np.ndarray
-    report: CheckReport | None
-    certified: bool
-    reason: str | None
-    iterations: int
-    status: Status | None = None
-
-
-class Planner:
+class Planner(Linearisation):
     """A real-time collision-avoidance planner for one robot and scene.
 
     Keeps what can be kept between calls: the correction weights (in each trajectory lineage), the
@@ -244,13 +93,18 @@ class Planner:
         Certify (and keep) the clearance between the robot's own links too (see :func:`splineopt.check`).
     self_margin : float
         Required clearance between the robot's own links [m], >= 0.
+    clock : callable, optional
+        The wall clock [s] the budget and the timings are read from (default ``time.perf_counter``).
+    qp : QPBackend, optional
+        The QP solver (default: a persistent, warm-started :class:`~splineopt.planner.OSQPBackend`).
     """
 
     def __init__(self, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = None,
                  criterion: str = "S", window: int = 2, limits: Limits | None = None, max_knots: int = 3,
                  max_iterations: int = 8, trust_region: float = 0.6, buffer: float = 0.003,
                  activation: float = 0.05, witness_samples: int = 9, weights: Any = None,
-                 time_tol: float = 1e-3, self_collision: bool = True, self_margin: float = 0.0) -> None:
+                 time_tol: float = 1e-3, self_collision: bool = True, self_margin: float = 0.0,
+                 clock: Callable[[], float] | None = None, qp: QPBackend | None = None) -> None:
         if not isinstance(robot, Robot):
             raise InputError(f"robot must be a splineopt.Robot, got {type(robot).__name__}")
         self.robot = robot
@@ -264,7 +118,7 @@ class Planner:
         self.method = method
         self.criterion = criterion
         self.window = _positive_int("window", window)
-        self.limits = _check_limits(limits, robot.dof)
+        self.limits = check_limits(limits, robot.dof)
         self.max_knots = _positive_int("max_knots", max_knots)
         self.max_iterations = _positive_int("max_iterations", max_iterations)
         self.trust_region = as_float("trust_region", trust_region, minimum=0.0, allow_equal=False)
@@ -278,7 +132,8 @@ class Planner:
         if w.shape != (robot.dof,) or np.any(w <= 0):
             raise ShapeError(f"weights must have shape ({robot.dof},) with positive entries, got {w}")
         self.weights = w
-        self._qp = _QP()
+        self._qp: QPBackend = OSQPBackend() if qp is None else qp
+        self._clock: Callable[[], float] = time.perf_counter if clock is None else clock
         self.calls = 0
 
     # -- scene updates --------------------------------------------------------------------------------
@@ -305,7 +160,7 @@ class Planner:
             is returned, not certified, with ``BUDGET_EXCEEDED``.  The call returns within the budget plus
             the cost of the step under way (one QP, one modification, one sample of a check: about 1-10 ms).
         """
-        t_wall = time.perf_counter()
+        t_wall = self._clock()
         self.calls += 1
         timings = dict(check=0.0, linearise=0.0, qp=0.0, modify=0.0, recheck=0.0, total=0.0)
         if not isinstance(traj, Trajectory):
@@ -331,7 +186,7 @@ class Planner:
         def result(status: Status, tr: Trajectory, knots: list[int], M: np.ndarray, certified: bool,
                    clearance: float, iterations: int, reason: str | None, span=None,
                    report: CheckReport | None = None) -> AvoidResult:
-            timings["total"] = time.perf_counter() - t_wall
+            timings["total"] = self._clock() - t_wall
             affected: tuple[int, ...] = ()
             if span is not None:
                 idx = np.flatnonzero((traj.times > span[0]) & (traj.times < span[1]))
@@ -347,10 +202,10 @@ class Planner:
             if len(self.scene) == 0 and not self.self_collision:
                 return result(Status.CLEAR, traj, [], empty, True, math.inf, 0, None)
 
-            tc = time.perf_counter()
+            tc = self._clock()
             report = check(traj, self.robot, self.scene, margin=self.margin, t_span=(t_now, tn),
-                           time_tol=self.time_tol, time_budget=_remaining(deadline), **self._check_kw)
-            timings["check"] += time.perf_counter() - tc
+                           time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock), **self._check_kw)
+            timings["check"] += self._clock() - tc
             if report.certified:
                 return result(Status.CLEAR, traj, [], empty, True, report.min_clearance, 0, None, report=report)
             if report.budget_exceeded:
@@ -379,20 +234,20 @@ class Planner:
             rechecks: list[CheckReport] = []
             iterations = 0
             for a, b in sorted(_merge(intervals, self.time_tol)):
-                if time.perf_counter() > deadline:
+                if self._clock() > deadline:
                     break
                 if spans and spans[-1][1] > a:  # an earlier group's change reached here: is it still in conflict?
-                    tc = time.perf_counter()
+                    tc = self._clock()
                     pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
-                                time_tol=self.time_tol, time_budget=_remaining(deadline), **self._check_kw)
-                    timings["recheck"] += time.perf_counter() - tc
+                                time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock), **self._check_kw)
+                    timings["recheck"] += self._clock() - tc
                     if pre.certified:
                         continue
                 attempt = self._fix(cur, (a, b), t_now, timings, deadline)
                 iterations += attempt.iterations
                 if not attempt.certified:
                     status = attempt.status or Status.INFEASIBLE
-                    if status is Status.INFEASIBLE and time.perf_counter() > deadline:
+                    if status is Status.INFEASIBLE and self._clock() > deadline:
                         status = Status.BUDGET_EXCEEDED
                     # out of budget, the best certified state is the input (a partial fix is not certified)
                     best = traj if status is Status.BUDGET_EXCEEDED else attempt.traj
@@ -469,31 +324,31 @@ class Planner:
         return ks
 
     def _fix(self, base: Trajectory, interval: tuple[float, float], t_now: float, timings: dict,
-             deadline: float) -> _Attempt:
+             deadline: float) -> Attempt:
         cands = self._candidates(base, interval, t_now)
         if not cands:
-            return _Attempt(base, [], np.zeros((0, base.dof)), None, False,
+            return Attempt(base, [], np.zeros((0, base.dof)), None, False,
                             f"no knot after t_now = {t_now} s can change the trajectory on "
                             f"[{interval[0]:.4g}, {interval[1]:.4g}] s", 0)
-        last: _Attempt | None = None
+        last: Attempt | None = None
         total_it = 0
         # densely knotted: one band of knots moved along a smooth displacement profile with few parameters,
         # as wide as the conflict (plus padding), before the small knot sets
         band = self._band(base, interval, t_now)
-        for nb in _BAND_PROFILES if len(band) >= _BAND_MIN_KNOTS else ():
-            if nb > len(band) or time.perf_counter() > deadline:
+        for nb in BAND_PROFILES if len(band) >= BAND_MIN_KNOTS else ():
+            if nb > len(band) or self._clock() > deadline:
                 break
-            Phi = _bump_basis(base.times[band], nb)
+            Phi = bump_basis(base.times[band], nb)
             try:
-                att = self._sqp(base, band, interval, t_now, timings, deadline, Phi, _band_method(base))
+                att = self._sqp(base, band, interval, t_now, timings, deadline, Phi, band_method(base))
             except MethodError as exc:
-                att = _Attempt(base, band, np.zeros((len(band), base.dof)), None, False, str(exc), 0)
+                att = Attempt(base, band, np.zeros((len(band), base.dof)), None, False, str(exc), 0)
             except SolverError as exc:
-                att = _Attempt(base, band, np.zeros((len(band), base.dof)), None, False,
+                att = Attempt(base, band, np.zeros((len(band), base.dof)), None, False,
                                f"correction LP failed: {exc} (status {exc.status})", 0, Status.SOLVER_FAILED)
             total_it += att.iterations
             att.iterations = total_it
-            if att.certified or att.status is Status.SOLVER_FAILED or time.perf_counter() > deadline:
+            if att.certified or att.status is Status.SOLVER_FAILED or self._clock() > deadline:
                 return att
             last = att
         sizes = list(range(1, min(self.max_knots, len(cands)) + 1))
@@ -508,25 +363,25 @@ class Planner:
             try:
                 att = self._sqp(base, knots, interval, t_now, timings, deadline)
             except MethodError as exc:  # this knot set cannot respect t_now with this method
-                att = _Attempt(base, knots, np.zeros((nk, base.dof)), None, False, str(exc), 0)
+                att = Attempt(base, knots, np.zeros((nk, base.dof)), None, False, str(exc), 0)
             except SolverError as exc:  # a correction's LP was not solved
-                att = _Attempt(base, knots, np.zeros((nk, base.dof)), None, False,
+                att = Attempt(base, knots, np.zeros((nk, base.dof)), None, False,
                                f"correction LP failed: {exc} (status {exc.status})", 0, Status.SOLVER_FAILED)
             total_it += att.iterations
             att.iterations = total_it
-            if att.certified or att.status is Status.SOLVER_FAILED or time.perf_counter() > deadline:
+            if att.certified or att.status is Status.SOLVER_FAILED or self._clock() > deadline:
                 return att
             last = att
         return last
 
     def _band(self, base: Trajectory, interval: tuple[float, float], t_now: float) -> list[int]:
         """The knots of the band for a conflict on ``interval``: every interior knot within the interval
-        widened by half its length and at least ``_BAND_PAD`` [s] each side, whose band-method correction
+        widened by half its length and at least ``BAND_PAD`` [s] each side, whose band-method correction
         stays after ``t_now``."""
         a, b = interval
-        pad = max(0.5 * (b - a), _BAND_PAD)
+        pad = max(0.5 * (b - a), BAND_PAD)
         t = base.times
-        reach = base.reach(_band_method(base))
+        reach = base.reach(band_method(base))
         n = base.n_segments
         return [k for k in range(1, n) if a - pad <= t[k] <= b + pad and t[max(k - reach, 0)] >= t_now]
 
@@ -553,16 +408,16 @@ class Planner:
 
     def _sqp(self, base: Trajectory, knots: list[int], interval: tuple[float, float], t_now: float,
              timings: dict, deadline: float, Phi: np.ndarray | None = None, method: str | None = None,
-             ) -> _Attempt:
+             ) -> Attempt:
         """Sequential QP over the displacements of ``knots`` -- or, with a profile basis ``Phi``
         (len(knots), nb), over the nb profile coefficients per joint (knot displacements ``Phi @ M``)."""
         dof = base.dof
         k = len(knots) if Phi is None else Phi.shape[1]
-        tm = time.perf_counter()
+        tm = self._clock()
         kw = dict(method=self.method if method is None else method, criterion=self.criterion,
                   window=self.window, t_now=t_now if t_now > base.times[0] else None)
         u0, units = self._influence(base, knots, t_now, Phi, method)
-        timings["modify"] += time.perf_counter() - tm
+        timings["modify"] += self._clock() - tm
         span = u0.changed_span
         for U in units:
             span = (min(span[0], U.changed_span[0]), max(span[1], U.changed_span[1]))
@@ -584,58 +439,58 @@ class Planner:
         reason = "no certified fix within the iteration cap"
         qp_note = ""  # the solver's words when its last answer was not a clean "solved"
         for it in range(1, self.max_iterations + 1):
-            if time.perf_counter() > deadline:
-                return _Attempt(cand, knots, M, None, False, "time_budget spent", it - 1)
-            tl = time.perf_counter()
+            if self._clock() > deadline:
+                return Attempt(cand, knots, M, None, False, "time_budget spent", it - 1)
+            tl = self._clock()
             A, lo, hi = self._constraints(cand, u0, units, M, witnesses, limit_times)
-            timings["linearise"] += time.perf_counter() - tl
+            timings["linearise"] += self._clock() - tl
             if A is None:
-                return _Attempt(cand, knots, M, None, False,
+                return Attempt(cand, knots, M, None, False,
                                 "a pair is in collision with unknown depth and no usable normal", it)
             nv = k * dof
             # trust region as box rows on x around the current M
             A = np.vstack([A, np.eye(nv)])
             lo = np.concatenate([lo, M.ravel() - rho])
             hi = np.concatenate([hi, M.ravel() + rho])
-            tq = time.perf_counter()
+            tq = self._clock()
             try:
                 status, x = self._qp.solve(P, np.zeros(nv), A, lo, hi)
             except Exception as exc:  # never let a solver failure escape as an exception
                 status, x = f"solver exception: {exc}", None
-            timings["qp"] += time.perf_counter() - tq
+            timings["qp"] += self._clock() - tq
             if x is None:
                 if "infeasible" in status and "non-finite" not in status:
-                    return _Attempt(cand, knots, M, None, False,
+                    return Attempt(cand, knots, M, None, False,
                                     f"the linearised QP is {status} for knots {knots} (limits, trust region "
                                     f"{rho:.3g} rad)", it)
-                return _Attempt(cand, knots, M, None, False, f"OSQP: {status}", it, Status.SOLVER_FAILED)
+                return Attempt(cand, knots, M, None, False, f"OSQP: {status}", it, Status.SOLVER_FAILED)
             if status != "solved":
                 qp_note = f"; last QP: OSQP {status}"
             else:
                 qp_note = ""
             M = x.reshape(k, dof)
-            tm = time.perf_counter()
+            tm = self._clock()
             cand = base.modify(knots, M if Phi is None else Phi @ M, **kw)
-            timings["modify"] += time.perf_counter() - tm
+            timings["modify"] += self._clock() - tm
             # a cheap probe first: where plain samples of the changed span already violate the margin, the
             # certified re-check would only confirm it; those samples become witnesses of the next step
-            tc = time.perf_counter()
+            tc = self._clock()
             bad = self._probe(cand, probe_times)
-            timings["recheck"] += time.perf_counter() - tc
+            timings["recheck"] += self._clock() - tc
             if bad:
                 witnesses.extend(bad)
                 reason = "the probe samples of the changed span still violate the margin"
                 continue
-            tc = time.perf_counter()
+            tc = self._clock()
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
-                        time_tol=self.time_tol, time_budget=_remaining(deadline), **self._check_kw)
-            timings["recheck"] += time.perf_counter() - tc
+                        time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock), **self._check_kw)
+            timings["recheck"] += self._clock() - tc
             if rep.budget_exceeded:
-                return _Attempt(cand, knots, M, None, False, "time_budget spent", it)
+                return Attempt(cand, knots, M, None, False, "time_budget spent", it)
             if rep.certified:
                 if self._limits_ok(cand, limit_times):
-                    return _Attempt(cand, knots, M, rep, True, None, it)
+                    return Attempt(cand, knots, M, rep, True, None, it)
                 reason = "clear of the obstacles, but the limits are violated at samples"
                 continue  # the limit rows stay in the next QP, linearised at the new candidate
             new = [c.t_min if math.isfinite(c.t_min) else 0.5 * (c.t_start + c.t_end) for c in rep.conflicts]
@@ -645,113 +500,13 @@ class Planner:
             witnesses.extend(t for t in new if lo_t <= t <= hi_t)
             if not rep.conflicts and not rep.uncovered:
                 reason = rep.reason or "the re-check could not certify the changed span"
-                return _Attempt(cand, knots, M, rep, False, reason, it, Status.CHECK_FAILED)
-        return _Attempt(cand, knots, M, None, False,
+                return Attempt(cand, knots, M, rep, False, reason, it, Status.CHECK_FAILED)
+        return Attempt(cand, knots, M, None, False,
                         f"{reason} after {self.max_iterations} iterations for knots {knots}{qp_note}",
                         self.max_iterations)
 
-    def _constraints(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
-                     witnesses: list[float], limit_times: np.ndarray):
-        """Rows of the linearised problem in x = vec(M_new) (k*dof): clearance at the witnesses, joint
-        limits at ``limit_times``."""
-        dof = cand.dof
-        k = len(units)
-        rows: list[np.ndarray] = []
-        lo: list[float] = []
-        ws = np.asarray(witnesses)
-        phi = np.stack([U(ws)[:, 0] - u0(ws)[:, 0] for U in units], axis=1)  # (W, k)
-        qs = cand(ws)
-        mflat = M.ravel()
-        need = self.margin + self.buffer
-        eng = engine_for(self.robot, self.scene)
-        reach = self.margin + self.activation
-        for j, s in enumerate(ws):
-            q = self._within(qs[j])
-            jac_ready = False
-            for p in eng.link_proximities(q, float(s), within=reach):
-                if p.distance >= reach:
-                    continue
-                n = p.normal
-                if not np.all(np.isfinite(n)) or not np.all(np.isfinite(p.point_robot)):
-                    return None, None, None
-                if not jac_ready:  # once per witness configuration
-                    self.robot._jacobians_at(q)
-                    jac_ready = True
-                J = self.robot._point_jacobian_now(self.robot._frame_id(p.link), p.point_robot)
-                g = J.T @ n  # (dof,)
-                row = (phi[j][:, None] * g[None, :]).ravel()
-                rows.append(row)
-                lo.append(need - p.distance + row @ mflat)
-            if self.self_collision:
-                sp = eng.self_pairs
-                eng.set_state(q, float(s))
-                for k_pair, d, _, pa, pb, n in sp.near(self.self_margin + self.activation):
-                    if not np.all(np.isfinite(n)):
-                        return None, None, None
-                    if not jac_ready:
-                        self.robot._jacobians_at(q)
-                        jac_ready = True
-                    la, lb = sp.names(k_pair)
-                    Ja = self.robot._point_jacobian_now(self.robot._frame_id(la), pa)
-                    Jb = self.robot._point_jacobian_now(self.robot._frame_id(lb), pb)
-                    g = (Ja - Jb).T @ n  # d distance / dq (dof,)
-                    if not np.linalg.norm(g) > 1e-9:  # the normal is one the joints cannot change
-                        continue
-                    row = (phi[j][:, None] * g[None, :]).ravel()
-                    rows.append(row)
-                    lo.append(self.self_margin + self.buffer - d + row @ mflat)
-        A = np.array(rows).reshape(-1, k * dof)
-        lo_a = np.array(lo)
-        hi_a = np.full(lo_a.size, np.inf)
-        Al, ll, hl = self._limit_rows(cand, u0, units, M, limit_times)
-        return np.vstack([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
 
-    def _limit_rows(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
-                    ts: np.ndarray):
-        dof = cand.dof
-        k = len(units)
-        blocks, lows, highs = [], [], []
-        checks = []
-        if self.limits.position:
-            checks.append((0, self.robot.lower, self.robot.upper))
-        if self.limits.velocity is not None:
-            checks.append((1, -self.limits.velocity, self.limits.velocity))
-        if self.limits.acceleration is not None:
-            checks.append((2, -self.limits.acceleration, self.limits.acceleration))
-        mflat = M.ravel()
-        for nu, lo_j, hi_j in checks:
-            finite = np.isfinite(lo_j) | np.isfinite(hi_j)
-            if not finite.any():
-                continue
-            phi = np.stack([U(ts, nu)[:, 0] - u0(ts, nu)[:, 0] for U in units], axis=1)  # (T, k)
-            val = cand(ts, nu)  # (T, dof)
-            reach = self.trust_region * np.abs(phi).sum(axis=1)  # most a row can change within the region
-            for j in np.flatnonzero(finite):
-                # only rows that can become active within the trust region
-                near = (val[:, j] - reach <= lo_j[j]) | (val[:, j] + reach >= hi_j[j])
-                if not near.any():
-                    continue
-                R = np.zeros((int(near.sum()), k * dof))
-                R[:, j::dof] = phi[near]
-                base = val[near, j] - R @ mflat
-                blocks.append(R)
-                lows.append(lo_j[j] + _LIMIT_SAFETY - base)
-                highs.append(hi_j[j] - _LIMIT_SAFETY - base)
-        if not blocks:
-            return np.zeros((0, k * dof)), np.zeros(0), np.zeros(0)
-        return np.vstack(blocks), np.concatenate(lows), np.concatenate(highs)
 
-    def _limits_ok(self, traj: Trajectory, ts: np.ndarray) -> bool:
-        tol = 0.0
-        if self.limits.position:
-            q = traj(ts)
-            if np.any(q < self.robot.lower - tol) or np.any(q > self.robot.upper + tol):
-                return False
-        if self.limits.velocity is not None and np.any(np.abs(traj(ts, 1)) > self.limits.velocity + tol):
-            return False
-        if self.limits.acceleration is not None and np.any(np.abs(traj(ts, 2)) > self.limits.acceleration + tol):
-            return False
-        return True
 
 
 def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = "optimal",
@@ -783,82 +538,31 @@ def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, m
     return planner.avoid(traj, t_now=t_now, time_budget=time_budget)
 
 
-# -- helpers --------------------------------------------------------------------------------------------
+# -- helpers ---------------------------------------------------------------------------------------------
 #: the wall-clock budget [s] of an avoid() call that names none: about ten times a typical certified answer
 #: on the bundled arms, so an infeasible scene answers in bounded time
 DEFAULT_TIME_BUDGET = 2.0
-
-#: band corrections (densely knotted trajectories): the profile sizes tried in turn, the fewest knots a
-#: band needs (fewer: the knot sets below are enough), and the least widening of the conflict [s] each side
-_BAND_PROFILES = (3, 5)
-_BAND_MIN_KNOTS = 6
-_BAND_PAD = 0.3
-
-
-def _band_method(traj: Trajectory) -> str | None:
-    """The correction a band uses: B-splines the one-point correction (a band's joint solve is always
-    regular: tridiagonal, diagonally dominant), the other engines their default."""
-    return "one-point" if traj.engine == "bspline" else None
-
-
-def _bump_basis(times: np.ndarray, nb: int) -> np.ndarray:
-    """(len(times), nb) displacement profiles over the band ``times`` [s]: ``nb`` cubic B-spline bumps on a
-    uniform grid, each zero with its first two derivatives at the band's ends, peak value 1."""
-    ta, tb = float(times[0]), float(times[-1])
-    w = (tb - ta) / (nb + 3)
-    out = np.zeros((len(times), nb))
-    for j in range(nb):
-        u = np.abs((times - (ta + (2 + j) * w)) / w)
-        inner = u < 1.0
-        outer = (u >= 1.0) & (u < 2.0)
-        out[inner, j] = (4.0 - 6.0 * u[inner] ** 2 + 3.0 * u[inner] ** 3) / 4.0
-        out[outer, j] = (2.0 - u[outer]) ** 3 / 4.0
-    return out
 
 
 #: the most knots one conflict is given when it spans many knot intervals
 _WIDEST = 12
 
+
 #: every modification method of every engine (the trajectory's engine decides which apply)
 _ALL_METHODS = tuple(dict.fromkeys(m for ms in METHODS.values() for m in ms))
 
-#: the QP keeps this far inside every limit (rad, rad/s, rad/s²) so that OSQP's tolerance (eps 1e-6 on
-#: unit-scaled rows) cannot put a sample over it
-_LIMIT_SAFETY = 1e-5
 
-
-def _remaining(deadline: float) -> float | None:
-    """The budget left until ``deadline`` [s] for a :func:`check` call (None: no deadline)."""
+def _remaining(deadline: float, clock: Callable[[], float]) -> float | None:
+    """The budget left until ``deadline`` [s] on ``clock`` for a :func:`check` call (None: no deadline)."""
     if deadline == math.inf:
         return None
-    return max(deadline - time.perf_counter(), 1e-9)
+    return max(deadline - clock(), 1e-9)
 
 
 def _positive_int(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)) or value < 1:
         raise InputError(f"{name} must be an integer >= 1, got {value!r}")
     return int(value)
-
-
-def _check_limits(limits: Limits | None, dof: int) -> Limits:
-    if limits is None:
-        return Limits()
-    if not isinstance(limits, Limits):
-        raise InputError(f"limits must be a splineopt.planner.Limits, got {type(limits).__name__}")
-    out = {}
-    for name in ("velocity", "acceleration"):
-        v = getattr(limits, name)
-        if v is None:
-            out[name] = None
-            continue
-        arr = as_float_array(f"limits.{name}", v, ndim=(0, 1))
-        arr = np.broadcast_to(arr, (dof,)).copy() if arr.ndim == 0 else arr
-        if arr.shape != (dof,):
-            raise ShapeError(f"limits.{name} must have shape ({dof},), got {arr.shape}")
-        if np.any(arr <= 0):
-            raise DomainError(f"limits.{name} must be positive, got {arr}")
-        out[name] = arr
-    return Limits(out["velocity"], out["acceleration"], bool(limits.position))
 
 
 def _merge(intervals: list[tuple[float, float]], tol: float) -> list[tuple[float, float]]:
@@ -883,4 +587,3 @@ def _displacements(orig: Trajectory, new: Trajectory, knots: list[int]) -> np.nd
         return np.zeros((0, orig.dof))
     t = orig.times[knots]
     return new(t) - orig(t)
-

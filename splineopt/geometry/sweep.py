@@ -1,190 +1,32 @@
-"""Collision check of a trajectory with clearance certified between the samples.
+"""The forward sweep behind :func:`splineopt.check`: samples, coverage steps, conflicts, the coarse pass.
 
-Trajectory protocol
--------------------
-:func:`check` relies only on these members of ``traj`` (duck typing):
-
-``traj(t, nu=0)``
-    scalar ``t`` [s] -> positions of shape ``(dof,)`` [rad] / [m] (``nu`` = derivative order);
-``traj.times``
-    knot times, shape ``(n+1,)`` [s]; ``traj.dof``; ``traj.duration`` [s];
-``traj.speed_bound(t_start, t_end)``
-    shape ``(dof,)``: a guaranteed upper bound of ``|qdot_j(t)|`` on ``[t_start, t_end]`` [rad/s];
-``traj.knots_affecting(t_start, t_end)``
-    integer array of the knot indices whose modification (with the trajectory's default method) can change
-    the trajectory somewhere on that interval.
-
-Certification
--------------
-For collision element ``e`` (on link ``l``) and obstacle piece ``o`` every point of ``e`` moves at most
-``L_eo = sum_j s_j r_{j,e} + v_o`` [m/s] on an interval, where ``s = traj.speed_bound`` over the interval,
-``r_{j,e}`` are the robot's speed radii (:attr:`splineopt.Robot.element_radii`) and
-``v_o = max_speed + max_angular_speed * radius`` the obstacle's declared bound.  Distances are 1-Lipschitz in
-the relative displacement, so a sample at ``t`` with distance ``d >= margin`` proves the distance stays
-``>= margin`` on ``[t, t + (d - margin) / L_eo]``.  :func:`check` sweeps forward: at each sample it proposes a
-step ``h`` (1.5 times the previous one), takes the speed bound over ``[t, t + h]`` and shrinks the step to
-the smallest such coverage over all pairs (a bound over ``[t, t + h]`` holds on any part of it).  Outside
-conflicts it first tries a centred sample at ``t + g`` with the bound over ``[t, t + 2 g]``: a sample covers
-both sides, so when it covers ``g`` the frontier moves by ``2 g`` for one evaluation.  Pairs whose
-bounding-sphere distance already covers the proposed step need no FCL query.  ``certified=True`` means the
-union of the covered steps is the whole ``t_span`` and no sample violates the margin: no point of the robot
-comes closer than ``margin`` to any obstacle anywhere in ``t_span``, not only at the samples.
-
-When the coverage step falls below ``time_tol`` (the trajectory grazes the margin or is inside a conflict)
-the sweep advances by ``time_tol`` without proof for the pairs that are clear; such stretches are listed in
-``CheckReport.uncovered`` and make the report not certified.  In every case each time at which the
-clearance is below the margin lies in a conflict or in an uncovered stretch.  A violating pair stays in violation for at
-least ``(margin - d) / L_eo``, which sets the step inside a conflict.  Conflict ends are refined by
-bisection to ``time_tol`` (the reported interval encloses the sampled violations).  A pair in collision with
-unknown depth (a BVH mesh, see :mod:`splineopt.proximity`) always counts as a violation.
-
-Distances used for the proof are certified lower bounds: the bounding-sphere bound, closed-form
-sphere / capsule distances, or a separating-plane bound along the witness direction of the distance query
-(coal's for convex pairs, FCL's otherwise).  Pairs with a BVH mesh (non-convex) use FCL's per-triangle value;
-a body inside the solid such a mesh bounds is in collision with unknown depth (see
-:mod:`splineopt.containment`).
-
-What a certificate assumes
---------------------------
-``certified=True`` is a proof, under exactly these assumptions, that every point of every collision element
-stays at least ``margin`` from every obstacle piece at every time of ``t_span``:
-
-- geometry: the robot's collision elements and the obstacles' pieces as built (convex hulls of meshes in
-  ``"convex"`` mode, fitted capsules in ``"capsule"`` mode, BVH surfaces plus their winding-number inside in
-  ``"mesh"`` mode); the distances of the backends are exact up to their tolerance only where a plane bound
-  cannot be formed (BVH pairs);
-- motion: ``traj.speed_bound`` is a true bound of the joint speeds; obstacles move no faster than their
-  declared ``max_speed`` / ``max_angular_speed``; static obstacles keep their pose during the call;
-- joints: any finite configuration -- the speed radii are evaluated at the prismatic strokes the trajectory
-  can reach over each step (``|q_j| + s_j h``), so joint limits are not assumed (configurations outside
-  them are listed in ``outside_limits`` for information);
-- numbers: every value entering the proof is finite; a non-finite bound, a backend failure, ``max_samples``
-  or ``time_budget`` ends the sweep with ``complete=False`` and no certificate;
-- time resolution: a step that would be shorter than ``time_tol`` is not taken as proof; such stretches are
-  ``uncovered`` (not certified).  ``time_tol`` must be at least four times the float resolution of the
-  times, so every step is representable.
+The argument is in the module docstring of :mod:`splineopt.geometry.certify`; this module holds its state
+machine.  Pairs are numbered flat: element / obstacle-piece pairs first, then the robot's self pairs.
 """
 
 from __future__ import annotations
 
-import logging
 import math
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ._validation import as_float
-from .errors import CollisionBackendError, DomainError, InputError, ShapeError
+from ..errors import InputError
 from .obstacles import Scene
-from .proximity import as_scene, engine_for
+from .reports import Conflict
 from .robot import Robot
 
-__all__ = ["check", "CheckReport", "Conflict"]
-
-logger = logging.getLogger(__name__)
+__all__ = ["Sweep", "Unprovable", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEPTH"]
 
 
-@dataclass(frozen=True)
-class Conflict:
-    """A time interval in which one link comes closer than the margin to one obstacle or to another link.
-
-    Attributes
-    ----------
-    t_start, t_end : float
-        The interval [s]; each end is within ``time_tol`` of the true crossing of the margin, on the outside.
-    link : str
-    obstacle : str
-        The obstacle's name; for ``kind="self"`` the other link.
-    min_distance : float
-        The smallest distance sampled in the interval [m] (negative: penetration depth; 0.0 with
-        ``depth_known=False``: in collision, depth unknown).
-    knots : ndarray of int
-        The knot indices whose modification can change the trajectory on the interval.
-    depth_known : bool
-        False if some sample found the pair in collision with unknown depth.
-    t_min : float
-        Time of ``min_distance`` [s].
-    kind : str
-        ``"obstacle"`` or ``"self"`` (two links of the robot, see :mod:`splineopt.self_collision`).
-    """
-
-    t_start: float
-    t_end: float
-    link: str
-    obstacle: str
-    min_distance: float
-    knots: np.ndarray = field(repr=False)
-    depth_known: bool = True
-    t_min: float = float("nan")
-    kind: str = "obstacle"
+#: The coarse pass: at least COARSE_INTERVALS intervals of at most COARSE_STEP [s] on its first level, and
+#: COARSE_DEPTH levels of halving below it.
+COARSE_INTERVALS, COARSE_STEP, COARSE_DEPTH = 8, 0.5, 4
 
 
-@dataclass(frozen=True)
-class CheckReport:
-    """Result of :func:`check`.
-
-    Attributes
-    ----------
-    certified : bool
-        True iff the clearance is proved ``>= margin`` on the whole ``t_span``.
-    min_clearance : float
-        The smallest clearance to the obstacles at the samples [m] (exact at every sample).
-    min_clearance_time : float
-        Where it occurred [s].
-    conflicts : tuple of Conflict
-        Sorted by ``t_start``.
-    uncovered : tuple of (float, float)
-        Stretches [s] the certification could not cover (steps below ``time_tol``); with the conflicts they
-        hold every time at which the clearance is below the margin.
-    samples : int
-        Samples of the forward sweep.
-    evaluations : int
-        Configurations evaluated in total (samples plus bisection steps).
-    queries : int
-        FCL distance calls.
-    outside_limits : tuple of float
-        Sample times at which the configuration was outside the joint limits (at most 100 listed).
-    margin : float
-        [m].
-    t_span : (float, float)
-        [s].
-    reason : str or None
-        Why the report is not certified, in words (None when certified).
-    compute_time : float
-        Wall-clock time of the check [s].
-    sample_times, sample_clearances : ndarray
-        The sweep's samples [s] and the exact clearance at each [m] (bisection steps not included).
-    complete : bool
-        False when the sweep did not reach the end of ``t_span`` (a collision-backend failure, a
-        non-finite bound, ``max_samples`` or ``time_budget``): then nothing after the stop is known,
-        conflicts included.
-    budget_exceeded : bool
-        True when the sweep stopped because ``time_budget`` was spent.
-    min_self_clearance : float
-        The smallest distance between two checked links of the robot at the samples [m] (``inf`` when
-        ``self_collision=False`` or no pair was evaluated exactly).
-    """
-
-    certified: bool
-    min_clearance: float
-    min_clearance_time: float
-    conflicts: tuple[Conflict, ...]
-    uncovered: tuple[tuple[float, float], ...]
-    samples: int
-    evaluations: int
-    queries: int
-    outside_limits: tuple[float, ...]
-    margin: float
-    t_span: tuple[float, float]
-    reason: str | None
-    compute_time: float
-    sample_times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-    sample_clearances: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-    complete: bool = True
-    budget_exceeded: bool = False
-    min_self_clearance: float = math.inf
+class Unprovable(Exception):
+    """The sweep met a value its proof cannot use (a non-finite bound): the span is not certified."""
 
 
 class _Open:
@@ -194,182 +36,7 @@ class _Open:
         self.t_start, self.t_last, self.min_d, self.t_min, self.known = t_start, t, d, t, known
 
 
-def _check_traj(traj: Any, robot: Robot) -> None:
-    for attr in ("times", "dof", "duration", "speed_bound", "knots_affecting"):
-        if not hasattr(traj, attr):
-            raise InputError(
-                f"traj must follow the trajectory protocol (see splineopt.check); it has no attribute {attr!r}"
-            )
-    if not callable(traj):
-        raise InputError("traj must be callable as traj(t, nu=0)")
-    if int(traj.dof) != robot.dof:
-        raise ShapeError(f"traj.dof = {traj.dof} does not match robot.dof = {robot.dof}")
-
-
-def check(
-    traj: Any,
-    robot: Robot,
-    scene: Scene,
-    *,
-    margin: float = 0.0,
-    t_span: tuple[float, float] | None = None,
-    time_tol: float = 1e-3,
-    max_samples: int = 1_000_000,
-    time_budget: float | None = None,
-    hierarchy: bool = True,
-    self_collision: bool = True,
-    self_margin: float = 0.0,
-) -> CheckReport:
-    """Check a trajectory against a scene; certify the clearance between the samples.
-
-    Parameters
-    ----------
-    traj : trajectory
-        Anything following the protocol in the module docstring.
-    robot : Robot
-    scene : Scene
-        (an Obstacle or a list of obstacles is accepted too).
-    margin : float
-        Required clearance [m], >= 0.
-    t_span : (float, float), optional
-        The time interval to check [s]; default: the whole trajectory.
-    time_tol : float
-        Time resolution [s] of conflict ends and the smallest step of the sweep.
-    max_samples : int
-        Safety cap on the sweep; when reached the report is not certified.  Without it the sweep takes at
-        most ``2 ceil((t_end - t_start) / time_tol) + 2`` samples (every forward sample but the last advances
-        by at least ``time_tol``; at most one centred sample precedes each).
-    time_budget : float, optional
-        Wall-clock budget [s].  The sweep looks at the clock before every evaluation and stops when the
-        budget is spent (``complete=False``, ``budget_exceeded=True``, not certified), so the call returns
-        within the budget plus the cost of one evaluation (one FK and the distance queries of one sample,
-        about 0.1–1 ms) plus the set-up.
-    hierarchy : bool
-        Prove whole intervals first by swept bounding spheres (see ``_Sweep._coarse``), sweeping sample by
-        sample only where that is inconclusive.  The certificate means the same either way; False gives
-        the plain sweep (more samples, a denser ``sample_times``).
-    self_collision : bool
-        Certify the robot's own link pairs too (:meth:`splineopt.Robot.self_pairs`: different links that are
-        not an allowed pair), by the same argument with the relative speed of the two links.  Their
-        conflicts have ``kind="self"``.
-    self_margin : float
-        Required clearance between the robot's own links [m], >= 0 (``margin`` is for obstacles).
-
-    Returns
-    -------
-    CheckReport
-        FCL failures are reported with ``certified=False`` and a ``reason``, never raised.
-
-    Raises
-    ------
-    DomainError
-        ``time_tol`` below the float resolution of the times (the sweep could not advance).
-    """
-    t_wall = time.perf_counter()
-    _check_traj(traj, robot)
-    sc = as_scene(scene)
-    m = as_float("margin", margin, minimum=0.0)
-    tol = as_float("time_tol", time_tol, minimum=0.0, allow_equal=False)
-    times = np.asarray(traj.times, float)
-    t0, t1 = float(times[0]), float(times[-1])
-    if t_span is None:
-        a, b = t0, t1
-    else:
-        try:
-            a, b = (float(x) for x in t_span)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"t_span must be a pair (t_start, t_end) [s], got {t_span!r}") from exc
-        if not (math.isfinite(a) and math.isfinite(b)) or not a <= b:
-            raise DomainError(f"t_span must be finite with t_start <= t_end, got {t_span!r}")
-        span_tol = 1e-12 * max(1.0, abs(t0), abs(t1))
-        if a < t0 - span_tol or b > t1 + span_tol:
-            raise DomainError(f"t_span {t_span!r} must lie within the trajectory's times [{t0}, {t1}]")
-        a, b = max(a, t0), min(b, t1)
-    resolution = float(np.spacing(max(abs(a), abs(b))))
-    if tol < 4.0 * resolution:
-        raise DomainError(
-            f"time_tol = {tol!r} s must be at least 4 times the float resolution {resolution:.3g} s of the "
-            f"times near {max(abs(a), abs(b)):.6g} s (the sweep steps by time_tol)"
-        )
-    deadline = math.inf
-    if time_budget is not None:
-        deadline = t_wall + as_float("time_budget", time_budget, minimum=0.0, allow_equal=False)
-    eng = engine_for(robot, sc)
-    if len(sc) == 0 and (not self_collision or eng.self_pairs.n == 0):
-        return CheckReport(True, math.inf, a, (), (), 0, 0, 0, (), m, (a, b), None,
-                           time.perf_counter() - t_wall)
-    sm = as_float("self_margin", self_margin, minimum=0.0)
-    sweep = _Sweep(traj, robot, sc, eng, m, tol, deadline, bool(self_collision), sm)
-    q0 = eng.queries + eng.self_pairs.queries
-    reason = None
-    try:
-        sweep.cover(a, b, max_samples, bool(hierarchy))
-    except CollisionBackendError as exc:
-        reason = f"collision backend failure: {exc}"
-        logger.warning("check(): %s", reason)
-    except _Unprovable as exc:
-        reason = str(exc)
-        logger.warning("check(): %s", reason)
-    complete = reason is None and not sweep.capped and not sweep.out_of_time
-    conflicts = tuple(sorted(sweep.conflicts, key=lambda c: (c.t_start, c.link, c.obstacle)))
-    uncovered = tuple(sweep.uncovered)
-    if reason is None:
-        if conflicts:
-            n_self = sum(c.kind == "self" for c in conflicts)
-            reason = f"{len(conflicts)} conflict(s) with clearance below the margin {m} m"
-            if n_self:
-                reason += f" ({n_self} between the robot's own links)"
-        elif uncovered:
-            total = sum(h - lo for lo, h in uncovered)
-            reason = (
-                f"{len(uncovered)} stretch(es), {total:.3g} s in total, could not be certified: the clearance "
-                f"comes within the time tolerance of the margin"
-            )
-        stop = None
-        if sweep.capped:
-            stop = f"the sweep stopped after max_samples = {max_samples} samples at t = {sweep.t:.6g} s"
-        elif sweep.out_of_time:
-            stop = f"time_budget = {time_budget} s spent; the sweep stopped at t = {sweep.t:.6g} s"
-        if stop is not None:
-            reason = stop if reason is None else f"{reason}; {stop}"
-    return CheckReport(
-        certified=reason is None,
-        min_clearance=float(sweep.min_clear),
-        min_clearance_time=float(sweep.min_time),
-        conflicts=conflicts,
-        uncovered=uncovered,
-        samples=sweep.samples,
-        evaluations=sweep.evaluations,
-        queries=eng.queries + eng.self_pairs.queries - q0,
-        outside_limits=tuple(sweep.outside),
-        margin=m,
-        t_span=(a, b),
-        reason=reason,
-        compute_time=time.perf_counter() - t_wall,
-        sample_times=_frozen(sweep.sample_t),
-        sample_clearances=_frozen(sweep.sample_d),
-        complete=complete,
-        budget_exceeded=sweep.out_of_time,
-        min_self_clearance=float(sweep.min_self),
-    )
-
-
-#: The coarse pass: at least COARSE_INTERVALS intervals of at most COARSE_STEP [s] on its first level, and
-#: COARSE_DEPTH levels of halving below it.
-COARSE_INTERVALS, COARSE_STEP, COARSE_DEPTH = 8, 0.5, 4
-
-
-class _Unprovable(Exception):
-    """The sweep met a value its proof cannot use (a non-finite bound): the span is not certified."""
-
-
-def _frozen(values: list[float]) -> np.ndarray:
-    arr = np.array(values, dtype=float)
-    arr.setflags(write=False)
-    return arr
-
-
-class _Sweep:
+class Sweep:
     """State of one forward sweep of :func:`check`."""
 
     def __init__(self, traj: Any, robot: Robot, scene: Scene, eng: Any, margin: float, tol: float,
@@ -441,7 +108,7 @@ class _Sweep:
         if self.n_self:
             L = np.concatenate([L, self.sp.speeds(R, s)])
         if not np.all(np.isfinite(L)):
-            raise _Unprovable("a speed bound of the robot's links is not finite")
+            raise Unprovable("a speed bound of the robot's links is not finite")
         return L.tolist()
 
     def _bounds(self, q: np.ndarray, t: float) -> list[float]:
@@ -451,7 +118,7 @@ class _Sweep:
         if self.n_self:
             lbl += self.sp.lower_bounds().tolist()
         if not math.isfinite(sum(lbl)):
-            raise _Unprovable(f"a bounding-sphere distance is not finite at t = {t!r} s")
+            raise Unprovable(f"a bounding-sphere distance is not finite at t = {t!r} s")
         return lbl
 
     def _exact(self, k: int) -> tuple[float, bool, Any]:
@@ -615,7 +282,7 @@ class _Sweep:
             bound = lb - v_c * r - self.margin_vec
             low = float(bound.min())
             if not math.isfinite(low):
-                raise _Unprovable(f"a coarse distance bound is not finite on [{u!r}, {v!r}] s")
+                raise Unprovable(f"a coarse distance bound is not finite on [{u!r}, {v!r}] s")
             if low >= 0.0:
                 if low < best_lb:
                     best_lb, best_t = low, w
@@ -712,7 +379,7 @@ class _Sweep:
                     self._add_uncovered(t, t + step)
             t_next = min(t + step, b)
             if not t_next > t:
-                raise _Unprovable(f"the sweep cannot advance from t = {t!r} s by {step!r} s in floating point")
+                raise Unprovable(f"the sweep cannot advance from t = {t!r} s by {step!r} s in floating point")
             t_prev, t = t, t_next
             guess = max(1.5 * step, tol)
 

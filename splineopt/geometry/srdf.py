@@ -24,7 +24,7 @@ from typing import Any
 
 import pinocchio as pin
 
-from .errors import InputError, ModelError
+from ..errors import InputError, ModelError
 
 __all__ = ["Srdf", "read_srdf"]
 

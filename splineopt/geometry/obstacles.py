@@ -24,12 +24,12 @@ import fcl
 import numpy as np
 import trimesh
 
-from ._validation import as_float, as_float_array
+from .._validation import as_float, as_float_array
+from ..errors import InputError, MethodError, ModelError, NonFiniteError, ShapeError
 from .containment import MeshSolid
-from .errors import InputError, MethodError, ModelError, NonFiniteError, ShapeError
-from .robot import bvh_from_mesh, capsule_points, check_mesh, convex_from_mesh, load_mesh
+from .elements import bvh_from_mesh, capsule_points, check_mesh, convex_from_mesh, load_mesh
 
-__all__ = ["Obstacle", "Scene", "check_pose"]
+__all__ = ["Obstacle", "Scene", "check_pose", "as_scene"]
 
 logger = logging.getLogger(__name__)
 
@@ -388,3 +388,15 @@ class Scene:
             self._manager, self._manager_owner = m, owner
             self._manager_versions = self.versions()
         return self._manager
+
+
+def as_scene(scene: Any) -> Scene:
+    """Accept a Scene, an Obstacle or a sequence of obstacles."""
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, Obstacle):
+        scene = [scene]
+    try:
+        return Scene(list(scene))
+    except TypeError as exc:
+        raise InputError(f"scene must be a splineopt.Scene or obstacles, got {type(scene).__name__}") from exc

@@ -1,0 +1,16 @@
+"""Collision-aware local modification: :func:`avoid` and the real-time :class:`Planner`.
+
+Rooms: :mod:`.core` (the Planner and ``avoid``), :mod:`.linearise` (the QP rows), :mod:`.bands` (band
+corrections for dense trajectories), :mod:`.qp` (the persistent OSQP backend), :mod:`.results` and
+:mod:`.status` (what a call returns).
+"""
+
+from __future__ import annotations
+
+from .core import DEFAULT_TIME_BUDGET, Planner, avoid
+from .qp import OSQPBackend, QPBackend
+from .results import AvoidResult, Limits
+from .status import Status
+
+__all__ = ["avoid", "Planner", "AvoidResult", "Limits", "Status", "DEFAULT_TIME_BUDGET", "QPBackend",
+           "OSQPBackend"]

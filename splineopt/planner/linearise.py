@@ -1,0 +1,128 @@
+"""Linearisation of the avoidance problem: the rows of the QP in the knot displacements (or profile
+coefficients) -- clearance to the obstacles and between the robot's links at witness samples, joint
+position, velocity and acceleration limits at limit samples.
+
+:class:`Linearisation` is a mix-in of :class:`splineopt.planner.Planner`; it reads the planner's ``robot``,
+``scene``, ``margin``, ``buffer``, ``activation``, ``self_collision``, ``self_margin`` and ``limits``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.proximity import engine_for
+from ..trajectory import Trajectory
+
+__all__ = ["Linearisation", "LIMIT_SAFETY"]
+
+
+#: the QP keeps this far inside every limit (rad, rad/s, rad/s²) so that OSQP's tolerance (eps 1e-6 on
+#: unit-scaled rows) cannot put a sample over it
+LIMIT_SAFETY = 1e-5
+
+
+class Linearisation:
+    """The QP rows of the planner (see the module docstring)."""
+
+    def _constraints(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
+                     witnesses: list[float], limit_times: np.ndarray):
+        """Rows of the linearised problem in x = vec(M_new) (k*dof): clearance at the witnesses, joint
+        limits at ``limit_times``."""
+        dof = cand.dof
+        k = len(units)
+        rows: list[np.ndarray] = []
+        lo: list[float] = []
+        ws = np.asarray(witnesses)
+        phi = np.stack([U(ws)[:, 0] - u0(ws)[:, 0] for U in units], axis=1)  # (W, k)
+        qs = cand(ws)
+        mflat = M.ravel()
+        need = self.margin + self.buffer
+        eng = engine_for(self.robot, self.scene)
+        reach = self.margin + self.activation
+        for j, s in enumerate(ws):
+            q = self._within(qs[j])
+            jac_ready = False
+            for p in eng.link_proximities(q, float(s), within=reach):
+                if p.distance >= reach:
+                    continue
+                n = p.normal
+                if not np.all(np.isfinite(n)) or not np.all(np.isfinite(p.point_robot)):
+                    return None, None, None
+                if not jac_ready:  # once per witness configuration
+                    self.robot._jacobians_at(q)
+                    jac_ready = True
+                J = self.robot._point_jacobian_now(self.robot._frame_id(p.link), p.point_robot)
+                g = J.T @ n  # (dof,)
+                row = (phi[j][:, None] * g[None, :]).ravel()
+                rows.append(row)
+                lo.append(need - p.distance + row @ mflat)
+            if self.self_collision:
+                sp = eng.self_pairs
+                eng.set_state(q, float(s))
+                for k_pair, d, _, pa, pb, n in sp.near(self.self_margin + self.activation):
+                    if not np.all(np.isfinite(n)):
+                        return None, None, None
+                    if not jac_ready:
+                        self.robot._jacobians_at(q)
+                        jac_ready = True
+                    la, lb = sp.names(k_pair)
+                    Ja = self.robot._point_jacobian_now(self.robot._frame_id(la), pa)
+                    Jb = self.robot._point_jacobian_now(self.robot._frame_id(lb), pb)
+                    g = (Ja - Jb).T @ n  # d distance / dq (dof,)
+                    if not np.linalg.norm(g) > 1e-9:  # the normal is one the joints cannot change
+                        continue
+                    row = (phi[j][:, None] * g[None, :]).ravel()
+                    rows.append(row)
+                    lo.append(self.self_margin + self.buffer - d + row @ mflat)
+        A = np.array(rows).reshape(-1, k * dof)
+        lo_a = np.array(lo)
+        hi_a = np.full(lo_a.size, np.inf)
+        Al, ll, hl = self._limit_rows(cand, u0, units, M, limit_times)
+        return np.vstack([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
+
+    def _limit_rows(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
+                    ts: np.ndarray):
+        dof = cand.dof
+        k = len(units)
+        blocks, lows, highs = [], [], []
+        checks = []
+        if self.limits.position:
+            checks.append((0, self.robot.lower, self.robot.upper))
+        if self.limits.velocity is not None:
+            checks.append((1, -self.limits.velocity, self.limits.velocity))
+        if self.limits.acceleration is not None:
+            checks.append((2, -self.limits.acceleration, self.limits.acceleration))
+        mflat = M.ravel()
+        for nu, lo_j, hi_j in checks:
+            finite = np.isfinite(lo_j) | np.isfinite(hi_j)
+            if not finite.any():
+                continue
+            phi = np.stack([U(ts, nu)[:, 0] - u0(ts, nu)[:, 0] for U in units], axis=1)  # (T, k)
+            val = cand(ts, nu)  # (T, dof)
+            reach = self.trust_region * np.abs(phi).sum(axis=1)  # most a row can change within the region
+            for j in np.flatnonzero(finite):
+                # only rows that can become active within the trust region
+                near = (val[:, j] - reach <= lo_j[j]) | (val[:, j] + reach >= hi_j[j])
+                if not near.any():
+                    continue
+                R = np.zeros((int(near.sum()), k * dof))
+                R[:, j::dof] = phi[near]
+                base = val[near, j] - R @ mflat
+                blocks.append(R)
+                lows.append(lo_j[j] + LIMIT_SAFETY - base)
+                highs.append(hi_j[j] - LIMIT_SAFETY - base)
+        if not blocks:
+            return np.zeros((0, k * dof)), np.zeros(0), np.zeros(0)
+        return np.vstack(blocks), np.concatenate(lows), np.concatenate(highs)
+
+    def _limits_ok(self, traj: Trajectory, ts: np.ndarray) -> bool:
+        tol = 0.0
+        if self.limits.position:
+            q = traj(ts)
+            if np.any(q < self.robot.lower - tol) or np.any(q > self.robot.upper + tol):
+                return False
+        if self.limits.velocity is not None and np.any(np.abs(traj(ts, 1)) > self.limits.velocity + tol):
+            return False
+        if self.limits.acceleration is not None and np.any(np.abs(traj(ts, 2)) > self.limits.acceleration + tol):
+            return False
+        return True

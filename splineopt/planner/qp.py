@@ -1,0 +1,93 @@
+"""The planner's QP backend: a persistent, warm-started OSQP workspace."""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+__all__ = ["QPBackend", "OSQPBackend"]
+
+
+class QPBackend(Protocol):
+    """What the planner needs of a QP solver (inject another one through ``Planner(qp=...)``)."""
+
+    def solve(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
+              hi: np.ndarray) -> tuple[str, np.ndarray | None]:
+        """min ½xᵀPx + qᵀx s.t. lo ≤ Ax ≤ hi: ``(status words, x or None)``; never raises."""
+        ...
+
+
+class OSQPBackend:
+    """A persistent OSQP workspace for problems min ½xᵀPx + qᵀx s.t. l ≤ Ax ≤ u, P and A dense.
+
+    The sparsity pattern is fixed (the upper triangle of P, all of A with ``cap`` rows), so a new problem
+    of the same size is a numeric update of the set-up solver, warm-started from the previous solution; a
+    larger problem sets the solver up again with twice the row capacity.  OSQP is called directly (not
+    through qpsolvers) because the persistent, warm-started workspace is the point here.
+    """
+
+    # polishing off: its "not needed" note goes to stdout whatever verbose says, and the certified re-check,
+    # not the QP's last digits, decides
+    SETTINGS = dict(verbose=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=False,
+                    warm_starting=True)
+
+    def __init__(self) -> None:
+        self._prob: Any = None
+        self._prow = self._pcol = np.zeros(0, dtype=int)
+        self._nv = 0
+        self._cap = 0
+        self.setups = 0
+
+    def solve(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
+              hi: np.ndarray) -> tuple[str, np.ndarray | None]:
+        # scale every row to unit norm (OSQP converges far faster on well-scaled rows); a zero row is
+        # either satisfied (dropped) or makes the problem infeasible at once
+        norms = np.linalg.norm(A, axis=1)
+        zero = norms <= 1e-12
+        if np.any(zero & ((lo > 1e-12) | (hi < -1e-12))):
+            return "primal infeasible (a constraint no variable can change)", None
+        keep = ~zero
+        A, lo, hi = A[keep] / norms[keep, None], lo[keep] / norms[keep], hi[keep] / norms[keep]
+        nv, nc = A.shape[1], A.shape[0]
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(A)) and np.all(~np.isnan(lo))
+                and np.all(~np.isnan(hi))):
+            return "non-finite problem data", None
+        if self._prob is None or nv != self._nv or nc > self._cap:
+            try:
+                self._setup(nv, max(2 * nc, 16))
+            except Exception as exc:  # OSQP raises ValueError and friends on set-up
+                self._prob = None
+                return f"solver set-up failed: {exc}", None
+        Ap = np.zeros((self._cap, nv))
+        Ap[:nc] = A
+        lp = np.full(self._cap, -np.inf)
+        up = np.full(self._cap, np.inf)
+        lp[:nc], up[:nc] = lo, hi
+        try:
+            self._prob.update(Px=P[self._prow, self._pcol], q=q, Ax=Ap.ravel(order="F"), l=lp, u=up)
+            res = self._prob.solve(raise_error=False)
+        except Exception as exc:  # OSQP raises ValueError and friends on bad data
+            return f"solver exception: {exc}", None
+        status = str(res.info.status)
+        x = res.x
+        # an inaccurate answer is still a candidate: the certified re-check, not the QP, decides
+        usable = status in ("solved", "solved inaccurate", "maximum iterations reached")
+        if not usable or x is None:
+            return status, None
+        if not np.all(np.isfinite(x)):
+            return f"{status} with a non-finite solution", None
+        return status, np.array(x)
+
+    def _setup(self, nv: int, cap: int) -> None:
+        P = sp.csc_matrix(np.triu(np.ones((nv, nv))))
+        self._pcol = np.repeat(np.arange(nv), np.diff(P.indptr))
+        self._prow = P.indices.copy()
+        dense = np.ones((cap, nv))
+        A = sp.csc_matrix(dense)
+        prob = osqp.OSQP()
+        prob.setup(P, np.zeros(nv), A, np.full(cap, -np.inf), np.full(cap, np.inf), **self.SETTINGS)
+        self._prob, self._nv, self._cap = prob, nv, cap
+        self.setups += 1
