@@ -184,7 +184,7 @@ def _coal_link_distances(robot, scene, q):
         tf = coal.Transform3s(np.asarray(o.getRotation()), np.asarray(o.getTranslation()))
         for ob in scene:
             H = ob.pose()
-            for g, pts in zip(ob.pieces, ob._points):
+            for g, pts in zip(ob.pieces, ob.piece_points):
                 d = coal.distance(ge, tf, _coal_shape(g, pts), coal.Transform3s(H[:3, :3], H[:3, 3]), req,
                                   coal.DistanceResult())
                 out[el.link] = min(out.get(el.link, np.inf), d)

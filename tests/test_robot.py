@@ -134,7 +134,7 @@ def _check_radii(r, n_q=40):
     local = [_element_points(e, rng) for e in r.elements]
     for _ in range(n_q):
         q = random_q(r, rng)
-        r._fk(q)
+        r.place(q)
         qd = rng.normal(size=r.dof)
         for k, e in enumerate(r.elements):
             M = r.data.oMi[e.joint]

@@ -49,9 +49,9 @@ def never_separating_pairs(
     for _ in range(samples):
         if not by_links:
             break
-        robot._fk(rng.uniform(lo, hi))
+        robot.place(rng.uniform(lo, hi))
         for k in range(len(robot.elements)):
-            robot._update_object(k)
+            robot.placed_object(k)
         objs = robot._objects
         by_links = {
             key: pairs

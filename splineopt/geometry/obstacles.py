@@ -71,6 +71,11 @@ class Obstacle:
     name : str
     pieces : list of fcl.CollisionGeometry
         The shapes, in the obstacle frame.
+    piece_points, piece_inflations : list
+        Per piece: points (m, 3) [m] in the obstacle frame whose convex hull, inflated by the inflation [m],
+        contains the piece (the support functions of the distance bounds read them).
+    piece_centres, piece_radii : ndarray, shapes (P, 3) and (P,)
+        Per piece: a bounding sphere in the obstacle frame [m].
     solids : list of MeshSolid or None
         Per piece: the solid a BVH mesh bounds (its inside is tested, see :mod:`splineopt.containment`);
         None for convex pieces.
@@ -114,16 +119,15 @@ class Obstacle:
         self.kind = kind
         self.depth_known = bool(depth_known)
         self.solids = list(solids) if solids is not None else [None] * len(self.pieces)
-        self._points = [np.asarray(p, float).reshape(-1, 3) for p in points]
-        self._inflations = [float(x) for x in inflations]
-        allpts = np.vstack(self._points)
-        infl = max(self._inflations)
+        self.piece_points = [np.asarray(p, float).reshape(-1, 3) for p in points]
+        self.piece_inflations = [float(x) for x in inflations]
+        allpts = np.vstack(self.piece_points)
+        infl = max(self.piece_inflations)
         self.radius = float(np.linalg.norm(allpts, axis=1).max()) + infl
         # bounding sphere in the obstacle frame, per piece
-        self._centres = np.array([0.5 * (p.min(axis=0) + p.max(axis=0)) for p in self._points])
-        self._sphere_radii = np.array(
-            [np.linalg.norm(p - c, axis=1).max() + r for p, c, r in zip(self._points, self._centres, self._inflations)]
-        )
+        self.piece_centres = np.array([0.5 * (p.min(axis=0) + p.max(axis=0)) for p in self.piece_points])
+        self.piece_radii = np.array([np.linalg.norm(p - c, axis=1).max() + r for p, c, r in
+                                     zip(self.piece_points, self.piece_centres, self.piece_inflations)])
         if callable(pose):
             if max_speed is None:
                 raise InputError(
@@ -156,6 +160,13 @@ class Obstacle:
     def speed_bound(self) -> float:
         """Bound of the speed of every obstacle point [m/s]: ``max_speed + max_angular_speed * radius``."""
         return self.max_speed + self.max_angular_speed * self.radius
+
+    @property
+    def current_pose(self) -> np.ndarray:
+        """The pose (4, 4) the obstacle is placed at now (its static pose, or a moving one's pose at the time
+        last placed); the array itself, replaced on every change and never modified in place: do not write
+        to it."""
+        return self._pose
 
     def pose(self, t: float = 0.0) -> np.ndarray:
         """The pose (4, 4) at time ``t`` [s] (checked: finite and orthonormal)."""

@@ -174,7 +174,7 @@ class ProximityEngine:
         pieces = []  # (obstacle index, fcl object, local centre, radius, depth_known)
         for i, o in enumerate(scene.obstacles):
             for k, obj in enumerate(o.objects):
-                pieces.append((i, obj, o._centres[k], float(o._sphere_radii[k]), o.depth_known))
+                pieces.append((i, obj, o.piece_centres[k], float(o.piece_radii[k]), o.depth_known))
         self.piece_obstacle = np.array([p[0] for p in pieces], dtype=int)
         self.piece_objects = [p[1] for p in pieces]
         self._piece_local = np.array([p[2] for p in pieces]).reshape(-1, 3)
@@ -182,7 +182,7 @@ class ProximityEngine:
         self.piece_centre = np.zeros((len(pieces), 3))
         self.n_elements = len(robot.elements)
         self.n_pieces = len(pieces)
-        self.element_radius = robot._sphere_radii
+        self.element_radius = robot.sphere_radii
         self.element_centre = np.zeros((self.n_elements, 3))
         elem_depth = np.array([e.depth_known for e in robot.elements], dtype=bool)
         piece_depth = np.array([p[4] for p in pieces], dtype=bool)
@@ -199,13 +199,13 @@ class ProximityEngine:
         p_convex = [o.kind != "mesh" for o in scene.obstacles for _ in o.pieces]
         self._convex_rows = [[a and b for b in p_convex] for a in e_convex]
         self._piece_points = [
-            (np.ascontiguousarray(o._points[k]), o._inflations[k])
+            (np.ascontiguousarray(o.piece_points[k]), o.piece_inflations[k])
             for o in scene.obstacles
             for k in range(len(o.pieces))
         ]
-        self._piece_pose = [(lambda o=o: o._pose) for o in scene.obstacles for _ in o.pieces]
+        self._piece_pose = [(lambda o=o: o.current_pose) for o in scene.obstacles for _ in o.pieces]
         self._elem_points = [(np.ascontiguousarray(x.points), x.inflation) for x in robot.elements]
-        self._frames = robot._element_frames
+        self._frames = robot.element_frames
         self._oMf = robot.data.oMf
         self._robot_objects = robot._objects
         self._placed = [False] * self.n_elements
@@ -214,7 +214,7 @@ class ProximityEngine:
         self._elem_cyl = [cylinder_axis(x.geometry) for x in robot.elements]
         self._piece_cyl = [cylinder_axis(g) for o in scene.obstacles for g in o.pieces]
         self._elem_fcl = [(x.geometry, np.asarray(x.points, float), x.inflation) for x in robot.elements]
-        self._piece_fcl = [(g, o._points[k], o._inflations[k]) for o in scene.obstacles
+        self._piece_fcl = [(g, o.piece_points[k], o.piece_inflations[k]) for o in scene.obstacles
                            for k, g in enumerate(o.pieces)]
         self._coal_elem: list[Any] = [None] * self.n_elements
         self._coal_piece: list[Any] = [None] * len(pieces)
@@ -235,7 +235,7 @@ class ProximityEngine:
         self._elem_solid = [x.solid for x in robot.elements]
         self._piece_solid = [o.solids[k] for o in scene.obstacles for k in range(len(o.pieces))]
         self._elem_reps = [representatives(x.solid, x.points) for x in robot.elements]
-        self._piece_reps = [representatives(o.solids[k], o._points[k]) for o in scene.obstacles
+        self._piece_reps = [representatives(o.solids[k], o.piece_points[k]) for o in scene.obstacles
                             for k in range(len(o.pieces))]
         self._solid_rows = [[a is not None or b is not None for b in self._piece_solid] for a in self._elem_solid]
         self.containment_tests = 0
@@ -255,13 +255,13 @@ class ProximityEngine:
                 return
         self._versions = scene.versions()
         for k, i in enumerate(self.piece_obstacle):
-            H = scene.obstacles[i]._pose
+            H = scene.obstacles[i].current_pose
             self.piece_centre[k] = H[:3, :3] @ self._piece_local[k] + H[:3, 3]
 
     def set_state(self, q: np.ndarray, t: float) -> np.ndarray:
         """Place robot (q, unchecked) and scene (t); return the sphere lower bounds (n_elements, n_pieces)."""
-        self.robot._fk(q)
-        self.robot._sphere_centres_world(self.element_centre)
+        self.robot.place(q)
+        self.robot.sphere_centres(self.element_centre)
         self._update_pieces(t)
         self._placed = [False] * self.n_elements
         diff = self.element_centre[:, None, :] - self.piece_centre[None, :, :]
@@ -284,7 +284,7 @@ class ProximityEngine:
             gjk = False  # coal's answer was unusable: FCL's, as it is
         placed = self._placed
         if not placed[e]:
-            self.robot._update_object(e)
+            self.robot.placed_object(e)
             placed[e] = True
         try:
             res = fcl.DistanceResult()

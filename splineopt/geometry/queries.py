@@ -92,7 +92,7 @@ def _broadphase_min(eng: ProximityEngine) -> float:
 
     best = np.inf
     for e in range(eng.n_elements):
-        obj = eng.robot._update_object(e)
+        obj = eng.robot.placed_object(e)
         data = [best]
         manager.distance(obj, data, callback)
         best = min(best, data[0])
@@ -107,7 +107,7 @@ def self_clearance(robot: Robot, q: Any) -> tuple[float, str | None, str | None]
     involving a BVH mesh gives 0.0 (depth unknown).
     """
     qv = robot.check_q(q)
-    robot._fk(qv)
+    robot.place(qv)
     unsigned = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=False)
     signed = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=True)
     best: tuple[float, str | None, str | None] = (math.inf, None, None)
@@ -115,7 +115,7 @@ def self_clearance(robot: Robot, q: Any) -> tuple[float, str | None, str | None]
     for a, b in robot.self_pairs():
         for k in (a, b):
             if k not in placed:
-                robot._update_object(k)
+                robot.placed_object(k)
                 placed.add(k)
         oa, ob = robot._objects[a], robot._objects[b]
         d = fcl.distance(oa, ob, unsigned, fcl.DistanceResult())

@@ -153,7 +153,7 @@ class Robot:
             centres.append(c)
             radii.append(float(np.linalg.norm(pts - c, axis=1).max()) + e.inflation)
         self._sphere_local = np.array(centres).reshape(-1, 3)  # in the element (geometry) frame
-        self._element_frames = [
+        self.element_frames = [
             int(model.addFrame(pin.Frame(f"_splineopt_element_{k}", e.joint, off, pin.FrameType.OP_FRAME)))
             for k, (e, off) in enumerate(zip(self.elements, self._offsets))
         ]
@@ -172,7 +172,7 @@ class Robot:
             for k, (e, off) in enumerate(zip(self.elements, self._offsets))
         ]
         self.data = model.createData()
-        self._sphere_radii = np.array(radii)
+        self.sphere_radii = np.array(radii)
         self.radii_base, self.slide_joints, self.radii_slide = radii_decomposition(
             self.model, self.elements, self.dof, self._joint_axis_table())
         self.element_radii = self.speed_radii()
@@ -190,7 +190,7 @@ class Robot:
                 if model.joints[i].nv > 0:
                     self.element_moved_by[k, model.joints[i].idx_v] = True
                     if revolute[model.joints[i].idx_v]:
-                        self.element_radius_rev[k, model.joints[i].idx_v] = self._sphere_radii[k]
+                        self.element_radius_rev[k, model.joints[i].idx_v] = self.sphere_radii[k]
                 i = int(model.parents[i])
         n_links = len(self.collision_links)
         self.link_radii = np.zeros((n_links, self.dof))
@@ -418,26 +418,32 @@ class Robot:
             v += j.nv
         return qp
 
-    def _fk(self, q: np.ndarray) -> None:
-        """Unchecked forward kinematics of the joints (hot path)."""
+    def place(self, q: np.ndarray) -> None:
+        """Place the robot at ``q`` (dof,) [rad] / [m]: forward kinematics of every frame.
+
+        The hot path of the distance engines: ``q`` is not validated (give finite float64 values).  Until the
+        next call, :meth:`placed_object`, :meth:`sphere_centres` and ``data.oMf`` describe this placement.
+        A Robot holds one placement: share it between threads only if no two of them place it.
+        """
         pin.forwardKinematics(self.model, self.data, self._pin_q(q))
         pin.updateFramePlacements(self.model, self.data)
         self.fk_calls += 1
 
     def _element_pose(self, k: int) -> Any:
-        """World pose (pinocchio SE3) of element ``k`` after :meth:`_fk`."""
-        return self.data.oMf[self._element_frames[k]]
+        """World pose (pinocchio SE3) of element ``k`` in the current placement (:meth:`place`)."""
+        return self.data.oMf[self.element_frames[k]]
 
-    def _update_object(self, k: int) -> Any:
-        """Move the fcl object of element ``k`` to its pose after :meth:`_fk`; return the object."""
-        M = self.data.oMf[self._element_frames[k]]
+    def placed_object(self, k: int) -> Any:
+        """The fcl object of element ``k`` moved to its pose in the current placement (:meth:`place`)."""
+        M = self.data.oMf[self.element_frames[k]]
         obj = self._objects[k]
         obj.setRotation(M.rotation)
         obj.setTranslation(M.translation)
         return obj
 
-    def _sphere_centres_world(self, out: np.ndarray) -> np.ndarray:
-        """World centres of the elements' bounding spheres after :meth:`_fk`, written into ``out``."""
+    def sphere_centres(self, out: np.ndarray) -> np.ndarray:
+        """World centres (n_elements, 3) [m] of the elements' bounding spheres in the current placement
+        (:meth:`place`), written into ``out`` and returned."""
         oMf = self.data.oMf
         for k, fid in enumerate(self._sphere_frames):
             out[k] = oMf[fid].translation
@@ -464,7 +470,8 @@ class Robot:
             if f.type == pin.FrameType.BODY
         }
 
-    def _frame_id(self, link: str) -> int:
+    def frame_id(self, link: str) -> int:
+        """The pinocchio frame index of ``link`` (a BODY frame)."""
         if not isinstance(link, str) or link not in self.link_names:
             raise InputError(f"link must be one of the robot's links {self.link_names}, got {link!r}")
         return int(self.model.getFrameId(link, pin.FrameType.BODY))
@@ -488,23 +495,25 @@ class Robot:
             ``d p / d q`` in world coordinates [m/rad] (or [m/m] for a prismatic joint).
         """
         qv = self.check_q(q)
-        fid = self._frame_id(link)
+        fid = self.frame_id(link)
         p = as_float_array("point", point, ndim=1)
         if p.shape != (3,):
             raise ShapeError(f"point must have shape (3,), got {p.shape}")
         if frame not in ("local", "world"):
             raise MethodError(f"frame must be 'local' or 'world', got {frame!r}")
-        self._jacobians_at(qv)
+        self.jacobians_at(qv)
         M = self.data.oMf[fid]
-        return self._point_jacobian_now(fid, M.act(p) if frame == "local" else p)
+        return self.point_jacobian_at(fid, M.act(p) if frame == "local" else p)
 
-    def _jacobians_at(self, q: np.ndarray) -> None:
-        """Unchecked: joint Jacobians and frame placements at q, for :meth:`_point_jacobian_now`."""
+    def jacobians_at(self, q: np.ndarray) -> None:
+        """Joint Jacobians and frame placements at ``q`` (dof,), unchecked, for :meth:`point_jacobian_at`
+        (the linearisation's hot path)."""
         pin.computeJointJacobians(self.model, self.data, self._pin_q(q))
         pin.updateFramePlacements(self.model, self.data)
 
-    def _point_jacobian_now(self, fid: int, point_world: np.ndarray) -> np.ndarray:
-        """Unchecked: (3, dof) Jacobian of a world point fixed on frame ``fid`` after :meth:`_jacobians_at`."""
+    def point_jacobian_at(self, fid: int, point_world: np.ndarray) -> np.ndarray:
+        """(3, dof) Jacobian [m/rad] of the world point ``point_world`` (3,) [m] fixed on frame ``fid``, after
+        :meth:`jacobians_at` (unchecked)."""
         J = np.asarray(pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)).reshape(6, -1)
         r = point_world - self.data.oMf[fid].translation
         skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
@@ -513,10 +522,10 @@ class Robot:
     def collision_objects(self, q: Any) -> dict[str, list[Any]]:
         """The python-fcl objects of every collision link, placed at configuration ``q`` (dof,)."""
         qv = self.check_q(q)
-        self._fk(qv)
+        self.place(qv)
         out: dict[str, list[Any]] = {name: [] for name in self.collision_links}
         for k, e in enumerate(self.elements):
-            out[e.link].append(self._update_object(k))
+            out[e.link].append(self.placed_object(k))
         return out
 
     def joint_axes(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -525,7 +534,7 @@ class Robot:
         Kinds: 0 revolute / continuous, 1 prismatic.
         """
         qv = self.check_q(q, limits=False)
-        self._fk(qv)
+        self.place(qv)
         dirs, pts, kinds = np.zeros((self.dof, 3)), np.zeros((self.dof, 3)), np.zeros(self.dof, int)
         for i, (v, axis, prism) in self._joint_axis_table().items():
             M = self.data.oMi[i]

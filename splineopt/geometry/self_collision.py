@@ -92,7 +92,7 @@ class SelfPairs:
             if ans is not None:
                 return ans
         robot = eng.robot
-        oa, ob = robot._update_object(a), robot._update_object(b)
+        oa, ob = robot.placed_object(a), robot.placed_object(b)
         try:
             res = fcl.DistanceResult()
             d = float(fcl.distance(oa, ob, self._fcl_request, res))

@@ -49,9 +49,9 @@ class Linearisation:
                 if not np.all(np.isfinite(n)) or not np.all(np.isfinite(p.point_robot)):
                     return None, None, None
                 if not jac_ready:  # once per witness configuration
-                    self.robot._jacobians_at(q)
+                    self.robot.jacobians_at(q)
                     jac_ready = True
-                J = self.robot._point_jacobian_now(self.robot._frame_id(p.link), p.point_robot)
+                J = self.robot.point_jacobian_at(self.robot.frame_id(p.link), p.point_robot)
                 g = J.T @ n  # (dof,)
                 row = (phi[j][:, None] * g[None, :]).ravel()
                 rows.append(row)
@@ -63,11 +63,11 @@ class Linearisation:
                     if not np.all(np.isfinite(n)):
                         return None, None, None
                     if not jac_ready:
-                        self.robot._jacobians_at(q)
+                        self.robot.jacobians_at(q)
                         jac_ready = True
                     la, lb = sp.names(k_pair)
-                    Ja = self.robot._point_jacobian_now(self.robot._frame_id(la), pa)
-                    Jb = self.robot._point_jacobian_now(self.robot._frame_id(lb), pb)
+                    Ja = self.robot.point_jacobian_at(self.robot.frame_id(la), pa)
+                    Jb = self.robot.point_jacobian_at(self.robot.frame_id(lb), pb)
                     g = (Ja - Jb).T @ n  # d distance / dq (dof,)
                     if not np.linalg.norm(g) > 1e-9:  # the normal is one the joints cannot change
                         continue
