@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import os
+import weakref
 from typing import Any, Callable, Sequence
 
 import fcl
@@ -320,6 +321,9 @@ def _decompose(mesh: trimesh.Trimesh, mode: str, name: str) -> list[trimesh.Trim
 class Scene:
     """A set of obstacles with unique names and, when there are several, an FCL dynamic AABB tree.
 
+    Thread safety: a Scene places its moving obstacles and keeps distance engines that hold one placement
+    each; do not query one Scene (or one Robot) from two threads at once -- give each thread its own.
+
     Parameters
     ----------
     obstacles : sequence of Obstacle
@@ -352,6 +356,7 @@ class Scene:
         self._manager: Any = None
         self._manager_owner: list[int] = []
         self._manager_versions: tuple[int, ...] = ()
+        self._cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     def __len__(self) -> int:
         return len(self.obstacles)
@@ -376,6 +381,15 @@ class Scene:
         if name not in self.names:
             raise InputError(f"name must be one of the scene's obstacles {self.names}, got {name!r}")
         self.obstacles[self.names.index(name)].set_pose(pose)
+
+    def cached(self, key: Any, build: Callable[[], Any]) -> Any:
+        """What ``build()`` made for ``key`` (a weakly referenced object, e.g. a Robot) the first time it was
+        asked for: the scene owns the caches that describe it (distance engines per robot).  Such an entry
+        follows the obstacles' poses by their :attr:`Obstacle.version`, so it never goes stale."""
+        value = self._cache.get(key)
+        if value is None:
+            value = self._cache[key] = build()
+        return value
 
     def versions(self) -> tuple[int, ...]:
         """The :attr:`Obstacle.version` of every obstacle, in order (compare to detect pose changes)."""

@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import logging
 import math
-import weakref
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -526,16 +525,8 @@ class ProximityEngine:
         return best, arg[0], arg[1], arg[2], arg[3]
 
 
-_ENGINES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
 def engine_for(robot: Robot, scene: Scene) -> ProximityEngine:
-    """The cached :class:`ProximityEngine` of ``(robot, scene)``."""
+    """The :class:`ProximityEngine` of ``(robot, scene)``, kept by the scene (:meth:`Scene.cached`)."""
     if not isinstance(robot, Robot):
         raise InputError(f"robot must be a splineopt.Robot, got {type(robot).__name__}")
-    by_robot = _ENGINES.setdefault(scene, weakref.WeakKeyDictionary())
-    eng = by_robot.get(robot)
-    if eng is None:
-        eng = ProximityEngine(robot, scene)
-        by_robot[robot] = eng
-    return eng
+    return scene.cached(robot, lambda: ProximityEngine(robot, scene))
