@@ -1,50 +1,30 @@
-"""Distance queries between a robot's links and a scene's obstacles (python-fcl and coal).
+"""The distance engine between a robot's collision elements and a scene's obstacle pieces (coal and
+python-fcl), cached per (robot, scene) by the scene.
 
 Every pair (collision element, obstacle piece) first gets a cheap lower bound from bounding spheres
-(``|c_e - c_o| - r_e - r_o``); exact distance queries are made in the order of these bounds and stop
-as soon as the bound exceeds the best distance found, so far-away pairs cost no query.
+(``|c_e - c_o| - r_e - r_o``); exact queries are made in the order of these bounds and stop as soon as the
+bound exceeds the best distance found, so far-away pairs cost no query.
 
-Backends.  python-fcl 0.7 solves sphere / capsule pairs in closed form (exact); every other convex pair goes
-through its GJK, which stops early and can be inconsistent: distances too large by up to about 1e-3 of the
-distance plus 1e-5 m in general, and for some poses far worse (planar4 box links against a box: 0.2558 m
-reported for a true 0.1818 m, the witness points carrying a spurious offset).  Those pairs (boxes,
-cylinders, convex hulls, and capsules or spheres against them) are therefore answered by ``coal`` (the
-successor of hpp-fcl; installed with pinocchio) on equal shapes built once per element / piece
-(:func:`coal_geometry`), with GJK / EPA tolerance ``COAL_GJK_TOLERANCE``; its signed distance comes from
-the same call.  Measured over random planar4 and arm7 configurations against random boxes, spheres and
-cylinders (about 21000 near pairs) coal took 13.4 vs 14.9 us per query (planar4) and 15.6 vs 17.2 us (arm7),
-but in ``benchmarks/collision.py`` (far pairs, where FCL's GJK stops fast) the engine query became slower
-(arm7 vs one box 32 -> 55 us, 20-obstacle loop 3 -> 13 us per pair); caching the coal transforms is the
-next step.  Its witness points are ``|d|`` apart to 1e-15 m and its distance is within 3e-7 m of the
-separating-plane lower bound along its witness direction, while FCL's exceeded coal's by up to 1.9e-3 m.
-Accuracy decided: coal is the primary backend of these pairs
-(``COAL_PRIMARY``).  A coal answer with non-finite or inconsistent witness points (seen for a sphere centred
-exactly on a box face) is not used: FCL answers that query (``ProximityEngine.coal_fallbacks``).
-python-fcl keeps the closed-form pairs, BVH meshes (coal is not given those) and the broadphase
-(:func:`clearance` with ``method="broadphase"``, which
-reports FCL's values).
+Backends:
 
-With ``ProximityEngine.coal_primary = False`` FCL answers first and coal is a second opinion: an FCL answer
-whose witness points are not ``d`` apart, or whose separating-plane bound is below ``d``, by more than
-``FCL_ABS_TOL + FCL_REL_TOL * d`` (1e-6 m + 1e-4 d; FCL's consistent answers stayed below 1e-11 for the
-witness test and mostly below 1 % of this tolerance for the plane test), and every FCL penetration of such
-a pair, is replaced by coal's (``ProximityEngine.second_opinions`` counts them; 0.6 % of separated pairs
-in the measurement above).  That mode is accurate to this tolerance only.
+- sphere / capsule pairs: closed form (the distance of the core segments minus the radii), signed;
+- other convex pairs (boxes, cylinders, convex hulls): ``coal``'s GJK / EPA on equal shapes
+  (:func:`coal_geometry`, tolerance ``COAL_GJK_TOLERANCE``), signed.  python-fcl 0.7's GJK can over-estimate
+  such distances (by up to 40 % in some poses), so it only answers where coal's answer is unusable
+  (non-finite, or witness points not ``|d|`` apart; counted in ``ProximityEngine.coal_fallbacks``);
+  with ``coal_primary = False`` FCL answers first and coal replaces every answer that fails the
+  consistency tests of :meth:`ProximityEngine._consistent` (tolerance ``FCL_ABS_TOL + FCL_REL_TOL d``);
+- pairs with a BVH mesh: python-fcl.  A BVH gives no penetration depth: an overlapping pair is reported
+  with ``distance = 0.0`` and ``depth_known = False`` ("in collision, depth unknown", the true signed
+  distance is <= 0), and :func:`splineopt.check` treats it as a violation whatever the margin.  A BVH is a
+  surface, so a separated answer is followed by an inside test (:mod:`splineopt.geometry.containment`): a
+  body inside the solid a mesh bounds (or a mesh inside a robot link kept as a mesh) is in collision with
+  depth unknown.
 
-:func:`splineopt.check` certifies with a separating-plane lower bound
-(:meth:`ProximityEngine.certified_lower`)
-along the answer's witness direction, never with a GJK number as it is.
-
-Signed distances: for convex shapes and primitives the penetration depth is returned as a negative
-distance (coal's EPA; FCL's ``enable_signed_distance`` for the closed-form pairs).  For a pair involving a
-BVH mesh it is not: an overlapping pair is reported
-with ``distance = 0.0`` and ``depth_known = False`` ("in collision, depth unknown"; the true signed distance
-is <= 0).  :func:`clearance` then returns 0.0 and :func:`splineopt.check` always treats the pair as in
-collision, whatever the margin.  A BVH is a surface, so a separated answer is
-followed by an inside test (:mod:`splineopt.containment`): a body inside the solid a mesh bounds (or a mesh
-inside a robot link kept as a mesh) is reported in collision with depth unknown.  The broadphase method of
-:func:`clearance` reports FCL's values without that test.  Answers with a NaN distance or
-witness point raise :class:`splineopt.CollisionBackendError` and are never used.
+:func:`splineopt.check` certifies with a separating-plane lower bound along the answer's witness direction
+(:meth:`ProximityEngine.certified_lower`), never with a GJK number as it is.  Answers with a NaN distance or
+witness point raise :class:`splineopt.CollisionBackendError` and are never used.  The broadphase method of
+:func:`splineopt.clearance` reports FCL's values without the inside test.
 """
 
 from __future__ import annotations
@@ -166,7 +146,7 @@ class ProximityEngine:
     def __init__(self, robot: Robot, scene: Scene) -> None:
         self.robot, self.scene = robot, scene
         # unsigned first: FCL solves sphere / capsule / box pairs in closed form there, while its signed
-        # query always runs GJK/EPA (errors up to ~1e-4 m measured); the signed query is only made for a
+        # query always runs GJK/EPA (errors up to ~1e-4 m); the signed query is only made for a
         # depth-known pair that the unsigned one finds in collision
         self.request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
         self.signed_request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)

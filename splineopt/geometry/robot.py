@@ -96,7 +96,7 @@ class Robot:
         ``r_{j,l}``: the largest element radius of each collision link.
     collision : str
         The collision mode used.
-    
+
     Thread safety: a Robot holds one placement (pinocchio data, fcl objects) that every query overwrites;
     do not query one Robot from two threads at once -- load one per thread (they are cheap to rebuild).
     """
