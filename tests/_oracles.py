@@ -185,3 +185,24 @@ def fresh_dense_min(robot, make_obstacles, traj, ts: np.ndarray) -> tuple[float,
     d = np.array([so.clearance(robot, scene, q, t=float(t)) for q, t in zip(qs, ts)])
     k = int(np.argmin(d))
     return float(d[k]), float(ts[k])
+
+
+def bullet_self_clearance(robot, qs: np.ndarray, cutoff: float = 0.5) -> np.ndarray:
+    """Smallest Bullet distance (k,) [m] between the elements of every pair of ``robot.self_pairs()`` at the
+    configurations ``qs`` (k, dof) (``cutoff`` when none is that close)."""
+    bullet = Bullet(robot, [])
+    pb = bullet.pb
+    try:
+        poses = element_poses(robot, qs)
+        out = np.full(len(poses), float(cutoff))
+        pairs = robot.self_pairs()
+        for i in range(len(poses)):
+            for k, body in enumerate(bullet.bodies):
+                bullet._place(body, poses[i, k])
+            for a, b in pairs:
+                for c in pb.getClosestPoints(bullet.bodies[a], bullet.bodies[b], cutoff, physicsClientId=bullet.cid):
+                    out[i] = min(out[i], float(c[8]))
+        return out
+    finally:
+        bullet.close()
+

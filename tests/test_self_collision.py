@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _oracles import Bullet, element_poses
+from _oracles import bullet_self_clearance as _bullet_self_clearance
 
 import splineopt as so
 
@@ -18,23 +18,8 @@ BULLET_TOL = 5e-4
 
 
 def bullet_self_clearance(robot, qs: np.ndarray, cutoff: float = 0.5) -> np.ndarray:
-    """Smallest distance (k,) [m] between the elements of every pair in ``robot.self_pairs()``."""
     pytest.importorskip("pybullet")
-    bullet = Bullet(robot, [])
-    pb = bullet.pb
-    try:
-        poses = element_poses(robot, qs)
-        out = np.full(len(poses), float(cutoff))
-        for i in range(len(poses)):
-            for k, body in enumerate(bullet.bodies):
-                bullet._place(body, poses[i, k])
-            for a, b in robot.self_pairs():
-                for c in pb.getClosestPoints(bullet.bodies[a], bullet.bodies[b], cutoff,
-                                             physicsClientId=bullet.cid):
-                    out[i] = min(out[i], float(c[8]))
-        return out
-    finally:
-        bullet.close()
+    return _bullet_self_clearance(robot, qs, cutoff)
 
 
 def folding(amp: float) -> so.Trajectory:

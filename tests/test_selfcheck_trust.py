@@ -473,8 +473,42 @@ def trig_case(seed: int, counts) -> list[str]:
     return _record(counts, "trig", tag, cert, bad)
 
 
+# -- (e) self-collision ------------------------------------------------------------------------------------
+def self_case(seed: int, counts) -> list[str]:
+    """A random planar4 fold or arm7 motion (random amplitudes, some through self-collision), with or
+    without an obstacle; every self certificate re-checked by Bullet on the robot's self pairs."""
+    rng = np.random.default_rng(seed)
+    name = "planar4" if rng.random() < 0.6 else "arm7"
+    robot = _robot(name)
+    if name == "planar4":
+        n = int(rng.integers(6, 12))
+        t = np.r_[0.0, np.cumsum(rng.uniform(0.5, 1.2, n))]
+        centre, width = float(rng.uniform(t[1], t[-2])), float(rng.uniform(0.5, 1.5))
+        bump = np.exp(-(((t - centre) / width) ** 2))
+        q = np.zeros((n + 1, 4))
+        q[:, 0] = np.linspace(-0.5, 0.5, n + 1)
+        q[:, 1:] = rng.uniform(0.5, 2.5, 3) * bump[:, None]
+        traj = so.plan(t, np.clip(q, robot.lower, robot.upper), engine="bspline")
+    else:
+        traj = _random_arm_traj(rng, robot, 4, 8, engine="bspline", step=0.6)
+    tn = float(traj.times[-1])
+    self_margin = float(rng.uniform(0.0, 0.01))
+    rep = so.check(traj, robot, so.Scene([]), margin=0.0, self_margin=self_margin,
+                   hierarchy=bool(rng.random() < 0.7))
+    tag = f"self seed {seed} ({name}, self_margin {self_margin:.4g})"
+    bad = []
+    if rep.certified and HAVE_BULLET:
+        ts = np.linspace(0.0, tn, ORACLE_SAMPLES)
+        d = O.bullet_self_clearance(robot, traj(ts))
+        counts["self"]["oracle_samples"] += int(ts.size)
+        k = int(np.argmin(d))
+        if not d[k] >= self_margin - BULLET_TOL:
+            bad.append(f"Bullet self distance {d[k] * 1e3:.3f} mm at t = {ts[k]:.4f} s < self_margin")
+    return _record(counts, "self", tag, rep.certified, bad)
+
+
 # -- the run ----------------------------------------------------------------------------------------------
-FAMILIES = ("shared", "sliders", "meshes", "trig")
+FAMILIES = ("shared", "sliders", "meshes", "trig", "self")
 
 
 @pytest.fixture(scope="module")
@@ -521,3 +555,7 @@ def test_family_meshes(counts, gap_robot):
 
 def test_family_trig_engines(counts):
     _run(counts, "trig", trig_case, 3_000_000)
+
+
+def test_family_self_collision(counts):
+    _run(counts, "self", self_case, 4_000_000)
