@@ -470,6 +470,20 @@ def run_splineopt(b: Built) -> tuple[dict[str, Any], so.AvoidResult]:
         "min_clearance_m": res.min_clearance,
         "check_samples": None if res.report is None else res.report.samples,
     }
+    # the real-time event: a planner prepared on the trajectory (self-collision certificate kept), then the
+    # obstacle appears (add_obstacle) and avoid() answers
+    ev = Planner(b.robot, Scene([]), margin=MARGIN)
+    t = time.perf_counter()
+    ev.prepare(b.traj, t_now=spec.t_now)
+    rec["prepare_s"] = time.perf_counter() - t
+    for o in b.scene.obstacles:
+        ev.add_obstacle(o)
+    t = time.perf_counter()
+    res_ev = ev.avoid(b.traj, t_now=spec.t_now)
+    rec["event_latency_s"] = time.perf_counter() - t
+    rec["event_success"] = bool(res_ev.certified)
+    rec["event_status"] = res_ev.status.name
+    rec["event_first_check_s"] = res_ev.timings["check"]
     rec.update(quality(b.traj, res.trajectory, spec, res.changed_span))
     return rec, res
 
@@ -688,6 +702,12 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
                 row[key + "_median"] = _pct(vals, 50)
                 row[key + "_max"] = max(vals) if vals else math.nan
             if m == "splineopt":
+                ev = [g["event_latency_s"] for g in got]
+                row.update({"event_median_ms": 1e3 * _pct(ev, 50), "event_p95_ms": 1e3 * _pct(ev, 95),
+                            "event_max_ms": 1e3 * max(ev),
+                            "event_success_rate": float(np.mean([g["event_success"] for g in got])),
+                            "event_first_check_median_ms": 1e3 * _pct([g["event_first_check_s"] for g in got], 50),
+                            "prepare_median_ms": 1e3 * _pct([g["prepare_s"] for g in got], 50)})
                 warm = [g["latency_warm_s"] for g in got]
                 row.update({"warm_median_ms": 1e3 * _pct(warm, 50), "warm_p95_ms": 1e3 * _pct(warm, 95),
                             "warm_max_ms": 1e3 * max(warm)})
@@ -732,6 +752,11 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     if a and "global_opt" in a:
         s = a["splineopt"]
         summary["targets_arm7"] = {
+            "event_median_le_2ms": {"value_ms": s["event_median_ms"], "pass": s["event_median_ms"] <= 2.0},
+            "event_p95_le_10ms": {"value_ms": s["event_p95_ms"], "pass": s["event_p95_ms"] <= 10.0},
+            "cold_median_le_10ms": {"value_ms": s["latency_median_ms"], "pass": s["latency_median_ms"] <= 10.0},
+            "event_sweep_le_0.5ms": {"value_ms": s["event_first_check_median_ms"],
+                                     "pass": s["event_first_check_median_ms"] <= 0.5},
             "median_le_2ms": {"value_ms": s["latency_median_ms"], "pass": s["latency_median_ms"] <= 2.0},
             "p95_le_10ms": {"value_ms": s["latency_p95_ms"], "pass": s["latency_p95_ms"] <= 10.0},
             "success_ge_global": {"splineopt": s["success_rate"], "global_opt": a["global_opt"]["success_rate"],
@@ -789,6 +814,11 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
         lines.append("Success by obstacle shape: " + "; ".join(
             f"{shape}: " + ", ".join(f"{m} {c['success']}/{c['scenes']}" for m, c in row.items())
             for shape, row in per["by_shape"].items()) + ".  ")
+        lines.append(f"splineopt event (prepared planner, obstacle added, then avoid()): median "
+                     f"{_f(s['event_median_ms'])} ms, p95 {_f(s['event_p95_ms'])} ms, max {_f(s['event_max_ms'])} ms, "
+                     f"success {100 * s['event_success_rate']:.0f} %; its first check (the sweep against the new "
+                     f"obstacle) median {_f(s['event_first_check_median_ms'])} ms; prepare() median "
+                     f"{_f(s['prepare_median_ms'])} ms.  ")
         lines.append(f"splineopt warm call: median {_f(s['warm_median_ms'])} ms, p95 "
                      f"{_f(s['warm_p95_ms'])} ms; statuses {s['statuses']}.  Phases (median ms): "
                      + ", ".join(f"{k} {_f(v)}" for k, v in s["phase_median_ms"].items())
@@ -812,6 +842,17 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
     if t:
         lines += ["## Targets (7-joint arm, one obstacle, convex links)", "", "| target | measured | |",
                   "|---|---|---|",
+                  f"| event latency median <= 2 ms | {_f(t['event_median_le_2ms']['value_ms'])} ms | "
+                  f"{'PASS' if t['event_median_le_2ms']['pass'] else 'MISS'} |",
+                  f"| event latency p95 <= 10 ms | {_f(t['event_p95_le_10ms']['value_ms'])} ms | "
+                  f"{'PASS' if t['event_p95_le_10ms']['pass'] else 'MISS'} |",
+                  f"| cold latency median <= 10 ms | {_f(t['cold_median_le_10ms']['value_ms'])} ms | "
+                  f"{'PASS' if t['cold_median_le_10ms']['pass'] else 'MISS'} |",
+                  f"| certified sweep against the new obstacle <= 0.5 ms | "
+                  f"{_f(t['event_sweep_le_0.5ms']['value_ms'])} ms | "
+                  f"{'PASS' if t['event_sweep_le_0.5ms']['pass'] else 'MISS'} |",
+                  "| >= 25x faster than Drake's KinematicTrajectoryOptimization | not run: drake is not installed "
+                  "(no peer) | MISS |",
                   f"| avoid() median <= 2 ms | {_f(t['median_le_2ms']['value_ms'])} ms | "
                   f"{'PASS' if t['median_le_2ms']['pass'] else 'MISS'} |",
                   f"| avoid() p95 <= 10 ms | {_f(t['p95_le_10ms']['value_ms'])} ms | "

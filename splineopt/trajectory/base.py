@@ -72,7 +72,7 @@ class Trajectory:
     MIN_KNOTS: ClassVar[int] = 2
 
     __slots__ = ("times", "engine", "dof", "changed_span", "_ctx", "_coef", "_patches", "_p", "_positions",
-                 "_plan_positions", "_v0", "_vn", "_history", "_pins")
+                 "_plan_positions", "_v0", "_vn", "_history", "_pins", "__weakref__")
 
     def __init__(self) -> None:  # pragma: no cover - instances come from plan() and modify()
         raise TypeError("create trajectories with splineopt.plan(); modify them with Trajectory.modify()")

@@ -1,0 +1,95 @@
+"""Planner.prepare / add_obstacle / remove_obstacle and the certificates a Planner keeps between calls:
+a prepared planner answers the same events as a cold one, certified, and never reuses a proof that a
+moved obstacle or another trajectory invalidates.  Oracle: dense clearance on fresh scenes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import splineopt as so
+from splineopt.demo import avoid as demo_avoid
+
+MARGIN = 0.02
+
+
+def _ball(robot, traj, t, name, lift=0.0):
+    """A 5 cm ball at the tool at time ``t`` [s] (raised by ``lift`` [m]: off the planar arm's plane)."""
+    H = np.eye(4)
+    H[:3, 3] = robot.fk(traj(t))["tool"][:3, 3] + [0.0, 0.0, lift]
+    return so.Obstacle.sphere(0.05, pose=H, name=name)
+
+
+T_HIT = 4.0  # [s]: the tool passes here mid-motion (the demo's own obstacle stands there too)
+
+
+def _dense_min(robot, traj, obstacles, t0, t1):
+    """Oracle: clearance on a fresh scene of fresh copies of ``obstacles`` at 2001 samples."""
+    fresh = so.Scene([so.Obstacle.sphere(0.05, pose=o.pose(), name=o.name) for o in obstacles])
+    ts = np.linspace(t0, t1, 2001)
+    return min(so.clearance(robot, fresh, np.clip(q, robot.lower, robot.upper)) for q in traj(ts))
+
+
+@pytest.fixture(scope="module")
+def setup():
+    st = demo_avoid.setup("planar4")
+    return st.robot, st.trajectory
+
+
+def test_prepared_and_cold_planners_answer_the_same_event(setup):
+    robot, traj = setup
+    far = _ball(robot, traj, T_HIT, "far", lift=1.0)
+    planner = so.Planner(robot, [far], margin=MARGIN)
+    prep = planner.prepare(traj, t_now=1.0)
+    assert prep["certified"] == ["far", "self"] and not prep["uncertified"] and prep["compute_time"] > 0
+    hit = _ball(robot, traj, T_HIT, "hit")
+    planner.add_obstacle(hit)
+    warm = planner.avoid(traj, t_now=1.0)
+    cold = so.Planner(robot, [far, hit], margin=MARGIN).avoid(traj, t_now=1.0)
+    for res in (warm, cold):
+        assert res.status is so.Status.MODIFIED and res.certified, res.reason
+        assert _dense_min(robot, res.trajectory, [far, hit], 1.0, 10.0) >= MARGIN - 1e-9
+    # the prepared planner's first check looked at the new obstacle only, without the self pairs
+    assert warm.report.min_self_clearance == float("inf")
+    assert cold.report.min_self_clearance < float("inf")
+
+
+def test_a_moved_obstacle_is_checked_anew(setup):
+    robot, traj = setup
+    ball = _ball(robot, traj, T_HIT, "ball", lift=1.0)
+    planner = so.Planner(robot, [ball], margin=MARGIN)
+    assert planner.prepare(traj, t_now=1.0)["certified"] == ["ball", "self"]
+    assert planner.avoid(traj, t_now=1.0).status is so.Status.CLEAR
+    planner.move_obstacle("ball", _ball(robot, traj, T_HIT, "x").pose())  # onto the path: version bumped
+    res = planner.avoid(traj, t_now=1.0)
+    assert res.status is not so.Status.CLEAR
+    assert not res.certified or _dense_min(robot, res.trajectory, [ball], 1.0, 10.0) >= MARGIN - 1e-9
+
+
+def test_the_returned_trajectory_keeps_its_certificate_and_removal_clears(setup):
+    robot, traj = setup
+    hit = _ball(robot, traj, T_HIT, "hit")
+    planner = so.Planner(robot, [hit], margin=MARGIN)
+    res = planner.avoid(traj, t_now=1.0)
+    assert res.status is so.Status.MODIFIED
+    again = planner.avoid(res.trajectory, t_now=2.0)  # a later t_now on the certified result
+    assert again.status is so.Status.CLEAR and again.report.samples == 0
+    other = so.Planner(robot, [hit], margin=MARGIN).avoid(res.trajectory, t_now=2.0)  # and a cold planner agrees
+    assert other.status is so.Status.CLEAR and other.report.samples > 0
+    planner.remove_obstacle("hit")
+    assert planner.avoid(traj, t_now=1.0).status is so.Status.CLEAR
+    with pytest.raises(so.InputError, match="name must be one of"):
+        planner.remove_obstacle("hit")
+
+
+def test_certificates_are_bounded_and_weak(setup):
+    robot, traj = setup
+    planner = so.Planner(robot, [], margin=MARGIN)
+    planner.certificates.maxsize = 3
+    trajs = [traj.modify(3, np.full(traj.dof, 1e-3 * k)) for k in range(1, 6)]
+    for tr in trajs:
+        planner.prepare(tr)
+    assert len(planner.certificates) == 3
+    key = planner.certificates.self_key(0.0, planner.time_tol)
+    assert planner.certificates.covered(trajs[0], key, 0.0, 1.0) is None  # dropped (least recently used)
+    assert planner.certificates.covered(trajs[-1], key, 0.0, 1.0) is not None
