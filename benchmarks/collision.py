@@ -139,6 +139,64 @@ def bench_check(robot):
     return rows
 
 
+def _erd_panda() -> tuple[Path, Path] | None:
+    """(panda.urdf, the folder ``package://`` resolves in) of example-robot-data, or None."""
+    import importlib.metadata
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for f in dist.files or []:
+        if str(f).endswith("share/example-robot-data/package.xml"):
+            share = Path(dist.locate_file(f)).parent.parent
+            return share / "example-robot-data/robots/panda_description/urdf/panda.urdf", share
+    return None
+
+
+def bench_pinocchio_ratio() -> float | None:
+    """One clearance query of the example-robot-data Panda (convex links) against a box, splineopt against
+    pinocchio's ``computeDistances`` on the same geometry (convex hulls, one box) in the same run."""
+    import coal
+    import pinocchio as pin
+
+    import splineopt as so
+
+    found = _erd_panda()
+    if found is None:
+        print("\nPanda ratio: example-robot-data is not installed; skipped")
+        return None
+    urdf, share = found
+    robot = so.Robot.from_urdf(urdf, package_dirs=[share])
+    model = pin.buildModelFromUrdf(str(urdf))
+    gm = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION, package_dirs=[str(share)])
+    for g in gm.geometryObjects:
+        if isinstance(g.geometry, coal.BVHModelBase):
+            g.geometry.buildConvexRepresentation(False)
+            g.geometry = g.geometry.convex
+    H = at([0.55, 0.0, 0.45])
+    bid = gm.addGeometryObject(pin.GeometryObject("box", 0, 0, pin.SE3(np.eye(3), H[:3, 3]), coal.Box(0.2, 0.2, 0.2)))
+    for i in range(bid):
+        gm.addCollisionPair(pin.CollisionPair(i, bid))
+    data, gd = model.createData(), pin.GeometryData(gm)
+    q = pin.neutral(model)
+    q[:7] = HOME
+    sc = so.Scene([so.Obstacle.box([0.2, 0.2, 0.2], pose=H)])
+    qq = q[: robot.dof].copy()
+    rows = []
+    ratios = []
+    for _ in range(3):  # interleaved, so both see the same machine load
+        t_pin, _ = timings_us(lambda: pin.computeDistances(model, data, gm, gd, q))
+        t_so, _ = timings_us(lambda: so.clearance(robot, sc, qq))
+        ratios.append(t_so / t_pin)
+        rows.append([f"{t_pin:.1f}", f"{t_so:.1f}", f"{t_so / t_pin:.2f}"])
+    d_pin = min(r.min_distance for r in gd.distanceResults)
+    table(f"Panda (example-robot-data, convex links) vs a box: one clearance query [us] (clearance "
+          f"{so.clearance(robot, sc, qq):+.4f} m, pinocchio {d_pin:+.4f} m)",
+          ["pinocchio computeDistances", "splineopt clearance", "ratio"], rows)
+    return statistics.median(ratios)
+
+
 def main() -> None:
     robot = models.robot("arm7")
     print(f"robot: {robot}")
@@ -151,6 +209,10 @@ def main() -> None:
     two = [r[2] for r in rows2 if r[1] == "2 s" and r[0] == "box (primitive)"]
     if two:
         print(f"  check() of a 2 s span (box scene): {two[0]} ms (target <= 5 ms)")
+    ratio = bench_pinocchio_ratio()
+    if ratio is not None:
+        print(f"  Panda clearance query / pinocchio computeDistances: {ratio:.2f}x (target <= 1.5x)  -> "
+              f"{'PASS' if ratio <= 1.5 else 'MISS'}")
 
 
 if __name__ == "__main__":

@@ -93,7 +93,7 @@ def test_certification_is_sound_on_random_trajectories(planar):
 
 @pytest.mark.parametrize("hierarchy", [False, True])
 def test_certified_span_with_moving_robot_and_far_obstacle(planar, hierarchy):
-    tr = CubicTraj([0, 1, 2], [[0, 0, 0, 0], [1, 0.5, -0.5, 0.2], [0, 0, 0, 0]])
+    tr = CubicTraj([0, 2, 4], [[0, 0, 0, 0], [1, 0.5, -0.5, 0.2], [0, 0, 0, 0]])  # longer than COARSE_MIN_SPAN
     rep = check(tr, planar, Scene([Obstacle.sphere(0.2, pose=at([3.0, 0, 0]))]), margin=0.5, hierarchy=hierarchy)
     assert rep.certified and rep.reason is None
     assert rep.min_clearance >= 0.5 and rep.queries >= 1

@@ -17,12 +17,14 @@ from .obstacles import Scene
 from .reports import Conflict
 from .robot import Robot
 
-__all__ = ["Sweep", "Unprovable", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEPTH"]
+__all__ = ["Sweep", "Unprovable", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEPTH", "COARSE_MIN_SPAN"]
 
 
 #: The coarse pass: at least COARSE_INTERVALS intervals of at most COARSE_STEP [s] on its first level, and
 #: COARSE_DEPTH levels of halving below it.
 COARSE_INTERVALS, COARSE_STEP, COARSE_DEPTH = 8, 0.5, 4
+#: spans shorter than this [s] go to the sample-by-sample sweep directly (the coarse pass does not pay there)
+COARSE_MIN_SPAN = 3.0
 
 
 class Unprovable(Exception):
@@ -231,7 +233,7 @@ class Sweep:
     def cover(self, a: float, b: float, max_samples: int, hierarchy: bool) -> None:
         """Certify [a, b]: whole intervals by swept bounding spheres first (:meth:`_coarse`), then the
         forward sweep (:meth:`run`) on the stretches that stay inconclusive."""
-        if not hierarchy or not b > a:
+        if not hierarchy or not b - a >= COARSE_MIN_SPAN:
             self.run(a, b, max_samples)
             return
         spans, best_t = self._coarse(a, b)
