@@ -131,7 +131,7 @@ def _drone(t: float) -> np.ndarray:
 
 #: the global peer's horizon [s] on the long soak trajectory (see avoid_suite.run_global_opt)
 PEER_HORIZON = 10.0
-#: issue target: MODIFIED (certified) in at least this share of the avoid events the global peer solves
+#: target: MODIFIED (certified) in at least this share of the avoid events the global peer solves
 PEER_SHARE = 0.8
 
 

@@ -41,7 +41,7 @@ def sphere_clearance(robot, element_hulls, q, core: np.ndarray, radius: float, e
     return best
 
 
-# -- added for issue 9 (tests/test_certificate_trust.py, tests/test_selfcheck_trust.py) -------------------
+# -- oracles of the certificate tests (tests/test_certificate_trust.py, tests/test_selfcheck_trust.py) ---------
 # Oracles that share no state with the library's distance engines: forward kinematics from a separate
 # pinocchio Data (so that configurations outside the robot's joint limits can be evaluated), closed-form
 # sphere/box distances, Bullet's getClosestPoints, and trimesh's point-in-mesh test.

@@ -1,4 +1,4 @@
-"""The cross-cutting bad-input catalogue of issue 6 (item 1): every public entry point against what a user or a
+"""The cross-cutting bad-input catalogue: every public entry point against what a user or a
 sensor may feed it.
 
 Each case asserts the exact exception type of the splineopt tree and a fragment of its message (the message

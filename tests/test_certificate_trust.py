@@ -1,4 +1,4 @@
-"""Regression tests of issue 9, items 1-5: false "certified" answers of ``check()`` / ``avoid()``.
+"""Regression tests of five ways the certificate was once fooled (false "certified" from check() / avoid()).
 
 Every test builds a scene in which an independent oracle finds the clearance below the margin somewhere, and
 asserts the property the certificate promises: *if* the library says certified, the oracle's minimum over a

@@ -1,5 +1,5 @@
 """End-to-end tests of the collision-aware planner, :func:`splineopt.planner.avoid` and
-:class:`splineopt.planner.Planner` (issue 5, "Tests" and "Bad input").
+:class:`splineopt.planner.Planner`.
 
 The oracle is independent of the library's collision path: forward kinematics straight from pinocchio
 (a data object of its own), every collision element rebuilt as the convex hull of its bounding points in

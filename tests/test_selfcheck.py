@@ -1,4 +1,4 @@
-"""Randomised self-checking (issue 6, item 2): many random trajectories, modifications and scenes, every
+"""Randomised self-checking: many random trajectories, modifications and scenes, every
 result re-checked against an independent computation.
 
 Sized by the environment variable ``SPLINEOPT_SELFCHECK_N`` (trajectory cases; a third as many scenes,

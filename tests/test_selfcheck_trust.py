@@ -1,4 +1,4 @@
-"""Randomised self-check of the clearance certificate (issue 9): the adversarial families of the issue.
+"""Randomised self-check of the clearance certificate: the adversarial families.
 
 Sized by ``SPLINEOPT_SELFCHECK_N`` like tests/test_selfcheck.py (default 60): each family runs
 ``max(4, N // 10)`` seeded cases, so the default run stays small; a campaign of >= 1e5 checked oracle samples

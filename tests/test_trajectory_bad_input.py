@@ -1,5 +1,5 @@
 """Bad input to plan(), Trajectory evaluation, modify() and correction(): the exact exception type of the
-splineopt tree and a message that names the argument and the expectation (issues 2 and 3)."""
+splineopt tree and a message that names the argument and the expectation."""
 
 from __future__ import annotations
 
