@@ -206,3 +206,19 @@ def bullet_self_clearance(robot, qs: np.ndarray, cutoff: float = 0.5) -> np.ndar
     finally:
         bullet.close()
 
+
+def erd_share():
+    """The share folder of example-robot-data (its URDFs use ``package://example-robot-data/...``), or None
+    when it is not installed."""
+    import importlib.metadata
+    from pathlib import Path
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for f in dist.files or []:
+        if str(f).endswith("share/example-robot-data/package.xml"):
+            return Path(dist.locate_file(f)).parent.parent
+    return None
+

@@ -16,7 +16,6 @@ Oracles (tests/_oracles.py), none sharing state with the code under test:
 
 from __future__ import annotations
 
-import importlib.metadata
 import inspect
 import math
 import time
@@ -44,19 +43,9 @@ BULLET_TOL = 1.5e-3
 SEED = 20250609
 
 
-def _erd_share() -> Path | None:
-    """The share folder of example-robot-data (as in tests/test_robot.py)."""
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        return None
-    for f in dist.files or []:
-        if str(f).endswith("share/example-robot-data/package.xml"):
-            return Path(dist.locate_file(f)).parent.parent
-    return None
 
 
-ERD = _erd_share()
+ERD = O.erd_share()
 
 
 def _pose(p, yaw: float = 0.0) -> np.ndarray:

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.metadata
-from pathlib import Path
-
 import numpy as np
 import pytest
+from _oracles import erd_share
 
 import splineopt.models as models
 from splineopt.errors import DomainError, MethodError, ModelError, NonFiniteError, ShapeError
@@ -16,19 +14,9 @@ from splineopt.geometry.robot import Robot
 RNG_SEED = 483
 
 
-def _erd_share() -> Path | None:
-    """The share folder of example-robot-data (its URDFs use package://example-robot-data/...)."""
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        return None
-    for f in dist.files or []:
-        if str(f).endswith("share/example-robot-data/package.xml"):
-            return Path(dist.locate_file(f)).parent.parent
-    return None
 
 
-ERD = _erd_share()
+ERD = erd_share()
 needs_erd = pytest.mark.skipif(ERD is None, reason="example-robot-data is not installed")
 
 

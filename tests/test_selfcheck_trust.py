@@ -64,20 +64,9 @@ BULLET_TOL = 1.5e-3
 TIME_BUDGET = 5.0
 
 
-def _erd_share() -> Path | None:
-    import importlib.metadata
-
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        return None
-    for f in dist.files or []:
-        if str(f).endswith("share/example-robot-data/package.xml"):
-            return Path(dist.locate_file(f)).parent.parent
-    return None
 
 
-ERD = _erd_share()
+ERD = O.erd_share()
 
 
 # -- shared helpers --------------------------------------------------------------------------------------

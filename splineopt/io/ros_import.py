@@ -79,16 +79,20 @@ def _seconds(tfs: Any, where: str) -> float:
     return t
 
 
-def _read(jt: Any) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """(names, times (k,), positions (k, dof), first / last velocities or None) of any accepted input."""
-    names_raw = _get(jt, "joint_names", "jt")
-    if isinstance(names_raw, str) or not isinstance(names_raw, Sequence) or not all(
-            isinstance(n, str) for n in names_raw):
-        raise InputError(f"jt.joint_names must be a sequence of str, got {names_raw!r}")
-    names = tuple(names_raw)
+def _names(raw: Any, what: str) -> tuple[str, ...]:
+    """Distinct joint names from a sequence of str, or a specific error naming ``what``."""
+    if isinstance(raw, str) or not isinstance(raw, Sequence) or not all(isinstance(n, str) for n in raw):
+        raise InputError(f"{what} must be a sequence of str, got {raw!r}")
+    names = tuple(raw)
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        raise InputError(f"jt.joint_names must be distinct; repeated: {dup}")
+        raise InputError(f"{what} must be distinct; repeated: {dup}")
+    return names
+
+
+def _read(jt: Any) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """(names, times (k,), positions (k, dof), first / last velocities or None) of any accepted input."""
+    names = _names(_get(jt, "joint_names", "jt"), "jt.joint_names")
     points = list(_get(jt, "points", "jt"))
     if len(points) < 2:
         raise ShapeError(f"jt must hold at least 2 points, got {len(points)}")
@@ -125,13 +129,7 @@ def _order(names: tuple[str, ...], joint_names: Any) -> np.ndarray:
         return np.arange(len(names))
     if hasattr(joint_names, "joint_names") and not isinstance(joint_names, Sequence):
         joint_names = joint_names.joint_names  # a Robot
-    if isinstance(joint_names, str) or not isinstance(joint_names, Sequence) or not all(
-            isinstance(n, str) for n in joint_names):
-        raise InputError(f"joint_names must be a sequence of str or a Robot, got {joint_names!r}")
-    want = tuple(joint_names)
-    dup = sorted({n for n in want if want.count(n) > 1})
-    if dup:
-        raise InputError(f"joint_names must be distinct; repeated: {dup}")
+    want = _names(joint_names, "joint_names")
     unknown = [n for n in want if n not in names]
     missing = [n for n in names if n not in want]
     if unknown or missing:
