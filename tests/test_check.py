@@ -296,3 +296,15 @@ def test_shared_obstacle_moved_through_another_scene_is_seen(planar):
     assert not rep.certified and rep.conflicts
     fresh = Scene([Obstacle.sphere(0.05, pose=at(tool), name="ball")])
     assert rep.min_clearance == pytest.approx(check(tr, planar, fresh, margin=0.02).min_clearance)
+
+
+def test_coarse_pass_stays_inside_a_span_whose_end_does_not_round_back(planar):
+    """Edges a + (b - a) k / n can round past b; the pass must never evaluate outside [a, b] (this span and
+    trajectory end came from a self-check case that did)."""
+    tn = 6.4686442389576015
+    tr = CubicTraj(np.linspace(0.0, tn, 8), 0.2 * np.sin(np.arange(32.0)).reshape(8, 4))
+    for a in (0.0, 0.37, 1.1234567):
+        rep = check(tr, planar, Scene([Obstacle.sphere(0.05, pose=at([0.3, 0.2, 0.0]))]), margin=0.01,
+                    t_span=(a, tn))
+        assert rep.complete and rep.t_span == (a, tn)
+        assert np.all(rep.sample_times <= tn) and np.all(rep.sample_times >= a)

@@ -265,7 +265,8 @@ class Sweep:
         exact sweep, with the middle time of the smallest bound among the proved intervals.
         """
         n0 = max(COARSE_INTERVALS, math.ceil((b - a) / COARSE_STEP))
-        todo = [(a + (b - a) * k / n0, a + (b - a) * (k + 1) / n0, 0) for k in range(n0)]
+        edges = [a + (b - a) * k / n0 for k in range(n0)] + [b]  # the last edge is b itself, not a rounding of it
+        todo = [(edges[k], edges[k + 1], 0) for k in range(n0)]
         todo.reverse()
         exact: list[tuple[float, float]] = []
         best_lb, best_t = math.inf, None
