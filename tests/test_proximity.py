@@ -441,3 +441,17 @@ def test_closest_points_of_segments_against_brute_force():
         brute = np.sqrt(((A[:, None, :] - B[None, :, :]) ** 2).sum(-1)).min()
         assert got <= brute + 1e-12
         assert got >= brute - 2e-2 * max(np.linalg.norm(q1 - p1), np.linalg.norm(q2 - p2), 1e-9)
+
+
+def test_fcl_path_gives_the_signed_depth_of_a_penetrating_convex_pair(tmp_path):
+    """With coal as second opinion only (coal_primary False) a penetrating box pair goes through FCL's
+    signed query: the depth is the true one (analytic: two axis-aligned boxes overlapping by 3 cm)."""
+    robot = one_link_robot(tmp_path, '<box size="0.2 0.2 0.2"/>', col_xyz=(0.5, 0.0, 0.0))
+    H = np.eye(4)
+    H[:3, 3] = [0.5 + 0.2 - 0.03, 0.0, 0.0]  # centres 0.17 m apart, half widths 0.1 + 0.1: 3 cm overlap
+    scene = Scene([Obstacle.box([0.2, 0.2, 0.2], pose=H, name="b")])
+    eng = engine_for(robot, scene)
+    eng.coal_primary = False
+    eng.set_state(np.zeros(1), 0.0)
+    d, known, _ = eng.exact(0, 0)
+    assert known and d == pytest.approx(-0.03, abs=2e-3)

@@ -272,8 +272,6 @@ class ProximityEngine:
             if d <= 0.0:
                 if not self._depth_rows[e][p]:
                     return 0.0, False, res
-            elif self._solid_rows[e][p] and self._nested(e, p):
-                return 0.0, False, res
                 if gjk:  # FCL's EPA depth is approximate: coal's is the answer
                     self.second_opinions += 1
                     ans = self._coal_exact(e, p)
@@ -282,6 +280,8 @@ class ProximityEngine:
                 res = fcl.DistanceResult()
                 d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.signed_request, res)
                 self.queries += 1
+            elif self._solid_rows[e][p] and self._nested(e, p):
+                return 0.0, False, res
         except Exception as exc:  # python-fcl raises plain RuntimeErrors and friends: wrap, never leak
             raise CollisionBackendError(
                 f"FCL failed for link {self.robot.elements[e].link!r} and obstacle "
