@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import logging
 import os
+import pickle
 from typing import Any, Callable, Sequence
 
 import fcl
 import numpy as np
 import trimesh
 
+from . import pointcloud
 from ._validation import as_float, as_float_array
 from .containment import MeshSolid
 from .errors import InputError, MethodError, ModelError, NonFiniteError, ShapeError
@@ -90,8 +92,15 @@ class Obstacle:
         so an obstacle shared by several :class:`Scene` objects or planners is never seen at a stale pose,
         whichever of them moved it.
 
+    cloud : PointCloud or None
+        The voxel OcTree of a point-cloud obstacle (:meth:`from_points`, :mod:`splineopt.pointcloud`).
+
     Thread safety: an Obstacle is mutable (its pose); share it between threads only if no thread moves it.
+    Pickling rebuilds it from its description (constructor and arguments, current pose, motion, version).
     """
+
+    cloud: pointcloud.PointCloud | None = None
+    _recipe: tuple[str, tuple, dict] | None = None
 
     def __init__(
         self,
@@ -202,14 +211,14 @@ class Obstacle:
             raise ShapeError(f"size must hold 3 positive edge lengths [m], got {s.tolist()}")
         corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3) * s / 2
         return cls([fcl.Box(*s)], [corners], [0.0], kind="primitive", depth_known=True, pose=pose, name=name,
-                   **motion)
+                   **motion)._described("box", s)
 
     @classmethod
     def sphere(cls, radius: float, *, pose: Pose = None, name: str = "sphere", **motion: Any) -> Obstacle:
         """A sphere of ``radius`` [m] centred at the pose origin."""
         r = as_float("radius", radius, minimum=0.0, allow_equal=False)
         return cls([fcl.Sphere(r)], [np.zeros((1, 3))], [r], kind="primitive", depth_known=True, pose=pose,
-                   name=name, **motion)
+                   name=name, **motion)._described("sphere", r)
 
     @classmethod
     def cylinder(
@@ -220,7 +229,7 @@ class Obstacle:
         h = as_float("length", length, minimum=0.0, allow_equal=False)
         pts, infl = capsule_points(r, h)
         return cls([fcl.Cylinder(r, h)], [pts], [infl], kind="primitive", depth_known=True, pose=pose,
-                   name=name, **motion)
+                   name=name, **motion)._described("cylinder", r, h)
 
     @classmethod
     def capsule(
@@ -231,7 +240,7 @@ class Obstacle:
         h = as_float("length", length, minimum=0.0)
         pts, infl = capsule_points(r, h)
         return cls([fcl.Capsule(r, h)], [pts], [infl], kind="primitive", depth_known=True, pose=pose,
-                   name=name, **motion)
+                   name=name, **motion)._described("capsule", r, h)
 
     @classmethod
     def from_trimesh(
@@ -255,6 +264,11 @@ class Obstacle:
         if decompose not in ("auto", "coacd", "none"):
             raise MethodError(f"decompose must be 'auto', 'coacd' or 'none', got {decompose!r}")
         mesh = check_mesh(mesh, f"obstacle {name!r}")
+        return cls._from_mesh(mesh, pose, name, decompose, motion)._described("from_trimesh", mesh,
+                                                                             decompose=decompose)
+
+    @classmethod
+    def _from_mesh(cls, mesh: trimesh.Trimesh, pose: Pose, name: str, decompose: str, motion: dict) -> Obstacle:
         if mesh.is_convex:
             geom, verts = convex_from_mesh(mesh, f"obstacle {name!r}")
             return cls([geom], [verts], [0.0], kind="convex", depth_known=True, pose=pose, name=name, **motion)
@@ -280,14 +294,87 @@ class Obstacle:
         decompose: str = "auto",
         **motion: Any,
     ) -> Obstacle:
-        """An obstacle from any mesh file trimesh loads (STL, OBJ, PLY, DAE, ...), scaled by ``scale``."""
+        """An obstacle from any mesh file trimesh loads (STL, OBJ, PLY, DAE, ...), scaled by ``scale``.
+
+        A point-cloud file (``.npy``, ``.pcd``, or a ``.ply`` without faces) needs ``resolution=`` [m] (the
+        voxel edge) and becomes :meth:`from_points` of its points (scaled); a ``.ply`` with faces is a mesh.
+        """
         s = as_float("scale", scale, minimum=0.0, allow_equal=False)
         nm = name or os.path.splitext(os.path.basename(os.fspath(path)))[0]
+        suffix = os.path.splitext(os.fspath(path))[1].lower()
+        resolution = motion.pop("resolution", None)
+        if suffix in (".npy", ".pcd") or (suffix == ".ply" and resolution is not None):
+            if resolution is None:
+                raise InputError(f"obstacle {nm!r}: the point cloud {os.fspath(path)!r} needs resolution= [m]")
+            return cls.from_points(pointcloud.read_points(path) * s, resolution=resolution, pose=pose, name=nm,
+                                   **motion)
+        if resolution is not None:
+            raise InputError(f"obstacle {nm!r}: resolution applies to point clouds (.npy, .pcd, .ply), not to "
+                             f"{os.fspath(path)!r}")
         mesh = load_mesh(path, f"obstacle {nm!r}")
         if s != 1.0:
             mesh = mesh.copy()
             mesh.apply_scale(s)
         return cls.from_trimesh(mesh, pose=pose, name=nm, decompose=decompose, **motion)
+
+
+    @classmethod
+    def from_points(
+        cls, points: Any, *, resolution: float, pose: Pose = None, name: str = "points", **motion: Any
+    ) -> Obstacle:
+        """A point-cloud obstacle: the OcTree of ``points`` (N, 3) [m] (obstacle frame) with voxel edge
+        ``resolution`` [m].
+
+        Distances to it are never larger than the distance to the points and at most ``sqrt(3) *
+        resolution`` smaller; touching an occupied voxel is "in collision, depth unknown" (see
+        :mod:`splineopt.pointcloud`).  :meth:`set_points` gives it a new frame.
+        """
+        cloud = pointcloud.PointCloud(points, resolution)
+        obj = cls([cloud.fcl_geometry], [cloud.corners], [0.0], kind="points", depth_known=False, pose=pose,
+                  name=name, **motion)
+        obj.cloud = cloud
+        return obj._described("from_points", resolution=cloud.resolution)
+
+    def set_points(self, points: Any) -> None:
+        """Replace the points (N, 3) [m] of a point-cloud obstacle (a new sensor frame); increments
+        :attr:`version`, so every engine sees the new cloud."""
+        if self.cloud is None:
+            raise InputError(f"obstacle {self.name!r} is not a point cloud (made by Obstacle.from_points)")
+        if self._pose_fn is not None:
+            raise InputError(f"obstacle {self.name!r} moves by its pose function; give a new Scene instead")
+        self.cloud.set_points(points)
+        corners = self.cloud.corners
+        self.pieces = [self.cloud.fcl_geometry]
+        self._points = [corners]
+        self._centres = np.array([0.5 * (corners.min(axis=0) + corners.max(axis=0))])
+        self._sphere_radii = np.array([np.linalg.norm(corners - self._centres[0], axis=1).max()])
+        self.radius = float(np.linalg.norm(corners, axis=1).max())
+        H = self._pose
+        self.objects = [fcl.CollisionObject(g, fcl.Transform(H[:3, :3], H[:3, 3])) for g in self.pieces]
+        self.version += 1
+
+    # -- pickling -------------------------------------------------------------------------------------
+    def _described(self, constructor: str, *args: Any, **kwargs: Any) -> Obstacle:
+        self._recipe = (constructor, args, kwargs)
+        return self
+
+    def __reduce__(self) -> tuple:
+        if self._recipe is None:
+            raise pickle.PicklingError(f"obstacle {self.name!r} was not made by an Obstacle constructor "
+                                       "(box, sphere, ..., from_points), so it cannot be rebuilt")
+        constructor, args, kwargs = self._recipe
+        if constructor == "from_points":
+            args = (self.cloud.points,)
+        motion = {"max_speed": self.max_speed, "max_angular_speed": self.max_angular_speed}
+        pose = self._pose_fn if self._pose_fn is not None else self._pose
+        return _rebuild_obstacle, (constructor, args, kwargs, pose, self.name, motion, self.version)
+
+
+def _rebuild_obstacle(constructor: str, args: tuple, kwargs: dict, pose: Pose, name: str, motion: dict,
+                      version: int) -> Obstacle:
+    obj = getattr(Obstacle, constructor)(*args, pose=pose, name=name, **kwargs, **motion)
+    obj.version = version
+    return obj
 
 
 def _decompose(mesh: trimesh.Trimesh, mode: str, name: str) -> list[trimesh.Trimesh] | None:
@@ -359,6 +446,17 @@ class Scene:
             o._place(t)
         if self._manager is not None:
             self._manager.update()
+
+    def __reduce__(self) -> tuple:
+        return Scene, (list(self.obstacles),)
+
+    def set_points(self, name: str, points: Any) -> None:
+        """Give the point-cloud obstacle ``name`` new points (N, 3) [m] (see :meth:`Obstacle.set_points`)."""
+        if name not in self.names:
+            raise InputError(f"name must be one of the scene's obstacles {self.names}, got {name!r}")
+        self.obstacles[self.names.index(name)].set_points(points)
+        if self._manager is not None:  # the cloud's fcl object was replaced: rebuild the tree on next use
+            self._manager = None
 
     def set_pose(self, name: str, pose: Any) -> None:
         """Move the static obstacle ``name`` to ``pose`` (4, 4) (see :meth:`Obstacle.set_pose`)."""

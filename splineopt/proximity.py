@@ -60,6 +60,7 @@ import fcl
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from . import pointcloud
 from ._distance_kernels import (
     CoalAnswer,
     closest_points_of_segments,
@@ -241,6 +242,10 @@ class ProximityEngine:
         self._solid_rows = [[a is not None or b is not None for b in self._piece_solid] for a in self._elem_solid]
         self.containment_tests = 0
         self._self_pairs: SelfPairs | None = None
+        # point-cloud pieces (splineopt.pointcloud answers their pairs); their frame counters
+        self._clouds = [getattr(o, "cloud", None) for o in scene.obstacles for _ in o.pieces]
+        self._cloud_frames = [None if c is None else c.frame for c in self._clouds]
+        self._has_clouds = any(c is not None for c in self._clouds)
         self._versions: tuple[int, ...] = ()
         self._update_pieces(0.0, force=True)
 
@@ -255,6 +260,8 @@ class ProximityEngine:
             if versions == self._versions:
                 return
         self._versions = scene.versions()
+        if self._has_clouds:
+            pointcloud.refresh(self)  # new points (Scene.set_points) change a cloud's bounding sphere
         for k, i in enumerate(self.piece_obstacle):
             H = scene.obstacles[i]._pose
             self.piece_centre[k] = H[:3, :3] @ self._piece_local[k] + H[:3, 3]
@@ -273,8 +280,11 @@ class ProximityEngine:
 
         Returns ``(distance, depth_known, answer)`` with ``answer`` an ``fcl.DistanceResult`` or, when coal
         answered, a :class:`CoalAnswer` (both carry ``nearest_points``); see the module docstring for
-        unknown depth and for when coal answers.
+        unknown depth and for when coal answers.  Point-cloud pieces: :func:`splineopt.pointcloud.exact`.
         """
+        cloud = self._clouds[p]
+        if cloud is not None:
+            return pointcloud.exact(self, e, p, cloud)
         if self._exact_rows[e][p]:
             return self._closed_form(e, p)
         gjk = self._gjk_rows[e][p]
@@ -462,8 +472,11 @@ class ProximityEngine:
         ``min_{x in robot} n.x - max_{y in obstacle} n.y`` bounds the distance below, evaluated with the
         support functions of the shapes (vertex sets plus inflation, cylinders in closed form).  Pairs FCL
         solves in closed form (spheres and capsules) return ``d``; BVH pieces (non-convex) return ``d`` too
-        (no plane bound exists).
+        (no plane bound exists).  Point-cloud pieces: :func:`splineopt.pointcloud.certified_lower`.
         """
+        cloud = self._clouds[p]
+        if cloud is not None:
+            return pointcloud.certified_lower(self, e, p, d, res, cloud)
         if self._exact_rows[e][p] or not self._convex_rows[e][p] or d <= 0.0:
             return d
         pr, po = res.nearest_points
