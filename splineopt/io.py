@@ -869,3 +869,7 @@ def _jt_from_dict(data: Any, where: str) -> JointTrajectory:
         return JointTrajectory(names, pts, header)
     except InputError as exc:
         raise FileFormatError(f"{where}: {exc}") from exc
+
+
+# -- scene files: implemented in splineopt.scene_file, re-exported here ----------------------------------
+from .scene_file import load_scene, save_scene  # noqa: E402, F401

@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import logging
 import os
+import pickle
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -286,6 +287,18 @@ class Robot:
         The collision mode used.
     """
 
+    #: how to rebuild this robot when unpickled: (constructor, path, keyword arguments); None when built
+    #: from pinocchio models directly (such a robot does not pickle)
+    _recipe: tuple[str, str, dict] | None = None
+
+    def __reduce__(self) -> tuple:
+        """Pickle as the description the robot was loaded from (the file is read again when unpickled)."""
+        if self._recipe is None:
+            raise pickle.PicklingError(f"robot {self.name!r} was built from pinocchio models, not from a file "
+                                       "(Robot.from_urdf / from_mjcf), so it cannot be rebuilt when unpickled")
+        constructor, path, kwargs = self._recipe
+        return _rebuild_robot, (constructor, path, kwargs)
+
     def __init__(
         self,
         model: Any,
@@ -468,8 +481,13 @@ class Robot:
         dirs = [Path(d) for d in (package_dirs or ())] + _env_package_dirs()
         dirs += [p.parent, *list(p.parent.parents)[:4]]
         elements = _parse_collisions(root, model, collision, dirs, p.parent)
-        return cls._assemble(model, elements, limits, name=root.get("name", p.stem), collision=collision,
-                             srdf=srdf_data, locked=values)
+        robot = cls._assemble(model, elements, limits, name=root.get("name", p.stem), collision=collision,
+                              srdf=srdf_data, locked=values)
+        robot._recipe = ("from_urdf", str(p.resolve()), dict(
+            collision=collision, package_dirs=None if package_dirs is None else [str(d) for d in package_dirs],
+            srdf=None if srdf is None else str(Path(srdf).resolve()), joints=joints,
+            locked=None if locked is None else dict(locked)))
+        return robot
 
     @classmethod
     def from_pinocchio(
@@ -564,8 +582,11 @@ class Robot:
             geom = pin.buildGeomFromMJCF(model, str(p), pin.COLLISION)
         except (ValueError, RuntimeError) as exc:
             raise ModelError(f"path: pinocchio could not parse the MJCF file {p} ({exc})") from exc
-        return cls._from_pin_copies(model, geom, collision=collision, srdf=None, joints=joints, locked=locked,
-                                    name=root.get("model", p.stem))
+        robot = cls._from_pin_copies(model, geom, collision=collision, srdf=None, joints=joints, locked=locked,
+                                     name=root.get("model", p.stem))
+        robot._recipe = ("from_mjcf", str(p.resolve()), dict(
+            collision=collision, joints=joints, locked=None if locked is None else dict(locked)))
+        return robot
 
     @classmethod
     def _from_pin_copies(
@@ -888,6 +909,10 @@ class Robot:
 
 # ----------------------------------------------------------------------------------------------------------
 # URDF parsing
+
+
+def _rebuild_robot(constructor: str, path: str, kwargs: dict) -> Robot:
+    return getattr(Robot, constructor)(path, **kwargs)
 
 
 def _origin(el: ET.Element | None) -> np.ndarray:
