@@ -29,6 +29,7 @@ from .obstacles import Obstacle, Scene
 from .planner import AvoidResult, Limits, Planner, avoid
 from .planning import plan
 from .proximity import Proximity, clearance, distances, self_clearance
+from .retime import retime
 from .robot import Robot
 from .status import Status
 from .trajectory import ENGINES, Trajectory
@@ -41,5 +42,5 @@ __all__ = [
     "AvoidResult", "Limits", "ENGINES", "METHODS", "CRITERIA", "Correction", "ModificationRecord",
     "SplineoptError", "InputError", "KnotError", "ShapeError", "NonFiniteError", "DomainError", "MethodError",
     "ModelError", "SolverError", "CollisionBackendError", "IllConditionedWarning", "FileFormatError",
-    "ROSUnavailableError",
+    "ROSUnavailableError", "retime",
 ]
