@@ -59,7 +59,7 @@ logger = logging.getLogger(__name__)
 
 #: the files :func:`run` writes
 FILES = ("report.md", "report.json", "joints_position.png", "joints_velocity.png", "joints_acceleration.png",
-         "joints_change.png", "clearance.png", "closest_approach.png")
+         "joints_change.png", "clearance.png", "closest_approach.png", "view.html")
 
 
 @dataclass(frozen=True)
@@ -888,6 +888,10 @@ def run(out: str | Path = "splineopt-out/demo", *, robot: str = "arm7", method: 
     files = _joint_figures(st, res, ts, out)
     files.append(_clearance_figure(st, res, ts, before, after, margin, out))
     files.append(_approach_figure(st, res, ts, before, after, margin, out))
+    from .view import write_view  # the browser view (splineopt.view)
+
+    files.append(Path(write_view(out / "view.html", st.robot, st.scene,
+                                 {"original": st.trajectory, "modified": res.trajectory}, title=f"{robot} demo")))
     wall["figures"] = time.perf_counter() - tc
 
     logger.info("[5/5] writing the report")
