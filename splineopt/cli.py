@@ -4,6 +4,7 @@
 
     splineopt demo paper [--out DIR]                                   # the paper's section 4
     splineopt demo [--robot R] [--method M] [--margin X] [--out DIR]   # the obstacle-avoidance demo
+    splineopt avoid|check --robot R --scene FILE --trajectory FILE ...  # on user files (cli_files.py)
 
 ``demo`` without a target runs :mod:`splineopt.demo_avoid` when that module is installed: its
 ``run(**options)`` is called with only the options given on the command line (``out`` included), so it keeps
@@ -63,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     verbosity = demo.add_mutually_exclusive_group()
     verbosity.add_argument("-q", "--quiet", action="store_true", help="log warnings and errors only")
     verbosity.add_argument("-v", "--verbose", action="store_true", help="log debug messages too")
+    from .cli_files import add_parsers  # avoid / check on user files
+
+    add_parsers(sub)
     return parser
 
 
@@ -117,6 +121,16 @@ def _demo_avoid(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def _user_files(args: argparse.Namespace) -> int:
+    from . import cli_files
+
+    try:
+        return cli_files.run_avoid(args) if args.command == "avoid" else cli_files.run_check(args)
+    except (SplineoptError, OSError) as exc:  # a missing or malformed input: one line, no traceback
+        print(f"splineopt {args.command}: error: {exc}", file=sys.stderr)
+        return cli_files.EXIT_INPUT
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
     parser = build_parser()
@@ -125,6 +139,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     _setup_logging(args)
+    if args.command in ("avoid", "check"):
+        return _user_files(args)
     if args.target == "paper":
         given = [f"--{k}" for k in _AVOID_OPTIONS if getattr(args, k) is not None]
         if given:
