@@ -45,6 +45,11 @@ Targets (7-joint arm): avoid() median <= 2 ms and p95 <= 10 ms, success rate >= 
 Usage::
 
     python benchmarks/avoid_suite.py [--quick] [--scenes N] [--seed S] [--out DIR]
+                                     [--workers N | --scheduler ADDRESS]
+
+``--workers N`` runs the scenes on a Dask ``LocalCluster`` of N processes (loopback only), ``--scheduler
+tcp://host:8786`` on an existing Dask cluster (:mod:`splineopt.distributed`); the statuses and figures are
+those of the sequential run, timings aside (each worker process is warmed up by its own first scene).
 
 Writes ``avoid_suite.json`` (every scene's parameters and per-method results) and ``avoid_suite.md`` into
 ``benchmarks/results/`` (git-ignored) and prints the markdown tables.
@@ -843,21 +848,46 @@ def warm_up(seed: int) -> None:
         run_scene(make_scene(10_000, seed, robot=robot, kind=("static", "lot")))
 
 
+def _scene_line(rec: dict[str, Any]) -> str:
+    spec, r = rec["scene"], rec["results"]
+    return (f"scene {spec['index']:3d} {spec['robot']:7s} {spec['motion']}/{spec['depth_class']:6s} "
+            + "  ".join(f"{m}: {'ok' if r[m]['success'] else '--'} {1e3 * r[m]['latency_s']:8.1f} ms" for m in r))
+
+
+def scene_job(job: tuple[dict[str, Any], tuple[str, ...]]) -> dict[str, Any]:
+    """One scene on a worker: :func:`run_scene` without the objects (only the JSON record travels back).
+    The scene travels as ``asdict(spec)``: plain data, which a worker unpickles without this script."""
+    spec, methods = job
+    rec = run_scene(SceneSpec(**spec), methods=methods)
+    rec.pop("_objects")
+    return rec
+
+
 def run_suite(n_scenes: int, seed: int, *, progress: Callable[[str], None] | None = None,
-              warm: bool = True) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+              warm: bool = True, workers: int | None = None, scheduler: str | None = None,
+              methods: tuple[str, ...] = METHODS) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Every scene through ``methods``: in this process, or on a Dask cluster (``workers`` / ``scheduler``;
+    the records then carry no ``"_objects"``)."""
     env = environment()
     specs = make_suite(n_scenes, seed)
+    if workers is not None or scheduler is not None:
+        from splineopt.distributed import map_jobs
+
+        env["cluster"] = scheduler or f"LocalCluster({workers} processes)"
+        records = map_jobs(scene_job, [(asdict(spec), methods) for spec in specs], workers=workers, scheduler=scheduler,
+                           by_value=[sys.modules[__name__], _bench],
+                           progress=None if progress is None else lambda i, n, rec: progress(
+                               f"[{i}/{n}] " + _scene_line(rec)))
+        env["loadavg_after"] = os.getloadavg()
+        return records, env
     if warm:
         warm_up(seed)
     records = []
     for spec in specs:
-        rec = run_scene(spec)
+        rec = run_scene(spec, methods=methods)
         records.append(rec)
         if progress is not None:
-            r = rec["results"]
-            progress(f"scene {spec.index:3d} {spec.robot:7s} {spec.motion}/{spec.depth_class:6s} "
-                     + "  ".join(f"{m}: {'ok' if r[m]['success'] else '--'} {1e3 * r[m]['latency_s']:8.1f} ms"
-                                 for m in METHODS))
+            progress(_scene_line(rec))
     env["loadavg_after"] = os.getloadavg()
     return records, env
 
@@ -957,17 +987,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dense", action="store_true",
                     help=f"also the dense variant (knots every {', '.join(map(str, DENSE_SPACINGS))} s)")
     ap.add_argument("--dense-no-global", action="store_true", help="dense variant without the global peer")
+    where = ap.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="run the scenes on a Dask LocalCluster of N processes (127.0.0.1)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run the scenes on the Dask cluster of this scheduler (tcp://host:8786)")
     args = ap.parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        ap.error("--workers must be >= 1")
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("splineopt.distributed").setLevel(logging.INFO)
     n = args.scenes if args.scenes is not None else (QUICK_SCENES if args.quick else DEFAULT_SCENES)
     if n < 1:
         ap.error("--scenes must be >= 1")
     t0 = time.perf_counter()
-    records, env = run_suite(n, args.seed, progress=lambda s: print(s, flush=True))
+    records, env = run_suite(n, args.seed, progress=lambda s: print(s, flush=True), workers=args.workers,
+                             scheduler=args.scheduler)
     summary = summarise(records)
     md = markdown(summary, env, n, args.seed)
     dense: list[dict[str, Any]] = []
     if args.dense:
-        dense = run_dense([r["_objects"]["built"].spec for r in records],
+        dense = run_dense(make_suite(n, args.seed),
                           progress=lambda s: print(s, flush=True), with_global=not args.dense_no_global)
         summary["dense"] = summarise_dense(dense, summary)
         md += "\n" + markdown_dense(summary["dense"])
