@@ -5,7 +5,8 @@ obstacles (moving ones too) and, per frame, the closest pair of points of each t
 inline -- the data as JSON and a small Canvas 2D renderer written for this page (perspective projection,
 depth-sorted flat-shaded triangles) -- so the file opens offline with no network fetch.
 
-Controls: the time slider, play / pause, check boxes for either trajectory, drag to orbit, wheel to zoom.
+Controls: the time slider, play / pause, check boxes for either trajectory, drag to orbit, wheel to zoom;
+``view.html#t=4.2`` opens at the frame nearest to t = 4.2 s.
 Lengths in the page are metres, the world frame of the robot (z up).
 
 The page reports what it drew in ``<pre id="status">`` (``rendered <frames> frames; robot bbox x0 y0 x1 y1;
@@ -214,6 +215,9 @@ function draw(){const C=cam(),T=[];g.fillStyle="#ffffff";g.fillRect(0,0,cv.width
   status.textContent="rendered "+D.times.length+" frames; robot bbox "+bb.map(x=>Math.round(x)).join(" ")+
     "; canvas at "+Math.round(rc.left)+" "+Math.round(rc.top);}
 const sl=document.getElementById("t");sl.max=D.times.length-1;
+const hm=location.hash.match(/t=([-0-9.eE]+)/);  // view.html#t=4.2 opens at that time [s]
+if(hm){let best=0;D.times.forEach((x,i)=>{if(Math.abs(x-hm[1])<Math.abs(D.times[best]-hm[1]))best=i;});
+  frame=best;sl.value=frame;}
 sl.addEventListener("input",()=>{frame=+sl.value;draw();});
 const runs=document.getElementById("runs");
 D.runs.forEach((r,ri)=>{const l=document.createElement("label"),b=document.createElement("input");

@@ -102,3 +102,16 @@ def test_help_shows_an_example(capsys):
         cli.main(["avoid", "--help"])
     text = capsys.readouterr().out
     assert "example:" in text and "splineopt avoid --robot" in text and "exit codes" in text
+
+
+def test_readme_walkthrough_files(tmp_path, capsys):
+    """The example files of the README's walk-through: the input conflicts, `avoid` fixes it (exit 0)."""
+    root = models.path("arm7.urdf").parent.parent / "examples" / "user_files"
+    if not root.is_dir():  # an installed (non-editable) copy has no examples folder
+        pytest.skip("examples/user_files is not next to the package")
+    common = ["--scene", str(root / "scene.yaml"), "--t-now", "2.0", "-q"]
+    assert cli.main(["check", "--robot", "arm7", "--trajectory", str(root / "trajectory.json"), *common]) == 1
+    assert cli.main(["avoid", "--robot", "arm7", "--trajectory", str(root / "trajectory.json"), "--out",
+                     str(tmp_path), *common]) == 0
+    assert "MODIFIED, certified yes" in capsys.readouterr().out
+    assert so.io.load_scene(root / "scene.yaml").obstacles[2].kind == "points"
