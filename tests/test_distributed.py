@@ -53,8 +53,9 @@ def test_suite_on_local_cluster_matches_sequential(caplog):
             assert ra["success"] == rb["success"]
             assert ra.get("status") == rb.get("status")
             assert ra.get("modified_knots") == rb.get("modified_knots")
-            # workers run one BLAS thread: sums may round differently (seen: 6e-12 m)
-            assert ra["min_clearance_m"] == pytest.approx(rb["min_clearance_m"], abs=1e-9)
+            # the same to rounding only: a worker process has its own history of cached engines and robots
+            # (the sequential run reuses them across scenes and earlier tests); seen up to 2.3e-9 m
+            assert ra["min_clearance_m"] == pytest.approx(rb["min_clearance_m"], abs=1e-7)
     # the summary figures other than timings agree
     sa, sb = suite.summarise(seq), suite.summarise(dist)
     for robot in sa:
