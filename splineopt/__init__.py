@@ -55,6 +55,7 @@ _LAZY = {
     "Planner": (".planner", "Planner"),
     "AvoidResult": (".planner", "AvoidResult"),
     "Limits": (".planner", "Limits"),
+    "retime": (".trajectory.retime", "retime"),
 }
 
 
@@ -81,5 +82,5 @@ __all__ = [
     "AvoidResult", "Limits", "ENGINES", "METHODS", "CRITERIA", "Correction", "ModificationRecord",
     "SplineoptError", "InputError", "KnotError", "ShapeError", "NonFiniteError", "DomainError", "MethodError",
     "ModelError", "SolverError", "CollisionBackendError", "IllConditionedWarning", "FileFormatError",
-    "ROSUnavailableError", "TimeResolutionError",
+    "ROSUnavailableError", "TimeResolutionError", "retime",
 ]

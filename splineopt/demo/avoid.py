@@ -19,7 +19,10 @@ demo writes into the output directory
     the margin line;
 ``closest_approach.png``
     the robot at its closest approach to the obstacle, before and after: a headless 3-D render of the
-    links' collision geometry and the obstacle (a top view for the planar arm).
+    links' collision geometry and the obstacle (a top view for the planar arm);
+``view.html``
+    a self-contained 3-D view in the browser of the robot along the original and the modified trajectory
+    (:mod:`splineopt.demo.view`).
 
 The scenes (:data:`SCENES`) are deterministic: the obstacle is placed from the robot's forward kinematics
 at the chosen time ``t_hit`` so that it cuts into the original motion by ``depth`` there, whatever the
@@ -45,6 +48,7 @@ from .figures import clearance_figure, joint_figures
 from .render3d import approach_figure
 from .report import FILES, build_report, markdown
 from .scenes import DENSE_SAMPLES, SCENES, DemoScene, DemoSetup, dense_clearance, engine_for_method, setup
+from .view import write_view
 
 __all__ = ["DemoScene", "SCENES", "DemoSetup", "AvoidDemoResult", "setup", "engine_for_method", "run",
            "FILES", "dense_clearance"]
@@ -156,6 +160,8 @@ def run(out: str | Path = "splineopt-out/demo", *, robot: str = "arm7", method: 
     files = joint_figures(st, res, ts, out)
     files.append(clearance_figure(st, res, ts, before, after, margin, out))
     files.append(approach_figure(st, res, ts, before, after, margin, out))
+    files.append(Path(write_view(out / "view.html", st.robot, st.scene,
+                                 {"original": st.trajectory, "modified": res.trajectory}, title=f"{robot} demo")))
     wall["figures"] = time.perf_counter() - tc
 
     logger.info("[5/5] writing the report")

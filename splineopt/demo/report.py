@@ -17,7 +17,7 @@ logger = logging.getLogger(__name__)
 
 #: the files :func:`run` writes
 FILES = ("report.md", "report.json", "joints_position.png", "joints_velocity.png", "joints_acceleration.png",
-         "joints_change.png", "clearance.png", "closest_approach.png")
+         "joints_change.png", "clearance.png", "closest_approach.png", "view.html")
 
 
 def _knot_rows(traj: Trajectory, res: AvoidResult) -> list[dict[str, Any]]:

@@ -28,7 +28,7 @@ the sweep advances by ``time_tol`` without proof for the pairs that are clear; s
 clearance is below the margin lies in a conflict or in an uncovered stretch.  A violating pair stays in violation for at
 least ``(margin - d) / L_eo``, which sets the step inside a conflict.  Conflict ends are refined by
 bisection to ``time_tol`` (the reported interval encloses the sampled violations).  A pair in collision with
-unknown depth (a BVH mesh, see :mod:`splineopt.proximity`) always counts as a violation.
+unknown depth (a BVH mesh, see :mod:`splineopt.geometry.proximity`) always counts as a violation.
 
 Distances used for the proof are certified lower bounds: the bounding-sphere bound, closed-form
 sphere / capsule distances, or a separating-plane bound along the witness direction of the distance query

@@ -37,6 +37,8 @@ from __future__ import annotations
 
 import logging
 import os
+import pickle
+from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import fcl
@@ -100,6 +102,18 @@ class Robot:
     Thread safety: a Robot holds one placement (pinocchio data, fcl objects) that every query overwrites;
     do not query one Robot from two threads at once -- load one per thread (they are cheap to rebuild).
     """
+
+    #: how to rebuild this robot when unpickled: (constructor, path, keyword arguments); None when built
+    #: from pinocchio models directly (such a robot does not pickle)
+    _recipe: tuple[str, str, dict] | None = None
+
+    def __reduce__(self) -> tuple:
+        """Pickle as the description the robot was loaded from (the file is read again when unpickled)."""
+        if self._recipe is None:
+            raise pickle.PicklingError(f"robot {self.name!r} was built from pinocchio models, not from a file "
+                                       "(Robot.from_urdf / from_mjcf), so it cannot be rebuilt when unpickled")
+        constructor, path, kwargs = self._recipe
+        return _rebuild_robot, (constructor, path, kwargs)
 
     def __init__(
         self,
@@ -263,8 +277,13 @@ class Robot:
         """
         if collision not in COLLISION_MODES:
             raise MethodError(f"collision must be one of {COLLISION_MODES}, got {collision!r}")
-        return cls._assemble(**loading.urdf_parts(path, collision=collision, package_dirs=package_dirs, srdf=srdf,
-                                                  joints=joints, locked=locked))
+        robot = cls._assemble(**loading.urdf_parts(path, collision=collision, package_dirs=package_dirs, srdf=srdf,
+                                                   joints=joints, locked=locked))
+        robot._recipe = ("from_urdf", str(Path(path).resolve()), dict(
+            collision=collision, package_dirs=None if package_dirs is None else [str(d) for d in package_dirs],
+            srdf=None if srdf is None else str(Path(srdf).resolve()), joints=joints,
+            locked=None if locked is None else dict(locked)))
+        return robot
 
     @classmethod
     def from_pinocchio(
@@ -344,7 +363,10 @@ class Robot:
         """
         if collision not in COLLISION_MODES:
             raise MethodError(f"collision must be one of {COLLISION_MODES}, got {collision!r}")
-        return cls._assemble(**loading.mjcf_parts(path, collision=collision, joints=joints, locked=locked))
+        robot = cls._assemble(**loading.mjcf_parts(path, collision=collision, joints=joints, locked=locked))
+        robot._recipe = ("from_mjcf", str(Path(path).resolve()), dict(
+            collision=collision, joints=joints, locked=None if locked is None else dict(locked)))
+        return robot
 
     @classmethod
     def _assemble(
@@ -432,7 +454,7 @@ class Robot:
         pin.updateFramePlacements(self.model, self.data)
         self.fk_calls += 1
 
-    def _element_pose(self, k: int) -> Any:
+    def element_pose(self, k: int) -> Any:
         """World pose (pinocchio SE3) of element ``k`` in the current placement (:meth:`place`)."""
         return self.data.oMf[self.element_frames[k]]
 
@@ -598,3 +620,5 @@ class Robot:
 # pinocchio geometry objects
 
 
+def _rebuild_robot(constructor: str, path: str, kwargs: dict) -> Robot:
+    return getattr(Robot, constructor)(path, **kwargs)

@@ -1,7 +1,7 @@
 """Distances between the robot's own collision elements, for the certified check and the planner.
 
 The pairs checked are :meth:`splineopt.Robot.self_pairs` (different links, not an allowed pair).  Each pair
-gets the same three answers as an element / obstacle pair of :class:`splineopt.proximity.ProximityEngine`:
+gets the same three answers as an element / obstacle pair of :class:`splineopt.geometry.proximity.ProximityEngine`:
 a bounding-sphere lower bound, an exact signed distance (closed form for sphere / capsule pairs, coal's
 GJK / EPA for other convex pairs, FCL for BVH meshes -- with the inside test of
 :mod:`splineopt.containment` where a mesh is involved) and a certified separating-plane lower bound.

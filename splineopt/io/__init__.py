@@ -8,6 +8,8 @@
 * :func:`from_joint_trajectory` goes the other way: a JointTrajectory (this layout, its dict, or a ROS 2
   message) into a Trajectory, joints matched by name, knots reduced within a tolerance
   (:mod:`splineopt.io.ros_import`).
+* :func:`load_scene` / :func:`save_scene` read and write scene files (YAML / JSON,
+  :mod:`splineopt.geometry.scene_file`).
 * :func:`save` / :func:`load` choose the format by the file suffix:
 
   ``.json``, a :class:`JointTrajectory`
@@ -70,11 +72,22 @@ __all__ = [
     "from_joint_trajectory",
     "reduce_knots",
     "Reduction",
+    "load_scene",
+    "save_scene",
     "trajectory_to_dict",
     "trajectory_from_dict",
     "save",
     "load",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Scene files (:mod:`splineopt.geometry.scene_file`), loaded on first use: they need the geometry."""
+    if name in ("load_scene", "save_scene"):
+        from ..geometry import scene_file
+
+        return getattr(scene_file, name)
+    raise AttributeError(f"module 'splineopt.io' has no attribute {name!r}")
 
 
 # -- files ----------------------------------------------------------------------------------------------
