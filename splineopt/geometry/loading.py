@@ -444,3 +444,17 @@ def mjcf_parts(path: str | os.PathLike, *, collision: str, joints: Any, locked: 
         raise ModelError(f"path: pinocchio could not parse the MJCF file {p} ({exc})") from exc
     return pinocchio_parts(model, geom, collision=collision, srdf=None, joints=joints, locked=locked,
                            name=root.get("model", p.stem))
+
+
+def limit_arrays(model: Any, limits: Mapping[str, tuple[float, float, float]],
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lower, upper [rad] / [m] and velocity [rad/s] / [m/s] limits (dof,) of ``model``'s joints from the
+    limits by joint name (``-inf`` / ``inf`` / NaN where none)."""
+    dof = int(model.nv)
+    lower, upper, vel = np.full(dof, -np.inf), np.full(dof, np.inf), np.full(dof, np.nan)
+    for i in range(1, model.njoints):
+        j = model.joints[i]
+        if j.nv == 1:
+            lower[j.idx_v], upper[j.idx_v], vel[j.idx_v] = limits[model.names[i]]
+    return lower, upper, vel
+

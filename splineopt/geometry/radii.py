@@ -22,7 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["joint_axis_table", "speed_radii", "radii_decomposition"]
+__all__ = ["joint_axis_table", "speed_radii", "radii_decomposition", "moving_joints"]
 
 
 def joint_axis_table(model: Any) -> dict[int, tuple[int, np.ndarray, bool]]:
@@ -91,3 +91,27 @@ def radii_decomposition(model: Any, elements: Sequence[Any], dof: int, table: di
             joints.append(v)
             D.append(d)
     return R0, np.array(joints, dtype=int), np.array(D).reshape(len(joints), len(elements), dof)
+
+
+def moving_joints(model: Any, elements: Sequence[Any], dof: int, table: dict, sphere_radii: np.ndarray,
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """``(moved_by, radius_rev)``, both (n_elements, dof): whether joint j moves element e (an ancestor of its
+    joint, or that joint), and the element's bounding-sphere radius [m] where a revolute joint moves it (else
+    0).  Added to the speed radii, ``radius_rev`` bounds the speed of the sphere's centre, which lies within
+    that radius of every point of the element's bounding set."""
+    revolute = np.zeros(dof, dtype=bool)
+    for v, _, prism in table.values():
+        revolute[v] = not prism
+    moved_by = np.zeros((len(elements), dof), dtype=bool)
+    radius_rev = np.zeros((len(elements), dof))
+    for k, e in enumerate(elements):
+        i = e.joint
+        while i > 0:
+            if model.joints[i].nv > 0:
+                v = model.joints[i].idx_v
+                moved_by[k, v] = True
+                if revolute[v]:
+                    radius_rev[k, v] = sphere_radii[k]
+            i = int(model.parents[i])
+    return moved_by, radius_rev
+

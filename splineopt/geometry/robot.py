@@ -50,7 +50,7 @@ from ..errors import DomainError, InputError, MethodError, ModelError, ShapeErro
 from . import loading
 from .allowed_pairs import NEVER_SEPARATE_SAMPLES, never_separating_pairs
 from .elements import COLLISION_MODES, CollisionElement
-from .radii import joint_axis_table, radii_decomposition, speed_radii
+from .radii import joint_axis_table, moving_joints, radii_decomposition, speed_radii
 from .srdf import Srdf
 
 __all__ = ["Robot", "CollisionElement", "COLLISION_MODES", "never_separating_pairs", "NEVER_SEPARATE_SAMPLES"]
@@ -193,22 +193,9 @@ class Robot:
         self.radii_base, self.slide_joints, self.radii_slide = radii_decomposition(
             self.model, self.elements, self.dof, self._joint_axis_table())
         self.element_radii = self.speed_radii()
-        revolute = np.zeros(self.dof, dtype=bool)
-        for v, _, prism in self._joint_axis_table().values():
-            revolute[v] = not prism
-        # (n_elements, dof): the bounding-sphere radius where a revolute joint moves the element (an
-        # ancestor of its joint), else 0; added to the radii it bounds the speed of the sphere's centre
-        self.element_radius_rev = np.zeros((len(self.elements), self.dof))
-        # (n_elements, dof) bool: joint j moves element e (an ancestor of its joint, or its own joint)
-        self.element_moved_by = np.zeros((len(self.elements), self.dof), dtype=bool)
-        for k, e in enumerate(self.elements):
-            i = e.joint
-            while i > 0:
-                if model.joints[i].nv > 0:
-                    self.element_moved_by[k, model.joints[i].idx_v] = True
-                    if revolute[model.joints[i].idx_v]:
-                        self.element_radius_rev[k, model.joints[i].idx_v] = self.sphere_radii[k]
-                i = int(model.parents[i])
+        # which joints move each element, and the sphere radius they add to its centre's speed radius
+        self.element_moved_by, self.element_radius_rev = moving_joints(
+            model, self.elements, self.dof, self._joint_axis_table(), self.sphere_radii)
         n_links = len(self.collision_links)
         self.link_radii = np.zeros((n_links, self.dof))
         for k, e_link in enumerate(self.element_link):
@@ -381,19 +368,12 @@ class Robot:
         locked: Mapping[str, float],
     ) -> Robot:
         """The robot on the (reduced) ``model``, with its limits and allowed pairs."""
-        dof = int(model.nv)
-        lower, upper, vel = np.full(dof, -np.inf), np.full(dof, np.inf), np.full(dof, np.nan)
-        for i in range(1, model.njoints):
-            j = model.joints[i]
-            if j.nv == 1:
-                lower[j.idx_v], upper[j.idx_v], vel[j.idx_v] = limits[model.names[i]]
+        lower, upper, vel = loading.limit_arrays(model, limits)
         rigid, adjacent = loading.body_pairs(model, elements)
         robot = cls(model, elements, name=name, collision=collision, lower=lower, upper=upper,
                     velocity_limit=vel, adjacent=adjacent, locked=locked)
-        if srdf is not None:
-            robot.allowed_pairs = srdf.disabled | rigid
-        else:
-            robot.allowed_pairs = robot.adjacent_pairs | never_separating_pairs(robot)
+        robot.allowed_pairs = (srdf.disabled | rigid if srdf is not None
+                               else robot.adjacent_pairs | never_separating_pairs(robot))
         return robot
 
     # ------------------------------------------------------------------------------------------------

@@ -1,0 +1,115 @@
+"""What a :class:`~splineopt.planner.Planner` keeps of its scene between calls: scene changes (an obstacle
+appears, moves or goes away), sub-scenes of some obstacles, and the certificates of
+:mod:`splineopt.planner.certificates` -- :meth:`SceneKeeping.prepare` makes them, :meth:`Planner.avoid`
+reads and extends them.
+
+:class:`SceneKeeping` is a mix-in of the Planner; it reads the planner's ``robot``, ``scene``, ``margin``,
+``time_tol``, ``self_collision``, ``self_margin``, ``certificates``, ``_subscenes`` and ``_clock``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .._validation import as_float
+from ..errors import DomainError, InputError
+from ..geometry.certify import check
+from ..geometry.obstacles import as_scene
+from ..trajectory import Trajectory
+
+__all__ = ["SceneKeeping"]
+
+
+class SceneKeeping:
+    """Scene changes, sub-scenes and certificates of the planner (see the module docstring)."""
+
+    def set_scene(self, scene: Any) -> None:
+        """Replace the scene (obstacles appeared or went away); certificates of obstacles kept from the old
+        scene stay valid."""
+        self.scene = as_scene(scene)
+        self._subscenes.clear()
+
+    def move_obstacle(self, name: str, pose: Any) -> None:
+        """Give the static obstacle ``name`` a new pose (4, 4) before the next call (its certificates lapse
+        with its :attr:`~splineopt.Obstacle.version`)."""
+        self.scene.set_pose(name, pose)
+
+    def add_obstacle(self, obstacle: Any) -> None:
+        """An obstacle appeared: add it to the scene (every certificate of the others stays)."""
+        self.set_scene(list(self.scene.obstacles) + list(as_scene(obstacle).obstacles))
+
+    def remove_obstacle(self, name: str) -> None:
+        """The obstacle ``name`` went away."""
+        if name not in self.scene.names:
+            raise InputError(f"name must be one of the scene's obstacles {self.scene.names}, got {name!r}")
+        self.set_scene([o for o, n in zip(self.scene.obstacles, self.scene.names) if n != name])
+
+    def prepare(self, traj: Trajectory, *, t_now: float = 0.0) -> dict[str, Any]:
+        """Certify ``traj`` on [t_now, t_n] against each obstacle of the scene and against itself, one by
+        one, and keep the certificates: a later :meth:`avoid` on this trajectory checks only what they do not
+        cover (a new or moved obstacle).  :meth:`avoid` keeps the certificates of the trajectory it returns
+        in the same way.  Returns what was certified and the time it took: ``{"certified": [obstacle names,
+        "self"], "uncertified": [...], "compute_time": s}``.
+        """
+        t0 = self._clock()
+        if not isinstance(traj, Trajectory):
+            raise InputError(f"traj must be a splineopt.Trajectory, got {type(traj).__name__}")
+        t_now = as_float("t_now", t_now)
+        tn = float(traj.times[-1])
+        if not float(traj.times[0]) <= t_now <= tn:
+            raise DomainError(f"t_now must lie in the trajectory's domain, got {t_now!r}")
+        done, not_done = [], []
+        for o, name in zip(self.scene.obstacles, self.scene.names):
+            key = self._obstacle_key(o)
+            if self.certificates.covered(traj, key, t_now, tn) is not None:
+                done.append(name)
+                continue
+            rep = check(traj, self.robot, self._subscene([o]), margin=self.margin, t_span=(t_now, tn),
+                        time_tol=self.time_tol, self_collision=False)
+            if rep.certified:
+                self.certificates.add(traj, key, t_now, tn, rep.min_clearance)
+            (done if rep.certified else not_done).append(name)
+        if self.self_collision:
+            key = self.certificates.self_key(self.self_margin, self.time_tol)
+            if self.certificates.covered(traj, key, t_now, tn) is None:
+                rep = check(traj, self.robot, self._subscene([]), margin=self.margin, t_span=(t_now, tn),
+                            time_tol=self.time_tol, self_collision=True, self_margin=self.self_margin)
+                if rep.certified:
+                    self.certificates.add(traj, key, t_now, tn, rep.min_self_clearance)
+                (done if rep.certified else not_done).append("self")
+            else:
+                done.append("self")
+        return {"certified": done, "uncertified": not_done, "compute_time": self._clock() - t0}
+
+    def _obstacle_key(self, obstacle: Any) -> Any:
+        return self.certificates.obstacle_key(obstacle, self.margin, self.time_tol)
+
+    def _subscene(self, obstacles: list[Any]) -> Any:
+        """A Scene of some of the scene's obstacles (kept, so that its distance engines are reused)."""
+        key = tuple(id(o) for o in obstacles)
+        sub = self._subscenes.get(key)
+        if sub is None or any(a is not b for a, b in zip(sub.obstacles, obstacles)):
+            sub = self._subscenes[key] = as_scene(list(obstacles))
+        return sub
+
+    def _uncovered(self, traj: Trajectory, t_now: float, tn: float) -> tuple[list[Any], bool, float]:
+        """The obstacles and whether the self pairs still need a check of ``traj`` on [t_now, tn], and the
+        smallest clearance of the certificates that cover the rest."""
+        need, best = [], float("inf")
+        for o in self.scene.obstacles:
+            c = self.certificates.covered(traj, self._obstacle_key(o), t_now, tn)
+            if c is None:
+                need.append(o)
+            else:
+                best = min(best, c)
+        need_self = self.self_collision and self.certificates.covered(
+            traj, self.certificates.self_key(self.self_margin, self.time_tol), t_now, tn) is None
+        return need, need_self, best
+
+    def _certify_all(self, traj: Trajectory, t_now: float, tn: float, clearance: float) -> None:
+        """``traj`` is certified on [t_now, tn] against the whole scene (and itself): keep it."""
+        for o in self.scene.obstacles:
+            self.certificates.add(traj, self._obstacle_key(o), t_now, tn, clearance)
+        if self.self_collision:
+            self.certificates.add(traj, self.certificates.self_key(self.self_margin, self.time_tol), t_now, tn,
+                                  self.self_margin)
