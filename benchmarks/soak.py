@@ -241,6 +241,8 @@ def run(*, knots: int, mods: int, avoid_every: int, seed: int, use_tracemalloc: 
     measured_avoid = len(lat_avoid) - warm // avoid_every
     mem_bound = MEMORY_PER_MODIFY * (measured - measured_avoid) + MEMORY_PER_AVOID * measured_avoid
     mem_ok = (growth <= mem_bound) if use_tracemalloc else (rss1 - rss0 <= mem_bound)
+    if peer and not use_tracemalloc:
+        mem_ok = None  # the global peer (casadi / IPOPT) allocates in this process too: no verdict on the RSS
 
     def tenth(x: list[float]) -> tuple[float, float, float]:
         if len(x) < 10:
@@ -268,7 +270,7 @@ def run(*, knots: int, mods: int, avoid_every: int, seed: int, use_tracemalloc: 
         measured_avoid_calls=measured_avoid, memory_ok=mem_ok,
         modify_median_first_tenth_s=m_first, modify_median_last_tenth_s=m_last, modify_drift_ratio=m_ratio,
         avoid_median_first_tenth_s=a_first, avoid_median_last_tenth_s=a_last, avoid_drift_ratio=a_ratio,
-        drift_bound=DRIFT_BOUND, drift_ok=drift_ok, ok=interp_ok and c2_ok and mem_ok and drift_ok,
+        drift_bound=DRIFT_BOUND, drift_ok=drift_ok, ok=interp_ok and c2_ok and mem_ok is not False and drift_ok,
     )
 
 
@@ -308,7 +310,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{MEMORY_PER_MODIFY // 1024} KiB x {r['measured_events'] - r['measured_avoid_calls']} modifications + "
         f"{MEMORY_PER_AVOID // 1024} KiB x {r['measured_avoid_calls']} avoid calls = "
         f"{r['memory_bound_bytes'] / mib:.1f} MiB "
-        f"on the {'heap' if r['tracemalloc'] else 'RSS'}  -> {'PASS' if r['memory_ok'] else 'FAIL'}",
+        f"on the {'heap' if r['tracemalloc'] else 'RSS'}  -> "
+        + ({True: "PASS", False: "FAIL"}.get(r["memory_ok"], "not judged: the global peer allocates in this process")),
         f"  latency modify(): first-tenth median {r['modify_median_first_tenth_s'] * 1e6:.1f} us, last-tenth "
         f"{r['modify_median_last_tenth_s'] * 1e6:.1f} us, ratio {r['modify_drift_ratio']:.2f}",
         f"  latency avoid():  first-tenth median {r['avoid_median_first_tenth_s'] * 1e3:.1f} ms, last-tenth "
