@@ -196,7 +196,10 @@ class ProximityEngine:
         self._elem_fcl = [(x.geometry, np.asarray(x.points, float), x.inflation) for x in robot.elements]
         self._piece_fcl = [(g, o.piece_points[k], o.piece_inflations[k]) for o in scene.obstacles
                            for k, g in enumerate(o.pieces)]
-        self._coal_elem: list[Any] = [None] * self.n_elements
+        # the robot's coal shapes are the robot's: every engine (one per scene) shares them
+        if getattr(robot, "coal_shapes", None) is None or len(robot.coal_shapes) != self.n_elements:
+            robot.coal_shapes = [None] * self.n_elements
+        self._coal_elem: list[Any] = robot.coal_shapes
         self._coal_piece: list[Any] = [None] * len(pieces)
         self._coal_piece_tf: list[Any] = [None] * len(pieces)  # (pose array, coal.Transform3s) per piece
         e_coal = [type(x.geometry).__name__ in _COAL_KINDS for x in robot.elements]

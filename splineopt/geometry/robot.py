@@ -156,6 +156,8 @@ class Robot:
         self.allowed_pairs = self.adjacent_pairs if allowed is None else frozenset(frozenset(p) for p in allowed)
         self.locked = {str(k): float(v) for k, v in (locked or {}).items()}
         self._self_pairs_cache: tuple[frozenset, list[tuple[int, int]]] | None = None
+        #: coal shapes of the elements, built on first use by the distance engines and shared by them
+        self.coal_shapes: list[Any] | None = None
         self._q_pin = pin.neutral(model)
         # one operational frame per element at the geometry's pose, so that pinocchio's C++
         # updateFramePlacements gives every element pose without a Python-level SE3 product

@@ -13,7 +13,12 @@ import numpy as np
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
 
-__all__ = ["Linearisation", "LIMIT_SAFETY"]
+__all__ = ["Linearisation", "LIMIT_SAFETY", "SELF_ACTIVATION"]
+
+#: link pairs within ``self_margin`` + this [m] (at most the planner's ``activation``) get a QP row: the
+#: robot's own links are near each other all the time, and the certified re-check adds the witnesses of any
+#: pair a step brings closer
+SELF_ACTIVATION = 0.02
 
 
 #: the QP keeps this far inside every limit (rad, rad/s, rad/s²) so that OSQP's tolerance (eps 1e-6 on
@@ -59,7 +64,7 @@ class Linearisation:
             if self.self_collision:
                 sp = eng.self_pairs
                 eng.set_state(q, float(s))
-                for k_pair, d, _, pa, pb, n in sp.near(self.self_margin + self.activation):
+                for k_pair, d, _, pa, pb, n in sp.near(self.self_margin + min(self.activation, SELF_ACTIVATION)):
                     if not np.all(np.isfinite(n)):
                         return None, None, None
                     if not jac_ready:
