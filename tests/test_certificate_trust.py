@@ -439,21 +439,7 @@ def test_item4_robot_inside_watertight_nonconvex_mesh_is_not_certified():
     assert not res.certified or res.status not in (so.Status.CLEAR,), res.status
 
 
-GAP_URDF = """<?xml version="1.0"?>
-<robot name="gap">
-  <link name="base"/>
-  <joint name="j1" type="revolute">
-    <parent link="base"/><child link="l1"/><origin xyz="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-3" upper="3" velocity="2" effort="10"/>
-  </joint>
-  <link name="l1"><collision><origin xyz="0.2 0 0"/><geometry><box size="0.4 0.06 0.06"/></geometry></collision></link>
-  <joint name="j2" type="revolute">
-    <parent link="l1"/><child link="l2"/><origin xyz="0.4 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-3" upper="3" velocity="2" effort="10"/>
-  </joint>
-  <link name="l2"><collision><origin xyz="0.7 0 0"/><geometry><box size="0.2 0.06 0.06"/></geometry></collision></link>
-</robot>
-"""
+GAP_URDF = O.GAP_URDF
 
 
 def test_item4_robot_partly_inside_watertight_nonconvex_mesh_is_not_certified(tmp_path):

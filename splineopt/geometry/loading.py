@@ -26,7 +26,7 @@ from .elements import (
     rpy_matrix,
     shape_element,
 )
-from .srdf import Srdf, read_srdf, state_value
+from .srdf import Srdf, read_srdf, state_value, xml_root
 
 __all__ = ["urdf_parts", "pinocchio_parts", "mjcf_parts"]
 
@@ -429,14 +429,7 @@ def mjcf_parts(path: str | os.PathLike, *, collision: str, joints: Any, locked: 
                ) -> dict[str, Any]:
     """The parts of :meth:`Robot.from_mjcf` (see it for the arguments and the errors)."""
     p = Path(path)
-    if not p.is_file():
-        raise ModelError(f"path: MJCF file not found: {p}")
-    try:
-        root = ET.parse(p).getroot()
-    except ET.ParseError as exc:
-        raise ModelError(f"path: the MJCF file {p} is not well-formed XML ({exc})") from exc
-    if root.tag != "mujoco":
-        raise ModelError(f"path: the MJCF file {p} has root element <{root.tag}>, expected <mujoco>")
+    root = xml_root(p, "path", "MJCF", "mujoco")
     try:
         model = pin.buildModelFromMJCF(str(p))
         geom = pin.buildGeomFromMJCF(model, str(p), pin.COLLISION)

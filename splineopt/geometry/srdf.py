@@ -135,14 +135,7 @@ def read_srdf(path: str | os.PathLike, link_names: set[str] | None = None) -> Sr
         attribute or holds a non-numeric value; the message names ``srdf`` and the element.
     """
     p = Path(path)
-    if not p.is_file():
-        raise ModelError(f"srdf: SRDF file not found: {p}")
-    try:
-        root = ET.parse(p).getroot()
-    except ET.ParseError as exc:
-        raise ModelError(f"srdf: the SRDF file {p} is not well-formed XML ({exc})") from exc
-    if root.tag != "robot":
-        raise ModelError(f"srdf: the SRDF file {p} has root element <{root.tag}>, expected <robot>")
+    root = xml_root(p, "srdf", "SRDF", "robot")
     disabled = set()
     for i, el in enumerate(root.findall("disable_collisions")):
         a, b = el.get("link1"), el.get("link2")
@@ -200,3 +193,18 @@ def state_value(srdf: Srdf | None, joint: str) -> tuple[float, str] | None:
         if joint in values:
             return values[joint], name
     return None
+
+
+def xml_root(path: Path, arg: str, kind: str, tag: str) -> ET.Element:
+    """The root element of the XML file ``path``, which must be ``<tag>``; a :class:`ModelError` naming
+    the argument ``arg`` and the file ``kind`` (URDF, SRDF, MJCF) otherwise."""
+    if not path.is_file():
+        raise ModelError(f"{arg}: {kind} file not found: {path}")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ModelError(f"{arg}: the {kind} file {path} is not well-formed XML ({exc})") from exc
+    if root.tag != tag:
+        raise ModelError(f"{arg}: the {kind} file {path} has root element <{root.tag}>, expected <{tag}>")
+    return root
+
