@@ -15,7 +15,8 @@ and for the peers, the time to rebuild the whole spline from the modified data (
 timed): ``CubicSpline(t, q_new, bc_type="clamped")`` and ``make_interp_spline(t, q_new, k=3, ...)``.
 "recompute" (the global baseline of paper 3.1) is timed too but is not a local method.
 
-Targets (PASS/MISS printed at the end): every local method <= 20 µs median per cached modification;
+Targets (PASS/MISS printed at the end): the first call at an uncached knot <= 100 µs at every n >= 100 (n = 10
+also pays one-time imports); every local method <= 20 µs median per cached modification;
 t(1e6)/t(10) <= 1.5; >= 100x faster than the scipy rebuild at n = 1e4.
 
 Usage::
@@ -51,6 +52,9 @@ FIRST_CALL_KNOTS = 15
 RECOMPUTE_MAX_N = 100_000
 
 TARGET_CACHED_US = 20.0
+#: the first call at a knot whose weights are not cached [µs], from this n on (n = 10 pays one-time imports)
+TARGET_FIRST_US = 100.0
+FIRST_FROM_N = 100
 TARGET_GROWTH = 1.5
 TARGET_SPEEDUP_N = 10_000
 TARGET_SPEEDUP = 100.0
@@ -246,6 +250,12 @@ def main(argv: list[str] | None = None) -> int:
             s = min(r["speedup_vs_cs"], r["speedup_vs_mis"])
             what = f"{r['method']} >= {TARGET_SPEEDUP:g}x faster than scipy's rebuild at n={TARGET_SPEEDUP_N}"
             targets.append({"target": what, "value": s, "pass": s >= TARGET_SPEEDUP})
+    for label in LOCAL:  # the real-time target of the first call at a knot whose weights are not cached
+        firsts = [r["methods"][label]["first_s"] * 1e6 for r in results if r["n"] >= FIRST_FROM_N]
+        if firsts:
+            targets.append({"target": f"{label} first call <= {TARGET_FIRST_US} µs at every n >= {FIRST_FROM_N} "
+                                      f"(median over knots)", "value": max(firsts),
+                            "pass": max(firsts) <= TARGET_FIRST_US})
     print("\ntargets:")
     for tg in targets:
         print(f"  {'PASS' if tg['pass'] else 'MISS'}  {tg['target']}: {tg['value']:.3g}")
