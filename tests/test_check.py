@@ -305,6 +305,28 @@ def test_coarse_pass_stays_inside_a_span_whose_end_does_not_round_back(planar):
     tr = CubicTraj(np.linspace(0.0, tn, 8), 0.2 * np.sin(np.arange(32.0)).reshape(8, 4))
     for a in (0.0, 0.37, 1.1234567):
         rep = check(tr, planar, Scene([Obstacle.sphere(0.05, pose=at([0.3, 0.2, 0.0]))]), margin=0.01,
-                    t_span=(a, tn))
+                    t_span=(a, tn), hierarchy=True)
         assert rep.complete and rep.t_span == (a, tn)
         assert np.all(rep.sample_times <= tn) and np.all(rep.sample_times >= a)
+
+
+def test_coarse_pass_certificates_are_sound_on_random_trajectories(planar):
+    """The coarse pass (hierarchy=True) on 4 s random trajectories: every certificate holds at dense samples,
+    every dense violation lies in a conflict or an uncovered stretch."""
+    rng = np.random.default_rng(RNG_SEED + 1)
+    answers = []
+    for _ in range(10):
+        tr = random_traj(rng, planar, n_knots=8, duration=4.0)
+        scene = planar_scene(rng, n=1)
+        margin = float(rng.uniform(0.0, 0.05))
+        rep = check(tr, planar, scene, margin=margin, hierarchy=True, self_collision=False)
+        ts = np.linspace(0, 4, 4001)
+        d = dense_clearance(tr, planar, scene, ts)
+        answers.append(rep.certified)
+        if rep.certified:
+            assert d.min() >= margin - 1e-9
+        else:
+            spans = [(c.t_start, c.t_end) for c in rep.conflicts] + list(rep.uncovered)
+            for t in ts[d < margin - 1e-9]:
+                assert any(lo - 1e-9 <= t <= hi + 1e-9 for lo, hi in spans), t
+    assert any(answers) and not all(answers)

@@ -53,9 +53,11 @@ def test_suite_on_local_cluster_matches_sequential(caplog):
             assert ra["success"] == rb["success"]
             assert ra.get("status") == rb.get("status")
             assert ra.get("modified_knots") == rb.get("modified_knots")
-            # the same to rounding only: a worker process has its own history of cached engines and robots
-            # (the sequential run reuses them across scenes and earlier tests); seen up to 2.3e-9 m
-            assert ra["min_clearance_m"] == pytest.approx(rb["min_clearance_m"], abs=1e-7)
+            # the same to the QP's accuracy only: a worker process has its own history of cached engines,
+            # robots and correction weights (the sequential run reuses them across scenes and earlier tests),
+            # and the planner's OSQP answers agree to its tolerance (eps 1e-6 on unit-scaled rows), so the
+            # modified trajectories -- and their clearances [m] -- agree to about that; seen up to 1.2e-7 m
+            assert ra["min_clearance_m"] == pytest.approx(rb["min_clearance_m"], abs=1e-5)
     # the summary figures other than timings agree
     sa, sb = suite.summarise(seq), suite.summarise(dist)
     for robot in sa:

@@ -103,7 +103,7 @@ def check(
     time_tol: float = 1e-3,
     max_samples: int = 1_000_000,
     time_budget: float | None = None,
-    hierarchy: bool = True,
+    hierarchy: bool = False,
     self_collision: bool = True,
     self_margin: float = 0.0,
 ) -> CheckReport:
@@ -134,7 +134,9 @@ def check(
     hierarchy : bool
         Prove whole intervals first by swept bounding spheres (:meth:`splineopt.geometry.sweep.Sweep.cover`),
         sweeping sample by sample only where that is inconclusive.  The certificate means the same either
-        way; False gives the plain sweep (more samples, a denser ``sample_times``).
+        way.  Off by default: on the bundled suites its per-interval cost in Python outweighs the samples it
+        saves (measured 10-50 % slower with the robot's self pairs on); it pays only for long spans far from
+        every obstacle.
     self_collision : bool
         Certify the robot's own link pairs too (:meth:`splineopt.Robot.self_pairs`: different links that are
         not an allowed pair), by the same argument with the relative speed of the two links.  Their
