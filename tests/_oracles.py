@@ -239,3 +239,21 @@ GAP_URDF = """<?xml version="1.0"?>
   <link name="l2"><collision><origin xyz="0.7 0 0"/><geometry><box size="0.2 0.06 0.06"/></geometry></collision></link>
 </robot>
 """
+
+
+def load_avoid_suite():
+    """``benchmarks/avoid_suite.py`` as a module (loaded once per test process)."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    name = "avoid_suite_under_test"
+    if name in sys.modules:
+        return sys.modules[name]
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "avoid_suite.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # dataclasses look their module up while the class is created
+    spec.loader.exec_module(mod)
+    return mod
+

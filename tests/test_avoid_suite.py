@@ -9,32 +9,15 @@ first check's samples on [t_now, t_n].
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 import pytest
-from _oracles import hulls, sphere_clearance
+from _oracles import hulls, load_avoid_suite, sphere_clearance
 from scipy.interpolate import make_interp_spline
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _load_suite():
-    name = "avoid_suite_under_test"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / "avoid_suite.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # dataclasses look their module up while the class is created
-    spec.loader.exec_module(mod)
-    return mod
-
-
-suite = _load_suite()
+suite = load_avoid_suite()
 
 #: the two scenes: (index, robot, kind) with spheres only (the oracle's shape)
 SMOKE = ((0, "arm7", ("static", "lot")), (1, "planar4", ("moving", "little")))

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
 import logging
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _oracles import load_avoid_suite
 
 import splineopt as so
 
@@ -17,19 +16,6 @@ pytest.importorskip("dask.distributed")
 from splineopt.distributed import map_jobs  # noqa: E402
 from splineopt.errors import InputError  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _load_suite():
-    name = "avoid_suite_under_test"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / "avoid_suite.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
 
 def clearance_job(job):
     robot, scene, q = job
@@ -37,7 +23,7 @@ def clearance_job(job):
 
 
 def test_suite_on_local_cluster_matches_sequential(caplog):
-    suite = _load_suite()
+    suite = load_avoid_suite()
     methods = ("splineopt", "recompute")
     seq, _ = suite.run_suite(4, suite.DEFAULT_SEED, warm=False, methods=methods)
     lines: list[str] = []

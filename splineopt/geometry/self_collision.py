@@ -63,6 +63,7 @@ class SelfPairs:
         self._solid = [robot.elements[a].solid is not None or robot.elements[b].solid is not None
                        for a, b in pairs]
         self._fcl_request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
+        self._fcl_signed = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
         self.queries = 0
 
     # ------------------------------------------------------------------------------------------------
@@ -105,9 +106,8 @@ class SelfPairs:
         if d > 0.0 and self._solid[k] and self._nested(a, b):
             return 0.0, False, res
         if d <= 0.0:
-            signed = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
             res = fcl.DistanceResult()
-            d = float(fcl.distance(oa, ob, signed, res))
+            d = float(fcl.distance(oa, ob, self._fcl_signed, res))
         return d, True, res
 
     def near(self, within: float) -> list[tuple[int, float, bool, np.ndarray, np.ndarray, np.ndarray]]:

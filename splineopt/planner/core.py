@@ -37,7 +37,6 @@ from ..errors import CollisionBackendError, DomainError, InputError, MethodError
 from ..geometry.certify import check
 from ..geometry.obstacles import as_scene
 from ..geometry.proximity import engine_for
-from ..geometry.queries import clearance
 from ..geometry.reports import CheckReport
 from ..geometry.robot import Robot
 from ..trajectory import CRITERIA, METHODS, Trajectory
@@ -293,14 +292,11 @@ class Planner(SceneKeeping, Linearisation):
     def _violated_at(self, q: np.ndarray, t: float) -> bool:
         """Whether configuration ``q`` at time ``t`` [s] is closer than the margin to an obstacle, or (with
         self-collision on) closer than ``self_margin`` between two checked links (plain, no certificate)."""
-        qv = self._within(q)
-        if len(self.scene) and clearance(self.robot, self.scene, qv, t=float(t)) < self.margin:
+        eng = engine_for(self.robot, self.scene)
+        lb = eng.set_state(self._within(q), float(t))  # one placement for the obstacles and the self pairs
+        if eng.n_pieces and eng.min_over(lb)[0] < self.margin:
             return True
-        if self.self_collision:
-            eng = engine_for(self.robot, self.scene)
-            eng.set_state(qv, float(t))
-            return eng.self_pairs.min_distance()[0] < self.self_margin
-        return False
+        return self.self_collision and eng.self_pairs.min_distance()[0] < self.self_margin
 
     def _probe(self, traj: Trajectory, ts: np.ndarray) -> list[float]:
         """The times among ``ts`` at which a margin is violated (plain samples, no certificate)."""

@@ -62,8 +62,7 @@ class Linearisation:
                 rows.append(row)
                 lo.append(need - p.distance + row @ mflat)
             if self.self_collision:
-                sp = eng.self_pairs
-                eng.set_state(q, float(s))
+                sp = eng.self_pairs  # link_proximities above placed the robot at q already
                 for k_pair, d, _, pa, pb, n in sp.near(self.self_margin + min(self.activation, SELF_ACTIVATION)):
                     if not np.all(np.isfinite(n)):
                         return None, None, None
