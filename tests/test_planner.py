@@ -479,17 +479,21 @@ def test_moving_obstacle_is_avoided_where_it_crosses():
     # the same obstacle frozen at its pose of T_NOW is nowhere near the path: the conflict comes from motion
     frozen = so.Obstacle.cylinder(0.06, 0.2, pose=case.scene.obstacles[0].pose(T_NOW), name="frozen")
     assert so.check(case.traj, case.robot, so.Scene([frozen]), margin=MARGIN, t_span=(T_NOW, tn)).certified
-    res = avoid(case.traj, case.robot, case.scene, margin=MARGIN, t_now=case.t_now)
-    rep = res.report
-    assert rep.conflicts
-    assert any(c.t_start <= T_CROSS <= c.t_end for c in rep.conflicts)
-    # the oracle's violation set of the input (1 ms grid) lies within the reported conflicts and vice versa
+    # the first check locates the conflict ends to detect_tol (default 10 ms); with detect_tol = time_tol
+    # (1 ms) to the resolution of every check
     ts = np.arange(T_NOW, tn, 1e-3)
     bad = ts[[case.oracle(q, t) < MARGIN for q, t in zip(case.traj(ts), ts)]]
-    lo, hi = min(c.t_start for c in rep.conflicts), max(c.t_end for c in rep.conflicts)
-    assert lo <= bad.min() and bad.max() <= hi
-    assert bad.min() - lo <= 2e-3 and hi - bad.max() <= 2e-3
-    assert hi - lo < 1.0
+    for detect_tol, slack in ((1e-3, 2e-3), (None, 2e-2)):
+        opts = {} if detect_tol is None else {"detect_tol": detect_tol}
+        res = avoid(case.traj, case.robot, case.scene, margin=MARGIN, t_now=case.t_now, **opts)
+        rep = res.report
+        assert rep.conflicts
+        assert any(c.t_start <= T_CROSS <= c.t_end for c in rep.conflicts)
+        # the oracle's violation set of the input (1 ms grid) lies within the reported conflicts and vice versa
+        lo, hi = min(c.t_start for c in rep.conflicts), max(c.t_end for c in rep.conflicts)
+        assert lo <= bad.min() and bad.max() <= hi
+        assert bad.min() - lo <= slack and hi - bad.max() <= slack
+        assert hi - lo < 1.0
     # avoided, around the crossing, and the oracle with the moving pose agrees
     assert res.status is so.Status.MODIFIED, res.reason
     a, b = res.changed_span

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from .config_radii import ConfigRadii
 from .obstacles import Scene
 from .reports import Conflict
 from .robot import Robot
@@ -60,6 +61,7 @@ class Sweep:
         # the bounding-sphere centre of element e lies within its sphere radius of every point of the
         # element's bounding set, so a revolute joint moving e adds that radius to the centre's speed radius
         self.sphere_rev = robot.element_radius_rev
+        self.cfg = ConfigRadii.of(robot)
         self.V = eng.piece_speed
         self.elink = robot.element_link
         self.pobs = eng.piece_obstacle
@@ -96,12 +98,14 @@ class Sweep:
         return s
 
     def _radii(self, q: np.ndarray, h: float, s: np.ndarray) -> np.ndarray:
-        """Speed radii (n_elements, dof) while the joints move at most ``s`` [rad/s] for ``h`` [s] from ``q``:
-        at the prismatic strokes ``|q_v| + s_v h`` actually reachable in that time (never the limits)."""
+        """Speed radii (n_elements, dof) while the joints move at most ``s`` [rad/s] for ``h`` [s] from ``q``,
+        the robot being placed at ``q``: the configuration-independent radii at the prismatic strokes
+        ``|q_v| + s_v h`` actually reachable in that time (never the limits), each lowered to the lever arm
+        measured at the placement (:mod:`splineopt.geometry.config_radii`)."""
         R = self.R
         for v, D in self.slides:
             R = R + (abs(float(q[v])) + float(s[v]) * h) * D
-        return R
+        return self.cfg.radii(self.eng.element_centre, R, h, s)
 
     def _pair_speeds(self, R: np.ndarray, s: np.ndarray) -> list[float]:
         """Speed bounds [m/s] of every pair (flat order) for element radii ``R`` and joint speeds ``s``."""

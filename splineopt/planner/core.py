@@ -28,6 +28,7 @@ import logging
 import math
 import numbers
 import time
+from dataclasses import replace
 from typing import Any, Callable
 
 import numpy as np
@@ -90,6 +91,11 @@ class Planner(SceneKeeping, Linearisation):
         metric is the corrections' influence (it counts the effect on neighbouring knots too).
     time_tol : float
         Time resolution of the checks [s].
+    detect_tol : float
+        Time resolution [s] of the first check of an :meth:`avoid` call, the one that finds the conflicts:
+        their ends are located to it, and the stretches it cannot certify at this resolution are checked
+        again at ``time_tol`` (so the certificate is the same as at ``time_tol``; the conflict intervals
+        may be up to ``detect_tol`` wider).  Values below ``time_tol`` act as ``time_tol``.
     self_collision : bool
         Certify (and keep) the clearance between the robot's own links too (see :func:`splineopt.check`).
     self_margin : float
@@ -104,7 +110,8 @@ class Planner(SceneKeeping, Linearisation):
                  criterion: str = "S", window: int = 2, limits: Limits | None = None, max_knots: int = 3,
                  max_iterations: int = 8, trust_region: float = 0.6, buffer: float = 0.003,
                  activation: float = 0.05, witness_samples: int = 9, weights: Any = None,
-                 time_tol: float = 1e-3, self_collision: bool = True, self_margin: float = 0.0,
+                 time_tol: float = 1e-3, detect_tol: float = 0.01, self_collision: bool = True,
+                 self_margin: float = 0.0,
                  clock: Callable[[], float] | None = None, qp: QPBackend | None = None) -> None:
         if not isinstance(robot, Robot):
             raise InputError(f"robot must be a splineopt.Robot, got {type(robot).__name__}")
@@ -127,6 +134,7 @@ class Planner(SceneKeeping, Linearisation):
         self.activation = as_float("activation", activation, minimum=0.0)
         self.witness_samples = _positive_int("witness_samples", witness_samples)
         self.time_tol = as_float("time_tol", time_tol, minimum=0.0, allow_equal=False)
+        self.detect_tol = as_float("detect_tol", detect_tol, minimum=0.0, allow_equal=False)
         self.self_collision = bool(self_collision)
         self.self_margin = as_float("self_margin", self_margin, minimum=0.0)
         w = np.ones(robot.dof) if weights is None else as_float_array("weights", weights, ndim=1)
@@ -200,9 +208,7 @@ class Planner(SceneKeeping, Linearisation):
 
             tc = self._clock()
             need, need_self, kept = self._uncovered(traj, t_now, tn)
-            report = check(traj, self.robot, self._subscene(need), margin=self.margin, t_span=(t_now, tn),
-                           time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock),
-                           self_collision=need_self, self_margin=self.self_margin)
+            report = self._first_check(traj, need, need_self, t_now, tn, deadline)
             timings["check"] += self._clock() - tc
             if report.certified:
                 clear = min(report.min_clearance, kept)
@@ -237,7 +243,7 @@ class Planner(SceneKeeping, Linearisation):
             spans: list[tuple[float, float]] = []
             rechecks: list[CheckReport] = []
             iterations = 0
-            for a, b in sorted(_merge(intervals, self.time_tol)):
+            for a, b in sorted(_merge(intervals, max(self.detect_tol, self.time_tol))):
                 if self._clock() > deadline:
                     break
                 if spans and spans[-1][1] > a:  # an earlier group's change reached here: is it still in conflict?
@@ -285,6 +291,28 @@ class Planner(SceneKeeping, Linearisation):
                           f"collision backend failure: {exc}")
 
     # -- internals ------------------------------------------------------------------------------------
+    def _first_check(self, traj: Trajectory, need: list[Any], need_self: bool, t_now: float, tn: float,
+                     deadline: float) -> CheckReport:
+        """The check that finds the conflicts of ``traj`` on [t_now, tn] with the obstacles ``need`` (and
+        the self pairs when ``need_self``): at the resolution ``detect_tol``, then the stretches it left
+        uncovered again at ``time_tol``.  The combined report certifies exactly what the two sweeps proved
+        (its samples are the union of theirs)."""
+        kw = dict(margin=self.margin, self_collision=need_self, self_margin=self.self_margin)
+        scene = self._subscene(need)
+        coarse = max(self.detect_tol, self.time_tol)
+        report = check(traj, self.robot, scene, t_span=(t_now, tn), time_tol=coarse,
+                       time_budget=_remaining(deadline, self._clock), **kw)
+        if coarse == self.time_tol or not report.uncovered or not report.complete:
+            return report
+        # a stretch next to a conflict is fixed with it; the others may be clear at the finer resolution
+        near = [(c.t_start - 2.0 * coarse, c.t_end + 2.0 * coarse) for c in report.conflicts]
+        alone = [(u, v) for u, v in report.uncovered if not any(a <= v and u <= b for a, b in near)]
+        if not alone:
+            return report
+        parts = [check(traj, self.robot, scene, t_span=(u, v), time_tol=self.time_tol,
+                       time_budget=_remaining(deadline, self._clock), **kw) for u, v in alone]
+        return _combined(report, alone, parts)
+
     @property
     def _check_kw(self) -> dict[str, Any]:
         return dict(self_collision=self.self_collision, self_margin=self.self_margin)
@@ -589,3 +617,36 @@ def _displacements(orig: Trajectory, new: Trajectory, knots: list[int]) -> np.nd
         return np.zeros((0, orig.dof))
     t = orig.times[knots]
     return new(t) - orig(t)
+
+
+def _combined(report: CheckReport, redone: list[tuple[float, float]], parts: list[CheckReport]) -> CheckReport:
+    """``report`` with its uncovered stretches ``redone`` replaced by the finer checks ``parts`` of each."""
+    conflicts = tuple(sorted(list(report.conflicts) + [c for p in parts for c in p.conflicts],
+                             key=lambda c: (c.t_start, c.link, c.obstacle)))
+    kept = [u for u in report.uncovered if u not in redone]
+    uncovered = tuple(sorted(kept + [u for p in parts for u in p.uncovered]))
+    complete = all(p.complete for p in parts)
+    budget = any(p.budget_exceeded for p in parts)
+    reasons = [p.reason for p in parts if p.reason is not None]
+    if kept:
+        reasons.insert(0, f"{len(kept)} stretch(es) next to a conflict could not be certified")
+    if report.conflicts:
+        reasons.insert(0, f"{len(report.conflicts)} conflict(s) with clearance below the margin {report.margin} m")
+    certified = complete and not conflicts and not uncovered
+    t = np.concatenate([report.sample_times] + [p.sample_times for p in parts])
+    d = np.concatenate([report.sample_clearances] + [p.sample_clearances for p in parts])
+    order = np.argsort(t, kind="stable")
+    t, d = t[order], d[order]
+    t.setflags(write=False)
+    d.setflags(write=False)
+    best = min([report] + parts, key=lambda r: r.min_clearance)
+    return replace(
+        report, certified=certified, conflicts=conflicts, uncovered=uncovered, complete=complete,
+        budget_exceeded=budget, reason=None if certified else "; ".join(reasons) or "not certified",
+        samples=report.samples + sum(p.samples for p in parts),
+        evaluations=report.evaluations + sum(p.evaluations for p in parts),
+        queries=report.queries + sum(p.queries for p in parts),
+        min_clearance=best.min_clearance, min_clearance_time=best.min_clearance_time,
+        min_self_clearance=min([report.min_self_clearance] + [p.min_self_clearance for p in parts]),
+        compute_time=report.compute_time + sum(p.compute_time for p in parts),
+        sample_times=t, sample_clearances=d)

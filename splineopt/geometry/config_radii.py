@@ -1,0 +1,92 @@
+"""Configuration-dependent speed radii: lever arms of the revolute joints measured at the current placement.
+
+The speed radii of :mod:`splineopt.geometry.radii` hold for every configuration, so on a folded arm they
+are far larger than the real lever arms.  At a placement ``q`` the points of element ``e`` lie within its
+bounding sphere (centre ``c_e``, radius ``rho_e``), so their distance to the axis of a revolute joint ``j``
+(through ``o_j`` along the unit ``a_j``) is at most ``|(c_e - o_j) x a_j| + rho_e``.  While the joints move
+at most ``s`` [rad/s] / [m/s] for ``h`` [s], that distance changes only through the joints ``k`` between
+``j`` and the element (those that move the element and descend from ``j``): the joints above ``j`` move the
+axis and the element rigidly together, and ``j`` itself turns the element about its own axis.  The centre
+moves relative to the axis at most ``sum_k s_k h C_{k,e}`` with ``C_{k,e}`` the centre's speed radius (the
+element's radius plus its sphere radius for a revolute ``k``, see :func:`.radii.moving_joints`).  So
+
+    r_{j,e}(q, h, s) = |(c_e - o_j) x a_j| + rho_e + h sum_k s_k C_{k,e}
+
+bounds the lever arm of joint ``j`` on element ``e`` over the whole step, and the smaller of it and the
+configuration-independent radius is a sound radius for that step.  Prismatic columns are left as they are
+(a slide moves every point it carries at its own speed).  Lever arms are invariant under rigid motions,
+so the relative speeds of self pairs (:meth:`.self_collision.SelfPairs.speeds`) may use them too.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ConfigRadii"]
+
+
+class ConfigRadii:
+    """Configuration-dependent speed radii of one :class:`~splineopt.geometry.robot.Robot`.
+
+    Built once per robot (:meth:`of`); :meth:`radii` reads the robot's current placement.
+    """
+
+    def __init__(self, robot: Any) -> None:
+        self.robot = robot
+        model = robot.model
+        table = robot._joint_axis_table()
+        rev = sorted((v, i, axis) for i, (v, axis, prism) in table.items() if not prism)
+        self.cols = np.array([v for v, _, _ in rev], dtype=int)
+        self.joint_ids = [int(i) for _, i, _ in rev]
+        self.axes = np.array([axis for _, _, axis in rev], dtype=float).reshape(-1, 3)
+        moved = np.asarray(robot.element_moved_by, dtype=bool)
+        n_el, dof = moved.shape
+        # ancestors (pinocchio joint ids, the joint itself excluded) of the joint of each velocity index
+        joint_of_v = {v: i for i, (v, _, _) in table.items()}
+        ancestors: dict[int, set[int]] = {}
+        for v, i in joint_of_v.items():
+            anc, p = set(), int(model.parents[i])
+            while p > 0:
+                anc.add(p)
+                p = int(model.parents[p])
+            ancestors[v] = anc
+        # between[e, c, k]: joint k moves element e and descends from the revolute joint of column c
+        between = np.zeros((n_el, len(rev), dof))
+        for c, (_, i, _) in enumerate(rev):
+            for k in range(dof):
+                if k in joint_of_v and i in ancestors[k]:
+                    between[:, c, k] = moved[:, k]
+        self.between = between
+        self.moves = moved[:, self.cols] if len(rev) else np.zeros((n_el, 0), dtype=bool)
+        self.sphere_radii = np.asarray(robot.sphere_radii, dtype=float)
+        self.radius_rev = np.asarray(robot.element_radius_rev, dtype=float)
+
+    @classmethod
+    def of(cls, robot: Any) -> "ConfigRadii":
+        """The (cached) instance of ``robot``."""
+        got = getattr(robot, "_config_radii", None)
+        if got is None or got.robot is not robot:
+            got = cls(robot)
+            robot._config_radii = got
+        return got
+
+    def radii(self, centres: np.ndarray, R: np.ndarray, h: float, s: np.ndarray) -> np.ndarray:
+        """Speed radii (n_elements, dof) [m/rad] valid for a step of ``h`` [s] at joint speeds at most
+        ``s`` (dof,) from the current placement, whose bounding-sphere centres are ``centres``
+        (n_elements, 3) [m]; ``R`` (n_elements, dof) are the configuration-independent radii at the
+        strokes of the step.  Elementwise at most ``R``; NaN propagates (the caller's proof then fails)."""
+        if not self.joint_ids:
+            return R
+        oMi = self.robot.data.oMi
+        ids = self.joint_ids
+        O = np.array([oMi[i].translation for i in ids])
+        A = np.einsum("cij,cj->ci", np.array([oMi[i].rotation for i in ids]), self.axes)
+        rel = centres[:, None, :] - O[None, :, :]  # (n_el, n_rev, 3)
+        arm = np.linalg.norm(np.cross(rel, A[None, :, :]), axis=2) + self.sphere_radii[:, None]
+        drift = h * np.einsum("eck,ek->ec", self.between, (R + self.radius_rev) * s[None, :])
+        out = R.copy()
+        cols = self.cols
+        out[:, cols] = np.where(self.moves, np.minimum(R[:, cols], arm + drift), R[:, cols])
+        return out
