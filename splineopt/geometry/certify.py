@@ -73,6 +73,7 @@ from .protocol import PROTOCOL_MEMBERS, TrajectoryLike
 from .proximity import engine_for
 from .reports import CheckReport, Conflict
 from .robot import Robot
+from .hierarchy import SweptSpheres
 from .sweep import Sweep, Unprovable
 
 __all__ = ["check", "CheckReport", "Conflict"]
@@ -106,6 +107,8 @@ def check(
     hierarchy: bool = False,
     self_collision: bool = True,
     self_margin: float = 0.0,
+    conflict_step: float | None = None,
+    swept: SweptSpheres | None = None,
 ) -> CheckReport:
     """Check a trajectory against a scene; certify the clearance between the samples.
 
@@ -143,6 +146,17 @@ def check(
         conflicts have ``kind="self"``.
     self_margin : float
         Required clearance between the robot's own links [m], >= 0 (``margin`` is for obstacles).
+    conflict_step : float, optional
+        Smallest step [s] of the sweep inside a conflict (default ``time_tol``).  A larger one walks
+        through conflicts faster; a conflict's end is then located to ``conflict_step`` instead of
+        ``time_tol`` (the interval still encloses every violation).  The certificate is unchanged: a
+        conflict is never certified.
+    swept : SweptSpheres, optional
+        Swept bounding spheres of ``traj`` (:class:`splineopt.geometry.hierarchy.SweptSpheres`, built on
+        this very trajectory object, or :meth:`~splineopt.geometry.hierarchy.SweptSpheres.moved` to it):
+        the grid intervals they prove clear of the obstacles (or of the self pairs) need no sample; the
+        others are swept as usual, the obstacle pairs and the self pairs each only where they are not
+        proved.  The certificate means the same.  Ignored when built on another trajectory.
 
     Returns
     -------
@@ -188,20 +202,33 @@ def check(
         return CheckReport(True, math.inf, a, (), (), 0, 0, 0, (), m, (a, b), None,
                            time.perf_counter() - t_wall)
     sm = as_float("self_margin", self_margin, minimum=0.0)
-    sweep = Sweep(traj, robot, sc, eng, m, tol, deadline, bool(self_collision), sm)
+    stride = 0.0 if conflict_step is None else as_float("conflict_step", conflict_step, minimum=0.0)
     q0 = eng.queries + eng.self_pairs.queries
     reason = None
+    use_swept = swept is not None and swept.built_on(traj)
+    if use_swept:
+        sweeps = _swept_sweeps(traj, robot, sc, eng, m, tol, deadline, bool(self_collision), sm, stride, swept,
+                               a, b)
+    else:
+        sweeps = [(Sweep(traj, robot, sc, eng, m, tol, deadline, bool(self_collision), sm, stride), None, None)]
     try:
-        sweep.cover(a, b, max_samples, bool(hierarchy))
+        for sw, spans, best_t in sweeps:
+            if spans is None:
+                sw.cover(a, b, max_samples, bool(hierarchy))
+            else:
+                sw.run_spans(spans, max_samples - sum(x[0].samples for x in sweeps), best_t)
+            if sw.capped or sw.out_of_time:
+                break
     except CollisionBackendError as exc:
         reason = f"collision backend failure: {exc}"
         logger.warning("check(): %s", reason)
     except Unprovable as exc:
         reason = str(exc)
         logger.warning("check(): %s", reason)
+    sweep = _Merged([x[0] for x in sweeps])
     complete = reason is None and not sweep.capped and not sweep.out_of_time
     conflicts = tuple(sorted(sweep.conflicts, key=lambda c: (c.t_start, c.link, c.obstacle)))
-    uncovered = tuple(sweep.uncovered)
+    uncovered = tuple(sorted(sweep.uncovered))
     if reason is None:
         if conflicts:
             n_self = sum(c.kind == "self" for c in conflicts)
@@ -241,6 +268,79 @@ def check(
         budget_exceeded=sweep.out_of_time,
         min_self_clearance=float(sweep.min_self),
     )
+
+
+def _spans(swept: SweptSpheres, ks: np.ndarray, proved: np.ndarray, a: float, b: float
+           ) -> list[tuple[float, float]]:
+    """The stretches of [a, b] that the intervals ``ks`` do not prove: those not ``proved`` and whatever of
+    [a, b] lies outside the grid (merged, in time order)."""
+    lo, hi = float(swept.edges[0]), float(swept.edges[-1])
+    todo: list[tuple[float, float]] = []
+    if a < lo:
+        todo.append((a, min(b, lo)))
+    todo += [(max(float(swept.edges[k]), a), min(float(swept.edges[k + 1]), b))
+             for k, ok in zip(ks.tolist(), proved.tolist()) if not ok]
+    if b > hi:
+        todo.append((max(a, hi), b))
+    out: list[tuple[float, float]] = []
+    for u, v in todo:
+        if out and out[-1][1] >= u:
+            out[-1] = (out[-1][0], max(out[-1][1], v))
+        else:
+            out.append((u, v))
+    return out
+
+
+def _swept_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride, swept, a, b):
+    """The sweeps of a check with swept spheres: ``[(Sweep, spans, best_t)]`` -- the obstacle pairs on the
+    stretches the spheres do not prove clear of the obstacles, the self pairs on those they do not prove
+    clear of each other."""
+    ks = swept.intervals(a, b)
+    out = []
+    if len(sc):
+        lb = swept.obstacle_bounds(eng, ks)
+        proved = lb >= m
+        best_t = None
+        if proved.any():
+            j = int(np.argmin(np.where(proved, lb, np.inf)))
+            best_t = min(max(float(swept.mid[ks[j]]), a), b)
+        out.append((Sweep(traj, robot, sc, eng, m, tol, deadline, False, sm, stride),
+                    _spans(swept, ks, proved, a, b), best_t))
+    if self_collision and eng.self_pairs.n:
+        proved = swept.self_bounds(eng.self_pairs, ks) >= sm
+        out.append((Sweep(traj, robot, sc, eng, m, tol, deadline, True, sm, stride, obstacles=False),
+                    _spans(swept, ks, proved, a, b), None))
+    return out
+
+
+class _Merged:
+    """The findings of the sweeps of one check, read as one sweep's (the first sweep's samples and
+    clearances are those to the obstacles when it has obstacle pairs)."""
+
+    def __init__(self, sweeps: list[Sweep]) -> None:
+        self.conflicts = [c for sw in sweeps for c in sw.conflicts]
+        self.uncovered = [u for sw in sweeps for u in sw.uncovered]
+        self.outside = sorted(t for sw in sweeps for t in sw.outside)[:100]
+        self.samples = sum(sw.samples for sw in sweeps)
+        self.evaluations = sum(sw.evaluations for sw in sweeps)
+        self.capped = any(sw.capped for sw in sweeps)
+        self.out_of_time = any(sw.out_of_time for sw in sweeps)
+        stopped = [sw for sw in sweeps if sw.capped or sw.out_of_time]
+        self.t = stopped[0].t if stopped else sweeps[-1].t
+        obs = [sw for sw in sweeps if sw.n_obs]
+        best = min(obs, key=lambda sw: sw.min_clear) if obs else sweeps[0]
+        self.min_clear, self.min_time = (best.min_clear, best.min_time) if obs else (math.inf, math.nan)
+        self.min_self = min(sw.min_self for sw in sweeps)
+        if len(obs) == 1:
+            self.sample_t, self.sample_d = obs[0].sample_t, obs[0].sample_d
+        elif obs:
+            t = [x for sw in obs for x in sw.sample_t]
+            d = [x for sw in obs for x in sw.sample_d]
+            order = sorted(range(len(t)), key=t.__getitem__)
+            self.sample_t, self.sample_d = [t[i] for i in order], [d[i] for i in order]
+        else:
+            self.sample_t = [x for sw in sweeps for x in sw.sample_t]
+            self.sample_d = [x for sw in sweeps for x in sw.sample_d]
 
 
 def _frozen(values: list[float]) -> np.ndarray:

@@ -61,6 +61,8 @@ class ConfigRadii:
         self.between = between
         self.moves = moved[:, self.cols] if len(rev) else np.zeros((n_el, 0), dtype=bool)
         self.sphere_radii = np.asarray(robot.sphere_radii, dtype=float)
+        self._O = np.zeros((len(rev), 3))
+        self._Rot = np.zeros((len(rev), 3, 3))
         self.radius_rev = np.asarray(robot.element_radius_rev, dtype=float)
 
     @classmethod
@@ -80,13 +82,20 @@ class ConfigRadii:
         if not self.joint_ids:
             return R
         oMi = self.robot.data.oMi
-        ids = self.joint_ids
-        O = np.array([oMi[i].translation for i in ids])
-        A = np.einsum("cij,cj->ci", np.array([oMi[i].rotation for i in ids]), self.axes)
+        O, Rot = self._O, self._Rot
+        for c, i in enumerate(self.joint_ids):
+            M = oMi[i]
+            O[c] = M.translation
+            Rot[c] = M.rotation
+        A = np.einsum("cij,cj->ci", Rot, self.axes)
         rel = centres[:, None, :] - O[None, :, :]  # (n_el, n_rev, 3)
-        arm = np.linalg.norm(np.cross(rel, A[None, :, :]), axis=2) + self.sphere_radii[:, None]
-        drift = h * np.einsum("eck,ek->ec", self.between, (R + self.radius_rev) * s[None, :])
+        along = np.einsum("ecj,cj->ec", rel, A)
+        sq = np.einsum("ecj,ecj->ec", rel, rel)
+        # squared distance to the axis; the relative term covers the rounding of the difference
+        arm = np.sqrt(np.maximum(sq - along * along, 0.0) + 1e-15 * sq) + self.sphere_radii[:, None]
+        drift = h * np.einsum("eck,ek->ec", self.between, (R + self.radius_rev) * s)
         out = R.copy()
         cols = self.cols
-        out[:, cols] = np.where(self.moves, np.minimum(R[:, cols], arm + drift), R[:, cols])
+        Rc = R[:, cols]
+        out[:, cols] = np.where(self.moves, np.minimum(Rc, arm + drift), Rc)
         return out

@@ -43,16 +43,18 @@ class Sweep:
     """State of one forward sweep of :func:`check`."""
 
     def __init__(self, traj: Any, robot: Robot, scene: Scene, eng: Any, margin: float, tol: float,
-                 deadline: float = math.inf, self_collision: bool = True, self_margin: float = 0.0) -> None:
+                 deadline: float = math.inf, self_collision: bool = True, self_margin: float = 0.0,
+                 conflict_step: float = 0.0, obstacles: bool = True) -> None:
         self.traj, self.robot, self.scene, self.eng = traj, robot, scene, eng
         # pairs are numbered flat: element / piece pairs first (row-major), then the self pairs
         self.sp = eng.self_pairs if self_collision else None
-        self.n_obs = eng.n_elements * eng.n_pieces
+        self.n_obs = eng.n_elements * eng.n_pieces if obstacles else 0
         self.n_self = self.sp.n if self.sp is not None else 0
         self.self_m = self_margin
         self.margins = [margin] * self.n_obs + [self_margin] * self.n_self
         self.margin_vec = np.array(self.margins)
         self.m, self.tol = margin, tol
+        self.conflict_step = conflict_step
         self.deadline = deadline
         self.out_of_time = False
         self.R = robot.radii_base
@@ -109,8 +111,10 @@ class Sweep:
 
     def _pair_speeds(self, R: np.ndarray, s: np.ndarray) -> list[float]:
         """Speed bounds [m/s] of every pair (flat order) for element radii ``R`` and joint speeds ``s``."""
-        v_el = R @ s
-        L = (v_el[:, None] + self.V[None, :]).ravel()
+        if self.n_obs:
+            L = ((R @ s)[:, None] + self.V[None, :]).ravel()
+        else:
+            L = np.zeros(0)
         if self.n_self:
             L = np.concatenate([L, self.sp.speeds(R, s)])
         if not np.all(np.isfinite(L)):
@@ -120,7 +124,7 @@ class Sweep:
     def _bounds(self, q: np.ndarray, t: float) -> list[float]:
         """Place robot and scene at (q, t); the bounding-sphere bounds of every pair (flat order)."""
         lb = self.eng.set_state(q, t)
-        lbl = lb.ravel().tolist()
+        lbl = lb.ravel().tolist() if self.n_obs else []
         if self.n_self:
             lbl += self.sp.lower_bounds().tolist()
         if not math.isfinite(sum(lbl)):
@@ -243,6 +247,11 @@ class Sweep:
         spans, best_t = self._coarse(a, b)
         if self.out_of_time:
             return
+        self.run_spans(spans, max_samples, best_t)
+
+    def run_spans(self, spans: list[tuple[float, float]], max_samples: int, best_t: float | None) -> None:
+        """Sweep each of ``spans`` (the stretches a bound over whole intervals left open); when none needed a
+        sample, one exact sample at ``best_t`` (where the proved bound came closest) gives min_clearance."""
         for u, v in spans:
             self.run(u, v, max_samples - self.samples)
             if self.capped or self.out_of_time:
@@ -310,6 +319,7 @@ class Sweep:
         t, t_prev = a, a
         guess = (b - a) / 8.0
         island: tuple[float, float, float] | None = None  # (lo, hi, centre): proved clear, ahead of t
+        strided = False  # the last step was the conflict stride: the open conflicts reach the next sample
         while True:
             self.t = t
             if t >= b and not open_ and self.samples > 0:
@@ -367,7 +377,7 @@ class Sweep:
                     c.min_d, c.t_min = dd, t
             for key in [k for k in open_ if k not in viol]:
                 c = open_.pop(key)
-                self._close(key, c, self._refine(key, c.t_last, t, start=False))
+                self._close(key, c, t if strided else self._refine(key, c.t_last, t, start=False))
             if last:
                 for key, c in open_.items():
                     self._close(key, c, b)
@@ -380,7 +390,12 @@ class Sweep:
             # the step: the proposal h, shrunk to the smallest coverage over the pairs (a speed bound over
             # [t, t + h] holds on any part of it).  Below tol the sweep advances by tol; that stretch is
             # unproved for the clear pairs that cover less (a violating pair is inside its conflict anyway).
-            if step < tol:
+            # Inside a conflict the step may be raised to ``conflict_step``: the stretch then lies within the
+            # open conflicts, which are closed at the next sample at the earliest (not refined back).
+            strided = bool(open_) and step < self.conflict_step
+            if strided:
+                step = min(self.conflict_step, b - t)
+            elif step < tol:
                 step = min(tol, b - t)
                 if unproved:
                     self._add_uncovered(t, t + step)

@@ -52,7 +52,7 @@ class Certificates:
         entry = self._entry(traj)
         if entry is None or key not in entry:
             return None
-        lo, hi, clearance = entry[key]
+        lo, hi, clearance = entry[key]  # type: ignore[misc]
         return clearance if lo <= t_start and t_end <= hi else None
 
     def add(self, traj: Any, key: Hashable, t_start: float, t_end: float, clearance: float) -> None:
@@ -66,6 +66,22 @@ class Certificates:
         old = entry.get(key)
         if old is None or (t_end - t_start) >= (old[1] - old[0]):
             entry[key] = (float(t_start), float(t_end), float(clearance))
+
+    def set_swept(self, traj: Any, swept: Any, span: tuple[float, float] | None) -> None:
+        """Keep swept bounding spheres for ``traj``: built on ``traj`` itself (``span`` None) or on an
+        ancestor that ``traj`` equals outside ``span`` [s]."""
+        entry = self._entry(traj)
+        if entry is None:
+            entry = {}
+            self._by_traj[id(traj)] = (weakref.ref(traj), entry)
+            while len(self._by_traj) > self.maxsize:
+                self._by_traj.popitem(last=False)
+        entry["swept"] = (swept, span)
+
+    def swept(self, traj: Any) -> tuple[Any, tuple[float, float] | None] | None:
+        """``(swept spheres, span)`` kept for ``traj`` (see :meth:`set_swept`), or None."""
+        entry = self._entry(traj)
+        return None if entry is None else entry.get("swept")
 
     def __len__(self) -> int:
         return len(self._by_traj)

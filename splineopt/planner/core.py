@@ -208,7 +208,18 @@ class Planner(SceneKeeping, Linearisation):
 
             tc = self._clock()
             need, need_self, kept = self._uncovered(traj, t_now, tn)
-            report = self._first_check(traj, need, need_self, t_now, tn, deadline)
+            spans: list[tuple[float, float]] = []
+            lineage = self._swept_of(traj)
+
+            def swept_for(tr: Trajectory, extra: tuple[float, float] | None = None) -> Any:
+                """Swept spheres for ``tr``, which equals ``traj`` outside ``spans`` and ``extra``."""
+                if lineage is None:
+                    return None
+                sw, span0 = lineage
+                hull = _hull([span0] + spans + [extra])
+                return sw if hull is None else sw.moved(tr, hull)
+
+            report = self._first_check(traj, need, need_self, t_now, tn, deadline, swept_for(traj))
             timings["check"] += self._clock() - tc
             if report.certified:
                 clear = min(report.min_clearance, kept)
@@ -240,7 +251,6 @@ class Planner(SceneKeeping, Linearisation):
 
             cur = traj
             knots_all: dict[int, np.ndarray] = {}
-            spans: list[tuple[float, float]] = []
             rechecks: list[CheckReport] = []
             iterations = 0
             for a, b in sorted(_merge(intervals, max(self.detect_tol, self.time_tol))):
@@ -249,11 +259,12 @@ class Planner(SceneKeeping, Linearisation):
                 if spans and spans[-1][1] > a:  # an earlier group's change reached here: is it still in conflict?
                     tc = self._clock()
                     pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
-                                time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock), **self._check_kw)
+                                time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock),
+                                swept=swept_for(cur), **self._check_kw)
                     timings["recheck"] += self._clock() - tc
                     if pre.certified:
                         continue
-                attempt = self._fix(cur, (a, b), t_now, timings, deadline)
+                attempt = self._fix(cur, (a, b), t_now, timings, deadline, swept_for)
                 iterations += attempt.iterations
                 if not attempt.certified:
                     status = attempt.status or Status.INFEASIBLE
@@ -276,6 +287,8 @@ class Planner(SceneKeeping, Linearisation):
                 span = _hull(spans)
                 clearance = min([r.min_clearance for r in rechecks] + [self._outside_min(report, spans), kept])
                 self._certify_all(cur, t_now, tn, clearance)
+                if lineage is not None:  # a later prepare(cur) rebuilds only the changed spans
+                    self.certificates.set_swept(cur, lineage[0], _hull([lineage[1]] + spans))
                 return result(Status.MODIFIED, cur, k_out, _displacements(traj, cur, k_out), True, clearance,
                               iterations, None, span, report)
             # the budget ran out between groups: the partial fix is not certified everywhere, so the best
@@ -292,16 +305,17 @@ class Planner(SceneKeeping, Linearisation):
 
     # -- internals ------------------------------------------------------------------------------------
     def _first_check(self, traj: Trajectory, need: list[Any], need_self: bool, t_now: float, tn: float,
-                     deadline: float) -> CheckReport:
+                     deadline: float, swept: Any = None) -> CheckReport:
         """The check that finds the conflicts of ``traj`` on [t_now, tn] with the obstacles ``need`` (and
         the self pairs when ``need_self``): at the resolution ``detect_tol``, then the stretches it left
-        uncovered again at ``time_tol``.  The combined report certifies exactly what the two sweeps proved
+        uncovered again at ``time_tol``; it walks through conflicts in steps of at least
+        ``CONFLICT_STRIDE * detect_tol`` (when ``detect_tol > time_tol``; else it is the plain check).  The combined report certifies exactly what the two sweeps proved
         (its samples are the union of theirs)."""
         kw = dict(margin=self.margin, self_collision=need_self, self_margin=self.self_margin)
         scene = self._subscene(need)
         coarse = max(self.detect_tol, self.time_tol)
-        report = check(traj, self.robot, scene, t_span=(t_now, tn), time_tol=coarse,
-                       time_budget=_remaining(deadline, self._clock), **kw)
+        report = check(traj, self.robot, scene, t_span=(t_now, tn), time_tol=coarse, swept=swept,
+                       conflict_step=CONFLICT_STRIDE * coarse if coarse > self.time_tol else None, time_budget=_remaining(deadline, self._clock), **kw)
         if coarse == self.time_tol or not report.uncovered or not report.complete:
             return report
         # a stretch next to a conflict is fixed with it; the others may be clear at the finer resolution
@@ -309,7 +323,7 @@ class Planner(SceneKeeping, Linearisation):
         alone = [(u, v) for u, v in report.uncovered if not any(a <= v and u <= b for a, b in near)]
         if not alone:
             return report
-        parts = [check(traj, self.robot, scene, t_span=(u, v), time_tol=self.time_tol,
+        parts = [check(traj, self.robot, scene, t_span=(u, v), time_tol=self.time_tol, swept=swept,
                        time_budget=_remaining(deadline, self._clock), **kw) for u, v in alone]
         return _combined(report, alone, parts)
 
@@ -354,7 +368,7 @@ class Planner(SceneKeeping, Linearisation):
         return ks
 
     def _fix(self, base: Trajectory, interval: tuple[float, float], t_now: float, timings: dict,
-             deadline: float) -> Attempt:
+             deadline: float, swept_for: Callable[..., Any] = lambda tr, extra=None: None) -> Attempt:
         cands = self._candidates(base, interval, t_now)
         if not cands:
             return Attempt(base, [], np.zeros((0, base.dof)), None, False,
@@ -370,7 +384,8 @@ class Planner(SceneKeeping, Linearisation):
                 break
             Phi = bump_basis(base.times[band], nb)
             try:
-                att = self._sqp(base, band, interval, t_now, timings, deadline, Phi, band_method(base))
+                att = self._sqp(base, band, interval, t_now, timings, deadline, Phi, band_method(base),
+                                swept_for)
             except MethodError as exc:
                 att = Attempt(base, band, np.zeros((len(band), base.dof)), None, False, str(exc), 0)
             except SolverError as exc:
@@ -391,7 +406,7 @@ class Planner(SceneKeeping, Linearisation):
         for nk in sizes:
             knots = sorted(cands[:nk])
             try:
-                att = self._sqp(base, knots, interval, t_now, timings, deadline)
+                att = self._sqp(base, knots, interval, t_now, timings, deadline, swept_for=swept_for)
             except MethodError as exc:  # this knot set cannot respect t_now with this method
                 att = Attempt(base, knots, np.zeros((nk, base.dof)), None, False, str(exc), 0)
             except SolverError as exc:  # a correction's LP was not solved
@@ -438,7 +453,7 @@ class Planner(SceneKeeping, Linearisation):
 
     def _sqp(self, base: Trajectory, knots: list[int], interval: tuple[float, float], t_now: float,
              timings: dict, deadline: float, Phi: np.ndarray | None = None, method: str | None = None,
-             ) -> Attempt:
+             swept_for: Callable[..., Any] = lambda tr, extra=None: None) -> Attempt:
         """Sequential QP over the displacements of ``knots`` -- or, with a profile basis ``Phi``
         (len(knots), nb), over the nb profile coefficients per joint (knot displacements ``Phi @ M``)."""
         dof = base.dof
@@ -514,7 +529,8 @@ class Planner(SceneKeeping, Linearisation):
             tc = self._clock()
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
-                        time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock), **self._check_kw)
+                        time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock),
+                        swept=swept_for(cand, cand.changed_span), **self._check_kw)
             timings["recheck"] += self._clock() - tc
             if rep.budget_exceeded:
                 return Attempt(cand, knots, M, None, False, "time_budget spent", it)
@@ -572,6 +588,11 @@ def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, m
 #: the wall-clock budget [s] of an avoid() call that names none: about ten times a typical certified answer
 #: on the bundled arms, so an infeasible scene answers in bounded time
 DEFAULT_TIME_BUDGET = 2.0
+
+
+#: the first check of an avoid() call walks through conflicts in steps of at least this many detect_tol
+#: (their ends are then located to that stride; the planner pads the intervals anyway)
+CONFLICT_STRIDE = 4.0
 
 
 #: the most knots one conflict is given when it spans many knot intervals

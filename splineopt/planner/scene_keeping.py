@@ -14,6 +14,7 @@ from typing import Any
 from .._validation import as_float
 from ..errors import DomainError, InputError
 from ..geometry.certify import check
+from ..geometry.hierarchy import SweptSpheres
 from ..geometry.obstacles import as_scene
 from ..trajectory import Trajectory
 
@@ -48,8 +49,16 @@ class SceneKeeping:
         """Certify ``traj`` on [t_now, t_n] against each obstacle of the scene and against itself, one by
         one, and keep the certificates: a later :meth:`avoid` on this trajectory checks only what they do not
         cover (a new or moved obstacle).  :meth:`avoid` keeps the certificates of the trajectory it returns
-        in the same way.  Returns what was certified and the time it took: ``{"certified": [obstacle names,
-        "self"], "uncertified": [...], "compute_time": s}``.
+        in the same way.
+
+        Also builds and keeps the swept bounding spheres of ``traj`` on a grid of [t_now, t_n]
+        (:class:`splineopt.geometry.hierarchy.SweptSpheres`): the checks of a later :meth:`avoid` prove the
+        intervals far from a new obstacle with them, without samples, and the re-checks of its modified
+        trajectories reuse them (grown by the modification's displacement bound).  For a trajectory
+        :meth:`avoid` returned only the changed span is built anew.
+
+        Returns what was certified and the times it took: ``{"certified": [obstacle names, "self"],
+        "uncertified": [...], "compute_time": s, "swept_time": s}``.
         """
         t0 = self._clock()
         if not isinstance(traj, Trajectory):
@@ -59,13 +68,16 @@ class SceneKeeping:
         if not float(traj.times[0]) <= t_now <= tn:
             raise DomainError(f"t_now must lie in the trajectory's domain, got {t_now!r}")
         done, not_done = [], []
+        ts = self._clock()
+        swept = self._prepare_swept(traj, t_now, tn)
+        t_swept = self._clock() - ts
         for o, name in zip(self.scene.obstacles, self.scene.names):
             key = self._obstacle_key(o)
             if self.certificates.covered(traj, key, t_now, tn) is not None:
                 done.append(name)
                 continue
             rep = check(traj, self.robot, self._subscene([o]), margin=self.margin, t_span=(t_now, tn),
-                        time_tol=self.time_tol, self_collision=False)
+                        time_tol=self.time_tol, self_collision=False, swept=swept)
             if rep.certified:
                 self.certificates.add(traj, key, t_now, tn, rep.min_clearance)
             (done if rep.certified else not_done).append(name)
@@ -73,13 +85,34 @@ class SceneKeeping:
             key = self.certificates.self_key(self.self_margin, self.time_tol)
             if self.certificates.covered(traj, key, t_now, tn) is None:
                 rep = check(traj, self.robot, self._subscene([]), margin=self.margin, t_span=(t_now, tn),
-                            time_tol=self.time_tol, self_collision=True, self_margin=self.self_margin)
+                            time_tol=self.time_tol, self_collision=True, self_margin=self.self_margin,
+                            swept=swept)
                 if rep.certified:
                     self.certificates.add(traj, key, t_now, tn, rep.min_self_clearance)
                 (done if rep.certified else not_done).append("self")
             else:
                 done.append("self")
-        return {"certified": done, "uncertified": not_done, "compute_time": self._clock() - t0}
+        return {"certified": done, "uncertified": not_done, "compute_time": self._clock() - t0,
+                "swept_time": t_swept}
+
+    def _prepare_swept(self, traj: Trajectory, t_now: float, tn: float) -> SweptSpheres:
+        """The swept spheres of ``traj`` covering [t_now, tn], kept: rebuilt only on the changed span when
+        ``traj`` came from a trajectory that has them (an answer of :meth:`avoid`)."""
+        got = self.certificates.swept(traj)
+        if got is not None:
+            sw, span = got
+            if span is not None:
+                sw = sw.rebuilt(traj, span)
+            if sw.edges[0] <= t_now and sw.edges[-1] >= tn:
+                self.certificates.set_swept(traj, sw, None)
+                return sw
+        sw = SweptSpheres(traj, self.robot, (t_now, tn))
+        self.certificates.set_swept(traj, sw, None)
+        return sw
+
+    def _swept_of(self, traj: Trajectory) -> tuple[SweptSpheres, tuple[float, float] | None] | None:
+        """The swept spheres kept for ``traj`` or its ancestor, with the span where they differ."""
+        return self.certificates.swept(traj)
 
     def _obstacle_key(self, obstacle: Any) -> Any:
         return self.certificates.obstacle_key(obstacle, self.margin, self.time_tol)

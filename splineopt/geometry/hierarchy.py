@@ -1,0 +1,222 @@
+"""Swept bounding spheres of a trajectory over a time grid: whole intervals proved clear with array arithmetic.
+
+For an interval ``I_k = [w_k - r_k, w_k + r_k]`` of the grid, every point of collision element ``e`` stays
+within
+
+    R_{k,e} = rho_e + r_k * v_{k,e}
+
+of ``c_e(w_k)``, the element's bounding-sphere centre at the middle, where ``rho_e`` is the sphere's radius and
+``v_{k,e}`` bounds the speed of that centre on ``I_k`` (the speed radii of the centre, lowered to the lever
+arms at ``q(w_k)`` valid for ``r_k`` either side (:mod:`.config_radii`), times the trajectory's joint speed
+bound on ``I_k``).  An obstacle piece with bounding sphere ``(c_p, rho_p)`` moving at most ``V_p`` [m/s]
+stays within ``rho_p + V_p |t - tau|`` of ``c_p(tau)``.  So
+
+    |c_e(w_k) - c_p(tau)| - R_{k,e} - rho_p - V_p (|w_k - tau| + r_k) >= margin
+
+proves the pair clear on all of ``I_k``; self pairs likewise, with the relative speed of the two centres
+(only the joints that move one of them count, :mod:`.self_collision`).
+
+A trajectory that differs from the one the spheres were built on (a local modification) reuses them: on
+``I_k`` each joint differs by at most ``D_{k,j} = max(|dq_j(u)|, |dq_j(v)|) + (v - u)^2 / 8 * A_j`` with
+``dq`` the difference at the interval's ends and ``A_j`` a bound of the second derivatives of both
+trajectories (the interpolation error of a function with a bounded second derivative), so every point of
+``e`` is displaced by at most ``sum_j D_{k,j} r_{j,e}`` (configuration-independent speed radii at the strokes
+reachable) and the radii grow by that much.  Where the two trajectories are equal by construction (outside
+the changed span) the displacement is zero.
+
+Everything here is a lower bound: a non-finite value proves nothing, and an interval not proved goes to the
+sample-by-sample sweep of :mod:`.sweep`.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from typing import Any
+
+import numpy as np
+
+from .config_radii import ConfigRadii
+
+__all__ = ["SweptSpheres", "GRID_STEP", "OBSTACLE_STEP"]
+
+#: the grid's interval length [s]
+GRID_STEP = 0.05
+#: moving obstacles are placed on a grid of this step [s]; between its times their spheres grow with speed
+OBSTACLE_STEP = 0.25
+
+
+class SweptSpheres:
+    """Swept bounding spheres of ``robot``'s collision elements along ``traj`` on a grid of ``t_span``.
+
+    Parameters
+    ----------
+    traj : trajectory
+        Anything following :class:`splineopt.geometry.protocol.TrajectoryLike`.
+    robot : Robot
+    t_span : (float, float)
+        The span [s] the grid covers.
+    step : float
+        Largest interval length [s].
+    """
+
+    def __init__(self, traj: Any, robot: Any, t_span: tuple[float, float], step: float = GRID_STEP) -> None:
+        a, b = float(t_span[0]), float(t_span[1])
+        n = max(1, math.ceil((b - a) / step))
+        edges = a + (b - a) * np.arange(n + 1) / n
+        edges[-1] = b
+        self.robot = robot
+        self._traj = weakref.ref(traj)
+        self.edges = edges
+        self.mid = 0.5 * (edges[:-1] + edges[1:])
+        self.half = 0.5 * (edges[1:] - edges[:-1])
+        n_el = len(robot.elements)
+        K, dof = n, robot.dof
+        self.centres = np.zeros((K, n_el, 3))
+        self.s = np.zeros((K, dof))
+        self.centre_radii = np.zeros((K, n_el, dof))  # speed radii of the sphere centres on each interval
+        self.stroke = np.zeros((K, dof))
+        self.radius = np.zeros((K, n_el))
+        self.displacement = np.zeros((K, n_el))  # of a modified trajectory's points from this one's
+        self._fill(traj, np.arange(K))
+
+    def _fill(self, traj: Any, ks: np.ndarray) -> None:
+        """Build the intervals ``ks`` from ``traj``."""
+        robot = self.robot
+        cfg = ConfigRadii.of(robot)
+        dof = robot.dof
+        edges = self.edges
+        qs = np.asarray(traj(self.mid[ks]), dtype=float).reshape(ks.size, dof)
+        for q, k in zip(qs, ks.tolist()):
+            s = np.asarray(traj.speed_bound(edges[k], edges[k + 1]), dtype=float).reshape(dof)
+            self.s[k] = s
+            self.stroke[k] = np.abs(q) + s * self.half[k]
+            self.displacement[k] = 0.0
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(s))):
+                self.centres[k] = np.nan
+                continue
+            robot.place(q)
+            robot.sphere_centres(self.centres[k])
+            R = _radii_at(robot, self.stroke[k])
+            self.centre_radii[k] = cfg.radii(self.centres[k], R, float(self.half[k]), s) + robot.element_radius_rev
+        travel = np.einsum("ked,kd->ke", self.centre_radii[ks], self.s[ks]) * self.half[ks][:, None]
+        self.radius[ks] = robot.sphere_radii[None, :] + travel
+
+    # ------------------------------------------------------------------------------------------------
+    def built_on(self, traj: Any) -> bool:
+        """Whether these spheres are those of ``traj`` (the same object)."""
+        return self._traj() is traj
+
+    def moved(self, new: Any, span: tuple[float, float]) -> SweptSpheres:
+        """The spheres of ``new``, a trajectory equal to this one outside ``span`` [s] (the caller's
+        guarantee, e.g. a local modification's changed span): radii grown by the displacement bound of the
+        module docstring on the intervals that meet ``span``."""
+        base = self._traj()
+        out = object.__new__(SweptSpheres)
+        out.__dict__.update(self.__dict__)
+        out._traj = weakref.ref(new)
+        out.displacement = self.displacement.copy()
+        if base is None:
+            out.displacement[:] = np.inf
+            return out
+        lo, hi = float(span[0]), float(span[1])
+        ks = np.flatnonzero((self.edges[1:] >= lo) & (self.edges[:-1] <= hi))
+        if ks.size == 0:
+            return out
+        e_idx = np.unique(np.concatenate([ks, ks + 1]))
+        te = self.edges[e_idx]
+        diff = np.abs(np.asarray(new(te), dtype=float) - np.asarray(base(te), dtype=float))
+        at = dict(zip(e_idx.tolist(), range(e_idx.size)))
+        ua = max(float(self.edges[ks[0]]), float(self.edges[0]))
+        ub = min(float(self.edges[ks[-1] + 1]), float(self.edges[-1]))
+        acc = (np.asarray(new.speed_bound(ua, ub, nu=2), dtype=float)
+               + np.asarray(base.speed_bound(ua, ub, nu=2), dtype=float))
+        width = 2.0 * self.half[ks]
+        D = (np.maximum(diff[[at[k] for k in ks.tolist()]], diff[[at[k + 1] for k in ks.tolist()]])
+             + (width * width / 8.0)[:, None] * acc[None, :])
+        D = D * (1.0 + 1e-12) + 1e-12
+        robot = self.robot
+        R = np.broadcast_to(robot.radii_base, (ks.size,) + robot.radii_base.shape).copy()
+        for p, v in enumerate(robot.slide_joints.tolist()):
+            R += (self.stroke[ks, v] + D[:, v])[:, None, None] * robot.radii_slide[p][None]
+        disp = np.einsum("ked,kd->ke", R, D)
+        out.displacement[ks] = np.where(np.isfinite(disp), out.displacement[ks] + disp, np.inf)
+        return out
+
+    def rebuilt(self, new: Any, span: tuple[float, float]) -> SweptSpheres:
+        """The spheres of ``new``, a trajectory equal to this one outside ``span`` [s] (the caller's
+        guarantee): the intervals that meet ``span`` built anew from ``new``, the others kept."""
+        out = object.__new__(SweptSpheres)
+        out.__dict__.update(self.__dict__)
+        out._traj = weakref.ref(new)
+        ks = self.intervals(float(span[0]), float(span[1]))
+        for name in ("centres", "s", "centre_radii", "stroke", "radius", "displacement"):
+            setattr(out, name, getattr(self, name).copy())
+        if ks.size:
+            out._fill(new, ks)
+        return out
+
+    # ------------------------------------------------------------------------------------------------
+    def intervals(self, lo: float, hi: float) -> np.ndarray:
+        """Indices of the grid intervals that meet [lo, hi] [s]."""
+        return np.flatnonzero((self.edges[1:] >= lo) & (self.edges[:-1] <= hi))
+
+    def obstacle_bounds(self, eng: Any, ks: np.ndarray) -> np.ndarray:
+        """Lower bounds (len(ks),) [m] of the distance between the robot and every piece of ``eng``'s scene
+        on the intervals ``ks`` (-inf where nothing is proved)."""
+        if eng.n_pieces == 0 or ks.size == 0:
+            return np.full(ks.size, np.inf)
+        scene = eng.scene
+        mid, half = self.mid[ks], self.half[ks]
+        K = ks.size
+        P = np.zeros((K, eng.n_pieces, 3))
+        grow = np.zeros((K, eng.n_pieces))
+        local = eng._piece_local
+        for i, o in enumerate(scene.obstacles):
+            pieces = np.flatnonzero(eng.piece_obstacle == i)
+            if not o.moving:
+                H = o.current_pose
+                P[:, pieces] = (local[pieces] @ H[:3, :3].T + H[:3, 3])[None]
+                continue
+            lo_t, hi_t = float(mid[0] - half[0]), float(mid[-1] + half[-1])
+            m = max(1, math.ceil((hi_t - lo_t) / OBSTACLE_STEP))
+            taus = lo_t + (hi_t - lo_t) * (np.arange(m) + 0.5) / m
+            poses = [o.pose(float(tau)) for tau in taus]
+            near = np.clip(np.round((mid - lo_t) / (hi_t - lo_t) * m - 0.5).astype(int), 0, m - 1)
+            for j, H in enumerate(poses):
+                sel = near == j
+                if sel.any():
+                    P[np.ix_(sel, pieces)] = (local[pieces] @ H[:3, :3].T + H[:3, 3])[None]
+            grow[:, pieces] = (np.abs(mid - taus[near]) + half)[:, None] * eng.piece_speed[pieces][None, :]
+        C = self.centres[ks]
+        diff = C[:, :, None, :] - P[:, None, :, :]
+        dist = np.sqrt(np.einsum("kepj,kepj->kep", diff, diff))
+        lb = (dist - (self.radius[ks] + self.displacement[ks])[:, :, None] - eng.piece_radius[None, None, :]
+              - grow[:, None, :])
+        low = lb.reshape(K, -1).min(axis=1)
+        return np.where(np.isnan(low), -np.inf, low)
+
+    def self_bounds(self, sp: Any, ks: np.ndarray) -> np.ndarray:
+        """Lower bounds (len(ks),) [m] of the distance between the robot's self pairs ``sp``
+        (:class:`.self_collision.SelfPairs`) on the intervals ``ks`` (-inf where nothing is proved)."""
+        if sp.n == 0 or ks.size == 0:
+            return np.full(ks.size, np.inf)
+        C = self.centres[ks]
+        diff = C[:, sp.a] - C[:, sp.b]
+        dist = np.sqrt(np.einsum("kpj,kpj->kp", diff, diff))
+        Rc = self.centre_radii[ks]
+        s = self.s[ks]
+        rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
+               + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
+        disp = self.displacement[ks]
+        lb = dist - sp.radius_sum[None, :] - rel * self.half[ks][:, None] - disp[:, sp.a] - disp[:, sp.b]
+        low = lb.min(axis=1)
+        return np.where(np.isnan(low), -np.inf, low)
+
+
+def _radii_at(robot: Any, stroke: np.ndarray) -> np.ndarray:
+    """The configuration-independent speed radii (n_elements, dof) at prismatic strokes ``stroke`` [m]."""
+    R = robot.radii_base
+    for p, v in enumerate(robot.slide_joints.tolist()):
+        R = R + float(stroke[v]) * robot.radii_slide[p]
+    return R
