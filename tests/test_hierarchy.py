@@ -1,0 +1,175 @@
+"""Swept bounding spheres (splineopt.geometry.hierarchy) in check(): never a false certificate.
+
+Oracles: dense sampling of splineopt.clearance on a fresh Scene of fresh obstacles (no cache shared with the
+code under test) for obstacles, Bullet through pybullet for the self pairs; the certificates of check()
+without spheres for agreement.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _oracles import bullet_self_clearance, fresh_dense_min
+
+import splineopt as so
+import splineopt.models as models
+from splineopt.geometry.hierarchy import SweptSpheres
+
+MARGIN = 0.02
+
+
+def _pose(c):
+    H = np.eye(4)
+    H[:3, 3] = c
+    return H
+
+
+def _case(rng, robot, moving: bool):
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.6, 1.2, 7))])
+    mid = 0.5 * (robot.lower + robot.upper)
+    span = 0.4 * (robot.upper - robot.lower)
+    q = mid + rng.uniform(-1, 1, (8, robot.dof)) * np.minimum(span, 1.2)
+    traj = so.plan(t, q, engine="bspline")
+    t_hit = float(rng.uniform(t[1], t[-2]))
+    link = robot.collision_links[-1]
+    u = rng.normal(0, 1, 3) * (np.array([1, 1, 0]) if robot.dof == 4 else 1)
+    p = robot.fk(traj(t_hit))[link][:3, 3] + u / np.linalg.norm(u) * rng.uniform(0.0, 0.4)
+    if robot.dof == 4:  # the planar arm sweeps its plane: half the balls float above it, some just clear
+        p[2] += float(rng.choice([0.0, rng.uniform(0.1, 0.25)]))
+    r = float(rng.uniform(0.05, 0.12))
+    v = rng.normal(0, 0.15, 3) if moving else None
+
+    def make():
+        if v is None:
+            return [so.Obstacle.sphere(r, pose=_pose(p), name="ball")]
+        return [so.Obstacle.sphere(r, pose=lambda s: _pose(p + v * (float(s) - t_hit)),
+                                   max_speed=float(np.linalg.norm(v)) + 1e-9, name="ball")]
+
+    return traj, make
+
+
+@pytest.mark.parametrize("name", ["planar4", "arm7"])
+def test_swept_check_never_certifies_what_dense_sampling_violates(name):
+    robot = models.robot(name)
+    rng = np.random.default_rng(7 if name == "arm7" else 8)
+    certified = violated = 0
+    for trial in range(8):
+        traj, make = _case(rng, robot, moving=trial % 2 == 1)
+        tn = float(traj.times[-1])
+        t_prep = float(rng.uniform(0, 1.0))
+        sw = SweptSpheres(traj, robot, (t_prep, tn))
+        a = float(rng.uniform(t_prep, tn / 2))
+        rep = so.check(traj, robot, so.Scene(make()), margin=MARGIN, t_span=(a, tn), swept=sw, self_collision=False)
+        plain = so.check(traj, robot, so.Scene(make()), margin=MARGIN, t_span=(a, tn), self_collision=False)
+        dense, _ = fresh_dense_min(robot, make, traj, np.linspace(a, tn, 3001))
+        if rep.certified:
+            certified += 1
+            assert dense >= MARGIN - 1e-9, (trial, dense)
+        else:
+            assert rep.conflicts or rep.uncovered
+        violated += dense < MARGIN
+        # the spheres only remove samples: the same verdict as the plain sweep here
+        assert rep.certified == plain.certified, (trial, rep.reason, plain.reason)
+        assert rep.evaluations <= plain.evaluations + 5
+    assert certified and violated
+
+
+def test_swept_check_sweeps_what_lies_outside_the_grid():
+    """Spheres built on [t_p, t_n] only: a check from t_0 must still find a conflict before t_p."""
+    robot = models.robot("planar4")
+    t = np.linspace(0, 6, 7)
+    q = np.linspace(-0.5, 0.5, 7)[:, None] * np.ones(robot.dof)
+    traj = so.plan(t, q, engine="bspline")
+    p = robot.fk(traj(0.5))["link4"][:3, 3]
+    make = lambda: [so.Obstacle.sphere(0.05, pose=_pose(p), name="ball")]  # noqa: E731
+    sw = SweptSpheres(traj, robot, (2.0, 6.0))
+    rep = so.check(traj, robot, so.Scene(make()), margin=MARGIN, swept=sw)
+    assert not rep.certified
+    assert any(c.t_start <= 0.5 <= c.t_end for c in rep.conflicts)
+
+
+def test_swept_spheres_of_another_trajectory_are_ignored():
+    robot = models.robot("planar4")
+    t = np.linspace(0, 6, 7)
+    q = np.linspace(-0.5, 0.5, 7)[:, None] * np.ones(robot.dof)
+    traj = so.plan(t, q, engine="bspline")
+    other = so.plan(t, q + 0.3, engine="bspline")
+    p = robot.fk(traj(3.0))["link4"][:3, 3]
+    make = lambda: [so.Obstacle.sphere(0.05, pose=_pose(p), name="ball")]  # noqa: E731
+    sw = SweptSpheres(other, robot, (0.0, 6.0))
+    assert not sw.built_on(traj)
+    rep = so.check(traj, robot, so.Scene(make()), margin=MARGIN, swept=sw)
+    assert not rep.certified
+
+
+@pytest.mark.parametrize("name", ["planar4", "arm7"])
+def test_moved_spheres_certify_modified_trajectories_soundly(name):
+    """Spheres of the base grown by the displacement bound, for modifications of 0.05-0.6 rad."""
+    robot = models.robot(name)
+    rng = np.random.default_rng(21 if name == "arm7" else 22)
+    certified = 0
+    for trial in range(24 if name == "planar4" else 14):
+        traj, make = _case(rng, robot, moving=trial % 2 == 0)
+        tn = float(traj.times[-1])
+        sw = SweptSpheres(traj, robot, (0.0, tn))
+        k = int(rng.integers(2, traj.n_segments - 1))
+        m = rng.normal(0, 1, robot.dof) * float(rng.choice([0.05, 0.2, 0.6]))
+        new = traj.modify(k, m, method="optimal")
+        span = new.changed_span
+        mv = sw.moved(new, span)
+        assert mv.built_on(new) and not mv.built_on(traj)
+        assert np.all(mv.displacement[sw.intervals(span[0], span[1])] >= 0)
+        outside = np.flatnonzero((sw.edges[1:] < span[0]) | (sw.edges[:-1] > span[1]))
+        assert np.all(mv.displacement[outside] == 0.0)
+        ts = np.linspace(0, tn, 3001)
+        qs = new(ts)
+        if np.any(qs < robot.lower) or np.any(qs > robot.upper):  # the oracle's clearance() needs the limits
+            continue
+        rep = so.check(new, robot, so.Scene(make()), margin=MARGIN, swept=mv, self_collision=False)
+        dense, _ = fresh_dense_min(robot, make, new, ts)
+        if rep.certified:
+            certified += 1
+            assert dense >= MARGIN - 1e-9, (trial, dense)
+    assert certified
+
+
+def test_moved_displacement_bounds_the_element_motion():
+    """Every element point of the modified trajectory lies within the grown sphere radius of the base's
+    sphere centre at the interval middle (sampled oracle on the element vertices)."""
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(3)
+    traj, _ = _case(rng, robot, moving=False)
+    tn = float(traj.times[-1])
+    sw = SweptSpheres(traj, robot, (0.0, tn))
+    new = traj.modify(4, rng.normal(0, 0.3, robot.dof), method="optimal")
+    mv = sw.moved(new, new.changed_span)
+    worst = -np.inf
+    for k in mv.intervals(*new.changed_span)[::3]:
+        for t in np.linspace(sw.edges[k], sw.edges[k + 1], 7):
+            robot.place(new(float(t)))
+            for e, el in enumerate(robot.elements):
+                M = robot.data.oMi[el.joint]
+                pts = (el.points @ el.offset[:3, :3].T + el.offset[:3, 3]) @ M.rotation.T + M.translation
+                d = np.linalg.norm(pts - mv.centres[k, e], axis=1).max() + el.inflation
+                worst = max(worst, d - (mv.radius[k, e] + mv.displacement[k, e]))
+    assert worst <= 1e-9
+
+
+def test_swept_self_pairs_agree_with_bullet():
+    """arm7 self pairs through the spheres: a certificate means Bullet finds no pair below the margin."""
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(99)
+    seen = 0
+    for trial in range(6):
+        traj, _ = _case(rng, robot, moving=False)
+        tn = float(traj.times[-1])
+        sw = SweptSpheres(traj, robot, (0.0, tn))
+        rep = so.check(traj, robot, so.Scene([]), swept=sw, self_margin=0.01)
+        plain = so.check(traj, robot, so.Scene([]), self_margin=0.01)
+        assert rep.certified == plain.certified
+        ts = np.linspace(0, tn, 301)
+        d = bullet_self_clearance(robot, np.clip(traj(ts), robot.lower, robot.upper))
+        if rep.certified:
+            seen += 1
+            assert d.min() >= 0.01 - 2e-3  # Bullet's margin-free hull distance, 1-2 mm of tolerance
+    assert seen
