@@ -24,7 +24,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ConfigRadii"]
+__all__ = ["ConfigRadii", "ARM_SLACK"]
+
+#: added to the squared lever arms [m^2]: bounds the rounding of their expanded form (coordinates of a few
+#: metres give errors near 1e-15 m^2); it lengthens an arm by at most 1e-6 m
+ARM_SLACK = 1e-12
 
 
 class ConfigRadii:
@@ -61,6 +65,9 @@ class ConfigRadii:
         self.between = between
         self.moves = moved[:, self.cols] if len(rev) else np.zeros((n_el, 0), dtype=bool)
         self.sphere_radii = np.asarray(robot.sphere_radii, dtype=float)
+        self._rho_or_inf = np.where(self.moves, self.sphere_radii[:, None], np.inf)
+        self._all_revolute = bool(np.array_equal(self.cols, np.arange(dof)))
+        self._OA = np.zeros((2 * len(rev), 3))
         self._O = np.zeros((len(rev), 3))
         self._Rot = np.zeros((len(rev), 3, 3))
         self.radius_rev = np.asarray(robot.element_radius_rev, dtype=float)
@@ -88,14 +95,20 @@ class ConfigRadii:
             O[c] = M.translation
             Rot[c] = M.rotation
         A = np.einsum("cij,cj->ci", Rot, self.axes)
-        rel = centres[:, None, :] - O[None, :, :]  # (n_el, n_rev, 3)
-        along = np.einsum("ecj,cj->ec", rel, A)
-        sq = np.einsum("ecj,ecj->ec", rel, rel)
-        # squared distance to the axis; the relative term covers the rounding of the difference
-        arm = np.sqrt(np.maximum(sq - along * along, 0.0) + 1e-15 * sq) + self.sphere_radii[:, None]
-        drift = h * np.einsum("eck,ek->ec", self.between, (R + self.radius_rev) * s)
-        out = R.copy()
+        n = O.shape[0]
+        OA = self._OA
+        OA[:n], OA[n:] = O, A
+        G = centres @ OA.T  # (n_el, 2 n_rev): c.o and c.a
+        # squared distance of each centre to each axis, |c - o|^2 - ((c - o).a)^2, expanded into products;
+        # ARM_SLACK [m^2] covers the rounding of the expansion at arm's-length coordinates
+        along = G[:, n:] - np.einsum("cj,cj->c", O, A)
+        sq = np.einsum("ej,ej->e", centres, centres)[:, None] - 2.0 * G[:, :n] + np.einsum("cj,cj->c", O, O)
+        arm = np.sqrt(np.maximum(sq - along * along, 0.0) + ARM_SLACK)
+        # the sphere radius, the drift over the step, and +inf where joint c does not move the element
+        arm += np.einsum("eck,ek->ec", self.between, (R + self.radius_rev) * s) * h + self._rho_or_inf
         cols = self.cols
-        Rc = R[:, cols]
-        out[:, cols] = np.where(self.moves, np.minimum(Rc, arm + drift), Rc)
+        if self._all_revolute:
+            return np.minimum(R, arm)
+        out = R.copy()
+        out[:, cols] = np.minimum(R[:, cols], arm)
         return out

@@ -16,6 +16,8 @@ installation ``coacd`` is not a dependency, so the BVH path is the one taken unl
 
 from __future__ import annotations
 
+import math
+
 import logging
 import os
 import pickle
@@ -50,16 +52,20 @@ def check_pose(name: str, pose: Any) -> np.ndarray:
         raise ShapeError(f"{name} must be a (4, 4) homogeneous matrix, got {type(pose).__name__}") from exc
     if H.shape != (4, 4):
         raise ShapeError(f"{name} must be a (4, 4) homogeneous matrix, got shape {H.shape}")
-    if not np.all(np.isfinite(H)):
+    # plain floats: on a 4 x 4 matrix a few dozen float operations beat a dozen small numpy calls (moving
+    # obstacles are placed at every sample of a check)
+    (a, b, c, x), (d, e, f, y), (g, h, i, z), last = H.tolist()
+    if not all(map(math.isfinite, (a, b, c, d, e, f, g, h, i, x, y, z, *last))):
         raise NonFiniteError(f"{name} must be finite (no NaN or inf)")
-    R = H[:3, :3]
-    err = float(np.abs(R.T @ R - np.eye(3)).max())
-    if err > POSE_ORTHONORMAL_TOL or abs(np.linalg.det(R) - 1.0) > POSE_ORTHONORMAL_TOL:
+    err = max(abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0), abs(c * c + f * f + i * i - 1.0),
+              abs(a * b + d * e + g * h), abs(a * c + d * f + g * i), abs(b * c + e * f + h * i))
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if not (err <= POSE_ORTHONORMAL_TOL and abs(det - 1.0) <= POSE_ORTHONORMAL_TOL):
         raise ModelError(
             f"{name}: the rotation block is not orthonormal with determinant 1 (|R^T R - I| = {err:.3g})"
         )
-    if np.abs(H[3] - [0.0, 0.0, 0.0, 1.0]).max() > 0:
-        raise ModelError(f"{name}: the last row must be [0, 0, 0, 1], got {H[3].tolist()}")
+    if last != [0.0, 0.0, 0.0, 1.0]:
+        raise ModelError(f"{name}: the last row must be [0, 0, 0, 1], got {last}")
     return H.copy()
 
 

@@ -260,7 +260,7 @@ class Planner(SceneKeeping, Linearisation):
                     tc = self._clock()
                     pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
                                 time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock),
-                                swept=swept_for(cur), **self._check_kw)
+                                swept=swept_for(cur), conflict_step=self._stride, **self._check_kw)
                     timings["recheck"] += self._clock() - tc
                     if pre.certified:
                         continue
@@ -315,7 +315,7 @@ class Planner(SceneKeeping, Linearisation):
         scene = self._subscene(need)
         coarse = max(self.detect_tol, self.time_tol)
         report = check(traj, self.robot, scene, t_span=(t_now, tn), time_tol=coarse, swept=swept,
-                       conflict_step=CONFLICT_STRIDE * coarse if coarse > self.time_tol else None, time_budget=_remaining(deadline, self._clock), **kw)
+                       conflict_step=self._stride, time_budget=_remaining(deadline, self._clock), **kw)
         if coarse == self.time_tol or not report.uncovered or not report.complete:
             return report
         # a stretch next to a conflict is fixed with it; the others may be clear at the finer resolution
@@ -328,6 +328,13 @@ class Planner(SceneKeeping, Linearisation):
         return _combined(report, alone, parts)
 
     @property
+    def _stride(self) -> float | None:
+        """The conflict stride of the planner's checks [s] (a conflict is never certified, so its inside
+        is walked at this step; None: the plain check)."""
+        coarse = max(self.detect_tol, self.time_tol)
+        return CONFLICT_STRIDE * coarse if coarse > self.time_tol else None
+
+    @property
     def _check_kw(self) -> dict[str, Any]:
         return dict(self_collision=self.self_collision, self_margin=self.self_margin)
 
@@ -336,9 +343,17 @@ class Planner(SceneKeeping, Linearisation):
         self-collision on) closer than ``self_margin`` between two checked links (plain, no certificate)."""
         eng = engine_for(self.robot, self.scene)
         lb = eng.set_state(self._within(q), float(t))  # one placement for the obstacles and the self pairs
-        if eng.n_pieces and eng.min_over(lb)[0] < self.margin:
-            return True
-        return self.self_collision and eng.self_pairs.min_distance()[0] < self.self_margin
+        # only the pairs whose sphere bound is below the margin can violate it: exact queries for those
+        for e, p in zip(*np.nonzero(lb < self.margin)):
+            if eng.exact(int(e), int(p))[0] < self.margin:
+                return True
+        if not self.self_collision:
+            return False
+        sp = eng.self_pairs
+        for k in np.flatnonzero(sp.lower_bounds() < self.self_margin).tolist():
+            if sp.exact(k)[0] < self.self_margin:
+                return True
+        return False
 
     def _probe(self, traj: Trajectory, ts: np.ndarray) -> list[float]:
         """The times among ``ts`` at which a margin is violated (plain samples, no certificate)."""
@@ -530,7 +545,7 @@ class Planner(SceneKeeping, Linearisation):
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
                         time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock),
-                        swept=swept_for(cand, cand.changed_span), **self._check_kw)
+                        swept=swept_for(cand, cand.changed_span), conflict_step=self._stride, **self._check_kw)
             timings["recheck"] += self._clock() - tc
             if rep.budget_exceeded:
                 return Attempt(cand, knots, M, None, False, "time_budget spent", it)
