@@ -257,3 +257,26 @@ def load_avoid_suite():
     spec.loader.exec_module(mod)
     return mod
 
+
+
+def corotating_ball(robot, q1, q1_speed: float, margin: float, gap: float = 1e-5, r: float = 0.1):
+    """A ball in the plane of the planar arm that turns with joint 1 (``q1(t)`` [rad], at most ``q1_speed``
+    [rad/s]) beside the straight arm's tip, ``gap`` [m] above ``margin``: the clearance stays ``margin +
+    gap`` all along, so a sweep can only crawl (steps of gap over the relative speed bound)."""
+    import splineopt as so
+
+    def at(x, y):
+        H = np.eye(4)
+        H[0, 3], H[1, 3] = x, y
+        return H
+
+    probe = so.Scene([so.Obstacle.sphere(r, pose=at(10.0, 0.0), name="probe")])
+    x = 10.0 + margin + gap - so.clearance(robot, probe, np.zeros(robot.dof))
+
+    def pose(t):
+        a = float(q1(t))
+        H = at(np.cos(a) * x, np.sin(a) * x)
+        H[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
+        return H
+
+    return so.Obstacle.sphere(r, pose=pose, max_speed=q1_speed * x, name="ball")

@@ -268,18 +268,52 @@ def _grazing(planar, margin, duration=100.0):
     return CubicTraj(t, q), Scene([ball])
 
 
+def _grazing_in_plane(planar, margin, duration=100.0):
+    """joint 1 sweeps the straight arm past a ball in its plane on the x axis; at t = duration / 2 the tip
+    passes it 10 um above the margin."""
+    from scipy.optimize import minimize_scalar
+
+    from splineopt import clearance
+
+    t = np.linspace(0.0, duration, 11)
+    q = np.column_stack([np.linspace(-3.0, 3.0, 11), np.zeros((11, 3))])
+    r = 0.1
+
+    def closest(x):  # the smallest clearance over the pass of the straight arm, ball at (x, 0, 0)
+        sc = Scene([Obstacle.sphere(r, pose=at([x, 0.0, 0.0]), name="ball")])
+        f = lambda a: clearance(planar, sc, np.array([a, 0.0, 0.0, 0.0]))  # noqa: E731
+        return minimize_scalar(f, bounds=(-0.5, 0.5), method="bounded", options={"xatol": 1e-10}).fun
+
+    x = 10.0
+    for _ in range(4):  # the clearance changes with x at a rate near 1 at the pass
+        x += margin + 1e-5 - closest(x)
+    ball = Obstacle.sphere(r, pose=at([x, 0.0, 0.0]), name="ball")
+    return CubicTraj(t, q), Scene([ball])
+
+
 def test_time_budget_is_kept_inside_the_sweep(planar):
     import time
 
-    tr, sc = _grazing(planar, 0.02)
+    from _oracles import corotating_ball
+
+    tr, _ = _grazing(planar, 0.02)
+    crawl = Scene([corotating_ball(planar, lambda s: tr(s)[0], float(tr.speed_bound(0.0, 100.0)[0]), 0.02)])
     t0 = time.perf_counter()
-    rep = check(tr, planar, sc, margin=0.02, time_budget=0.01)
+    rep = check(tr, planar, crawl, margin=0.02, time_budget=0.01)
     elapsed = time.perf_counter() - t0
     assert not rep.certified and not rep.complete and rep.budget_exceeded
     assert "time_budget" in rep.reason
-    assert elapsed < 1.0  # the unbudgeted sweep of this scene takes ~10 s
+    assert elapsed < 1.0  # the unbudgeted sweep of this scene crawls at time_tol for 100 s
+    tr, sc = _grazing(planar, 0.02)
+    # joint 1 turns the arm about the ball's axis: the gap along that axis never shrinks, and the sweep
+    # proves it (the plane's normal is parallel to the joint axis)
     rep = check(tr, planar, sc, margin=0.02, t_span=(0.0, 1.0))
+    assert not rep.budget_exceeded and rep.complete and rep.certified
+    # a ball in the plane that the arm's tip passes 10 um above the margin: grazing, not provable
+    tr, sc = _grazing_in_plane(planar, 0.02)
+    rep = check(tr, planar, sc, margin=0.02, t_span=(49.0, 51.0))
     assert not rep.budget_exceeded and rep.complete and rep.uncovered and not rep.certified
+    assert rep.min_clearance >= 0.02
     with pytest.raises(DomainError):
         check(tr, planar, sc, margin=0.02, time_budget=0.0)
 

@@ -172,3 +172,45 @@ def test_check_with_config_radii_keeps_dense_oracle(h):
             assert dense >= 0.02 - 1e-9, (trial, dense)
         found += dense < 0.02
     assert found > 0
+
+
+def test_normal_speed_bounds_the_motion_along_a_fixed_direction_over_the_step(tmp_path):
+    """|n . v| of every element point at configurations reached within the step, for joint velocities within
+    s, stays below ConfigRadii.normal_speed (central differences of the placed points); and the bound is
+    usually well below the full speed bound."""
+    rng = np.random.default_rng(4242)
+    ratios = []
+    for name, robot in _robots(tmp_path):
+        cfg = ConfigRadii.of(robot)
+        local = [_element_points(e, rng) for e in robot.elements]
+        centres = np.zeros((len(robot.elements), 3))
+        for _ in range(20):
+            q = random_q(robot, rng)
+            s = rng.uniform(0.0, 2.0, robot.dof)
+            h = float(rng.choice([0.0, 0.005, 0.05, 0.3]))
+            robot.place(q)
+            robot.sphere_centres(centres)
+            R = cfg.radii(centres, _global_radii(robot, q, s, h), h, s)
+            n = rng.normal(size=3)
+            n /= np.linalg.norm(n)
+            bounds = [cfg.normal_speed(k, n, R, s) for k in range(len(robot.elements))]
+            for k in range(len(robot.elements)):
+                assert bounds[k] <= float(R[k] @ s) * (1 + 1e-12) + 1e-15
+                if float(R[k] @ s) > 0:
+                    ratios.append(bounds[k] / float(R[k] @ s))
+            for _ in range(4):
+                q2 = q + rng.uniform(-1, 1, robot.dof) * s * h * rng.uniform(0, 1)
+                qd = rng.uniform(-1, 1, robot.dof) * s
+                eps = 1e-6
+                for k, e in enumerate(robot.elements):
+                    if e.joint == 0:
+                        continue
+                    robot.place(q2 + eps * qd)
+                    Mp = robot.data.oMi[e.joint]
+                    pp = local[k] @ Mp.rotation.T + Mp.translation
+                    robot.place(q2 - eps * qd)
+                    Mm = robot.data.oMi[e.joint]
+                    pm = local[k] @ Mm.rotation.T + Mm.translation
+                    vn = np.abs((pp - pm) @ n) / (2 * eps)
+                    assert vn.max() <= bounds[k] * (1 + 1e-6) + 1e-9, (name, k, vn.max(), bounds[k])
+    assert np.median(ratios) < 0.95

@@ -398,10 +398,12 @@ def test_budget_is_kept_on_a_grazing_trajectory():
     """A 100 s trajectory 10 um above the margin: the unbudgeted first sweep crawls for seconds."""
     import time
 
+    from _oracles import corotating_ball
+
     rob, _ = _planar4()
     t = np.linspace(0.0, 100.0, 11)
     traj = so.plan(t, np.column_stack([np.linspace(-3.0, 3.0, 11), np.zeros((11, 3))]))
-    ob, _ = sphere(0.1, [0.0, 0.0, 0.03 + MARGIN + 1e-5 + 0.1])
+    ob = corotating_ball(rob, lambda s: traj(s)[0], float(traj.speed_bound(0.0, 100.0)[0]), MARGIN)
     t0 = time.perf_counter()
     res = Planner(rob, so.Scene([ob]), margin=MARGIN).avoid(traj, t_now=0.0, time_budget=0.01)
     assert time.perf_counter() - t0 < 1.0
@@ -410,16 +412,19 @@ def test_budget_is_kept_on_a_grazing_trajectory():
 
 
 def test_default_budget_bounds_a_call_that_names_none():
-    """The grazing 100 s trajectory (an unbudgeted first sweep crawls for about 10 s): without a
-    time_budget the call ends within DEFAULT_TIME_BUDGET, not certified."""
+    """A ball that turns with the arm 10 um above the margin for 100 s (an unbudgeted first sweep crawls
+    for far longer than the budget): without a time_budget the call ends within DEFAULT_TIME_BUDGET, not
+    certified."""
     import time
 
     from splineopt.planner import DEFAULT_TIME_BUDGET
 
+    from _oracles import corotating_ball
+
     rob, _ = _planar4()
     t = np.linspace(0.0, 100.0, 11)
     traj = so.plan(t, np.column_stack([np.linspace(-3.0, 3.0, 11), np.zeros((11, 3))]))
-    ob, _ = sphere(0.1, [0.0, 0.0, 0.03 + MARGIN + 1e-5 + 0.1])
+    ob = corotating_ball(rob, lambda s: traj(s)[0], float(traj.speed_bound(0.0, 100.0)[0]), MARGIN)
     t0 = time.perf_counter()
     res = Planner(rob, so.Scene([ob]), margin=MARGIN).avoid(traj, t_now=0.0)
     elapsed = time.perf_counter() - t0

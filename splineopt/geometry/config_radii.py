@@ -63,6 +63,15 @@ class ConfigRadii:
                 if k in joint_of_v and i in ancestors[k]:
                     between[:, c, k] = moved[:, k]
         self.between = between
+        # anc_rev[c, k]: joint k is a revolute strict ancestor of the joint of column c (it turns that axis)
+        revolute = {v for v, _, _ in rev}
+        anc_rev = np.zeros((len(rev), dof))
+        for c, (vc, _, _) in enumerate(rev):
+            for k in revolute:
+                if joint_of_v[k] in ancestors[vc]:
+                    anc_rev[c, k] = 1.0
+        self.anc_rev = anc_rev
+        self.prismatic = np.array(sorted(set(range(dof)) - revolute), dtype=int)
         self.moves = moved[:, self.cols] if len(rev) else np.zeros((n_el, 0), dtype=bool)
         self.sphere_radii = np.asarray(robot.sphere_radii, dtype=float)
         self._rho_or_inf = np.where(self.moves, self.sphere_radii[:, None], np.inf)
@@ -88,6 +97,7 @@ class ConfigRadii:
         strokes of the step.  Elementwise at most ``R``; NaN propagates (the caller's proof then fails)."""
         if not self.joint_ids:
             return R
+        self._centres = centres
         oMi = self.robot.data.oMi
         O, Rot = self._O, self._Rot
         for c, i in enumerate(self.joint_ids):
@@ -104,11 +114,53 @@ class ConfigRadii:
         along = G[:, n:] - np.einsum("cj,cj->c", O, A)
         sq = np.einsum("ej,ej->e", centres, centres)[:, None] - 2.0 * G[:, :n] + np.einsum("cj,cj->c", O, O)
         arm = np.sqrt(np.maximum(sq - along * along, 0.0) + ARM_SLACK)
+        drift = np.einsum("eck,ek->ec", self.between, (R + self.radius_rev) * s) * h
+        self._last = (A, drift, h)
         # the sphere radius, the drift over the step, and +inf where joint c does not move the element
-        arm += np.einsum("eck,ek->ec", self.between, (R + self.radius_rev) * s) * h + self._rho_or_inf
+        arm += drift + self._rho_or_inf
         cols = self.cols
         if self._all_revolute:
             return np.minimum(R, arm)
         out = R.copy()
         out[:, cols] = np.minimum(R[:, cols], arm)
+        return out
+
+    def robot_centre(self, e: int) -> np.ndarray:
+        """The centre of element ``e``'s bounding sphere given to the last :meth:`radii` call [m]."""
+        return self._centres[e]
+
+    def normal_speed(self, e: int, n: np.ndarray, R: np.ndarray, s: np.ndarray) -> float:
+        """Bound [m/s] of ``|n . v|`` for every point of element ``e`` over the step of the last
+        :meth:`radii` call (same placement, ``h`` and ``s``), for a fixed unit direction ``n`` (3,) [-];
+        ``R`` (n_elements, dof) are the radii that call returned.
+
+        A revolute joint ``j`` moves a point ``x`` at ``a_j x (x - o_j)``, whose component along ``n`` is
+        ``(x - o_j) . (n x a_j)``: at most ``|(c - o_j) . w| + rho |w|`` with ``w = n x a_j``.  Over the step the
+        axis turns at most ``Omega_j h`` (``Omega_j``: the speeds of the revolute joints above ``j``) and
+        ``c - o_j`` changes at most ``h ((Omega_j + s_j) D_j + sum_k s_k C_{k,e})`` (``D_j`` its length at
+        most, the sum over the joints between ``j`` and the element), so the bound grows by those terms
+        (and never exceeds the lever arm ``R``).  Prismatic joints keep their radius.  The gap along a fixed
+        direction between the element and an obstacle then shrinks at most at this speed plus the
+        obstacle's.
+        """
+        if not self.joint_ids:
+            return float(s @ R[e])
+        A, drift, h = self._last
+        O = self._O
+        cols = self.cols
+        moves = self.moves[e]
+        c = self.robot_centre(e)
+        rel = c[None, :] - O  # (n_rev, 3)
+        w = np.cross(n[None, :], A)
+        wn = np.sqrt(np.einsum("cj,cj->c", w, w))
+        D = np.sqrt(np.einsum("cj,cj->c", rel, rel))
+        omega = self.anc_rev @ s
+        dr = drift[e]
+        sc = s[cols]
+        lever = (np.abs(np.einsum("cj,cj->c", rel, w)) + self.sphere_radii[e] * np.minimum(1.0, wn + omega * h)
+                 + h * (omega + sc) * (D + dr) + dr + h * D * omega)
+        lever = np.where(moves, np.minimum(R[e, cols], lever), 0.0)
+        out = float(sc @ lever)
+        if self.prismatic.size:
+            out += float(s[self.prismatic] @ R[e, self.prismatic])
         return out

@@ -142,6 +142,26 @@ class Sweep:
             return self.eng.certified_lower(e, p, d, res)
         return self.sp.certified_lower(k - self.n_obs, d, res)
 
+    def _normal_speed(self, k: int, d: float, res: Any, R: np.ndarray, s: np.ndarray) -> float:
+        """Speed bound [m/s] of the separating-plane gap of obstacle pair ``k`` over the step: the motion of
+        the element's points along the plane's fixed normal (:meth:`ConfigRadii.normal_speed`) plus the
+        piece's speed, when :meth:`ProximityEngine.certified_lower` measured the gap along the witness
+        direction; else the pair's full speed bound."""
+        eng = self.eng
+        e, p = divmod(k, eng.n_pieces)
+        full = float(R[e] @ s) + float(self.V[p])
+        if eng._clouds[p] is not None or eng._exact_rows[e][p] or not eng._convex_rows[e][p] or d <= 0.0:
+            return full
+        pr, po = res.nearest_points
+        v = np.subtract(pr, po)
+        nv = math.sqrt(float(v @ v))
+        if not nv > 0.0:
+            return full
+        Ln = self.cfg.normal_speed(e, v / nv, R, s) + float(self.V[p])
+        if not math.isfinite(Ln):
+            raise Unprovable("a speed bound of the robot's links is not finite")
+        return min(Ln, full)
+
     def _key(self, k: int) -> tuple[int, int, int]:
         """The conflict key of pair ``k``: (0, link, obstacle) or (1, link a, link b)."""
         if k < self.n_obs:
@@ -166,8 +186,10 @@ class Sweep:
         self._note_limits(q, t)
         lbl = self._bounds(q, t)
         if s is not None:
-            Ll = self._pair_speeds(self._radii(q, h, s), s)
+            Rs = self._radii(q, h, s)
+            Ll = self._pair_speeds(Rs, s)
         else:
+            Rs = None
             Ll = [0.0] * len(lbl)
         order = sorted(range(len(lbl)), key=lbl.__getitem__)
         tau = h
@@ -197,7 +219,9 @@ class Sweep:
                     tau = min(tau, (m - (d if known else 0.0)) / L)
                 continue
             if L > 0.0 and low - m < tau * L:  # the sphere bound does not cover the step: certify
-                cover = max(self._certified(k, d, res) - m, 0.0) / L
+                gap = max(self._certified(k, d, res) - m, 0.0)
+                Ln = self._normal_speed(k, d, res, Rs, s) if kind == 0 else L
+                cover = gap / Ln if Ln > 0.0 else math.inf
                 covers[k] = cover
                 if cover < tau:
                     tau = cover
