@@ -115,7 +115,7 @@ class ConfigRadii:
         sq = np.einsum("ej,ej->e", centres, centres)[:, None] - 2.0 * G[:, :n] + np.einsum("cj,cj->c", O, O)
         arm = np.sqrt(np.maximum(sq - along * along, 0.0) + ARM_SLACK)
         drift = np.einsum("eck,ek->ec", self.between, (R + self.radius_rev) * s) * h
-        self._last = (A, drift, h)
+        self._last = (A, drift, h, self.anc_rev @ s, s[self.cols])
         # the sphere radius, the drift over the step, and +inf where joint c does not move the element
         arm += drift + self._rho_or_inf
         cols = self.cols
@@ -145,22 +145,17 @@ class ConfigRadii:
         """
         if not self.joint_ids:
             return float(s @ R[e])
-        A, drift, h = self._last
-        O = self._O
-        cols = self.cols
-        moves = self.moves[e]
-        c = self.robot_centre(e)
-        rel = c[None, :] - O  # (n_rev, 3)
-        w = np.cross(n[None, :], A)
+        A, drift, h, omega, sc = self._last
+        rel = self._centres[e] - self._O  # (n_rev, 3)
+        n0, n1, n2 = float(n[0]), float(n[1]), float(n[2])
+        w = A @ np.array([[0.0, n2, -n1], [-n2, 0.0, n0], [n1, -n0, 0.0]])  # rows n x a_c
         wn = np.sqrt(np.einsum("cj,cj->c", w, w))
         D = np.sqrt(np.einsum("cj,cj->c", rel, rel))
-        omega = self.anc_rev @ s
         dr = drift[e]
-        sc = s[cols]
         lever = (np.abs(np.einsum("cj,cj->c", rel, w)) + self.sphere_radii[e] * np.minimum(1.0, wn + omega * h)
                  + h * (omega + sc) * (D + dr) + dr + h * D * omega)
-        lever = np.where(moves, np.minimum(R[e, cols], lever), 0.0)
-        out = float(sc @ lever)
+        lever = np.minimum(R[e, self.cols], lever)
+        out = float(sc @ np.where(self.moves[e], lever, 0.0))
         if self.prismatic.size:
             out += float(s[self.prismatic] @ R[e, self.prismatic])
         return out
