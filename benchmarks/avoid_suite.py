@@ -1,4 +1,4 @@
-"""Collision avoidance on a declared scene suite: splineopt's local ``Planner.avoid`` side by side with two
+"""Collision avoidance on a declared scene suite: splineopt's local ``Planner.avoid`` side by side with three
 global peers.
 
 The suite (:func:`make_suite`) is a list of seeded scenes, each reproducible from ``(seed, index)`` alone:
@@ -17,10 +17,13 @@ The suite (:func:`make_suite`) is a list of seeded scenes, each reproducible fro
   a scene is redrawn (same random stream) unless the robot keeps the margin on [t_0, t_now] and near the
   goal, and the deepest cut on [t_now, t_n] is at most 25 mm deeper than declared.
 
-Each scene runs through three methods in this process:
+Each scene runs through these methods in this process:
 
 (a) **splineopt** -- a new :class:`splineopt.Planner` per scene, ``planner.avoid(traj, t_now=...)`` timed
-    (cold: the first call; warm: the same call again on the same planner); success = ``certified``;
+    (cold: the first call; warm: the same call again on the same planner); success = ``certified``; and the
+    real-time **event**: a planner without obstacles prepared on the trajectory (``planner.prepare(traj)``,
+    not timed in the latency), ``add_obstacle``, then ``avoid()`` timed (its ``timings["check"]`` is the
+    certified sweep of [t_now, t_n] against the one new obstacle);
 (b) **global recompute** -- the knots splineopt moved, moved by the same displacements, every other knot at
     its planned position; ``scipy.interpolate.make_interp_spline(k=3)`` clamped (zero end velocities)
     through all knots, then a full :func:`splineopt.check` on [t_now, t_n]; both timed; success =
@@ -35,16 +38,27 @@ Each scene runs through three methods in this process:
     property) and a box trust region; an outer SQP loop re-linearises at the new solution (adding the
     conflict times the check found) for up to ``SQP_ROUNDS`` rounds; success = the spline is certified by
     :func:`splineopt.check` on [t_now, t_n].
+(d) **Drake** (only with pydrake, the ``[drake]`` extra; otherwise skipped with a printed note) --
+    ``KinematicTrajectoryOptimization`` on the same B-spline basis and free set as (c), SNOPT,
+    ``MinimumDistanceLowerBoundConstraint`` (margin + ``BUFFER``) at 100 sample times on [t_now, t_n], a
+    moving obstacle where it is at each sample time (:mod:`drake_peer` has the details); latency = the
+    ``Solve`` call alone (building plant, scene graph and program and the certifying check are reported
+    apart); a per-scene cap on the solve (``drake_peer.TIME_CAP``); success = certified as for (c) and the
+    solve within the cap.
 
-Figures per method and robot: success rate, latency median / p95 / max, the largest deviation from the
-original outside splineopt's changed span (dense samples on [t_0, t_n]) and on [t_0, t_now], peak |v|, |a|,
-|jerk| on [t_now, t_n] against the original (ratio), and the mean displacement of the knots that moved.
-Targets (7-joint arm): avoid() median <= 2 ms and p95 <= 10 ms, success rate >= the global optimiser's, and
->= 50x faster than it (ratio of medians).
+Figures per method and robot: success rate, latency median / p95 / max (splineopt: event and cold), the
+phase split of avoid() (``AvoidResult.timings``: check, linearise, qp, modify, recheck; event and cold), the
+largest deviation from the original outside splineopt's changed span (dense samples on [t_0, t_n]) and on
+[t_0, t_now], peak |v|, |a|, |jerk| on [t_now, t_n] against the original (ratio), and the mean displacement
+of the knots that moved.  Targets (:func:`targets`, printed PASS / MISS), 7-joint arm: event median <= 2 ms,
+event p95 <= 10 ms, cold median <= 10 ms, success >= 97 % and >= the global optimiser's, global
+re-optimisation median / event median >= 50x, Drake median / event median >= 25x, the event's certified
+sweep against the new obstacle <= 0.5 ms median, ``prepare()`` <= 20 ms per 100 knots; planar arm: the same
+latency targets and success >= 96 %.
 
 Usage::
 
-    python benchmarks/avoid_suite.py [--quick] [--scenes N] [--seed S] [--out DIR]
+    python benchmarks/avoid_suite.py [--quick] [--scenes N] [--seed S] [--out DIR] [--no-drake]
                                      [--workers N | --scheduler ADDRESS]
 
 ``--workers N`` runs the scenes on a Dask ``LocalCluster`` of N processes (loopback only), ``--scheduler
@@ -77,6 +91,7 @@ from splineopt import Obstacle, Planner, Scene, check, clearance, distances, mod
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _bench  # noqa: E402  (the benchmarks' shared helper, next to this script)
+import drake_peer  # noqa: E402  (the Drake peer; pydrake is the optional [drake] extra)
 
 logger = logging.getLogger("avoid_suite")
 
@@ -123,7 +138,22 @@ SQP_ROUNDS = 5
 IPOPT_OPTIONS = {"print_time": False, "record_time": True, "ipopt.print_level": 0, "ipopt.sb": "yes",
                  "ipopt.max_iter": 500}
 
-METHODS = ("splineopt", "recompute", "global_opt")
+METHODS = ("splineopt", "recompute", "global_opt", "drake")
+#: Drake's MinimumDistanceLowerBoundConstraint asks for margin + BUFFER, as the casadi peer's rows do
+DRAKE_BOUND = MARGIN + BUFFER
+
+# -- targets (issue 11, "Real time") ---------------------------------------------------------------------
+#: the planar arm keeps its success rate: at least this (its earlier figure)
+PLANAR_SUCCESS = 0.96
+#: the 7-joint arm's success rate target
+ARM7_SUCCESS = 0.97
+#: prepare() per 100 knots [ms]
+PREPARE_MS_PER_100_KNOTS = 20.0
+
+
+def default_methods() -> tuple[str, ...]:
+    """Every method whose dependencies are installed (Drake only with pydrake)."""
+    return METHODS if drake_peer.available() else tuple(m for m in METHODS if m != "drake")
 
 # -- the dense variant -------------------------------------------------------------------------------------
 #: knot spacings [s] of the dense variant: each scene's trajectory re-planned through its own curve
@@ -481,6 +511,8 @@ def run_splineopt(b: Built) -> tuple[dict[str, Any], so.AvoidResult]:
     t = time.perf_counter()
     ev.prepare(b.traj, t_now=spec.t_now)
     rec["prepare_s"] = time.perf_counter() - t
+    rec["knots"] = int(len(b.traj.times))
+    rec["prepare_ms_per_100_knots"] = 1e3 * rec["prepare_s"] * 100.0 / rec["knots"]
     for o in b.scene.obstacles:
         ev.add_obstacle(o)
     t = time.perf_counter()
@@ -489,6 +521,7 @@ def run_splineopt(b: Built) -> tuple[dict[str, Any], so.AvoidResult]:
     rec["event_success"] = bool(res_ev.certified)
     rec["event_status"] = res_ev.status.name
     rec["event_first_check_s"] = res_ev.timings["check"]
+    rec["event_timings_s"] = dict(res_ev.timings)
     rec.update(quality(b.traj, res.trajectory, spec, res.changed_span))
     return rec, res
 
@@ -636,9 +669,49 @@ def run_global_opt(b: Built, horizon: float | None = None) -> tuple[dict[str, An
     return rec, tr
 
 
-def run_scene(spec: SceneSpec, *, methods: tuple[str, ...] = METHODS) -> dict[str, Any]:
-    """Every method on one scene; returns the scene record with a result per method (and the objects
-    under ``"_objects"``, dropped before writing JSON)."""
+def run_drake(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
+    """(d): Drake's KinematicTrajectoryOptimization (:mod:`drake_peer`), its control points as a scipy
+    B-spline, a full check on [t_now, t_n].  ``latency_s`` is the ``Solve`` call alone; ``build_s`` the plant,
+    scene graph and program; success = certified and the solve within :data:`drake_peer.TIME_CAP`."""
+    spec = b.spec
+    tk = np.asarray(b.traj.knot_vector)
+    tn = float(np.asarray(b.traj.times)[-1])
+    obstacle = {k: getattr(spec, k) for k in ("shape", "size", "rotation", "centre", "velocity", "t_hit", "motion")}
+    c = time.process_time()
+    t = time.perf_counter()
+    try:
+        out = drake_peer.solve(urdf=models.path(f"{spec.robot}.urdf"), joint_names=list(b.robot.joint_names),
+                               lower=b.robot.lower, upper=b.robot.upper, knots=tk,
+                               control_points=np.asarray(b.traj.control_points), t_now=spec.t_now,
+                               obstacle=obstacle, bound=DRAKE_BOUND)
+    except RuntimeError as exc:  # a geometry pair or an option pydrake rejects: a failure, not a crash
+        return {"success": False, "latency_s": time.perf_counter() - t, "latency_cpu_s": time.process_time() - c,
+                "reason": f"drake: {exc}".splitlines()[0]}, None
+    cpu = time.process_time() - c
+    rec: dict[str, Any] = {k: v for k, v in out.items() if k != "control_points"}
+    rec.update({"latency_s": out["solve_s"], "latency_cpu_s": cpu, "build_s": out["model_s"] + out["program_s"],
+                "bound_m": DRAKE_BOUND, "time_cap_s": drake_peer.TIME_CAP})
+    if not out["finite"]:
+        rec.update({"success": False, "reason": f"drake: non-finite solution ({out['solution_result']})"})
+        return rec, None
+    tr = SplineTrajectory(BSpline(tk, out["control_points"], 3), b.traj.times)
+    t = time.perf_counter()
+    rep = check(tr, b.robot, b.scene, margin=MARGIN, t_span=(spec.t_now, tn))
+    rec["check_s"] = time.perf_counter() - t
+    rec["total_s"] = rec["build_s"] + out["solve_s"] + rec["check_s"]
+    rec["min_clearance_m"] = rep.min_clearance
+    rec["success"] = bool(rep.certified) and not out["time_capped"]
+    rec["reason"] = (f"drake: solve {out['solve_s']:.1f} s over the cap" if out["time_capped"] and rep.certified
+                     else rep.reason)
+    rec.update(quality(b.traj, tr, spec, None))
+    return rec, tr
+
+
+def run_scene(spec: SceneSpec, *, methods: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """Every method on one scene (default :func:`default_methods`); returns the scene record with a result
+    per method (and the objects under ``"_objects"``, dropped before writing JSON)."""
+    if methods is None:
+        methods = default_methods()
     b = build(spec)
     out: dict[str, Any] = {"scene": asdict(spec), "results": {}, "_objects": {"built": b}}
     rec, res = run_splineopt(b)
@@ -656,6 +729,12 @@ def run_scene(spec: SceneSpec, *, methods: tuple[str, ...] = METHODS) -> dict[st
                           if k == "dev_outside_rad"})
         out["results"]["global_opt"] = rec_c
         out["_objects"]["global_opt"] = tr_c
+    if "drake" in methods:
+        rec_d, tr_d = run_drake(b)
+        if tr_d is not None and res.changed_span is not None:
+            rec_d["dev_outside_rad"] = quality(b.traj, tr_d, spec, res.changed_span)["dev_outside_rad"]
+        out["results"]["drake"] = rec_d
+        out["_objects"]["drake"] = tr_d
     return out
 
 
@@ -708,23 +787,45 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
                 row[key + "_max"] = max(vals) if vals else math.nan
             if m == "splineopt":
                 ev = [g["event_latency_s"] for g in got]
+                per100 = [g["prepare_ms_per_100_knots"] for g in got if "prepare_ms_per_100_knots" in g]
                 row.update({"event_median_ms": 1e3 * _pct(ev, 50), "event_p95_ms": 1e3 * _pct(ev, 95),
                             "event_max_ms": 1e3 * max(ev),
                             "event_success_rate": float(np.mean([g["event_success"] for g in got])),
                             "event_first_check_median_ms": 1e3 * _pct([g["event_first_check_s"] for g in got], 50),
-                            "prepare_median_ms": 1e3 * _pct([g["prepare_s"] for g in got], 50)})
+                            "event_first_check_p95_ms": 1e3 * _pct([g["event_first_check_s"] for g in got], 95),
+                            "prepare_median_ms": 1e3 * _pct([g["prepare_s"] for g in got], 50),
+                            "prepare_max_ms": 1e3 * max(g["prepare_s"] for g in got),
+                            "prepare_per_100_knots_median_ms": _pct(per100, 50),
+                            "prepare_per_100_knots_max_ms": max(per100) if per100 else math.nan,
+                            "knots_median": _pct([g["knots"] for g in got if "knots" in g], 50)})
+                evt = [g["event_timings_s"] for g in got if "event_timings_s" in g]
+                if evt:
+                    row["event_phase_median_ms"] = _phase_medians(evt)
+                    row["event_phase_mean_share"] = _phase_shares(evt)
                 warm = [g["latency_warm_s"] for g in got]
                 row.update({"warm_median_ms": 1e3 * _pct(warm, 50), "warm_p95_ms": 1e3 * _pct(warm, 95),
                             "warm_max_ms": 1e3 * max(warm)})
-                phases = ("check", "linearise", "qp", "modify", "recheck", "total")
-                row["phase_median_ms"] = {p: 1e3 * _pct([g["timings_s"][p] for g in got], 50) for p in phases}
-                row["phase_mean_share"] = {p: float(np.mean([g["timings_s"][p] / g["timings_s"]["total"]
-                                                              for g in got])) for p in phases[:-1]}
+                row["phase_median_ms"] = _phase_medians([g["timings_s"] for g in got])
+                row["phase_mean_share"] = _phase_shares([g["timings_s"] for g in got])
                 row["statuses"] = {s: sum(g["status"] == s for g in got) for s in sorted({g["status"] for g in got})}
             if m == "global_opt":
                 row["ipopt_median_ms"] = 1e3 * _pct([g["timings_s"]["ipopt"] for g in got], 50)
                 row["rounds_median"] = _pct([g["rounds"] for g in got], 50)
+            if m == "drake":
+                ran = [g for g in got if "solve_s" in g]
+                row["solvers"] = sorted({g["solver"] for g in ran})
+                row["solution_results"] = {k: sum(g["solution_result"] == k for g in ran)
+                                           for k in sorted({g["solution_result"] for g in ran})}
+                row["time_capped"] = sum(bool(g.get("time_capped")) for g in ran)
+                row["build_median_ms"] = 1e3 * _pct([g["build_s"] for g in ran], 50)
+                tot = [g["total_s"] for g in ran if "total_s" in g]
+                row["total_median_ms"] = 1e3 * _pct(tot, 50)
+                row["total_p95_ms"] = 1e3 * _pct(tot, 95)
             per[m] = row
+        if "splineopt" in per:
+            ev_med = per["splineopt"]["event_median_ms"]
+            per["event_speedup"] = {m: per[m]["latency_median_ms"] / ev_med for m in ("global_opt", "drake")
+                                    if m in per}
         if "global_opt" in per:
             ratios = [r["results"]["global_opt"]["latency_s"] / r["results"]["splineopt"]["latency_s"] for r in rs
                       if "global_opt" in r["results"]]
@@ -745,31 +846,98 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
                 kinds[f"{motion}/{depth}"] = {
                     m: {"scenes": len(sub), "success": sum(r["results"][m]["success"] for r in sub),
                         "latency_median_ms": 1e3 * _pct([r["results"][m]["latency_s"] for r in sub], 50)}
-                    for m in METHODS if m in sub[0]["results"]}
+                    for m in METHODS if all(m in r["results"] for r in sub)}
         per["by_kind"] = kinds
         per["by_shape"] = {
             shape: {m: {"scenes": len(sub), "success": sum(r["results"][m]["success"] for r in sub)}
-                    for m in METHODS if m in sub[0]["results"]}
+                    for m in METHODS if all(m in r["results"] for r in sub)}
             for shape in ("sphere", "box")
             for sub in [[r for r in rs if r["scene"]["shape"] == shape]] if sub}
         summary[robot] = per
-    a = summary.get("arm7")
-    if a and "global_opt" in a:
-        s = a["splineopt"]
-        summary["targets_arm7"] = {
-            "event_median_le_2ms": {"value_ms": s["event_median_ms"], "pass": s["event_median_ms"] <= 2.0},
-            "event_p95_le_10ms": {"value_ms": s["event_p95_ms"], "pass": s["event_p95_ms"] <= 10.0},
-            "cold_median_le_10ms": {"value_ms": s["latency_median_ms"], "pass": s["latency_median_ms"] <= 10.0},
-            "event_sweep_le_0.5ms": {"value_ms": s["event_first_check_median_ms"],
-                                     "pass": s["event_first_check_median_ms"] <= 0.5},
-            "median_le_2ms": {"value_ms": s["latency_median_ms"], "pass": s["latency_median_ms"] <= 2.0},
-            "p95_le_10ms": {"value_ms": s["latency_p95_ms"], "pass": s["latency_p95_ms"] <= 10.0},
-            "success_ge_global": {"splineopt": s["success_rate"], "global_opt": a["global_opt"]["success_rate"],
-                                  "pass": s["success_rate"] >= a["global_opt"]["success_rate"]},
-            "speedup_ge_50x": {"value": a["speedup"]["ratio_of_medians"],
-                               "pass": a["speedup"]["ratio_of_medians"] >= 50.0},
-        }
+    for robot, rows in targets(summary).items():  # per robot: the summary's keys stay the robots
+        summary[robot]["targets"] = rows
     return summary
+
+
+def _phase_medians(timings: list[dict[str, float]]) -> dict[str, float]:
+    """Median [ms] of each of avoid()'s phases (and the total) over the scenes."""
+    return {p: 1e3 * _pct([t[p] for t in timings], 50) for p in PHASES}
+
+
+def _phase_shares(timings: list[dict[str, float]]) -> dict[str, float]:
+    """Mean over the scenes of each phase's share of that scene's total."""
+    return {p: float(np.mean([t[p] / t["total"] if t["total"] > 0 else 0.0 for t in timings])) for p in PHASES[:-1]}
+
+
+#: avoid()'s phases (AvoidResult.timings)
+PHASES = ("check", "linearise", "qp", "modify", "recheck", "total")
+
+
+def _target(name: str, value: float | None, op: str, limit: float, unit: str, note: str = "") -> dict[str, Any]:
+    """One target row; ``pass`` is None when ``value`` was not measured (shown as MISS, not measured)."""
+    ok = None if value is None or (isinstance(value, float) and math.isnan(value)) else (
+        value <= limit if op == "<=" else value >= limit)
+    return {"target": name, "value": value, "op": op, "limit": limit, "unit": unit, "pass": ok, "note": note}
+
+
+def targets(summary: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
+    """The targets of issue 11 per robot from the per-robot figures of :func:`summarise`.
+
+    7-joint arm: event median <= 2 ms, event p95 <= 10 ms, cold median <= 10 ms, success >= 97 % and >= the
+    global optimiser's (the lower of the cold and event rates), global re-optimisation median / event median
+    >= 50x, Drake median / event median >= 25x, the event's certified sweep against the new obstacle
+    (``timings["check"]``) median <= 0.5 ms, ``prepare()`` median <= 20 ms per 100 knots; and the earlier
+    cold targets (median <= 2 ms, p95 <= 10 ms).  Planar arm: the same latency targets and success >= 96 %."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for robot in ("arm7", "planar4"):
+        per = summary.get(robot)
+        if not per or "splineopt" not in per:
+            continue
+        s = per["splineopt"]
+        rows = [_target("event latency median", s["event_median_ms"], "<=", 2.0, "ms"),
+                _target("event latency p95", s["event_p95_ms"], "<=", 10.0, "ms"),
+                _target("cold latency median", s["latency_median_ms"], "<=", 10.0, "ms")]
+        success = min(s["success_rate"], s["event_success_rate"])
+        if robot == "arm7":
+            g, d = per.get("global_opt"), per.get("drake")
+            rows += [
+                _target("success (lower of cold and event)", 100 * success, ">=", 100 * ARM7_SUCCESS, "%"),
+                _target("success (lower of cold and event) vs the global optimiser's",
+                        100 * success if g else None, ">=", 100 * g["success_rate"] if g else math.nan, "%",
+                        "" if g else "global optimiser not run"),
+                _target("global re-optimisation median / event median",
+                        per["event_speedup"].get("global_opt"), ">=", 50.0, "x",
+                        "" if g else "global optimiser not run"),
+                _target("Drake KinematicTrajectoryOptimization median / event median",
+                        per["event_speedup"].get("drake"), ">=", 25.0, "x",
+                        "" if d else "drake not installed or not run"),
+                _target("certified sweep against the new obstacle (event check) median",
+                        s["event_first_check_median_ms"], "<=", 0.5, "ms"),
+                _target("prepare() median per 100 knots", s["prepare_per_100_knots_median_ms"], "<=",
+                        PREPARE_MS_PER_100_KNOTS, "ms",
+                        f"{_f(s['knots_median'])} knots median, scaled linearly; max "
+                        f"{_f(s['prepare_per_100_knots_max_ms'])} ms"),
+                _target("(earlier target) cold latency median", s["latency_median_ms"], "<=", 2.0, "ms"),
+                _target("(earlier target) cold latency p95", s["latency_p95_ms"], "<=", 10.0, "ms")]
+        else:
+            rows.append(_target("keeps its success rate (lower of cold and event)", 100 * success, ">=",
+                                100 * PLANAR_SUCCESS, "%"))
+        out[robot] = rows
+    return out
+
+
+def target_lines(tg: dict[str, Any]) -> list[str]:
+    """``PASS`` / ``MISS`` lines, one per target: of ``{robot: rows}`` (:func:`targets`) or of a summary."""
+    tg = {robot: v["targets"] if isinstance(v, dict) else v for robot, v in tg.items()
+          if not isinstance(v, dict) or "targets" in v}
+    lines = []
+    for robot, rows in tg.items():
+        for t in rows:
+            verdict = "PASS" if t["pass"] else "MISS"
+            shown = "not measured" if t["pass"] is None else f"{_f(t['value'])} {t['unit']}"
+            note = f" ({t['note']})" if t["note"] else ""
+            lines.append(f"{verdict} {robot}: {t['target']} {t['op']} {_f(t['limit'])} {t['unit']}: {shown}{note}")
+    return lines
 
 
 def _f(x: float, fmt: str = ".3g") -> str:
@@ -781,16 +949,46 @@ def _ratio(row: dict[str, Any], key: str) -> str:
 
 
 def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: int) -> str:
+    drake_line = (f"drake {env['drake']} ({env['drake_solver']}; {drake_peer.SAMPLES} minimum-distance samples, "
+                  f"bound {DRAKE_BOUND} m, cap {drake_peer.TIME_CAP:g} s per solve)" if env.get("drake")
+                  else "drake not installed (peer skipped)")
     lines = [f"# avoid() suite: {n_scenes} scenes, seed {seed}", "",
              f"margin {MARGIN} m; {env['cpus']} CPUs, load average before {env['loadavg_before'][0]:.2f}, after "
              f"{env['loadavg_after'][0]:.2f}; commit {env['commit'][:10]}; casadi {env['casadi']}, "
-             f"scipy {env['scipy']}", "",
-             "Latency: splineopt = first avoid() call of a new Planner (warm = the same call again); recompute = "
-             "scipy rebuild + full check; global_opt = all SQP rounds (linearise + IPOPT + check); wall clock, "
+             f"scipy {env['scipy']}; {drake_line}", "",
+             "Latency: splineopt = first avoid() call of a new Planner (cold; warm = the same call again), "
+             "event = avoid() of a planner prepared on the trajectory after add_obstacle(); recompute = "
+             "scipy rebuild + full check; global_opt = all SQP rounds (linearise + IPOPT + check); drake = the "
+             "Solve() call of KinematicTrajectoryOptimization alone (plant, scene graph, program and the "
+             "certifying check not included: see 'drake build+solve+check'); wall clock, "
              "CPU = process time of the same call.  Dev outside = max |Δq| [rad] outside splineopt's changed "
              "span on [t_0, t_n] (median / max over the successes); past = on [t_0, t_now].  "
              "Peak ratios new / original (on [t_now, t_n], successes only): median / max over the scenes; "
-             "mean disp = median over the scenes of the mean |Δq(t_k)| of the knots that moved [rad].", ""]
+             "mean disp = median over the scenes of the mean |Δq(t_k)| of the knots that moved [rad].  "
+             "Success = certified by splineopt.check on [t_now, t_n] for every method.", ""]
+    lines += ["## Latency side by side", "", "| robot | method | n | success | median ms | p95 ms | max ms |",
+              "|---|---|---|---|---|---|---|"]
+    for robot in ("arm7", "planar4"):
+        per = summary.get(robot)
+        if not per or "splineopt" not in per:
+            continue
+        s = per["splineopt"]
+        rows = [("splineopt event (prepared)", s["scenes"], s["event_success_rate"], s["event_median_ms"],
+                 s["event_p95_ms"], s["event_max_ms"]),
+                ("splineopt cold", s["scenes"], s["success_rate"], s["latency_median_ms"], s["latency_p95_ms"],
+                 s["latency_max_ms"])]
+        for m in METHODS[1:]:
+            if m in per:
+                r = per[m]
+                rows.append((m, r["scenes"], r["success_rate"], r["latency_median_ms"], r["latency_p95_ms"],
+                             r["latency_max_ms"]))
+        if "drake" in per and not math.isnan(per["drake"]["total_median_ms"]):
+            r = per["drake"]
+            rows.append(("drake build+solve+check", r["scenes"], r["success_rate"], r["total_median_ms"],
+                         r["total_p95_ms"], math.nan))
+        for name, n, rate, med, p95, mx in rows:
+            lines.append(f"| {robot} | {name} | {n} | {100 * rate:.0f} % | {_f(med)} | {_f(p95)} | {_f(mx)} |")
+    lines += ["", "## Quality", ""]
     head = ("| robot | method | n | success | median ms | p95 ms | max ms | CPU median ms | dev outside | "
             "dev past max | peak v | peak a | peak jerk | mean disp |")
     lines += [head, "|" + "---|" * 14]
@@ -811,7 +1009,7 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
     lines.append("")
     for robot in ("arm7", "planar4"):
         per = summary.get(robot)
-        if not per:
+        if not per or "splineopt" not in per:
             continue
         s = per["splineopt"]
         lines.append(f"**{robot}** failures by kind: "
@@ -822,56 +1020,51 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
         lines.append(f"splineopt event (prepared planner, obstacle added, then avoid()): median "
                      f"{_f(s['event_median_ms'])} ms, p95 {_f(s['event_p95_ms'])} ms, max {_f(s['event_max_ms'])} ms, "
                      f"success {100 * s['event_success_rate']:.0f} %; its first check (the sweep against the new "
-                     f"obstacle) median {_f(s['event_first_check_median_ms'])} ms; prepare() median "
-                     f"{_f(s['prepare_median_ms'])} ms.  ")
+                     f"obstacle) median {_f(s['event_first_check_median_ms'])} ms, p95 "
+                     f"{_f(s['event_first_check_p95_ms'])} ms; prepare() median {_f(s['prepare_median_ms'])} ms, "
+                     f"max {_f(s['prepare_max_ms'])} ms ({_f(s['knots_median'])} knots median; per 100 knots "
+                     f"median {_f(s['prepare_per_100_knots_median_ms'])} ms).  ")
         lines.append(f"splineopt warm call: median {_f(s['warm_median_ms'])} ms, p95 "
-                     f"{_f(s['warm_p95_ms'])} ms; statuses {s['statuses']}.  Phases (median ms): "
-                     + ", ".join(f"{k} {_f(v)}" for k, v in s["phase_median_ms"].items())
-                     + "; mean share of total: "
-                     + ", ".join(f"{k} {100 * v:.0f} %" for k, v in s["phase_mean_share"].items()) + ".")
+                     f"{_f(s['warm_p95_ms'])} ms; statuses {s['statuses']}.")
+        if "drake" in per:
+            d = per["drake"]
+            lines.append(f"Drake: solver {', '.join(d['solvers']) or '—'}; results {d['solution_results']}; "
+                         f"{d['time_capped']} solve(s) over the {drake_peer.TIME_CAP:g} s cap; building plant, "
+                         f"scene graph and program median {_f(d['build_median_ms'])} ms (not in its latency).")
         if "speedup" in per:
             sp = per["speedup"]
-            lines.append(f"Speed-up over global_opt: {_f(sp['ratio_of_medians'])}x (ratio of medians), per-scene "
-                         f"median {_f(sp['per_scene_median'])}x, min {_f(sp['per_scene_min'])}x; in CPU time "
-                         f"{_f(sp['cpu_ratio_of_medians'])}x; IPOPT time alone "
+            lines.append(f"Cold speed-up over global_opt: {_f(sp['ratio_of_medians'])}x (ratio of medians), "
+                         f"per-scene median {_f(sp['per_scene_median'])}x, min {_f(sp['per_scene_min'])}x; in CPU "
+                         f"time {_f(sp['cpu_ratio_of_medians'])}x; IPOPT time alone "
                          f"/ splineopt: {_f(sp['ipopt_only_ratio_of_medians'])}x; global_opt median "
                          f"{_f(per['global_opt']['rounds_median'])} SQP rounds.")
-        lines.append("")
-        lines += ["| kind | " + " | ".join(f"{m} ok / n (median ms)" for m in METHODS) + " |", "|---|---|---|---|"]
+        if per.get("event_speedup"):
+            lines.append("Median / splineopt event median: "
+                         + ", ".join(f"{m} {_f(v)}x" for m, v in per["event_speedup"].items()) + ".")
+        lines += ["", "| phase | " + " | ".join(PHASES) + " |", "|---|" + "---|" * len(PHASES)]
+        for label, med, share in (("event", s.get("event_phase_median_ms"), s.get("event_phase_mean_share")),
+                                  ("cold", s["phase_median_ms"], s["phase_mean_share"])):
+            if med is None:
+                continue
+            cells = [f"{_f(med[p])} ms" + (f" ({100 * share[p]:.0f} %)" if p in share else "") for p in PHASES]
+            lines.append(f"| {label}: median (mean share) | " + " | ".join(cells) + " |")
+        methods = [m for m in METHODS if any(m in row for row in per["by_kind"].values())]
+        lines += ["", "| kind | " + " | ".join(f"{m} ok / n (median ms)" for m in methods) + " |",
+                  "|---|" + "---|" * len(methods)]
         for kind, row in per["by_kind"].items():
             cells = [f"{row[m]['success']} / {row[m]['scenes']} ({_f(row[m]['latency_median_ms'])})"
-                     if m in row else "—" for m in METHODS]
+                     if m in row else "—" for m in methods]
             lines.append(f"| {kind} | " + " | ".join(cells) + " |")
         lines.append("")
-    t = summary.get("targets_arm7")
-    if t:
-        lines += ["## Targets (7-joint arm, one obstacle, convex links)", "", "| target | measured | |",
-                  "|---|---|---|",
-                  f"| event latency median <= 2 ms | {_f(t['event_median_le_2ms']['value_ms'])} ms | "
-                  f"{'PASS' if t['event_median_le_2ms']['pass'] else 'MISS'} |",
-                  f"| event latency p95 <= 10 ms | {_f(t['event_p95_le_10ms']['value_ms'])} ms | "
-                  f"{'PASS' if t['event_p95_le_10ms']['pass'] else 'MISS'} |",
-                  f"| cold latency median <= 10 ms | {_f(t['cold_median_le_10ms']['value_ms'])} ms | "
-                  f"{'PASS' if t['cold_median_le_10ms']['pass'] else 'MISS'} |",
-                  f"| certified sweep against the new obstacle <= 0.5 ms | "
-                  f"{_f(t['event_sweep_le_0.5ms']['value_ms'])} ms | "
-                  f"{'PASS' if t['event_sweep_le_0.5ms']['pass'] else 'MISS'} |",
-                  "| >= 25x faster than Drake's KinematicTrajectoryOptimization | not run: drake is not installed "
-                  "(no peer) | MISS |",
-                  f"| avoid() median <= 2 ms | {_f(t['median_le_2ms']['value_ms'])} ms | "
-                  f"{'PASS' if t['median_le_2ms']['pass'] else 'MISS'} |",
-                  f"| avoid() p95 <= 10 ms | {_f(t['p95_le_10ms']['value_ms'])} ms | "
-                  f"{'PASS' if t['p95_le_10ms']['pass'] else 'MISS'} |",
-                  f"| success >= global optimiser's | {100 * t['success_ge_global']['splineopt']:.0f} % vs "
-                  f"{100 * t['success_ge_global']['global_opt']:.0f} % | "
-                  f"{'PASS' if t['success_ge_global']['pass'] else 'MISS'} |",
-                  f"| >= 50x faster than it | {_f(t['speedup_ge_50x']['value'])}x | "
-                  f"{'PASS' if t['speedup_ge_50x']['pass'] else 'MISS'} |", ""]
+    tg = target_lines(summary)
+    if tg:
+        lines += ["## Targets (issue 11)", "", "```"] + tg + ["```", ""]
     return "\n".join(lines)
 
 
 def environment() -> dict[str, Any]:
-    env = _bench.environment(casadi=casadi.__version__)
+    env = _bench.environment(casadi=casadi.__version__, drake=drake_peer.version(),
+                             drake_solver=drake_peer.solver_name() if drake_peer.available() else None)
     env["loadavg_before"] = env.pop("loadavg")
     return env
 
@@ -890,15 +1083,18 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
-def warm_up(seed: int) -> None:
-    """One scene per robot through every method, not recorded (imports, IPOPT, OSQP and FCL set-up)."""
+def warm_up(seed: int, methods: tuple[str, ...] | None = None) -> None:
+    """One scene per robot through every method, not recorded (imports, IPOPT, OSQP, FCL and Drake set-up)."""
     for robot in ("arm7", "planar4"):
-        run_scene(make_scene(10_000, seed, robot=robot, kind=("static", "lot")))
+        run_scene(make_scene(10_000, seed, robot=robot, kind=("static", "lot")), methods=methods)
 
 
 def _scene_line(rec: dict[str, Any]) -> str:
     spec, r = rec["scene"], rec["results"]
     return (f"scene {spec['index']:3d} {spec['robot']:7s} {spec['motion']}/{spec['depth_class']:6s} "
+            + (f"event: {'ok' if r['splineopt']['event_success'] else '--'} "
+               f"{1e3 * r['splineopt']['event_latency_s']:6.2f} ms  " if "event_latency_s" in r.get("splineopt", {})
+               else "")
             + "  ".join(f"{m}: {'ok' if r[m]['success'] else '--'} {1e3 * r[m]['latency_s']:8.1f} ms" for m in r))
 
 
@@ -913,9 +1109,11 @@ def scene_job(job: tuple[dict[str, Any], tuple[str, ...]]) -> dict[str, Any]:
 
 def run_suite(n_scenes: int, seed: int, *, progress: Callable[[str], None] | None = None,
               warm: bool = True, workers: int | None = None, scheduler: str | None = None,
-              methods: tuple[str, ...] = METHODS) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Every scene through ``methods``: in this process, or on a Dask cluster (``workers`` / ``scheduler``;
-    the records then carry no ``"_objects"``)."""
+              methods: tuple[str, ...] | None = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Every scene through ``methods`` (default :func:`default_methods`): in this process, or on a Dask cluster
+    (``workers`` / ``scheduler``; the records then carry no ``"_objects"``)."""
+    if methods is None:
+        methods = default_methods()
     env = environment()
     specs = make_suite(n_scenes, seed)
     if workers is not None or scheduler is not None:
@@ -923,13 +1121,13 @@ def run_suite(n_scenes: int, seed: int, *, progress: Callable[[str], None] | Non
 
         env["cluster"] = scheduler or f"LocalCluster({workers} processes)"
         records = map_jobs(scene_job, [(asdict(spec), methods) for spec in specs], workers=workers, scheduler=scheduler,
-                           by_value=[sys.modules[__name__], _bench],
+                           by_value=[sys.modules[__name__], _bench, drake_peer],
                            progress=None if progress is None else lambda i, n, rec: progress(
                                f"[{i}/{n}] " + _scene_line(rec)))
         env["loadavg_after"] = os.getloadavg()
         return records, env
     if warm:
-        warm_up(seed)
+        warm_up(seed, methods)
     records = []
     for spec in specs:
         rec = run_scene(spec, methods=methods)
@@ -1035,6 +1233,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dense", action="store_true",
                     help=f"also the dense variant (knots every {', '.join(map(str, DENSE_SPACINGS))} s)")
     ap.add_argument("--dense-no-global", action="store_true", help="dense variant without the global peer")
+    ap.add_argument("--no-drake", action="store_true", help="skip the Drake peer even when pydrake is installed")
     where = ap.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, metavar="N",
                        help="run the scenes on a Dask LocalCluster of N processes (127.0.0.1)")
@@ -1048,9 +1247,15 @@ def main(argv: list[str] | None = None) -> int:
     n = args.scenes if args.scenes is not None else (QUICK_SCENES if args.quick else DEFAULT_SCENES)
     if n < 1:
         ap.error("--scenes must be >= 1")
+    methods = tuple(m for m in default_methods() if not (args.no_drake and m == "drake"))
+    if not drake_peer.available():
+        print("note: pydrake is not installed (pip install -e \".[drake]\"): the Drake peer is skipped", flush=True)
+    elif "drake" in methods:
+        print(f"Drake peer: pydrake {drake_peer.version()}, solver {drake_peer.solver_name()}, "
+              f"{drake_peer.SAMPLES} samples, cap {drake_peer.TIME_CAP:g} s per solve", flush=True)
     t0 = time.perf_counter()
     records, env = run_suite(n, args.seed, progress=lambda s: print(s, flush=True), workers=args.workers,
-                             scheduler=args.scheduler)
+                             scheduler=args.scheduler, methods=methods)
     summary = summarise(records)
     md = markdown(summary, env, n, args.seed)
     dense: list[dict[str, Any]] = []
@@ -1062,7 +1267,11 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     payload = {"environment": env, "seed": args.seed, "scenes": n, "margin_m": MARGIN,
                "settings": {"witness_step_s": WITNESS_STEP, "activation_m": ACTIVATION, "buffer_m": BUFFER,
-                            "trust_region_rad": TRUST_REGION, "sqp_rounds": SQP_ROUNDS, "dense_step_s": DENSE_STEP},
+                            "trust_region_rad": TRUST_REGION, "sqp_rounds": SQP_ROUNDS, "dense_step_s": DENSE_STEP,
+                            "methods": list(methods),
+                            "drake": {"samples": drake_peer.SAMPLES, "bound_m": DRAKE_BOUND,
+                                      "influence_offset_m": drake_peer.INFLUENCE_OFFSET,
+                                      "time_cap_s": drake_peer.TIME_CAP, "snopt_options": drake_peer.SNOPT_OPTIONS}},
                "summary": summary, "records": records, "dense": dense, "wall_s": time.perf_counter() - t0}
     (args.out / "avoid_suite.json").write_text(json.dumps(_jsonable(payload), indent=1), encoding="utf-8")
     (args.out / "avoid_suite.md").write_text(md + "\n", encoding="utf-8")

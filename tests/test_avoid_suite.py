@@ -1,4 +1,6 @@
-"""Smoke test of ``benchmarks/avoid_suite.py``: two small scenes through all three methods.
+"""Smoke test of ``benchmarks/avoid_suite.py``: two small scenes through every method (Drake's peer only when
+pydrake is installed), the targets' PASS / MISS logic on synthetic figures, and Drake's model against
+splineopt's distances (skipped without pydrake).
 
 The clearance oracle is independent of FCL and of :func:`splineopt.check`: the obstacles are spheres and the
 robots' collision elements are convex hulls of their points, so the distance of the sphere centre to each
@@ -16,6 +18,8 @@ import numpy as np
 import pytest
 from _oracles import hulls, load_avoid_suite, sphere_clearance
 from scipy.interpolate import make_interp_spline
+
+import splineopt as so
 
 suite = load_avoid_suite()
 
@@ -76,15 +80,20 @@ def test_scene_is_placed_as_declared(records):
 # -- results ---------------------------------------------------------------------------------------------
 def test_result_structure(records):
     for rec in records:
-        assert set(rec["results"]) == set(suite.METHODS)
+        assert set(rec["results"]) == set(suite.default_methods())
         for m, r in rec["results"].items():
             assert isinstance(r["success"], bool), m
             assert math.isfinite(r["latency_s"]) and r["latency_s"] > 0.0, m
+            if m == "drake" and rec["_objects"]["drake"] is None:
+                continue  # no trajectory came back (its reason says why): no quality figures
             for key in ("dev_outside_rad", "dev_past_rad", "peak_v_ratio", "peak_a_ratio", "peak_j_ratio",
                         "mean_disp_rad"):
                 assert math.isfinite(r[key]) and r[key] >= 0.0, (m, key)
         s = rec["results"]["splineopt"]
         assert set(s["timings_s"]) == {"check", "linearise", "qp", "modify", "recheck", "total"}
+        assert set(s["event_timings_s"]) == set(suite.PHASES)
+        assert s["event_first_check_s"] == s["event_timings_s"]["check"]
+        assert s["prepare_ms_per_100_knots"] == pytest.approx(1e5 * s["prepare_s"] / len(rec["scene"]["times"]))
         assert all(0.0 <= v <= s["timings_s"]["total"] for v in s["timings_s"].values())
         assert s["timings_s"]["total"] <= s["latency_s"]
         g = rec["results"]["global_opt"]
@@ -123,15 +132,19 @@ def test_recompute_moves_the_same_knots_by_the_same_displacements(records):
                                    q[list(res.modified_knots)], atol=1e-12)
 
 
-def test_global_optimiser_keeps_the_past_and_the_end(records):
+@pytest.mark.parametrize("method", ["global_opt", "drake"])
+def test_global_optimisers_keep_the_past_and_the_end(records, method):
+    if method not in suite.default_methods():
+        pytest.skip("pydrake is not installed")
     for rec in records:
-        b, tr = rec["_objects"]["built"], rec["_objects"]["global_opt"]
+        b, tr = rec["_objects"]["built"], rec["_objects"][method]
+        assert tr is not None, rec["results"][method]["reason"]
         spec, tn = b.spec, float(b.traj.times[-1])
         past = np.linspace(0.0, spec.t_now, 50)
         np.testing.assert_allclose(tr(past), b.traj(past), atol=1e-12)
         for nu in (0, 1):
             np.testing.assert_allclose(tr(tn, nu), b.traj(tn, nu), atol=1e-10)
-        if rec["results"]["global_opt"]["success"]:
+        if rec["results"][method]["success"]:
             ts = np.linspace(spec.t_now, tn, 400)
             assert oracle_clearance(b.robot, spec, tr, ts).min() >= suite.MARGIN - 1e-9
 
@@ -155,20 +168,124 @@ def test_spline_wrapper_speed_bound_is_a_bound():
 def test_summary_and_table(records):
     summary = suite.summarise(records)
     for robot in ("arm7", "planar4"):
-        for m in suite.METHODS:
+        for m in suite.default_methods():
             row = summary[robot][m]
             assert row["scenes"] == 1
             assert row["success_rate"] in (0.0, 1.0)
             assert row["latency_median_ms"] == pytest.approx(1e3 * records[0 if robot == "arm7" else 1]
                                                              ["results"][m]["latency_s"])
-    assert summary["targets_arm7"]["speedup_ge_50x"]["value"] > 0.0
+    rows = {t["target"]: t for t in summary["arm7"]["targets"]}
+    assert rows["global re-optimisation median / event median"]["value"] == pytest.approx(
+        records[0]["results"]["global_opt"]["latency_s"] / records[0]["results"]["splineopt"]["event_latency_s"])
+    assert len(summary["planar4"]["targets"]) == 4
     env = suite.environment()
     env["loadavg_after"] = env["loadavg_before"]
     md = suite.markdown(summary, env, 2, SEED)
     assert "| arm7 | splineopt | 1 |" in md and "| planar4 | global_opt | 1 |" in md
-    assert "avoid() median <= 2 ms" in md
+    assert "event latency median <= 2 ms" in md and "| event: median (mean share) |" in md
+    for line in suite.target_lines(summary):
+        assert line in md and line.split()[0] in ("PASS", "MISS")
 
 
 def test_cli_rejects_no_scenes():
     with pytest.raises(SystemExit):
         suite.main(["--scenes", "0"])
+
+
+# -- the targets' verdicts on synthetic figures ---------------------------------------------------------------
+def _figures(event_ms, event_p95_ms, cold_ms, success, event_success=None, global_ms=None, global_success=None,
+             drake_ms=None, sweep_ms=0.3, per100_ms=10.0):
+    s = {"event_median_ms": event_ms, "event_p95_ms": event_p95_ms, "latency_median_ms": cold_ms,
+         "latency_p95_ms": 2 * cold_ms, "success_rate": success,
+         "event_success_rate": success if event_success is None else event_success,
+         "event_first_check_median_ms": sweep_ms, "prepare_per_100_knots_median_ms": per100_ms,
+         "prepare_per_100_knots_max_ms": per100_ms, "knots_median": 15.0}
+    per = {"splineopt": s, "event_speedup": {}}
+    if global_ms is not None:
+        per["global_opt"] = {"success_rate": global_success, "latency_median_ms": global_ms}
+        per["event_speedup"]["global_opt"] = global_ms / event_ms
+    if drake_ms is not None:
+        per["drake"] = {"latency_median_ms": drake_ms}
+        per["event_speedup"]["drake"] = drake_ms / event_ms
+    return per
+
+
+def test_targets_pass_and_miss():
+    summary = {"arm7": _figures(1.5, 9.0, 8.0, 0.98, global_ms=100.0, global_success=0.92, drake_ms=30.0),
+               "planar4": _figures(2.5, 9.0, 8.0, 0.97, event_success=0.95)}
+    got = suite.targets(summary)
+    arm = {t["target"]: t["pass"] for t in got["arm7"]}
+    assert arm["event latency median"] and arm["event latency p95"] and arm["cold latency median"]
+    assert arm["success (lower of cold and event)"]
+    assert arm["success (lower of cold and event) vs the global optimiser's"]
+    assert arm["global re-optimisation median / event median"]  # 66.7x >= 50x
+    assert not arm["Drake KinematicTrajectoryOptimization median / event median"]  # 20x < 25x
+    assert arm["certified sweep against the new obstacle (event check) median"]
+    assert arm["prepare() median per 100 knots"]
+    assert not arm["(earlier target) cold latency median"]  # 8 ms > 2 ms
+    planar = {t["target"]: t["pass"] for t in got["planar4"]}
+    assert not planar["event latency median"]  # 2.5 ms
+    assert not planar["keeps its success rate (lower of cold and event)"]  # the event's 95 % < 96 %
+    lines = suite.target_lines(got)
+    assert len(lines) == len(got["arm7"]) + len(got["planar4"])
+    assert "MISS arm7: Drake KinematicTrajectoryOptimization median / event median >= 25 x: 20 x" in lines
+
+
+def test_targets_not_measured_are_misses():
+    """Without the global optimiser or Drake their targets are MISS, marked as not measured."""
+    summary = {"arm7": _figures(1.0, 2.0, 3.0, 1.0)}
+    got = {t["target"]: t for t in suite.targets(summary)["arm7"]}
+    for name in ("success (lower of cold and event) vs the global optimiser's",
+                 "global re-optimisation median / event median",
+                 "Drake KinematicTrajectoryOptimization median / event median"):
+        assert got[name]["pass"] is None
+    lines = suite.target_lines({"arm7": list(got.values())})
+    assert ("MISS arm7: Drake KinematicTrajectoryOptimization median / event median >= 25 x: not measured "
+            "(drake not installed or not run)") in lines
+    assert sum(line.startswith("PASS") for line in lines) == 7
+
+
+def test_greville_control_points_reproduce_a_linear_motion():
+    """The moving obstacle's coordinates in Drake's program: a cubic B-spline through the Greville values of
+    c0 + v (t - t_hit) is that line at every time."""
+    from scipy.interpolate import BSpline
+
+    rng = np.random.default_rng(5)
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.5, 1.5, 11)])
+    knots = np.r_[[t[0]] * 3, t, [t[-1]] * 3]
+    c0, v, t_hit = rng.standard_normal(3), rng.standard_normal(3), 4.0
+    g = suite.drake_peer.greville(knots)
+    spl = BSpline(knots, c0[None, :] + v[None, :] * (g[:, None] - t_hit), 3)
+    ts = np.linspace(t[0], t[-1], 101)
+    np.testing.assert_allclose(spl(ts), c0 + v * (ts[:, None] - t_hit), atol=1e-12)
+
+
+@pytest.mark.skipif(not suite.drake_peer.available(), reason="pydrake is not installed")
+@pytest.mark.parametrize("robot, kind", [("arm7", ("static", "lot")), ("arm7", ("moving", "little")),
+                                         ("planar4", ("moving", "lot"))])
+def test_drake_model_measures_splineopt_distances(robot, kind):
+    """Drake's plant of the robot (URDF with OBJ meshes, base welded) and the obstacle (moving ones on three
+    prismatic joints) gives splineopt's clearance at sampled times, boxes and spheres, where it matters: within
+    10 cm of the margin (the constraint's influence distance is 5 cm), to 50 um: Drake's distances between the
+    arm's mesh hulls and a sphere were seen up to 6 um above splineopt's (which agree with the exact oracle of
+    this file to 1e-9 m).  Far away Drake's box-box distance can be off by centimetres (seen: 0.815 m where the
+    exact distance is 0.795 m), so there only both must be far."""
+    near = suite.MARGIN + 0.1
+    seen_near = 0
+    for index, shapes in ((0, ("box",)), (1, ("sphere",))):
+        spec = suite.make_scene(index, SEED, robot=robot, kind=kind, shapes=shapes)
+        b = suite.build(spec)
+        ob = {k: getattr(spec, k) for k in ("shape", "size", "rotation", "centre", "velocity", "t_hit", "motion")}
+        model = suite.drake_peer.Model(so.models.path(f"{robot}.urdf"), list(b.robot.joint_names), ob)
+        assert model.moving == (kind[0] == "moving")
+        for t in np.r_[spec.t_now, np.linspace(spec.t_hit - 0.5, spec.t_hit + 0.5, 9)]:
+            q = b.traj(t)
+            c = np.array(spec.centre) + np.array(spec.velocity) * (t - spec.t_hit)
+            d = model.clearance(q, c if model.moving else None)
+            ref = so.clearance(b.robot, b.scene, q, t=float(t))
+            if ref < near:
+                seen_near += 1
+                assert d == pytest.approx(ref, abs=5e-5), (robot, spec.shape, t)
+            else:
+                assert d > suite.MARGIN + suite.drake_peer.INFLUENCE_OFFSET, (robot, spec.shape, t, d, ref)
+    assert seen_near >= 4
