@@ -42,9 +42,10 @@ try:  # the [drake] extra
     import pydrake
     from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet, Sphere
     from pydrake.math import BsplineBasis, RigidTransform, RotationMatrix
+    from pydrake.multibody import plant as multibody_plant  # a module: its functions pickle by reference
     from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
     from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+    from pydrake.multibody.plant import CoulombFriction
     from pydrake.multibody.tree import PrismaticJoint, SpatialInertia
     from pydrake.planning import KinematicTrajectoryOptimization
     from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
@@ -124,7 +125,7 @@ class Model:
 
     def __init__(self, urdf: Path, joint_names: list[str], obstacle: dict[str, Any]) -> None:
         builder = DiagramBuilder()
-        plant, sg = AddMultibodyPlantSceneGraph(builder, 0.0)
+        plant, sg = multibody_plant.AddMultibodyPlantSceneGraph(builder, 0.0)
         robot = Parser(plant).AddModels(str(drake_urdf(urdf)))[0]
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(root_link(urdf), robot))
         shape = Sphere(obstacle["size"][0]) if obstacle["shape"] == "sphere" else Box(*obstacle["size"])
