@@ -143,8 +143,9 @@ METHODS = ("splineopt", "recompute", "global_opt", "drake")
 DRAKE_BOUND = MARGIN + BUFFER
 
 # -- targets (issue 11, "Real time") ---------------------------------------------------------------------
-#: the planar arm keeps its success rate: at least this (its earlier figure)
-PLANAR_SUCCESS = 0.96
+#: the planar arm keeps its success rate, the earlier 96 %: that figure is 23 of 24 scenes (95.8 %) rounded, so
+#: the rate is compared as a rounded percentage (>= 95.5 %)
+PLANAR_SUCCESS = 0.955
 #: the 7-joint arm's success rate target
 ARM7_SUCCESS = 0.97
 #: prepare() per 100 knots [ms]
@@ -683,14 +684,15 @@ def run_drake(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
         out = drake_peer.solve(urdf=models.path(f"{spec.robot}.urdf"), joint_names=list(b.robot.joint_names),
                                lower=b.robot.lower, upper=b.robot.upper, knots=tk,
                                control_points=np.asarray(b.traj.control_points), t_now=spec.t_now,
-                               obstacle=obstacle, bound=DRAKE_BOUND)
+                               obstacle=obstacle, bound=DRAKE_BOUND, samples=drake_peer.SAMPLES,
+                               time_cap=drake_peer.TIME_CAP)
     except RuntimeError as exc:  # a geometry pair or an option pydrake rejects: a failure, not a crash
         return {"success": False, "latency_s": time.perf_counter() - t, "latency_cpu_s": time.process_time() - c,
                 "reason": f"drake: {exc}".splitlines()[0]}, None
     cpu = time.process_time() - c
     rec: dict[str, Any] = {k: v for k, v in out.items() if k != "control_points"}
     rec.update({"latency_s": out["solve_s"], "latency_cpu_s": cpu, "build_s": out["model_s"] + out["program_s"],
-                "bound_m": DRAKE_BOUND, "time_cap_s": drake_peer.TIME_CAP})
+                "bound_m": DRAKE_BOUND, "time_cap_s": drake_peer.TIME_CAP, "samples": drake_peer.SAMPLES})
     if not out["finite"]:
         rec.update({"success": False, "reason": f"drake: non-finite solution ({out['solution_result']})"})
         return rec, None
@@ -898,10 +900,12 @@ def targets(summary: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                 _target("event latency p95", s["event_p95_ms"], "<=", 10.0, "ms"),
                 _target("cold latency median", s["latency_median_ms"], "<=", 10.0, "ms")]
         success = min(s["success_rate"], s["event_success_rate"])
+        ok = int(round(success * s.get("scenes", 0)))
         if robot == "arm7":
             g, d = per.get("global_opt"), per.get("drake")
             rows += [
-                _target("success (lower of cold and event)", 100 * success, ">=", 100 * ARM7_SUCCESS, "%"),
+                _target("success (lower of cold and event)", 100 * success, ">=", 100 * ARM7_SUCCESS, "%",
+                        f"{ok} of {s.get('scenes', 0)} scenes"),
                 _target("success (lower of cold and event) vs the global optimiser's",
                         100 * success if g else None, ">=", 100 * g["success_rate"] if g else math.nan, "%",
                         "" if g else "global optimiser not run"),
@@ -920,8 +924,8 @@ def targets(summary: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                 _target("(earlier target) cold latency median", s["latency_median_ms"], "<=", 2.0, "ms"),
                 _target("(earlier target) cold latency p95", s["latency_p95_ms"], "<=", 10.0, "ms")]
         else:
-            rows.append(_target("keeps its success rate (lower of cold and event)", 100 * success, ">=",
-                                100 * PLANAR_SUCCESS, "%"))
+            rows.append(_target("keeps its success rate of 96 % (lower of cold and event)", 100 * success, ">=",
+                                100 * PLANAR_SUCCESS, "%", f"{ok} of {s['scenes']} scenes; 96 % was 23 of 24"))
         out[robot] = rows
     return out
 
@@ -1234,6 +1238,8 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"also the dense variant (knots every {', '.join(map(str, DENSE_SPACINGS))} s)")
     ap.add_argument("--dense-no-global", action="store_true", help="dense variant without the global peer")
     ap.add_argument("--no-drake", action="store_true", help="skip the Drake peer even when pydrake is installed")
+    ap.add_argument("--drake-samples", type=int, default=drake_peer.SAMPLES, metavar="N",
+                    help=f"minimum-distance sample times of the Drake peer (default {drake_peer.SAMPLES})")
     where = ap.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, metavar="N",
                        help="run the scenes on a Dask LocalCluster of N processes (127.0.0.1)")
@@ -1247,6 +1253,9 @@ def main(argv: list[str] | None = None) -> int:
     n = args.scenes if args.scenes is not None else (QUICK_SCENES if args.quick else DEFAULT_SCENES)
     if n < 1:
         ap.error("--scenes must be >= 1")
+    if args.drake_samples < 2:
+        ap.error("--drake-samples must be >= 2")
+    drake_peer.SAMPLES = args.drake_samples
     methods = tuple(m for m in default_methods() if not (args.no_drake and m == "drake"))
     if not drake_peer.available():
         print("note: pydrake is not installed (pip install -e \".[drake]\"): the Drake peer is skipped", flush=True)

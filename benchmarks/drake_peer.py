@@ -68,7 +68,16 @@ def available() -> bool:
 
 
 def version() -> str | None:
-    return None if pydrake is None else getattr(pydrake, "__version__", "unknown")
+    """The installed drake distribution's version (None without pydrake)."""
+    if pydrake is None:
+        return None
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("drake")
+    except PackageNotFoundError:  # pydrake from a source build
+        return "unknown"
 
 
 def solver_name() -> str:

@@ -199,7 +199,7 @@ def _figures(event_ms, event_p95_ms, cold_ms, success, event_success=None, globa
          "latency_p95_ms": 2 * cold_ms, "success_rate": success,
          "event_success_rate": success if event_success is None else event_success,
          "event_first_check_median_ms": sweep_ms, "prepare_per_100_knots_median_ms": per100_ms,
-         "prepare_per_100_knots_max_ms": per100_ms, "knots_median": 15.0}
+         "prepare_per_100_knots_max_ms": per100_ms, "knots_median": 15.0, "scenes": 24}
     per = {"splineopt": s, "event_speedup": {}}
     if global_ms is not None:
         per["global_opt"] = {"success_rate": global_success, "latency_median_ms": global_ms}
@@ -225,7 +225,11 @@ def test_targets_pass_and_miss():
     assert not arm["(earlier target) cold latency median"]  # 8 ms > 2 ms
     planar = {t["target"]: t["pass"] for t in got["planar4"]}
     assert not planar["event latency median"]  # 2.5 ms
-    assert not planar["keeps its success rate (lower of cold and event)"]  # the event's 95 % < 96 %
+    assert not planar["keeps its success rate of 96 % (lower of cold and event)"]  # the event's 95 % < 95.5 %
+    # the earlier 96 % is 23 of 24 scenes rounded: 23 of 24 keeps it, 22 of 24 does not
+    for n_ok, verdict in ((23, True), (22, False)):
+        rows = suite.targets({"planar4": _figures(1.0, 2.0, 3.0, n_ok / 24)})["planar4"]
+        assert rows[-1]["pass"] is verdict and f"{n_ok} of 24 scenes" in rows[-1]["note"]
     lines = suite.target_lines(got)
     assert len(lines) == len(got["arm7"]) + len(got["planar4"])
     assert "MISS arm7: Drake KinematicTrajectoryOptimization median / event median >= 25 x: 20 x" in lines
