@@ -681,7 +681,7 @@ def run_drake(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
     c = time.process_time()
     t = time.perf_counter()
     try:
-        out = drake_peer.solve(urdf=models.path(f"{spec.robot}.urdf"), joint_names=list(b.robot.joint_names),
+        out = drake_peer.solve_capped(urdf=models.path(f"{spec.robot}.urdf"), joint_names=list(b.robot.joint_names),
                                lower=b.robot.lower, upper=b.robot.upper, knots=tk,
                                control_points=np.asarray(b.traj.control_points), t_now=spec.t_now,
                                obstacle=obstacle, bound=DRAKE_BOUND, samples=drake_peer.SAMPLES,
@@ -689,10 +689,15 @@ def run_drake(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
     except RuntimeError as exc:  # a geometry pair or an option pydrake rejects: a failure, not a crash
         return {"success": False, "latency_s": time.perf_counter() - t, "latency_cpu_s": time.process_time() - c,
                 "reason": f"drake: {exc}".splitlines()[0]}, None
-    cpu = time.process_time() - c
     rec: dict[str, Any] = {k: v for k, v in out.items() if k != "control_points"}
-    rec.update({"latency_s": out["solve_s"], "latency_cpu_s": cpu, "build_s": out["model_s"] + out["program_s"],
+    # CPU: the Solve call's process time in the process that ran it (a child, see drake_peer.solve_capped)
+    rec.update({"latency_s": out["solve_s"], "latency_cpu_s": out["solve_cpu_s"],
+                "build_s": out["model_s"] + out["program_s"],
                 "bound_m": DRAKE_BOUND, "time_cap_s": drake_peer.TIME_CAP, "samples": drake_peer.SAMPLES})
+    if out["killed"]:
+        rec.update({"success": False, "reason": f"drake: no answer within the {drake_peer.TIME_CAP:g} s cap "
+                                                f"(solver process killed)"})
+        return rec, None
     if not out["finite"]:
         rec.update({"success": False, "reason": f"drake: non-finite solution ({out['solution_result']})"})
         return rec, None
@@ -744,6 +749,8 @@ def run_scene(spec: SceneSpec, *, methods: tuple[str, ...] | None = None) -> dic
 # summary
 # ============================================================================================================
 def _pct(xs: list[float], p: float) -> float:
+    """Percentile ``p`` of the finite values of ``xs`` (NaN: not measured, e.g. a killed Drake solve's CPU)."""
+    xs = [x for x in xs if x is not None and not math.isnan(x)]
     return float(np.percentile(xs, p)) if xs else math.nan
 
 
@@ -1186,6 +1193,9 @@ def summarise_dense(dense: list[dict[str, Any]], summary: dict[str, Any]) -> dic
                    "latency_max_ms": 1e3 * max(lat),
                    "span_median_s": _pct(spans, 50), "span_max_s": max(spans) if spans else math.nan,
                    "worst_budget_use": max(r["latency_s"] / d["budget_s"] for r, d in zip(so_, ds)),
+                   "prepare_median_ms": 1e3 * _pct([r["prepare_s"] for r in so_], 50),
+                   "prepare_per_100_knots_median_ms": _pct([r["prepare_ms_per_100_knots"] for r in so_], 50),
+                   "prepare_per_100_knots_max_ms": max(r["prepare_ms_per_100_knots"] for r in so_),
                    "statuses": {st: sum(r["status"] == st for r in so_) for st in sorted({r["status"] for r in so_})}}
             if all("global_opt" in d for d in ds):
                 row["global_success_rate"] = float(np.mean([d["global_opt"]["success"] for d in ds]))
@@ -1198,7 +1208,11 @@ def summarise_dense(dense: list[dict[str, Any]], summary: dict[str, Any]) -> dic
                     "median_le_3x_sparse": {
                         "value_ms": row["latency_median_ms"], "sparse_ms": sparse["latency_median_ms"],
                         "pass": row["latency_median_ms"] <= DENSE_MEDIAN_FACTOR * sparse["latency_median_ms"]},
-                    "within_2x_budget": {"value": row["worst_budget_use"], "pass": row["worst_budget_use"] <= 2.0}}
+                    "within_2x_budget": {"value": row["worst_budget_use"], "pass": row["worst_budget_use"] <= 2.0},
+                    "prepare_le_20ms_per_100_knots": {
+                        "median_ms": row["prepare_per_100_knots_median_ms"],
+                        "max_ms": row["prepare_per_100_knots_max_ms"],
+                        "pass": row["prepare_per_100_knots_median_ms"] <= PREPARE_MS_PER_100_KNOTS}}
                 if "global_success_rate" in row:
                     row["targets"]["success_ge_global"] = {
                         "value": row["success_rate"], "global": row["global_success_rate"],

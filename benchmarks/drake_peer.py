@@ -19,8 +19,12 @@ Per scene (:func:`solve`):
   their original values where those lie outside, as there); cost ``||d - d0||^2`` over the free control
   points; ``MinimumDistanceLowerBoundConstraint(plant, bound, ...)`` at ``SAMPLES`` times evenly spaced on
   [t_now, t_n]; the original trajectory as the initial guess.
-* **solve** -- ``Solve`` with SNOPT when this build of pydrake has it (else IPOPT), its ``Time limit`` set to
-  the per-scene cap.
+* **solve** -- ``Solve`` with SNOPT when this build of pydrake has it (else IPOPT), at most
+  ``SNOPT_OPTIONS["Major iterations limit"]`` major iterations.  The SNOPT of the pip wheels (7.4) has no time
+  limit, so :func:`solve_capped` runs the whole scene in a forked child process and kills it when no answer
+  came within the per-scene cap ``TIME_CAP`` (plus ``CAP_GRACE`` for the fork and the model): a killed scene
+  is a failure whose solve took at least the cap.  Where a process cannot fork (Windows, a daemonic Dask
+  worker) the solve runs in this process and the cap is only applied to the measured time.
 
 :func:`solve` returns the control points of the arm's joints (the fixed ones exactly the original's) and the
 wall times of the three steps; the suite wraps them as a scipy B-spline and certifies it with
@@ -58,8 +62,10 @@ except ImportError:  # the suite prints a note and skips this peer
 SAMPLES = 100
 #: pairs closer than bound + this [m] enter the constraint's smoothed penalty (pydrake's default is 0.01)
 INFLUENCE_OFFSET = 0.05
-#: per-scene cap [s] on the solve (SNOPT's "Time limit"; IPOPT's max_wall_time)
+#: per-scene cap [s] on the solve (:func:`solve_capped`; IPOPT's max_wall_time as well)
 TIME_CAP = 10.0
+#: the child process of :func:`solve_capped` is killed this long [s] after the cap (fork, model, program)
+CAP_GRACE = 2.0
 SNOPT_OPTIONS = {"Major iterations limit": 500}
 
 
@@ -255,16 +261,17 @@ def solve(*, urdf: Path, joint_names: list[str], lower: np.ndarray, upper: np.nd
         solver = SnoptSolver()
         for k, val in SNOPT_OPTIONS.items():
             options.SetOption(solver.solver_id(), k, val)
-        options.SetOption(solver.solver_id(), "Time limit", float(time_cap))
     else:
         solver = IpoptSolver()
         options.SetOption(solver.solver_id(), "max_wall_time", float(time_cap))
         options.SetOption(solver.solver_id(), "print_level", 0)
     program_s = time.perf_counter() - t
 
+    c = time.process_time()
     t = time.perf_counter()
     result = solver.Solve(prog, prog.GetInitialGuess(prog.decision_variables()), options)
     solve_s = time.perf_counter() - t
+    solve_cpu_s = time.process_time() - c
     P = np.asarray(result.GetSolution(cp), float)
     d = P[arm].T.copy()
     fixed_drift = float(np.abs(d[~free] - d0[~free]).max()) if (~free).any() else 0.0
@@ -272,8 +279,89 @@ def solve(*, urdf: Path, joint_names: list[str], lower: np.ndarray, upper: np.nd
     details = result.get_solver_details()
     info = getattr(details, "info", None)
     return {"control_points": d, "model_s": model_s, "program_s": program_s, "solve_s": solve_s,
+            "solve_cpu_s": solve_cpu_s,
             "solver": name, "solver_success": bool(result.is_success()),
             "solution_result": str(result.get_solution_result()).split(".")[-1],
             "solver_info": None if info is None else int(info), "fixed_drift": fixed_drift,
             "finite": bool(np.all(np.isfinite(d))), "variables": int(free.sum()) * dof,
             "constraints": int(samples), "time_capped": solve_s > time_cap}
+
+
+#: the solver process of :func:`solve_capped`: (process, connection), forked on first use and after a kill
+_WORKER: list[Any] = []
+#: the last job that answered in time: a new worker solves it first, untimed, so it is as warm as the old one
+_LAST_OK: list[dict[str, Any]] = []
+
+
+def _serve(conn: Any) -> None:
+    """The solver process: :func:`solve` on every job received, until the pipe closes."""
+    while True:
+        try:
+            kwargs = conn.recv()
+        except (EOFError, OSError):
+            return
+        try:
+            conn.send(("ok", solve(**kwargs)))
+        except Exception as exc:  # noqa: BLE001  (reported to the parent, which records the failure)
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+
+
+def _worker() -> tuple[Any, Any]:
+    import multiprocessing as mp
+
+    if _WORKER and _WORKER[0].is_alive():
+        return _WORKER[0], _WORKER[1]
+    _WORKER.clear()
+    ctx = mp.get_context("fork")
+    mine, theirs = ctx.Pipe()
+    proc = ctx.Process(target=_serve, args=(theirs,), daemon=True, name="drake_peer")
+    proc.start()
+    theirs.close()
+    _WORKER.extend([proc, mine])
+    if _LAST_OK:  # warm the new process up on a job that answered in time before
+        mine.send(_LAST_OK[0])
+        if mine.poll(2 * TIME_CAP):
+            mine.recv()
+    return proc, mine
+
+
+def _kill_worker() -> None:
+    if _WORKER:
+        proc, conn = _WORKER
+        if proc.is_alive():
+            proc.kill()
+        proc.join()
+        conn.close()
+        _WORKER.clear()
+
+
+def solve_capped(**kwargs: Any) -> dict[str, Any]:
+    """:func:`solve` in a solver process forked once (kept warm across scenes), killed when it has not answered
+    ``time_cap + CAP_GRACE`` s after the job was sent (see the module docstring); then
+    ``{"killed": True, "solve_s": time_cap, "time_capped": True, ...}``.  Raises RuntimeError with the
+    message when :func:`solve` raised there."""
+    import multiprocessing as mp
+
+    cap = float(kwargs.get("time_cap", TIME_CAP))
+    kwargs["urdf"] = drake_urdf(kwargs["urdf"])  # the OBJ copy is written here, once, not in the child
+    if "fork" not in mp.get_all_start_methods() or mp.current_process().daemon:
+        return {**solve(**kwargs), "isolated": False, "killed": False}
+    proc, conn = _worker()
+    conn.send(kwargs)
+    try:
+        msg = conn.recv() if conn.poll(cap + CAP_GRACE) else None
+    except EOFError:  # the process died without an answer
+        msg = ("error", f"the solver process exited with code {proc.exitcode}")
+    if msg is None or msg[0] == "error":
+        _kill_worker()
+    if msg is None:
+        return {"control_points": None, "solve_s": cap, "solve_cpu_s": math.nan, "model_s": math.nan,
+                "program_s": math.nan, "solver": solver_name(), "solver_success": False,
+                "solution_result": "killed at the cap", "solver_info": None, "fixed_drift": math.nan,
+                "finite": False, "variables": None, "constraints": int(kwargs.get("samples", SAMPLES)),
+                "time_capped": True, "isolated": True, "killed": True}
+    if msg[0] == "error":
+        raise RuntimeError(msg[1])
+    if not msg[1]["time_capped"]:
+        _LAST_OK[:] = [kwargs]
+    return {**msg[1], "isolated": True, "killed": False}
