@@ -287,10 +287,21 @@ def solve(*, urdf: Path, joint_names: list[str], lower: np.ndarray, upper: np.nd
             "constraints": int(samples), "time_capped": solve_s > time_cap}
 
 
-#: the solver process of :func:`solve_capped`: (process, connection), forked on first use and after a kill
-_WORKER: list[Any] = []
-#: the last job that answered in time: a new worker solves it first, untimed, so it is as warm as the old one
-_LAST_OK: list[dict[str, Any]] = []
+class _Local:
+    """State of this process that must not travel (pickled by value to a Dask worker it arrives empty): the
+    solver process of :func:`solve_capped` (process, connection), forked on first use and after a kill, and
+    the last job that answered in time (a new solver process solves it first, untimed, to be as warm as the
+    old one)."""
+
+    def __init__(self) -> None:
+        self.worker: list[Any] = []
+        self.last_ok: list[dict[str, Any]] = []
+
+    def __reduce__(self) -> tuple:
+        return (_Local, ())
+
+
+_LOCAL = _Local()
 
 
 def _serve(conn: Any) -> None:
@@ -309,30 +320,30 @@ def _serve(conn: Any) -> None:
 def _worker() -> tuple[Any, Any]:
     import multiprocessing as mp
 
-    if _WORKER and _WORKER[0].is_alive():
-        return _WORKER[0], _WORKER[1]
-    _WORKER.clear()
+    if _LOCAL.worker and _LOCAL.worker[0].is_alive():
+        return _LOCAL.worker[0], _LOCAL.worker[1]
+    _LOCAL.worker.clear()
     ctx = mp.get_context("fork")
     mine, theirs = ctx.Pipe()
     proc = ctx.Process(target=_serve, args=(theirs,), daemon=True, name="drake_peer")
     proc.start()
     theirs.close()
-    _WORKER.extend([proc, mine])
-    if _LAST_OK:  # warm the new process up on a job that answered in time before
-        mine.send(_LAST_OK[0])
+    _LOCAL.worker.extend([proc, mine])
+    if _LOCAL.last_ok:  # warm the new process up on a job that answered in time before
+        mine.send(_LOCAL.last_ok[0])
         if mine.poll(2 * TIME_CAP):
             mine.recv()
     return proc, mine
 
 
 def _kill_worker() -> None:
-    if _WORKER:
-        proc, conn = _WORKER
+    if _LOCAL.worker:
+        proc, conn = _LOCAL.worker
         if proc.is_alive():
             proc.kill()
         proc.join()
         conn.close()
-        _WORKER.clear()
+        _LOCAL.worker.clear()
 
 
 def solve_capped(**kwargs: Any) -> dict[str, Any]:
@@ -363,5 +374,5 @@ def solve_capped(**kwargs: Any) -> dict[str, Any]:
     if msg[0] == "error":
         raise RuntimeError(msg[1])
     if not msg[1]["time_capped"]:
-        _LAST_OK[:] = [kwargs]
+        _LOCAL.last_ok[:] = [kwargs]
     return {**msg[1], "isolated": True, "killed": False}
