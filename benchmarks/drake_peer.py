@@ -104,13 +104,15 @@ def drake_urdf(urdf: Path) -> Path:
     key = str(Path(urdf).resolve())
     if key in _URDFS:
         return _URDFS[key]
+    if key in {str(p) for p in _URDFS.values()}:  # already a converted copy
+        return Path(key)
     import trimesh
 
     tree = ET.parse(urdf)
     if not _TMP:
         _TMP.append(tempfile.TemporaryDirectory(prefix="drake_peer_"))
-    out = Path(_TMP[0].name) / f"{len(_URDFS)}_{Path(urdf).stem}"
-    out.mkdir()
+    # a fresh folder per conversion: a forked solver process may convert a file this process converted too
+    out = Path(tempfile.mkdtemp(prefix=f"{Path(urdf).stem}_", dir=_TMP[0].name))
     for mesh in tree.iter("mesh"):
         src = (Path(urdf).parent / mesh.get("filename")).resolve()
         if src.suffix.lower() == ".stl":
@@ -354,7 +356,7 @@ def solve_capped(**kwargs: Any) -> dict[str, Any]:
     import multiprocessing as mp
 
     cap = float(kwargs.get("time_cap", TIME_CAP))
-    kwargs["urdf"] = drake_urdf(kwargs["urdf"])  # the OBJ copy is written here, once, not in the child
+    drake_urdf(kwargs["urdf"])  # the OBJ copy is written here (a solver process forked later inherits it)
     if "fork" not in mp.get_all_start_methods() or mp.current_process().daemon:
         return {**solve(**kwargs), "isolated": False, "killed": False}
     proc, conn = _worker()

@@ -293,3 +293,21 @@ def test_drake_model_measures_splineopt_distances(robot, kind):
             else:
                 assert d > suite.MARGIN + suite.drake_peer.INFLUENCE_OFFSET, (robot, spec.shape, t, d, ref)
     assert seen_near >= 4
+
+
+@pytest.mark.skipif(not suite.drake_peer.available(), reason="pydrake is not installed")
+def test_drake_cap_kills_the_solver_process_and_the_next_scene_runs(monkeypatch):
+    """A solve without an answer at the cap is a failure with no trajectory; the next scene gets a new solver
+    process (and a robot converted before is not converted again there)."""
+    spec = suite.make_scene(0, SEED, robot="arm7", kind=("static", "lot"), shapes=("sphere",))
+    b = suite.build(spec)
+    monkeypatch.setattr(suite.drake_peer, "TIME_CAP", 0.0)
+    monkeypatch.setattr(suite.drake_peer, "CAP_GRACE", 0.0)  # no answer can be there after 0 s
+    rec, tr = suite.run_drake(b)
+    assert tr is None and not rec["success"] and rec["killed"] and "cap" in rec["reason"]
+    monkeypatch.setattr(suite.drake_peer, "TIME_CAP", 60.0)
+    monkeypatch.setattr(suite.drake_peer, "CAP_GRACE", 10.0)
+    for robot in ("arm7", "planar4"):
+        spec = suite.make_scene(1, SEED, robot=robot, kind=("static", "lot"), shapes=("sphere",))
+        rec, tr = suite.run_drake(suite.build(spec))
+        assert tr is not None and not rec["killed"] and rec["isolated"], rec["reason"]
