@@ -21,10 +21,12 @@ Per scene (:func:`solve`):
   [t_now, t_n]; the original trajectory as the initial guess.
 * **solve** -- ``Solve`` with SNOPT when this build of pydrake has it (else IPOPT), at most
   ``SNOPT_OPTIONS["Major iterations limit"]`` major iterations.  The SNOPT of the pip wheels (7.4) has no time
-  limit, so :func:`solve_capped` runs the whole scene in a forked child process and kills it when no answer
-  came within the per-scene cap ``TIME_CAP`` (plus ``CAP_GRACE`` for the fork and the model): a killed scene
-  is a failure whose solve took at least the cap.  Where a process cannot fork (Windows, a daemonic Dask
-  worker) the solve runs in this process and the cap is only applied to the measured time.
+  limit, so :func:`solve_capped` runs each scene in a solver process forked once and kept (warm) across
+  scenes, and kills it when no answer came within the per-scene cap ``TIME_CAP`` (plus ``CAP_GRACE`` for the
+  model and the program): a killed scene is a failure whose solve took at least the cap; the next scene gets
+  a new solver process, warmed up first on the last scene that answered.  Where a process cannot fork
+  (Windows, a daemonic Dask worker) the solve runs in this process and the cap is only applied to the
+  measured time.
 
 :func:`solve` returns the control points of the arm's joints (the fixed ones exactly the original's) and the
 wall times of the three steps; the suite wraps them as a scipy B-spline and certifies it with
