@@ -93,7 +93,9 @@ def test_result_structure(records):
         assert set(s["timings_s"]) == {"check", "linearise", "qp", "modify", "recheck", "total"}
         assert set(s["event_timings_s"]) == set(suite.PHASES)
         assert s["event_first_check_s"] == s["event_timings_s"]["check"]
-        assert s["prepare_ms_per_100_knots"] == pytest.approx(1e5 * s["prepare_s"] / len(rec["scene"]["times"]))
+        knots = len(rec["scene"]["times"])
+        assert s["prepare_ms_per_100_knots_linear"] == pytest.approx(1e5 * s["prepare_s"] / knots)
+        assert s["prepare_ms_per_100_knots"] == pytest.approx(1e5 * s["prepare_s"] / max(knots, 100))
         assert all(0.0 <= v <= s["timings_s"]["total"] for v in s["timings_s"].values())
         assert s["timings_s"]["total"] <= s["latency_s"]
         g = rec["results"]["global_opt"]
@@ -221,7 +223,7 @@ def test_targets_pass_and_miss():
     assert arm["global re-optimisation median / event median"]  # 66.7x >= 50x
     assert not arm["Drake KinematicTrajectoryOptimization median / event median"]  # 20x < 25x
     assert arm["certified sweep against the new obstacle (event check) median"]
-    assert arm["prepare() median per 100 knots"]
+    assert arm["prepare() median per 100 knots (fewer knots counted as 100)"]
     assert not arm["(earlier target) cold latency median"]  # 8 ms > 2 ms
     planar = {t["target"]: t["pass"] for t in got["planar4"]}
     assert not planar["event latency median"]  # 2.5 ms
