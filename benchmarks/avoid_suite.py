@@ -931,12 +931,12 @@ def targets(summary: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                         "" if d else "drake not installed or not run"),
                 _target("certified sweep against the new obstacle (event check) median",
                         s["event_first_check_median_ms"], "<=", 0.5, "ms"),
-                _target("prepare() median per 100 knots (fewer knots counted as 100)",
-                        s["prepare_per_100_knots_median_ms"], "<=", PREPARE_MS_PER_100_KNOTS, "ms",
-                        f"{_f(s['knots_median'])} knots median; max {_f(s['prepare_per_100_knots_max_ms'])} ms; "
-                        f"scaled linearly from the knots it has: median "
-                        f"{_f(s.get('prepare_per_100_knots_linear_median_ms', math.nan))} ms; --dense measures "
-                        f"100-500 knots"),
+                _target("prepare() median per 100 knots (scaled linearly from the knots it has)",
+                        s.get("prepare_per_100_knots_linear_median_ms", math.nan), "<=",
+                        PREPARE_MS_PER_100_KNOTS, "ms",
+                        f"{_f(s['knots_median'])} knots median, prepare() median {_f(s['prepare_median_ms'])} ms; "
+                        f"counting fewer knots as 100: median {_f(s['prepare_per_100_knots_median_ms'])} ms; "
+                        f"--dense measures 100-500 knots"),
                 _target("(earlier target) cold latency median", s["latency_median_ms"], "<=", 2.0, "ms"),
                 _target("(earlier target) cold latency p95", s["latency_p95_ms"], "<=", 10.0, "ms")]
         else:

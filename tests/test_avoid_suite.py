@@ -201,7 +201,8 @@ def _figures(event_ms, event_p95_ms, cold_ms, success, event_success=None, globa
          "latency_p95_ms": 2 * cold_ms, "success_rate": success,
          "event_success_rate": success if event_success is None else event_success,
          "event_first_check_median_ms": sweep_ms, "prepare_per_100_knots_median_ms": per100_ms,
-         "prepare_per_100_knots_max_ms": per100_ms, "knots_median": 15.0, "scenes": 24}
+         "prepare_per_100_knots_max_ms": per100_ms, "prepare_per_100_knots_linear_median_ms": per100_ms,
+         "prepare_median_ms": 0.15 * per100_ms, "knots_median": 15.0, "scenes": 24}
     per = {"splineopt": s, "event_speedup": {}}
     if global_ms is not None:
         per["global_opt"] = {"success_rate": global_success, "latency_median_ms": global_ms}
@@ -223,7 +224,9 @@ def test_targets_pass_and_miss():
     assert arm["global re-optimisation median / event median"]  # 66.7x >= 50x
     assert not arm["Drake KinematicTrajectoryOptimization median / event median"]  # 20x < 25x
     assert arm["certified sweep against the new obstacle (event check) median"]
-    assert arm["prepare() median per 100 knots (fewer knots counted as 100)"]
+    assert arm["prepare() median per 100 knots (scaled linearly from the knots it has)"]
+    slow = {t["target"]: t["pass"] for t in suite.targets({"arm7": _figures(1.0, 2.0, 3.0, 1.0, per100_ms=30.0)})["arm7"]}
+    assert not slow["prepare() median per 100 knots (scaled linearly from the knots it has)"]
     assert not arm["(earlier target) cold latency median"]  # 8 ms > 2 ms
     planar = {t["target"]: t["pass"] for t in got["planar4"]}
     assert not planar["event latency median"]  # 2.5 ms
