@@ -1,8 +1,10 @@
 """The optimal B-spline correction (math.md §4): over a window of admissible control rows, minimise the
 effects on the other knots by their sum (an LP), maximum (an LP) or sum of squares (closed form).
 
-The LPs go through :func:`qpsolvers.solve_problem` (OSQP by default) and are then polished to an exact
-vertex.  qpsolvers and the solver backend are imported on the first LP, not with the package; the module
+The LPs are first solved exactly without a solver, by enumerating their vertices
+(:mod:`.bspline_batch`: a few dozen p x p systems) and checking the winner with the exact dual certificate;
+only when that fails (or :data:`CLOSED_FORM` is False) do they go through :func:`qpsolvers.solve_problem`
+(OSQP by default), whose answer is then polished to an exact vertex.  qpsolvers and the solver backend are imported on the first LP, not with the package; the module
 attribute ``qpsolvers`` resolves to the qpsolvers module (the seam the fault-injection tests patch).
 """
 
@@ -10,11 +12,13 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 from typing import Any
 
 import numpy as np
 
 from ..errors import MethodError, SolverError
+from . import bspline_batch
 from .bspline_common import Correction, _finish, _local_collocation
 
 __all__ = ["optimal_correction"]
@@ -40,6 +44,13 @@ def check_solver(solver: str) -> None:
     available = _qpsolvers().available_solvers
     if solver not in available:
         raise MethodError(f"solver must be one of qpsolvers.available_solvers = {list(available)}; got {solver!r}")
+
+#: Solve the S / minmax LPs by vertex enumeration first (exact, certified, no solver); False sends every LP
+#: to the solver (the oracle of the tests, and the seam of the fault-injection tests).
+CLOSED_FORM = True
+#: Most vertex candidates the enumeration tries per knot (C(q, p-1) for S, C(q, p) for minmax; 15 and 6
+#: for window 2); beyond it the LP solver is used.
+CLOSED_FORM_MAX_CANDIDATES = 5000
 
 #: Relative slack when comparing the polished vertex's objective with the solver's.  The LP solver is run to
 #: ``LP_EPS`` and the objective is a sum of at most a dozen effects, so 1e-6 leaves ample room above the
@@ -288,6 +299,22 @@ def _least_squares(AK: np.ndarray, a: np.ndarray) -> np.ndarray:
     return x[:p]
 
 
+def _closed_form(AK: np.ndarray, a: np.ndarray, criterion: str) -> np.ndarray | None:
+    """The certified optimal vertex of the S / minmax LP by enumeration (:mod:`.bspline_batch`), or None
+    (enumeration off or too large, no candidate certified)."""
+    q, p = AK.shape
+    if not CLOSED_FORM or math.comb(q, p - 1 if criterion == "S" else p) > CLOSED_FORM_MAX_CANDIDATES:
+        return None
+    AK1, a1 = AK[None], a[None]
+    if criterion == "S":
+        d, zero, ok = bspline_batch.solve_s(AK1, a1)
+        ok = ok & bspline_batch.certify_s(AK1, a1, zero, np.where(ok[:, None], d, 1.0))
+    else:
+        d, act, sign, ok = bspline_batch.solve_minmax(AK1, a1)
+        ok = ok & bspline_batch.certify_minmax(AK1, a1, act, sign)
+    return d[0] if bool(ok[0]) else None
+
+
 def optimal_correction(tk: np.ndarray, n: int, i: int, criterion: str, window: int, min_row: int,
                        solver: str) -> Correction:
     """The optimal correction of knot ``i`` (validated arguments; see :func:`.bspline_weights.correction_weights`)."""
@@ -329,6 +356,8 @@ def optimal_correction(tk: np.ndarray, n: int, i: int, criterion: str, window: i
         delta = np.linalg.lstsq(B, rhs, rcond=None)[0]
     elif criterion == "L2":
         delta = _least_squares(AK, a)
+    elif (delta := _closed_form(AK, a, criterion)) is not None:
+        pass
     else:
         eye = np.eye(q)
         what = f"{criterion}-optimal correction of knot {i}"

@@ -18,8 +18,8 @@ Methods (row ``r`` is the paper's ``d_{r-1}``; see :mod:`splineopt.splines.bspli
 ``"optimal"``
     math.md §4: over a window of admissible rows, minimise the effects on the other knots: ``"S"``
     (sum of absolute values, an LP), ``"minmax"`` (largest absolute value, an LP) or ``"L2"`` (sum of
-    squares, a QP solved in closed form).  The LPs go through :func:`qpsolvers.solve_problem` and are then
-    polished to an exact vertex.
+    squares, a QP solved in closed form).  The LPs are solved exactly by vertex enumeration with a dual
+    certificate, else through :func:`qpsolvers.solve_problem` and then polished to an exact vertex.
 
 End knots (paper §3.3): ``i = 0`` moves ``d_{-1}`` (row 0) by ``m_0`` and ``i = n`` moves ``d_{n+1}``
 (row ``n+2``) by ``m_n``, whatever the method; only that knot moves, and the end velocity changes.
@@ -75,8 +75,9 @@ def correction_weights(
         ``t_now``, so the curve on ``[t_0, t_now]`` is unchanged).  Methods with fixed rows raise
         :class:`MethodError` if they would move a row below it.
     solver : str, optional
-        qpsolvers backend for the LPs of ``"S"`` and ``"minmax"``; must be in
-        ``qpsolvers.available_solvers`` (checked only when an LP is to be solved).
+        qpsolvers backend for the LPs of ``"S"`` and ``"minmax"`` when their exact vertex enumeration
+        does not apply (see :mod:`.bspline_optimal`); must be in ``qpsolvers.available_solvers`` (checked
+        here for any other value than the default ``"osqp"``).
 
     Returns
     -------
@@ -105,8 +106,8 @@ def correction_weights(
         raise MethodError(f"criterion must be one of {', '.join(map(repr, CRITERIA))}; got {criterion!r}")
     window = as_int("window", window, lo=1)
     min_row = as_int("min_row", min_row, lo=0)
-    if method == "optimal" and criterion != "L2":
-        check_solver(solver)
+    if method == "optimal" and criterion != "L2" and solver != "osqp":
+        check_solver(solver)  # the default needs no check (nor the import) unless an LP is solved
     _check_local_knots(tk, n, i, window)
     crit = criterion if method == "optimal" else None
     if i == 0 or i == n:

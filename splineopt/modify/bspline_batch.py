@@ -1,0 +1,379 @@
+"""B-spline correction weights of many knots at once (paper §3.3, math.md §3–4), vectorised over knots.
+
+:func:`weight_table` computes, for every *generic* interior knot (one whose correction rows and touched
+knots stay clear of the repeated end knots), what :func:`.bspline_weights.correction_weights` computes one
+knot at a time: the control-row weights, the effects on the touched knots, and the matching change of the
+Hermite knot data (value and velocity at the touched knots).  Knots it cannot settle exactly (the few near
+the ends, a vertex without an optimality certificate, a weight that rounds to zero) are flagged
+``ok = False`` and left to the per-knot path.
+
+The optimal corrections are solved without an LP solver (math.md §4, same LPs):
+
+* **S** (min Σ|e_k| s.t. a·δ = 1): the optimum is attained at a vertex, where p − 1 of the q effects vanish;
+  every (p − 1)-subset Z of the other knots gives one candidate ``[A_Z; a] δ = e_p`` (all such systems are
+  regular by the Schoenberg–Whitney condition: the touched knots are p + 2 consecutive simple knots), and
+  the candidate with the smallest objective is kept.
+* **minmax** (min max|e_k| s.t. a·δ = 1): for every p-subset S of the other knots, the best level on S alone
+  is ``z_S = 1 / ‖g_S‖₁`` with ``g_S = A_S⁻ᵀ a`` and ``δ_S = z_S A_S⁻¹ sign(g_S)`` (de la Vallée Poussin); the
+  optimum is the largest ``z_S`` (its δ is feasible on the remaining knot).
+* **L2**: the KKT system of :func:`.bspline_optimal._least_squares`, batched.
+
+Every S / minmax answer must pass the same exact dual certificate as the LP path
+(:func:`.bspline_optimal._certified_sum`, :func:`.bspline_optimal._certified_max`), else the knot goes to
+the per-knot path (which solves the LP).  Imports numpy only (and the shared constants).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bspline_common import INTERPOLATION_TOL, UNIFORM_RTOL, ZERO_WEIGHT_RTOL
+
+__all__ = ["WeightTable", "weight_table", "knot_values", "solve_s", "solve_minmax", "solve_l2",
+           "certify_s", "certify_minmax"]
+
+#: Slack on the dual certificate (the value of :data:`.bspline_optimal.DUAL_TOL`, repeated to keep this
+#: module free of the solver imports).
+DUAL_TOL = 1e-9
+#: Relative slack on the minmax feasibility |e_k| <= z (rounding only).
+FEAS_RTOL = 1e-11
+#: Knots per block of the batched solves (bounds temporary memory: a block of S candidates for window 2 is
+#: 4096 x 15 x 5 x 5 floats, 12 MB).
+BLOCK = 4096
+
+
+@dataclass(frozen=True)
+class WeightTable:
+    """The corrections of every generic knot for one (method, criterion, window, row offset).
+
+    All arrays have one row per knot ``0..n``; rows of knots with ``ok[k] == False`` are meaningless.
+
+    Attributes
+    ----------
+    ok : ndarray of bool, shape (n+1,)
+        The knot's correction is in the table.
+    r_lo : ndarray of int, shape (n+1,)
+        First control row moved (row ``r`` is the paper's ``d_{r-1}``); rows ``r_lo .. r_lo + P - 1`` move.
+    w : ndarray, shape (n+1, P)
+        Weights of those rows per unit displacement [dimensionless], all non-zero where ``ok``.
+    k_lo : ndarray of int, shape (n+1,)
+        First knot touched; knots ``k_lo .. k_lo + K - 1`` may change.
+    effects : ndarray, shape (n+1, K)
+        Change of the curve at those knots per unit displacement [dimensionless]; exactly 1 at the knot.
+    dknot : ndarray, shape (n+1, K, 2)
+        Change of the Hermite knot data (value [rad per rad], velocity [1/s]) at those knots.
+    cut_lo, cut_hi : ndarray of int, shape (n+1,)
+        Weights that are exactly zero at the start / end of the row range (an optimum that leaves a row of
+        the window unused): the correction proper is rows ``r_lo + cut_lo .. r_lo + P - 1 - cut_hi`` and
+        knots ``k_lo + cut_lo .. k_lo + K - 1 - cut_hi``, as :func:`.bspline_common._finish` reports it.
+    """
+
+    ok: np.ndarray
+    r_lo: np.ndarray
+    w: np.ndarray
+    k_lo: np.ndarray
+    effects: np.ndarray
+    dknot: np.ndarray
+    cut_lo: np.ndarray
+    cut_hi: np.ndarray
+
+    def rows(self, k: int) -> tuple[int, int, int, int]:
+        """(first row, last row + 1, first knot, last knot + 1) of knot k's correction proper."""
+        a, b = int(self.cut_lo[k]), int(self.cut_hi[k])
+        r0, k0 = int(self.r_lo[k]), int(self.k_lo[k])
+        return r0 + a, r0 + self.w.shape[1] - b, k0 + a, k0 + self.effects.shape[1] - b
+
+
+def knot_values(tk: np.ndarray, ks: np.ndarray) -> np.ndarray:
+    """``N_{k+m}(t_k)``, m = 0, 1, 2, at interior knots ``ks`` (B,), shape (B, 3).
+
+    The local Cox–de Boor recursion of :func:`splineopt.splines.bspline_basis._local_basis` at ``t = t_k``
+    with the same floating-point operations in the same order, one knot per row.
+    """
+    u = tk[ks[:, None] + np.arange(8)]
+    t = u[:, 3]
+    b = [np.ones(ks.shape[0])]
+    for p in range(1, 4):
+        new = []
+        for m in range(p + 1):
+            j = 3 - p + m
+            v = None
+            if m >= 1:
+                v = (t - u[:, j]) / (u[:, j + p] - u[:, j]) * b[m - 1]
+            if m <= p - 1:
+                x = (u[:, j + p + 1] - t) / (u[:, j + p + 1] - u[:, j + 1]) * b[m]
+                v = x if v is None else v + x
+            new.append(v)
+        b = new
+    return np.stack(b[:3], axis=1)
+
+
+def _solve(M: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched ``M x = rhs`` (…, p, p) x (…, p): the solutions and a mask of the trustworthy ones (finite,
+    small residual: the test of :func:`.bspline_optimal._try_solve`).  A singular matrix in the batch only
+    fails its own entry."""
+    try:
+        x = np.linalg.solve(M, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        flat_m = M.reshape(-1, *M.shape[-2:])
+        flat_r = rhs.reshape(-1, rhs.shape[-1])
+        x = np.full(flat_r.shape, np.nan)
+        for j in range(flat_m.shape[0]):
+            try:
+                x[j] = np.linalg.solve(flat_m[j], flat_r[j])
+            except np.linalg.LinAlgError:
+                pass
+        x = x.reshape(rhs.shape)
+    with np.errstate(invalid="ignore", over="ignore"):
+        fin = np.all(np.isfinite(x), axis=-1)
+        xs = np.where(fin[..., None], x, 0.0)
+        res = np.max(np.abs(np.einsum("...ij,...j->...i", M, xs) - rhs), axis=-1)
+        scale = 1e-12 * (1.0 + np.max(np.abs(M), axis=(-2, -1)) * np.max(np.abs(xs), axis=-1))
+    return x, fin & (res <= scale)
+
+
+def solve_s(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertex enumeration of min Σ|AK δ| s.t. a·δ = 1 for a batch: AK (B, q, p), a (B, p).
+
+    Returns δ (B, p), the chosen zero sets (B, p − 1) and a mask of the knots where some candidate solved."""
+    B, q, p = AK.shape
+    combos = np.array(list(itertools.combinations(range(q), p - 1)), dtype=int).reshape(-1, p - 1)
+    C = combos.shape[0]
+    M = np.empty((B, C, p, p))
+    M[:, :, : p - 1, :] = AK[:, combos, :]
+    M[:, :, p - 1, :] = a[:, None, :]
+    rhs = np.zeros((B, C, p))
+    rhs[:, :, -1] = 1.0
+    d, good = _solve(M, rhs)
+    with np.errstate(invalid="ignore", over="ignore"):
+        obj = np.sum(np.abs(np.einsum("bqp,bcp->bcq", AK, np.where(good[..., None], d, 0.0))), axis=-1)
+    obj = np.where(good, obj, np.inf)
+    best = np.argmin(obj, axis=1)
+    rows = np.arange(B)
+    return d[rows, best], combos[best], np.isfinite(obj[rows, best])
+
+
+def solve_minmax(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """min max|AK δ| s.t. a·δ = 1 by the reference sets of size p (de la Vallée Poussin) for a batch.
+
+    Returns δ (B, p), the level z (B,), the active sets (B, p), their signs (B, p) and a mask of the knots
+    where the chosen reference solved and is feasible on every knot."""
+    B, q, p = AK.shape
+    refs = np.array(list(itertools.combinations(range(q), p)), dtype=int).reshape(-1, p)
+    R = refs.shape[0]
+    AS = AK[:, refs, :]  # (B, R, p, p)
+    g, good = _solve(np.swapaxes(AS, -1, -2), np.broadcast_to(a[:, None, :], (B, R, p)).copy())
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        level = np.where(good, 1.0 / np.sum(np.abs(np.where(good[..., None], g, 1.0)), axis=-1), -np.inf)
+    best = np.argmax(level, axis=1)
+    rows = np.arange(B)
+    gb = g[rows, best]
+    z = level[rows, best]
+    sign = np.where(gb >= 0.0, 1.0, -1.0)
+    d, ok = _solve(AS[rows, best], z[:, None] * sign)
+    with np.errstate(invalid="ignore", over="ignore"):
+        zmax = np.max(np.abs(np.einsum("bqp,bp->bq", AK, np.where(ok[:, None], d, 0.0))), axis=-1)
+        ok &= np.isfinite(z) & (z > 0.0) & (zmax <= z * (1.0 + FEAS_RTOL) + 1e-15)
+    full_sign = np.ones((B, q))
+    full_sign[rows[:, None], refs[best]] = sign
+    return d, refs[best], full_sign, ok
+
+
+def solve_l2(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """min ‖AK δ‖² s.t. a·δ = 1 by the KKT system (as :func:`.bspline_optimal._least_squares`), batched;
+    returns δ (B, p) and the mask of the regular systems."""
+    B, q, p = AK.shape
+    K = np.zeros((B, p + 1, p + 1))
+    K[:, :p, :p] = 2.0 * np.swapaxes(AK, 1, 2) @ AK
+    K[:, :p, p] = a
+    K[:, p, :p] = a
+    rhs = np.zeros((B, p + 1))
+    rhs[:, -1] = 1.0
+    x, ok = _solve(K, rhs)
+    return x[:, :p], ok
+
+
+def certify_s(AK: np.ndarray, a: np.ndarray, zero: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The exact optimality certificate of :func:`.bspline_optimal._certified_sum`, batched: δ (B, p) with
+    zero set ``zero`` (B, p − 1) minimises Σ|AK δ| on a·δ = 1 iff |μ| <= 1 solves the dual system."""
+    B, q, p = AK.shape
+    rows = np.arange(B)[:, None]
+    e = np.einsum("bqp,bp->bq", AK, d)
+    rest = np.ones((B, q), dtype=bool)
+    rest[rows, zero] = False
+    g = np.einsum("bq,bqp->bp", np.where(rest, np.sign(e), 0.0), AK)
+    M = np.empty((B, p, p))
+    M[:, :, : p - 1] = np.swapaxes(AK[rows, zero], 1, 2)
+    M[:, :, p - 1] = -a
+    sol, ok = _solve(M, -g)
+    with np.errstate(invalid="ignore"):
+        mu = np.max(np.abs(np.where(ok[:, None], sol[:, :-1], np.inf)), axis=1, initial=0.0)
+    return ok & (mu <= 1.0 + DUAL_TOL)
+
+
+def certify_minmax(AK: np.ndarray, a: np.ndarray, act: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """The certificate of :func:`.bspline_optimal._certified_max`, batched: weights w >= 0, Σ w = 1 and λ
+    with Σ_{k in act} w_k sign_k AK_k = λ a."""
+    B, q, p = AK.shape
+    rows = np.arange(B)[:, None]
+    M = np.zeros((B, p + 1, p + 1))
+    M[:, :p, :p] = np.swapaxes(sign[rows, act][:, :, None] * AK[rows, act], 1, 2)
+    M[:, :p, p] = -a
+    M[:, p, :p] = 1.0
+    rhs = np.zeros((B, p + 1))
+    rhs[:, p] = 1.0
+    sol, ok = _solve(M, rhs)
+    with np.errstate(invalid="ignore"):
+        wmin = np.min(np.where(ok[:, None], sol[:, :p], -np.inf), axis=1)
+    return ok & (wmin >= -DUAL_TOL)
+
+
+def _local_matrix(V: np.ndarray, j0: np.ndarray, K: int, p: int) -> np.ndarray:
+    """A[b, jj, col] = N_{lo+col}(t_{j0+jj}) for the p rows lo = j0 + 2 .. and the K knots j0 .., from the
+    knot values ``V[j] = (N_j, N_{j+1}, N_{j+2})(t_j)``."""
+    A = np.zeros((j0.shape[0], K, p))
+    for jj in range(K):
+        vj = V[j0 + jj]
+        for m in range(3):
+            col = jj - 2 + m
+            if 0 <= col < p:
+                A[:, jj, col] = vj[:, m]
+    return A
+
+
+def _knot_hermite(tk: np.ndarray, k_lo: np.ndarray, dd: np.ndarray) -> np.ndarray:
+    """The knot-data change (value, velocity) at knots ``k_lo .. k_lo + K - 1`` of control-row changes
+    ``dd`` (B, K + 2) on rows ``k_lo .. k_lo + K + 1``: :func:`splineopt.splines.algebraic.bspline_knot_hermite`
+    per knot (same formulas), batched; shape (B, K, 2)."""
+    B, K2 = dd.shape
+    K = K2 - 2
+    k = k_lo[:, None] + np.arange(K)
+    a, b, c, e, f = tk[k + 1], tk[k + 2], tk[k + 3], tk[k + 4], tk[k + 5]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n0 = np.where(e > c, (e - c) ** 2 / ((e - b) * (e - a)), 0.0)
+        n2 = np.where(c > b, (c - b) ** 2 / ((f - b) * (e - b)), 0.0)
+        wl = np.where(e > b, (e - c) / (e - b), 1.0)
+        wr = 1.0 - wl
+    n0 = np.nan_to_num(n0)
+    n2 = np.nan_to_num(n2)
+    n1 = 1.0 - n0 - n2
+    d0, d1, d2 = dd[:, :K], dd[:, 1 : K + 1], dd[:, 2:]
+    y = n0 * d0 + n1 * d1 + n2 * d2
+    den1 = tk[k + 4] - tk[k + 1]
+    den2 = tk[k + 5] - tk[k + 2]
+    p1 = np.divide(3.0 * (d1 - d0), den1, out=np.zeros_like(y), where=den1 > 0)
+    p2 = np.divide(3.0 * (d2 - d1), den2, out=np.zeros_like(y), where=den2 > 0)
+    v = wl * p1 + wr * p2
+    return np.stack([y, v], axis=-1)
+
+
+def _rows_of(method: str, window: int, offset: int) -> tuple[int, int]:
+    """Row range (first, last) relative to the knot i: rows i + first .. i + last move."""
+    if method == "one-point":
+        return 1, 1
+    if method == "three-point":
+        return 0, 2
+    if method == "five-point":
+        return -1, 3
+    return 1 - window + offset, 1 + window
+
+
+def generic_knots(n: int, method: str, window: int, offset: int = 0) -> np.ndarray:
+    """The knots whose correction rows r_lo..r_hi satisfy r_lo - 2 >= 1 and r_hi <= n - 1: every touched
+    knot is a simple interior knot, so the local problem has the same shape at all of them."""
+    first, last = _rows_of(method, window, offset)
+    lo, hi = max(3 - first, 1), n - 1 - last
+    return np.arange(lo, hi + 1) if hi >= lo else np.zeros(0, dtype=int)
+
+
+def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offset: int = 0) -> WeightTable:
+    """The corrections of every generic knot (see the module docstring) at once; O(n) time and memory.
+
+    ``offset`` (optimal only) raises the first admissible row by that many rows (the window shrunk on the
+    left by ``t_now``: ``min_row = i + 1 - window + offset``).  ``tk`` is the validated extended knot
+    vector [s].
+    """
+    n = tk.shape[0] - 7
+    first, last = _rows_of(method, window, offset)
+    p = last - first + 1
+    K = p + 2
+    N = n + 1
+    ok = np.zeros(N, dtype=bool)
+    r_lo = np.zeros(N, dtype=int)
+    W = np.zeros((N, p))
+    k_lo = np.zeros(N, dtype=int)
+    eff = np.zeros((N, K))
+    dknot = np.zeros((N, K, 2))
+    cut_lo = np.zeros(N, dtype=int)
+    cut_hi = np.zeros(N, dtype=int)
+    ks_all = generic_knots(n, method, window, offset)
+    if ks_all.size and p >= 1:
+        V = np.zeros((N, 3))
+        inner = np.arange(1, n)
+        V[inner] = knot_values(tk, inner)
+        for s in range(0, ks_all.size, BLOCK):
+            ks = ks_all[s : s + BLOCK]
+            lo = ks + first
+            j0 = lo - 2
+            ii = -first + 2  # index of knot i among the touched knots j0 ..
+            A = _local_matrix(V, j0, K, p)
+            a = A[:, ii, :]
+            AK = np.delete(A, ii, axis=1)
+            good = np.ones(ks.shape[0], dtype=bool)
+            if method == "one-point":
+                d = 1.0 / V[ks, 1:2]
+            elif method == "three-point":
+                c = V[ks, 1]
+                k0 = -V[ks - 1, 2] / (V[ks - 1, 1] * c)
+                lsum = 1.0 + V[ks - 1, 2] * V[ks, 0] / (V[ks - 1, 1] * c)
+                k1 = -V[ks + 1, 0] / (V[ks + 1, 1] * c)
+                lsum = lsum + V[ks + 1, 0] * V[ks, 2] / (V[ks + 1, 1] * c)
+                d = np.stack([k0, lsum / c, k1], axis=1)
+            elif method == "five-point":
+                h = np.diff(tk[(ks - 1)[:, None] + np.arange(9)], axis=1)
+                hm = np.mean(h, axis=1)
+                good &= np.max(np.abs(h - hm[:, None]), axis=1) <= UNIFORM_RTOL * hm
+                d = np.broadcast_to(np.array([3 / 26, -6 / 13, 45 / 26, -6 / 13, 3 / 26]), (ks.shape[0], 5))
+            elif p == 1:
+                d = 1.0 / a
+            elif criterion == "L2":
+                d, good = solve_l2(AK, a)
+            elif criterion == "S":
+                d, zero, good = solve_s(AK, a)
+                d = np.where(good[:, None], d, 1.0)
+                good &= certify_s(AK, a, zero, d)
+            else:
+                d, act, sign, good = solve_minmax(AK, a)
+                d = np.where(good[:, None], d, 1.0)
+                good &= certify_minmax(AK, a, act, sign)
+            # _finish: zero weights dropped (only a run at either end: the rows stay contiguous), normalise
+            # to e_i = 1, effects
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                d = np.where(good[:, None], d, 1.0)
+                amax = np.max(np.abs(d), axis=1)
+                nz = np.abs(d) > ZERO_WEIGHT_RTOL * amax[:, None]
+                f = np.argmax(nz, axis=1)
+                last = p - 1 - np.argmax(nz[:, ::-1], axis=1)
+                inside = (np.arange(p) >= f[:, None]) & (np.arange(p) <= last[:, None])
+                good &= np.all(nz == inside, axis=1)
+                d = np.where(nz, d, 0.0)
+                d = d / np.einsum("bp,bp->b", a, d)[:, None]
+                e = np.einsum("bkp,bp->bk", A, d)
+                good &= np.all(np.isfinite(e), axis=1) & (np.abs(e[:, ii] - 1.0) <= INTERPOLATION_TOL)
+            e[:, ii] = 1.0
+            dd = np.zeros((ks.shape[0], K + 2))
+            dd[:, 2 : p + 2] = d
+            ok[ks] = good
+            r_lo[ks] = lo
+            W[ks] = d
+            k_lo[ks] = j0
+            cut_lo[ks] = f
+            cut_hi[ks] = p - 1 - last
+            eff[ks] = e
+            dknot[ks] = _knot_hermite(tk, j0, dd)
+    for arr in (ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi):
+        arr.setflags(write=False)
+    return WeightTable(ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi)
