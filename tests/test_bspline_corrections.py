@@ -477,6 +477,8 @@ class _Info:
 
 
 def test_solver_not_found_raises_solver_error(monkeypatch):
+    monkeypatch.setattr(corr, "CLOSED_FORM", False)  # the exact vertex enumeration would need no solver
+
     def fake(problem, solver, **kwargs):
         sol = qpsolvers.Solution(problem)
         sol.found = False
@@ -491,6 +493,8 @@ def test_solver_not_found_raises_solver_error(monkeypatch):
 
 
 def test_solver_non_finite_and_exception(monkeypatch):
+    monkeypatch.setattr(corr, "CLOSED_FORM", False)
+
     def nan_x(problem, solver, **kwargs):
         sol = qpsolvers.Solution(problem)
         sol.found = True
@@ -512,6 +516,7 @@ def test_solver_non_finite_and_exception(monkeypatch):
 
 
 def test_polish_fallback_still_interpolates(monkeypatch):
+    monkeypatch.setattr(corr, "CLOSED_FORM", False)  # the LP path and its polish
     monkeypatch.setattr(corr, "_try_solve", lambda B, rhs: None)
     rng = np.random.default_rng(8)
     tk = extended_knots(random_times(rng, 10))
@@ -523,6 +528,7 @@ def test_polish_fallback_still_interpolates(monkeypatch):
 
 def test_polish_recovers_vertex_from_inaccurate_solver(monkeypatch):
     """A solver answer off by 1e-7 is polished to the exact Theorem 1 vertex."""
+    monkeypatch.setattr(corr, "CLOSED_FORM", False)
     real = qpsolvers.solve_problem
 
     def noisy(problem, solver, **kwargs):

@@ -206,6 +206,7 @@ def test_correction_lp_solver_fails(scene, monkeypatch):
         calls.append(1)
         raise RuntimeError("lp exploded")
 
+    monkeypatch.setattr(_bspline_corrections, "CLOSED_FORM", False)  # else no LP solver is called at all
     monkeypatch.setattr(_bspline_corrections.qpsolvers, "solve_problem", boom)
     res = _run(scene)
     assert calls

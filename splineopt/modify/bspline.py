@@ -15,10 +15,11 @@ import numpy as np
 from ..errors import MethodError
 from ..splines.algebraic import bspline_knot_hermite
 from ..splines.lineage import Lineage, Pieces
+from .bspline_batch import WeightTable, weight_table
 from .bspline_common import Correction
 from .bspline_weights import correction_weights
 
-__all__ = ["correct", "correction_for"]
+__all__ = ["correct", "correction_for", "prepare"]
 
 
 def _min_row(ctx: Lineage, t_now: float | None) -> int:
@@ -39,16 +40,110 @@ def _effective_min_row(ctx: Lineage, k: int, method: str, window: int, t_now: fl
     return 0 if min_row <= lowest else min_row
 
 
+def _offset(n: int, k: int, method: str, window: int, min_row: int) -> int | None:
+    """How many rows the window of knot k is shrunk on the left by ``min_row`` (0: not at all), or None when
+    no table can hold that correction (a fixed-row method cut by t_now, an end knot, no admissible row)."""
+    if min_row == 0:
+        return 0
+    if method != "optimal" or k == 0 or k == n:
+        return None
+    off = min_row - (k + 1 - window)
+    return off if 0 < off <= window + 1 else None
+
+
+def _table_key(method: str, criterion: str, window: int, offset: int) -> tuple:
+    optimal = method == "optimal"
+    return ("bspline", method, criterion if optimal else None, window if optimal else None, offset)
+
+
+class PreparedWeights:
+    """A :class:`~.bspline_batch.WeightTable` in a lineage, with the per-knot objects built from it on
+    first use (one list entry per knot: O(n) memory, no eviction)."""
+
+    __slots__ = ("table", "method", "criterion", "window", "offset", "updates", "corrections")
+
+    def __init__(self, table: WeightTable, method: str, criterion: str, window: int, offset: int) -> None:
+        self.table = table
+        self.method = method
+        self.criterion = criterion
+        self.window = window
+        self.offset = offset
+        n1 = table.ok.shape[0]
+        self.updates: list = [None] * n1
+        self.corrections: list = [None] * n1
+
+
+def _note(method: str, criterion: str, k: int, window: int, offset: int) -> str:
+    """The note :mod:`.bspline_fixed` / :mod:`.bspline_optimal` give a correction at a generic knot."""
+    if method == "one-point":
+        return f"eq. 11: moves d_{k} (row {k + 1}) only; the neighbouring knots q_(i-1), q_(i+1) move as well"
+    if method == "three-point":
+        return ("eq. 16 (corrected, math.md §3): moves d_(i-1), d_i, d_(i+1) (rows i..i+2); q_(i±1) and q_(i±2) "
+                "move as well")
+    if method == "five-point":
+        return "Theorem 1 (uniform knots): moves d_(i-2)..d_(i+2); q_(i±1), q_(i±2) kept, q_(i±3) move by 1/52"
+    lo, hi = k + 1 - window + offset, k + 1 + window
+    note = f"optimal ({criterion}) over rows {lo}..{hi} (d_{lo - 1}..d_{hi - 1})"
+    if offset:
+        why = ["d_-1 and d_0 are kept: start position and velocity"] if lo - offset < 2 else []
+        why.append(f"rows below min_row={lo} are kept: curve before t_now")
+        note += f"; window shrunk on the left to row {lo} ({', '.join(why)})"
+    return note
+
+
+def _prepared(ctx: Lineage, k: int, method: str, criterion: str, window: int,
+              min_row: int) -> PreparedWeights | None:
+    """The table that holds knot k's correction for this row limit, or None."""
+    tables = ctx.tables
+    if not tables:
+        return None
+    off = _offset(ctx.times.shape[0] - 1, k, method, window, min_row)
+    if off is None:
+        return None
+    prep = tables.get(_table_key(method, criterion, window, off))
+    return prep if prep is not None and prep.table.ok[k] else None
+
+
+def _correction_from(ctx: Lineage, prep: PreparedWeights, k: int) -> Correction:
+    cw = prep.corrections[k]
+    if cw is None:
+        tab = prep.table
+        r0, r1, k0, k1 = tab.rows(k)
+        a = int(tab.cut_lo[k])
+        rows = np.arange(r0, r1)
+        knots = np.arange(k0, k1)
+        rows.setflags(write=False)
+        knots.setflags(write=False)
+        tk = ctx.tk
+        cw = Correction(knot=k, method=prep.method, criterion=prep.criterion if prep.method == "optimal" else None,
+                        indices=rows, weights=tab.w[k, a : a + r1 - r0], effect_knots=knots,
+                        effects=tab.effects[k, a : a + k1 - k0], span=(float(tk[r0]), float(tk[r1 + 3])),
+                        note=_note(prep.method, prep.criterion, k, prep.window, prep.offset),
+                        n_knots=ctx.times.shape[0])
+        prep.corrections[k] = cw
+    return cw
+
+
 def correction_for(ctx: Lineage, k: int, method: str, criterion: str, window: int,
                    t_now: float | None) -> Correction:
-    """The correction of knot k (cached in the lineage per knot, method and effective row limit); raises
-    MethodError when a fixed-row method would move a row whose support starts before ``t_now``."""
-    min_row = _effective_min_row(ctx, k, method, window, t_now)
+    """The correction of knot k (from the lineage's prepared tables, else cached in the lineage per knot,
+    method and effective row limit); raises MethodError when a fixed-row method would move a row whose
+    support starts before ``t_now``."""
+    return _correction_at(ctx, k, method, criterion, window, _effective_min_row(ctx, k, method, window, t_now),
+                          t_now)
+
+
+def _correction_at(ctx: Lineage, k: int, method: str, criterion: str, window: int, min_row: int,
+                   t_now: float | None) -> Correction:
+    prep = _prepared(ctx, k, method, criterion, window, min_row)
+    if prep is not None:
+        return _correction_from(ctx, prep, k)
     key = ("bspline", k, method, criterion if method == "optimal" else None,
            window if method == "optimal" else None, min_row)
     cache = ctx.cache
     cw = cache.get(key)
     if cw is None:
+        ctx.computed += 1
         cw = correction_weights(ctx.tk, k, method=method, criterion=criterion, window=window,
                                 min_row=min_row)
         if cw.indices.size and int(cw.indices.min()) < min_row:
@@ -75,13 +170,29 @@ class _BsplineUpdate:
 
 def _bspline_update(ctx: Lineage, k: int, method: str, criterion: str, window: int,
                     t_now: float | None) -> _BsplineUpdate:
-    min_row = _effective_min_row(ctx, k, method, window, t_now)
+    return _update_at(ctx, k, method, criterion, window, _effective_min_row(ctx, k, method, window, t_now), t_now)
+
+
+def _update_at(ctx: Lineage, k: int, method: str, criterion: str, window: int, min_row: int,
+               t_now: float | None) -> _BsplineUpdate:
+    prep = _prepared(ctx, k, method, criterion, window, min_row)
+    if prep is not None:
+        up = prep.updates[k]
+        if up is None:
+            cw = _correction_from(ctx, prep, k)
+            tab = prep.table
+            r0, r1, k0, k1 = tab.rows(k)
+            a = int(tab.cut_lo[k])
+            up = _BsplineUpdate(r0, tab.w[k, a : a + r1 - r0], k0, tab.dknot[k, a : a + k1 - k0], cw.span,
+                                cw.effect_knots, cw.effects)
+            prep.updates[k] = up
+        return up
     optimal = method == "optimal"
     key = ("bspline-update", k, method, criterion if optimal else None, window if optimal else None, min_row)
     cache = ctx.cache
     up = cache.get(key)
     if up is None:
-        cw = correction_for(ctx, k, method, criterion, window, t_now)
+        cw = _correction_at(ctx, k, method, criterion, window, min_row, t_now)
         r_lo, r_hi = int(cw.indices[0]), int(cw.indices[-1]) + 1
         w = np.zeros(r_hi - r_lo)
         w[cw.indices - r_lo] = cw.weights
@@ -96,6 +207,34 @@ def _bspline_update(ctx: Lineage, k: int, method: str, criterion: str, window: i
         up = _BsplineUpdate(r_lo, w, k_lo, dknot, cw.span, cw.effect_knots, cw.effects)
         cache.put(key, up)
     return up
+
+
+def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int = 0) -> None:
+    """Compute the corrections of knots ``k_first .. n`` for every row limit a later ``t_now`` may impose:
+    the tables of :func:`.bspline_batch.weight_table` (every generic knot, vectorised) and, per knot, the
+    few the tables leave out (the ends, uncertified vertices), into the cache.  Knots whose method raises
+    :class:`MethodError` (five-point off uniform knots, say) are skipped: modifying them raises as before.
+    O(n) time; tables already in the lineage are kept."""
+    n = ctx.times.shape[0] - 1
+    offsets = range(window + 2) if method == "optimal" else range(1)
+    for off in offsets:
+        key = _table_key(method, criterion, window, off)
+        prep = ctx.tables.get(key)
+        if prep is None or prep.table.k_first > k_first:
+            table = weight_table(ctx.tk, method, criterion, window, off, k_first=k_first)
+            prep = ctx.tables[key] = PreparedWeights(table, method, criterion, window, off)
+        for k in np.flatnonzero(~prep.table.ok[k_first:]) + k_first:
+            k = int(k)
+            if off == 0:
+                min_row = 0
+            else:
+                min_row = k + 1 - window + off
+                if k == 0 or k == n or min_row <= 0 or _offset(n, k, method, window, min_row) != off:
+                    continue
+            try:
+                _update_at(ctx, k, method, criterion, window, min_row, None)
+            except MethodError:
+                pass
 
 
 def correct(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterion: str, window: int,

@@ -79,6 +79,7 @@ class WeightTable:
     dknot: np.ndarray
     cut_lo: np.ndarray
     cut_hi: np.ndarray
+    k_first: int = 0
 
     def rows(self, k: int) -> tuple[int, int, int, int]:
         """(first row, last row + 1, first knot, last knot + 1) of knot k's correction proper."""
@@ -289,8 +290,10 @@ def generic_knots(n: int, method: str, window: int, offset: int = 0) -> np.ndarr
     return np.arange(lo, hi + 1) if hi >= lo else np.zeros(0, dtype=int)
 
 
-def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offset: int = 0) -> WeightTable:
-    """The corrections of every generic knot (see the module docstring) at once; O(n) time and memory.
+def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offset: int = 0, *,
+                 k_first: int = 0) -> WeightTable:
+    """The corrections of every generic knot ``>= k_first`` (see the module docstring) at once; O(n) time
+    and memory.
 
     ``offset`` (optimal only) raises the first admissible row by that many rows (the window shrunk on the
     left by ``t_now``: ``min_row = i + 1 - window + offset``).  ``tk`` is the validated extended knot
@@ -310,6 +313,7 @@ def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offse
     cut_lo = np.zeros(N, dtype=int)
     cut_hi = np.zeros(N, dtype=int)
     ks_all = generic_knots(n, method, window, offset)
+    ks_all = ks_all[ks_all >= k_first]
     if ks_all.size and p >= 1:
         V = np.zeros((N, 3))
         inner = np.arange(1, n)
@@ -376,4 +380,4 @@ def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offse
             dknot[ks] = _knot_hermite(tk, j0, dd)
     for arr in (ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi):
         arr.setflags(write=False)
-    return WeightTable(ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi)
+    return WeightTable(ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi, k_first)

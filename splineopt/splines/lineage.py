@@ -66,9 +66,15 @@ class Lineage:
         The B-spline knot vector (B-spline engine only).
     cache : BoundedCache
         Correction weights, patch maps, end matrices, keyed by what they depend on.
+    tables : dict
+        Tables of the corrections of every knot at once, one per (kind, method, criterion, window, ...), made
+        by :meth:`splineopt.Trajectory.prepare_modifications`; never evicted (each is O(n)).
+    computed : int
+        How many per-knot correction data (weights, patch maps) were computed on a miss of both the cache
+        and the tables (a diagnostic counter: approximate when several threads compute at once).
     """
 
-    __slots__ = ("times", "t_mid", "tk", "cache", "_tlist")
+    __slots__ = ("times", "t_mid", "tk", "cache", "tables", "computed", "_tlist")
 
     def __init__(self, times: np.ndarray, tk: np.ndarray | None = None) -> None:
         self.times = times
@@ -77,6 +83,8 @@ class Lineage:
         self.t_mid = t_mid
         self.tk = tk
         self.cache = BoundedCache()
+        self.tables: dict = {}
+        self.computed = 0
         self._tlist: list | None = None
 
     @property
