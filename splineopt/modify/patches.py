@@ -13,19 +13,21 @@ in the lineage; every change is linear in the displacement and costs O(1).
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
-from ..errors import MethodError
+from ..errors import IllConditionedWarning, KnotError, MethodError
 from ..splines.algebraic import hermite_weights
 from ..splines.lineage import Pieces
 from ..splines.pieces import PolyPatch, TrigPatch
 from ..splines.trig import check_conditioning, spline_coeffs
 from ..splines.trig import evaluate as trig_evaluate
 from ..splines.trig_jerk import gain_matrix
+from .patch_batch import end_matrices, patch_table
 from .quintic import quintic_patch
 
-__all__ = ["patch", "clusters"]
+__all__ = ["patch", "clusters", "prepare"]
 
 
 def clusters(knots: list[int], n: int) -> list[tuple[int, int]]:
@@ -67,6 +69,10 @@ def _end_matrix(p: Pieces, seg: int, at_right: bool, w: int) -> np.ndarray:
     cache = p.ctx.cache
     M = cache.get(key)
     if M is None:
+        tab = p.ctx.tables.get(("end", at_right, w))
+        if tab is not None:
+            return tab[seg]
+        p.ctx.computed += 1
         if p.m:
             m, c = p.m, p.scale
             s = 0.5 * c * h * (1.0 if at_right else -1.0)
@@ -88,6 +94,11 @@ def _patch_map(p: Pieces, kind: str, order: int, a: int, b: int) -> tuple[np.nda
     hit = cache.get(key)
     if hit is not None:
         return hit
+    if b - a == 2:
+        tab = p.ctx.tables.get(("patch", kind, order))
+        if tab is not None and tab.ok[a + 1]:
+            return tab.L[a + 1], float(tab.c[a + 1])
+    p.ctx.computed += 1
     h = np.diff(p.ctx.times[a : b + 1])
     N = b - a
     w = 3 if kind == "quintic" else order
@@ -150,6 +161,10 @@ def _fused_patch_map(p: Pieces, kind: str, order: int, k: int,
     hit = cache.get(key)
     if hit is not None:
         return hit
+    tab = p.ctx.tables.get(("patch", kind, order))
+    if tab is not None and tab.ok[k]:
+        return tab.L2[k], tab.lx[k]
+    p.ctx.computed += 1
     w = 3 if kind == "quintic" else order
     if p.m == 0:  # rows: (y, v) of knots k-2 .. k+2 -> 10 rows
         S = np.zeros((2 * w + 1, 10))
@@ -215,6 +230,38 @@ def patch(p: Pieces, knots: list[int], disp: np.ndarray, t_now: float | None, *,
     if p.patches is not None:
         return Pieces(p.ctx, p.coef, patches, p.m, p.scale), (lo_span, hi_span)
     return Pieces(p.ctx, new_coef, p.patches, p.m, p.scale), (lo_span, hi_span)
+
+
+def prepare(p: Pieces, kind: str, order: int = 3, k_first: int = 0) -> None:
+    """Compute the maps of the one-knot patches of knots ``k_first .. n`` at once (:mod:`.patch_batch`:
+    the patch maps and fused maps of every interior knot, the end matrices of every segment) into the
+    lineage's tables, and those of the end knots 0, 1, n-1, n into its cache.  Knots whose patch would be
+    ill-conditioned are left out, so that their first modification warns (or raises) as before.  O(n);
+    tables already in the lineage are kept."""
+    ctx = p.ctx
+    n = ctx.times.shape[0] - 1
+    w = 3 if kind == "quintic" else order
+    segs = np.arange(n)
+    for at_right in (False, True):
+        for ww in sorted({1, w}):
+            key = ("end", at_right, ww)
+            if key not in ctx.tables:
+                M = end_matrices(ctx.times, p.m, p.scale, segs, at_right, ww)
+                M.setflags(write=False)
+                ctx.tables[key] = M
+    key = ("patch", kind, order)
+    tab = ctx.tables.get(key)
+    if tab is None or tab.k_first > k_first:
+        tab = ctx.tables[key] = patch_table(ctx.times, kind, order, p.m, p.scale, k_first=k_first)
+    for k in sorted({0, 1, n - 1, n}):
+        if k < k_first or 2 <= k <= n - 2:
+            continue
+        try:
+            with warnings.catch_warnings():  # an ill-conditioned patch is left to warn at its modification
+                warnings.simplefilter("error", IllConditionedWarning)
+                _patch_map(p, kind, order, k - 1 if k > 0 else 0, k + 1 if k < n else n)
+        except (KnotError, IllConditionedWarning):
+            continue
 
 
 def _trig_patch(m: int, thetas: tuple, left: np.ndarray, inner: np.ndarray, right: np.ndarray,
