@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from bisect import bisect_right
 from collections.abc import Sequence
 from typing import Any, ClassVar
@@ -343,6 +344,55 @@ class Trajectory:
         new._history = (self._history, record)
         new._pin(span, t_now, self)
         return new
+
+    def prepare_modifications(self, method: str | None = None, *, criterion: str = "S", window: int = 2,
+                              t_now: float | None = None) -> float:
+        """Compute and keep what the first :meth:`modify` at each knot would compute: the correction weights
+        or patch maps of every knot after ``t_now``, for one method, all at once (vectorised, O(n)).
+
+        Afterwards the first modification of any prepared knot by ``method`` costs what a repeated one does.
+        The data depend on the knot times only, so they live in the trajectory's lineage: every trajectory
+        :meth:`modify` makes from this one (and from those) uses them too; a second call with the same
+        arguments returns at once.  Single-knot modifications are prepared (several knots together use the
+        single-knot data on the B-spline engine, the patch maps of their cluster on the others: those are
+        still computed on first use), and so are the end knots.  With ``method="optimal"`` the windows
+        shrunk by any later ``t_now`` are prepared too.  Knots where the method is not defined
+        (``"five-point"`` off uniform knots, say) or a patch is ill-conditioned are left out: modifying them
+        raises or warns as before.
+
+        Parameters
+        ----------
+        method : str, optional
+            One of the engine's methods (:data:`splineopt.trajectory.METHODS`); None takes the engine's
+            default.  ``"recompute"`` needs nothing (a global solve).
+        criterion : {"S", "minmax", "L2"}, optional
+            For ``method="optimal"`` (checked for every method, as in :meth:`modify`).
+        window : int, optional
+            Half-width of the row window of ``method="optimal"`` [control points each side], >= 1.
+        t_now : float, optional
+            Time [s] in [t_0, t_n] the robot has reached: knots at or before it are not prepared.
+
+        Returns
+        -------
+        float
+            The time the preparation took [s] (wall clock).
+
+        Raises
+        ------
+        MethodError
+            ``method`` is not one of the engine's, or ``criterion`` unknown.
+        InputError, DomainError
+            ``window`` not an integer >= 1; ``t_now`` not a finite time in [t_0, t_n].
+        """
+        t0 = time.perf_counter()
+        method = _args.check_method(self.engine, self.METHODS, method)
+        window, t_now = _args.check_common(self.times, criterion, window, t_now)
+        k_first = 0 if t_now is None else int(np.searchsorted(self.times, t_now, side="right"))
+        self._prepare(method, criterion, window, k_first)
+        return time.perf_counter() - t0
+
+    def _prepare(self, method: str, criterion: str, window: int, k_first: int) -> None:
+        """The engine's part of :meth:`prepare_modifications` (validated arguments)."""
 
     def _modified(self, knots: list[int], disp: np.ndarray, method: str, criterion: str, window: int,
                   t_now: float | None) -> tuple[Trajectory, tuple[float, float]]:

@@ -13,6 +13,7 @@ import numpy as np
 from .._validation import is_integer
 from ..errors import InputError
 from ..modify.bspline import correct, correction_for
+from ..modify.bspline import prepare as prepare_weights
 from ..modify.bspline_common import Correction
 from ..modify.bspline_weights import BSPLINE_METHODS
 from ..splines.algebraic import bspline_control_points, clamped_cubic_velocities
@@ -88,6 +89,9 @@ class BSplineTrajectory(HermiteTrajectory):
         new = self._derive(pieces)
         new._ctrl = (self._ctrl[0], (self._ctrl[1], (r_lo, delta)))
         return new, span
+
+    def _prepare(self, method, criterion, window, k_first):
+        prepare_weights(self._ctx, method, criterion, window, k_first)
 
     def correction(self, i: int, *, method: str = "optimal", criterion: str = "S", window: int = 2,
                    t_now: float | None = None) -> Correction:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..modify.patches import patch
+from ..modify.patches import prepare as prepare_patches
 from ..modify.recompute import recompute
 from ..splines.algebraic import clamped_cubic_velocities
 from ..splines.lineage import Lineage, Pieces
@@ -40,6 +41,12 @@ class CubicTrajectory(HermiteTrajectory):
 
     def reach(self, method: str | None = None, window: int = 2) -> int:
         return self.n_segments if method == "recompute" else 1
+
+    def _prepare(self, method, criterion, window, k_first):
+        if method == "quintic":
+            prepare_patches(self._pieces(), "quintic", k_first=k_first)
+        elif method != "recompute":
+            prepare_patches(self._pieces(), "trig", 3 if method == "trig3" else 4, k_first=k_first)
 
     def _modified(self, knots, disp, method, criterion, window, t_now):
         if method == "recompute":

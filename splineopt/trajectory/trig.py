@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from ..modify.patches import patch
+from ..modify.patches import prepare as prepare_patches
 from ..splines import trig as _trig
 from ..splines.lineage import Lineage, Pieces
 from ..splines.pvec import PVec
@@ -77,6 +78,9 @@ class TrigTrajectory(Trajectory):
         tm = self._ctx.t_mid[ka : kb + 1]
         bound = interval_bound(self._m, self._coef.rows(ka, kb + 1), c * (lo - tm), c * (hi - tm), nu)
         return bound.max(axis=0) * ((c**nu) * (1.0 + BOUND_SAFETY))
+
+    def _prepare(self, method, criterion, window, k_first):
+        prepare_patches(self._pieces(), "trig", self._m, k_first=k_first)
 
     def _modified(self, knots, disp, method, criterion, window, t_now):
         pieces, span = patch(self._pieces(), knots, disp, t_now, kind="trig", order=self._m)
