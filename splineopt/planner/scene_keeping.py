@@ -16,6 +16,7 @@ from ..errors import DomainError, InputError
 from ..geometry.certify import check
 from ..geometry.obstacles import as_scene
 from ..trajectory import Trajectory
+from .bands import band_method
 
 __all__ = ["SceneKeeping"]
 
@@ -48,8 +49,12 @@ class SceneKeeping:
         """Certify ``traj`` on [t_now, t_n] against each obstacle of the scene and against itself, one by
         one, and keep the certificates: a later :meth:`avoid` on this trajectory checks only what they do not
         cover (a new or moved obstacle).  :meth:`avoid` keeps the certificates of the trajectory it returns
-        in the same way.  Returns what was certified and the time it took: ``{"certified": [obstacle names,
-        "self"], "uncertified": [...], "compute_time": s}``.
+        in the same way.  It also computes the correction weights (patch maps) of every knot after t_now for
+        the planner's method, criterion and window, and for the band corrections' method
+        (:meth:`Trajectory.prepare_modifications`; O(n), kept in the trajectory's lineage, so the
+        trajectories :meth:`avoid` returns use them too).  Returns what was certified and the times it took:
+        ``{"certified": [obstacle names, "self"], "uncertified": [...], "corrections_s": s, "compute_time":
+        s}`` (``corrections_s`` [s]: the weights alone; ``compute_time`` [s]: all of it).
         """
         t0 = self._clock()
         if not isinstance(traj, Trajectory):
@@ -58,6 +63,11 @@ class SceneKeeping:
         tn = float(traj.times[-1])
         if not float(traj.times[0]) <= t_now <= tn:
             raise DomainError(f"t_now must lie in the trajectory's domain, got {t_now!r}")
+        corrections_s = 0.0
+        for method in dict.fromkeys((self.method, band_method(traj))):
+            if method is None or method in traj.METHODS:  # a method of another engine: avoid() refuses it
+                corrections_s += traj.prepare_modifications(method, criterion=self.criterion, window=self.window,
+                                                            t_now=t_now if t_now > traj.times[0] else None)
         done, not_done = [], []
         for o, name in zip(self.scene.obstacles, self.scene.names):
             key = self._obstacle_key(o)
@@ -79,7 +89,8 @@ class SceneKeeping:
                 (done if rep.certified else not_done).append("self")
             else:
                 done.append("self")
-        return {"certified": done, "uncertified": not_done, "compute_time": self._clock() - t0}
+        return {"certified": done, "uncertified": not_done, "corrections_s": corrections_s,
+                "compute_time": self._clock() - t0}
 
     def _obstacle_key(self, obstacle: Any) -> Any:
         return self.certificates.obstacle_key(obstacle, self.margin, self.time_tol)
