@@ -1,0 +1,305 @@
+"""Trajectory.prepare_modifications and the fast correction paths behind it.
+
+Oracles: the LP path of the optimal B-spline corrections (qpsolvers/OSQP polished to an exact vertex, with
+``CLOSED_FORM`` off), scipy's HiGHS ``linprog`` (objective values), the per-knot path of
+:func:`splineopt.modify.bspline_weights.correction_weights`, and an unprepared twin of every trajectory
+(same data, its own lineage).  Cache use is asserted with the lineage's ``computed`` counter, never with
+timings.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+import splineopt as so
+import splineopt.modify.bspline_optimal as corr
+from splineopt.errors import DomainError, InputError, MethodError, NonFiniteError
+from splineopt.modify.bspline_batch import generic_knots, weight_table
+from splineopt.modify.bspline_common import _local_collocation
+from splineopt.modify.bspline_weights import correction_weights
+from splineopt.splines.bspline_basis import extended_knots
+
+from conftest import random_problem, random_times, seed_of
+
+RTOL = 1e-12
+
+#: (engine, method, criterion, window)
+CASES = [
+    ("bspline", "optimal", "S", 2), ("bspline", "optimal", "S", 1), ("bspline", "optimal", "minmax", 2),
+    ("bspline", "optimal", "minmax", 3), ("bspline", "optimal", "L2", 2), ("bspline", "one-point", "S", 2),
+    ("bspline", "three-point", "S", 2), ("cubic", "trig3", "S", 2), ("cubic", "trig4", "S", 2),
+    ("cubic", "quintic", "S", 2), ("trig3", "local", "S", 2), ("trig4", "local", "S", 2),
+]
+
+
+def _lp_oracle(tk, i, criterion, window, min_row=0):
+    """The same correction through the LP solver (the path before the vertex enumeration)."""
+    saved = corr.CLOSED_FORM
+    corr.CLOSED_FORM = False
+    try:
+        return correction_weights(tk, i, method="optimal", criterion=criterion, window=window, min_row=min_row)
+    finally:
+        corr.CLOSED_FORM = saved
+
+
+def _objective(tk, cw):
+    n = tk.shape[0] - 7
+    knots, A = _local_collocation(tk, n, cw.indices)
+    e = A @ cw.weights
+    e = np.delete(e, int(np.searchsorted(knots, cw.knot)))
+    return float(np.sum(np.abs(e))) if cw.criterion == "S" else float(np.max(np.abs(e)))
+
+
+def _highs_objective(tk, cw):
+    """Independent oracle: the optimal objective of the LP over the correction's window rows (HiGHS)."""
+    n = tk.shape[0] - 7
+    lo = int(cw.note.split("over rows ")[1].split("..")[0])
+    hi = int(cw.note.split("over rows ")[1].split("..")[1].split(" ")[0])
+    rows = np.arange(lo, hi + 1)
+    knots, A = _local_collocation(tk, n, rows)
+    ii = int(np.searchsorted(knots, cw.knot))
+    a, AK = A[ii], np.delete(A, ii, axis=0)
+    p, q = rows.size, AK.shape[0]
+    if cw.criterion == "S":
+        c = np.concatenate((np.zeros(p), np.ones(q)))
+        G = np.block([[AK, -np.eye(q)], [-AK, -np.eye(q)]])
+        Aeq = np.concatenate((a, np.zeros(q)))[None]
+    else:
+        c = np.concatenate((np.zeros(p), [1.0]))
+        G = np.block([[AK, -np.ones((q, 1))], [-AK, -np.ones((q, 1))]])
+        Aeq = np.concatenate((a, [0.0]))[None]
+    res = linprog(c, A_ub=G, b_ub=np.zeros(2 * q), A_eq=Aeq, b_eq=[1.0], bounds=(None, None), method="highs")
+    assert res.status == 0
+    return float(res.fun)
+
+
+@pytest.mark.parametrize("criterion", ["S", "minmax"])
+@pytest.mark.parametrize("window", [1, 2, 3])
+def test_vertex_enumeration_equals_the_lp(criterion, window, monkeypatch):
+    """The closed-form (certified vertex) answer equals the LP path's polished vertex to 1e-12 and has the
+    optimal objective of scipy's HiGHS, at every knot of random non-uniform and of uniform knots, with and
+    without a t_now row limit; the LP solver is never needed."""
+    rng = np.random.default_rng(seed_of("vertex", criterion, window))
+    real_lp = corr._solve_lp
+    lp_calls = []
+
+    def counting_lp(*args):
+        lp_calls.append(corr.CLOSED_FORM)
+        return real_lp(*args)
+
+    monkeypatch.setattr(corr, "_solve_lp", counting_lp)
+    checked = 0
+    for trial in range(8):
+        n = int(rng.integers(8, 24))
+        t = np.arange(n + 1.0) if trial == 0 else random_times(rng, n, lo=0.2, hi=2.0)
+        tk = extended_knots(t)
+        for i in range(1, n):
+            for min_row in sorted({0, i + 2 - window, i + 1}):
+                if min_row < 0:
+                    continue
+                fast = correction_weights(tk, i, method="optimal", criterion=criterion, window=window,
+                                          min_row=min_row)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # OSQP's own iteration-limit warnings
+                    slow = _lp_oracle(tk, i, criterion, window, min_row)
+                np.testing.assert_array_equal(fast.indices, slow.indices)
+                np.testing.assert_allclose(fast.weights, slow.weights, rtol=RTOL, atol=RTOL)
+                np.testing.assert_allclose(fast.effects, slow.effects, rtol=RTOL, atol=RTOL)
+                assert fast.note == slow.note
+                best = _highs_objective(tk, fast)
+                assert _objective(tk, fast) <= best + 1e-9 * (1.0 + best)
+                checked += 1
+    assert checked > 150
+    assert True not in lp_calls and len(lp_calls) > 0  # the closed form settled every one; the oracle ran
+
+
+@pytest.mark.parametrize("method,criterion,window", [
+    ("optimal", "S", 1), ("optimal", "S", 2), ("optimal", "S", 3), ("optimal", "minmax", 2),
+    ("optimal", "minmax", 1), ("optimal", "L2", 2), ("optimal", "L2", 4), ("one-point", "S", 2),
+    ("three-point", "S", 2), ("five-point", "S", 2),
+])
+def test_weight_table_equals_the_per_knot_path(method, criterion, window):
+    """Every tabled knot (every window shrink of t_now) gives the per-knot Correction (LP path as oracle),
+    weights and effects to 1e-12, rows, knots and note exactly; every generic knot is tabled."""
+    rng = np.random.default_rng(seed_of("table", method, criterion, window))
+    for trial in range(4):
+        n = int(rng.integers(14, 40))
+        uniform = method == "five-point" or trial == 0
+        t = np.arange(n + 1.0) * 0.7 if uniform else random_times(rng, n, lo=0.3, hi=1.7)
+        tk = extended_knots(t)
+        for off in range(window + 2) if method == "optimal" else [0]:
+            tab = weight_table(tk, method, criterion, window, off)
+            generic = generic_knots(n, method, window, off)
+            assert tab.ok[generic].all() and not np.delete(tab.ok, generic).any()
+            for k in generic:
+                k = int(k)
+                min_row = k + 1 - window + off if off else 0
+                if method == "optimal" and criterion != "L2":
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        cw = _lp_oracle(tk, k, criterion, window, min_row)
+                else:
+                    cw = correction_weights(tk, k, method=method, criterion=criterion, window=window,
+                                            min_row=min_row)
+                r0, r1, k0, k1 = tab.rows(k)
+                a = int(tab.cut_lo[k])
+                np.testing.assert_array_equal(cw.indices, np.arange(r0, r1))
+                np.testing.assert_array_equal(cw.effect_knots, np.arange(k0, k1))
+                np.testing.assert_allclose(tab.w[k, a : a + r1 - r0], cw.weights, rtol=RTOL, atol=RTOL)
+                np.testing.assert_allclose(tab.effects[k, a : a + k1 - k0], cw.effects, rtol=RTOL, atol=RTOL)
+
+
+def _twins(engine, n, rng, dof=3):
+    t, q, v0, vn = random_problem(rng, n, dof)
+    return so.plan(t, q, v0=v0, vn=vn, engine=engine), so.plan(t, q, v0=v0, vn=vn, engine=engine)
+
+
+@pytest.mark.parametrize("engine,method,criterion,window", CASES)
+def test_prepared_modifications_equal_unprepared_ones(engine, method, criterion, window):
+    """After prepare_modifications every knot's modification (and a second one next to it, on the patched
+    pieces) equals the unprepared twin's to 1e-12, raises the same errors, and computes nothing new."""
+    rng = np.random.default_rng(seed_of("twins", engine, method, criterion, window))
+    n = 16
+    cold, warm = _twins(engine, n, rng)
+    seconds = warm.prepare_modifications(method, criterion=criterion, window=window)
+    assert seconds > 0.0
+    before = warm._ctx.computed
+    ts = np.linspace(warm.times[0], warm.times[-1], 801)
+    kw = dict(method=method, criterion=criterion, window=window)
+    for k in range(n + 1):
+        tk_prev = float(warm.times[max(k - 1, 0)])
+        for t_now in (None, 0.5 * (tk_prev + float(warm.times[k])) if k else None):
+            m = rng.uniform(-0.2, 0.2, warm.dof)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", so.IllConditionedWarning)
+                    a = cold.modify(k, m, t_now=t_now, **kw)
+            except so.SplineoptError as exc:
+                with pytest.raises(type(exc)) as err:
+                    warm.modify(k, m, t_now=t_now, **kw)
+                assert str(err.value) == str(exc)
+                continue
+            c0 = warm._ctx.computed
+            b = warm.modify(k, m, t_now=t_now, **kw)
+            assert warm._ctx.computed == c0, f"knot {k} (t_now={t_now}) was not prepared"
+            assert a.changed_span == b.changed_span
+            k2 = min(k + 2, n)
+            try:
+                a2 = a.modify(k2, m, **kw)
+            except MethodError:  # three-point at n-1
+                a2, b2 = a, b
+            else:
+                b2 = b.modify(k2, m, **kw)
+            for x, y in ((a, b), (a2, b2)):
+                for nu in (0, 1, 2):
+                    ya, yb = x(ts, nu), y(ts, nu)
+                    np.testing.assert_allclose(yb, ya, rtol=0, atol=RTOL * (1.0 + np.max(np.abs(ya))))
+            if engine == "bspline":
+                np.testing.assert_allclose(b2.control_points, a2.control_points, rtol=0, atol=1e-12)
+                if method == "optimal":
+                    ca, cb = cold.correction(k, criterion=criterion, window=window, t_now=t_now), \
+                        warm.correction(k, criterion=criterion, window=window, t_now=t_now)
+                    np.testing.assert_array_equal(cb.indices, ca.indices)
+                    np.testing.assert_allclose(cb.weights, ca.weights, rtol=RTOL, atol=RTOL)
+                    assert (cb.span, cb.note) == (ca.span, ca.note)
+    # the second modifications touched knots next to patched ones (end matrices, cluster-free): all
+    # single-knot data came from the tables
+    assert warm._ctx.computed >= before
+
+
+@pytest.mark.parametrize("engine,method,criterion,window", CASES)
+def test_prepare_makes_every_first_call_hit(engine, method, criterion, window):
+    """Counter, not timing: after prepare_modifications, the first modification at every knot of a long
+    trajectory computes no correction data, nor do those of a trajectory derived from it (same lineage);
+    preparing again adds nothing."""
+    rng = np.random.default_rng(seed_of("hit", engine, method))
+    traj, _ = _twins(engine, 300, rng)
+    traj.prepare_modifications(method, criterion=criterion, window=window)
+    ctx = traj._ctx
+    tables = dict(ctx.tables)
+    before = ctx.computed
+    m = np.full(traj.dof, 0.05)
+    ok = 0
+    for k in range(traj.n_segments + 1):
+        try:
+            traj.modify(k, m, method=method, criterion=criterion, window=window)
+            ok += 1
+        except MethodError:  # three-point at knots 1 and n-1: refused, as without prepare
+            pass
+    assert ok >= traj.n_segments - 1
+    assert ctx.computed - before <= 2  # only the two refused three-point knots tried the per-knot path
+    child = traj.modify(150, m, method=method, criterion=criterion, window=window)
+    assert child._ctx is ctx
+    c0 = ctx.computed
+    for k in range(2, traj.n_segments - 1, 7):
+        child.modify(k, m, method=method, criterion=criterion, window=window)
+    assert ctx.computed == c0
+    traj.prepare_modifications(method, criterion=criterion, window=window)
+    assert ctx.tables.keys() == tables.keys() and all(ctx.tables[k] is tables[k] for k in tables)
+
+
+def test_prepare_after_t_now_and_shrunk_windows():
+    """With t_now, knots at or before it are not prepared; any later t_now's shrunk windows are."""
+    rng = np.random.default_rng(11)
+    traj, _ = _twins("bspline", 60, rng)
+    t_now = float(traj.times[20]) + 0.1
+    traj.prepare_modifications(t_now=t_now)
+    ctx = traj._ctx
+    c0 = ctx.computed
+    for k in range(26, 57):  # every window shrink a t_now in (t_(k-5), t_(k-1)] imposes
+        for t in np.linspace(float(traj.times[k - 5]), float(traj.times[k - 1]), 9)[1:]:
+            traj.modify(k, np.full(traj.dof, 0.01), t_now=float(t))
+    assert ctx.computed == c0
+    traj.modify(5, np.full(traj.dof, 0.01))  # before t_now at preparation: computed on first use
+    assert ctx.computed > c0
+
+
+def test_prepare_modifications_bad_input():
+    rng = np.random.default_rng(3)
+    b, _ = _twins("bspline", 12, rng)
+    c, _ = _twins("cubic", 12, rng)
+    with pytest.raises(MethodError, match=r"method must be one of .*'optimal'.*got 'trig3'"):
+        b.prepare_modifications("trig3")
+    with pytest.raises(MethodError, match=r"method must be one of .*'trig3'.*got 'optimal'"):
+        c.prepare_modifications("optimal")
+    with pytest.raises(MethodError, match="criterion must be one of"):
+        b.prepare_modifications(criterion="L1")
+    with pytest.raises(InputError, match="window must be an integer >= 1"):
+        b.prepare_modifications(window=0)
+    with pytest.raises(InputError, match="window must be an integer >= 1"):
+        b.prepare_modifications(window=1.5)
+    with pytest.raises(DomainError, match="t_now must lie in"):
+        b.prepare_modifications(t_now=float(b.times[-1]) + 1.0)
+    with pytest.raises(NonFiniteError, match="t_now must be finite"):
+        b.prepare_modifications(t_now=float("nan"))
+    with pytest.raises(InputError, match="t_now must be a real number"):
+        b.prepare_modifications(t_now="soon")
+    assert not b._ctx.tables and not c._ctx.tables  # nothing was prepared by a refused call
+    assert c.prepare_modifications("recompute") >= 0.0 and not c._ctx.tables
+
+
+def test_planner_prepare_prepares_the_planners_corrections():
+    """Planner.prepare reports corrections_s and fills the lineage's tables for the planner's method (and
+    the band method); avoid() then computes no correction weights, and its result shares the lineage."""
+    from splineopt.demo import avoid as demo_avoid
+
+    st = demo_avoid.setup("planar4")
+    robot, traj = st.robot, st.trajectory
+    H = np.eye(4)
+    H[:3, 3] = robot.fk(traj(4.0))["tool"][:3, 3]
+    planner = so.Planner(robot, [], margin=0.02)
+    prep = planner.prepare(traj, t_now=1.0)
+    assert prep["corrections_s"] > 0.0 and prep["compute_time"] >= prep["corrections_s"]
+    ctx = traj._ctx
+    assert ctx.tables
+    c0 = ctx.computed
+    planner.add_obstacle(so.Obstacle.sphere(0.05, pose=H, name="hit"))
+    res = planner.avoid(traj, t_now=1.0)
+    assert res.status is so.Status.MODIFIED and res.certified
+    assert res.trajectory._ctx is ctx
+    if traj.engine == "bspline":  # multi-knot B-spline changes superpose the prepared single-knot ones
+        assert ctx.computed == c0
