@@ -11,13 +11,18 @@ For every method:
   caches what depends on the knot times (B-spline weights, patch gain matrices); median over up to 15 knots;
 * **cached call**: the same modification repeated on the same base trajectory (median per call);
 
+* **prepare** (n = 100, 1000, 10000): ``traj.prepare_modifications(method, criterion=...)`` on a freshly
+  planned trajectory (its own lineage: nothing cached; planning is not timed), median over repeats, in ms
+  per 100 knots; then the **first call after prepare** at the same knots as the first-call table;
+
 and for the peers, the time to rebuild the whole spline from the modified data (the copy of the data is not
 timed): ``CubicSpline(t, q_new, bc_type="clamped")`` and ``make_interp_spline(t, q_new, k=3, ...)``.
 "recompute" (the global baseline of paper 3.1) is timed too but is not a local method.
 
 Targets (PASS/MISS printed at the end): the first call at an uncached knot <= 100 µs at every n >= 100 (n = 10
-also pays one-time imports); every local method <= 20 µs median per cached modification;
-t(1e6)/t(10) <= 1.5; >= 100x faster than the scipy rebuild at n = 1e4.
+also pays one-time imports), or else all knots prepared (``Planner.prepare``) in <= 20 ms per 100 knots at
+n = 100, 1000, 10000 with the first call after prepare <= 100 µs; every local method <= 20 µs median per
+cached modification; t(1e6)/t(10) <= 1.5; >= 100x faster than the scipy rebuild at n = 1e4.
 
 Usage::
 
@@ -55,6 +60,9 @@ TARGET_CACHED_US = 20.0
 #: the first call at a knot whose weights are not cached [µs], from this n on (n = 10 pays one-time imports)
 TARGET_FIRST_US = 100.0
 FIRST_FROM_N = 100
+#: prepare_modifications of every knot [ms per 100 knots], at these n
+TARGET_PREPARE_MS_PER_100 = 20.0
+PREPARE_SIZES = (100, 1_000, 10_000)
 TARGET_GROWTH = 1.5
 TARGET_SPEEDUP_N = 10_000
 TARGET_SPEEDUP = 100.0
@@ -162,7 +170,13 @@ def measure(n: int) -> dict:
         first_med = statistics.median(first)
         result["methods"][label] = {"first_s": first_med, "first_max_s": max(first),
                                     "first_count": len(first), "cached_s": cached}
-        print(f"  {label:<24} first {first_med * 1e6:10.1f} µs   cached {cached * 1e6:10.2f} µs",
+        extra = ""
+        if method != "recompute" and n in PREPARE_SIZES:
+            prep = measure_prepare(n, engine, method, criterion, uniform, first_knots, m)
+            result["methods"][label].update(prep)
+            extra = (f"   prepare {prep['prepare_ms_per_100']:7.2f} ms/100 knots   after prepare "
+                     f"{prep['first_prepared_s'] * 1e6:8.1f} µs")
+        print(f"  {label:<24} first {first_med * 1e6:10.1f} µs   cached {cached * 1e6:10.2f} µs{extra}",
               file=sys.stderr, flush=True)
     bases.clear()
     gc.collect()
@@ -178,6 +192,29 @@ def measure(n: int) -> dict:
     return result
 
 
+def measure_prepare(n: int, engine: str, method: str, criterion: str, uniform: bool, knots: list[int],
+                    m: np.ndarray) -> dict:
+    """prepare_modifications on fresh trajectories (median over repeats) and the first call per knot after
+    it (median over ``knots``, one fresh prepared trajectory)."""
+    t, q = problem(n, uniform)
+    repeats = 5 if n <= 1_000 else 3
+    times = []
+    for _ in range(repeats):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", so.IllConditionedWarning)
+            fresh = so.plan(t, q, engine=engine)
+        gc.collect()
+        t0 = CLOCK()
+        fresh.prepare_modifications(method, criterion=criterion)
+        times.append(CLOCK() - t0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", so.IllConditionedWarning)
+        first = [once(lambda k=k: fresh.modify(k, m, method=method, criterion=criterion)) for k in knots]
+    prep = statistics.median(times)
+    return {"prepare_s": prep, "prepare_max_s": max(times), "prepare_ms_per_100": prep * 1e3 / (n / 100.0),
+            "first_prepared_s": statistics.median(first), "first_prepared_max_s": max(first)}
+
+
 def fmt_us(x: float | None) -> str:
     return f"{x * 1e6:10.2f}" if x is not None else f"{'–':>10}"
 
@@ -191,6 +228,22 @@ def print_tables(results: list[dict]) -> None:
         for label, *_ in METHODS:
             cells = [r["methods"][label].get(key) for r in results]
             print(f"{label:<24}" + "".join(fmt_us(c) for c in cells))
+    psizes = [r["n"] for r in results if r["n"] in PREPARE_SIZES]
+    if psizes:
+        phead = f"{'method':<24}" + "".join(f"{n:>10}" for n in psizes)
+        by_n = {r["n"]: r for r in results}
+        print(f"\nprepare: all knots' weights [ms per 100 knots] (prepare_modifications, fresh lineage; "
+              f"median; target <= {TARGET_PREPARE_MS_PER_100:g})\n{phead}\n{'-' * len(phead)}")
+        for label in LOCAL:
+            cells = [by_n[n]["methods"][label]["prepare_ms_per_100"] for n in psizes]
+            verdict = "PASS" if max(cells) <= TARGET_PREPARE_MS_PER_100 else "MISS"
+            print(f"{label:<24}" + "".join(f"{c:10.2f}" for c in cells) + f"   {verdict}")
+        print(f"\nfirst call per knot after prepare [µs] (median over the same knots; target <= "
+              f"{TARGET_FIRST_US:g})\n{phead}\n{'-' * len(phead)}")
+        for label in LOCAL:
+            cells = [by_n[n]["methods"][label]["first_prepared_s"] for n in psizes]
+            verdict = "PASS" if max(cells) * 1e6 <= TARGET_FIRST_US else "MISS"
+            print(f"{label:<24}" + "".join(fmt_us(c) for c in cells) + f"   {verdict}")
     print(f"\nscipy rebuild of the modified data [µs]\n{head}\n{'-' * len(head)}")
     for peer in ("CubicSpline", "make_interp_spline"):
         print(f"{peer:<24}" + "".join(fmt_us(r["scipy"][peer]) for r in results))
@@ -256,13 +309,29 @@ def main(argv: list[str] | None = None) -> int:
             targets.append({"target": f"{label} first call <= {TARGET_FIRST_US} µs at every n >= {FIRST_FROM_N} "
                                       f"(median over knots)", "value": max(firsts),
                             "pass": max(firsts) <= TARGET_FIRST_US})
+    for label in LOCAL:  # ... or every knot prepared in Planner.prepare, O(n), and then a cached first call
+        rows = [r["methods"][label] for r in results if r["n"] in PREPARE_SIZES]
+        if rows:
+            worst = max(x["prepare_ms_per_100"] for x in rows)
+            targets.append({"target": f"{label} prepare <= {TARGET_PREPARE_MS_PER_100:g} ms per 100 knots at n = "
+                                      f"{', '.join(str(r['n']) for r in results if r['n'] in PREPARE_SIZES)} "
+                                      f"(median)", "value": worst, "pass": worst <= TARGET_PREPARE_MS_PER_100})
+            after = max(x["first_prepared_s"] for x in rows) * 1e6
+            targets.append({"target": f"{label} first call after prepare <= {TARGET_FIRST_US:g} µs (median over "
+                                      f"knots)", "value": after, "pass": after <= TARGET_FIRST_US})
+            firsts = [r["methods"][label]["first_s"] * 1e6 for r in results if r["n"] >= FIRST_FROM_N]
+            real_time = (max(firsts) <= TARGET_FIRST_US) or (worst <= TARGET_PREPARE_MS_PER_100
+                                                             and after <= TARGET_FIRST_US)
+            targets.append({"target": f"{label} real time: first call <= {TARGET_FIRST_US:g} µs, or prepared in "
+                                      f"<= {TARGET_PREPARE_MS_PER_100:g} ms/100 knots and then <= "
+                                      f"{TARGET_FIRST_US:g} µs", "value": max(firsts), "pass": real_time})
     print("\ntargets:")
     for tg in targets:
         print(f"  {'PASS' if tg['pass'] else 'MISS'}  {tg['target']}: {tg['value']:.3g}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     env_end = environment()
     print(f"load average at the end {env_end['loadavg'][0]:.2f}")
-    info = {**env_start, "loadavg_end": env_end["loadavg"], "quick": args.quick,
+    info = {**env_start, "splineopt": str(Path(so.__file__).parent), "loadavg_end": env_end["loadavg"], "quick": args.quick,
             "seconds": time.perf_counter() - t0, "dof": DOF}
     args.json.write_text(json.dumps({"info": info, "results": results, "ratios": rat, "targets": targets},
                                     indent=1), encoding="utf-8")
