@@ -303,3 +303,30 @@ def test_planner_prepare_prepares_the_planners_corrections():
     assert res.trajectory._ctx is ctx
     if traj.engine == "bspline":  # multi-knot B-spline changes superpose the prepared single-knot ones
         assert ctx.computed == c0
+
+
+@pytest.mark.parametrize("engine,method", [("cubic", "trig3"), ("cubic", "trig4"), ("cubic", "quintic"),
+                                           ("trig3", "local"), ("trig4", "local")])
+def test_prepared_knot_runs_equal_unprepared_ones(engine, method):
+    """Two or three nearby knots moved together (patches over 3 and 4 segments, the planner's two- and
+    three-knot attempts) come from the tables after prepare and equal the unprepared twin's to 1e-12;
+    a longer run is computed on first use, as before."""
+    rng = np.random.default_rng(seed_of("runs", engine, method))
+    n = 24
+    cold, warm = _twins(engine, n, rng)
+    warm.prepare_modifications(method)
+    ts = np.linspace(warm.times[0], warm.times[-1], 1201)
+    c0 = warm._ctx.computed
+    for knots in ([1, 2], [3, 4], [3, 5], [6, 7, 8], [n - 2, n - 1], [n - 3, n - 2, n - 1], [0, 1], [n - 1, n]):
+        m = rng.uniform(-0.2, 0.2, (len(knots), warm.dof))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", so.IllConditionedWarning)
+            a = cold.modify(knots, m, method=method)
+        b = warm.modify(knots, m, method=method)
+        assert a.changed_span == b.changed_span
+        for nu in (0, 1, 2):
+            ya = a(ts, nu)
+            np.testing.assert_allclose(b(ts, nu), ya, rtol=0, atol=RTOL * (1.0 + np.max(np.abs(ya))))
+    assert warm._ctx.computed == c0
+    warm.modify([10, 12, 14], np.zeros((3, warm.dof)), method=method)  # one patch over 6 segments
+    assert warm._ctx.computed == c0 + 1

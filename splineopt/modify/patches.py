@@ -24,10 +24,15 @@ from ..splines.pieces import PolyPatch, TrigPatch
 from ..splines.trig import check_conditioning, spline_coeffs
 from ..splines.trig import evaluate as trig_evaluate
 from ..splines.trig_jerk import gain_matrix
-from .patch_batch import end_matrices, patch_table
+from .patch_batch import end_matrices, patch_table, run_table, segment_qt
 from .quintic import quintic_patch
 
-__all__ = ["patch", "clusters", "prepare"]
+__all__ = ["patch", "clusters", "prepare", "RUN_SEGMENTS"]
+
+#: The patches over several segments :func:`prepare` computes too: N = 3 (two adjacent knots moved together)
+#: and N = 4 (three adjacent knots, or two with one between) -- what the planner's two- and three-knot
+#: attempts on nearby knots use.  Longer runs are computed on first use.
+RUN_SEGMENTS = (3, 4)
 
 
 def clusters(knots: list[int], n: int) -> list[tuple[int, int]]:
@@ -94,10 +99,16 @@ def _patch_map(p: Pieces, kind: str, order: int, a: int, b: int) -> tuple[np.nda
     hit = cache.get(key)
     if hit is not None:
         return hit
-    if b - a == 2:
-        tab = p.ctx.tables.get(("patch", kind, order))
-        if tab is not None and tab.ok[a + 1]:
-            return tab.L[a + 1], float(tab.c[a + 1])
+    tables = p.ctx.tables
+    if tables:
+        if b - a == 2:
+            tab = tables.get(("patch", kind, order))
+            if tab is not None and tab.ok[a + 1]:
+                return tab.L[a + 1], float(tab.c[a + 1])
+        else:
+            run = tables.get(("patch-run", kind, order, b - a))
+            if run is not None and a < run.ok.shape[0] and run.ok[a]:
+                return run.L[a], float(run.c[a])
     p.ctx.computed += 1
     h = np.diff(p.ctx.times[a : b + 1])
     N = b - a
@@ -162,7 +173,7 @@ def _fused_patch_map(p: Pieces, kind: str, order: int, k: int,
     if hit is not None:
         return hit
     tab = p.ctx.tables.get(("patch", kind, order))
-    if tab is not None and tab.ok[k]:
+    if tab is not None and tab.fused[k]:
         return tab.L2[k], tab.lx[k]
     p.ctx.computed += 1
     w = 3 if kind == "quintic" else order
@@ -234,8 +245,8 @@ def patch(p: Pieces, knots: list[int], disp: np.ndarray, t_now: float | None, *,
 
 def prepare(p: Pieces, kind: str, order: int = 3, k_first: int = 0) -> None:
     """Compute the maps of the one-knot patches of knots ``k_first .. n`` at once (:mod:`.patch_batch`:
-    the patch maps and fused maps of every interior knot, the end matrices of every segment) into the
-    lineage's tables, and those of the end knots 0, 1, n-1, n into its cache.  Knots whose patch would be
+    the patch maps and fused maps of every interior knot, the end matrices of every segment, the maps of
+    the patches over :data:`RUN_SEGMENTS` segments) into the lineage's tables, and those of the end knots 0 and n into its cache.  Knots whose patch would be
     ill-conditioned are left out, so that their first modification warns (or raises) as before.  O(n);
     tables already in the lineage are kept."""
     ctx = p.ctx
@@ -249,12 +260,20 @@ def prepare(p: Pieces, kind: str, order: int = 3, k_first: int = 0) -> None:
                 M = end_matrices(ctx.times, p.m, p.scale, segs, at_right, ww)
                 M.setflags(write=False)
                 ctx.tables[key] = M
+    seg_qt = None
+    if kind == "trig" and p.m == order:  # the patch segments are the base's: their matrices once each
+        seg_qt = segment_qt(ctx.times, order, p.scale)
     key = ("patch", kind, order)
     tab = ctx.tables.get(key)
     if tab is None or tab.k_first > k_first:
-        tab = ctx.tables[key] = patch_table(ctx.times, kind, order, p.m, p.scale, k_first=k_first)
-    for k in sorted({0, 1, n - 1, n}):
-        if k < k_first or 2 <= k <= n - 2:
+        tab = ctx.tables[key] = patch_table(ctx.times, kind, order, p.m, p.scale, k_first=k_first, seg_qt=seg_qt)
+    for N in RUN_SEGMENTS:
+        key = ("patch-run", kind, order, N)
+        run = ctx.tables.get(key)
+        if run is None or run.k_first > k_first:
+            ctx.tables[key] = run_table(ctx.times, kind, order, p.m, p.scale, N, k_first=k_first, seg_qt=seg_qt)
+    for k in sorted({0, n}):
+        if k < k_first:
             continue
         try:
             with warnings.catch_warnings():  # an ill-conditioned patch is left to warn at its modification

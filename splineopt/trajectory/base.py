@@ -353,9 +353,10 @@ class Trajectory:
         Afterwards the first modification of any prepared knot by ``method`` costs what a repeated one does.
         The data depend on the knot times only, so they live in the trajectory's lineage: every trajectory
         :meth:`modify` makes from this one (and from those) uses them too; a second call with the same
-        arguments returns at once.  Single-knot modifications are prepared (several knots together use the
-        single-knot data on the B-spline engine, the patch maps of their cluster on the others: those are
-        still computed on first use), and so are the end knots.  With ``method="optimal"`` the windows
+        arguments returns at once.  Single-knot modifications are prepared, the end knots too; several knots
+        moved together use the single-knot data on the B-spline engine, and the patch over their cluster of
+        segments on the others, prepared for clusters of 3 and 4 segments (two or three nearby knots:
+        :data:`splineopt.modify.patches.RUN_SEGMENTS`) and computed on first use for longer ones.  With ``method="optimal"`` the windows
         shrunk by any later ``t_now`` are prepared too.  Knots where the method is not defined
         (``"five-point"`` off uniform knots, say) or a patch is ill-conditioned are left out: modifying them
         raises or warns as before.
