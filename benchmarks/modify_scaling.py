@@ -331,7 +331,8 @@ def main(argv: list[str] | None = None) -> int:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     env_end = environment()
     print(f"load average at the end {env_end['loadavg'][0]:.2f}")
-    info = {**env_start, "splineopt": str(Path(so.__file__).parent), "loadavg_end": env_end["loadavg"], "quick": args.quick,
+    info = {**env_start, "splineopt": str(Path(so.__file__).parent), "loadavg_end": env_end["loadavg"],
+            "quick": args.quick,
             "seconds": time.perf_counter() - t0, "dof": DOF}
     args.json.write_text(json.dumps({"info": info, "results": results, "ratios": rat, "targets": targets},
                                     indent=1), encoding="utf-8")

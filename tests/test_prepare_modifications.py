@@ -13,6 +13,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import random_problem, random_times, seed_of
 from scipy.optimize import linprog
 
 import splineopt as so
@@ -22,8 +23,6 @@ from splineopt.modify.bspline_batch import generic_knots, weight_table
 from splineopt.modify.bspline_common import _local_collocation
 from splineopt.modify.bspline_weights import correction_weights
 from splineopt.splines.bspline_basis import extended_knots
-
-from conftest import random_problem, random_times, seed_of
 
 RTOL = 1e-12
 

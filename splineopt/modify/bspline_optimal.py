@@ -4,8 +4,9 @@ effects on the other knots by their sum (an LP), maximum (an LP) or sum of squar
 The LPs are first solved exactly without a solver, by enumerating their vertices
 (:mod:`.bspline_batch`: a few dozen p x p systems) and checking the winner with the exact dual certificate;
 only when that fails (or :data:`CLOSED_FORM` is False) do they go through :func:`qpsolvers.solve_problem`
-(OSQP by default), whose answer is then polished to an exact vertex.  qpsolvers and the solver backend are imported on the first LP, not with the package; the module
-attribute ``qpsolvers`` resolves to the qpsolvers module (the seam the fault-injection tests patch).
+(OSQP by default), whose answer is then polished to an exact vertex.  qpsolvers and the solver backend are
+imported on the first LP, not with the package; the module attribute ``qpsolvers`` resolves to the qpsolvers
+module (the seam the fault-injection tests patch).
 """
 
 from __future__ import annotations

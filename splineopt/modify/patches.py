@@ -246,9 +246,9 @@ def patch(p: Pieces, knots: list[int], disp: np.ndarray, t_now: float | None, *,
 def prepare(p: Pieces, kind: str, order: int = 3, k_first: int = 0) -> None:
     """Compute the maps of the one-knot patches of knots ``k_first .. n`` at once (:mod:`.patch_batch`:
     the patch maps and fused maps of every interior knot, the end matrices of every segment, the maps of
-    the patches over :data:`RUN_SEGMENTS` segments) into the lineage's tables, and those of the end knots 0 and n into its cache.  Knots whose patch would be
-    ill-conditioned are left out, so that their first modification warns (or raises) as before.  O(n);
-    tables already in the lineage are kept."""
+    the patches over :data:`RUN_SEGMENTS` segments) into the lineage's tables, and those of the end knots 0
+    and n into its cache.  Knots whose patch would be ill-conditioned are left out, so that their first
+    modification warns (or raises) as before.  O(n); tables already in the lineage are kept."""
     ctx = p.ctx
     n = ctx.times.shape[0] - 1
     w = 3 if kind == "quintic" else order

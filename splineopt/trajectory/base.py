@@ -356,10 +356,10 @@ class Trajectory:
         arguments returns at once.  Single-knot modifications are prepared, the end knots too; several knots
         moved together use the single-knot data on the B-spline engine, and the patch over their cluster of
         segments on the others, prepared for clusters of 3 and 4 segments (two or three nearby knots:
-        :data:`splineopt.modify.patches.RUN_SEGMENTS`) and computed on first use for longer ones.  With ``method="optimal"`` the windows
-        shrunk by any later ``t_now`` are prepared too.  Knots where the method is not defined
-        (``"five-point"`` off uniform knots, say) or a patch is ill-conditioned are left out: modifying them
-        raises or warns as before.
+        :data:`splineopt.modify.patches.RUN_SEGMENTS`) and computed on first use for longer ones.  With
+        ``method="optimal"`` the windows shrunk by any later ``t_now`` are prepared too.  Knots where the
+        method is not defined (``"five-point"`` off uniform knots, say) or a patch is ill-conditioned are
+        left out: modifying them raises or warns as before.
 
         Parameters
         ----------
