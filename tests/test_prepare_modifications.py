@@ -329,3 +329,19 @@ def test_prepared_knot_runs_equal_unprepared_ones(engine, method):
     assert warm._ctx.computed == c0
     warm.modify([10, 12, 14], np.zeros((3, warm.dof)), method=method)  # one patch over 6 segments
     assert warm._ctx.computed == c0 + 1
+
+
+def test_planner_prepare_prepares_the_configured_patch_method():
+    """A planner configured with a method prepares that method only (its bands use it too); one of another
+    engine is left to avoid(), which refuses it."""
+    from splineopt.demo import avoid as demo_avoid
+
+    st = demo_avoid.setup("planar4")
+    cubic = so.plan(st.trajectory.times, st.trajectory.positions, engine="cubic")
+    prep = so.Planner(st.robot, [], margin=0.02, method="trig4").prepare(cubic)
+    assert prep["corrections_s"] > 0.0
+    kinds = {key[:3] for key in cubic._ctx.tables if key[0] in ("patch", "patch-run")}
+    assert kinds == {("patch", "trig", 4), ("patch-run", "trig", 4)}
+    other = so.plan(st.trajectory.times, st.trajectory.positions, engine="cubic")
+    assert so.Planner(st.robot, [], margin=0.02, method="optimal").prepare(other)["corrections_s"] == 0.0
+    assert not other._ctx.tables

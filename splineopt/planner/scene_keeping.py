@@ -64,7 +64,7 @@ class SceneKeeping:
         if not float(traj.times[0]) <= t_now <= tn:
             raise DomainError(f"t_now must lie in the trajectory's domain, got {t_now!r}")
         corrections_s = 0.0
-        for method in dict.fromkeys((self.method, band_method(traj))):
+        for method in dict.fromkeys((self.method, band_method(traj) or self.method)):  # a band's method
             if method is None or method in traj.METHODS:  # a method of another engine: avoid() refuses it
                 corrections_s += traj.prepare_modifications(method, criterion=self.criterion, window=self.window,
                                                             t_now=t_now if t_now > traj.times[0] else None)

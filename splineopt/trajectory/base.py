@@ -359,7 +359,8 @@ class Trajectory:
         :data:`splineopt.modify.patches.RUN_SEGMENTS`) and computed on first use for longer ones.  With
         ``method="optimal"`` the windows shrunk by any later ``t_now`` are prepared too.  Knots where the
         method is not defined (``"five-point"`` off uniform knots, say) or a patch is ill-conditioned are
-        left out: modifying them raises or warns as before.
+        left out: modifying them raises or warns as before.  Memory: about 0.1–0.8 kB per knot for the B-spline
+        corrections, 5–11 kB per knot for the patch maps (held as long as the lineage lives).
 
         Parameters
         ----------
