@@ -9,10 +9,11 @@ the ends, a vertex without an optimality certificate, a weight that rounds to ze
 
 The optimal corrections are solved without an LP solver (math.md §4, same LPs):
 
-* **S** (min Σ|e_k| s.t. a·δ = 1): the optimum is attained at a vertex, where p − 1 of the q effects vanish;
-  every (p − 1)-subset Z of the other knots gives one candidate ``[A_Z; a] δ = e_p`` (all such systems are
-  regular by the Schoenberg–Whitney condition: the touched knots are p + 2 consecutive simple knots), and
-  the candidate with the smallest objective is kept.
+* **S** (min Σ|e_k| s.t. a·δ = 1): the optimum is attained at a vertex, where p − 1 of the q effects vanish
+  (q = p + 1 at a generic knot: two effects remain).  The attainable effects are an affine subspace of
+  codimension q + 1 − p, so each choice of the non-zero effects is a tiny system; the best one's zero set Z
+  then gives ``[A_Z; a] δ = e_p`` (regular by the Schoenberg–Whitney condition: the touched knots are p + 2
+  consecutive simple knots).
 * **minmax** (min max|e_k| s.t. a·δ = 1): for every p-subset S of the other knots, the best level on S alone
   is ``z_S = 1 / ‖g_S‖₁`` with ``g_S = A_S⁻ᵀ a`` and ``δ_S = z_S A_S⁻¹ sign(g_S)`` (de la Vallée Poussin); the
   optimum is the largest ``z_S`` (its δ is feasible on the remaining knot).
@@ -40,9 +41,11 @@ __all__ = ["WeightTable", "weight_table", "knot_values", "solve_s", "solve_minma
 DUAL_TOL = 1e-9
 #: Relative slack on the minmax feasibility |e_k| <= z (rounding only).
 FEAS_RTOL = 1e-11
-#: Knots per block of the batched solves (bounds temporary memory: a block of S candidates for window 2 is
-#: 4096 x 15 x 5 x 5 floats, 12 MB).
+#: Knots per block of the batched solves, at most (bounds temporary memory) ...
 BLOCK = 4096
+#: ... and fewer for wide windows: about this many floats of systems per block (16 MB; the minmax reference
+#: systems of one knot are q x p x p floats).
+BLOCK_FLOATS = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -139,22 +142,35 @@ def _solve(M: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def solve_s(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vertex enumeration of min Σ|AK δ| s.t. a·δ = 1 for a batch: AK (B, q, p), a (B, p).
 
+    The attainable effects e = AK δ (with a·δ = 1) form an affine subspace of codimension r = q + 1 - p,
+    ``C e = g`` (C, g from the left null space of ``[AK; a]``); a vertex of the LP has r non-zero effects,
+    so every r-subset of the q knots gives one candidate from an r x r system (r = 2 for the usual window),
+    and the best one's zero set fixes δ by ``[AK_Z; a] δ = e_p``.
+
     Returns δ (B, p), the chosen zero sets (B, p − 1) and a mask of the knots where some candidate solved."""
     B, q, p = AK.shape
-    combos = np.array(list(itertools.combinations(range(q), p - 1)), dtype=int).reshape(-1, p - 1)
-    C = combos.shape[0]
-    M = np.empty((B, C, p, p))
-    M[:, :, : p - 1, :] = AK[:, combos, :]
-    M[:, :, p - 1, :] = a[:, None, :]
-    rhs = np.zeros((B, C, p))
-    rhs[:, :, -1] = 1.0
-    d, good = _solve(M, rhs)
+    r = q + 1 - p
+    G = np.concatenate([AK, a[:, None, :]], axis=1)  # (B, q+1, p)
+    Vh = np.linalg.svd(np.swapaxes(G, 1, 2), full_matrices=True)[2]  # (B, q+1, q+1)
+    Lm = Vh[:, p:, :]  # (B, r, q+1): Lm @ [e; 1] = 0 for every attainable e
+    C, g = Lm[:, :, :q], -Lm[:, :, q]
+    combos = np.array(list(itertools.combinations(range(q), r)), dtype=int).reshape(-1, r)
+    Cc = np.swapaxes(C[:, :, combos], 1, 2)  # (B, n_combos, r, r)
+    x, good = _solve(Cc, np.broadcast_to(g[:, None, :], Cc.shape[:3]).copy())
     with np.errstate(invalid="ignore", over="ignore"):
-        obj = np.sum(np.abs(np.einsum("bqp,bcp->bcq", AK, np.where(good[..., None], d, 0.0))), axis=-1)
-    obj = np.where(good, obj, np.inf)
+        obj = np.where(good, np.sum(np.abs(np.where(good[..., None], x, 0.0)), axis=-1), np.inf)
     best = np.argmin(obj, axis=1)
     rows = np.arange(B)
-    return d[rows, best], combos[best], np.isfinite(obj[rows, best])
+    nonzero = np.zeros((B, q), dtype=bool)
+    nonzero[rows[:, None], combos[best]] = True
+    zero = np.nonzero(~nonzero)[1].reshape(B, q - r)
+    M = np.empty((B, p, p))
+    M[:, : p - 1, :] = AK[rows[:, None], zero]
+    M[:, p - 1, :] = a
+    rhs = np.zeros((B, p))
+    rhs[:, -1] = 1.0
+    d, ok = _solve(M, rhs)
+    return d, zero, ok & np.isfinite(obj[rows, best])
 
 
 def solve_minmax(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -318,8 +334,9 @@ def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offse
         V = np.zeros((N, 3))
         inner = np.arange(1, n)
         V[inner] = knot_values(tk, inner)
-        for s in range(0, ks_all.size, BLOCK):
-            ks = ks_all[s : s + BLOCK]
+        block = max(1, min(BLOCK, BLOCK_FLOATS // ((p + 2) ** 3)))
+        for s in range(0, ks_all.size, block):
+            ks = ks_all[s : s + block]
             lo = ks + first
             j0 = lo - 2
             ii = -first + 2  # index of knot i among the touched knots j0 ..
