@@ -27,6 +27,7 @@ the per-knot path (which solves the LP).  Imports numpy only (and the shared con
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,9 @@ BLOCK = 4096
 #: ... and fewer for wide windows: about this many floats of systems per block (16 MB; the minmax reference
 #: systems of one knot are q x p x p floats).
 BLOCK_FLOATS = 2_000_000
+#: :func:`solve_s` enumerates the p x p candidate systems directly up to about this many flops per knot
+#: (windows up to 2: measured faster), else goes through the null space (measured faster from window 3).
+DIRECT_FLOPS = 5_000
 
 
 @dataclass(frozen=True)
@@ -150,6 +154,8 @@ def solve_s(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
     Returns δ (B, p), the chosen zero sets (B, p − 1) and a mask of the knots where some candidate solved."""
     B, q, p = AK.shape
     r = q + 1 - p
+    if math.comb(q, r) * p**3 <= DIRECT_FLOPS:
+        return _solve_s_candidates(AK, a)
     G = np.concatenate([AK, a[:, None, :]], axis=1)  # (B, q+1, p)
     Vh = np.linalg.svd(np.swapaxes(G, 1, 2), full_matrices=True)[2]  # (B, q+1, q+1)
     Lm = Vh[:, p:, :]  # (B, r, q+1): Lm @ [e; 1] = 0 for every attainable e
@@ -171,6 +177,26 @@ def solve_s(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
     rhs[:, -1] = 1.0
     d, ok = _solve(M, rhs)
     return d, zero, ok & np.isfinite(obj[rows, best])
+
+
+def _solve_s_candidates(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`solve_s` by one p x p system per (p − 1)-subset Z of zero effects, ``[A_Z; a] δ = e_p``
+    (cheaper for one knot and small windows: no SVD)."""
+    B, q, p = AK.shape
+    combos = np.array(list(itertools.combinations(range(q), p - 1)), dtype=int).reshape(-1, p - 1)
+    C = combos.shape[0]
+    M = np.empty((B, C, p, p))
+    M[:, :, : p - 1, :] = AK[:, combos, :]
+    M[:, :, p - 1, :] = a[:, None, :]
+    rhs = np.zeros((B, C, p))
+    rhs[:, :, -1] = 1.0
+    d, good = _solve(M, rhs)
+    with np.errstate(invalid="ignore", over="ignore"):
+        obj = np.sum(np.abs(np.einsum("bqp,bcp->bcq", AK, np.where(good[..., None], d, 0.0))), axis=-1)
+    obj = np.where(good, obj, np.inf)
+    best = np.argmin(obj, axis=1)
+    rows = np.arange(B)
+    return d[rows, best], combos[best], np.isfinite(obj[rows, best])
 
 
 def solve_minmax(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
