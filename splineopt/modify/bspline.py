@@ -60,7 +60,7 @@ class PreparedWeights:
     """A :class:`~.bspline_batch.WeightTable` in a lineage, with the per-knot objects built from it on
     first use (one list entry per knot: O(n) memory, no eviction)."""
 
-    __slots__ = ("table", "method", "criterion", "window", "offset", "updates", "corrections")
+    __slots__ = ("table", "method", "criterion", "window", "offset", "updates", "corrections", "has")
 
     def __init__(self, table: WeightTable, method: str, criterion: str, window: int, offset: int) -> None:
         self.table = table
@@ -71,6 +71,8 @@ class PreparedWeights:
         n1 = table.ok.shape[0]
         self.updates: list = [None] * n1
         self.corrections: list = [None] * n1
+        #: the knots whose correction is here: the table's, and the few set by :func:`prepare`
+        self.has = np.array(table.ok)
 
 
 def _note(method: str, criterion: str, k: int, window: int, offset: int) -> str:
@@ -101,7 +103,7 @@ def _prepared(ctx: Lineage, k: int, method: str, criterion: str, window: int,
     if off is None:
         return None
     prep = tables.get(_table_key(method, criterion, window, off))
-    return prep if prep is not None and prep.table.ok[k] else None
+    return prep if prep is not None and prep.has[k] else None
 
 
 def _correction_from(ctx: Lineage, prep: PreparedWeights, k: int) -> Correction:
@@ -223,7 +225,7 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
         if prep is None or prep.table.k_first > k_first:
             table = weight_table(ctx.tk, method, criterion, window, off, k_first=k_first)
             prep = ctx.tables[key] = PreparedWeights(table, method, criterion, window, off)
-        for k in np.flatnonzero(~prep.table.ok[k_first:]) + k_first:
+        for k in np.flatnonzero(~prep.has[k_first:]) + k_first:
             k = int(k)
             if off == 0:
                 min_row = 0
@@ -232,6 +234,12 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
                 if k == 0 or k == n or min_row <= 0 or _offset(n, k, method, window, min_row) != off:
                     continue
             try:
+                if off and min_row <= max(k + 1 - window, 2):
+                    # rows below row 2 are inadmissible anyway: the correction (and its note) without t_now
+                    prep.updates[k] = _update_at(ctx, k, method, criterion, window, 0, None)
+                    prep.corrections[k] = _correction_at(ctx, k, method, criterion, window, 0, None)
+                    prep.has[k] = True
+                    continue
                 _update_at(ctx, k, method, criterion, window, min_row, None)
             except MethodError:
                 pass
