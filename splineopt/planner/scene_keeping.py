@@ -17,6 +17,7 @@ from ..geometry.certify import check
 from ..geometry.hierarchy import SweptSpheres
 from ..geometry.obstacles import as_scene
 from ..trajectory import Trajectory
+from .bands import band_method
 
 __all__ = ["SceneKeeping"]
 
@@ -51,14 +52,18 @@ class SceneKeeping:
         cover (a new or moved obstacle).  :meth:`avoid` keeps the certificates of the trajectory it returns
         in the same way.
 
-        Also builds and keeps the swept bounding spheres of ``traj`` on a grid of [t_now, t_n]
-        (:class:`splineopt.geometry.hierarchy.SweptSpheres`): the checks of a later :meth:`avoid` prove the
-        intervals far from a new obstacle with them, without samples, and the re-checks of its modified
-        trajectories reuse them (grown by the modification's displacement bound).  For a trajectory
-        :meth:`avoid` returned only the changed span is built anew.
+        It also computes the correction weights (patch maps) of every knot after t_now for the planner's
+        method, criterion and window, and for the band corrections' method
+        (:meth:`Trajectory.prepare_modifications`; O(n), kept in the trajectory's lineage, so the
+        trajectories :meth:`avoid` returns use them too), and builds and keeps the swept bounding spheres of
+        ``traj`` on a grid of [t_now, t_n] (:class:`splineopt.geometry.hierarchy.SweptSpheres`): the checks
+        of a later :meth:`avoid` prove the intervals far from a new obstacle with them, without samples, and
+        the re-checks of its modified trajectories reuse them (grown by the modification's displacement
+        bound).  For a trajectory :meth:`avoid` returned only the changed span is built anew.
 
         Returns what was certified and the times it took: ``{"certified": [obstacle names, "self"],
-        "uncertified": [...], "compute_time": s, "swept_time": s}``.
+        "uncertified": [...], "corrections_s": s, "swept_s": s, "compute_time": s}`` (``corrections_s`` [s]:
+        the weights alone; ``swept_s`` [s]: the swept spheres; ``compute_time`` [s]: all of it).
         """
         t0 = self._clock()
         if not isinstance(traj, Trajectory):
@@ -67,6 +72,11 @@ class SceneKeeping:
         tn = float(traj.times[-1])
         if not float(traj.times[0]) <= t_now <= tn:
             raise DomainError(f"t_now must lie in the trajectory's domain, got {t_now!r}")
+        corrections_s = 0.0
+        for method in dict.fromkeys((self.method, band_method(traj) or self.method)):  # a band's method
+            if method is None or method in traj.METHODS:  # a method of another engine: avoid() refuses it
+                corrections_s += traj.prepare_modifications(method, criterion=self.criterion, window=self.window,
+                                                            t_now=t_now if t_now > traj.times[0] else None)
         done, not_done = [], []
         ts = self._clock()
         swept = self._prepare_swept(traj, t_now, tn)
@@ -92,8 +102,8 @@ class SceneKeeping:
                 (done if rep.certified else not_done).append("self")
             else:
                 done.append("self")
-        return {"certified": done, "uncertified": not_done, "compute_time": self._clock() - t0,
-                "swept_time": t_swept}
+        return {"certified": done, "uncertified": not_done, "corrections_s": corrections_s, "swept_s": t_swept,
+                "compute_time": self._clock() - t0}
 
     def _prepare_swept(self, traj: Trajectory, t_now: float, tn: float) -> SweptSpheres:
         """The swept spheres of ``traj`` covering [t_now, tn], kept: rebuilt only on the changed span when
