@@ -192,6 +192,11 @@ class Robot:
         ]
         self.data = model.createData()
         self.sphere_radii = np.array(radii)
+        #: counts the placements of ``data`` (place, fk, jacobians_at): the engines follow it
+        self.placements = 0
+        self._centre_map = self._sphere_centre_map()
+        self._regressor: np.ndarray | None = None
+        self._regressor_of = -1
         self.radii_base, self.slide_joints, self.radii_slide = radii_decomposition(
             self.model, self.elements, self.dof, self._joint_axis_table())
         self.element_radii = self.speed_radii()
@@ -432,9 +437,17 @@ class Robot:
         next call, :meth:`placed_object`, :meth:`sphere_centres` and ``data.oMf`` describe this placement.
         A Robot holds one placement: share it between threads only if no two of them place it.
         """
-        pin.forwardKinematics(self.model, self.data, self._pin_q(q))
+        if self._centre_map is not None:
+            # pinocchio's forward kinematics, plus every joint placement in one (3, 4 njoints) array (the
+            # static regressor: translation and rotation per joint, over the total mass), from which
+            # :meth:`sphere_centres` gets all centres in one product instead of one SE3 read-out each
+            self._regressor = pin.computeStaticRegressor(self._kin_model, self.data, self._pin_q(q))
+            self._regressor_of = self.placements + 1
+        else:
+            pin.forwardKinematics(self.model, self.data, self._pin_q(q))
         pin.updateFramePlacements(self.model, self.data)
         self.fk_calls += 1
+        self.placements += 1
 
     def element_pose(self, k: int) -> Any:
         """World pose (pinocchio SE3) of element ``k`` in the current placement (:meth:`place`)."""
@@ -450,11 +463,68 @@ class Robot:
 
     def sphere_centres(self, out: np.ndarray) -> np.ndarray:
         """World centres (n_elements, 3) [m] of the elements' bounding spheres in the current placement
-        (:meth:`place`), written into ``out`` and returned."""
+        (:meth:`place`), written into ``out`` (C-contiguous float64) and returned."""
+        cmap = self._centre_map
+        if cmap is not None and self._regressor_of == self.placements:
+            # centre_e = p_j + R_j c_e for the joint j of element e: one (n_e, 4 nj) x (4 nj, 3) product
+            # (the map carries the total mass the regressor divides by); the fixed-base elements are constants
+            np.dot(cmap[0], self._regressor.T, out=out)
+            if cmap[1] is not None:
+                out += cmap[1]
+            return out
         oMf = self.data.oMf
         for k, fid in enumerate(self._sphere_frames):
             out[k] = oMf[fid].translation
         return out
+
+    def _sphere_centre_map(self) -> tuple[np.ndarray, np.ndarray | None] | None:
+        """``(W, C0)`` with ``centres = W @ regressor.T + C0`` (see :meth:`sphere_centres`), or None when the
+        static regressor cannot give them (checked once against pinocchio's frame placements at two
+        configurations, to 1e-12 m).
+
+        The regressor is pinocchio's static regressor of ``_kin_model``: a copy of :attr:`model` with the
+        same joints and frames whose only mass is 1 kg, so that its columns are exactly the joint
+        translations and rotations (:meth:`place` runs it on :attr:`data`; forward kinematics reads the joint
+        placements only, never the inertias).
+        """
+        model = self.model
+        if model.njoints < 2:
+            return None
+        kin = pin.Model(model)
+        for i in range(len(kin.inertias)):
+            kin.inertias[i] = pin.Inertia.Zero()
+        kin.inertias[1] = pin.Inertia(1.0, np.zeros(3), np.eye(3))
+        self._kin_model = kin
+        data = model.createData()
+        q0 = pin.neutral(model)
+        with np.errstate(all="ignore"):
+            mass = 1.0 / float(np.linalg.norm(pin.computeStaticRegressor(kin, data, q0)[:, 1]))
+        if mass != 1.0:
+            return None
+        n = len(self.elements)
+        W = np.zeros((n, 4 * (model.njoints - 1)))
+        C0 = np.zeros((n, 3))
+        fixed = False
+        for k, fid in enumerate(self._sphere_frames):
+            frame = model.frames[fid]
+            j = int(frame.parentJoint)
+            c = np.asarray(frame.placement.translation, dtype=float)
+            if j == 0:
+                C0[k] = c
+                fixed = True
+            else:
+                W[k, 4 * (j - 1)] = 1.0
+                W[k, 4 * (j - 1) + 1:4 * j] = c
+        cmap = (W, C0 if fixed else None)
+        for q in (q0, pin.integrate(model, q0, np.linspace(0.3, 1.1, model.nv))):
+            Y = pin.computeStaticRegressor(kin, data, q)
+            pin.updateFramePlacements(model, data)
+            got = W @ Y.T + C0
+            want = np.array([data.oMf[f].translation for f in self._sphere_frames]).reshape(n, 3)
+            if not np.all(np.abs(got - want) <= 1e-12 * (1.0 + np.abs(want))):
+                logger.debug("static-regressor sphere centres do not match the frames: frame read-out used")
+                return None
+        return cmap
 
     def fk(self, q: Any) -> dict[str, np.ndarray]:
         """Forward kinematics of every link.
@@ -471,6 +541,7 @@ class Robot:
         """
         qv = self.check_q(q)
         pin.framesForwardKinematics(self.model, self.data, self._pin_q(qv))
+        self.placements += 1
         return {
             f.name: self.data.oMf[i].homogeneous.copy()
             for i, f in enumerate(self.model.frames)
@@ -517,6 +588,7 @@ class Robot:
         (the linearisation's hot path)."""
         pin.computeJointJacobians(self.model, self.data, self._pin_q(q))
         pin.updateFramePlacements(self.model, self.data)
+        self.placements += 1
 
     def point_jacobian_at(self, fid: int, point_world: np.ndarray) -> np.ndarray:
         """(3, dof) Jacobian [m/rad] of the world point ``point_world`` (3,) [m] fixed on frame ``fid``, after
