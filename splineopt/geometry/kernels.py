@@ -6,11 +6,13 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from scipy.spatial import ConvexHull, QhullError
+
 import fcl
 import numpy as np
 
 __all__ = ["core_segment", "closest_points_of_segments", "CoalAnswer", "representatives", "cylinder_axis",
-           "support"]
+           "support", "enclosing_facets"]
 
 
 def core_segment(geom: Any, R: np.ndarray, c: np.ndarray) -> tuple[list, list, float]:
@@ -92,3 +94,39 @@ def support(n_local: np.ndarray, pts: np.ndarray, infl: float, cyl: tuple[float,
         nz = float(n_local[2])
         return h * abs(nz) + r * math.sqrt(max(1.0 - nz * nz, 0.0))
     return float((pts @ n_local).max()) + infl
+
+
+def enclosing_facets(geom: Any, points: np.ndarray, inflation: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Half-spaces ``A x <= b`` (unit rows of ``A`` (F, 3), ``b`` (F,)) [m], in the shape's frame, of a convex
+    polytope that contains the fcl shape ``geom``; None when there is none to give (a BVH mesh, a flat set).
+
+    Boxes: their six faces; spheres, capsules and cylinders: their bounding box; convex hulls: the hull
+    facets of ``points`` (the vertex set the shape was built from), pushed out by ``inflation`` and by the
+    largest excess of a vertex over its facets (Qhull's rounding), so that every vertex is inside.
+    """
+    if isinstance(geom, fcl.Box):
+        h = 0.5 * np.abs(np.asarray(geom.side, dtype=float))
+    elif isinstance(geom, fcl.Sphere):
+        h = np.full(3, float(geom.radius))
+    elif isinstance(geom, fcl.Capsule):
+        r = float(geom.radius)
+        h = np.array([r, r, 0.5 * float(geom.lz) + r])
+    elif isinstance(geom, fcl.Cylinder):
+        r = float(geom.radius)
+        h = np.array([r, r, 0.5 * float(geom.lz)])
+    elif isinstance(geom, fcl.Convex):
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        try:
+            eq = ConvexHull(pts).equations
+        except (QhullError, ValueError):
+            return None
+        A = eq[:, :3] / np.linalg.norm(eq[:, :3], axis=1, keepdims=True)
+        b = -eq[:, 3] / np.linalg.norm(eq[:, :3], axis=1)
+        excess = float((pts @ A.T - b).max())
+        b = b + max(excess, 0.0) + float(inflation)
+        return np.ascontiguousarray(A), b
+    else:
+        return None
+    h = h + float(inflation)
+    A = np.vstack([np.eye(3), -np.eye(3)])
+    return A, np.concatenate([h, h])

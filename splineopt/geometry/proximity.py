@@ -46,6 +46,7 @@ from .kernels import (
     closest_points_of_segments,
     core_segment,
     cylinder_axis,
+    enclosing_facets,
     representatives,
     support,
 )
@@ -101,6 +102,11 @@ FCL_ABS_TOL, FCL_REL_TOL = 1e-6, 1e-4
 COAL_GJK_TOLERANCE = 1e-9
 #: Whether coal is the primary backend of convex pairs FCL solves by GJK (see the module docstring).
 COAL_PRIMARY = True
+#: The kinds of an element / piece pair: coal's GJK / EPA (FCL as fallback), closed form, point cloud, FCL only.
+_GJK, _CLOSED, _CLOUD, _FCL = 0, 1, 2, 3
+#: min_over tightens the sphere bounds of the remaining candidates by the pieces' facets (see
+#: :meth:`ProximityEngine.tight_bounds`) when more than this many are left after the first exact query.
+TIGHTEN_ABOVE = 1
 
 
 def coal_geometry(geom: Any, points: np.ndarray, inflation: float) -> Any:
@@ -208,6 +214,22 @@ class ProximityEngine:
         self.coal_request = coal.DistanceRequest()
         self.coal_request.gjk_tolerance = COAL_GJK_TOLERANCE
         self.coal_request.epa_tolerance = COAL_GJK_TOLERANCE
+        # one dispatch per pair for exact(): point cloud, else closed form, else coal (GJK), else FCL
+        p_cloud = [getattr(o, "cloud", None) is not None for o in scene.obstacles for _ in o.pieces]
+        self._kind_rows = [
+            [_CLOUD if c else _CLOSED if x else _GJK if g else _FCL for c, x, g in zip(p_cloud, xr, gr)]
+            for xr, gr in zip(self._exact_rows, self._gjk_rows)]
+        # coal queries: one result object, cleared before each query (its numbers are copied out), and the
+        # elements' coal transforms, built once per robot placement (Robot.placements)
+        self._coal_result = coal.DistanceResult()
+        self._elem_tf: list[Any] = [None] * self.n_elements
+        self._elem_tf_at = [-1] * self.n_elements
+        # facets of the convex pieces for the tighter bounds of min_over (tight_bounds), built on first use
+        self._facets: Any = None
+        self._facets_epoch = 0
+        self._tight_at: tuple[int, int] = (-1, -1)
+        self._tight: np.ndarray | None = None
+        self._placed_at = [-1] * self.n_elements
         self.coal_primary = COAL_PRIMARY
         self.queries = 0
         self.coal_queries = 0
@@ -241,6 +263,7 @@ class ProximityEngine:
             if versions == self._versions:
                 return
         self._versions = scene.versions()
+        self._facets_epoch += 1
         if self._has_clouds:
             pointcloud.refresh(self)  # new points (Scene.set_points) change a cloud's bounding sphere
         for k, i in enumerate(self.piece_obstacle):
@@ -252,7 +275,6 @@ class ProximityEngine:
         self.robot.place(q)
         self.robot.sphere_centres(self.element_centre)
         self._update_pieces(t)
-        self._placed = [False] * self.n_elements
         diff = self.element_centre[:, None, :] - self.piece_centre[None, :, :]
         return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff)) - self.radius_sum
 
@@ -263,21 +285,26 @@ class ProximityEngine:
         answered, a :class:`CoalAnswer` (both carry ``nearest_points``); see the module docstring for
         unknown depth and for when coal answers.  Point-cloud pieces: :func:`splineopt.geometry.pointcloud.exact`.
         """
-        cloud = self._clouds[p]
-        if cloud is not None:
-            return pointcloud.exact(self, e, p, cloud)
-        if self._exact_rows[e][p]:
+        kind = self._kind_rows[e][p]
+        if kind == _GJK:
+            if self.coal_primary:
+                ans = self._coal_exact(e, p)
+                if ans is not None:
+                    return ans
+                return self._fcl_exact(e, p, False)  # coal's answer was unusable: FCL's, as it is
+            return self._fcl_exact(e, p, True)
+        if kind == _CLOSED:
             return self._closed_form(e, p)
-        gjk = self._gjk_rows[e][p]
-        if gjk and self.coal_primary:
-            ans = self._coal_exact(e, p)
-            if ans is not None:
-                return ans
-            gjk = False  # coal's answer was unusable: FCL's, as it is
-        placed = self._placed
-        if not placed[e]:
-            self.robot.placed_object(e)
-            placed[e] = True
+        if kind == _CLOUD:
+            return pointcloud.exact(self, e, p, self._clouds[p])
+        return self._fcl_exact(e, p, False)
+
+    def _fcl_exact(self, e: int, p: int, gjk: bool) -> tuple[float, bool, Any]:
+        """FCL's answer for pair ``(e, p)``; ``gjk``: a convex pair whose answer coal checks (second opinion)."""
+        robot = self.robot
+        if self._placed_at[e] != robot.placements:
+            robot.placed_object(e)
+            self._placed_at[e] = robot.placements
         try:
             res = fcl.DistanceResult()
             d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.request, res)
@@ -412,29 +439,49 @@ class ProximityEngine:
 
         Unusable: a non-finite distance, witness point or normal, or witness points not ``|d|`` apart
         (counted in ``coal_fallbacks``; the caller then uses FCL's answer).
+
+        Every query runs ``coal.distance`` (a new GJK solver each time): coal's reusable ``ComputeDistance``
+        functors -- what ``pinocchio.computeDistance`` runs -- keep solver state between calls, and their
+        answers then depend on the earlier queries (by up to the GJK tolerance, seen 1.3e-9 m for a convex
+        link and a cylinder).
         """
-        ge = self.coal_element(e)
         gp = self._coal_piece[p]
         if gp is None:
             gp = self._coal_piece[p] = coal_geometry(*self._piece_fcl[p])
+        ge = self._coal_elem[e]
+        if ge is None:
+            ge = self.coal_element(e)
         H = self._piece_pose[p]()
         cached = self._coal_piece_tf[p]
         if cached is None or cached[0] is not H:  # poses are replaced, never mutated: identity tells
             cached = self._coal_piece_tf[p] = (H, coal.Transform3s(H[:3, :3], H[:3, 3]))
+        r = self._coal_result
         try:
-            r = coal.DistanceResult()
-            d = coal.distance(ge, coal.Transform3s(self._oMf[self._frames[e]]), gp, cached[1],
-                              self.coal_request, r)
-            self.queries += 1
-            self.coal_queries += 1
-            pr = np.array(r.getNearestPoint1(), dtype=float)
-            po = np.array(r.getNearestPoint2(), dtype=float)
-            n = -np.array(r.normal, dtype=float)
+            r.clear()
+            d = coal.distance(ge, self.element_transform(e), gp, cached[1], self.coal_request, r)
+            pr = r.getNearestPoint1()  # copies
+            po = r.getNearestPoint2()
+            n = -r.normal  # a copy (r.normal is a view of the reused result)
         except Exception as exc:  # coal raises its own exception types: wrap, never leak
             raise CollisionBackendError(
                 f"coal failed for link {self.robot.elements[e].link!r} and obstacle "
                 f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
-        x, y, z = (pr - po).tolist()  # plain floats: overflow gives inf quietly, no numpy warning
+        self.queries += 1
+        self.coal_queries += 1
+        return self._coal_answer(float(d), pr, po, n)
+
+    def element_transform(self, e: int) -> Any:
+        """The ``coal.Transform3s`` of element ``e`` at the robot's current placement (built once per placement)."""
+        at = self.robot.placements
+        if self._elem_tf_at[e] != at:
+            self._elem_tf[e] = coal.Transform3s(self._oMf[self._frames[e]])
+            self._elem_tf_at[e] = at
+        return self._elem_tf[e]
+
+    def _coal_answer(self, d: float, pr: np.ndarray, po: np.ndarray, n: np.ndarray) -> tuple[float, bool, Any] | None:
+        a0, a1, a2 = pr.tolist()
+        b0, b1, b2 = po.tolist()
+        x, y, z = a0 - b0, a1 - b1, a2 - b2  # plain floats: overflow gives inf quietly, no numpy warning
         a, b, c = n.tolist()
         gap = math.sqrt(x * x + y * y + z * z)
         if not (math.isfinite(d) and math.isfinite(gap) and math.isfinite(a * a + b * b + c * c)
@@ -443,7 +490,7 @@ class ProximityEngine:
             self.coal_fallbacks += 1
             logger.debug("coal answer unusable (d=%s, witness gap %s): FCL answers", d, gap)
             return None
-        return float(d), True, CoalAnswer(float(d), pr, po, n)
+        return d, True, CoalAnswer(d, pr, po, n)
 
     def certified_lower(self, e: int, p: int, d: float, res: Any) -> float:
         """A guaranteed lower bound of the distance of a separated convex pair [m].
@@ -505,20 +552,123 @@ class ProximityEngine:
         return out
 
     def min_over(self, lb: np.ndarray, elements: np.ndarray | None = None) -> tuple[float, int, int, bool, Any]:
-        """Smallest exact distance over the pairs of ``elements`` (all if None), pruned by ``lb``."""
+        """Smallest exact distance over the pairs of ``elements`` (all if None), pruned by ``lb``.
+
+        ``lb``: lower bounds of the current state (:meth:`set_state`).  Pairs are asked in the order of their
+        bound, from the smallest, until the bound reaches the best distance found; after the first answer
+        the remaining candidates' bounds are raised to :meth:`tight_bounds` where that is larger (when more
+        than ``TIGHTEN_ABOVE`` remain), which skips more of them.  Both bounds are lower bounds of the exact
+        distance, so the minimum is the same (to the backend's tolerance) as with every pair asked.
+        """
         sub = lb if elements is None else lb[elements]
-        order = np.argsort(sub, axis=None)
-        best, arg = np.inf, (-1, -1, True, None)
+        flat = sub.ravel()
+        if flat.size == 0:
+            return math.inf, -1, -1, True, None
         ncol = sub.shape[1]
-        for flat in order:
-            i, p = divmod(int(flat), ncol)
-            if sub[i, p] >= best:
+        first = int(flat.argmin())
+        if not flat[first] < math.inf:  # NaN or infinite bounds: every pair in the order of its bound
+            return self._min_over_all(flat, ncol, elements)
+        i, p = divmod(first, ncol)
+        e = i if elements is None else int(elements[i])
+        best, known, res = self.exact(e, p)
+        arg = (e, p, known, res)
+        cand = (flat < best).nonzero()[0]
+        if cand.size > TIGHTEN_ABOVE:
+            tight = self.tight_bounds()
+            if tight is not None:
+                bound = np.maximum(flat, (tight if elements is None else tight[elements]).ravel())
+                cand = (bound < best).nonzero()[0]
+            else:
+                bound = flat
+            todo = sorted(zip(bound[cand].tolist(), cand.tolist()))
+        else:
+            todo = zip(flat[cand].tolist(), cand.tolist())
+        for low, k in todo:
+            if low >= best:
                 break
+            if k == first:
+                continue
+            i, p = divmod(k, ncol)
             e = i if elements is None else int(elements[i])
             d, known, res = self.exact(e, p)
             if d < best or (d == best and not known):
                 best, arg = d, (e, p, known, res)
         return best, arg[0], arg[1], arg[2], arg[3]
+
+    def _min_over_all(self, flat: np.ndarray, ncol: int, elements: np.ndarray | None) -> tuple[float, int, int, bool, Any]:
+        best, arg = np.inf, (-1, -1, True, None)
+        for k in np.argsort(flat).tolist():
+            if flat[k] >= best:
+                break
+            i, p = divmod(k, ncol)
+            e = i if elements is None else int(elements[i])
+            d, known, res = self.exact(e, p)
+            if d < best or (d == best and not known):
+                best, arg = d, (e, p, known, res)
+        return best, arg[0], arg[1], arg[2], arg[3]
+
+    def tight_bounds(self) -> np.ndarray | None:
+        """Lower bounds (n_elements, n_pieces) [m] of the exact distances at the current state, -inf where
+        none is known; None when no piece has facets.
+
+        For element ``e`` (inside its bounding sphere, centre ``c``, radius ``r``) and a convex piece inside
+        the polytope ``{x : a_i.x <= b_i}`` (:func:`splineopt.geometry.kernels.enclosing_facets`),
+        ``max_i (a_i.c - b_i) - r`` bounds the signed distance below: the polytope's signed distance to ``c``
+        is at least its largest facet excess, a ball's signed distance is its centre's minus the radius,
+        and a smaller body is farther (or less deep).  Tighter than the sphere-sphere bound where a piece is
+        large or flat, and for penetrating pairs.  The facets carry a margin of 1e-12 m (times the scale)
+        for rounding.
+        """
+        key = (self.robot.placements, self._facets_epoch)
+        if self._tight_at == key:
+            return self._tight
+        fac = self._facets
+        if fac is None:
+            fac = self._facets = self._facet_setup()
+        if not fac["cols"]:
+            return None
+        if fac["epoch"] != self._facets_epoch:
+            self._place_facets(fac)
+        S = self.element_centre @ fac["AT"]
+        S -= fac["rb"]  # b_i + r_e
+        T = np.maximum.reduceat(S, fac["starts"], axis=1) if fac["split"] else S.max(axis=1, keepdims=True)
+        if fac["all"]:
+            tight = T
+        else:
+            tight = np.full((self.n_elements, self.n_pieces), -np.inf)
+            tight[:, fac["cols"]] = T
+        self._tight, self._tight_at = tight, key
+        return tight
+
+    def _facet_setup(self) -> dict:
+        """The local facets of the convex (coal) pieces; world facets follow in :meth:`_place_facets`."""
+        local, cols = [], []
+        for p in range(self.n_pieces):
+            if self._clouds[p] is not None or type(self._piece_fcl[p][0]).__name__ not in _COAL_KINDS:
+                continue
+            f = enclosing_facets(*self._piece_fcl[p])
+            if f is not None:
+                local.append(f)
+                cols.append(p)
+        starts = np.cumsum([0] + [len(f[1]) for f in local[:-1]]).astype(np.intp)
+        fac = {"local": local, "cols": cols, "starts": starts, "split": len(cols) > 1,
+               "all": cols == list(range(self.n_pieces)), "epoch": -1, "AT": None, "b": None}
+        return fac
+
+    def _place_facets(self, fac: dict) -> None:
+        A_all, b_all = [], []
+        for (A, b), p in zip(fac["local"], fac["cols"]):
+            H = self._piece_pose[p]()
+            R, t = H[:3, :3], H[:3, 3]
+            Aw = A @ R.T
+            bw = b + Aw @ t
+            bw += 1e-12 * (1.0 + float(np.abs(t).max()) + float(np.abs(b).max()))
+            A_all.append(Aw)
+            b_all.append(bw)
+        fac["AT"] = np.ascontiguousarray(np.vstack(A_all).T)
+        fac["b"] = np.concatenate(b_all)
+        fac["rb"] = self.element_radius[:, None] + fac["b"][None, :]
+        fac["epoch"] = self._facets_epoch
 
 
 def engine_for(robot: Robot, scene: Scene) -> ProximityEngine:

@@ -89,7 +89,7 @@ class SelfPairs:
         if self._closed[k]:
             return self._closed_form(a, b)
         if self._coal[k]:
-            ans = self._coal_exact(a, b)
+            ans = self._coal_exact(k)
             if ans is not None:
                 return ans
         robot = eng.robot
@@ -188,24 +188,21 @@ class SelfPairs:
         d = length - ra - rb
         return d, True, CoalAnswer(d, np.asarray(pa) - ra * n, np.asarray(pb) + rb * n, n)
 
-    def _coal_exact(self, a: int, b: int) -> tuple[float, bool, Any] | None:
+    def _coal_exact(self, k: int) -> tuple[float, bool, Any] | None:
+        """coal's answer for pair ``k`` (a new GJK solver per query, as the engine's); None if unusable."""
         eng = self.engine
+        a, b = self.pairs[k]
         ga, gb = eng.coal_element(a), eng.coal_element(b)
+        r = eng._coal_result
         try:
-            r = coal.DistanceResult()
-            d = coal.distance(ga, coal.Transform3s(eng._oMf[eng._frames[a]]), gb,
-                              coal.Transform3s(eng._oMf[eng._frames[b]]), eng.coal_request, r)
-            pa = np.array(r.getNearestPoint1(), dtype=float)
-            pb = np.array(r.getNearestPoint2(), dtype=float)
-            n = -np.array(r.normal, dtype=float)
+            r.clear()
+            d = coal.distance(ga, eng.element_transform(a), gb, eng.element_transform(b), eng.coal_request, r)
+            pa = r.getNearestPoint1()  # copies
+            pb = r.getNearestPoint2()
+            n = -r.normal  # a copy (r.normal is a view of the reused result)
         except Exception as exc:  # coal raises its own exception types: wrap, never leak
-            raise CollisionBackendError(f"coal failed for links {self.names(self.pairs.index((a, b)))}: "
-                                        f"{exc}") from exc
-        gap = float(np.linalg.norm(pa - pb))
-        if not (math.isfinite(d) and math.isfinite(gap) and np.all(np.isfinite(n))
-                and abs(gap - abs(d)) <= 1e-6 + 1e-4 * abs(d)):
-            return None  # FCL answers instead
-        return float(d), True, CoalAnswer(float(d), pa, pb, n)
+            raise CollisionBackendError(f"coal failed for links {self.names(k)}: {exc}") from exc
+        return _usable(float(d), pa, pb, n)
 
     def _nested(self, a: int, b: int) -> bool:
         """Whether one element lies inside the other's mesh solid (surfaces apart)."""
@@ -222,3 +219,17 @@ class SelfPairs:
                 if solid.contains(Ro.T @ (Ri @ x + ci - co)):
                     return True
         return False
+
+
+def _usable(d: float, pa: np.ndarray, pb: np.ndarray, n: np.ndarray) -> tuple[float, bool, Any] | None:
+    """``(d, True, CoalAnswer)`` for a usable coal answer; None for a non-finite distance, witness point or
+    normal, or witness points not ``|d|`` apart (FCL answers instead)."""
+    a0, a1, a2 = pa.tolist()
+    b0, b1, b2 = pb.tolist()
+    x, y, z = a0 - b0, a1 - b1, a2 - b2
+    u, v, w = n.tolist()
+    gap = math.sqrt(x * x + y * y + z * z)
+    if not (math.isfinite(d) and math.isfinite(gap) and math.isfinite(u * u + v * v + w * w)
+            and abs(gap - abs(d)) <= 1e-6 + 1e-4 * abs(d)):
+        return None
+    return d, True, CoalAnswer(d, pa, pb, n)
