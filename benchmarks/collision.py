@@ -154,13 +154,24 @@ def _erd_panda() -> tuple[Path, Path] | None:
     return None
 
 
-def bench_pinocchio_ratio() -> float | None:
+def bench_pinocchio_ratio(rounds: int = 7) -> float | None:
     """One clearance query of the example-robot-data Panda (convex links) against a box, splineopt against
-    pinocchio's ``computeDistances`` on the same geometry (convex hulls, one box) in the same run."""
+    pinocchio's ``computeDistances`` on the same geometry in the same run; the median over ``rounds``
+    interleaved rounds of the ratio of median times.
+
+    Like for like: the same 17 convex link geometries (coal convex hulls of the URDF meshes, the finger
+    boxes as boxes) against one 0.2 m box, the same configuration, both from q (forward kinematics and
+    placement included), both exact signed distances (coal's GJK / EPA, at the same tolerance: pinocchio's
+    requests get splineopt's ``COAL_GJK_TOLERANCE``).  pinocchio computes every pair (17) and returns the
+    index of the smallest; splineopt returns the smallest distance and asks only the pairs its bounds
+    cannot rule out (the number is printed).  The "all pairs" column is splineopt asking every pair too
+    (``method="loop"``).
+    """
     import coal
     import pinocchio as pin
 
     import splineopt as so
+    from splineopt.geometry.proximity import COAL_GJK_TOLERANCE
 
     found = _erd_panda()
     if found is None:
@@ -179,21 +190,37 @@ def bench_pinocchio_ratio() -> float | None:
     for i in range(bid):
         gm.addCollisionPair(pin.CollisionPair(i, bid))
     data, gd = model.createData(), pin.GeometryData(gm)
+    for k in range(len(gm.collisionPairs)):
+        gd.distanceRequests[k].gjk_tolerance = COAL_GJK_TOLERANCE
+        gd.distanceRequests[k].epa_tolerance = COAL_GJK_TOLERANCE
     q = pin.neutral(model)
     q[:7] = HOME
     sc = so.Scene([so.Obstacle.box([0.2, 0.2, 0.2], pose=H)])
     qq = q[: robot.dof].copy()
+    if len(robot.elements) != bid:
+        print(f"\nPanda ratio: splineopt has {len(robot.elements)} collision elements, pinocchio {bid}: not the same "
+              "pairs; skipped")
+        return None
     rows = []
-    ratios = []
-    for _ in range(3):  # interleaved, so both see the same machine load
+    ratios, ratios_all = [], []
+    for _ in range(rounds):  # interleaved, so both see the same machine load
         t_pin, _ = timings_us(lambda: pin.computeDistances(model, data, gm, gd, q))
         t_so, _ = timings_us(lambda: so.clearance(robot, sc, qq))
+        t_all, _ = timings_us(lambda: so.clearance(robot, sc, qq, method="loop"), number=100)
         ratios.append(t_so / t_pin)
-        rows.append([f"{t_pin:.1f}", f"{t_so:.1f}", f"{t_so / t_pin:.2f}"])
-    d_pin = min(r.min_distance for r in gd.distanceResults)
+        ratios_all.append(t_all / t_pin)
+        rows.append([f"{t_pin:.1f}", f"{t_so:.1f}", f"{t_so / t_pin:.2f}", f"{t_all:.1f}", f"{t_all / t_pin:.2f}"])
+    k = pin.computeDistances(model, data, gm, gd, q)
+    d_pin = gd.distanceResults[k].min_distance
+    eng = engine_for(robot, sc)
+    q0 = eng.queries
+    d_so = so.clearance(robot, sc, qq)
+    asked = eng.queries - q0
     table(f"Panda (example-robot-data, convex links) vs a box: one clearance query [us] (clearance "
-          f"{so.clearance(robot, sc, qq):+.4f} m, pinocchio {d_pin:+.4f} m)",
-          ["pinocchio computeDistances", "splineopt clearance", "ratio"], rows)
+          f"{d_so:+.6f} m, pinocchio {d_pin:+.6f} m; exact pairs asked: splineopt {asked}, pinocchio "
+          f"{len(gm.collisionPairs)})",
+          ["pinocchio computeDistances", "splineopt clearance", "ratio", "splineopt, all pairs", "ratio"], rows)
+    print(f"  median ratio, all pairs asked: {statistics.median(ratios_all):.2f}x")
     return statistics.median(ratios)
 
 

@@ -96,37 +96,49 @@ def support(n_local: np.ndarray, pts: np.ndarray, infl: float, cyl: tuple[float,
     return float((pts @ n_local).max()) + infl
 
 
+def _dop_directions() -> np.ndarray:
+    """The 26 unit directions of the 26-DOP: axes, edge diagonals and corner diagonals (26, 3)."""
+    dirs = [np.array(v, dtype=float) for v in np.ndindex(3, 3, 3) if v != (1, 1, 1)]
+    D = np.array(dirs) - 1.0
+    return D / np.linalg.norm(D, axis=1, keepdims=True)
+
+
+DOP26 = _dop_directions()
+
+
 def enclosing_facets(geom: Any, points: np.ndarray, inflation: float) -> tuple[np.ndarray, np.ndarray] | None:
     """Half-spaces ``A x <= b`` (unit rows of ``A`` (F, 3), ``b`` (F,)) [m], in the shape's frame, of a convex
-    polytope that contains the fcl shape ``geom``; None when there is none to give (a BVH mesh, a flat set).
+    polytope that contains the fcl shape ``geom``; None when there is none to give (a BVH mesh).
 
-    Boxes: their six faces; spheres, capsules and cylinders: their bounding box; convex hulls: the hull
-    facets of ``points`` (the vertex set the shape was built from), pushed out by ``inflation`` and by the
-    largest excess of a vertex over its facets (Qhull's rounding), so that every vertex is inside.
+    The 26 directions of :data:`DOP26` (axes, edge and corner diagonals) with the shape's exact support
+    along each (boxes, spheres, capsules, cylinders in closed form; convex hulls over the vertex set
+    ``points``), plus, for a convex hull, its facets (Qhull's, pushed out by the largest excess of a vertex
+    over them, so that every vertex is inside).  ``inflation`` is added to every offset.
     """
+    D = DOP26
     if isinstance(geom, fcl.Box):
         h = 0.5 * np.abs(np.asarray(geom.side, dtype=float))
-    elif isinstance(geom, fcl.Sphere):
-        h = np.full(3, float(geom.radius))
-    elif isinstance(geom, fcl.Capsule):
-        r = float(geom.radius)
-        h = np.array([r, r, 0.5 * float(geom.lz) + r])
-    elif isinstance(geom, fcl.Cylinder):
-        r = float(geom.radius)
-        h = np.array([r, r, 0.5 * float(geom.lz)])
-    elif isinstance(geom, fcl.Convex):
-        pts = np.asarray(points, dtype=float).reshape(-1, 3)
-        try:
-            eq = ConvexHull(pts).equations
-        except (QhullError, ValueError):
-            return None
-        A = eq[:, :3] / np.linalg.norm(eq[:, :3], axis=1, keepdims=True)
-        b = -eq[:, 3] / np.linalg.norm(eq[:, :3], axis=1)
-        excess = float((pts @ A.T - b).max())
-        b = b + max(excess, 0.0) + float(inflation)
-        return np.ascontiguousarray(A), b
-    else:
+        return D.copy(), np.abs(D) @ h + float(inflation)
+    if isinstance(geom, fcl.Sphere):
+        return D.copy(), np.full(len(D), float(geom.radius) + float(inflation))
+    if isinstance(geom, fcl.Capsule):
+        return D.copy(), float(geom.radius) + 0.5 * float(geom.lz) * np.abs(D[:, 2]) + float(inflation)
+    if isinstance(geom, fcl.Cylinder):
+        nz = np.abs(D[:, 2])
+        return D.copy(), (float(geom.radius) * np.sqrt(np.maximum(1.0 - nz * nz, 0.0)) + 0.5 * float(geom.lz) * nz
+                          + float(inflation))
+    if not isinstance(geom, fcl.Convex):
         return None
-    h = h + float(inflation)
-    A = np.vstack([np.eye(3), -np.eye(3)])
-    return A, np.concatenate([h, h])
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    A, b = D, (pts @ D.T).max(axis=0)
+    try:
+        eq = ConvexHull(pts).equations
+    except (QhullError, ValueError):  # a flat or degenerate vertex set: the 26 directions alone
+        eq = None
+    if eq is not None:
+        norm = np.linalg.norm(eq[:, :3], axis=1)
+        Ah = eq[:, :3] / norm[:, None]
+        bh = -eq[:, 3] / norm
+        bh = bh + max(float((pts @ Ah.T - bh).max()), 0.0)
+        A, b = np.vstack([A, Ah]), np.concatenate([b, bh])
+    return np.ascontiguousarray(A), b + float(inflation)

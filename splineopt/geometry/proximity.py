@@ -56,6 +56,8 @@ from .self_collision import SelfPairs
 
 logger = logging.getLogger(__name__)
 
+_coal_distance = coal.distance
+
 __all__ = ["Proximity", "ProximityEngine", "engine_for", "coal_geometry"]
 
 
@@ -174,6 +176,7 @@ class ProximityEngine:
         piece_depth = np.array([p[4] for p in pieces], dtype=bool)
         self.depth_known = elem_depth[:, None] & piece_depth[None, :]
         self.radius_sum = self.element_radius[:, None] + self.piece_radius[None, :]
+        self._radius_sum_rows = self.radius_sum.tolist()  # the fast clearance path's sphere check
         self.piece_speed = np.array([scene.obstacles[i].speed_bound for i in self.piece_obstacle])
         self._depth_rows = self.depth_known.tolist()
         # closed-form pairs in FCL's unsigned query, and convex pairs (plane bound applies)
@@ -207,7 +210,9 @@ class ProximityEngine:
             robot.coal_shapes = [None] * self.n_elements
         self._coal_elem: list[Any] = robot.coal_shapes
         self._coal_piece: list[Any] = [None] * len(pieces)
-        self._coal_piece_tf: list[Any] = [None] * len(pieces)  # (pose array, coal.Transform3s) per piece
+        # (pose array, coal.Transform3s, coal shape) per piece, rebuilt when the pose array is replaced
+        self._coal_piece_tf: list[Any] = [None] * len(pieces)
+        self._piece_obs = [scene.obstacles[i] for i in self.piece_obstacle]
         e_coal = [type(x.geometry).__name__ in _COAL_KINDS for x in robot.elements]
         p_coal = [type(g).__name__ in _COAL_KINDS for o in scene.obstacles for g in o.pieces]
         self._gjk_rows = [[a and b and not c for b, c in zip(p_coal, row)] for a, row in zip(e_coal, self._exact_rows)]
@@ -227,7 +232,8 @@ class ProximityEngine:
         # facets of the convex pieces for the tighter bounds of min_over (tight_bounds), built on first use
         self._facets: Any = None
         self._facets_epoch = 0
-        self._tight_at: tuple[int, int] = (-1, -1)
+        self._tight_at = -1
+        self._tight_epoch = -1
         self._tight: np.ndarray | None = None
         self._placed_at = [-1] * self.n_elements
         self.coal_primary = COAL_PRIMARY
@@ -434,8 +440,9 @@ class ProximityEngine:
         po = np.array([x + rb * k for x, k in zip(pb, n)])
         return d, True, CoalAnswer(d, pr, po, np.array(n))
 
-    def _coal_exact(self, e: int, p: int) -> tuple[float, bool, Any] | None:
-        """coal's signed distance of convex pair ``(e, p)`` now: ``(d, True, CoalAnswer)``, None if unusable.
+    def _coal_exact(self, e: int, p: int, answer: bool = True) -> Any:
+        """coal's signed distance of convex pair ``(e, p)`` now: ``(d, True, CoalAnswer)`` (with ``answer``
+        False the distance alone), None if unusable.
 
         Unusable: a non-finite distance, witness point or normal, or witness points not ``|d|`` apart
         (counted in ``coal_fallbacks``; the caller then uses FCL's answer).
@@ -445,20 +452,24 @@ class ProximityEngine:
         answers then depend on the earlier queries (by up to the GJK tolerance, seen 1.3e-9 m for a convex
         link and a cylinder).
         """
-        gp = self._coal_piece[p]
-        if gp is None:
-            gp = self._coal_piece[p] = coal_geometry(*self._piece_fcl[p])
+        H = self._piece_obs[p].current_pose
+        cached = self._coal_piece_tf[p]
+        if cached is None or cached[0] is not H:  # poses are replaced, never mutated: identity tells
+            gp = self._coal_piece[p]
+            if gp is None:
+                gp = self._coal_piece[p] = coal_geometry(*self._piece_fcl[p])
+            cached = self._coal_piece_tf[p] = (H, coal.Transform3s(H[:3, :3], H[:3, 3]), gp)
         ge = self._coal_elem[e]
         if ge is None:
             ge = self.coal_element(e)
-        H = self._piece_pose[p]()
-        cached = self._coal_piece_tf[p]
-        if cached is None or cached[0] is not H:  # poses are replaced, never mutated: identity tells
-            cached = self._coal_piece_tf[p] = (H, coal.Transform3s(H[:3, :3], H[:3, 3]))
+        if self._elem_tf_at[e] == self.robot.placements:
+            tf = self._elem_tf[e]
+        else:
+            tf = self.element_transform(e)
         r = self._coal_result
         try:
             r.clear()
-            d = coal.distance(ge, self.element_transform(e), gp, cached[1], self.coal_request, r)
+            d = _coal_distance(ge, tf, cached[2], cached[1], self.coal_request, r)
             pr = r.getNearestPoint1()  # copies
             po = r.getNearestPoint2()
             n = -r.normal  # a copy (r.normal is a view of the reused result)
@@ -468,7 +479,20 @@ class ProximityEngine:
                 f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
         self.queries += 1
         self.coal_queries += 1
-        return self._coal_answer(float(d), pr, po, n)
+        d = float(d)
+        a0, a1, a2 = pr.tolist()
+        b0, b1, b2 = po.tolist()
+        x, y, z = a0 - b0, a1 - b1, a2 - b2  # plain floats: overflow gives inf quietly, no numpy warning
+        a, b, c = n.tolist()
+        gap = math.sqrt(x * x + y * y + z * z)
+        # x - x == 0.0: finite (NaN and inf fail)
+        if not (d - d == 0.0 and gap - gap == 0.0 and a * a + b * b + c * c < math.inf
+                and abs(gap - abs(d)) <= FCL_ABS_TOL + FCL_REL_TOL * abs(d)):
+            # seen for a sphere centred on a box face (NaN witness points): FCL answers instead
+            self.coal_fallbacks += 1
+            logger.debug("coal answer unusable (d=%s, witness gap %s): FCL answers", d, gap)
+            return None
+        return (d, True, CoalAnswer(d, pr, po, n)) if answer else d
 
     def element_transform(self, e: int) -> Any:
         """The ``coal.Transform3s`` of element ``e`` at the robot's current placement (built once per placement)."""
@@ -477,20 +501,6 @@ class ProximityEngine:
             self._elem_tf[e] = coal.Transform3s(self._oMf[self._frames[e]])
             self._elem_tf_at[e] = at
         return self._elem_tf[e]
-
-    def _coal_answer(self, d: float, pr: np.ndarray, po: np.ndarray, n: np.ndarray) -> tuple[float, bool, Any] | None:
-        a0, a1, a2 = pr.tolist()
-        b0, b1, b2 = po.tolist()
-        x, y, z = a0 - b0, a1 - b1, a2 - b2  # plain floats: overflow gives inf quietly, no numpy warning
-        a, b, c = n.tolist()
-        gap = math.sqrt(x * x + y * y + z * z)
-        if not (math.isfinite(d) and math.isfinite(gap) and math.isfinite(a * a + b * b + c * c)
-                and abs(gap - abs(d)) <= FCL_ABS_TOL + FCL_REL_TOL * abs(d)):
-            # seen for a sphere centred on a box face (NaN witness points): FCL answers instead
-            self.coal_fallbacks += 1
-            logger.debug("coal answer unusable (d=%s, witness gap %s): FCL answers", d, gap)
-            return None
-        return d, True, CoalAnswer(d, pr, po, n)
 
     def certified_lower(self, e: int, p: int, d: float, res: Any) -> float:
         """A guaranteed lower bound of the distance of a separated convex pair [m].
@@ -595,6 +605,61 @@ class ProximityEngine:
                 best, arg = d, (e, p, known, res)
         return best, arg[0], arg[1], arg[2], arg[3]
 
+    def clearance(self, q: np.ndarray, t: float) -> float:
+        """The smallest exact distance over every pair at ``(q, t)`` (unchecked): :func:`splineopt.clearance`.
+
+        Places robot and scene as :meth:`set_state` does, then bounds every pair by the larger of its two
+        cheap lower bounds -- the bounding spheres' and :meth:`tight_bounds` (where a piece has facets) -- and
+        asks pairs in the order of their bound until the bound reaches the best distance found.  Every bound is a lower
+        bound of the exact distance, so the result is the minimum over all pairs (to the backend's
+        tolerance), as :meth:`min_over` gives.
+        """
+        robot = self.robot
+        robot.place(q)
+        robot.sphere_centres(self.element_centre)
+        self._update_pieces(t)
+        if self.n_pieces == 0 or self.n_elements == 0:
+            return math.inf
+        tight = self.tight_bounds()
+        ncol = self.n_pieces
+        if tight is None or not self._facets["all"]:
+            diff = self.element_centre[:, None, :] - self.piece_centre[None, :, :]
+            lb = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+            lb -= self.radius_sum
+            bound = lb if tight is None else np.maximum(lb, tight)
+            spheres = None
+        else:  # every piece has facets: their bound orders the pairs, the spheres' is checked per candidate
+            bound = tight
+            spheres = (self.element_centre.tolist(), self.piece_centre.tolist(), self._radius_sum_rows)
+        bl = bound.ravel().tolist()  # plain floats beat numpy calls at this size
+        total = sum(bl)
+        if not total - total == 0.0:  # a NaN or infinite bound: every pair in the order of its bound
+            return self._min_over_all(bound.ravel(), ncol, None)[0]
+        first = bl.index(min(bl))
+        best = self._distance(*divmod(first, ncol))
+        todo = sorted([(v, k) for k, v in enumerate(bl) if v < best and k != first])
+        for low, k in todo:
+            if low >= best:
+                break
+            e, p = divmod(k, ncol)
+            if spheres is not None:
+                (x, y, z), (u, v, w) = spheres[0][e], spheres[1][p]
+                if math.sqrt((x - u) ** 2 + (y - v) ** 2 + (z - w) ** 2) - spheres[2][e][p] >= best:
+                    continue
+            d = self._distance(e, p)
+            if d < best:
+                best = d
+        return best
+
+    def _distance(self, e: int, p: int) -> float:
+        """The distance of :meth:`exact` alone (coal pairs without building the answer object)."""
+        if self._kind_rows[e][p] == _GJK and self.coal_primary:
+            d = self._coal_exact(e, p, False)
+            if d is not None:
+                return d
+            return self._fcl_exact(e, p, False)[0]  # coal's answer was unusable: FCL's, as it is
+        return self.exact(e, p)[0]
+
     def _min_over_all(self, flat: np.ndarray, ncol: int, elements: np.ndarray | None) -> tuple[float, int, int, bool, Any]:
         best, arg = np.inf, (-1, -1, True, None)
         for k in np.argsort(flat).tolist():
@@ -619,8 +684,8 @@ class ProximityEngine:
         large or flat, and for penetrating pairs.  The facets carry a margin of 1e-12 m (times the scale)
         for rounding.
         """
-        key = (self.robot.placements, self._facets_epoch)
-        if self._tight_at == key:
+        at = self.robot.placements
+        if self._tight_at == at and self._tight_epoch == self._facets_epoch:
             return self._tight
         fac = self._facets
         if fac is None:
@@ -631,14 +696,16 @@ class ProximityEngine:
             self._place_facets(fac)
         S = self.element_centre @ fac["AT"]
         S -= fac["rb"]  # b_i + r_e
-        T = np.maximum.reduceat(S, fac["starts"], axis=1) if fac["split"] else S.max(axis=1, keepdims=True)
-        if fac["all"]:
-            tight = T
+        if fac["split"]:
+            T = np.maximum.reduceat(S, fac["starts"], axis=1)
         else:
+            T = S.max(axis=1, keepdims=True)
+        if not fac["all"]:
             tight = np.full((self.n_elements, self.n_pieces), -np.inf)
             tight[:, fac["cols"]] = T
-        self._tight, self._tight_at = tight, key
-        return tight
+            T = tight
+        self._tight, self._tight_at, self._tight_epoch = T, at, self._facets_epoch
+        return T
 
     def _facet_setup(self) -> dict:
         """The local facets of the convex (coal) pieces; world facets follow in :meth:`_place_facets`."""

@@ -62,9 +62,9 @@ def clearance(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0, method: str
     if len(sc) == 0:
         return float("inf")
     eng = engine_for(robot, sc)
-    lb = eng.set_state(qv, tt)
     if method == "spheres":
-        return eng.min_over(lb)[0]
+        return eng.clearance(qv, tt)
+    lb = eng.set_state(qv, tt)
     if method == "loop":
         return min(eng.exact(e, p)[0] for e in range(eng.n_elements) for p in range(eng.n_pieces))
     if method == "broadphase":
