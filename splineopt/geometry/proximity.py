@@ -56,8 +56,6 @@ from .self_collision import SelfPairs
 
 logger = logging.getLogger(__name__)
 
-_coal_distance = coal.distance
-
 __all__ = ["Proximity", "ProximityEngine", "engine_for", "coal_geometry"]
 
 
@@ -469,7 +467,7 @@ class ProximityEngine:
         r = self._coal_result
         try:
             r.clear()
-            d = _coal_distance(ge, tf, cached[2], cached[1], self.coal_request, r)
+            d = coal.distance(ge, tf, cached[2], cached[1], self.coal_request, r)
             pr = r.getNearestPoint1()  # copies
             po = r.getNearestPoint2()
             n = -r.normal  # a copy (r.normal is a view of the reused result)
