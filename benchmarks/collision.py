@@ -47,6 +47,19 @@ def timings_us(fn, number=200, repeat=15):
     return statistics.median(runs) * 1e6, min(runs) * 1e6
 
 
+def interleaved_us(fns, number=20, repeat=40):
+    """Median time per call [us] of each of ``fns``, measured in alternating batches of ``number`` calls
+    (``repeat`` batches each), so that all of them see the same machine load."""
+    runs = [[] for _ in fns]
+    for _ in range(repeat):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            runs[k].append((time.perf_counter() - t0) / number)
+    return [statistics.median(r) * 1e6 for r in runs]
+
+
 def scenes():
     rng = np.random.default_rng(SEED)
     # the trajectory passes the box at about 0.1 m
@@ -156,8 +169,8 @@ def _erd_panda() -> tuple[Path, Path] | None:
 
 def bench_pinocchio_ratio(rounds: int = 7) -> float | None:
     """One clearance query of the example-robot-data Panda (convex links) against a box, splineopt against
-    pinocchio's ``computeDistances`` on the same geometry in the same run; the median over ``rounds``
-    interleaved rounds of the ratio of median times.
+    pinocchio's ``computeDistances`` on the same geometry in the same run; the median over ``rounds`` rounds
+    of the ratio of median times, the two measured in alternating batches of 20 calls (the same load).
 
     Like for like: the same 17 convex link geometries (coal convex hulls of the URDF meshes, the finger
     boxes as boxes) against one 0.2 m box, the same configuration, both from q (forward kinematics and
@@ -203,10 +216,10 @@ def bench_pinocchio_ratio(rounds: int = 7) -> float | None:
         return None
     rows = []
     ratios, ratios_all = [], []
-    for _ in range(rounds):  # interleaved, so both see the same machine load
-        t_pin, _ = timings_us(lambda: pin.computeDistances(model, data, gm, gd, q))
-        t_so, _ = timings_us(lambda: so.clearance(robot, sc, qq))
-        t_all, _ = timings_us(lambda: so.clearance(robot, sc, qq, method="loop"), number=100)
+    fns = (lambda: pin.computeDistances(model, data, gm, gd, q), lambda: so.clearance(robot, sc, qq),
+           lambda: so.clearance(robot, sc, qq, method="loop"))
+    for _ in range(rounds):
+        t_pin, t_so, t_all = interleaved_us(fns)
         ratios.append(t_so / t_pin)
         ratios_all.append(t_all / t_pin)
         rows.append([f"{t_pin:.1f}", f"{t_so:.1f}", f"{t_so / t_pin:.2f}", f"{t_all:.1f}", f"{t_all / t_pin:.2f}"])

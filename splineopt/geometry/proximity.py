@@ -628,7 +628,7 @@ class ProximityEngine:
             spheres = None
         else:  # every piece has facets: their bound orders the pairs, the spheres' is checked per candidate
             bound = tight
-            spheres = (self.element_centre.tolist(), self.piece_centre.tolist(), self._radius_sum_rows)
+            spheres = ()  # filled when a candidate is met
         bl = bound.ravel().tolist()  # plain floats beat numpy calls at this size
         total = sum(bl)
         if not total - total == 0.0:  # a NaN or infinite bound: every pair in the order of its bound
@@ -641,6 +641,8 @@ class ProximityEngine:
                 break
             e, p = divmod(k, ncol)
             if spheres is not None:
+                if not spheres:
+                    spheres = (self.element_centre.tolist(), self.piece_centre.tolist(), self._radius_sum_rows)
                 (x, y, z), (u, v, w) = spheres[0][e], spheres[1][p]
                 if math.sqrt((x - u) ** 2 + (y - v) ** 2 + (z - w) ** 2) - spheres[2][e][p] >= best:
                     continue
@@ -650,13 +652,42 @@ class ProximityEngine:
         return best
 
     def _distance(self, e: int, p: int) -> float:
-        """The distance of :meth:`exact` alone (coal pairs without building the answer object)."""
-        if self._kind_rows[e][p] == _GJK and self.coal_primary:
-            d = self._coal_exact(e, p, False)
-            if d is not None:
-                return d
+        """The distance of :meth:`exact` alone: coal pairs as in :meth:`_coal_exact` (the same query and the
+        same checks) without building the answer object."""
+        if self._kind_rows[e][p] != _GJK or not self.coal_primary:
+            return self.exact(e, p)[0]
+        cached = self._coal_piece_tf[p]
+        ge = self._coal_elem[e]
+        if cached is None or cached[0] is not self._piece_obs[p].current_pose or ge is None:
+            d = self._coal_exact(e, p, False)  # builds what is missing
+        else:
+            if self._elem_tf_at[e] == self.robot.placements:
+                tf = self._elem_tf[e]
+            else:
+                tf = self.element_transform(e)
+            r = self._coal_result
+            try:
+                r.clear()
+                d = float(coal.distance(ge, tf, cached[2], cached[1], self.coal_request, r))
+                a0, a1, a2 = r.getNearestPoint1().tolist()
+                b0, b1, b2 = r.getNearestPoint2().tolist()
+                a, b, c = r.normal.tolist()
+            except Exception as exc:  # coal raises its own exception types: wrap, never leak
+                raise CollisionBackendError(
+                    f"coal failed for link {self.robot.elements[e].link!r} and obstacle "
+                    f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
+            self.queries += 1
+            self.coal_queries += 1
+            x, y, z = a0 - b0, a1 - b1, a2 - b2
+            gap = math.sqrt(x * x + y * y + z * z)
+            if not (d - d == 0.0 and gap - gap == 0.0 and a * a + b * b + c * c < math.inf
+                    and abs(gap - abs(d)) <= FCL_ABS_TOL + FCL_REL_TOL * abs(d)):
+                self.coal_fallbacks += 1
+                logger.debug("coal answer unusable (d=%s, witness gap %s): FCL answers", d, gap)
+                d = None
+        if d is None:
             return self._fcl_exact(e, p, False)[0]  # coal's answer was unusable: FCL's, as it is
-        return self.exact(e, p)[0]
+        return d
 
     def _min_over_all(self, flat: np.ndarray, ncol: int, elements: np.ndarray | None) -> tuple[float, int, int, bool, Any]:
         best, arg = np.inf, (-1, -1, True, None)
@@ -683,26 +714,25 @@ class ProximityEngine:
         for rounding.
         """
         at = self.robot.placements
-        if self._tight_at == at and self._tight_epoch == self._facets_epoch:
+        epoch = self._facets_epoch
+        if self._tight_at == at and self._tight_epoch == epoch:
             return self._tight
         fac = self._facets
         if fac is None:
             fac = self._facets = self._facet_setup()
         if not fac["cols"]:
             return None
-        if fac["epoch"] != self._facets_epoch:
+        if fac["epoch"] != epoch:
             self._place_facets(fac)
-        S = self.element_centre @ fac["AT"]
-        S -= fac["rb"]  # b_i + r_e
-        if fac["split"]:
-            T = np.maximum.reduceat(S, fac["starts"], axis=1)
-        else:
-            T = S.max(axis=1, keepdims=True)
+        S = self.element_centre @ self._facet_AT
+        S -= self._facet_rb  # b_i + r_e
+        starts = self._facet_starts
+        T = S.max(axis=1, keepdims=True) if starts is None else np.maximum.reduceat(S, starts, axis=1)
         if not fac["all"]:
             tight = np.full((self.n_elements, self.n_pieces), -np.inf)
             tight[:, fac["cols"]] = T
             T = tight
-        self._tight, self._tight_at, self._tight_epoch = T, at, self._facets_epoch
+        self._tight, self._tight_at, self._tight_epoch = T, at, epoch
         return T
 
     def _facet_setup(self) -> dict:
@@ -734,6 +764,8 @@ class ProximityEngine:
         fac["b"] = np.concatenate(b_all)
         fac["rb"] = self.element_radius[:, None] + fac["b"][None, :]
         fac["epoch"] = self._facets_epoch
+        self._facet_AT, self._facet_rb = fac["AT"], fac["rb"]
+        self._facet_starts = fac["starts"] if fac["split"] else None
 
 
 def engine_for(robot: Robot, scene: Scene) -> ProximityEngine:

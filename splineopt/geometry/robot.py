@@ -36,8 +36,10 @@ prismatic joint without ``<limit>`` is taken as unbounded); continuous joints ha
 from __future__ import annotations
 
 import logging
+import math
 import os
 import pickle
+from operator import le as _le
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -145,6 +147,7 @@ class Robot:
         vl = np.full(self.dof, np.nan) if velocity_limit is None else np.asarray(velocity_limit, float)
         self.velocity_limit = vl
         self._lo, self._hi = self.lower.tolist(), self.upper.tolist()
+        self._limits_finite = bool(np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper)))
         self.elements = tuple(elements)
         links: list[str] = []
         for e in self.elements:
@@ -393,9 +396,12 @@ class Robot:
     def check_q(self, q: Any, *, name: str = "q", limits: bool = True) -> np.ndarray:
         """Validate a configuration: shape (dof,), finite and (if ``limits``) within the joint limits."""
         if limits and type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.dof,):
-            # fast path of the real-time queries: scalar comparisons beat numpy calls at this size;
-            # x - x == 0 rejects inf (NaN fails the comparisons); anything else takes the full path
-            if all(lo <= x <= hi and x - x == 0.0 for x, lo, hi in zip(q.tolist(), self._lo, self._hi)):
+            # fast path of the real-time queries: scalar comparisons beat numpy calls at this size (NaN fails
+            # them, and so does inf against finite limits; math.isfinite where a limit is infinite); anything
+            # else takes the full path
+            ql = q.tolist()
+            if (all(map(_le, self._lo, ql)) and all(map(_le, ql, self._hi))
+                    and (self._limits_finite or all(map(math.isfinite, ql)))):
                 return q
         arr = as_float_array(name, q, ndim=(0, 1))
         arr = arr.reshape(-1) if arr.ndim == 0 else arr
