@@ -703,7 +703,7 @@ class ProximityEngine:
 
     def tight_bounds(self) -> np.ndarray | None:
         """Lower bounds (n_elements, n_pieces) [m] of the exact distances at the current state, -inf where
-        none is known; None when no piece has facets.
+        none is known; None when no piece has facets or the scene moves.
 
         For element ``e`` (inside its bounding sphere, centre ``c``, radius ``r``) and a convex piece inside
         the polytope ``{x : a_i.x <= b_i}`` (:func:`splineopt.geometry.kernels.enclosing_facets`),
@@ -717,6 +717,8 @@ class ProximityEngine:
         epoch = self._facets_epoch
         if self._tight_at == at and self._tight_epoch == epoch:
             return self._tight
+        if self.scene.moving:  # facets placed anew at every time: measured slower than the queries saved
+            return None
         fac = self._facets
         if fac is None:
             fac = self._facets = self._facet_setup()
@@ -751,21 +753,30 @@ class ProximityEngine:
         return fac
 
     def _place_facets(self, fac: dict) -> None:
-        A_all, b_all = [], []
-        for (A, b), p in zip(fac["local"], fac["cols"]):
-            H = self._piece_pose[p]()
+        """World facets of the pieces whose pose changed (identity of the pose array), written in place."""
+        if fac["AT"] is None:
+            n_f = sum(len(f[1]) for f in fac["local"])
+            fac["AT"], fac["b"] = np.zeros((3, n_f)), np.zeros(n_f)
+            fac["rb"] = np.zeros((self.n_elements, n_f))
+            fac["placed"] = [None] * len(fac["cols"])
+            self._facet_AT, self._facet_rb = fac["AT"], fac["rb"]
+            self._facet_starts = fac["starts"] if fac["split"] else None
+        placed, AT, bb, rb = fac["placed"], fac["AT"], fac["b"], fac["rb"]
+        r = self.element_radius[:, None]
+        for j, ((A, b), p, lo) in enumerate(zip(fac["local"], fac["cols"], fac["starts"].tolist())):
+            H = self._piece_obs[p].current_pose
+            if placed[j] is H:
+                continue
             R, t = H[:3, :3], H[:3, 3]
+            hi = lo + len(b)
             Aw = A @ R.T
             bw = b + Aw @ t
-            bw += 1e-12 * (1.0 + float(np.abs(t).max()) + float(np.abs(b).max()))
-            A_all.append(Aw)
-            b_all.append(bw)
-        fac["AT"] = np.ascontiguousarray(np.vstack(A_all).T)
-        fac["b"] = np.concatenate(b_all)
-        fac["rb"] = self.element_radius[:, None] + fac["b"][None, :]
+            bw += 1e-12 * (1.0 + float(np.abs(t).max()) + float(np.abs(b).max()))  # rounding
+            AT[:, lo:hi] = Aw.T
+            bb[lo:hi] = bw
+            rb[:, lo:hi] = r + bw
+            placed[j] = H
         fac["epoch"] = self._facets_epoch
-        self._facet_AT, self._facet_rb = fac["AT"], fac["rb"]
-        self._facet_starts = fac["starts"] if fac["split"] else None
 
 
 def engine_for(robot: Robot, scene: Scene) -> ProximityEngine:
