@@ -1,7 +1,9 @@
 """Collision benchmarks: clearance queries and certified check() for the 7-joint arm.
 
 Run ``python benchmarks/collision.py``.  Prints median times over repeated runs; targets:
-one configuration against one convex obstacle <= 50 us, check() of a 2 s span <= 5 ms.
+one configuration against one convex obstacle <= 50 us, check() of a 2 s span <= 5 ms, and one clearance
+query of the example-robot-data Panda against a box <= 1.5x pinocchio's ``computeDistances`` on the same
+geometry in the same run (:func:`bench_pinocchio_ratio`).
 """
 
 from __future__ import annotations
@@ -108,7 +110,7 @@ def bench_clearance(robot):
     table(
         "clearance(arm7 convex, one configuration) -- median (best) [us]",
         ["scene", "clearance [m]", "spheres (default)", "python-fcl loop", "fcl broadphase",
-         "engine, unchecked", "FCL calls"],
+         "engine, unchecked", "exact queries"],
         rows,
     )
     return rows
@@ -146,7 +148,7 @@ def bench_check(robot):
                          f"{rep.min_clearance:+.4f}"])
     table(
         "check(arm7 convex, 20-knot 10 s B-spline, margin 0.01 m) -- median (best) [ms]",
-        ["scene", "span", "time", "certified", "conflicts", "evaluations", "FCL calls", "min clearance [m]"],
+        ["scene", "span", "time", "certified", "conflicts", "evaluations", "exact queries", "min clearance [m]"],
         rows,
     )
     return rows

@@ -3,13 +3,18 @@ python-fcl), cached per (robot, scene) by the scene.
 
 Every pair (collision element, obstacle piece) first gets a cheap lower bound from bounding spheres
 (``|c_e - c_o| - r_e - r_o``); exact queries are made in the order of these bounds and stop as soon as the
-bound exceeds the best distance found, so far-away pairs cost no query.
+bound exceeds the best distance found, so far-away pairs cost no query.  The minimum queries
+(:meth:`ProximityEngine.clearance`, :meth:`ProximityEngine.min_over`) also bound the element's sphere
+against a polytope around each convex piece of a static scene (its 26-DOP and hull facets,
+:meth:`ProximityEngine.tight_bounds`), which rules out most penetrating and near pairs too; the certified
+sweep uses the sphere bounds only.  Either way the minimum is that of all pairs, to the backend's tolerance.
 
 Backends:
 
 - sphere / capsule pairs: closed form (the distance of the core segments minus the radii), signed;
 - other convex pairs (boxes, cylinders, convex hulls): ``coal``'s GJK / EPA on equal shapes
-  (:func:`coal_geometry`, tolerance ``COAL_GJK_TOLERANCE``), signed.  python-fcl 0.7's GJK can over-estimate
+  (:func:`coal_geometry`, tolerance ``COAL_GJK_TOLERANCE``), signed; one ``coal.distance`` per query (a
+  fresh solver, so that an answer never depends on the queries before it).  python-fcl 0.7's GJK can over-estimate
   such distances (by up to 40 % in some poses), so it only answers where coal's answer is unusable
   (non-finite, or witness points not ``|d|`` apart; counted in ``ProximityEngine.coal_fallbacks``);
   with ``coal_primary = False`` FCL answers first and coal replaces every answer that fails the
