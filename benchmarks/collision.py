@@ -1,7 +1,9 @@
 """Collision benchmarks: clearance queries and certified check() for the 7-joint arm.
 
 Run ``python benchmarks/collision.py``.  Prints median times over repeated runs; targets:
-one configuration against one convex obstacle <= 50 us, check() of a 2 s span <= 5 ms.
+one configuration against one convex obstacle <= 50 us, check() of a 2 s span <= 5 ms, and one clearance
+query of the example-robot-data Panda against a box <= 1.5x pinocchio's ``computeDistances`` on the same
+geometry in the same run (:func:`bench_pinocchio_ratio`).
 """
 
 from __future__ import annotations
@@ -45,6 +47,19 @@ def timings_us(fn, number=200, repeat=15):
             fn()
         runs.append((time.perf_counter() - t0) / number)
     return statistics.median(runs) * 1e6, min(runs) * 1e6
+
+
+def interleaved_us(fns, number=20, repeat=40):
+    """Median time per call [us] of each of ``fns``, measured in alternating batches of ``number`` calls
+    (``repeat`` batches each), so that all of them see the same machine load."""
+    runs = [[] for _ in fns]
+    for _ in range(repeat):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            runs[k].append((time.perf_counter() - t0) / number)
+    return [statistics.median(r) * 1e6 for r in runs]
 
 
 def scenes():
@@ -95,7 +110,7 @@ def bench_clearance(robot):
     table(
         "clearance(arm7 convex, one configuration) -- median (best) [us]",
         ["scene", "clearance [m]", "spheres (default)", "python-fcl loop", "fcl broadphase",
-         "engine, unchecked", "FCL calls"],
+         "engine, unchecked", "exact queries"],
         rows,
     )
     return rows
@@ -133,7 +148,7 @@ def bench_check(robot):
                          f"{rep.min_clearance:+.4f}"])
     table(
         "check(arm7 convex, 20-knot 10 s B-spline, margin 0.01 m) -- median (best) [ms]",
-        ["scene", "span", "time", "certified", "conflicts", "evaluations", "FCL calls", "min clearance [m]"],
+        ["scene", "span", "time", "certified", "conflicts", "evaluations", "exact queries", "min clearance [m]"],
         rows,
     )
     return rows
@@ -154,13 +169,24 @@ def _erd_panda() -> tuple[Path, Path] | None:
     return None
 
 
-def bench_pinocchio_ratio() -> float | None:
+def bench_pinocchio_ratio(rounds: int = 7) -> float | None:
     """One clearance query of the example-robot-data Panda (convex links) against a box, splineopt against
-    pinocchio's ``computeDistances`` on the same geometry (convex hulls, one box) in the same run."""
+    pinocchio's ``computeDistances`` on the same geometry in the same run; the median over ``rounds`` rounds
+    of the ratio of median times, the two measured in alternating batches of 20 calls (the same load).
+
+    Like for like: the same 17 convex link geometries (coal convex hulls of the URDF meshes, the finger
+    boxes as boxes) against one 0.2 m box, the same configuration, both from q (forward kinematics and
+    placement included), both exact signed distances (coal's GJK / EPA, at the same tolerance: pinocchio's
+    requests get splineopt's ``COAL_GJK_TOLERANCE``).  pinocchio computes every pair (17) and returns the
+    index of the smallest; splineopt returns the smallest distance and asks only the pairs its bounds
+    cannot rule out (the number is printed).  The "all pairs" column is splineopt asking every pair too
+    (``method="loop"``).
+    """
     import coal
     import pinocchio as pin
 
     import splineopt as so
+    from splineopt.geometry.proximity import COAL_GJK_TOLERANCE
 
     found = _erd_panda()
     if found is None:
@@ -179,21 +205,37 @@ def bench_pinocchio_ratio() -> float | None:
     for i in range(bid):
         gm.addCollisionPair(pin.CollisionPair(i, bid))
     data, gd = model.createData(), pin.GeometryData(gm)
+    for k in range(len(gm.collisionPairs)):
+        gd.distanceRequests[k].gjk_tolerance = COAL_GJK_TOLERANCE
+        gd.distanceRequests[k].epa_tolerance = COAL_GJK_TOLERANCE
     q = pin.neutral(model)
     q[:7] = HOME
     sc = so.Scene([so.Obstacle.box([0.2, 0.2, 0.2], pose=H)])
     qq = q[: robot.dof].copy()
+    if len(robot.elements) != bid:
+        print(f"\nPanda ratio: splineopt has {len(robot.elements)} collision elements, pinocchio {bid}: not the same "
+              "pairs; skipped")
+        return None
     rows = []
-    ratios = []
-    for _ in range(3):  # interleaved, so both see the same machine load
-        t_pin, _ = timings_us(lambda: pin.computeDistances(model, data, gm, gd, q))
-        t_so, _ = timings_us(lambda: so.clearance(robot, sc, qq))
+    ratios, ratios_all = [], []
+    fns = (lambda: pin.computeDistances(model, data, gm, gd, q), lambda: so.clearance(robot, sc, qq),
+           lambda: so.clearance(robot, sc, qq, method="loop"))
+    for _ in range(rounds):
+        t_pin, t_so, t_all = interleaved_us(fns)
         ratios.append(t_so / t_pin)
-        rows.append([f"{t_pin:.1f}", f"{t_so:.1f}", f"{t_so / t_pin:.2f}"])
-    d_pin = min(r.min_distance for r in gd.distanceResults)
+        ratios_all.append(t_all / t_pin)
+        rows.append([f"{t_pin:.1f}", f"{t_so:.1f}", f"{t_so / t_pin:.2f}", f"{t_all:.1f}", f"{t_all / t_pin:.2f}"])
+    k = pin.computeDistances(model, data, gm, gd, q)
+    d_pin = gd.distanceResults[k].min_distance
+    eng = engine_for(robot, sc)
+    q0 = eng.queries
+    d_so = so.clearance(robot, sc, qq)
+    asked = eng.queries - q0
     table(f"Panda (example-robot-data, convex links) vs a box: one clearance query [us] (clearance "
-          f"{so.clearance(robot, sc, qq):+.4f} m, pinocchio {d_pin:+.4f} m)",
-          ["pinocchio computeDistances", "splineopt clearance", "ratio"], rows)
+          f"{d_so:+.6f} m, pinocchio {d_pin:+.6f} m; exact pairs asked: splineopt {asked}, pinocchio "
+          f"{len(gm.collisionPairs)})",
+          ["pinocchio computeDistances", "splineopt clearance", "ratio", "splineopt, all pairs", "ratio"], rows)
+    print(f"  median ratio, all pairs asked: {statistics.median(ratios_all):.2f}x")
     return statistics.median(ratios)
 
 

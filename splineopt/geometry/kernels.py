@@ -6,11 +6,13 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from scipy.spatial import ConvexHull, QhullError
+
 import fcl
 import numpy as np
 
 __all__ = ["core_segment", "closest_points_of_segments", "CoalAnswer", "representatives", "cylinder_axis",
-           "support"]
+           "support", "enclosing_facets"]
 
 
 def core_segment(geom: Any, R: np.ndarray, c: np.ndarray) -> tuple[list, list, float]:
@@ -92,3 +94,51 @@ def support(n_local: np.ndarray, pts: np.ndarray, infl: float, cyl: tuple[float,
         nz = float(n_local[2])
         return h * abs(nz) + r * math.sqrt(max(1.0 - nz * nz, 0.0))
     return float((pts @ n_local).max()) + infl
+
+
+def _dop_directions() -> np.ndarray:
+    """The 26 unit directions of the 26-DOP: axes, edge diagonals and corner diagonals (26, 3)."""
+    dirs = [np.array(v, dtype=float) for v in np.ndindex(3, 3, 3) if v != (1, 1, 1)]
+    D = np.array(dirs) - 1.0
+    return D / np.linalg.norm(D, axis=1, keepdims=True)
+
+
+DOP26 = _dop_directions()
+
+
+def enclosing_facets(geom: Any, points: np.ndarray, inflation: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Half-spaces ``A x <= b`` (unit rows of ``A`` (F, 3), ``b`` (F,)) [m], in the shape's frame, of a convex
+    polytope that contains the fcl shape ``geom``; None when there is none to give (a BVH mesh).
+
+    The 26 directions of :data:`DOP26` (axes, edge and corner diagonals) with the shape's exact support
+    along each (boxes, spheres, capsules, cylinders in closed form; convex hulls over the vertex set
+    ``points``), plus, for a convex hull, its facets (Qhull's, pushed out by the largest excess of a vertex
+    over them, so that every vertex is inside).  ``inflation`` is added to every offset.
+    """
+    D = DOP26
+    if isinstance(geom, fcl.Box):
+        h = 0.5 * np.abs(np.asarray(geom.side, dtype=float))
+        return D.copy(), np.abs(D) @ h + float(inflation)
+    if isinstance(geom, fcl.Sphere):
+        return D.copy(), np.full(len(D), float(geom.radius) + float(inflation))
+    if isinstance(geom, fcl.Capsule):
+        return D.copy(), float(geom.radius) + 0.5 * float(geom.lz) * np.abs(D[:, 2]) + float(inflation)
+    if isinstance(geom, fcl.Cylinder):
+        nz = np.abs(D[:, 2])
+        return D.copy(), (float(geom.radius) * np.sqrt(np.maximum(1.0 - nz * nz, 0.0)) + 0.5 * float(geom.lz) * nz
+                          + float(inflation))
+    if not isinstance(geom, fcl.Convex):
+        return None
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    A, b = D, (pts @ D.T).max(axis=0)
+    try:
+        eq = ConvexHull(pts).equations
+    except (QhullError, ValueError):  # a flat or degenerate vertex set: the 26 directions alone
+        eq = None
+    if eq is not None:
+        norm = np.linalg.norm(eq[:, :3], axis=1)
+        Ah = eq[:, :3] / norm[:, None]
+        bh = -eq[:, 3] / norm
+        bh = bh + max(float((pts @ Ah.T - bh).max()), 0.0)
+        A, b = np.vstack([A, Ah]), np.concatenate([b, bh])
+    return np.ascontiguousarray(A), b + float(inflation)

@@ -3,13 +3,18 @@ python-fcl), cached per (robot, scene) by the scene.
 
 Every pair (collision element, obstacle piece) first gets a cheap lower bound from bounding spheres
 (``|c_e - c_o| - r_e - r_o``); exact queries are made in the order of these bounds and stop as soon as the
-bound exceeds the best distance found, so far-away pairs cost no query.
+bound exceeds the best distance found, so far-away pairs cost no query.  The minimum queries
+(:meth:`ProximityEngine.clearance`, :meth:`ProximityEngine.min_over`) also bound the element's sphere
+against a polytope around each convex piece of a static scene (its 26-DOP and hull facets,
+:meth:`ProximityEngine.tight_bounds`), which rules out most penetrating and near pairs too; the certified
+sweep uses the sphere bounds only.  Either way the minimum is that of all pairs, to the backend's tolerance.
 
 Backends:
 
 - sphere / capsule pairs: closed form (the distance of the core segments minus the radii), signed;
 - other convex pairs (boxes, cylinders, convex hulls): ``coal``'s GJK / EPA on equal shapes
-  (:func:`coal_geometry`, tolerance ``COAL_GJK_TOLERANCE``), signed.  python-fcl 0.7's GJK can over-estimate
+  (:func:`coal_geometry`, tolerance ``COAL_GJK_TOLERANCE``), signed; one ``coal.distance`` per query (a
+  fresh solver, so that an answer never depends on the queries before it).  python-fcl 0.7's GJK can over-estimate
   such distances (by up to 40 % in some poses), so it only answers where coal's answer is unusable
   (non-finite, or witness points not ``|d|`` apart; counted in ``ProximityEngine.coal_fallbacks``);
   with ``coal_primary = False`` FCL answers first and coal replaces every answer that fails the
@@ -46,6 +51,7 @@ from .kernels import (
     closest_points_of_segments,
     core_segment,
     cylinder_axis,
+    enclosing_facets,
     representatives,
     support,
 )
@@ -101,6 +107,11 @@ FCL_ABS_TOL, FCL_REL_TOL = 1e-6, 1e-4
 COAL_GJK_TOLERANCE = 1e-9
 #: Whether coal is the primary backend of convex pairs FCL solves by GJK (see the module docstring).
 COAL_PRIMARY = True
+#: The kinds of an element / piece pair: coal's GJK / EPA (FCL as fallback), closed form, point cloud, FCL only.
+_GJK, _CLOSED, _CLOUD, _FCL = 0, 1, 2, 3
+#: min_over tightens the sphere bounds of the remaining candidates by the pieces' facets (see
+#: :meth:`ProximityEngine.tight_bounds`) when more than this many are left after the first exact query.
+TIGHTEN_ABOVE = 1
 
 
 def coal_geometry(geom: Any, points: np.ndarray, inflation: float) -> Any:
@@ -168,6 +179,7 @@ class ProximityEngine:
         piece_depth = np.array([p[4] for p in pieces], dtype=bool)
         self.depth_known = elem_depth[:, None] & piece_depth[None, :]
         self.radius_sum = self.element_radius[:, None] + self.piece_radius[None, :]
+        self._radius_sum_rows = self.radius_sum.tolist()  # the fast clearance path's sphere check
         self.piece_speed = np.array([scene.obstacles[i].speed_bound for i in self.piece_obstacle])
         self._depth_rows = self.depth_known.tolist()
         # closed-form pairs in FCL's unsigned query, and convex pairs (plane bound applies)
@@ -201,13 +213,32 @@ class ProximityEngine:
             robot.coal_shapes = [None] * self.n_elements
         self._coal_elem: list[Any] = robot.coal_shapes
         self._coal_piece: list[Any] = [None] * len(pieces)
-        self._coal_piece_tf: list[Any] = [None] * len(pieces)  # (pose array, coal.Transform3s) per piece
+        # (pose array, coal.Transform3s, coal shape) per piece, rebuilt when the pose array is replaced
+        self._coal_piece_tf: list[Any] = [None] * len(pieces)
+        self._piece_obs = [scene.obstacles[i] for i in self.piece_obstacle]
         e_coal = [type(x.geometry).__name__ in _COAL_KINDS for x in robot.elements]
         p_coal = [type(g).__name__ in _COAL_KINDS for o in scene.obstacles for g in o.pieces]
         self._gjk_rows = [[a and b and not c for b, c in zip(p_coal, row)] for a, row in zip(e_coal, self._exact_rows)]
         self.coal_request = coal.DistanceRequest()
         self.coal_request.gjk_tolerance = COAL_GJK_TOLERANCE
         self.coal_request.epa_tolerance = COAL_GJK_TOLERANCE
+        # one dispatch per pair for exact(): point cloud, else closed form, else coal (GJK), else FCL
+        p_cloud = [getattr(o, "cloud", None) is not None for o in scene.obstacles for _ in o.pieces]
+        self._kind_rows = [
+            [_CLOUD if c else _CLOSED if x else _GJK if g else _FCL for c, x, g in zip(p_cloud, xr, gr)]
+            for xr, gr in zip(self._exact_rows, self._gjk_rows)]
+        # coal queries: one result object, cleared before each query (its numbers are copied out), and the
+        # elements' coal transforms, built once per robot placement (Robot.placements)
+        self._coal_result = coal.DistanceResult()
+        self._elem_tf: list[Any] = [None] * self.n_elements
+        self._elem_tf_at = [-1] * self.n_elements
+        # facets of the convex pieces for the tighter bounds of min_over (tight_bounds), built on first use
+        self._facets: Any = None
+        self._facets_epoch = 0
+        self._tight_at = -1
+        self._tight_epoch = -1
+        self._tight: np.ndarray | None = None
+        self._placed_at = [-1] * self.n_elements
         self.coal_primary = COAL_PRIMARY
         self.queries = 0
         self.coal_queries = 0
@@ -241,6 +272,7 @@ class ProximityEngine:
             if versions == self._versions:
                 return
         self._versions = scene.versions()
+        self._facets_epoch += 1
         if self._has_clouds:
             pointcloud.refresh(self)  # new points (Scene.set_points) change a cloud's bounding sphere
         for k, i in enumerate(self.piece_obstacle):
@@ -252,7 +284,6 @@ class ProximityEngine:
         self.robot.place(q)
         self.robot.sphere_centres(self.element_centre)
         self._update_pieces(t)
-        self._placed = [False] * self.n_elements
         diff = self.element_centre[:, None, :] - self.piece_centre[None, :, :]
         return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff)) - self.radius_sum
 
@@ -263,21 +294,26 @@ class ProximityEngine:
         answered, a :class:`CoalAnswer` (both carry ``nearest_points``); see the module docstring for
         unknown depth and for when coal answers.  Point-cloud pieces: :func:`splineopt.geometry.pointcloud.exact`.
         """
-        cloud = self._clouds[p]
-        if cloud is not None:
-            return pointcloud.exact(self, e, p, cloud)
-        if self._exact_rows[e][p]:
+        kind = self._kind_rows[e][p]
+        if kind == _GJK:
+            if self.coal_primary:
+                ans = self._coal_exact(e, p)
+                if ans is not None:
+                    return ans
+                return self._fcl_exact(e, p, False)  # coal's answer was unusable: FCL's, as it is
+            return self._fcl_exact(e, p, True)
+        if kind == _CLOSED:
             return self._closed_form(e, p)
-        gjk = self._gjk_rows[e][p]
-        if gjk and self.coal_primary:
-            ans = self._coal_exact(e, p)
-            if ans is not None:
-                return ans
-            gjk = False  # coal's answer was unusable: FCL's, as it is
-        placed = self._placed
-        if not placed[e]:
-            self.robot.placed_object(e)
-            placed[e] = True
+        if kind == _CLOUD:
+            return pointcloud.exact(self, e, p, self._clouds[p])
+        return self._fcl_exact(e, p, False)
+
+    def _fcl_exact(self, e: int, p: int, gjk: bool) -> tuple[float, bool, Any]:
+        """FCL's answer for pair ``(e, p)``; ``gjk``: a convex pair whose answer coal checks (second opinion)."""
+        robot = self.robot
+        if self._placed_at[e] != robot.placements:
+            robot.placed_object(e)
+            self._placed_at[e] = robot.placements
         try:
             res = fcl.DistanceResult()
             d = fcl.distance(self._robot_objects[e], self.piece_objects[p], self.request, res)
@@ -407,43 +443,67 @@ class ProximityEngine:
         po = np.array([x + rb * k for x, k in zip(pb, n)])
         return d, True, CoalAnswer(d, pr, po, np.array(n))
 
-    def _coal_exact(self, e: int, p: int) -> tuple[float, bool, Any] | None:
-        """coal's signed distance of convex pair ``(e, p)`` now: ``(d, True, CoalAnswer)``, None if unusable.
+    def _coal_exact(self, e: int, p: int, answer: bool = True) -> Any:
+        """coal's signed distance of convex pair ``(e, p)`` now: ``(d, True, CoalAnswer)`` (with ``answer``
+        False the distance alone), None if unusable.
 
         Unusable: a non-finite distance, witness point or normal, or witness points not ``|d|`` apart
         (counted in ``coal_fallbacks``; the caller then uses FCL's answer).
+
+        Every query runs ``coal.distance`` (a new GJK solver each time): coal's reusable ``ComputeDistance``
+        functors -- what ``pinocchio.computeDistance`` runs -- keep solver state between calls, and their
+        answers then depend on the earlier queries (by up to the GJK tolerance, seen 1.3e-9 m for a convex
+        link and a cylinder).
         """
-        ge = self.coal_element(e)
-        gp = self._coal_piece[p]
-        if gp is None:
-            gp = self._coal_piece[p] = coal_geometry(*self._piece_fcl[p])
-        H = self._piece_pose[p]()
+        H = self._piece_obs[p].current_pose
         cached = self._coal_piece_tf[p]
         if cached is None or cached[0] is not H:  # poses are replaced, never mutated: identity tells
-            cached = self._coal_piece_tf[p] = (H, coal.Transform3s(H[:3, :3], H[:3, 3]))
+            gp = self._coal_piece[p]
+            if gp is None:
+                gp = self._coal_piece[p] = coal_geometry(*self._piece_fcl[p])
+            cached = self._coal_piece_tf[p] = (H, coal.Transform3s(H[:3, :3], H[:3, 3]), gp)
+        ge = self._coal_elem[e]
+        if ge is None:
+            ge = self.coal_element(e)
+        if self._elem_tf_at[e] == self.robot.placements:
+            tf = self._elem_tf[e]
+        else:
+            tf = self.element_transform(e)
+        r = self._coal_result
         try:
-            r = coal.DistanceResult()
-            d = coal.distance(ge, coal.Transform3s(self._oMf[self._frames[e]]), gp, cached[1],
-                              self.coal_request, r)
-            self.queries += 1
-            self.coal_queries += 1
-            pr = np.array(r.getNearestPoint1(), dtype=float)
-            po = np.array(r.getNearestPoint2(), dtype=float)
-            n = -np.array(r.normal, dtype=float)
+            r.clear()
+            d = coal.distance(ge, tf, cached[2], cached[1], self.coal_request, r)
+            pr = r.getNearestPoint1()  # copies
+            po = r.getNearestPoint2()
+            n = -r.normal  # a copy (r.normal is a view of the reused result)
         except Exception as exc:  # coal raises its own exception types: wrap, never leak
             raise CollisionBackendError(
                 f"coal failed for link {self.robot.elements[e].link!r} and obstacle "
                 f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
-        x, y, z = (pr - po).tolist()  # plain floats: overflow gives inf quietly, no numpy warning
+        self.queries += 1
+        self.coal_queries += 1
+        d = float(d)
+        a0, a1, a2 = pr.tolist()
+        b0, b1, b2 = po.tolist()
+        x, y, z = a0 - b0, a1 - b1, a2 - b2  # plain floats: overflow gives inf quietly, no numpy warning
         a, b, c = n.tolist()
         gap = math.sqrt(x * x + y * y + z * z)
-        if not (math.isfinite(d) and math.isfinite(gap) and math.isfinite(a * a + b * b + c * c)
+        # x - x == 0.0: finite (NaN and inf fail)
+        if not (d - d == 0.0 and gap - gap == 0.0 and a * a + b * b + c * c < math.inf
                 and abs(gap - abs(d)) <= FCL_ABS_TOL + FCL_REL_TOL * abs(d)):
             # seen for a sphere centred on a box face (NaN witness points): FCL answers instead
             self.coal_fallbacks += 1
             logger.debug("coal answer unusable (d=%s, witness gap %s): FCL answers", d, gap)
             return None
-        return float(d), True, CoalAnswer(float(d), pr, po, n)
+        return (d, True, CoalAnswer(d, pr, po, n)) if answer else d
+
+    def element_transform(self, e: int) -> Any:
+        """The ``coal.Transform3s`` of element ``e`` at the robot's current placement (built once per placement)."""
+        at = self.robot.placements
+        if self._elem_tf_at[e] != at:
+            self._elem_tf[e] = coal.Transform3s(self._oMf[self._frames[e]])
+            self._elem_tf_at[e] = at
+        return self._elem_tf[e]
 
     def certified_lower(self, e: int, p: int, d: float, res: Any) -> float:
         """A guaranteed lower bound of the distance of a separated convex pair [m].
@@ -505,20 +565,223 @@ class ProximityEngine:
         return out
 
     def min_over(self, lb: np.ndarray, elements: np.ndarray | None = None) -> tuple[float, int, int, bool, Any]:
-        """Smallest exact distance over the pairs of ``elements`` (all if None), pruned by ``lb``."""
+        """Smallest exact distance over the pairs of ``elements`` (all if None), pruned by ``lb``.
+
+        ``lb``: lower bounds of the current state (:meth:`set_state`).  Pairs are asked in the order of their
+        bound, from the smallest, until the bound reaches the best distance found; after the first answer
+        the remaining candidates' bounds are raised to :meth:`tight_bounds` where that is larger (when more
+        than ``TIGHTEN_ABOVE`` remain), which skips more of them.  Both bounds are lower bounds of the exact
+        distance, so the minimum is the same (to the backend's tolerance) as with every pair asked.
+        """
         sub = lb if elements is None else lb[elements]
-        order = np.argsort(sub, axis=None)
-        best, arg = np.inf, (-1, -1, True, None)
+        flat = sub.ravel()
+        if flat.size == 0:
+            return math.inf, -1, -1, True, None
         ncol = sub.shape[1]
-        for flat in order:
-            i, p = divmod(int(flat), ncol)
-            if sub[i, p] >= best:
+        first = int(flat.argmin())
+        if not flat[first] < math.inf:  # NaN or infinite bounds: every pair in the order of its bound
+            return self._min_over_all(flat, ncol, elements)
+        i, p = divmod(first, ncol)
+        e = i if elements is None else int(elements[i])
+        best, known, res = self.exact(e, p)
+        arg = (e, p, known, res)
+        cand = (flat < best).nonzero()[0]
+        if cand.size > TIGHTEN_ABOVE:
+            tight = self.tight_bounds()
+            if tight is not None:
+                bound = np.maximum(flat, (tight if elements is None else tight[elements]).ravel())
+                cand = (bound < best).nonzero()[0]
+            else:
+                bound = flat
+            todo = sorted(zip(bound[cand].tolist(), cand.tolist()))
+        else:
+            todo = zip(flat[cand].tolist(), cand.tolist())
+        for low, k in todo:
+            if low >= best:
                 break
+            if k == first:
+                continue
+            i, p = divmod(k, ncol)
             e = i if elements is None else int(elements[i])
             d, known, res = self.exact(e, p)
             if d < best or (d == best and not known):
                 best, arg = d, (e, p, known, res)
         return best, arg[0], arg[1], arg[2], arg[3]
+
+    def clearance(self, q: np.ndarray, t: float) -> float:
+        """The smallest exact distance over every pair at ``(q, t)`` (unchecked): :func:`splineopt.clearance`.
+
+        Places robot and scene as :meth:`set_state` does, then bounds every pair by the larger of its two
+        cheap lower bounds -- the bounding spheres' and :meth:`tight_bounds` (where a piece has facets) -- and
+        asks pairs in the order of their bound until the bound reaches the best distance found.  Every bound is a lower
+        bound of the exact distance, so the result is the minimum over all pairs (to the backend's
+        tolerance), as :meth:`min_over` gives.
+        """
+        robot = self.robot
+        robot.place(q)
+        robot.sphere_centres(self.element_centre)
+        self._update_pieces(t)
+        if self.n_pieces == 0 or self.n_elements == 0:
+            return math.inf
+        tight = self.tight_bounds()
+        ncol = self.n_pieces
+        if tight is None or not self._facets["all"]:
+            diff = self.element_centre[:, None, :] - self.piece_centre[None, :, :]
+            lb = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+            lb -= self.radius_sum
+            bound = lb if tight is None else np.maximum(lb, tight)
+            spheres = None
+        else:  # every piece has facets: their bound orders the pairs, the spheres' is checked per candidate
+            bound = tight
+            spheres = ()  # filled when a candidate is met
+        bl = bound.ravel().tolist()  # plain floats beat numpy calls at this size
+        total = sum(bl)
+        if not total - total == 0.0:  # a NaN or infinite bound: every pair in the order of its bound
+            return self._min_over_all(bound.ravel(), ncol, None)[0]
+        first = bl.index(min(bl))
+        best = self._distance(*divmod(first, ncol))
+        todo = sorted([(v, k) for k, v in enumerate(bl) if v < best and k != first])
+        for low, k in todo:
+            if low >= best:
+                break
+            e, p = divmod(k, ncol)
+            if spheres is not None:
+                if not spheres:
+                    spheres = (self.element_centre.tolist(), self.piece_centre.tolist(), self._radius_sum_rows)
+                (x, y, z), (u, v, w) = spheres[0][e], spheres[1][p]
+                if math.sqrt((x - u) ** 2 + (y - v) ** 2 + (z - w) ** 2) - spheres[2][e][p] >= best:
+                    continue
+            d = self._distance(e, p)
+            if d < best:
+                best = d
+        return best
+
+    def _distance(self, e: int, p: int) -> float:
+        """The distance of :meth:`exact` alone: coal pairs as in :meth:`_coal_exact` (the same query and the
+        same checks) without building the answer object."""
+        if self._kind_rows[e][p] != _GJK or not self.coal_primary:
+            return self.exact(e, p)[0]
+        cached = self._coal_piece_tf[p]
+        ge = self._coal_elem[e]
+        if cached is None or cached[0] is not self._piece_obs[p].current_pose or ge is None:
+            d = self._coal_exact(e, p, False)  # builds what is missing
+        else:
+            if self._elem_tf_at[e] == self.robot.placements:
+                tf = self._elem_tf[e]
+            else:
+                tf = self.element_transform(e)
+            r = self._coal_result
+            try:
+                r.clear()
+                d = float(coal.distance(ge, tf, cached[2], cached[1], self.coal_request, r))
+                a0, a1, a2 = r.getNearestPoint1().tolist()
+                b0, b1, b2 = r.getNearestPoint2().tolist()
+                a, b, c = r.normal.tolist()
+            except Exception as exc:  # coal raises its own exception types: wrap, never leak
+                raise CollisionBackendError(
+                    f"coal failed for link {self.robot.elements[e].link!r} and obstacle "
+                    f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
+            self.queries += 1
+            self.coal_queries += 1
+            x, y, z = a0 - b0, a1 - b1, a2 - b2
+            gap = math.sqrt(x * x + y * y + z * z)
+            if not (d - d == 0.0 and gap - gap == 0.0 and a * a + b * b + c * c < math.inf
+                    and abs(gap - abs(d)) <= FCL_ABS_TOL + FCL_REL_TOL * abs(d)):
+                self.coal_fallbacks += 1
+                logger.debug("coal answer unusable (d=%s, witness gap %s): FCL answers", d, gap)
+                d = None
+        if d is None:
+            return self._fcl_exact(e, p, False)[0]  # coal's answer was unusable: FCL's, as it is
+        return d
+
+    def _min_over_all(self, flat: np.ndarray, ncol: int, elements: np.ndarray | None) -> tuple[float, int, int, bool, Any]:
+        best, arg = np.inf, (-1, -1, True, None)
+        for k in np.argsort(flat).tolist():
+            if flat[k] >= best:
+                break
+            i, p = divmod(k, ncol)
+            e = i if elements is None else int(elements[i])
+            d, known, res = self.exact(e, p)
+            if d < best or (d == best and not known):
+                best, arg = d, (e, p, known, res)
+        return best, arg[0], arg[1], arg[2], arg[3]
+
+    def tight_bounds(self) -> np.ndarray | None:
+        """Lower bounds (n_elements, n_pieces) [m] of the exact distances at the current state, -inf where
+        none is known; None when no piece has facets or the scene moves.
+
+        For element ``e`` (inside its bounding sphere, centre ``c``, radius ``r``) and a convex piece inside
+        the polytope ``{x : a_i.x <= b_i}`` (:func:`splineopt.geometry.kernels.enclosing_facets`),
+        ``max_i (a_i.c - b_i) - r`` bounds the signed distance below: the polytope's signed distance to ``c``
+        is at least its largest facet excess, a ball's signed distance is its centre's minus the radius,
+        and a smaller body is farther (or less deep).  Tighter than the sphere-sphere bound where a piece is
+        large or flat, and for penetrating pairs.  The facets carry a margin of 1e-12 m (times the scale)
+        for rounding.
+        """
+        at = self.robot.placements
+        epoch = self._facets_epoch
+        if self._tight_at == at and self._tight_epoch == epoch:
+            return self._tight
+        if self.scene.moving:  # facets placed anew at every time: measured slower than the queries saved
+            return None
+        fac = self._facets
+        if fac is None:
+            fac = self._facets = self._facet_setup()
+        if not fac["cols"]:
+            return None
+        if fac["epoch"] != epoch:
+            self._place_facets(fac)
+        S = self.element_centre @ self._facet_AT
+        S -= self._facet_rb  # b_i + r_e
+        starts = self._facet_starts
+        T = S.max(axis=1, keepdims=True) if starts is None else np.maximum.reduceat(S, starts, axis=1)
+        if not fac["all"]:
+            tight = np.full((self.n_elements, self.n_pieces), -np.inf)
+            tight[:, fac["cols"]] = T
+            T = tight
+        self._tight, self._tight_at, self._tight_epoch = T, at, epoch
+        return T
+
+    def _facet_setup(self) -> dict:
+        """The local facets of the convex (coal) pieces; world facets follow in :meth:`_place_facets`."""
+        local, cols = [], []
+        for p in range(self.n_pieces):
+            if self._clouds[p] is not None or type(self._piece_fcl[p][0]).__name__ not in _COAL_KINDS:
+                continue
+            f = enclosing_facets(*self._piece_fcl[p])
+            if f is not None:
+                local.append(f)
+                cols.append(p)
+        starts = np.cumsum([0] + [len(f[1]) for f in local[:-1]]).astype(np.intp)
+        fac = {"local": local, "cols": cols, "starts": starts, "split": len(cols) > 1,
+               "all": cols == list(range(self.n_pieces)), "epoch": -1, "AT": None, "b": None}
+        return fac
+
+    def _place_facets(self, fac: dict) -> None:
+        """World facets of the pieces whose pose changed (identity of the pose array), written in place."""
+        if fac["AT"] is None:
+            n_f = sum(len(f[1]) for f in fac["local"])
+            fac["AT"], fac["b"] = np.zeros((3, n_f)), np.zeros(n_f)
+            fac["rb"] = np.zeros((self.n_elements, n_f))
+            fac["placed"] = [None] * len(fac["cols"])
+            self._facet_AT, self._facet_rb = fac["AT"], fac["rb"]
+            self._facet_starts = fac["starts"] if fac["split"] else None
+        placed, AT, bb, rb = fac["placed"], fac["AT"], fac["b"], fac["rb"]
+        r = self.element_radius[:, None]
+        for j, ((A, b), p, lo) in enumerate(zip(fac["local"], fac["cols"], fac["starts"].tolist())):
+            H = self._piece_obs[p].current_pose
+            if placed[j] is H:
+                continue
+            R, t = H[:3, :3], H[:3, 3]
+            hi = lo + len(b)
+            Aw = A @ R.T
+            bw = b + Aw @ t
+            bw += 1e-12 * (1.0 + float(np.abs(t).max()) + float(np.abs(b).max()))  # rounding
+            AT[:, lo:hi] = Aw.T
+            bb[lo:hi] = bw
+            rb[:, lo:hi] = r + bw
+            placed[j] = H
+        fac["epoch"] = self._facets_epoch
 
 
 def engine_for(robot: Robot, scene: Scene) -> ProximityEngine:
