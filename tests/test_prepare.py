@@ -93,3 +93,40 @@ def test_certificates_are_bounded_and_weak(setup):
     key = planner.certificates.self_key(0.0, planner.time_tol)
     assert planner.certificates.covered(trajs[0], key, 0.0, 1.0) is None  # dropped (least recently used)
     assert planner.certificates.covered(trajs[-1], key, 0.0, 1.0) is not None
+
+
+def test_prepare_on_a_returned_trajectory_rebuilds_only_the_changed_span(setup):
+    """The swept spheres of a trajectory avoid() returned are those of its input with the changed span built
+    anew: placements counted (no timing); the rebuilt intervals are exactly the fresh ones there, and a second
+    event on the returned trajectory is answered with them, certified."""
+    from splineopt.geometry.hierarchy import SweptSpheres
+
+    robot, traj = setup
+    planner = so.Planner(robot, [], margin=MARGIN)
+    planner.prepare(traj, t_now=1.0)
+    planner.add_obstacle(_ball(robot, traj, T_HIT, "hit"))
+    res = planner.avoid(traj, t_now=1.0)
+    assert res.status is so.Status.MODIFIED and res.certified
+    n_grid = planner.certificates.swept(traj)[0].mid.size
+    before = robot.placements
+    out = planner.prepare(res.trajectory, t_now=1.0)
+    placed = robot.placements - before
+    sw, span = planner.certificates.swept(res.trajectory)
+    assert span is None and sw.built_on(res.trajectory)
+    a, b = res.changed_span
+    rebuilt = sw.intervals(a, b).size
+    assert rebuilt < n_grid
+    assert placed <= rebuilt + 5  # the rebuilt intervals only (and no check: the certificates cover it)
+    assert out["certified"] == ["hit", "self"]
+    fresh = SweptSpheres(res.trajectory, robot, (1.0, float(traj.times[-1])))
+    assert np.allclose(sw.centres, fresh.centres, atol=1e-12) and np.allclose(sw.radius, fresh.radius, atol=1e-12)
+    # a second obstacle on the returned trajectory: its first check proves the far intervals with the kept
+    # spheres (fewer evaluations than a cold planner's, which has none); whatever is certified holds
+    late = _ball(robot, res.trajectory, 8.0, "late")
+    planner.add_obstacle(late)
+    res2 = planner.avoid(res.trajectory, t_now=2.0)
+    cold = so.Planner(robot, [late], margin=MARGIN, self_collision=False).avoid(res.trajectory, t_now=2.0)
+    assert res2.report.conflicts and res2.report.evaluations < cold.report.evaluations
+    for r in (res2, cold):
+        if r.certified:
+            assert _dense_min(robot, r.trajectory, list(planner.scene.obstacles), 2.0, 10.0) >= MARGIN - 1e-9
