@@ -17,7 +17,17 @@ from test_robot import _element_points, random_q
 
 import splineopt as so
 import splineopt.models as models
+import splineopt.geometry.config_radii as config_radii
 from splineopt.geometry.config_radii import ConfigRadii
+
+
+@pytest.fixture(params=[True, False], ids=["compiled", "numpy"], autouse=True)
+def kernels(request, monkeypatch):
+    """Every test runs on both paths: numba's compiled loops and the numpy reference."""
+    if request.param:
+        pytest.importorskip("numba")
+    monkeypatch.setattr(config_radii, "USE_COMPILED", request.param)
+    return request.param
 
 ERD = erd_share()
 
@@ -214,3 +224,26 @@ def test_normal_speed_bounds_the_motion_along_a_fixed_direction_over_the_step(tm
                     vn = np.abs((pp - pm) @ n) / (2 * eps)
                     assert vn.max() <= bounds[k] * (1 + 1e-6) + 1e-9, (name, k, vn.max(), bounds[k])
     assert np.median(ratios) < 0.95
+
+
+def test_compiled_and_numpy_paths_agree(monkeypatch):
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(77)
+    for robot in (models.robot("arm7"), models.robot("planar4")):
+        cfg = ConfigRadii.of(robot)
+        centres = np.zeros((len(robot.elements), 3))
+        for _ in range(30):
+            q = random_q(robot, rng)
+            s = rng.uniform(0, 2, robot.dof)
+            h = float(rng.uniform(0, 0.3))
+            robot.place(q)
+            robot.sphere_centres(centres)
+            n = rng.normal(size=3)
+            n /= np.linalg.norm(n)
+            got = {}
+            for flag in (True, False):
+                monkeypatch.setattr(config_radii, "USE_COMPILED", flag)
+                R = cfg.radii(centres, robot.radii_base, h, s)
+                got[flag] = (R, [cfg.normal_speed(k, n, R, s) for k in range(len(robot.elements))])
+            assert np.allclose(got[True][0], got[False][0], rtol=1e-12, atol=1e-12)
+            assert np.allclose(got[True][1], got[False][1], rtol=1e-12, atol=1e-12)

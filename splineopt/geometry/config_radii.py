@@ -24,7 +24,29 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ConfigRadii", "ARM_SLACK"]
+__all__ = ["ConfigRadii", "ARM_SLACK", "USE_COMPILED"]
+
+#: use the compiled loops of :mod:`splineopt.geometry._lever_kernels` (numba) when it imports; False: the numpy
+#: reference below (the tests compare the two)
+USE_COMPILED = True
+
+_kernels: Any = None
+
+
+def _compiled() -> Any:
+    """The compiled kernels module, or None (numba missing, or :data:`USE_COMPILED` off)."""
+    global _kernels
+    if not USE_COMPILED:
+        return None
+    if _kernels is None:
+        try:
+            from . import _lever_kernels as k
+
+            k.warm_up()
+            _kernels = k
+        except ImportError:  # numba is not installed: the numpy reference answers
+            _kernels = False
+    return _kernels or None
 
 #: added to the squared lever arms [m^2]: bounds the rounding of their expanded form (coordinates of a few
 #: metres give errors near 1e-15 m^2); it lengthens an arm by at most 1e-6 m
@@ -77,6 +99,7 @@ class ConfigRadii:
         self._rho_or_inf = np.where(self.moves, self.sphere_radii[:, None], np.inf)
         self._all_revolute = bool(np.array_equal(self.cols, np.arange(dof)))
         self._OA = np.zeros((2 * len(rev), 3))
+        self._drift = np.zeros((n_el, len(rev)))
         self._O = np.zeros((len(rev), 3))
         self._Rot = np.zeros((len(rev), 3, 3))
         self.radius_rev = np.asarray(robot.element_radius_rev, dtype=float)
@@ -105,6 +128,14 @@ class ConfigRadii:
             O[c] = M.translation
             Rot[c] = M.rotation
         A = np.einsum("cij,cj->ci", Rot, self.axes)
+        k = _compiled()
+        if k is not None:
+            out = np.empty_like(R)
+            drift = self._drift
+            k.radii_kernel(centres, O, A, R, s, float(h), self.between, self.radius_rev, self.sphere_radii, self.moves,
+                           self.cols, ARM_SLACK, out, drift)
+            self._last = (A, drift, h, self.anc_rev @ s, s[self.cols])
+            return out
         n = O.shape[0]
         OA = self._OA
         OA[:n], OA[n:] = O, A
@@ -146,6 +177,13 @@ class ConfigRadii:
         if not self.joint_ids:
             return float(s @ R[e])
         A, drift, h, omega, sc = self._last
+        k = _compiled()
+        if k is not None:
+            out = k.normal_kernel(n, self._centres[e], self._O, A, drift[e], float(h), omega, sc, R[e, self.cols],
+                                  self.moves[e], float(self.sphere_radii[e]))
+            if self.prismatic.size:
+                out += float(s[self.prismatic] @ R[e, self.prismatic])
+            return float(out)
         rel = self._centres[e] - self._O  # (n_rev, 3)
         n0, n1, n2 = float(n[0]), float(n[1]), float(n[2])
         w = A @ np.array([[0.0, n2, -n1], [-n2, 0.0, n0], [n1, -n0, 0.0]])  # rows n x a_c
