@@ -72,6 +72,7 @@ Writes ``avoid_suite.json`` (every scene's parameters and per-method results) an
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import logging
 import math
@@ -130,8 +131,8 @@ MAX_DRAWS = 200
 WITNESS_STEP = 0.02
 #: pairs within margin + ACTIVATION [m] get a constraint (the planner's default)
 ACTIVATION = 0.05
-#: the linearised constraints ask for margin + BUFFER [m] (the planner's default)
-BUFFER = 0.003
+#: the linearised constraints ask for margin + BUFFER [m] (the planner's default, read from it)
+BUFFER = inspect.signature(Planner).parameters["buffer"].default
 #: box trust region on the change of a control point per SQP round [rad]
 TRUST_REGION = 0.6
 SQP_ROUNDS = 5

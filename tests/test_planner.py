@@ -520,7 +520,7 @@ def test_limit_violation_after_a_certified_recheck_is_not_a_check_failure(monkey
 
     def never_within(self, traj, ts):
         calls.append(ts.size)
-        return False
+        return False, [float(ts[ts.size // 2])]
 
     monkeypatch.setattr(Planner, "_limits_ok", never_within)
     res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now)
@@ -643,3 +643,23 @@ def test_bad_input_through_the_planner(small):
     with pytest.raises(so.NonFiniteError):
         planner.move_obstacle(scene.names[0], np.full((4, 4), np.nan))
     assert planner.calls <= 3
+
+
+def test_limits_hold_between_the_samples():
+    """Velocity and acceleration limits are judged by guaranteed bounds on every knot interval of the changed
+    span: a dense oracle (20001 samples) finds no excess, for limits just above the input's peaks."""
+    st = demo_avoid.setup("planar4")
+    traj = st.trajectory
+    ts = np.linspace(0.0, 10.0, 2001)
+    for fv, fa in ((1.2, 2.0), (1.05, 1.5)):
+        vmax = fv * np.abs(traj(ts, 1)).max(axis=0)
+        amax = fa * np.abs(traj(ts, 2)).max(axis=0)
+        res = avoid(traj, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now,
+                    limits=Limits(velocity=vmax, acceleration=amax))
+        if not res.certified:
+            assert res.status is so.Status.INFEASIBLE
+            continue
+        a, b = res.changed_span
+        tt = np.linspace(a, b, 20001)
+        assert np.all(np.abs(res.trajectory(tt, 1)) <= vmax * (1 + 1e-9))
+        assert np.all(np.abs(res.trajectory(tt, 2)) <= amax * (1 + 1e-9))

@@ -119,14 +119,29 @@ class Linearisation:
             return np.zeros((0, k * dof)), np.zeros(0), np.zeros(0)
         return np.vstack(blocks), np.concatenate(lows), np.concatenate(highs)
 
-    def _limits_ok(self, traj: Trajectory, ts: np.ndarray) -> bool:
-        tol = 0.0
+    def _limits_ok(self, traj: Trajectory, ts: np.ndarray) -> tuple[bool, list[float]]:
+        """Whether ``traj`` keeps the limits on the span of ``ts`` [s], and the times to add to the limit
+        rows of the next QP where it does not.
+
+        Velocity and acceleration: the guaranteed bound of :meth:`Trajectory.speed_bound` on every knot
+        interval of the span (the exact maximum on cubic pieces), so the limits hold between the samples
+        too.  Position: the samples ``ts`` and eight per knot interval of the span.
+        """
+        lo_t, hi_t = float(ts[0]), float(ts[-1])
+        t = traj.times
+        edges = np.concatenate([[lo_t], t[(t > lo_t) & (t < hi_t)], [hi_t]])
+        extra: list[float] = []
+        for nu, lim in ((1, self.limits.velocity), (2, self.limits.acceleration)):
+            if lim is None:
+                continue
+            for u, v in zip(edges[:-1], edges[1:]):
+                if np.any(traj.speed_bound(u, v, nu) > lim):
+                    grid = np.linspace(u, v, 33)
+                    excess = (np.abs(traj(grid, nu)) - lim).max(axis=1)
+                    extra.append(float(grid[int(np.argmax(excess))]))
         if self.limits.position:
-            q = traj(ts)
-            if np.any(q < self.robot.lower - tol) or np.any(q > self.robot.upper + tol):
-                return False
-        if self.limits.velocity is not None and np.any(np.abs(traj(ts, 1)) > self.limits.velocity + tol):
-            return False
-        if self.limits.acceleration is not None and np.any(np.abs(traj(ts, 2)) > self.limits.acceleration + tol):
-            return False
-        return True
+            dense = np.unique(np.concatenate([ts] + [np.linspace(u, v, 9) for u, v in zip(edges[:-1], edges[1:])]))
+            q = traj(dense)
+            bad = np.any((q < self.robot.lower) | (q > self.robot.upper), axis=1)
+            extra += [float(x) for x in dense[bad][:8]]
+        return not extra, extra
