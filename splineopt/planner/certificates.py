@@ -46,6 +46,16 @@ class Certificates:
         self._by_traj.move_to_end(id(traj))
         return got[1]
 
+    def _new_entry(self, traj: Any) -> dict:
+        """The entry of ``traj``, made (and the least recently used dropped beyond ``maxsize``) if absent."""
+        entry = self._entry(traj)
+        if entry is None:
+            entry = {}
+            self._by_traj[id(traj)] = (weakref.ref(traj), entry)
+            while len(self._by_traj) > self.maxsize:
+                self._by_traj.popitem(last=False)
+        return entry
+
     def covered(self, traj: Any, key: Hashable, t_start: float, t_end: float) -> float | None:
         """The smallest clearance [m] seen when ``traj`` was certified for ``key`` on a span containing
         [t_start, t_end] [s]; None when there is no such certificate."""
@@ -57,12 +67,7 @@ class Certificates:
 
     def add(self, traj: Any, key: Hashable, t_start: float, t_end: float, clearance: float) -> None:
         """Record that ``traj`` is certified for ``key`` on [t_start, t_end] [s]."""
-        entry = self._entry(traj)
-        if entry is None:
-            entry = {}
-            self._by_traj[id(traj)] = (weakref.ref(traj), entry)
-            while len(self._by_traj) > self.maxsize:
-                self._by_traj.popitem(last=False)
+        entry = self._new_entry(traj)
         old = entry.get(key)
         if old is None or (t_end - t_start) >= (old[1] - old[0]):
             entry[key] = (float(t_start), float(t_end), float(clearance))
@@ -70,13 +75,7 @@ class Certificates:
     def set_swept(self, traj: Any, swept: Any, span: tuple[float, float] | None) -> None:
         """Keep swept bounding spheres for ``traj``: built on ``traj`` itself (``span`` None) or on an
         ancestor that ``traj`` equals outside ``span`` [s]."""
-        entry = self._entry(traj)
-        if entry is None:
-            entry = {}
-            self._by_traj[id(traj)] = (weakref.ref(traj), entry)
-            while len(self._by_traj) > self.maxsize:
-                self._by_traj.popitem(last=False)
-        entry["swept"] = (swept, span)
+        self._new_entry(traj)["swept"] = (swept, span)
 
     def swept(self, traj: Any) -> tuple[Any, tuple[float, float] | None] | None:
         """``(swept spheres, span)`` kept for ``traj`` (see :meth:`set_swept`), or None."""
