@@ -225,7 +225,8 @@ def test_targets_pass_and_miss():
     assert not arm["Drake KinematicTrajectoryOptimization median / event median"]  # 20x < 25x
     assert arm["certified sweep against the new obstacle (event check) median"]
     assert arm["prepare() median per 100 knots (scaled linearly from the knots it has)"]
-    slow = {t["target"]: t["pass"] for t in suite.targets({"arm7": _figures(1.0, 2.0, 3.0, 1.0, per100_ms=30.0)})["arm7"]}
+    slow_rows = suite.targets({"arm7": _figures(1.0, 2.0, 3.0, 1.0, per100_ms=30.0)})["arm7"]
+    slow = {t["target"]: t["pass"] for t in slow_rows}
     assert not slow["prepare() median per 100 knots (scaled linearly from the knots it has)"]
     assert not arm["(earlier target) cold latency median"]  # 8 ms > 2 ms
     planar = {t["target"]: t["pass"] for t in got["planar4"]}

@@ -16,8 +16,8 @@ from _oracles import erd_share
 from test_robot import _element_points, random_q
 
 import splineopt as so
-import splineopt.models as models
 import splineopt.geometry.config_radii as config_radii
+import splineopt.models as models
 from splineopt.geometry.config_radii import ConfigRadii
 
 
@@ -56,7 +56,8 @@ RPR_URDF = """<?xml version="1.0"?>
     <limit lower="-2.0" upper="2.0" velocity="2.0" effort="10"/>
   </joint>
   <link name="hand">
-    <collision><origin xyz="0.1 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.03" length="0.2"/></geometry></collision>
+    <collision><origin xyz="0.1 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.2"/></geometry></collision>
   </link>
 </robot>
 """

@@ -160,7 +160,7 @@ def test_swept_self_pairs_agree_with_bullet():
     robot = models.robot("arm7")
     rng = np.random.default_rng(99)
     seen = 0
-    for trial in range(6):
+    for _ in range(6):
         traj, _ = _case(rng, robot, moving=False)
         tn = float(traj.times[-1])
         sw = SweptSpheres(traj, robot, (0.0, tn))

@@ -417,9 +417,9 @@ def test_default_budget_bounds_a_call_that_names_none():
     certified."""
     import time
 
-    from splineopt.planner import DEFAULT_TIME_BUDGET
-
     from _oracles import corotating_ball
+
+    from splineopt.planner import DEFAULT_TIME_BUDGET
 
     rob, _ = _planar4()
     t = np.linspace(0.0, 100.0, 11)

@@ -68,12 +68,12 @@ import numpy as np
 
 from .._validation import as_float
 from ..errors import CollisionBackendError, DomainError, InputError, ShapeError
+from .hierarchy import SweptSpheres
 from .obstacles import Scene, as_scene
 from .protocol import PROTOCOL_MEMBERS, TrajectoryLike
 from .proximity import engine_for
 from .reports import CheckReport, Conflict
 from .robot import Robot
-from .hierarchy import SweptSpheres
 from .sweep import Sweep, Unprovable
 
 __all__ = ["check", "CheckReport", "Conflict"]

@@ -6,10 +6,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from scipy.spatial import ConvexHull, QhullError
-
 import fcl
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 __all__ = ["core_segment", "closest_points_of_segments", "CoalAnswer", "representatives", "cylinder_axis",
            "support", "enclosing_facets"]

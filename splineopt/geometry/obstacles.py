@@ -16,9 +16,8 @@ installation ``coacd`` is not a dependency, so the BVH path is the one taken unl
 
 from __future__ import annotations
 
-import math
-
 import logging
+import math
 import os
 import pickle
 import weakref

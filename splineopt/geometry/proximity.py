@@ -694,7 +694,8 @@ class ProximityEngine:
             return self._fcl_exact(e, p, False)[0]  # coal's answer was unusable: FCL's, as it is
         return d
 
-    def _min_over_all(self, flat: np.ndarray, ncol: int, elements: np.ndarray | None) -> tuple[float, int, int, bool, Any]:
+    def _min_over_all(self, flat: np.ndarray, ncol: int, elements: np.ndarray | None
+                      ) -> tuple[float, int, int, bool, Any]:
         best, arg = np.inf, (-1, -1, True, None)
         for k in np.argsort(flat).tolist():
             if flat[k] >= best:

@@ -64,7 +64,7 @@ def clearance(robot: Robot, scene: Scene, q: Any, *, t: float = 0.0, method: str
     eng = engine_for(robot, sc)
     if method == "spheres":
         return eng.clearance(qv, tt)
-    lb = eng.set_state(qv, tt)
+    eng.set_state(qv, tt)  # places the robot and the scene for the queries below
     if method == "loop":
         return min(eng.exact(e, p)[0] for e in range(eng.n_elements) for p in range(eng.n_pieces))
     if method == "broadphase":

@@ -311,8 +311,8 @@ class Planner(SceneKeeping, Linearisation):
         """The check that finds the conflicts of ``traj`` on [t_now, tn] with the obstacles ``need`` (and
         the self pairs when ``need_self``): at the resolution ``detect_tol``, then the stretches it left
         uncovered again at ``time_tol``; it walks through conflicts in steps of at least
-        ``CONFLICT_STRIDE * detect_tol`` (when ``detect_tol > time_tol``; else it is the plain check).  The combined report certifies exactly what the two sweeps proved
-        (its samples are the union of theirs)."""
+        ``CONFLICT_STRIDE * detect_tol`` (when ``detect_tol > time_tol``; else it is the plain check).  The
+        combined report certifies exactly what the two sweeps proved (its samples are the union of theirs)."""
         kw = dict(margin=self.margin, self_collision=need_self, self_margin=self.self_margin)
         scene = self._subscene(need)
         coarse = max(self.detect_tol, self.time_tol)
