@@ -26,7 +26,7 @@ from splineopt.demo import avoid as demo_avoid
 from splineopt.geometry import proximity as proximity_mod
 from splineopt.modify import bspline_optimal as _bspline_corrections
 from splineopt.planner import Planner, avoid
-from splineopt.planner import core as planner_mod
+from splineopt.planner import detection as detection_mod
 from splineopt.planner import qp as qp_mod
 from splineopt.planner.qp import OSQPBackend
 
@@ -276,14 +276,14 @@ def test_backend_fault_after_the_first_check(scene, monkeypatch, mode):
     """The backend fails only once the first check is done: during the end tests, the linearisation and
     the re-checks.  Still a failure status, never an exception."""
     armed = {"armed": False}
-    real_check = planner_mod.check
+    real_check = detection_mod.check  # the first check of avoid() (splineopt.planner.detection)
 
     def check_then_arm(*a, **k):
         rep = real_check(*a, **k)
         armed["armed"] = True
         return rep
 
-    monkeypatch.setattr(planner_mod, "check", check_then_arm)
+    monkeypatch.setattr(detection_mod, "check", check_then_arm)
     _fault_fcl(monkeypatch, mode, after=armed)
     res = _run(scene)
     assert armed["armed"]
@@ -338,14 +338,14 @@ def test_budget_expires_after_the_first_qp(scene, monkeypatch):
 
 def test_budget_expires_after_the_first_check(scene, monkeypatch):
     clock = _Clock()
-    real_check = planner_mod.check
+    real_check = detection_mod.check  # the first check of avoid()
 
     def check_then_expire(*a, **k):
         rep = real_check(*a, **k)
         clock.expire()
         return rep
 
-    monkeypatch.setattr(planner_mod, "check", check_then_expire)
+    monkeypatch.setattr(detection_mod, "check", check_then_expire)
     res = _run(scene, time_budget=10.0, clock=clock.perf_counter)
     assert clock.offset > 0.0  # the check seam was hit
     assert res.status is so.Status.BUDGET_EXCEEDED

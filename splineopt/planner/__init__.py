@@ -1,6 +1,8 @@
 """Collision-aware local modification: :func:`avoid` and the real-time :class:`Planner`.
 
-Rooms: :mod:`.core` (the Planner and ``avoid``), :mod:`.linearise` (the QP rows), :mod:`.bands` (band
+Rooms: :mod:`.core` (the Planner and ``avoid``), :mod:`.detection` (the first check that finds the conflicts,
+and the probes), :mod:`.scene_keeping` and :mod:`.certificates` (what is kept between calls: certificates, swept
+spheres), :mod:`.linearise` (the QP rows), :mod:`.bands` (band
 corrections for dense trajectories), :mod:`.qp` (the persistent OSQP backend), :mod:`.results` and
 :mod:`.status` (what a call returns).
 """
