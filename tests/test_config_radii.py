@@ -248,3 +248,38 @@ def test_compiled_and_numpy_paths_agree(monkeypatch):
                 got[flag] = (R, [cfg.normal_speed(k, n, R, s) for k in range(len(robot.elements))])
             assert np.allclose(got[True][0], got[False][0], rtol=1e-12, atol=1e-12)
             assert np.allclose(got[True][1], got[False][1], rtol=1e-12, atol=1e-12)
+
+
+def test_loading_the_compiled_loops_never_counts_against_a_budget(monkeypatch):
+    """check() and the Planner load the compiled loops before their clocks start: a slow load (0.3 s here)
+    leaves a 0.2 s budget untouched."""
+    import time
+
+    import splineopt.geometry.certify as certify
+    import splineopt.planner.core as core
+
+    config_radii.warm()  # the real loops loaded; the fakes below are slow on their first call only
+
+    def slow_once():
+        calls = []
+
+        def fake():
+            if not calls:
+                time.sleep(0.3)
+            calls.append(1)
+            return True
+
+        return fake
+
+    monkeypatch.setattr(certify, "warm", slow_once())
+    monkeypatch.setattr(core, "warm", slow_once())
+    robot = models.robot("planar4")
+    traj = so.plan(np.linspace(0, 2, 5), np.linspace(-0.3, 0.3, 5)[:, None] * np.ones(robot.dof), engine="bspline")
+    far = np.eye(4)
+    far[:3, 3] = [5.0, 5.0, 5.0]
+    scene = so.Scene([so.Obstacle.sphere(0.1, pose=far, name="far")])
+    rep = so.check(traj, robot, scene, margin=0.02, time_budget=0.2)
+    assert rep.certified and not rep.budget_exceeded and rep.compute_time < 0.3
+    planner = so.Planner(robot, scene, margin=0.02)
+    res = planner.avoid(traj, time_budget=0.2)
+    assert res.certified and res.status is so.Status.CLEAR and res.timings["total"] < 0.3

@@ -68,6 +68,7 @@ import numpy as np
 
 from .._validation import as_float
 from ..errors import CollisionBackendError, DomainError, InputError, ShapeError
+from .config_radii import warm
 from .hierarchy import SweptSpheres
 from .obstacles import Scene, as_scene
 from .protocol import PROTOCOL_MEMBERS, TrajectoryLike
@@ -133,7 +134,8 @@ def check(
         Wall-clock budget [s].  The sweep looks at the clock before every evaluation and stops when the
         budget is spent (``complete=False``, ``budget_exceeded=True``, not certified), so the call returns
         within the budget plus the cost of one evaluation (one FK and the distance queries of one sample,
-        about 0.1–1 ms) plus the set-up.
+        about 0.1–1 ms) plus the set-up.  The first call in a process also loads the sweep's compiled loops
+        (:func:`splineopt.geometry.config_radii.warm`, about 1 s) before the clock starts.
     hierarchy : bool
         Prove whole intervals first by swept bounding spheres (:meth:`splineopt.geometry.sweep.Sweep.cover`),
         sweeping sample by sample only where that is inconclusive.  The certificate means the same either
@@ -168,6 +170,7 @@ def check(
     DomainError
         ``time_tol`` below the float resolution of the times (the sweep could not advance).
     """
+    warm()  # the sweep's compiled loops, loaded once per process before the clock starts
     t_wall = time.perf_counter()
     _check_traj(traj, robot)
     sc = as_scene(scene)

@@ -24,13 +24,21 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ConfigRadii", "ARM_SLACK", "USE_COMPILED"]
+__all__ = ["ConfigRadii", "ARM_SLACK", "USE_COMPILED", "warm"]
 
 #: use the compiled loops of :mod:`splineopt.geometry._lever_kernels` (numba) when it imports; False: the numpy
 #: reference below (the tests compare the two)
 USE_COMPILED = True
 
 _kernels: Any = None
+
+
+def warm() -> bool:
+    """Load the compiled loops now (the first call in a process: numba's start-up and its disk cache, about
+    1 s; the first call after an install also compiles them, 1-3 s); later calls return at once.  The
+    check and the planner call it before their clocks start, so it never counts against a time budget.
+    Returns whether the compiled loops are in use."""
+    return _compiled() is not None
 
 
 def _compiled() -> Any:

@@ -35,6 +35,7 @@ import numpy as np
 from .._validation import as_float, as_float_array
 from ..errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
 from ..geometry.certify import check
+from ..geometry.config_radii import warm
 from ..geometry.obstacles import as_scene
 from ..geometry.reports import CheckReport
 from ..geometry.robot import Robot
@@ -145,6 +146,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         self._qp: QPBackend = OSQPBackend() if qp is None else qp
         self._clock: Callable[[], float] = time.perf_counter if clock is None else clock
         self.certificates = Certificates()
+        warm()  # the sweep's compiled loops, once per process: never inside a call's time budget
         self._subscenes: dict[tuple[int, ...], Any] = {}
         self.calls = 0
 
