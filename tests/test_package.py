@@ -122,3 +122,13 @@ def test_trajectories_are_safe_to_share_between_threads():
     assert not errors
     for got, want in zip(results, expected):
         assert np.array_equal(got, want)
+
+
+def test_every_subpackage_is_installed():
+    """pyproject.toml lists its packages by hand: every folder of splineopt with an __init__.py must be in
+    the list, or `pip install .` (not editable) ships a package that cannot import it."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    root = Path(__file__).resolve().parents[1]
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(root).parts) for p in (root / "splineopt").rglob("__init__.py")}
+    assert found <= listed, sorted(found - listed)
