@@ -73,6 +73,18 @@ def _robots(tmp_path: Path):
     return out
 
 
+def _velocities(robot, local, joint, q, qd, eps=1e-6):
+    """Velocities (n, 3) [m/s] of the points ``local`` (n, 3), fixed in the frame of pinocchio joint
+    ``joint``, at configuration ``q`` moving at ``qd``: central differences of placements (outside the joint
+    limits too)."""
+    out = []
+    for sign in (1.0, -1.0):
+        robot.place(q + sign * eps * qd)
+        M = robot.data.oMi[joint]
+        out.append(local @ M.rotation.T + M.translation)
+    return (out[0] - out[1]) / (2 * eps)
+
+
 def _global_radii(robot, q, s, h):
     stroke = np.abs(q) + s * h
     R = robot.radii_base.copy()
@@ -119,15 +131,8 @@ def test_config_radii_bound_lever_arms_and_point_speeds_over_the_step(tmp_path):
                             checked += 1
                         i = int(robot.model.parents[i])
                     # point velocities by central differences along qd (placements outside the limits too)
-                    eps = 1e-6
-                    robot.place(q2 + eps * qd)
-                    Mp = robot.data.oMi[e.joint]
-                    pp = local[k] @ Mp.rotation.T + Mp.translation
-                    robot.place(q2 - eps * qd)
-                    Mm = robot.data.oMi[e.joint]
-                    pm = local[k] @ Mm.rotation.T + Mm.translation
+                    vel = np.linalg.norm(_velocities(robot, local[k], e.joint, q2, qd), axis=1)
                     robot.place(q2)
-                    vel = np.linalg.norm(pp - pm, axis=1) / (2 * eps)
                     assert vel.max() <= np.abs(qd) @ Rq[k] * (1 + 1e-6) + 1e-9, (name, k)
         assert checked > 0, name
 
@@ -212,17 +217,10 @@ def test_normal_speed_bounds_the_motion_along_a_fixed_direction_over_the_step(tm
             for _ in range(4):
                 q2 = q + rng.uniform(-1, 1, robot.dof) * s * h * rng.uniform(0, 1)
                 qd = rng.uniform(-1, 1, robot.dof) * s
-                eps = 1e-6
                 for k, e in enumerate(robot.elements):
                     if e.joint == 0:
                         continue
-                    robot.place(q2 + eps * qd)
-                    Mp = robot.data.oMi[e.joint]
-                    pp = local[k] @ Mp.rotation.T + Mp.translation
-                    robot.place(q2 - eps * qd)
-                    Mm = robot.data.oMi[e.joint]
-                    pm = local[k] @ Mm.rotation.T + Mm.translation
-                    vn = np.abs((pp - pm) @ n) / (2 * eps)
+                    vn = np.abs(_velocities(robot, local[k], e.joint, q2, qd) @ n)
                     assert vn.max() <= bounds[k] * (1 + 1e-6) + 1e-9, (name, k, vn.max(), bounds[k])
     assert np.median(ratios) < 0.95
 

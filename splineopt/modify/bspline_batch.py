@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..splines.algebraic import knot_basis
 from .bspline_common import INTERPOLATION_TOL, UNIFORM_RTOL, ZERO_WEIGHT_RTOL
 
 __all__ = ["WeightTable", "weight_table", "knot_values", "solve_s", "solve_minmax", "solve_l2",
@@ -294,15 +295,7 @@ def _knot_hermite(tk: np.ndarray, k_lo: np.ndarray, dd: np.ndarray) -> np.ndarra
     B, K2 = dd.shape
     K = K2 - 2
     k = k_lo[:, None] + np.arange(K)
-    a, b, c, e, f = tk[k + 1], tk[k + 2], tk[k + 3], tk[k + 4], tk[k + 5]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n0 = np.where(e > c, (e - c) ** 2 / ((e - b) * (e - a)), 0.0)
-        n2 = np.where(c > b, (c - b) ** 2 / ((f - b) * (e - b)), 0.0)
-        wl = np.where(e > b, (e - c) / (e - b), 1.0)
-        wr = 1.0 - wl
-    n0 = np.nan_to_num(n0)
-    n2 = np.nan_to_num(n2)
-    n1 = 1.0 - n0 - n2
+    n0, n1, n2, wl, wr = knot_basis(tk[k + 1], tk[k + 2], tk[k + 3], tk[k + 4], tk[k + 5])
     d0, d1, d2 = dd[:, :K], dd[:, 1 : K + 1], dd[:, 2:]
     y = n0 * d0 + n1 * d1 + n2 * d2
     den1 = tk[k + 4] - tk[k + 1]

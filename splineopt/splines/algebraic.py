@@ -146,6 +146,24 @@ def bspline_control_points(times: np.ndarray, q: np.ndarray, v0: np.ndarray, vn:
     return d
 
 
+def knot_basis(a: np.ndarray, b: np.ndarray, c: np.ndarray, e: np.ndarray, f: np.ndarray):
+    """The cubic B-spline basis at a simple knot t_k and its derivative's weights, from the knots
+    ``a, b, c, e, f`` = t_{k-2}, t_{k-1}, t_k, t_{k+1}, t_{k+2} [s] (arrays of one shape).
+
+    Returns ``(n0, n1, n2, wl, wr)``: the values of rows k, k+1, k+2 (Cox-de Boor at a knot:
+    N_k = (e-c)^2/((e-b)(e-a)), N_{k+2} = (c-b)^2/((f-b)(e-b)), N_{k+1} the rest of one) and the weights of the
+    derivative's rows k+1, k+2 ((e-c)/(e-b) and its complement); a zero-length interval gives 0 (or weight 1).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n0 = np.where(e > c, (e - c) ** 2 / ((e - b) * (e - a)), 0.0)
+        n2 = np.where(c > b, (c - b) ** 2 / ((f - b) * (e - b)), 0.0)
+        wl = np.where(e > b, (e - c) / (e - b), 1.0)
+        wr = 1.0 - wl
+    n0 = np.nan_to_num(n0)
+    n2 = np.nan_to_num(n2)
+    return n0, 1.0 - n0 - n2, n2, wl, wr
+
+
 def bspline_knot_hermite(tk: np.ndarray, d: np.ndarray, k_lo: int, k_hi: int) -> tuple[np.ndarray, np.ndarray]:
     """Value and first derivative of the cubic B-spline at knots k_lo..k_hi (inclusive), from its control
     points; O(k_hi - k_lo), touching only the local knots and control rows.
@@ -170,15 +188,7 @@ def bspline_knot_hermite(tk: np.ndarray, d: np.ndarray, k_lo: int, k_hi: int) ->
     k = np.arange(k_lo, k_hi + 1)
     a, b, c, e = tk[k + 1], tk[k + 2], tk[k + 3], tk[k + 4]  # t_{k-2}, t_{k-1}, t_k, t_{k+1}
     f = tk[k + 5]  # t_{k+2}
-    # cubic basis at t_k (Cox-de Boor at a knot): N_k = (e-c)^2/((e-b)(e-a)), N_{k+2} = (c-b)^2/((f-b)(e-b))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n0 = np.where(e > c, (e - c) ** 2 / ((e - b) * (e - a)), 0.0)
-        n2 = np.where(c > b, (c - b) ** 2 / ((f - b) * (e - b)), 0.0)
-        wl = np.where(e > b, (e - c) / (e - b), 1.0)
-        wr = 1.0 - wl
-    n0 = np.nan_to_num(n0)
-    n2 = np.nan_to_num(n2)
-    n1 = 1.0 - n0 - n2
+    n0, n1, n2, wl, wr = knot_basis(a, b, c, e, f)
     j = k - k_lo
     y = n0[:, None] * d[j] + n1[:, None] * d[j + 1] + n2[:, None] * d[j + 2]
     # derivative control points of rows k+1 and k+2
