@@ -173,3 +173,36 @@ def test_swept_self_pairs_agree_with_bullet():
             seen += 1
             assert d.min() >= 0.01 - 2e-3  # Bullet's margin-free hull distance, 1-2 mm of tolerance
     assert seen
+
+
+def test_swept_check_with_a_slider_never_certifies_what_dense_sampling_violates(tmp_path):
+    """A revolute-prismatic-revolute arm (the slider's stroke enters the speed radii): spheres built on the
+    trajectory and moved to a modification of it; dense oracle on fresh scenes."""
+    from test_config_radii import RPR_URDF
+
+    p = tmp_path / "rpr.urdf"
+    p.write_text(RPR_URDF)
+    robot = so.Robot.from_urdf(p)
+    rng = np.random.default_rng(31)
+    certified = violated = 0
+    for trial in range(10):
+        t = np.linspace(0.0, 4.0, 7)
+        q = np.column_stack([rng.uniform(-2.5, 2.5, 7), rng.uniform(-0.15, 0.35, 7), rng.uniform(-1.5, 1.5, 7)])
+        traj = so.plan(t, q, engine="bspline")
+        t_hit = float(rng.uniform(1.0, 3.0))
+        centre = robot.fk(traj(t_hit))["hand"][:3, 3] + rng.normal(0, 1, 3) * rng.uniform(0.0, 0.15)
+        make = lambda c=centre: [so.Obstacle.sphere(0.05, pose=_pose(c), name="ball")]  # noqa: E731
+        sw = SweptSpheres(traj, robot, (0.0, 4.0))
+        new = traj.modify(3, rng.normal(0, 0.1, 3), method="optimal")
+        for tr, spheres in ((traj, sw), (new, sw.moved(new, new.changed_span))):
+            ts = np.linspace(0.0, 4.0, 2001)
+            qs = tr(ts)
+            if np.any(qs < robot.lower) or np.any(qs > robot.upper):
+                continue
+            rep = so.check(tr, robot, so.Scene(make()), margin=MARGIN, swept=spheres, self_collision=False)
+            dense, _ = fresh_dense_min(robot, make, tr, ts)
+            if rep.certified:
+                certified += 1
+                assert dense >= MARGIN - 1e-9, (trial, dense)
+            violated += dense < MARGIN
+    assert certified and violated
