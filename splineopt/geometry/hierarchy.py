@@ -107,15 +107,21 @@ class SweptSpheres:
         """Whether these spheres are those of ``traj`` (the same object)."""
         return self._traj() is traj
 
+    def _copy_for(self, new: Any, own: tuple[str, ...]) -> SweptSpheres:
+        """A shallow copy attached to trajectory ``new``, with its own copies of the arrays named ``own``."""
+        out = object.__new__(SweptSpheres)
+        out.__dict__.update(self.__dict__)
+        out._traj = weakref.ref(new)
+        for name in own:
+            setattr(out, name, getattr(self, name).copy())
+        return out
+
     def moved(self, new: Any, span: tuple[float, float]) -> SweptSpheres:
         """The spheres of ``new``, a trajectory equal to this one outside ``span`` [s] (the caller's
         guarantee, e.g. a local modification's changed span): radii grown by the displacement bound of the
         module docstring on the intervals that meet ``span``."""
         base = self._traj()
-        out = object.__new__(SweptSpheres)
-        out.__dict__.update(self.__dict__)
-        out._traj = weakref.ref(new)
-        out.displacement = self.displacement.copy()
+        out = self._copy_for(new, ("displacement",))
         if base is None:
             out.displacement[:] = np.inf
             return out
@@ -146,12 +152,8 @@ class SweptSpheres:
     def rebuilt(self, new: Any, span: tuple[float, float]) -> SweptSpheres:
         """The spheres of ``new``, a trajectory equal to this one outside ``span`` [s] (the caller's
         guarantee): the intervals that meet ``span`` built anew from ``new``, the others kept."""
-        out = object.__new__(SweptSpheres)
-        out.__dict__.update(self.__dict__)
-        out._traj = weakref.ref(new)
+        out = self._copy_for(new, ("centres", "s", "centre_radii", "stroke", "radius", "displacement"))
         ks = self.intervals(float(span[0]), float(span[1]))
-        for name in ("centres", "s", "centre_radii", "stroke", "radius", "displacement"):
-            setattr(out, name, getattr(self, name).copy())
         if ks.size:
             out._fill(new, ks)
         return out

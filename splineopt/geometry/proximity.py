@@ -520,12 +520,24 @@ class ProximityEngine:
             return pointcloud.certified_lower(self, e, p, d, res, cloud)
         if self._exact_rows[e][p] or not self._convex_rows[e][p] or d <= 0.0:
             return d
+        n = self._witness_normal(res)
+        return 0.0 if n is None else min(d, self._plane_gap(e, p, n))
+
+    def plane_normal(self, e: int, p: int, d: float, res: Any) -> np.ndarray | None:
+        """The unit normal (3,) along which :meth:`certified_lower` bounds the gap of pair ``(e, p)`` from
+        the :meth:`exact` answer ``(d, res)``; None where it does not use a plane (closed form, BVH or
+        point-cloud pieces, contact, degenerate witness points)."""
+        if self._clouds[p] is not None or self._exact_rows[e][p] or not self._convex_rows[e][p] or d <= 0.0:
+            return None
+        return self._witness_normal(res)
+
+    @staticmethod
+    def _witness_normal(res: Any) -> np.ndarray | None:
+        """The unit direction from the obstacle's witness point to the robot's, None if they coincide."""
         pr, po = res.nearest_points
         v = np.subtract(pr, po)
         nv = math.sqrt(float(v @ v))
-        if not nv > 0.0:
-            return 0.0
-        return min(d, self._plane_gap(e, p, v / nv))
+        return v / nv if nv > 0.0 else None
 
     def proximity(self, e: int, p: int, d: float, known: bool, res: Any) -> Proximity:
         """Build the :class:`Proximity` of a pair from an :meth:`exact` answer (validating witnesses)."""
@@ -661,35 +673,7 @@ class ProximityEngine:
         same checks) without building the answer object."""
         if self._kind_rows[e][p] != _GJK or not self.coal_primary:
             return self.exact(e, p)[0]
-        cached = self._coal_piece_tf[p]
-        ge = self._coal_elem[e]
-        if cached is None or cached[0] is not self._piece_obs[p].current_pose or ge is None:
-            d = self._coal_exact(e, p, False)  # builds what is missing
-        else:
-            if self._elem_tf_at[e] == self.robot.placements:
-                tf = self._elem_tf[e]
-            else:
-                tf = self.element_transform(e)
-            r = self._coal_result
-            try:
-                r.clear()
-                d = float(coal.distance(ge, tf, cached[2], cached[1], self.coal_request, r))
-                a0, a1, a2 = r.getNearestPoint1().tolist()
-                b0, b1, b2 = r.getNearestPoint2().tolist()
-                a, b, c = r.normal.tolist()
-            except Exception as exc:  # coal raises its own exception types: wrap, never leak
-                raise CollisionBackendError(
-                    f"coal failed for link {self.robot.elements[e].link!r} and obstacle "
-                    f"{self.scene.names[self.piece_obstacle[p]]!r}: {exc}") from exc
-            self.queries += 1
-            self.coal_queries += 1
-            x, y, z = a0 - b0, a1 - b1, a2 - b2
-            gap = math.sqrt(x * x + y * y + z * z)
-            if not (d - d == 0.0 and gap - gap == 0.0 and a * a + b * b + c * c < math.inf
-                    and abs(gap - abs(d)) <= FCL_ABS_TOL + FCL_REL_TOL * abs(d)):
-                self.coal_fallbacks += 1
-                logger.debug("coal answer unusable (d=%s, witness gap %s): FCL answers", d, gap)
-                d = None
+        d = self._coal_exact(e, p, False)
         if d is None:
             return self._fcl_exact(e, p, False)[0]  # coal's answer was unusable: FCL's, as it is
         return d

@@ -150,14 +150,10 @@ class Sweep:
         eng = self.eng
         e, p = divmod(k, eng.n_pieces)
         full = float(R[e] @ s) + float(self.V[p])
-        if eng._clouds[p] is not None or eng._exact_rows[e][p] or not eng._convex_rows[e][p] or d <= 0.0:
+        n = eng.plane_normal(e, p, d, res)
+        if n is None:
             return full
-        pr, po = res.nearest_points
-        v = np.subtract(pr, po)
-        nv = math.sqrt(float(v @ v))
-        if not nv > 0.0:
-            return full
-        Ln = self.cfg.normal_speed(e, v / nv, R, s) + float(self.V[p])
+        Ln = self.cfg.normal_speed(e, n, R, s) + float(self.V[p])
         if not math.isfinite(Ln):
             raise Unprovable("a speed bound of the robot's links is not finite")
         return min(Ln, full)
