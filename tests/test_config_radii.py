@@ -281,3 +281,4 @@ def test_loading_the_compiled_loops_never_counts_against_a_budget(monkeypatch):
     planner = so.Planner(robot, scene, margin=0.02)
     res = planner.avoid(traj, time_budget=0.2)
     assert res.certified and res.status is so.Status.CLEAR and res.timings["total"] < 0.3
+

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import splineopt as so
+from splineopt.trajectory import hermite
 
 #: the median ratio bound / dense maximum asserted for every engine (the polynomial engines' bound is the
 #: exact maximum; the grid bounds of the trigonometric and quintic pieces are measured at about 1.01)
@@ -50,7 +51,18 @@ def _interval(rng, traj):
     return float(a), float(b)
 
 
-def test_speed_bound_never_below_the_dense_maximum_and_tight():
+@pytest.fixture(params=[True, False], ids=["compiled", "numpy"])
+def hermite_path(request):
+    """The cubic Hermite bound from numba's compiled loop or from the numpy path (restored afterwards)."""
+    was = hermite._kernel is not None
+    if request.param:
+        pytest.importorskip("numba")
+    hermite.use_compiled_bounds(request.param)
+    yield request.param
+    hermite.use_compiled_bounds(was)
+
+
+def test_speed_bound_never_below_the_dense_maximum_and_tight(hermite_path):
     rng = np.random.default_rng(483)
     ratios: dict[str, list[float]] = {}
     for _ in range(12):
@@ -98,3 +110,37 @@ def test_interval_bound_on_single_segments_with_finite_differences(m):
             # bound of |y^(nu+2)| (random coefficients: the ratio to the maximum itself can be large)
             width = sb - sa
             assert np.all(bound - dense <= (width / 4) ** 2 / 8 * trig_bounds.abs_bound(m, c[0], nu + 2) * 1.0001)
+
+
+def test_compiled_hermite_bound_agrees_with_the_numpy_path(hermite_path):
+    """Both paths give the same bound (to a few ulp of the absolute terms) on one and several segments, on
+    planned and on locally modified (pinned) cubic and B-spline trajectories, for nu = 1, 2; nu = 0 and 3 and
+    patched segments always take the numpy path."""
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(5150)
+    for _ in range(10):
+        cases = _cases(rng)
+        trajs = [cases["cubic"], cases["bspline"], cases["cubic+quintic"],
+                 cases["bspline"].modify([3, 4], rng.normal(0, 0.3, (2, 3)), method="optimal")]
+        for traj in trajs:
+            for _ in range(20):
+                a, b = _interval(rng, traj)
+                for nu in (0, 1, 2, 3):
+                    hermite.use_compiled_bounds(True)
+                    fast = traj.speed_bound(a, b, nu)
+                    hermite.use_compiled_bounds(False)
+                    ref = traj.speed_bound(a, b, nu)
+                    scale = np.abs(ref) + 1e-300
+                    assert np.all(np.abs(fast - ref) <= 1e-11 * scale), (nu, a, b, fast - ref)
+                    assert np.all(fast >= np.abs(traj(np.linspace(a, b, 201), nu)).max(axis=0))
+    hermite.use_compiled_bounds(hermite_path)
+
+
+def test_compiled_hermite_bound_propagates_nan():
+    pytest.importorskip("numba")
+    from splineopt.splines._bound_kernels import hermite_bound_kernel
+
+    knots = np.zeros((2, 2, 2))
+    knots[1, 0, 1] = np.nan
+    out = hermite_bound_kernel(np.array([0.0, 1.0]), knots, 0, 0, 0.2, 0.7, 1, 1e-12, np.zeros(2))
+    assert out[0] == 0.0 and np.isnan(out[1])

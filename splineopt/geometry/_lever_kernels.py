@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["radii_kernel", "normal_kernel"]
+__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel"]
 
 
 @njit(cache=True)
@@ -77,6 +77,61 @@ def normal_kernel(n, centre, O, A, drift_e, h, omega, sc, R_cols, moves_e, rho):
     return total
 
 
+@njit(cache=True)
+def prelude_kernel(G, jblk, axes, centres, piece_c, rsum, V, sp_a, sp_b, sp_rsum, ex_a, ex_b, R, s, h, between,
+                   radius_rev, rho, moves, cols, anc_rev, slack, O, A, out, drift, omega, lb, L):  # pragma: no cover
+    """One sweep sample's bounds from the static regressor ``G`` (3, 4 njoints) of the placement: the joint
+    origins ``O`` and world axes ``A`` of the revolute columns, the lever-arm radii ``out`` and ``drift`` (as
+    :func:`radii_kernel`), ``omega`` (the speeds of the revolute joints above each column), and per pair in
+    the sweep's flat order (element / piece pairs row-major, then the self pairs) the bounding-sphere bound
+    ``lb`` [m] and the speed bound ``L`` [m/s].  Returns the sum of ``lb`` and ``L`` (finite iff all are)."""
+    nr = O.shape[0]
+    dof = s.shape[0]
+    for c in range(nr):
+        base = 4 * jblk[c]
+        for x in range(3):
+            O[c, x] = G[x, base]
+            A[c, x] = G[x, base + 1] * axes[c, 0] + G[x, base + 2] * axes[c, 1] + G[x, base + 3] * axes[c, 2]
+        acc = 0.0
+        for k in range(dof):
+            acc += anc_rev[c, k] * s[k]
+        omega[c] = acc
+    radii_kernel(centres, O, A, R, s, h, between, radius_rev, rho, moves, cols, slack, out, drift)
+    n_el = centres.shape[0]
+    n_p = piece_c.shape[0]
+    total = 0.0
+    i = 0
+    for e in range(n_el):
+        se = 0.0
+        for k in range(dof):
+            se += out[e, k] * s[k]
+        for p in range(n_p):
+            dx = centres[e, 0] - piece_c[p, 0]
+            dy = centres[e, 1] - piece_c[p, 1]
+            dz = centres[e, 2] - piece_c[p, 2]
+            lb[i] = math.sqrt(dx * dx + dy * dy + dz * dz) - rsum[e, p]
+            L[i] = se + V[p]
+            total += lb[i] + L[i]
+            i += 1
+    for j in range(sp_a.shape[0]):
+        a = sp_a[j]
+        b = sp_b[j]
+        dx = centres[a, 0] - centres[b, 0]
+        dy = centres[a, 1] - centres[b, 1]
+        dz = centres[a, 2] - centres[b, 2]
+        lb[i] = math.sqrt(dx * dx + dy * dy + dz * dz) - sp_rsum[j]
+        acc = 0.0
+        for k in range(dof):
+            if ex_a[j, k]:
+                acc += out[a, k] * s[k]
+            if ex_b[j, k]:
+                acc += out[b, k] * s[k]
+        L[i] = acc
+        total += lb[i] + L[i]
+        i += 1
+    return total
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) both kernels on tiny inputs."""
     z3 = np.zeros((1, 3))
@@ -85,3 +140,8 @@ def warm_up() -> None:
                  np.zeros(1, np.int64), 0.0, np.zeros((1, 1)), np.zeros((1, 1)))
     normal_kernel(np.zeros(3), np.zeros(3), z3, z3, np.zeros(1), 0.0, np.zeros(1), np.zeros(1), np.zeros(1),
                   np.ones(1, np.bool_), 0.0)
+    i1 = np.zeros(1, np.int64)
+    prelude_kernel(np.zeros((3, 4)), i1, z3, z3.copy(), z3.copy(), z, np.zeros(1), i1, i1, np.zeros(1),
+                   np.zeros((1, 1), np.bool_), np.zeros((1, 1), np.bool_), z, np.zeros(1), 0.0, np.zeros((1, 1, 1)),
+                   z, np.zeros(1), np.ones((1, 1), np.bool_), i1, z, 0.0, np.zeros((1, 3)), np.zeros((1, 3)),
+                   np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros(2), np.zeros(2))

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from . import config_radii
 from .config_radii import ConfigRadii
 from .obstacles import Scene
 from .reports import Conflict
@@ -26,6 +27,18 @@ __all__ = ["Sweep", "Unprovable", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEP
 COARSE_INTERVALS, COARSE_STEP, COARSE_DEPTH = 8, 0.5, 4
 #: spans shorter than this [s] go to the sample-by-sample sweep directly (the coarse pass does not pay there)
 COARSE_MIN_SPAN = 3.0
+
+
+def _floats(x: Any) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
+def _ints(x: Any) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.int64)
+
+
+def _bools(x: Any) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.bool_)
 
 
 class Unprovable(Exception):
@@ -80,6 +93,75 @@ class Sweep:
         self.min_self = math.inf
         self.capped = False
         self.t = math.nan
+        self._fast = self._fast_setup()
+
+    def _fast_setup(self) -> dict[str, Any] | None:
+        """The arrays of the compiled sample bounds (:func:`._lever_kernels.prelude_kernel`), or None where
+        they do not apply (no compiled loops, no static-regressor placement, no revolute joint): then
+        :meth:`_bounds`, :meth:`_radii` and :meth:`_pair_speeds` answer one by one."""
+        k = config_radii._compiled()
+        robot, cfg, eng = self.robot, self.cfg, self.eng
+        if k is None or robot._centre_map is None or not cfg.joint_ids:
+            return None
+        n_el, dof = robot.radii_base.shape
+        nr = len(cfg.joint_ids)
+        if self.n_obs:
+            # the engine's own arrays, read at every call (a point cloud updates them in place)
+            for x in (eng.piece_centre, eng.radius_sum, eng.piece_speed, eng.element_centre):
+                if x.dtype != np.float64 or not x.flags.c_contiguous:
+                    return None
+            if eng.radius_sum.shape != (n_el, eng.n_pieces):
+                return None
+            pieces: dict[str, Any] = dict(piece_c=None, rsum=None, V=None)
+        else:
+            pieces = dict(piece_c=np.zeros((0, 3)), rsum=np.zeros((n_el, 0)), V=np.zeros(0))
+        sp = self.sp
+        if self.n_self:
+            pairs = dict(sp_a=_ints(sp.a), sp_b=_ints(sp.b), sp_rsum=_floats(sp.radius_sum),
+                         ex_a=_bools(sp.exclusive_a), ex_b=_bools(sp.exclusive_b))
+        else:
+            pairs = dict(sp_a=_ints([]), sp_b=_ints([]), sp_rsum=np.zeros(0),
+                         ex_a=np.zeros((0, dof), np.bool_), ex_b=np.zeros((0, dof), np.bool_))
+        n_pairs = self.n_obs + self.n_self
+        return dict(
+            kernel=k.prelude_kernel, jblk=_ints([i - 1 for i in cfg.joint_ids]), axes=_floats(cfg.axes),
+            between=_floats(cfg.between), radius_rev=_floats(cfg.radius_rev), rho=_floats(cfg.sphere_radii),
+            moves=_bools(cfg.moves), cols=_ints(cfg.cols), anc_rev=_floats(cfg.anc_rev),
+            A=np.zeros((nr, 3)), out=np.zeros((n_el, dof)), drift=np.zeros((n_el, nr)), omega=np.zeros(nr),
+            lb=np.zeros(n_pairs), L=np.zeros(n_pairs), **pieces, **pairs)
+
+    def _fast_bounds(self, q: np.ndarray, t: float, h: float,
+                     s: np.ndarray) -> tuple[list[float], np.ndarray, list[float]]:
+        """:meth:`_bounds`, :meth:`_radii` and :meth:`_pair_speeds` of one sample in one compiled call (the
+        same bounds; see :meth:`_fast_setup`).  Leaves the configuration radii ready for
+        :meth:`ConfigRadii.normal_speed`, as :meth:`ConfigRadii.radii` does."""
+        f = self._fast
+        eng, robot, cfg = self.eng, self.robot, self.cfg
+        robot.place(q)
+        centres = robot.sphere_centres(eng.element_centre)
+        eng._update_pieces(t)
+        R = self.R
+        for v, D in self.slides:
+            R = R + (abs(float(q[v])) + float(s[v]) * h) * D
+        G = robot._regressor
+        if not G.flags.c_contiguous:
+            G = np.ascontiguousarray(G)
+        out, A, drift, omega, lb, L = f["out"], f["A"], f["drift"], f["omega"], f["lb"], f["L"]
+        if self.n_obs:
+            piece_c, rsum, V = eng.piece_centre, eng.radius_sum, eng.piece_speed
+        else:
+            piece_c, rsum, V = f["piece_c"], f["rsum"], f["V"]
+        total = f["kernel"](G, f["jblk"], f["axes"], centres, piece_c, rsum, V, f["sp_a"], f["sp_b"],
+                            f["sp_rsum"], f["ex_a"], f["ex_b"], R, s, float(h), f["between"], f["radius_rev"],
+                            f["rho"], f["moves"], f["cols"], f["anc_rev"], config_radii.ARM_SLACK, cfg._O, A, out,
+                            drift, omega, lb, L)
+        if not math.isfinite(total):
+            if not np.all(np.isfinite(lb)):
+                raise Unprovable(f"a bounding-sphere distance is not finite at t = {t!r} s")
+            raise Unprovable("a speed bound of the robot's links is not finite")
+        cfg._centres = centres
+        cfg._last = (A, drift, float(h), omega, s[f["cols"]])
+        return lb.tolist(), out, L.tolist()
 
     # --------------------------------------------------------------------------------------------
     def _q(self, t: float) -> np.ndarray:
@@ -180,11 +262,14 @@ class Sweep:
         q = self._q(t)
         self.evaluations += 1
         self._note_limits(q, t)
-        lbl = self._bounds(q, t)
-        if s is not None:
+        if s is not None and self._fast is not None:
+            lbl, Rs, Ll = self._fast_bounds(q, t, h, s)
+        elif s is not None:
+            lbl = self._bounds(q, t)
             Rs = self._radii(q, h, s)
             Ll = self._pair_speeds(Rs, s)
         else:
+            lbl = self._bounds(q, t)
             Rs = None
             Ll = [0.0] * len(lbl)
         order = sorted(range(len(lbl)), key=lbl.__getitem__)

@@ -9,7 +9,29 @@ from ..splines.algebraic import hermite_cubic_coefficients, hermite_weights
 from ..splines.pieces import poly_abs_bound
 from .base import BOUND_SAFETY, Trajectory
 
-__all__ = ["HermiteTrajectory"]
+__all__ = ["HermiteTrajectory", "use_compiled_bounds"]
+
+#: the compiled bound (:mod:`splineopt.splines._bound_kernels`) once :func:`use_compiled_bounds` loaded it
+_kernel = None
+
+
+def use_compiled_bounds(on: bool = True) -> bool:
+    """Answer :meth:`Trajectory.speed_bound` of cubic Hermite pieces (orders 1 and 2, no patch in the range)
+    with the compiled loop of :mod:`splineopt.splines._bound_kernels` (the same bound, loaded with numba and
+    its disk cache); ``on=False`` returns to the numpy path.  The certified check turns it on before its
+    clock starts (numba is never imported by the spline engines themselves).  Returns whether it is on."""
+    global _kernel
+    if not on:
+        _kernel = None
+        return False
+    if _kernel is None:
+        try:
+            from ..splines import _bound_kernels as k
+        except ImportError:  # numba is not installed: the numpy path answers
+            return False
+        k.warm_up()
+        _kernel = k.hermite_bound_kernel
+    return True
 
 
 class HermiteTrajectory(Trajectory):
@@ -61,6 +83,8 @@ class HermiteTrajectory(Trajectory):
         else:
             found = []
         knots = self._coef.rows(ka, kb + 2)
+        if _kernel is not None and not found and (nu == 1 or nu == 2):
+            return _kernel(self.times, knots, ka, kb, a, b, nu, BOUND_SAFETY, np.empty(knots.shape[2]))
         if nu == 1 and ka == kb and not found:
             return _cubic_speed_bound(knots, tl[ka + 1] - tl[ka], a - tl[ka], b - tl[ka])
         coef = hermite_cubic_coefficients(self.times[ka : kb + 2], knots[:, 0], knots[:, 1])

@@ -1,0 +1,78 @@
+"""The sweep's compiled sample bounds (splineopt.geometry.sweep.Sweep._fast_bounds, one numba call for the
+sphere bounds, configuration radii and pair speed bounds of a sample).
+
+Oracle: the step-by-step numpy path of the same sweep (_bounds, _radii, _pair_speeds) on the same states.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_config_radii import _robots
+from test_robot import random_q
+
+import splineopt as so
+import splineopt.geometry.config_radii as config_radii
+import splineopt.models as models
+
+
+def test_compiled_sample_bounds_equal_the_step_by_step_ones(tmp_path):
+    """The sweep's compiled sample bounds (Sweep._fast_bounds) give the sphere bounds, radii and pair speeds of
+    _bounds, _radii and _pair_speeds, and leave ConfigRadii ready for the same normal_speed, on robots with
+    prismatic joints and self pairs, against a static and a moving obstacle."""
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep
+
+    pytest.importorskip("numba")
+    assert config_radii.warm()
+    rng = np.random.default_rng(4242)
+    for name, robot in _robots(tmp_path):
+        box = so.Obstacle.box([0.2, 0.3, 0.1], pose=np.eye(4), name="box")
+        mover = so.Obstacle.sphere(0.05, pose=_moving_pose, max_speed=0.3, name="ball")
+        scene = so.Scene([box, mover])
+        traj = so.plan([0.0, 1.0, 2.0], np.array([random_q(robot, rng) for _ in range(3)]))
+        eng = engine_for(robot, scene)
+        for self_on in (True, False):
+            sw = Sweep(traj, robot, scene, eng, 0.02, 1e-3, self_collision=self_on)
+            assert sw._fast is not None, name
+            cfg = sw.cfg
+            for _ in range(15):
+                t = float(rng.uniform(0.0, 2.0))
+                q = random_q(robot, rng)
+                h = float(rng.choice([0.0, 0.004, 0.05]))
+                s = rng.uniform(0.0, 2.0, robot.dof)
+                lb_ref = sw._bounds(q, t)
+                R_ref = sw._radii(q, h, s).copy()
+                L_ref = sw._pair_speeds(R_ref, s)
+                n = rng.normal(size=3)
+                n /= np.linalg.norm(n)
+                ns_ref = [cfg.normal_speed(e, n, R_ref, s) for e in range(len(robot.elements))]
+                lb, R, L = sw._fast_bounds(q, t, h, s)
+                assert len(lb) == len(lb_ref) == sw.n_obs + sw.n_self
+                assert np.allclose(lb, lb_ref, rtol=1e-13, atol=1e-14), name
+                assert np.allclose(R, R_ref, rtol=1e-13, atol=1e-14), name
+                assert np.allclose(L, L_ref, rtol=1e-13, atol=1e-14), name
+                ns = [cfg.normal_speed(e, n, R, s) for e in range(len(robot.elements))]
+                assert np.allclose(ns, ns_ref, rtol=1e-13, atol=1e-14), name
+
+
+def _moving_pose(t: float) -> np.ndarray:
+    H = np.eye(4)
+    H[:3, 3] = [0.3 + 0.1 * t, -0.2, 0.25]
+    return H
+
+
+def test_compiled_sample_bounds_refuse_non_finite_values():
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep, Unprovable
+
+    pytest.importorskip("numba")
+    assert config_radii.warm()
+    robot = models.robot("arm7")
+    scene = so.Scene([so.Obstacle.box([0.2, 0.3, 0.1], pose=np.eye(4), name="box")])
+    traj = so.plan([0.0, 1.0, 2.0], np.zeros((3, robot.dof)))
+    sw = Sweep(traj, robot, scene, engine_for(robot, scene), 0.02, 1e-3)
+    s = np.full(robot.dof, 1.0)
+    s[3] = np.inf
+    with pytest.raises(Unprovable):
+        sw._fast_bounds(np.zeros(robot.dof), 0.5, 0.01, s)
