@@ -130,3 +130,26 @@ def test_prepare_on_a_returned_trajectory_rebuilds_only_the_changed_span(setup):
     for r in (res2, cold):
         if r.certified:
             assert _dense_min(robot, r.trajectory, list(planner.scene.obstacles), 2.0, 10.0) >= MARGIN - 1e-9
+
+
+def test_the_probe_skips_only_times_the_swept_spheres_prove_clear(setup):
+    """The planner's probe with the swept spheres of the trajectory finds exactly the violating times of
+    the plain probe, while sampling fewer times (the ones whose grid interval is proved clear are skipped)."""
+    robot, traj = setup
+    planner = so.Planner(robot, [], margin=MARGIN)
+    planner.prepare(traj, t_now=1.0)
+    planner.add_obstacle(_ball(robot, traj, T_HIT, "hit"))
+    kept = planner.certificates.swept(traj)
+    assert kept is not None and kept[1] is None
+    swept = kept[0]
+    assert swept.built_on(traj)
+    ts = np.linspace(1.0, 9.0, 161)
+    plain = planner._probe(traj, ts)
+    fast = planner._probe(traj, ts, swept)
+    assert plain and fast == plain  # the ball is hit: violations exist, found at the same times
+    skipped = planner._proved_clear(swept, ts)
+    assert 0 < skipped.sum() < ts.size
+    assert not set(ts[skipped].tolist()) & set(plain)
+    # a trajectory the spheres were not built on: no time is skipped
+    other = traj.modify(3, np.full(traj.dof, 0.01))
+    assert planner._probe(other, ts, swept) == planner._probe(other, ts)

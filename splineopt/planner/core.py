@@ -469,7 +469,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
             # a cheap probe first: where plain samples of the changed span already violate the margin, the
             # certified re-check would only confirm it; those samples become witnesses of the next step
             tc = self._clock()
-            bad = self._probe(cand, probe_times)
+            swept_c = swept_for(cand, cand.changed_span)
+            bad = self._probe(cand, probe_times, swept_c)
             timings["recheck"] += self._clock() - tc
             if bad:
                 witnesses.extend(bad)
@@ -479,7 +480,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
                         time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock),
-                        swept=swept_for(cand, cand.changed_span), conflict_step=self._stride, **self._check_kw)
+                        swept=swept_c, conflict_step=self._stride, **self._check_kw)
             timings["recheck"] += self._clock() - tc
             if rep.budget_exceeded:
                 return Attempt(cand, knots, M, None, False, "time_budget spent", it)

@@ -80,10 +80,28 @@ class Detection:
                 return True
         return False
 
-    def _probe(self, traj: Trajectory, ts: np.ndarray) -> list[float]:
-        """The times among ``ts`` at which a margin is violated (plain samples, no certificate)."""
+    def _probe(self, traj: Trajectory, ts: np.ndarray, swept: Any = None) -> list[float]:
+        """The times among ``ts`` at which a margin is violated (plain samples, no certificate).  With the
+        swept spheres of ``traj`` (:class:`~splineopt.geometry.hierarchy.SweptSpheres`), the times in grid
+        intervals they prove clear of every margin are not sampled (none of them can violate one)."""
+        ts = np.asarray(ts, dtype=float)
+        if swept is not None and swept.built_on(traj) and ts.size:
+            ts = ts[~self._proved_clear(swept, ts)]
         qs = traj(ts)
         return [float(s) for s, q in zip(ts, qs) if self._violated_at(q, float(s))]
+
+    def _proved_clear(self, swept: Any, ts: np.ndarray) -> np.ndarray:
+        """Which of the times ``ts`` [s] lie in a grid interval of ``swept`` whose bounds keep the obstacle
+        margin (and, with self-collision on, the self margin) -- a boolean mask."""
+        edges = swept.edges
+        inside = (ts >= edges[0]) & (ts <= edges[-1])
+        ks = np.clip(np.searchsorted(edges, ts, side="right") - 1, 0, edges.size - 2)
+        uk, inv = np.unique(ks, return_inverse=True)
+        eng = engine_for(self.robot, self.scene)
+        clear = swept.obstacle_bounds(eng, uk) >= self.margin
+        if self.self_collision:
+            clear &= swept.self_bounds(eng.self_pairs, uk) >= self.self_margin
+        return inside & clear[inv]
 
     def _within(self, q: np.ndarray) -> np.ndarray:
         """q clipped into the joint limits (a trajectory may graze them between knots by rounding)."""
