@@ -166,7 +166,9 @@ class Sweep:
     # --------------------------------------------------------------------------------------------
     def _q(self, t: float) -> np.ndarray:
         q = np.asarray(self.traj(t), dtype=float).reshape(-1)
-        if q.shape != (self.robot.dof,) or not np.all(np.isfinite(q)):
+        # finite iff the sum is (a NaN or an infinity makes it NaN or infinite; finite positions of a robot
+        # cannot overflow it)
+        if q.shape != (self.robot.dof,) or not math.isfinite(q.sum()):
             raise InputError(f"traj({t}) must return {self.robot.dof} finite positions, got {q!r}")
         return q
 
@@ -177,7 +179,8 @@ class Sweep:
 
     def _speed(self, t: float, h: float) -> np.ndarray:
         s = np.asarray(self.traj.speed_bound(t, t + h), dtype=float).reshape(-1)
-        if s.shape != (self.robot.dof,) or not np.all(np.isfinite(s)) or np.any(s < 0):
+        # all finite and >= 0: the smallest is >= 0 (False for a NaN) and the sum is finite
+        if s.shape != (self.robot.dof,) or not (s.min() >= 0.0 and math.isfinite(s.sum())):
             raise InputError(f"traj.speed_bound({t}, {t + h}) must return {self.robot.dof} finite values >= 0")
         return s
 
