@@ -76,3 +76,37 @@ def test_compiled_sample_bounds_refuse_non_finite_values():
     s[3] = np.inf
     with pytest.raises(Unprovable):
         sw._fast_bounds(np.zeros(robot.dof), 0.5, 0.01, s)
+
+
+def _signatures():
+    from splineopt.geometry import _lever_kernels
+    from splineopt.splines import _bound_kernels
+
+    out = {}
+    for mod in (_lever_kernels, _bound_kernels):
+        for name in mod.__all__:
+            fn = getattr(mod, name)
+            if hasattr(fn, "signatures"):
+                out[f"{mod.__name__}.{name}"] = set(map(str, fn.signatures))
+    return out
+
+
+def test_no_kernel_compiles_after_warm_up(tmp_path):
+    """warm() compiles (or loads) every type signature the check and the planner use: a check or an avoid()
+    call afterwards never compiles again (which would cost about a second inside a timed call)."""
+    pytest.importorskip("numba")
+    assert config_radii.warm()
+    before = _signatures()
+    assert all(before.values())
+    rng = np.random.default_rng(99)
+    for name, robot in _robots(tmp_path):
+        box = so.Obstacle.box([0.2, 0.3, 0.1], pose=np.eye(4), name="box")
+        mover = so.Obstacle.sphere(0.05, pose=_moving_pose, max_speed=0.3, name="ball")
+        qs = np.array([random_q(robot, rng) for _ in range(12)])
+        traj = so.plan(np.linspace(0.0, 3.0, 12), qs, engine="bspline")  # knot data over two storage blocks
+        for scene in (so.Scene([box]), so.Scene([box, mover])):
+            so.check(traj, robot, scene, margin=0.02, time_tol=0.01)
+            so.check(traj.modify(4, np.full(robot.dof, 0.01), method="optimal"), robot, scene, margin=0.02,
+                     time_tol=0.01)
+    after = _signatures()
+    assert after == before, {k: after[k] - before[k] for k in after if after[k] != before[k]}

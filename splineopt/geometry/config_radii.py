@@ -105,7 +105,8 @@ class ConfigRadii:
                     anc_rev[c, k] = 1.0
         self.anc_rev = anc_rev
         self.prismatic = np.array(sorted(set(range(dof)) - revolute), dtype=int)
-        self.moves = moved[:, self.cols] if len(rev) else np.zeros((n_el, 0), dtype=bool)
+        # C order (as the compiled loops were warmed up with: another layout would compile again)
+        self.moves = np.ascontiguousarray(moved[:, self.cols]) if len(rev) else np.zeros((n_el, 0), dtype=bool)
         self.sphere_radii = np.asarray(robot.sphere_radii, dtype=float)
         self._rho_or_inf = np.where(self.moves, self.sphere_radii[:, None], np.inf)
         self._all_revolute = bool(np.array_equal(self.cols, np.arange(dof)))

@@ -72,5 +72,11 @@ def hermite_bound_kernel(times, knots, ka, kb, a, b, nu, safety, out):  # pragma
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) the kernel on tiny inputs."""
-    hermite_bound_kernel(np.array([0.0, 1.0]), np.zeros((2, 2, 1)), 0, 0, 0.0, 1.0, 1, 1e-12, np.zeros(1))
+    """Compile (or load from the cache) the kernel on tiny inputs: with read-only and with writable times and
+    knot data (a trajectory's arrays are read-only; a knot range over two storage blocks is a new array)."""
+    for writable in (False, True):
+        times, knots = np.array([0.0, 1.0]), np.zeros((2, 2, 1))
+        for x in (times, knots):
+            x.setflags(write=writable)
+        for y in (knots, np.zeros((2, 2, 1))):
+            hermite_bound_kernel(times, y, 0, 0, 0.0, 1.0, 1, 1e-12, np.zeros(1))
