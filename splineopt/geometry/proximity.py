@@ -254,6 +254,7 @@ class ProximityEngine:
         self._solid_rows = [[a is not None or b is not None for b in self._piece_solid] for a in self._elem_solid]
         self.containment_tests = 0
         self._self_pairs: SelfPairs | None = None
+        self._link_elements: list[np.ndarray] | None = None  # element indices per collision link
         # point-cloud pieces (splineopt.geometry.pointcloud answers their pairs); their frame counters
         self._clouds = [getattr(o, "cloud", None) for o in scene.obstacles for _ in o.pieces]
         self._cloud_frames = [None if c is None else c.frame for c in self._clouds]
@@ -567,10 +568,16 @@ class ProximityEngine:
         out: list[Proximity] = []
         if self.n_pieces == 0:
             return out
-        link_of = self.robot.element_link
-        for li in range(len(self.robot.collision_links)):
-            elems = np.nonzero(link_of == li)[0]
-            if within < math.inf and float(lb[elems].min()) >= within:
+        groups = self._link_elements
+        if groups is None:
+            link_of = self.robot.element_link
+            groups = self._link_elements = [np.nonzero(link_of == li)[0]
+                                            for li in range(len(self.robot.collision_links))]
+        near = lb.min(axis=1).tolist()  # per element, over the pieces
+        for elems in groups:
+            if elems.size == 0:
+                continue
+            if within < math.inf and all(near[e] >= within for e in elems.tolist()):  # (a NaN bound is not)
                 continue
             d, e, p, known, res = self.min_over(lb, elems)
             out.append(self.proximity(e, p, d, known, res))
