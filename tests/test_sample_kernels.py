@@ -110,3 +110,48 @@ def test_no_kernel_compiles_after_warm_up(tmp_path):
                      time_tol=0.01)
     after = _signatures()
     assert after == before, {k: after[k] - before[k] for k in after if after[k] != before[k]}
+
+
+def test_compiled_pair_certificate_equals_the_engine_one(tmp_path):
+    """Sweep._fast_certify (one compiled call) gives the certified distance of
+    ProximityEngine.certified_lower and the gap speed of Sweep._normal_speed for clear convex pairs, on every
+    test robot, against boxes, spheres and convex meshes, static and moving."""
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep
+
+    pytest.importorskip("numba")
+    assert config_radii.warm()
+    rng = np.random.default_rng(777)
+    hull = rng.normal(size=(20, 3)) * [0.1, 0.05, 0.08]
+    checked = 0
+    for name, robot in _robots(tmp_path):
+        obstacles = [so.Obstacle.box([0.2, 0.3, 0.1], pose=np.eye(4), name="box"),
+                     so.Obstacle.sphere(0.05, pose=_moving_pose, max_speed=0.3, name="ball"),
+                     so.Obstacle.convex(hull, pose=np.eye(4), name="hull") if hasattr(so.Obstacle, "convex")
+                     else so.Obstacle.box([0.1, 0.1, 0.1], pose=np.eye(4), name="cube")]
+        for obstacle in obstacles:
+            scene = so.Scene([obstacle])
+            traj = so.plan([0.0, 1.0, 2.0], np.array([random_q(robot, rng) for _ in range(3)]))
+            eng = engine_for(robot, scene)
+            sw = Sweep(traj, robot, scene, eng, 0.02, 1e-3, self_collision=False)
+            assert sw._fast is not None
+            for _ in range(20):
+                t = float(rng.uniform(0.0, 2.0))
+                H = obstacle.pose(t)
+                H[:3, 3] += rng.normal(size=3) * 0.3  # move the robot's placement, not the obstacle, below
+                q = random_q(robot, rng)
+                h = float(rng.choice([0.004, 0.05]))
+                s = rng.uniform(0.0, 2.0, robot.dof)
+                _, R, _ = sw._fast_bounds(q, t, h, s)
+                for k in range(sw.n_obs):
+                    if not sw._fast["certify"][k]:
+                        continue
+                    d, known, res = sw._exact(k)
+                    if not (known and d > 0.0):
+                        continue
+                    lower, speed = sw._fast_certify(k, d, res, R, s)
+                    assert lower == pytest.approx(sw._certified(k, d, res), rel=1e-12, abs=1e-13), name
+                    assert speed == pytest.approx(sw._normal_speed(k, d, res, R, s), rel=1e-12, abs=1e-13), name
+                    assert lower <= d
+                    checked += 1
+    assert checked > 100

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel"]
+__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel"]
 
 
 @njit(cache=True)
@@ -132,6 +132,65 @@ def prelude_kernel(G, jblk, axes, centres, piece_c, rsum, V, sp_a, sp_b, sp_rsum
     return total
 
 
+@njit(cache=True)
+def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols,
+                   moves, rho, prism, s, Vp, out):  # pragma: no cover
+    """A clear convex pair's certified distance and the speed of its gap, from one exact answer (``d`` [m],
+    witness points ``pr`` on the element and ``po`` on the piece): with ``n`` the unit direction ``po -> pr``,
+    ``out[0] = min(d, min_{x in element} n.x - max_{y in piece} n.y)`` (the separating-plane bound of
+    :meth:`ProximityEngine.certified_lower`; vertex sets ``epts``, ``ppts`` in their frames, whose world
+    poses are ``He`` and ``Hp`` (4, 4), plus inflation) and ``out[1]`` the bound of the gap's speed along ``n``
+    (:meth:`ConfigRadii.normal_speed` plus the piece's speed ``Vp``, at most the pair's full speed bound).
+    Returns 1, or 0 when the witness points coincide (no normal: ``out = (0, full speed)``), or -1 when a
+    value is not finite (the caller's proof then fails)."""
+    full = Vp
+    for k in range(s.shape[0]):
+        full += R[e, k] * s[k]
+    v0 = pr[0] - po[0]
+    v1 = pr[1] - po[1]
+    v2 = pr[2] - po[2]
+    nv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    if not nv > 0.0:
+        out[0] = 0.0
+        out[1] = full
+        return 0 if nv == 0.0 else -1
+    n = np.empty(3)
+    n[0] = v0 / nv
+    n[1] = v1 / nv
+    n[2] = v2 / nv
+    # the element's lowest point along n, the piece's highest
+    m0 = He[0, 0] * n[0] + He[1, 0] * n[1] + He[2, 0] * n[2]
+    m1 = He[0, 1] * n[0] + He[1, 1] * n[1] + He[2, 1] * n[2]
+    m2 = He[0, 2] * n[0] + He[1, 2] * n[1] + He[2, 2] * n[2]
+    lo = math.inf
+    for i in range(epts.shape[0]):
+        x = epts[i, 0] * m0 + epts[i, 1] * m1 + epts[i, 2] * m2
+        if not x >= lo:  # NaN propagates
+            lo = x
+    u0 = Hp[0, 0] * n[0] + Hp[1, 0] * n[1] + Hp[2, 0] * n[2]
+    u1 = Hp[0, 1] * n[0] + Hp[1, 1] * n[1] + Hp[2, 1] * n[2]
+    u2 = Hp[0, 2] * n[0] + Hp[1, 2] * n[1] + Hp[2, 2] * n[2]
+    hi = -math.inf
+    for i in range(ppts.shape[0]):
+        y = ppts[i, 0] * u0 + ppts[i, 1] * u1 + ppts[i, 2] * u2
+        if not y <= hi:
+            hi = y
+    e_low = (n[0] * He[0, 3] + n[1] * He[1, 3] + n[2] * He[2, 3]) + lo - einfl
+    p_high = (n[0] * Hp[0, 3] + n[1] * Hp[1, 3] + n[2] * Hp[2, 3]) + hi + pinfl
+    gap = e_low - p_high
+    Rc = np.empty(cols.shape[0])
+    for c in range(cols.shape[0]):
+        Rc[c] = R[e, cols[c]]
+    speed = normal_kernel(n, centres[e], O, A, drift[e], h, omega, sc, Rc, moves[e], rho[e]) + Vp
+    for i in range(prism.shape[0]):
+        speed += s[prism[i]] * R[e, prism[i]]
+    out[0] = d if d <= gap else gap
+    out[1] = speed if speed <= full else full
+    if not (abs(out[0]) < math.inf and abs(out[1]) < math.inf and abs(full) < math.inf):
+        return -1
+    return 1
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) both kernels on tiny inputs."""
     z3 = np.zeros((1, 3))
@@ -141,6 +200,10 @@ def warm_up() -> None:
     normal_kernel(np.zeros(3), np.zeros(3), z3, z3, np.zeros(1), 0.0, np.zeros(1), np.zeros(1), np.zeros(1),
                   np.ones(1, np.bool_), 0.0)
     i1 = np.zeros(1, np.int64)
+    eye = np.eye(4)
+    certify_kernel(np.ones(3), np.zeros(3), 1.0, eye, z3, 0.0, eye.copy(), z3.copy(), 0.0,
+                   z3.copy(), 0, z3.copy(), z3.copy(), z, 0.0, np.zeros(1), np.zeros(1), z, i1,
+                   np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), 0.0, np.zeros(2))
     prelude_kernel(np.zeros((3, 4)), i1, z3, z3.copy(), z3.copy(), z, np.zeros(1), i1, i1, np.zeros(1),
                    np.zeros((1, 1), np.bool_), np.zeros((1, 1), np.bool_), z, np.zeros(1), 0.0, np.zeros((1, 1, 1)),
                    z, np.zeros(1), np.ones((1, 1), np.bool_), i1, z, 0.0, np.zeros((1, 3)), np.zeros((1, 3)),

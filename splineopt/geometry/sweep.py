@@ -123,7 +123,15 @@ class Sweep:
             pairs = dict(sp_a=_ints([]), sp_b=_ints([]), sp_rsum=np.zeros(0),
                          ex_a=np.zeros((0, dof), np.bool_), ex_b=np.zeros((0, dof), np.bool_))
         n_pairs = self.n_obs + self.n_self
+        # obstacle pairs whose certified distance and gap speed come from certify_kernel: convex vertex sets
+        # on both sides (no closed form, cylinder or point cloud)
+        certify = [bool(eng._convex_rows[e][p] and not eng._exact_rows[e][p] and eng._clouds[p] is None
+                        and eng._elem_cyl[e] is None and eng._piece_cyl[p] is None)
+                   for e in range(n_el) for p in range(eng.n_pieces)] if self.n_obs else []
         return dict(
+            certify=certify, certify_kernel=k.certify_kernel, prism=_ints(cfg.prismatic), pair_out=np.zeros(2),
+            elem_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._elem_points],
+            piece_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._piece_points],
             kernel=k.prelude_kernel, jblk=_ints([i - 1 for i in cfg.joint_ids]), axes=_floats(cfg.axes),
             between=_floats(cfg.between), radius_rev=_floats(cfg.radius_rev), rho=_floats(cfg.sphere_radii),
             moves=_bools(cfg.moves), cols=_ints(cfg.cols), anc_rev=_floats(cfg.anc_rev),
@@ -162,6 +170,25 @@ class Sweep:
         cfg._centres = centres
         cfg._last = (A, drift, float(h), omega, s[f["cols"]])
         return lb.tolist(), out, L.tolist()
+
+    def _fast_certify(self, k: int, d: float, res: Any, R: np.ndarray, s: np.ndarray) -> tuple[float, float]:
+        """:meth:`_certified` and :meth:`_normal_speed` of clear obstacle pair ``k`` (one that
+        ``_fast["certify"]`` lists, ``d > 0``) in one compiled call, at the placement and step of the last
+        :meth:`_fast_bounds`: ``(certified distance [m], speed bound of its gap [m/s])``."""
+        f, eng, cfg = self._fast, self.eng, self.cfg
+        e, p = divmod(k, eng.n_pieces)
+        pr, po = res.nearest_points
+        epts, einfl = f["elem_pts"][e]
+        ppts, pinfl = f["piece_pts"][p]
+        A, drift, h, omega, sc = cfg._last
+        out = f["pair_out"]
+        flag = f["certify_kernel"](
+            np.asarray(pr, dtype=float), np.asarray(po, dtype=float), float(d), eng._oMf[eng._frames[e]].homogeneous,
+            epts, einfl, eng._piece_pose[p](), ppts, pinfl, eng.element_centre, e, cfg._O, A, drift, h, omega, sc, R,
+            f["cols"], f["moves"], f["rho"], f["prism"], s, float(self.V[p]), out)
+        if flag < 0:
+            raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {self.t!r} s")
+        return float(out[0]), float(out[1])
 
     # --------------------------------------------------------------------------------------------
     def _q(self, t: float) -> np.ndarray:
@@ -265,8 +292,10 @@ class Sweep:
         q = self._q(t)
         self.evaluations += 1
         self._note_limits(q, t)
+        fast_certify = None
         if s is not None and self._fast is not None:
             lbl, Rs, Ll = self._fast_bounds(q, t, h, s)
+            fast_certify = self._fast["certify"]
         elif s is not None:
             lbl = self._bounds(q, t)
             Rs = self._radii(q, h, s)
@@ -303,8 +332,12 @@ class Sweep:
                     tau = min(tau, (m - (d if known else 0.0)) / L)
                 continue
             if L > 0.0 and low - m < tau * L:  # the sphere bound does not cover the step: certify
-                gap = max(self._certified(k, d, res) - m, 0.0)
-                Ln = self._normal_speed(k, d, res, Rs, s) if kind == 0 else L
+                if kind == 0 and fast_certify is not None and fast_certify[k] and d > 0.0:
+                    lower, Ln = self._fast_certify(k, d, res, Rs, s)
+                    gap = max(lower - m, 0.0)
+                else:
+                    gap = max(self._certified(k, d, res) - m, 0.0)
+                    Ln = self._normal_speed(k, d, res, Rs, s) if kind == 0 else L
                 cover = gap / Ln if Ln > 0.0 else math.inf
                 covers[k] = cover
                 if cover < tau:
