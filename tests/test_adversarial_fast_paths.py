@@ -348,15 +348,12 @@ def test_probe_with_swept_spheres_finds_the_plain_probe_violations(robots):
     assert skipped > 100 and violated > 100
 
 
-@pytest.mark.xfail(strict=True, reason="Detection._proved_clear bounds the trajectory's own configurations while "
-                   "_violated_at tests them clipped into the joint limits: beyond a limit the skipping probe "
-                   "drops violations the plain probe reports")
 def test_probe_with_swept_spheres_agrees_beyond_the_joint_limits():
     """planar4 resting at q = (0, 2.9, 0, 0), joint2 beyond its upper limit 2.6 (a candidate may leave the
     limits: the planner checks them after the obstacles); a 2 cm ball where link4 is at the clipped
     configuration (0, 2.6, 0, 0).  The plain probe reports all 21 times (the clipped configuration is 5 cm
     inside the ball); the probe with swept spheres reports none (the real configuration is 0.22 m clear)."""
-    robot = models.robot("planar4")
+    robot = models.robot("planar4")  # (the skipping probe keeps every time outside the limits)
     ball = so.Obstacle.sphere(0.02, pose=_at([-0.3215, 0.464, 0.0]), name="ball")
     traj = so.plan([0.0, 1.0, 2.0], np.array([[0.0, 2.9, 0.0, 0.0]] * 3))
     planner = so.Planner(robot, so.Scene([ball]), margin=0.02, self_collision=False)
@@ -400,9 +397,6 @@ def test_compiled_speed_bound_on_knot_touching_spans_agrees_and_bounds(robots):
     assert checked == 6 * 25 * 2
 
 
-@pytest.mark.xfail(strict=True, reason="hermite_bound_kernel's `if not val <= out[j]: out[j] = val` lets a later "
-                   "finite piece overwrite the NaN of an earlier piece (not val <= nan is True): NaN does not "
-                   "propagate over several pieces")
 def test_compiled_hermite_bound_propagates_nan_of_an_earlier_piece():
     """Three pieces on [0, 3], the position of knot 1 NaN (pieces 0 and 1 NaN), piece 2 finite: the numpy
     path gives NaN on [0.2, 2.7]; the kernel gives 0.0."""
@@ -415,9 +409,6 @@ def test_compiled_hermite_bound_propagates_nan_of_an_earlier_piece():
         assert np.isnan(out[0]), (nu, out)
 
 
-@pytest.mark.xfail(strict=True, reason="through the public API: after an overflowing B-spline correction the "
-                   "compiled speed_bound drops the NaN pieces and returns a finite value below a stored knot "
-                   "velocity; the numpy path returns NaN")
 def test_compiled_speed_bound_is_never_a_finite_underestimate():
     """plan(arange(8), zeros((8, 1)), engine='bspline').modify(3, [1.79e308], method='three-point'): the knot
     data stay finite (velocity 1.51e308 at t = 2), pieces 1-3 overflow to NaN coefficients.  On [1, 5] the

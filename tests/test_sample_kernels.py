@@ -99,7 +99,7 @@ def test_no_kernel_compiles_after_warm_up(tmp_path):
     before = _signatures()
     assert all(before.values())
     rng = np.random.default_rng(99)
-    for name, robot in _robots(tmp_path):
+    for _, robot in _robots(tmp_path):
         box = so.Obstacle.box([0.2, 0.3, 0.1], pose=np.eye(4), name="box")
         mover = so.Obstacle.sphere(0.05, pose=_moving_pose, max_speed=0.3, name="ball")
         qs = np.array([random_q(robot, rng) for _ in range(12)])

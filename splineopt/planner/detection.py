@@ -85,9 +85,13 @@ class Detection:
         swept spheres of ``traj`` (:class:`~splineopt.geometry.hierarchy.SweptSpheres`), the times in grid
         intervals they prove clear of every margin are not sampled (none of them can violate one)."""
         ts = np.asarray(ts, dtype=float)
-        if swept is not None and swept.built_on(traj) and ts.size:
-            ts = ts[~self._proved_clear(swept, ts)]
         qs = traj(ts)
+        if swept is not None and swept.built_on(traj) and ts.size:
+            # a configuration outside the joint limits is probed clipped into them (_violated_at), which the
+            # spheres of the trajectory itself do not bound: those times are always probed
+            inside = np.all((qs >= self.robot.lower) & (qs <= self.robot.upper), axis=1)
+            keep = ~(self._proved_clear(swept, ts) & inside)
+            ts, qs = ts[keep], qs[keep]
         return [float(s) for s, q in zip(ts, qs) if self._violated_at(q, float(s))]
 
     def _proved_clear(self, swept: Any, ts: np.ndarray) -> np.ndarray:

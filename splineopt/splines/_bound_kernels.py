@@ -66,7 +66,8 @@ def hermite_bound_kernel(times, knots, ka, kb, a, b, nu, safety, out):  # pragma
                 top = fa if fa > fb else fb
                 sumb = 2.0 * abs(c2) + 6.0 * abs(c3) * umax
             val = top * (1.0 + safety) + _EPS16 * sumb
-            if not val <= out[j]:  # NaN propagates
+            cur = out[j]
+            if cur == cur and not val <= cur:  # a NaN, once in, stays (and a new one gets in)
                 out[j] = val
     return out
 
