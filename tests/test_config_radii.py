@@ -282,3 +282,43 @@ def test_loading_the_compiled_loops_never_counts_against_a_budget(monkeypatch):
     res = planner.avoid(traj, time_budget=0.2)
     assert res.certified and res.status is so.Status.CLEAR and res.timings["total"] < 0.3
 
+
+
+def test_loading_the_trajectorys_compiled_bound_never_counts_against_a_budget(monkeypatch):
+    """check(), Planner.prepare and Planner.avoid call the trajectory's warm_up() (the compiled speed bound)
+    before their clocks start: a slow first load (0.3 s here) leaves a 0.2 s budget untouched, and the
+    compiled bound is in use afterwards."""
+    import time
+
+    from splineopt.trajectory import hermite
+
+    robot = models.robot("planar4")
+    traj = so.plan(np.linspace(0, 2, 5), np.linspace(-0.3, 0.3, 5)[:, None] * np.ones(robot.dof), engine="bspline")
+    far = np.eye(4)
+    far[:3, 3] = [5.0, 5.0, 5.0]
+    scene = so.Scene([so.Obstacle.sphere(0.1, pose=far, name="far")])
+    config_radii.warm()
+    real = hermite.use_compiled_bounds
+
+    for call in ("check", "prepare", "avoid"):
+        hermite.use_compiled_bounds(False)
+        loads = []
+
+        def slow(on=True, loads=loads):
+            if on and not loads:
+                time.sleep(0.3)
+                loads.append(1)
+            return real(on)
+
+        monkeypatch.setattr(hermite, "use_compiled_bounds", slow)
+        if call == "check":
+            rep = so.check(traj, robot, scene, margin=0.02, time_budget=0.2)
+            assert rep.certified and not rep.budget_exceeded and rep.compute_time < 0.3
+        elif call == "prepare":
+            out = so.Planner(robot, scene, margin=0.02).prepare(traj)
+            assert out["certified"] and out["compute_time"] < 0.3
+        else:
+            res = so.Planner(robot, scene, margin=0.02).avoid(traj, time_budget=0.2)
+            assert res.certified and res.status is so.Status.CLEAR and res.timings["total"] < 0.3
+        assert loads == [1] and hermite._kernel is not None, call
+        monkeypatch.setattr(hermite, "use_compiled_bounds", real)

@@ -92,10 +92,14 @@ def _signatures():
 
 
 def test_no_kernel_compiles_after_warm_up(tmp_path):
-    """warm() compiles (or loads) every type signature the check and the planner use: a check or an avoid()
-    call afterwards never compiles again (which would cost about a second inside a timed call)."""
+    """warm() and a trajectory's warm_up() compile (or load) every type signature the check and the planner
+    use: a check afterwards never compiles again (which would cost about a second inside a timed call)."""
     pytest.importorskip("numba")
+    from splineopt.trajectory import hermite
+
+    hermite.use_compiled_bounds(False)  # a fresh start for the trajectory's kernel: warm_up() loads it
     assert config_radii.warm()
+    assert so.plan([0.0, 1.0, 2.0], np.zeros((3, 2)), engine="bspline").warm_up()
     before = _signatures()
     assert all(before.values())
     rng = np.random.default_rng(99)

@@ -95,6 +95,14 @@ def _check_traj(traj: Any, robot: Robot) -> None:
         raise ShapeError(f"traj.dof = {traj.dof} does not match robot.dof = {robot.dof}")
 
 
+def warm_traj(traj: Any) -> None:
+    """Call the trajectory's optional ``warm_up()`` (:class:`~splineopt.geometry.protocol.TrajectoryLike`):
+    it loads whatever compiled code its evaluation and bounds use, before a clock starts."""
+    hook = getattr(traj, "warm_up", None)
+    if callable(hook):
+        hook()
+
+
 def check(
     traj: TrajectoryLike,
     robot: Robot,
@@ -171,6 +179,7 @@ def check(
         ``time_tol`` below the float resolution of the times (the sweep could not advance).
     """
     warm()  # the sweep's compiled loops, loaded once per process before the clock starts
+    warm_traj(traj)  # and the trajectory's own (its speed bound), if it has any
     t_wall = time.perf_counter()
     _check_traj(traj, robot)
     sc = as_scene(scene)

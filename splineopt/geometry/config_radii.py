@@ -52,9 +52,6 @@ def _compiled() -> Any:
 
             k.warm_up()
             _kernels = k
-            from ..trajectory.hermite import use_compiled_bounds
-
-            use_compiled_bounds()
         except ImportError:  # numba is not installed: the numpy reference answers
             _kernels = False
     return _kernels or None

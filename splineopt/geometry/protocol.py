@@ -41,3 +41,6 @@ class TrajectoryLike(Protocol):
 
     def knots_affecting(self, t_start: float, t_end: float) -> np.ndarray:
         """Indices of the knots whose modification can change the trajectory on (t_start, t_end)."""
+
+    # optional: ``warm_up()``, called (when present) by check() and the planner before their clocks start,
+    # loads whatever compiled code the trajectory's evaluation and bounds use

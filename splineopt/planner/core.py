@@ -167,6 +167,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
             is returned, not certified, with ``BUDGET_EXCEEDED``.  The call returns within the budget plus
             the cost of the step under way (one QP, one modification, one sample of a check: about 1-10 ms).
         """
+        if isinstance(traj, Trajectory):
+            traj.warm_up()  # the compiled speed bound, once per process: never inside the time budget
         t_wall = self._clock()
         self.calls += 1
         timings = dict(check=0.0, linearise=0.0, qp=0.0, modify=0.0, recheck=0.0, total=0.0)

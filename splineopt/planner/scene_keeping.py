@@ -65,6 +65,8 @@ class SceneKeeping:
         "uncertified": [...], "corrections_s": s, "swept_s": s, "compute_time": s}`` (``corrections_s`` [s]:
         the weights alone; ``swept_s`` [s]: the swept spheres; ``compute_time`` [s]: all of it).
         """
+        if isinstance(traj, Trajectory):
+            traj.warm_up()  # the compiled speed bound, once per process, before the clock
         t0 = self._clock()
         if not isinstance(traj, Trajectory):
             raise InputError(f"traj must be a splineopt.Trajectory, got {type(traj).__name__}")

@@ -281,6 +281,11 @@ class Trajectory:
         """Guaranteed bound of |q^(nu)| on [a, b] within segments ka..kb, shape (dof,) (pins not applied)."""
         raise NotImplementedError
 
+    def warm_up(self) -> bool:
+        """Load the compiled code :meth:`speed_bound` uses, if this engine has any (once per process; the
+        certified check and the planner call it before their clocks start).  Returns whether it is in use."""
+        return False
+
     def reach(self, method: str | None = None, window: int = 2) -> int:
         """How many knot intervals each side of t_i a modification of knot i changes (the correction span)."""
         return 1

@@ -18,8 +18,9 @@ _kernel = None
 def use_compiled_bounds(on: bool = True) -> bool:
     """Answer :meth:`Trajectory.speed_bound` of cubic Hermite pieces (orders 1 and 2, no patch in the range)
     with the compiled loop of :mod:`splineopt.splines._bound_kernels` (the same bound, loaded with numba and
-    its disk cache); ``on=False`` returns to the numpy path.  The certified check turns it on before its
-    clock starts (numba is never imported by the spline engines themselves).  Returns whether it is on."""
+    its disk cache); ``on=False`` returns to the numpy path.  :meth:`HermiteTrajectory.warm_up` turns it on,
+    which the certified check and the planner call before their clocks start (``import splineopt`` and the
+    spline engines never import numba otherwise).  Returns whether it is on."""
     global _kernel
     if not on:
         _kernel = None
@@ -73,6 +74,10 @@ class HermiteTrajectory(Trajectory):
                 if sel.size:
                     out[sel] = patch.eval(self.times[k], self._ctx.t_mid[k], ts[sel], nu)
         return out
+
+    def warm_up(self) -> bool:
+        """Load the compiled cubic Hermite bound (:func:`use_compiled_bounds`); see :meth:`Trajectory.warm_up`."""
+        return _kernel is not None or use_compiled_bounds()
 
     def _bound(self, ka: int, kb: int, a: float, b: float, nu: int) -> np.ndarray:
         tl = self._ctx.tlist
