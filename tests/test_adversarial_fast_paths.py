@@ -25,6 +25,7 @@ import warnings
 
 import numpy as np
 import pytest
+from test_sample_kernels import assert_fast_bounds_match
 
 import splineopt as so
 import splineopt.geometry.config_radii as config_radii
@@ -207,19 +208,7 @@ def test_odd_robot_takes_the_compiled_sample_path_with_the_step_by_step_bounds(o
             q = rng.uniform(lo, hi)
             t, h = float(rng.uniform(0.0, 2.0)), float(rng.choice([0.0, 1e-3, 0.05, 0.3]))
             s = rng.uniform(0.0, 3.0, odd.dof)
-            lb_ref = sw._bounds(q, t)
-            R_ref = sw._radii(q, h, s).copy()
-            L_ref = sw._pair_speeds(R_ref, s)
-            n = rng.normal(size=3)
-            n /= np.linalg.norm(n)
-            ns_ref = [sw.cfg.normal_speed(e, n, R_ref, s) for e in range(len(odd.elements))]
-            lb, R, L = sw._fast_bounds(q, t, h, s)
-            assert np.allclose(lb, lb_ref, rtol=1e-13, atol=1e-14)
-            assert np.allclose(R, R_ref, rtol=1e-13, atol=1e-14)
-            assert np.allclose(L, L_ref, rtol=1e-13, atol=1e-14)
-            ns = [sw.cfg.normal_speed(e, n, R, s) for e in range(len(odd.elements))]
-            assert np.allclose(ns, ns_ref, rtol=1e-13, atol=1e-14)
-
+            assert_fast_bounds_match(sw, q, t, h, s, rng, "odd")
 
 @pytest.mark.parametrize("name, trials, seed", [("odd", 14, 11), ("planar4", 10, 12), ("arm7", 6, 13)])
 def test_compiled_and_step_by_step_checks_agree_and_dense_samples_confirm(robots, name, trials, seed):

@@ -35,25 +35,30 @@ def test_compiled_sample_bounds_equal_the_step_by_step_ones(tmp_path):
         for self_on in (True, False):
             sw = Sweep(traj, robot, scene, eng, 0.02, 1e-3, self_collision=self_on)
             assert sw._fast is not None, name
-            cfg = sw.cfg
             for _ in range(15):
                 t = float(rng.uniform(0.0, 2.0))
                 q = random_q(robot, rng)
                 h = float(rng.choice([0.0, 0.004, 0.05]))
                 s = rng.uniform(0.0, 2.0, robot.dof)
-                lb_ref = sw._bounds(q, t)
-                R_ref = sw._radii(q, h, s).copy()
-                L_ref = sw._pair_speeds(R_ref, s)
-                n = rng.normal(size=3)
-                n /= np.linalg.norm(n)
-                ns_ref = [cfg.normal_speed(e, n, R_ref, s) for e in range(len(robot.elements))]
-                lb, R, L = sw._fast_bounds(q, t, h, s)
-                assert len(lb) == len(lb_ref) == sw.n_obs + sw.n_self
-                assert np.allclose(lb, lb_ref, rtol=1e-13, atol=1e-14), name
-                assert np.allclose(R, R_ref, rtol=1e-13, atol=1e-14), name
-                assert np.allclose(L, L_ref, rtol=1e-13, atol=1e-14), name
-                ns = [cfg.normal_speed(e, n, R, s) for e in range(len(robot.elements))]
-                assert np.allclose(ns, ns_ref, rtol=1e-13, atol=1e-14), name
+                assert_fast_bounds_match(sw, q, t, h, s, rng, name)
+
+def assert_fast_bounds_match(sw, q, t, h, s, rng, label=""):
+    """Sweep ``sw``'s compiled sample bounds at (q, t, h, s) equal its step-by-step ones (the sphere bounds,
+    radii and pair speeds, and the normal speeds ConfigRadii then gives along a random direction)."""
+    lb_ref = sw._bounds(q, t)
+    R_ref = sw._radii(q, h, s).copy()
+    L_ref = sw._pair_speeds(R_ref, s)
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    elements = range(len(sw.robot.elements))
+    ns_ref = [sw.cfg.normal_speed(e, n, R_ref, s) for e in elements]
+    lb, R, L = sw._fast_bounds(q, t, h, s)
+    assert len(lb) == len(lb_ref) == sw.n_obs + sw.n_self
+    assert np.allclose(lb, lb_ref, rtol=1e-13, atol=1e-14), label
+    assert np.allclose(R, R_ref, rtol=1e-13, atol=1e-14), label
+    assert np.allclose(L, L_ref, rtol=1e-13, atol=1e-14), label
+    ns = [sw.cfg.normal_speed(e, n, R, s) for e in elements]
+    assert np.allclose(ns, ns_ref, rtol=1e-13, atol=1e-14), label
 
 
 def _moving_pose(t: float) -> np.ndarray:
