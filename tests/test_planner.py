@@ -663,3 +663,30 @@ def test_limits_hold_between_the_samples():
         tt = np.linspace(a, b, 20001)
         assert np.all(np.abs(res.trajectory(tt, 1)) <= vmax * (1 + 1e-9))
         assert np.all(np.abs(res.trajectory(tt, 2)) <= amax * (1 + 1e-9))
+
+
+def test_qp_backend_keeps_one_workspace_per_size():
+    """Alternating problem sizes (knot sets of one and two knots) reuse their own set-up workspaces, and
+    every answer equals a fresh backend's (to OSQP's tolerance); more rows than a workspace holds set that
+    size up again."""
+    from splineopt.planner.qp import OSQPBackend
+
+    rng = np.random.default_rng(31)
+
+    def problem(nv, nc):
+        A = rng.normal(size=(nc, nv))
+        return 2.0 * np.eye(nv), rng.normal(size=nv), A, -np.abs(rng.normal(size=nc)) - 0.1, np.full(nc, np.inf)
+
+    backend = OSQPBackend()
+    sizes = [(7, 20), (14, 30), (7, 25), (14, 10), (7, 20)]
+    for nv, nc in sizes:
+        P, q, A, lo, hi = problem(nv, nc)
+        status, x = backend.solve(P, q, A, lo, hi)
+        ref_status, ref = OSQPBackend().solve(P, q, A, lo, hi)
+        assert status == ref_status == "solved"
+        assert np.allclose(x, ref, atol=1e-4)
+        assert np.all(A @ x >= lo - 1e-4)
+    assert backend.setups == 2
+    P, q, A, lo, hi = problem(7, 3 * OSQPBackend.MIN_ROWS)
+    assert backend.solve(P, q, A, lo, hi)[0] == "solved"
+    assert backend.setups == 3

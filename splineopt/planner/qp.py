@@ -23,11 +23,16 @@ class QPBackend(Protocol):
 class OSQPBackend:
     """A persistent OSQP workspace for problems min ½xᵀPx + qᵀx s.t. l ≤ Ax ≤ u, P and A dense.
 
-    The sparsity pattern is fixed (the upper triangle of P, all of A with ``cap`` rows), so a new problem
-    of the same size is a numeric update of the set-up solver, warm-started from the previous solution; a
-    larger problem sets the solver up again with twice the row capacity.  OSQP is called directly (not
-    through qpsolvers) because the persistent, warm-started workspace is the point here.
+    One workspace per number of variables (a planner alternates between knot sets of one, two and three
+    knots), each with a fixed sparsity pattern (the upper triangle of P, all of A with ``cap`` rows): a new
+    problem of a size seen before is a numeric update of its set-up solver, warm-started from that
+    workspace's previous solution; more rows than its capacity set it up again with twice the rows (at least
+    ``MIN_ROWS``).  OSQP is called directly (not through qpsolvers) because the persistent, warm-started
+    workspace is the point here.
     """
+
+    #: the smallest row capacity of a workspace (a QP has the trust-region box rows plus the witness rows)
+    MIN_ROWS = 64
 
     # polishing off: its "not needed" note goes to stdout whatever verbose says, and the certified re-check,
     # not the QP's last digits, decides
@@ -39,6 +44,7 @@ class OSQPBackend:
         self._prow = self._pcol = np.zeros(0, dtype=int)
         self._nv = 0
         self._cap = 0
+        self._spaces: dict[int, tuple[Any, np.ndarray, np.ndarray, int]] = {}  # nv -> (prob, prow, pcol, cap)
         self.setups = 0
 
     def solve(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
@@ -55,11 +61,15 @@ class OSQPBackend:
         if not (np.all(np.isfinite(P)) and np.all(np.isfinite(A)) and np.all(~np.isnan(lo))
                 and np.all(~np.isnan(hi))):
             return "non-finite problem data", None
+        if nv != self._nv and nv in self._spaces:
+            self._prob, self._prow, self._pcol, self._cap = self._spaces[nv]
+            self._nv = nv
         if self._prob is None or nv != self._nv or nc > self._cap:
             try:
-                self._setup(nv, max(2 * nc, 16))
+                self._setup(nv, max(2 * nc, self.MIN_ROWS))
             except Exception as exc:  # OSQP raises ValueError and friends on set-up
                 self._prob = None
+                self._spaces.pop(nv, None)
                 return f"solver set-up failed: {exc}", None
         Ap = np.zeros((self._cap, nv))
         Ap[:nc] = A
@@ -90,4 +100,5 @@ class OSQPBackend:
         prob = osqp.OSQP()
         prob.setup(P, np.zeros(nv), A, np.full(cap, -np.inf), np.full(cap, np.inf), **self.SETTINGS)
         self._prob, self._nv, self._cap = prob, nv, cap
+        self._spaces[nv] = (prob, self._prow, self._pcol, cap)
         self.setups += 1
