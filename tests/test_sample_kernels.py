@@ -158,9 +158,89 @@ def test_compiled_pair_certificate_equals_the_engine_one(tmp_path):
                     d, known, res = sw._exact(k)
                     if not (known and d > 0.0):
                         continue
-                    lower, speed = sw._fast_certify(k, d, res, R, s)
+                    lower, speed, _ = sw._fast_certify(k, d, res, R, s)
                     assert lower == pytest.approx(sw._certified(k, d, res), rel=1e-12, abs=1e-13), name
                     assert speed == pytest.approx(sw._normal_speed(k, d, res, R, s), rel=1e-12, abs=1e-13), name
                     assert lower <= d
                     checked += 1
     assert checked > 100
+
+
+def test_second_order_gap_bound_holds_over_the_step(tmp_path):
+    """The second-order bound of a clear convex pair's gap along its fixed normal n (certify_kernel with
+    ``second``): gap_n(t + u) >= lower - L u - B u^2 / 2 for 0 <= u <= h and with the backward rate for
+    -h <= u <= 0, where gap_n is min n.x over the element minus max n.y over the piece, placed by the
+    trajectory itself at t + u (oracle: exact support functions at 81 times of the step); and the cover the
+    sweep takes from it keeps the margin.  Revolute robots (arm7, planar4), B-spline trajectories
+    up to about 2 rad/s, static and moving obstacles, steps up to 0.3 s."""
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep
+
+    pytest.importorskip("numba")
+    assert config_radii.warm()
+    rng = np.random.default_rng(2468)
+    checked = tight = 0
+    ratios: list[float] = []
+    for name, robot in _robots(tmp_path):
+        if not config_radii.ConfigRadii.of(robot)._all_revolute:
+            continue  # a prismatic joint (the RPR arm, the Panda's fingers): first order only
+        for trial in range(8):
+            # slow trajectories (4 s) and fast ones (knots 0.15 s apart: large accelerations, where the
+            # second-order term matters)
+            times = np.linspace(0.0, 4.0, 9) if trial < 4 else np.linspace(0.0, 1.2, 9)
+            traj = so.plan(times, np.array([random_q(robot, rng) for _ in times]) * 0.6, engine="bspline")
+            traj.warm_up()
+            moving = trial % 2 == 1
+            obstacle = (so.Obstacle.sphere(0.05, pose=_moving_pose, max_speed=0.3, name="ball") if moving
+                        else so.Obstacle.box([0.2, 0.3, 0.1], pose=np.eye(4), name="box"))
+            scene = so.Scene([obstacle])
+            eng = engine_for(robot, scene)
+            sw = Sweep(traj, robot, scene, eng, 0.0, 1e-3, self_collision=False)
+            assert sw._fast is not None and sw._fast["second"], name
+            for _ in range(6):
+                h = float(rng.choice([0.005, 0.03, 0.1, 0.3])) * float(times[-1]) / 4.0
+                t = float(rng.uniform(h, float(times[-1]) - h))
+                s = sw._speed(t - h, 2.0 * h)
+                q = sw._q(t)
+                sw._at = (t, h)
+                for k in range(sw.n_obs):
+                    if not sw._fast["certify"][k]:
+                        continue
+                    _, R, _ = sw._fast_bounds(q, t, h, s)  # placed at t (the oracle below moves it)
+                    d, known, res = sw._exact(k)
+                    if not (known and d > 0.0):
+                        continue
+                    lower, _, cover = sw._fast_certify(k, d, res, R, s)
+                    fwd, bwd, B = (float(x) for x in sw._fast["pair_out"][2:5])
+                    pr, po = res.nearest_points
+                    n = (np.asarray(pr) - np.asarray(po)) / np.linalg.norm(np.asarray(pr) - np.asarray(po))
+                    e, p = divmod(k, eng.n_pieces)
+                    # B bounds the acceleration of every point of the element over the step: central second
+                    # differences of the placed vertices
+                    pts = sw._fast["elem_pts"][e][0]
+                    frame = eng._frames[e]
+                    du = h / 64.0
+                    X = []
+                    for u in np.arange(-h, h + 0.5 * du, du):
+                        robot.place(traj(t + u))
+                        M = robot.data.oMf[frame]
+                        X.append(pts @ M.rotation.T + M.translation)
+                    X = np.array(X)
+                    acc_fd = np.linalg.norm(X[2:] - 2.0 * X[1:-1] + X[:-2], axis=2) / (du * du)
+                    assert acc_fd.max() <= B * (1.0 + 1e-3) + 1e-6, (name, t, h, acc_fd.max(), B)
+                    ratios.append(acc_fd.max() / B)
+                    for u in np.linspace(-h, h, 81):
+                        eng.set_state(traj(t + u), t + u)
+                        gap_n = eng._plane_gap(e, p, n)
+                        rate = fwd if u >= 0 else bwd
+                        bound = lower - rate * abs(u) - 0.5 * B * u * u
+                        assert gap_n >= bound - 1e-12, (name, t, h, u, gap_n, bound)
+                        if abs(u) > 0.5 * h and gap_n - bound < 0.25 * (lower - bound + 1e-300):
+                            tight += 1
+                    assert 0.0 <= cover <= h
+                    if cover > 0.0:
+                        assert lower - max(fwd, bwd) * cover - 0.5 * B * cover * cover >= sw.m - 1e-15
+                    checked += 1
+    assert checked > 50
+    assert tight > 0  # the bound is not vacuous: somewhere it is within a quarter of its slack
+    assert max(ratios) > 0.5  # and B is close to the largest acceleration somewhere (measured 0.995)

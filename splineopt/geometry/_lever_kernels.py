@@ -134,7 +134,7 @@ def prelude_kernel(G, jblk, axes, centres, piece_c, rsum, V, sp_a, sp_b, sp_rsum
 
 @njit(cache=True)
 def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols,
-                   moves, rho, prism, s, Vp, out):  # pragma: no cover
+                   moves, rho, prism, s, Vp, second, qd, acc, between, out):  # pragma: no cover
     """A clear convex pair's certified distance and the speed of its gap, from one exact answer (``d`` [m],
     witness points ``pr`` on the element and ``po`` on the piece): with ``n`` the unit direction ``po -> pr``,
     ``out[0] = min(d, min_{x in element} n.x - max_{y in piece} n.y)`` (the separating-plane bound of
@@ -142,7 +142,23 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
     poses are ``He`` and ``Hp`` (4, 4), plus inflation) and ``out[1]`` the bound of the gap's speed along ``n``
     (:meth:`ConfigRadii.normal_speed` plus the piece's speed ``Vp``, at most the pair's full speed bound).
     Returns 1, or 0 when the witness points coincide (no normal: ``out = (0, full speed)``), or -1 when a
-    value is not finite (the caller's proof then fails)."""
+    value is not finite (the caller's proof then fails).
+
+    With ``second`` (every joint revolute), also the terms of the second-order bound of the gap along ``n``
+    over the step, ``gap(t + u) >= gap(t) - L |u| - B u^2 / 2`` for ``|u| <= h``: ``out[2]`` and ``out[3]``,
+    the rates ``L`` forward and backward in time -- the largest speed of the element's vertices towards
+    (forward) and away from (backward) the plane at the sample, from the joint velocities ``qd`` [rad/s]
+    there (a rigid motion's velocity is affine in the point, so over the hull it is extreme at a vertex; the
+    inflation adds ``inflation * |omega|``), plus the piece's speed -- and ``out[4] = B`` [m/s^2], a bound of
+    every point's acceleration over the step::
+
+        |x''| <= sum_j A_j r_j + s_j (2 Omega_j D_j + s_j r_j + sum_{k between j and e} s_k r_k)
+
+    (``A_j`` = ``acc`` [rad/s^2] and ``s_j`` the joint bounds of the step, ``r`` the lever-arm radii ``R``,
+    ``Omega_j`` = ``omega`` the speeds of the joints above ``j``, ``D_j`` the distance bound of the element's
+    points to ``j``'s origin over the step: from ``x' = sum_j q'_j a_j x (x - o_j)``, ``|a_j'| <= Omega_j``
+    and ``|x' - o_j'| <= Omega_j D_j + s_j r_j + sum_k s_k r_k``).  All three are inflated by a relative
+    1e-9 for rounding."""
     full = Vp
     for k in range(s.shape[0]):
         full += R[e, k] * s[k]
@@ -188,6 +204,50 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
     out[1] = speed if speed <= full else full
     if not (abs(out[0]) < math.inf and abs(out[1]) < math.inf and abs(full) < math.inf):
         return -1
+    if second:
+        nr = O.shape[0]
+        vmin = math.inf
+        vmax = -math.inf
+        for i in range(epts.shape[0]):
+            x0 = He[0, 0] * epts[i, 0] + He[0, 1] * epts[i, 1] + He[0, 2] * epts[i, 2] + He[0, 3]
+            x1 = He[1, 0] * epts[i, 0] + He[1, 1] * epts[i, 1] + He[1, 2] * epts[i, 2] + He[1, 3]
+            x2 = He[2, 0] * epts[i, 0] + He[2, 1] * epts[i, 1] + He[2, 2] * epts[i, 2] + He[2, 3]
+            vn = 0.0
+            for c in range(nr):
+                if not moves[e, c]:
+                    continue
+                # n . (a_c x (x - o_c)) = (x - o_c) . (n x a_c)
+                wx = n[1] * A[c, 2] - n[2] * A[c, 1]
+                wy = n[2] * A[c, 0] - n[0] * A[c, 2]
+                wz = n[0] * A[c, 1] - n[1] * A[c, 0]
+                vn += qd[cols[c]] * ((x0 - O[c, 0]) * wx + (x1 - O[c, 1]) * wy + (x2 - O[c, 2]) * wz)
+            if not vn >= vmin:
+                vmin = vn
+            if not vn <= vmax:
+                vmax = vn
+        om = 0.0
+        B = 0.0
+        for c in range(nr):
+            if not moves[e, c]:
+                continue
+            j = cols[c]
+            om += abs(qd[j])
+            rx = centres[e, 0] - O[c, 0]
+            ry = centres[e, 1] - O[c, 1]
+            rz = centres[e, 2] - O[c, 2]
+            D = math.sqrt(rx * rx + ry * ry + rz * rz) + rho[e] + drift[e, c]
+            inner = s[j] * R[e, j]
+            for k in range(s.shape[0]):
+                if between[e, c, k] != 0.0:
+                    inner += s[k] * R[e, k]
+            B += acc[j] * R[e, j] + s[j] * (2.0 * omega[c] * D + inner)
+        fwd = (-vmin if -vmin > 0.0 else 0.0) + einfl * om + Vp
+        bwd = (vmax if vmax > 0.0 else 0.0) + einfl * om + Vp
+        out[2] = fwd * (1.0 + 1e-9) + 1e-12
+        out[3] = bwd * (1.0 + 1e-9) + 1e-12
+        out[4] = B * (1.0 + 1e-9) + 1e-12
+        if not (out[2] < math.inf and out[3] < math.inf and out[4] < math.inf):  # also NaN
+            return -1
     return 1
 
 
@@ -203,7 +263,8 @@ def warm_up() -> None:
     eye = np.eye(4)
     certify_kernel(np.ones(3), np.zeros(3), 1.0, eye, z3, 0.0, eye.copy(), z3.copy(), 0.0,
                    z3.copy(), 0, z3.copy(), z3.copy(), z, 0.0, np.zeros(1), np.zeros(1), z, i1,
-                   np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), 0.0, np.zeros(2))
+                   np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), 0.0, True, np.zeros(1), np.zeros(1),
+                   np.zeros((1, 1, 1)), np.zeros(5))
     prelude_kernel(np.zeros((3, 4)), i1, z3, z3.copy(), z3.copy(), z, np.zeros(1), i1, i1, np.zeros(1),
                    np.zeros((1, 1), np.bool_), np.zeros((1, 1), np.bool_), z, np.zeros(1), 0.0, np.zeros((1, 1, 1)),
                    z, np.zeros(1), np.ones((1, 1), np.bool_), i1, z, 0.0, np.zeros((1, 3)), np.zeros((1, 3)),

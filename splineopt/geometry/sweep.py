@@ -19,7 +19,7 @@ from .obstacles import Scene
 from .reports import Conflict
 from .robot import Robot
 
-__all__ = ["Sweep", "Unprovable", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEPTH", "COARSE_MIN_SPAN"]
+__all__ = ["Sweep", "Unprovable", "SECOND_ORDER", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEPTH", "COARSE_MIN_SPAN"]
 
 
 #: The coarse pass: at least COARSE_INTERVALS intervals of at most COARSE_STEP [s] on its first level, and
@@ -27,6 +27,23 @@ __all__ = ["Sweep", "Unprovable", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEP
 COARSE_INTERVALS, COARSE_STEP, COARSE_DEPTH = 8, 0.5, 4
 #: spans shorter than this [s] go to the sample-by-sample sweep directly (the coarse pass does not pay there)
 COARSE_MIN_SPAN = 3.0
+
+
+#: Whether a clear convex pair's certified step may also come from the second-order bound of its gap (the
+#: joint velocities at the sample and an acceleration bound of the step; robots of revolute joints and
+#: trajectories with a second-derivative bound, see :meth:`Sweep._fast_certify`); False: first order only
+SECOND_ORDER = True
+
+
+def _has_second_derivative_bound(traj: Any) -> bool:
+    """Whether ``traj.speed_bound`` takes ``nu=2`` (a bound of the second derivative; not part of
+    :class:`~splineopt.geometry.protocol.TrajectoryLike`, so asked once)."""
+    try:
+        t0 = float(traj.times[0])
+        got = np.asarray(traj.speed_bound(t0, t0, nu=2), dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return got.shape == (int(traj.dof),)
 
 
 def _floats(x: Any) -> np.ndarray:
@@ -93,6 +110,8 @@ class Sweep:
         self.min_self = math.inf
         self.capped = False
         self.t = math.nan
+        self._at: tuple[float, float] = (math.nan, 0.0)
+        self._motion_at: Any = None
         self._fast = self._fast_setup()
 
     def _fast_setup(self) -> dict[str, Any] | None:
@@ -129,7 +148,9 @@ class Sweep:
                         and eng._elem_cyl[e] is None and eng._piece_cyl[p] is None)
                    for e in range(n_el) for p in range(eng.n_pieces)] if self.n_obs else []
         return dict(
-            certify=certify, certify_kernel=k.certify_kernel, prism=_ints(cfg.prismatic), pair_out=np.zeros(2),
+            certify=certify, certify_kernel=k.certify_kernel, prism=_ints(cfg.prismatic), pair_out=np.zeros(5),
+            second=bool(SECOND_ORDER and cfg._all_revolute and _has_second_derivative_bound(self.traj)),
+            between_f=_floats(cfg.between),
             elem_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._elem_points],
             piece_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._piece_points],
             kernel=k.prelude_kernel, jblk=_ints([i - 1 for i in cfg.joint_ids]), axes=_floats(cfg.axes),
@@ -171,10 +192,14 @@ class Sweep:
         cfg._last = (A, drift, float(h), omega, s[f["cols"]])
         return lb.tolist(), out, L.tolist()
 
-    def _fast_certify(self, k: int, d: float, res: Any, R: np.ndarray, s: np.ndarray) -> tuple[float, float]:
+    def _fast_certify(self, k: int, d: float, res: Any, R: np.ndarray,
+                      s: np.ndarray) -> tuple[float, float, float]:
         """:meth:`_certified` and :meth:`_normal_speed` of clear obstacle pair ``k`` (one that
         ``_fast["certify"]`` lists, ``d > 0``) in one compiled call, at the placement and step of the last
-        :meth:`_fast_bounds`: ``(certified distance [m], speed bound of its gap [m/s])``."""
+        :meth:`_fast_bounds`: ``(certified distance [m], speed bound of its gap [m/s], second-order cover
+        [s])``.  The cover (0 where it does not apply) is the largest ``u <= h`` for which the gap stays at
+        least the margin on ``[t - u, t + u]`` by the second-order bound of :func:`._lever_kernels.certify_kernel`
+        (the joint velocities at the sample, their acceleration bound on ``[t - h, t + h]``)."""
         f, eng, cfg = self._fast, self.eng, self.cfg
         e, p = divmod(k, eng.n_pieces)
         pr, po = res.nearest_points
@@ -182,13 +207,46 @@ class Sweep:
         ppts, pinfl = f["piece_pts"][p]
         A, drift, h, omega, sc = cfg._last
         out = f["pair_out"]
+        motion = self._motion() if f["second"] else None
+        second = motion is not None
+        qd, acc = motion if second else (s, s)
         flag = f["certify_kernel"](
             np.asarray(pr, dtype=float), np.asarray(po, dtype=float), float(d), eng._oMf[eng._frames[e]].homogeneous,
             epts, einfl, eng._piece_pose[p](), ppts, pinfl, eng.element_centre, e, cfg._O, A, drift, h, omega, sc, R,
-            f["cols"], f["moves"], f["rho"], f["prism"], s, float(self.V[p]), out)
+            f["cols"], f["moves"], f["rho"], f["prism"], s, float(self.V[p]), second, qd, acc, f["between_f"], out)
         if flag < 0:
             raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {self.t!r} s")
-        return float(out[0]), float(out[1])
+        lower, speed = float(out[0]), float(out[1])
+        cover = 0.0
+        gap = lower - self.m
+        if second and gap > 0.0 and h > 0.0:
+            B = float(out[4])
+            cover = h
+            for rate in (float(out[2]), float(out[3])):  # forward and backward in time
+                den = rate + math.sqrt(rate * rate + 2.0 * B * gap)
+                if den > 0.0:
+                    cover = min(cover, 2.0 * gap / den)
+        return lower, speed, cover
+
+    def _motion(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The joint velocities at the current sample and a bound of the accelerations on its step
+        ``[t - h, t + h]`` (computed once per sample), or None where they are not finite (first order only)."""
+        got = self._motion_at
+        if got is not None and got[0] == self._at:
+            return got[1]
+        t, h = self._at
+        if not (math.isfinite(t) and h > 0.0):  # no sample under way: first order only
+            return None
+        times = self.traj.times
+        qd = np.asarray(self.traj(t, 1), dtype=float).reshape(-1)
+        acc = np.asarray(self.traj.speed_bound(max(t - h, float(times[0])), min(t + h, float(times[-1])), nu=2),
+                         dtype=float).reshape(-1)
+        dof = self.robot.dof
+        ok = (qd.shape == (dof,) and acc.shape == (dof,) and math.isfinite(qd.sum())
+              and acc.min() >= 0.0 and math.isfinite(acc.sum()))
+        motion = (qd, acc) if ok else None
+        self._motion_at = (self._at, motion)
+        return motion
 
     # --------------------------------------------------------------------------------------------
     def _q(self, t: float) -> np.ndarray:
@@ -290,6 +348,7 @@ class Sweep:
         """
         tol = self.tol
         q = self._q(t)
+        self._at = (t, h)
         self.evaluations += 1
         self._note_limits(q, t)
         fast_certify = None
@@ -332,13 +391,16 @@ class Sweep:
                     tau = min(tau, (m - (d if known else 0.0)) / L)
                 continue
             if L > 0.0 and low - m < tau * L:  # the sphere bound does not cover the step: certify
+                c2 = 0.0
                 if kind == 0 and fast_certify is not None and fast_certify[k] and d > 0.0:
-                    lower, Ln = self._fast_certify(k, d, res, Rs, s)
+                    lower, Ln, c2 = self._fast_certify(k, d, res, Rs, s)
                     gap = max(lower - m, 0.0)
                 else:
                     gap = max(self._certified(k, d, res) - m, 0.0)
                     Ln = self._normal_speed(k, d, res, Rs, s) if kind == 0 else L
                 cover = gap / Ln if Ln > 0.0 else math.inf
+                if c2 > cover:
+                    cover = c2
                 covers[k] = cover
                 if cover < tau:
                     tau = cover
