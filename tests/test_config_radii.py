@@ -301,7 +301,7 @@ def test_loading_the_trajectorys_compiled_bound_never_counts_against_a_budget(mo
     real = hermite.use_compiled_bounds
 
     for call in ("check", "prepare", "avoid"):
-        hermite.use_compiled_bounds(False)
+        monkeypatch.setattr(hermite, "_kernel", None)  # not loaded yet (and wanted)
         loads = []
 
         def slow(on=True, loads=loads):

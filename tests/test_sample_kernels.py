@@ -102,7 +102,7 @@ def test_no_kernel_compiles_after_warm_up(tmp_path):
     pytest.importorskip("numba")
     from splineopt.trajectory import hermite
 
-    hermite.use_compiled_bounds(False)  # a fresh start for the trajectory's kernel: warm_up() loads it
+    hermite._kernel = None  # a fresh start for the trajectory's kernel: warm_up() loads it
     assert config_radii.warm()
     assert so.plan([0.0, 1.0, 2.0], np.zeros((3, 2)), engine="bspline").warm_up()
     before = _signatures()

@@ -144,3 +144,20 @@ def test_compiled_hermite_bound_propagates_nan():
     knots[1, 0, 1] = np.nan
     out = hermite_bound_kernel(np.array([0.0, 1.0]), knots, 0, 0, 0.2, 0.7, 1, 1e-12, np.zeros(2))
     assert out[0] == 0.0 and np.isnan(out[1])
+
+
+def test_compiled_bound_switched_off_stays_off_through_a_check():
+    """use_compiled_bounds(False) holds until it is turned on again: a check's warm_up() does not undo it."""
+    pytest.importorskip("numba")
+    import splineopt.models as models
+
+    robot = models.robot("planar4")
+    traj = so.plan(np.linspace(0, 2, 5), np.zeros((5, robot.dof)), engine="bspline")
+    try:
+        hermite.use_compiled_bounds(False)
+        so.check(traj, robot, so.Scene([]), margin=0.01)
+        assert hermite._kernel is None and not traj.warm_up()
+        hermite.use_compiled_bounds(True)
+        assert traj.warm_up() and hermite._kernel is not None
+    finally:
+        hermite.use_compiled_bounds(True)

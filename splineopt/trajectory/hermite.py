@@ -13,6 +13,9 @@ __all__ = ["HermiteTrajectory", "use_compiled_bounds"]
 
 #: the compiled bound (:mod:`splineopt.splines._bound_kernels`) once :func:`use_compiled_bounds` loaded it
 _kernel = None
+#: whether :meth:`HermiteTrajectory.warm_up` loads it (set by :func:`use_compiled_bounds`; False: the numpy
+#: path answers until it is turned on again)
+_wanted = True
 
 
 def use_compiled_bounds(on: bool = True) -> bool:
@@ -20,8 +23,10 @@ def use_compiled_bounds(on: bool = True) -> bool:
     with the compiled loop of :mod:`splineopt.splines._bound_kernels` (the same bound, loaded with numba and
     its disk cache); ``on=False`` returns to the numpy path.  :meth:`HermiteTrajectory.warm_up` turns it on,
     which the certified check and the planner call before their clocks start (``import splineopt`` and the
-    spline engines never import numba otherwise).  Returns whether it is on."""
-    global _kernel
+    spline engines never import numba otherwise); after ``on=False`` it stays off until turned on again.
+    Returns whether it is on."""
+    global _kernel, _wanted
+    _wanted = bool(on)
     if not on:
         _kernel = None
         return False
@@ -77,7 +82,7 @@ class HermiteTrajectory(Trajectory):
 
     def warm_up(self) -> bool:
         """Load the compiled cubic Hermite bound (:func:`use_compiled_bounds`); see :meth:`Trajectory.warm_up`."""
-        return _kernel is not None or use_compiled_bounds()
+        return _kernel is not None or (_wanted and use_compiled_bounds())
 
     def _bound(self, ka: int, kb: int, a: float, b: float, nu: int) -> np.ndarray:
         tl = self._ctx.tlist
