@@ -13,13 +13,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from . import config_radii
+from .compiled_sample import CompiledSample, Unprovable
 from .config_radii import ConfigRadii
 from .obstacles import Scene
 from .reports import Conflict
 from .robot import Robot
 
-__all__ = ["Sweep", "Unprovable", "SECOND_ORDER", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEPTH", "COARSE_MIN_SPAN"]
+__all__ = ["Sweep", "Unprovable", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEPTH", "COARSE_MIN_SPAN"]
 
 
 #: The coarse pass: at least COARSE_INTERVALS intervals of at most COARSE_STEP [s] on its first level, and
@@ -29,39 +29,6 @@ COARSE_INTERVALS, COARSE_STEP, COARSE_DEPTH = 8, 0.5, 4
 COARSE_MIN_SPAN = 3.0
 
 
-#: Whether a clear convex pair's certified step may also come from the second-order bound of its gap (the
-#: joint velocities at the sample and an acceleration bound of the step; robots of revolute joints and
-#: trajectories with a second-derivative bound, see :meth:`Sweep._fast_certify`); False: first order only
-SECOND_ORDER = True
-
-
-def _has_second_derivative_bound(traj: Any) -> bool:
-    """Whether ``traj.speed_bound`` takes ``nu=2`` (a bound of the second derivative; not part of
-    :class:`~splineopt.geometry.protocol.TrajectoryLike`, so asked once)."""
-    try:
-        t0 = float(traj.times[0])
-        got = np.asarray(traj.speed_bound(t0, t0, nu=2), dtype=float)
-    except (TypeError, ValueError):
-        return False
-    return got.shape == (int(traj.dof),)
-
-
-def _floats(x: Any) -> np.ndarray:
-    return np.ascontiguousarray(x, dtype=np.float64)
-
-
-def _ints(x: Any) -> np.ndarray:
-    return np.ascontiguousarray(x, dtype=np.int64)
-
-
-def _bools(x: Any) -> np.ndarray:
-    return np.ascontiguousarray(x, dtype=np.bool_)
-
-
-class Unprovable(Exception):
-    """The sweep met a value its proof cannot use (a non-finite bound): the span is not certified."""
-
-
 class _Open:
     __slots__ = ("t_start", "t_last", "min_d", "t_min", "known")
 
@@ -69,7 +36,7 @@ class _Open:
         self.t_start, self.t_last, self.min_d, self.t_min, self.known = t_start, t, d, t, known
 
 
-class Sweep:
+class Sweep(CompiledSample):
     """State of one forward sweep of :func:`check`."""
 
     def __init__(self, traj: Any, robot: Robot, scene: Scene, eng: Any, margin: float, tol: float,
@@ -113,140 +80,6 @@ class Sweep:
         self._at: tuple[float, float] = (math.nan, 0.0)
         self._motion_at: Any = None
         self._fast = self._fast_setup()
-
-    def _fast_setup(self) -> dict[str, Any] | None:
-        """The arrays of the compiled sample bounds (:func:`._lever_kernels.prelude_kernel`), or None where
-        they do not apply (no compiled loops, no static-regressor placement, no revolute joint): then
-        :meth:`_bounds`, :meth:`_radii` and :meth:`_pair_speeds` answer one by one."""
-        k = config_radii._compiled()
-        robot, cfg, eng = self.robot, self.cfg, self.eng
-        if k is None or robot._centre_map is None or not cfg.joint_ids:
-            return None
-        n_el, dof = robot.radii_base.shape
-        nr = len(cfg.joint_ids)
-        if self.n_obs:
-            # the engine's own arrays, read at every call (a point cloud updates them in place)
-            for x in (eng.piece_centre, eng.radius_sum, eng.piece_speed, eng.element_centre):
-                if x.dtype != np.float64 or not x.flags.c_contiguous:
-                    return None
-            if eng.radius_sum.shape != (n_el, eng.n_pieces):
-                return None
-            pieces: dict[str, Any] = dict(piece_c=None, rsum=None, V=None)
-        else:
-            pieces = dict(piece_c=np.zeros((0, 3)), rsum=np.zeros((n_el, 0)), V=np.zeros(0))
-        sp = self.sp
-        if self.n_self:
-            pairs = dict(sp_a=_ints(sp.a), sp_b=_ints(sp.b), sp_rsum=_floats(sp.radius_sum),
-                         ex_a=_bools(sp.exclusive_a), ex_b=_bools(sp.exclusive_b))
-        else:
-            pairs = dict(sp_a=_ints([]), sp_b=_ints([]), sp_rsum=np.zeros(0),
-                         ex_a=np.zeros((0, dof), np.bool_), ex_b=np.zeros((0, dof), np.bool_))
-        n_pairs = self.n_obs + self.n_self
-        # obstacle pairs whose certified distance and gap speed come from certify_kernel: convex vertex sets
-        # on both sides (no closed form, cylinder or point cloud)
-        certify = [bool(eng._convex_rows[e][p] and not eng._exact_rows[e][p] and eng._clouds[p] is None
-                        and eng._elem_cyl[e] is None and eng._piece_cyl[p] is None)
-                   for e in range(n_el) for p in range(eng.n_pieces)] if self.n_obs else []
-        return dict(
-            certify=certify, certify_kernel=k.certify_kernel, prism=_ints(cfg.prismatic), pair_out=np.zeros(5),
-            second=bool(SECOND_ORDER and cfg._all_revolute and _has_second_derivative_bound(self.traj)),
-            between_f=_floats(cfg.between),
-            elem_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._elem_points],
-            piece_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._piece_points],
-            kernel=k.prelude_kernel, jblk=_ints([i - 1 for i in cfg.joint_ids]), axes=_floats(cfg.axes),
-            between=_floats(cfg.between), radius_rev=_floats(cfg.radius_rev), rho=_floats(cfg.sphere_radii),
-            moves=_bools(cfg.moves), cols=_ints(cfg.cols), anc_rev=_floats(cfg.anc_rev),
-            A=np.zeros((nr, 3)), out=np.zeros((n_el, dof)), drift=np.zeros((n_el, nr)), omega=np.zeros(nr),
-            lb=np.zeros(n_pairs), L=np.zeros(n_pairs), **pieces, **pairs)
-
-    def _fast_bounds(self, q: np.ndarray, t: float, h: float,
-                     s: np.ndarray) -> tuple[list[float], np.ndarray, list[float]]:
-        """:meth:`_bounds`, :meth:`_radii` and :meth:`_pair_speeds` of one sample in one compiled call (the
-        same bounds; see :meth:`_fast_setup`).  Leaves the configuration radii ready for
-        :meth:`ConfigRadii.normal_speed`, as :meth:`ConfigRadii.radii` does."""
-        f = self._fast
-        eng, robot, cfg = self.eng, self.robot, self.cfg
-        robot.place(q)
-        centres = robot.sphere_centres(eng.element_centre)
-        eng._update_pieces(t)
-        R = self.R
-        for v, D in self.slides:
-            R = R + (abs(float(q[v])) + float(s[v]) * h) * D
-        G = robot._regressor
-        if not G.flags.c_contiguous:
-            G = np.ascontiguousarray(G)
-        out, A, drift, omega, lb, L = f["out"], f["A"], f["drift"], f["omega"], f["lb"], f["L"]
-        if self.n_obs:
-            piece_c, rsum, V = eng.piece_centre, eng.radius_sum, eng.piece_speed
-        else:
-            piece_c, rsum, V = f["piece_c"], f["rsum"], f["V"]
-        total = f["kernel"](G, f["jblk"], f["axes"], centres, piece_c, rsum, V, f["sp_a"], f["sp_b"],
-                            f["sp_rsum"], f["ex_a"], f["ex_b"], R, s, float(h), f["between"], f["radius_rev"],
-                            f["rho"], f["moves"], f["cols"], f["anc_rev"], config_radii.ARM_SLACK, cfg._O, A, out,
-                            drift, omega, lb, L)
-        if not math.isfinite(total):
-            if not np.all(np.isfinite(lb)):
-                raise Unprovable(f"a bounding-sphere distance is not finite at t = {t!r} s")
-            raise Unprovable("a speed bound of the robot's links is not finite")
-        cfg._centres = centres
-        cfg._last = (A, drift, float(h), omega, s[f["cols"]])
-        return lb.tolist(), out, L.tolist()
-
-    def _fast_certify(self, k: int, d: float, res: Any, R: np.ndarray,
-                      s: np.ndarray) -> tuple[float, float, float]:
-        """:meth:`_certified` and :meth:`_normal_speed` of clear obstacle pair ``k`` (one that
-        ``_fast["certify"]`` lists, ``d > 0``) in one compiled call, at the placement and step of the last
-        :meth:`_fast_bounds`: ``(certified distance [m], speed bound of its gap [m/s], second-order cover
-        [s])``.  The cover (0 where it does not apply) is the largest ``u <= h`` for which the gap stays at
-        least the margin on ``[t - u, t + u]`` by the second-order bound of :func:`._lever_kernels.certify_kernel`
-        (the joint velocities at the sample, their acceleration bound on ``[t - h, t + h]``)."""
-        f, eng, cfg = self._fast, self.eng, self.cfg
-        e, p = divmod(k, eng.n_pieces)
-        pr, po = res.nearest_points
-        epts, einfl = f["elem_pts"][e]
-        ppts, pinfl = f["piece_pts"][p]
-        A, drift, h, omega, sc = cfg._last
-        out = f["pair_out"]
-        motion = self._motion() if f["second"] else None
-        second = motion is not None
-        qd, acc = motion if second else (s, s)
-        flag = f["certify_kernel"](
-            np.asarray(pr, dtype=float), np.asarray(po, dtype=float), float(d), eng._oMf[eng._frames[e]].homogeneous,
-            epts, einfl, eng._piece_pose[p](), ppts, pinfl, eng.element_centre, e, cfg._O, A, drift, h, omega, sc, R,
-            f["cols"], f["moves"], f["rho"], f["prism"], s, float(self.V[p]), second, qd, acc, f["between_f"], out)
-        if flag < 0:
-            raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {self.t!r} s")
-        lower, speed = float(out[0]), float(out[1])
-        cover = 0.0
-        gap = lower - self.m
-        if second and gap > 0.0 and h > 0.0:
-            B = float(out[4])
-            cover = h
-            for rate in (float(out[2]), float(out[3])):  # forward and backward in time
-                den = rate + math.sqrt(rate * rate + 2.0 * B * gap)
-                if den > 0.0:
-                    cover = min(cover, 2.0 * gap / den)
-        return lower, speed, cover
-
-    def _motion(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The joint velocities at the current sample and a bound of the accelerations on its step
-        ``[t - h, t + h]`` (computed once per sample), or None where they are not finite (first order only)."""
-        got = self._motion_at
-        if got is not None and got[0] == self._at:
-            return got[1]
-        t, h = self._at
-        if not (math.isfinite(t) and h > 0.0):  # no sample under way: first order only
-            return None
-        times = self.traj.times
-        qd = np.asarray(self.traj(t, 1), dtype=float).reshape(-1)
-        acc = np.asarray(self.traj.speed_bound(max(t - h, float(times[0])), min(t + h, float(times[-1])), nu=2),
-                         dtype=float).reshape(-1)
-        dof = self.robot.dof
-        ok = (qd.shape == (dof,) and acc.shape == (dof,) and math.isfinite(qd.sum())
-              and acc.min() >= 0.0 and math.isfinite(acc.sum()))
-        motion = (qd, acc) if ok else None
-        self._motion_at = (self._at, motion)
-        return motion
 
     # --------------------------------------------------------------------------------------------
     def _q(self, t: float) -> np.ndarray:
