@@ -690,3 +690,33 @@ def test_qp_backend_keeps_one_workspace_per_size():
     P, q, A, lo, hi = problem(7, 3 * OSQPBackend.MIN_ROWS)
     assert backend.solve(P, q, A, lo, hi)[0] == "solved"
     assert backend.setups == 3
+
+
+def test_a_larger_knot_set_starts_from_the_violations_the_smaller_one_found(monkeypatch):
+    """When one knot cannot fix a conflict, the next knot set of the same interval gets the violated times
+    the first attempt found as witnesses from its first QP on (scene 56 of the avoid suite: one knot turns
+    infeasible, two or three fix it), and the answer is certified."""
+    from _oracles import load_avoid_suite
+
+    from splineopt.planner.core import Planner as _Planner
+
+    suite = load_avoid_suite()
+    b = suite.build(suite.make_scene(56))
+    planner = so.Planner(b.robot, so.Scene([]), margin=suite.MARGIN)
+    planner.prepare(b.traj, t_now=b.spec.t_now)
+    for o in b.scene.obstacles:
+        planner.add_obstacle(o)
+    calls = []
+    real = _Planner._sqp
+
+    def spy(self, base, knots, interval, *args, learned=None, **kw):
+        calls.append((list(knots), list(learned or [])))
+        return real(self, base, knots, interval, *args, learned=learned, **kw)
+
+    monkeypatch.setattr(_Planner, "_sqp", spy)
+    res = planner.avoid(b.traj, t_now=b.spec.t_now)
+    assert res.status is so.Status.MODIFIED and res.certified, res.reason
+    assert len(calls) >= 2 and calls[0] == (calls[0][0], [])
+    assert len(calls[1][0]) > len(calls[0][0]) and calls[1][1]  # more knots, started from learned times
+    lo, hi = b.spec.t_now, float(b.traj.times[-1])
+    assert all(lo <= t <= hi for t in calls[1][1])

@@ -327,6 +327,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
                             f"[{interval[0]:.4g}, {interval[1]:.4g}] s", 0)
         last: Attempt | None = None
         total_it = 0
+        learned: list[float] = []  # violated times found by the attempts so far: witnesses of the next ones
         # densely knotted: one band of knots moved along a smooth displacement profile with few parameters,
         # as wide as the conflict (plus padding), before the small knot sets
         band = self._band(base, interval, t_now)
@@ -336,7 +337,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             Phi = bump_basis(base.times[band], nb)
             try:
                 att = self._sqp(base, band, interval, t_now, timings, deadline, Phi, band_method(base),
-                                swept_for)
+                                swept_for, learned)
             except MethodError as exc:
                 att = Attempt(base, band, np.zeros((len(band), base.dof)), None, False, str(exc), 0)
             except SolverError as exc:
@@ -357,7 +358,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
         for nk in sizes:
             knots = sorted(cands[:nk])
             try:
-                att = self._sqp(base, knots, interval, t_now, timings, deadline, swept_for=swept_for)
+                att = self._sqp(base, knots, interval, t_now, timings, deadline, swept_for=swept_for,
+                                learned=learned)
             except MethodError as exc:  # this knot set cannot respect t_now with this method
                 att = Attempt(base, knots, np.zeros((nk, base.dof)), None, False, str(exc), 0)
             except SolverError as exc:  # a correction's LP was not solved
@@ -404,9 +406,16 @@ class Planner(SceneKeeping, Detection, Linearisation):
 
     def _sqp(self, base: Trajectory, knots: list[int], interval: tuple[float, float], t_now: float,
              timings: dict, deadline: float, Phi: np.ndarray | None = None, method: str | None = None,
-             swept_for: Callable[..., Any] = lambda tr, extra=None: None) -> Attempt:
+             swept_for: Callable[..., Any] = lambda tr, extra=None: None,
+             learned: list[float] | None = None) -> Attempt:
         """Sequential QP over the displacements of ``knots`` -- or, with a profile basis ``Phi``
-        (len(knots), nb), over the nb profile coefficients per joint (knot displacements ``Phi @ M``)."""
+        (len(knots), nb), over the nb profile coefficients per joint (knot displacements ``Phi @ M``).
+
+        ``learned``: witness times [s] that earlier attempts on the same interval found violated; they join
+        the initial witnesses (where this attempt can change the trajectory), and the times this attempt
+        finds are appended to it."""
+        if learned is None:
+            learned = []
         dof = base.dof
         k = len(knots) if Phi is None else Phi.shape[1]
         tm = self._clock()
@@ -421,6 +430,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         a, b = interval
         pad = 0.25 * (b - a) + self.time_tol
         witnesses = list(np.linspace(max(a - pad, lo_t), min(b + pad, hi_t), self.witness_samples))
+        witnesses.extend(t for t in learned if lo_t <= t <= hi_t)
         limit_times = np.linspace(lo_t, hi_t, 4 * k + 13)
         probe_times = np.linspace(lo_t, hi_t, 4 * self.witness_samples + 1)
         # objective: the mean squared change of the trajectory over the changed span, weighted per joint,
@@ -476,6 +486,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             timings["recheck"] += self._clock() - tc
             if bad:
                 witnesses.extend(bad)
+                learned.extend(bad)
                 reason = "the probe samples of the changed span still violate the margin"
                 continue
             tc = self._clock()
@@ -500,6 +511,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             for c in rep.conflicts:
                 new += [c.t_start, c.t_end]
             witnesses.extend(t for t in new if lo_t <= t <= hi_t)
+            learned.extend(new)
             if not rep.conflicts and not rep.uncovered:
                 reason = rep.reason or "the re-check could not certify the changed span"
                 return Attempt(cand, knots, M, rep, False, reason, it, Status.CHECK_FAILED)
