@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
+from _bspline_oracles import correction_lp_optimum
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import BSpline
@@ -292,19 +293,7 @@ def lp_oracle(tk, i, rows, criterion):
     """The S / minmax LP over ``rows`` built from scipy's design matrix, solved by HiGHS."""
     A = design(tk)
     K = [k for k in range(A.shape[0]) if k != i and np.any(A[k, rows] != 0)]
-    AK, a = A[np.ix_(K, rows)], A[i, rows]
-    p, q = len(rows), len(K)
-    if criterion == "S":
-        c = np.concatenate((np.zeros(p), np.ones(q)))
-        G = np.block([[AK, -np.eye(q)], [-AK, -np.eye(q)]])
-        Aeq = np.concatenate((a, np.zeros(q)))[None]
-    else:
-        c = np.concatenate((np.zeros(p), [1.0]))
-        G = np.block([[AK, -np.ones((q, 1))], [-AK, -np.ones((q, 1))]])
-        Aeq = np.concatenate((a, [0.0]))[None]
-    res = linprog(c, A_ub=G, b_ub=np.zeros(2 * q), A_eq=Aeq, b_eq=[1.0], bounds=(None, None), method="highs")
-    assert res.status == 0
-    return res.fun
+    return correction_lp_optimum(A[np.ix_(K, rows)], A[i, rows], criterion)
 
 
 def others(cw):

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _oracles import erd_share
-from test_robot import _element_points, random_q
+from test_robot import _element_points, axis_distances, random_q
 
 import splineopt as so
 import splineopt.geometry.config_radii as config_radii
@@ -119,17 +119,9 @@ def test_config_radii_bound_lever_arms_and_point_speeds_over_the_step(tmp_path):
                         continue
                     M = robot.data.oMi[e.joint]
                     pw = local[k] @ M.rotation.T + M.translation
-                    i = e.joint
-                    while i > 0:
-                        if i in table and not table[i][2]:
-                            v, axis, _ = table[i]
-                            Mi = robot.data.oMi[i]
-                            a = Mi.rotation @ axis
-                            rel = pw - Mi.translation
-                            dist = np.linalg.norm(rel - np.outer(rel @ a, a), axis=1)
-                            assert dist.max() <= Rq[k, v] * (1 + 1e-9) + 1e-12, (name, k, v)
-                            checked += 1
-                        i = int(robot.model.parents[i])
+                    for v, dist in axis_distances(robot, table, e.joint, pw):
+                        assert dist.max() <= Rq[k, v] * (1 + 1e-9) + 1e-12, (name, k, v)
+                        checked += 1
                     # point velocities by central differences along qd (placements outside the limits too)
                     vel = np.linalg.norm(_velocities(robot, local[k], e.joint, q2, qd), axis=1)
                     robot.place(q2)

@@ -102,6 +102,20 @@ def test_swept_spheres_of_another_trajectory_are_ignored():
     assert not rep.certified
 
 
+def _judge(robot, make, traj, spheres, ts, label):
+    """Check ``traj`` with ``spheres`` against a fresh scene of ``make()`` and, when certified, assert the dense
+    clearance at ``ts`` keeps the margin: ``(certified, dense minimum)``, or None when the trajectory leaves
+    the joint limits (the oracle's clearance() needs them)."""
+    qs = traj(ts)
+    if np.any(qs < robot.lower) or np.any(qs > robot.upper):
+        return None
+    rep = so.check(traj, robot, so.Scene(make()), margin=MARGIN, swept=spheres, self_collision=False)
+    dense, _ = fresh_dense_min(robot, make, traj, ts)
+    if rep.certified:
+        assert dense >= MARGIN - 1e-9, (label, dense)
+    return bool(rep.certified), dense
+
+
 @pytest.mark.parametrize("name", ["planar4", "arm7"])
 def test_moved_spheres_certify_modified_trajectories_soundly(name):
     """Spheres of the base grown by the displacement bound, for modifications of 0.05-0.6 rad."""
@@ -121,15 +135,9 @@ def test_moved_spheres_certify_modified_trajectories_soundly(name):
         assert np.all(mv.displacement[sw.intervals(span[0], span[1])] >= 0)
         outside = np.flatnonzero((sw.edges[1:] < span[0]) | (sw.edges[:-1] > span[1]))
         assert np.all(mv.displacement[outside] == 0.0)
-        ts = np.linspace(0, tn, 3001)
-        qs = new(ts)
-        if np.any(qs < robot.lower) or np.any(qs > robot.upper):  # the oracle's clearance() needs the limits
-            continue
-        rep = so.check(new, robot, so.Scene(make()), margin=MARGIN, swept=mv, self_collision=False)
-        dense, _ = fresh_dense_min(robot, make, new, ts)
-        if rep.certified:
-            certified += 1
-            assert dense >= MARGIN - 1e-9, (trial, dense)
+        judged = _judge(robot, make, new, mv, np.linspace(0, tn, 3001), trial)
+        if judged is not None:
+            certified += judged[0]
     assert certified
 
 
@@ -195,14 +203,8 @@ def test_swept_check_with_a_slider_never_certifies_what_dense_sampling_violates(
         sw = SweptSpheres(traj, robot, (0.0, 4.0))
         new = traj.modify(3, rng.normal(0, 0.1, 3), method="optimal")
         for tr, spheres in ((traj, sw), (new, sw.moved(new, new.changed_span))):
-            ts = np.linspace(0.0, 4.0, 2001)
-            qs = tr(ts)
-            if np.any(qs < robot.lower) or np.any(qs > robot.upper):
-                continue
-            rep = so.check(tr, robot, so.Scene(make()), margin=MARGIN, swept=spheres, self_collision=False)
-            dense, _ = fresh_dense_min(robot, make, tr, ts)
-            if rep.certified:
-                certified += 1
-                assert dense >= MARGIN - 1e-9, (trial, dense)
-            violated += dense < MARGIN
+            judged = _judge(robot, make, tr, spheres, np.linspace(0.0, 4.0, 2001), trial)
+            if judged is not None:
+                certified += judged[0]
+                violated += judged[1] < MARGIN
     assert certified and violated

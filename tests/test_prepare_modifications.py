@@ -13,8 +13,8 @@ import warnings
 
 import numpy as np
 import pytest
+from _bspline_oracles import correction_lp_optimum
 from conftest import random_problem, random_times, seed_of
-from scipy.optimize import linprog
 
 import splineopt as so
 import splineopt.modify.bspline_optimal as corr
@@ -61,19 +61,7 @@ def _highs_objective(tk, cw):
     rows = np.arange(lo, hi + 1)
     knots, A = _local_collocation(tk, n, rows)
     ii = int(np.searchsorted(knots, cw.knot))
-    a, AK = A[ii], np.delete(A, ii, axis=0)
-    p, q = rows.size, AK.shape[0]
-    if cw.criterion == "S":
-        c = np.concatenate((np.zeros(p), np.ones(q)))
-        G = np.block([[AK, -np.eye(q)], [-AK, -np.eye(q)]])
-        Aeq = np.concatenate((a, np.zeros(q)))[None]
-    else:
-        c = np.concatenate((np.zeros(p), [1.0]))
-        G = np.block([[AK, -np.ones((q, 1))], [-AK, -np.ones((q, 1))]])
-        Aeq = np.concatenate((a, [0.0]))[None]
-    res = linprog(c, A_ub=G, b_ub=np.zeros(2 * q), A_eq=Aeq, b_eq=[1.0], bounds=(None, None), method="highs")
-    assert res.status == 0
-    return float(res.fun)
+    return correction_lp_optimum(np.delete(A, ii, axis=0), A[ii], cw.criterion)
 
 
 @pytest.mark.parametrize("criterion", ["S", "minmax"])

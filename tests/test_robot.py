@@ -103,6 +103,21 @@ def test_point_jacobian_matches_finite_differences(name):
         np.testing.assert_allclose(r.point_jacobian(q, link, pw, frame="world"), J, atol=1e-12)
 
 
+def axis_distances(robot, table, joint, pw):
+    """For every revolute joint from ``joint`` up to the base (``table``: ``robot._joint_axis_table()``), its
+    velocity index and the distances (n,) [m] of the world points ``pw`` (n, 3) to its axis at the robot's
+    current placement."""
+    i = joint
+    while i > 0:
+        if i in table and not table[i][2]:
+            v, axis, _ = table[i]
+            Mi = robot.data.oMi[i]
+            a = Mi.rotation @ axis
+            rel = pw - Mi.translation
+            yield v, np.linalg.norm(rel - np.outer(rel @ a, a), axis=1)
+        i = int(robot.model.parents[i])
+
+
 def _element_points(e, rng, n=200):
     """Points of the element's bounding set interior (world-independent, in the joint frame)."""
     pts = e.points
@@ -128,16 +143,8 @@ def _check_radii(r, n_q=40):
             M = r.data.oMi[e.joint]
             pw = local[k] @ M.rotation.T + M.translation
             # distance to every revolute axis that moves the element is within r_{j,e}
-            i = e.joint
-            while i > 0:
-                if i in table and not table[i][2]:
-                    v, axis, _ = table[i]
-                    Mi = r.data.oMi[i]
-                    a = Mi.rotation @ axis
-                    rel = pw - Mi.translation
-                    dist = np.linalg.norm(rel - np.outer(rel @ a, a), axis=1)
-                    assert dist.max() <= r.element_radii[k, v] * (1 + 1e-9) + 1e-12
-                i = int(r.model.parents[i])
+            for v, dist in axis_distances(r, table, e.joint, pw):
+                assert dist.max() <= r.element_radii[k, v] * (1 + 1e-9) + 1e-12
             # and the point-speed bound holds for a random joint velocity
             if e.joint > 0:
                 link = e.link

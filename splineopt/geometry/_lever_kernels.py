@@ -206,6 +206,12 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
         return -1
     if second:
         nr = O.shape[0]
+        # n . (a_c x (x - o_c)) = (x - o_c) . (n x a_c): the rows n x a_c, once per column
+        W = np.empty((nr, 3))
+        for c in range(nr):
+            W[c, 0] = n[1] * A[c, 2] - n[2] * A[c, 1]
+            W[c, 1] = n[2] * A[c, 0] - n[0] * A[c, 2]
+            W[c, 2] = n[0] * A[c, 1] - n[1] * A[c, 0]
         vmin = math.inf
         vmax = -math.inf
         for i in range(epts.shape[0]):
@@ -214,13 +220,9 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
             x2 = He[2, 0] * epts[i, 0] + He[2, 1] * epts[i, 1] + He[2, 2] * epts[i, 2] + He[2, 3]
             vn = 0.0
             for c in range(nr):
-                if not moves[e, c]:
-                    continue
-                # n . (a_c x (x - o_c)) = (x - o_c) . (n x a_c)
-                wx = n[1] * A[c, 2] - n[2] * A[c, 1]
-                wy = n[2] * A[c, 0] - n[0] * A[c, 2]
-                wz = n[0] * A[c, 1] - n[1] * A[c, 0]
-                vn += qd[cols[c]] * ((x0 - O[c, 0]) * wx + (x1 - O[c, 1]) * wy + (x2 - O[c, 2]) * wz)
+                if moves[e, c]:
+                    vn += qd[cols[c]] * ((x0 - O[c, 0]) * W[c, 0] + (x1 - O[c, 1]) * W[c, 1]
+                                         + (x2 - O[c, 2]) * W[c, 2])
             if not vn >= vmin:
                 vmin = vn
             if not vn <= vmax:

@@ -94,7 +94,6 @@ class CompiledSample:
         return dict(
             certify=certify, certify_kernel=k.certify_kernel, prism=_ints(cfg.prismatic), pair_out=np.zeros(5),
             second=bool(SECOND_ORDER and cfg._all_revolute and _has_second_derivative_bound(self.traj)),
-            between_f=_floats(cfg.between),
             elem_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._elem_points],
             piece_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._piece_points],
             kernel=k.prelude_kernel, jblk=_ints([i - 1 for i in cfg.joint_ids]), axes=_floats(cfg.axes),
@@ -157,7 +156,7 @@ class CompiledSample:
         flag = f["certify_kernel"](
             np.asarray(pr, dtype=float), np.asarray(po, dtype=float), float(d), eng._oMf[eng._frames[e]].homogeneous,
             epts, einfl, eng._piece_pose[p](), ppts, pinfl, eng.element_centre, e, cfg._O, A, drift, h, omega, sc, R,
-            f["cols"], f["moves"], f["rho"], f["prism"], s, float(self.V[p]), second, qd, acc, f["between_f"], out)
+            f["cols"], f["moves"], f["rho"], f["prism"], s, float(self.V[p]), second, qd, acc, f["between"], out)
         if flag < 0:
             raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {self.t!r} s")
         lower, speed = float(out[0]), float(out[1])
