@@ -6,6 +6,8 @@ Oracle: the step-by-step numpy path of the same sweep (_bounds, _radii, _pair_sp
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from test_config_radii import _robots
@@ -200,7 +202,7 @@ def test_second_order_gap_bound_holds_over_the_step(tmp_path):
             for _ in range(6):
                 h = float(rng.choice([0.005, 0.03, 0.1, 0.3])) * float(times[-1]) / 4.0
                 t = float(rng.uniform(h, float(times[-1]) - h))
-                s = sw._speed(t - h, 2.0 * h)
+                s = sw._speed(t - h, t + h)
                 q = sw._q(t)
                 sw._at = (t, h)
                 for k in range(sw.n_obs):
@@ -244,3 +246,160 @@ def test_second_order_gap_bound_holds_over_the_step(tmp_path):
     assert checked > 50
     assert tight > 0  # the bound is not vacuous: somewhere it is within a quarter of its slack
     assert max(ratios) > 0.5  # and B is close to the largest acceleration somewhere (measured 0.995)
+
+
+# -- the trajectory's compiled reader (Trajectory.sampler) ------------------------------------------------
+def _reader_cases(rng):
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.2, 1.2, 13))])
+    q = rng.normal(size=(t.size, 3))
+    b = so.plan(t, q, engine="bspline")
+    c = so.plan(t, q, engine="cubic")
+    return t, {"bspline": b, "cubic": c, "bspline modified": b.modify([5, 6], rng.normal(0, 0.2, (2, 3)))}
+
+
+def test_trajectory_reader_gives_the_trajectory_values_and_bounds():
+    """HermiteTrajectory.sampler(a, b).state(t, sa, sb, ha, hb): q(t) and q'(t) as the trajectory evaluates
+    them (to rounding), speed_bound on [sa, sb] and its second derivative's on [ha, hb] bit for bit (ends
+    beyond the times clipped as speed_bound clips them); None exactly where a piece needed lies outside the
+    pieces it holds (its span and SAMPLER_PAD more each side)."""
+    pytest.importorskip("numba")
+    from splineopt.trajectory import hermite
+
+    assert hermite.use_compiled_bounds(True)
+    rng = np.random.default_rng(77)
+    t, cases = _reader_cases(rng)
+    outside = inside = 0
+    for name, traj in cases.items():
+        for _ in range(60):
+            a, b = np.sort(rng.uniform(t[0], t[-1], 2))
+            reader = traj.sampler(a, b)
+            assert reader is not None and reader.source is traj, name
+            held = (float(t[reader.k_lo]), float(t[reader.k_hi + 1]))
+            for _ in range(20):
+                x = float(rng.uniform(a, b))
+                h = float(rng.choice([0.0, 1e-3, 0.05, 0.8, 3.0]))
+                sa, sb = x - float(rng.choice([0.0, h])), x + h
+                out = reader.state(x, sa, sb, x - h, x + h)
+                needs = (max(min(sa, x - h), t[0]), min(max(sb, x + h), t[-1]))
+                if out is None:
+                    outside += 1
+                    assert needs[0] < held[0] or needs[1] > held[1] or (needs[1] == held[1] and held[1] < t[-1]), name
+                    continue
+                inside += 1
+                # the same four products summed in another order: rounding of the terms (knot data of O(1))
+                assert np.allclose(out[0], traj(x), rtol=0.0, atol=1e-14), name
+                assert np.allclose(out[1], traj(x, 1), rtol=0.0, atol=1e-13), name
+                assert np.array_equal(out[2], traj.speed_bound(sa, sb)), name
+                assert np.array_equal(out[3], traj.speed_bound(max(x - h, t[0]), min(x + h, t[-1]), nu=2)), name
+            assert reader.state(float(t[-1]) + 1.0, a, b, a, b) is None
+            assert reader.state(math.nan, a, b, a, b) is None
+    assert inside > 1000 and outside > 20, (inside, outside)
+
+
+def test_trajectory_reader_is_refused_where_it_would_not_read_the_trajectory():
+    """No reader over a patched segment, a pinned knot, a trigonometric trajectory, a subclass that bounds its
+    pieces its own way, or without the compiled bounds; a wrapper that forwards ``sampler`` to the trajectory
+    it wraps gets none from the sweep (the reader would read the wrapped trajectory, not the wrapper)."""
+    pytest.importorskip("numba")
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep
+    from splineopt.trajectory import hermite
+
+    assert hermite.use_compiled_bounds(True)
+    rng = np.random.default_rng(78)
+    t, cases = _reader_cases(rng)
+    cubic = cases["cubic"]
+    patched = cubic.modify(6, rng.normal(0, 0.2, 3), method="quintic")
+    assert patched.sampler(t[6], t[7]) is None and patched.sampler(t[0], t[1]) is not None
+    trig = so.plan(t, rng.normal(size=(t.size, 3)), engine="trig3")
+    assert trig.sampler(t[0], t[-1]) is None
+    pinned = None
+    for k in range(3, 10):
+        got = cases["bspline"].modify(k, rng.normal(0, 0.2, 3), method="optimal", t_now=float(t[k - 2]))
+        if got._pins:
+            pinned = got
+            break
+    assert pinned is not None
+    kp = next(iter(pinned._pins))
+    assert pinned.sampler(t[kp], t[kp]) is None and pinned.sampler(t[kp] - 1e-3, t[kp] - 1e-3) is None
+    far = [k for k in range(t.size - 1) if abs(k - kp) > 4]
+    assert pinned.sampler(t[far[-1]], t[far[-1] + 1]) is not None
+
+    class Slower(type(cases["bspline"])):
+        __slots__ = ()
+
+        def speed_bound(self, t_start, t_end, nu=1):
+            return 2.0 * super().speed_bound(t_start, t_end, nu)
+
+    sub = Slower.__new__(Slower)
+    for slot in ("times", "engine", "dof", "changed_span", "_ctx", "_coef", "_patches", "_pins"):
+        setattr(sub, slot, getattr(cases["bspline"], slot))
+    assert sub.sampler(t[0], t[-1]) is None
+
+    robot = models.robot("planar4")
+    base = so.plan(t, np.zeros((t.size, robot.dof)), engine="bspline")
+
+    class Forwarding:
+        def __init__(self, inner):
+            self._inner = inner
+
+        def __getattr__(self, name):
+            return getattr(self._inner, name)
+
+        def __call__(self, x, nu=0):
+            return self._inner(x, nu)
+
+    scene = so.Scene([so.Obstacle.sphere(0.05, pose=np.eye(4), name="ball")])
+    eng = engine_for(robot, scene)
+    for tr, has in ((base, True), (Forwarding(base), False)):
+        sw = Sweep(tr, robot, scene, eng, 0.01, 1e-3)
+        sw._read(float(t[1]), float(t[4]))
+        assert (sw._reader is not None) is has
+    hermite.use_compiled_bounds(False)
+    try:
+        assert base.sampler(t[0], t[-1]) is None
+    finally:
+        hermite.use_compiled_bounds(True)
+
+
+def test_checks_with_and_without_the_trajectory_reader_agree():
+    """check() reading the trajectory through its compiled reader and through traj(t) / speed_bound only: the
+    same verdict, conflicts and samples (the values agree to rounding) on random
+    trajectories against static and moving obstacles, with and without the self pairs."""
+    pytest.importorskip("numba")
+    from splineopt.geometry.compiled_sample import CompiledSample
+
+    rng = np.random.default_rng(79)
+    robot = models.robot("arm7")
+    verdicts = set()
+    for trial in range(8):
+        t = np.linspace(0.0, 4.0, 9)
+        qs = np.array([random_q(robot, rng) * 0.5 for _ in t])
+        traj = so.plan(t, qs, engine="bspline")
+        if trial % 2:
+            traj = traj.modify([3, 4], rng.normal(0, 0.1, (2, robot.dof)), method="optimal")
+        pose = np.eye(4)
+        pose[:3, 3] = rng.uniform([0.2, -0.4, 0.1], [0.6, 0.4, 0.7])
+        obstacles = [so.Obstacle.box([0.15, 0.2, 0.1], pose=pose, name="box")]
+        if trial % 3 == 0:
+            obstacles.append(so.Obstacle.sphere(0.08, pose=_moving_pose, max_speed=0.3, name="ball"))
+        scene = so.Scene(obstacles)
+        kw = dict(margin=0.02, t_span=(0.3, 3.7), self_collision=bool(trial % 2))
+        reports = []
+        for on in (True, False):
+            CompiledSample.USE_READER = on
+            try:
+                reports.append(so.check(traj, robot, scene, **kw))
+            finally:
+                CompiledSample.USE_READER = True
+        fast, ref = reports
+        assert fast.certified == ref.certified and fast.reason == ref.reason
+        assert [(c.link, c.obstacle, c.kind) for c in fast.conflicts] == [(c.link, c.obstacle, c.kind) for c in ref.conflicts]
+        for c, r in zip(fast.conflicts, ref.conflicts):
+            assert abs(c.t_start - r.t_start) <= 2e-3 and abs(c.t_end - r.t_end) <= 2e-3
+        # positions equal to rounding move the exact distances by the collision library's tolerance (~1e-11 m),
+        # and the steps taken from them by about as much relative to the step
+        assert fast.samples == ref.samples and np.allclose(fast.sample_times, ref.sample_times, rtol=0, atol=1e-6)
+        assert np.allclose(fast.sample_clearances, ref.sample_clearances, rtol=0, atol=1e-6)
+        verdicts.add(fast.certified)
+    assert verdicts == {True, False}

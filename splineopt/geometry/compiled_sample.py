@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
 from . import config_radii
 
 __all__ = ["CompiledSample", "Unprovable", "SECOND_ORDER"]
@@ -55,8 +56,12 @@ def _bools(x: Any) -> np.ndarray:
 
 class CompiledSample:
     """The compiled sample bounds of a :class:`.sweep.Sweep` (which supplies ``traj``, ``robot``, ``eng``,
-    ``cfg``, ``sp``, ``n_obs``, ``n_self``, ``R``, ``slides``, ``V``, ``m``, ``t``, ``_at`` and
-    ``_motion_at``)."""
+    ``cfg``, ``sp``, ``n_obs``, ``n_self``, ``R``, ``slides``, ``V``, ``m``, ``t``, ``_at``, ``_motion_at``,
+    ``_reader``, ``_q`` and ``_speed``)."""
+
+    #: whether samples read the trajectory through its compiled reader when it has one (False: through
+    #: ``traj(t)`` and ``traj.speed_bound`` only; the tests compare the two)
+    USE_READER = True
 
     def _fast_setup(self) -> dict[str, Any] | None:
         """The arrays of the compiled sample bounds (:func:`._lever_kernels.prelude_kernel`), or None where
@@ -170,6 +175,47 @@ class CompiledSample:
                 if den > 0.0:
                     cover = min(cover, 2.0 * gap / den)
         return lower, speed, cover
+
+    def _read(self, a: float, b: float) -> None:
+        """Take the trajectory's compiled reader of [a, b] (its optional ``sampler``; see
+        :meth:`splineopt.Trajectory.sampler`) for the samples of a sweep over it, or none."""
+        traj = self.traj
+        # a member of the trajectory's type (not an attribute a wrapper forwards), reading this very object
+        get = getattr(type(traj), "sampler", None)
+        reader = get(traj, a, b) if callable(get) and self.USE_READER else None
+        self._reader = reader if reader is not None and getattr(reader, "source", None) is traj else None
+
+    def _values(self, t: float, h: float, span: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """q(t) and the speed bound on ``span`` (None without a span) of the sample at ``t`` with step ``h``
+        [s], checked as :meth:`_q` and :meth:`_speed` check them (the same errors).  With the trajectory's
+        compiled reader one call also leaves the joint velocities at ``t`` and the acceleration bound on
+        ``[t - h, t + h]`` for :meth:`_motion`; without it (or where it cannot answer) the trajectory is asked."""
+        reader = self._reader
+        if reader is not None:
+            sa, sb = span if span is not None else (t, t)
+            out = reader.state(t, sa, sb, t - h, t + h)
+            if out is not None:
+                q, qd, s, acc = out
+                if span is not None and not (s.min() >= 0.0 and math.isfinite(s.sum())):
+                    raise InputError(f"traj.speed_bound({sa}, {sb}) must return {self.robot.dof} finite values >= 0")
+                if not math.isfinite(q.sum()):
+                    raise InputError(f"traj({t}) must return {self.robot.dof} finite positions, got {q!r}")
+                ok = h > 0.0 and math.isfinite(qd.sum()) and acc.min() >= 0.0 and math.isfinite(acc.sum())
+                self._motion_at = ((t, h), (qd, acc) if ok else None)
+                return q, (s if span is not None else None)
+        s = self._speed(*span) if span is not None else None
+        return self._q(t), s
+
+    def _position(self, t: float) -> np.ndarray:
+        """q(t), checked as :meth:`_q` checks it (by the compiled reader when there is one)."""
+        reader = self._reader
+        if reader is not None:
+            out = reader.state(t, t, t, t, t)
+            if out is not None:
+                if not math.isfinite(out[0].sum()):
+                    raise InputError(f"traj({t}) must return {self.robot.dof} finite positions, got {out[0]!r}")
+                return out[0]
+        return self._q(t)
 
     def _motion(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The joint velocities at the current sample and a bound of the accelerations on its step

@@ -79,6 +79,7 @@ class Sweep(CompiledSample):
         self.t = math.nan
         self._at: tuple[float, float] = (math.nan, 0.0)
         self._motion_at: Any = None
+        self._reader: Any = None
         self._fast = self._fast_setup()
 
     # --------------------------------------------------------------------------------------------
@@ -95,11 +96,11 @@ class Sweep(CompiledSample):
         if len(self.outside) < 100 and bool(((q < self.robot.lower) | (q > self.robot.upper)).any()):
             self.outside.append(t)
 
-    def _speed(self, t: float, h: float) -> np.ndarray:
-        s = np.asarray(self.traj.speed_bound(t, t + h), dtype=float).reshape(-1)
+    def _speed(self, t: float, t_end: float) -> np.ndarray:
+        s = np.asarray(self.traj.speed_bound(t, t_end), dtype=float).reshape(-1)
         # all finite and >= 0: the smallest is >= 0 (False for a NaN) and the sum is finite
         if s.shape != (self.robot.dof,) or not (s.min() >= 0.0 and math.isfinite(s.sum())):
-            raise InputError(f"traj.speed_bound({t}, {t + h}) must return {self.robot.dof} finite values >= 0")
+            raise InputError(f"traj.speed_bound({t}, {t_end}) must return {self.robot.dof} finite values >= 0")
         return s
 
     def _radii(self, q: np.ndarray, h: float, s: np.ndarray) -> np.ndarray:
@@ -169,8 +170,9 @@ class Sweep(CompiledSample):
         j = k - self.n_obs
         return 1, self.sp.link_a[j], self.sp.link_b[j]
 
-    def _sample(self, t: float, h: float, s: np.ndarray | None):
-        """Evaluate the sample at ``t`` for a proposed step ``h`` with speed bound ``s``.
+    def _sample(self, t: float, h: float, span: tuple[float, float] | None):
+        """Evaluate the sample at ``t`` for a proposed step ``h`` with the speed bound of the trajectory on
+        ``span`` (None: no step, the exact clearance only).
 
         Pairs are visited in the order of their bounding-sphere bound.  A pair gets an exact query when its
         sphere bound could be the smallest distance at ``t`` or could cover less than the current step; a
@@ -180,8 +182,8 @@ class Sweep(CompiledSample):
         pair covers less than ``tol`` (so a floored step would be unproved for it).
         """
         tol = self.tol
-        q = self._q(t)
         self._at = (t, h)
+        q, s = self._values(t, h, span)
         self.evaluations += 1
         self._note_limits(q, t)
         fast_certify = None
@@ -253,7 +255,7 @@ class Sweep(CompiledSample):
 
     def _pair_violates(self, key: tuple[int, int, int], t: float) -> tuple[bool, float, bool]:
         """Whether the pair group ``key`` (see :meth:`_key`) violates the margin at ``t`` (bisection)."""
-        lbl = self._bounds(self._q(t), t)
+        lbl = self._bounds(self._position(t), t)
         self.evaluations += 1
         if key[0] == 0:
             npc = self.eng.n_pieces
@@ -327,7 +329,7 @@ class Sweep(CompiledSample):
             w, r = 0.5 * (u + v), 0.5 * (v - u)
             q = self._q(w)
             self._note_limits(q, w)
-            s = self._speed(u, v - u)
+            s = self._speed(u, v)
             lb = np.array(self._bounds(q, w))
             self.evaluations += 1
             v_c = np.array(self._pair_speeds(self._radii(q, r, s) + self.sphere_rev, s))
@@ -351,6 +353,7 @@ class Sweep(CompiledSample):
 
     def run(self, a: float, b: float, max_samples: int) -> None:
         tol = self.tol
+        self._read(a, b)
         open_: dict[tuple[int, int], _Open] = {}
         t, t_prev = a, a
         guess = (b - a) / 8.0
@@ -378,7 +381,7 @@ class Sweep(CompiledSample):
                 g = min(guess, 0.5 * (b - t))
                 if g > tol:
                     tc = t + g
-                    best, viol, tau, _ = self._sample(tc, g, self._speed(t, 2.0 * g))
+                    best, viol, tau, _ = self._sample(tc, g, (t, t + 2.0 * g))
                     self.samples += 1
                     self.sample_t.append(tc)
                     self.sample_d.append(best)
@@ -394,8 +397,7 @@ class Sweep(CompiledSample):
             h = 0.0 if last else min(guess, b - t)
             if island is not None and not last:
                 h = min(h, max(island[0] - t, tol))
-            s = self._speed(t, h) if h > 0 else None
-            best, viol, step, unproved = self._sample(t, h, s)
+            best, viol, step, unproved = self._sample(t, h, (t, t + h) if h > 0 else None)
             self.samples += 1
             self.sample_t.append(t)
             self.sample_d.append(best)

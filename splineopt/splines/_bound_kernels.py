@@ -10,18 +10,19 @@ maximum of ``|y'|`` (ends and vertex) or ``|y''|`` (ends), inflated by a relativ
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-__all__ = ["hermite_bound_kernel", "warm_up"]
+__all__ = ["hermite_bound_kernel", "hermite_state_kernel", "warm_up"]
 
 _EPS16 = 16.0 * float(np.finfo(float).eps)
 
 
 @njit(cache=True)
-def hermite_bound_kernel(times, knots, ka, kb, a, b, nu, safety, out):  # pragma: no cover
-    """max over the pieces ka..kb of the bound of |y^(nu)| (nu = 1 or 2) on [a, b] into ``out`` (dof,);
-    ``knots`` (kb - ka + 2, 2, dof) are the knot values and velocities of knots ka..kb+1."""
+def _bound_into(times, knots, koff, ka, kb, a, b, nu, safety, out):  # pragma: no cover
+    """The bound of :func:`hermite_bound_kernel` with ``knots[r]`` the data of knot ``koff + r``."""
     dof = out.shape[0]
     for j in range(dof):
         out[j] = 0.0
@@ -34,7 +35,7 @@ def hermite_bound_kernel(times, knots, ka, kb, a, b, nu, safety, out):  # pragma
             ua = 0.0
         ub = (b if b < t1 else t1) - tk
         umax = abs(ua) if abs(ua) > abs(ub) else abs(ub)
-        r = k - ka
+        r = k - koff
         for j in range(dof):
             y0 = knots[r, 0, j]
             v0 = knots[r, 1, j]
@@ -72,6 +73,86 @@ def hermite_bound_kernel(times, knots, ka, kb, a, b, nu, safety, out):  # pragma
     return out
 
 
+@njit(cache=True)
+def hermite_bound_kernel(times, knots, ka, kb, a, b, nu, safety, out):  # pragma: no cover
+    """max over the pieces ka..kb of the bound of |y^(nu)| (nu = 1 or 2) on [a, b] into ``out`` (dof,);
+    ``knots`` (kb - ka + 2, 2, dof) are the knot values and velocities of knots ka..kb+1."""
+    return _bound_into(times, knots, ka, ka, kb, a, b, nu, safety, out)
+
+
+@njit(cache=True)
+def _segment(times, t):  # pragma: no cover
+    """bisect_right(times, t) - 1, at most the last segment (``t`` within the times)."""
+    lo = 0
+    hi = times.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if t < times[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    k = lo - 1
+    last = times.shape[0] - 2
+    return k if k < last else last
+
+
+@njit(cache=True)
+def _range(times, t_start, t_end):  # pragma: no cover
+    """The clipped interval [a, b] and its segments ka..kb, as :meth:`Trajectory.speed_bound` forms them."""
+    a = t_start if t_start > times[0] else times[0]
+    b = t_end if t_end < times[-1] else times[-1]
+    if b < a:
+        a, b = b, a
+    return a, b, _segment(times, a), _segment(times, b)
+
+
+@njit(cache=True)
+def hermite_state_kernel(times, knots, k_lo, k_hi, t, sa, sb, ha, hb, safety, out):  # pragma: no cover
+    """The sweep's trajectory values at one sample, for base pieces k_lo..k_hi (``knots``: the data of knots
+    k_lo..k_hi+1, no patch or pin among them): ``out[0]`` = q(t), ``out[1]`` = q'(t), ``out[2]`` the bound
+    of |q'| on [sa, sb] and ``out[3]`` that of |q''| on [ha, hb] (as :meth:`Trajectory.speed_bound`, the
+    same bound as :func:`hermite_bound_kernel`).  Returns 1, or 0 (``out`` unset) when ``t`` is outside
+    [t_0, t_n] or not finite, or a piece needed lies outside k_lo..k_hi: the caller then asks the trajectory.
+
+    The values are those of the trajectory's own evaluation (the Hermite weights of
+    :func:`splineopt.splines.algebraic.hermite_weights` summed in order; equal to its dot product up to
+    rounding)."""
+    if not (times[0] <= t <= times[-1]):  # also NaN
+        return 0
+    if not (abs(sa) < math.inf and abs(sb) < math.inf and abs(ha) < math.inf and abs(hb) < math.inf):
+        return 0
+    k = _segment(times, t)
+    a1, b1, ka1, kb1 = _range(times, sa, sb)
+    a2, b2, ka2, kb2 = _range(times, ha, hb)
+    if k < k_lo or k > k_hi or ka1 < k_lo or kb1 > k_hi or ka2 < k_lo or kb2 > k_hi:
+        return 0
+    tk = times[k]
+    h = times[k + 1] - tk
+    s = (t - tk) / h
+    s2 = s * s
+    s3 = s2 * s
+    w0 = 2.0 * s3 - 3.0 * s2 + 1.0
+    w1 = (s3 - 2.0 * s2 + s) * h
+    w2 = 3.0 * s2 - 2.0 * s3
+    w3 = (s3 - s2) * h
+    d0 = (6.0 * s2 - 6.0 * s) / h
+    d1 = 3.0 * s2 - 4.0 * s + 1.0
+    d2 = (6.0 * s - 6.0 * s2) / h
+    d3 = 3.0 * s2 - 2.0 * s
+    r = k - k_lo
+    dof = out.shape[1]
+    for j in range(dof):
+        y0 = knots[r, 0, j]
+        v0 = knots[r, 1, j]
+        y1 = knots[r + 1, 0, j]
+        v1 = knots[r + 1, 1, j]
+        out[0, j] = w0 * y0 + w1 * v0 + w2 * y1 + w3 * v1
+        out[1, j] = d0 * y0 + d1 * v0 + d2 * y1 + d3 * v1
+    _bound_into(times, knots, k_lo, ka1, kb1, a1, b1, 1, safety, out[2])
+    _bound_into(times, knots, k_lo, ka2, kb2, a2, b2, 2, safety, out[3])
+    return 1
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernel on tiny inputs: with read-only and with writable times and
     knot data (a trajectory's arrays are read-only; a knot range over two storage blocks is a new array)."""
@@ -81,3 +162,4 @@ def warm_up() -> None:
             x.setflags(write=writable)
         for y in (knots, np.zeros((2, 2, 1))):
             hermite_bound_kernel(times, y, 0, 0, 0.0, 1.0, 1, 1e-12, np.zeros(1))
+            hermite_state_kernel(times, y, 0, 0, 0.5, 0.0, 1.0, 0.0, 1.0, 1e-12, np.zeros((4, 1)))

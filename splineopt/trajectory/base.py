@@ -286,6 +286,15 @@ class Trajectory:
         certified check and the planner call it before their clocks start).  Returns whether it is in use."""
         return False
 
+    def sampler(self, t_start: float, t_end: float) -> Any:
+        """A compiled reader of this trajectory near [t_start, t_end] [s] for the certified sweep, or None
+        (this engine has none, or a piece there is not one it reads): an object whose ``state(t, sa, sb, ha,
+        hb)`` returns an array (4, dof) -- q(t), q'(t), :meth:`speed_bound` on [sa, sb] and its second
+        derivative's on [ha, hb] -- or None where it cannot answer (then ask the trajectory itself).  It
+        reads the trajectory as it is now; a later modification makes a new trajectory, not a new state of
+        this one."""
+        return None
+
     def reach(self, method: str | None = None, window: int = 2) -> int:
         """How many knot intervals each side of t_i a modification of knot i changes (the correction span)."""
         return 1

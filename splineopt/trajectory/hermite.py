@@ -3,16 +3,21 @@ knot): the evaluation and bounds shared by the cubic and the B-spline engines.""
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
 
 from ..splines.algebraic import hermite_cubic_coefficients, hermite_weights
 from ..splines.pieces import poly_abs_bound
 from .base import BOUND_SAFETY, Trajectory
 
-__all__ = ["HermiteTrajectory", "use_compiled_bounds"]
+__all__ = ["HermiteTrajectory", "HermiteSampler", "use_compiled_bounds"]
 
 #: the compiled bound (:mod:`splineopt.splines._bound_kernels`) once :func:`use_compiled_bounds` loaded it
 _kernel = None
+#: the compiled sample reader (:func:`splineopt.splines._bound_kernels.hermite_state_kernel`), loaded with it
+_state_kernel = None
 #: whether :meth:`HermiteTrajectory.warm_up` loads it (set by :func:`use_compiled_bounds`; False: the numpy
 #: path answers until it is turned on again)
 _wanted = True
@@ -25,10 +30,10 @@ def use_compiled_bounds(on: bool = True) -> bool:
     which the certified check and the planner call before their clocks start (``import splineopt`` and the
     spline engines never import numba otherwise); after ``on=False`` it stays off until turned on again.
     Returns whether it is on."""
-    global _kernel, _wanted
+    global _kernel, _state_kernel, _wanted
     _wanted = bool(on)
     if not on:
-        _kernel = None
+        _kernel = _state_kernel = None
         return False
     if _kernel is None:
         try:
@@ -36,8 +41,30 @@ def use_compiled_bounds(on: bool = True) -> bool:
         except ImportError:  # numba is not installed: the numpy path answers
             return False
         k.warm_up()
-        _kernel = k.hermite_bound_kernel
+        _kernel, _state_kernel = k.hermite_bound_kernel, k.hermite_state_kernel
     return True
+
+
+class HermiteSampler:
+    """The compiled reader of :meth:`HermiteTrajectory.sampler`: the knot data of base pieces ``k_lo..k_hi``
+    (no patch or pin among them) and the kernel that evaluates them."""
+
+    __slots__ = ("source", "times", "knots", "k_lo", "k_hi", "dof", "_kernel")
+
+    def __init__(self, source: HermiteTrajectory, knots: np.ndarray, k_lo: int, k_hi: int, kernel: Any) -> None:
+        self.source = source  # the trajectory it reads (a wrapper delegating to it is another trajectory)
+        self.times, self.knots, self.k_lo, self.k_hi = source.times, knots, k_lo, k_hi
+        self.dof = int(knots.shape[2])
+        self._kernel = kernel
+
+    def state(self, t: float, sa: float, sb: float, ha: float, hb: float) -> np.ndarray | None:
+        """(4, dof): q(t), q'(t), the bound of |q'| on [sa, sb] and of |q''| on [ha, hb] (those of
+        :meth:`Trajectory.speed_bound`, intervals clipped to the trajectory's times); None when a piece
+        needed lies outside the reader's or ``t`` is outside the times."""
+        out = np.empty((4, self.dof))
+        if self._kernel(self.times, self.knots, self.k_lo, self.k_hi, t, sa, sb, ha, hb, BOUND_SAFETY, out) != 1:
+            return None
+        return out
 
 
 class HermiteTrajectory(Trajectory):
@@ -84,6 +111,30 @@ class HermiteTrajectory(Trajectory):
         """Load the compiled cubic Hermite bound (:func:`use_compiled_bounds`); see :meth:`Trajectory.warm_up`."""
         return _kernel is not None or (_wanted and use_compiled_bounds())
 
+    #: base pieces the sampler holds beyond those of its span, each side (steps reach past a span's ends)
+    SAMPLER_PAD = 2
+
+    def sampler(self, t_start: float, t_end: float) -> HermiteSampler | None:
+        """The compiled reader of the base pieces over [t_start, t_end] [s] and ``SAMPLER_PAD`` more each side
+        (see :meth:`Trajectory.sampler`); None without the compiled bounds, where a patch or a pinned knot
+        lies among them, or for a subclass that evaluates or bounds its pieces its own way.  Costs O(pieces
+        held)."""
+        kern = _state_kernel
+        if kern is None or not (math.isfinite(t_start) and math.isfinite(t_end)) or not _reads_as_hermite(type(self)):
+            return None
+        last = self.times.shape[0] - 2
+        k_lo = max(self.segment_of(min(t_start, t_end)) - self.SAMPLER_PAD, 0)
+        k_hi = min(self.segment_of(max(t_start, t_end)) + self.SAMPLER_PAD, last)
+        patches = self._patches
+        if patches is not None and patches.count and any(patches.get(k) is not None for k in range(k_lo, k_hi + 1)):
+            return None
+        if self._pins is not None and any(k_lo <= k <= k_hi + 1 for k in self._pins):
+            return None
+        knots = self._coef.rows(k_lo, k_hi + 2)
+        if knots.dtype != np.float64 or not knots.flags.c_contiguous:
+            knots = np.ascontiguousarray(knots, dtype=np.float64)
+        return HermiteSampler(self, knots, k_lo, k_hi, kern)
+
     def _bound(self, ka: int, kb: int, a: float, b: float, nu: int) -> np.ndarray:
         tl = self._ctx.tlist
         patches = self._patches
@@ -125,3 +176,11 @@ def _cubic_speed_bound(knots: np.ndarray, h: float, ua: float, ub: float) -> np.
                 best = max(best, abs(b0 + uv * (2.0 * c2 + 3.0 * uv * c3)))
         out.append(best * (1.0 + BOUND_SAFETY))
     return np.array(out)
+
+
+def _reads_as_hermite(cls: type) -> bool:
+    """Whether ``cls`` evaluates and bounds its pieces as :class:`HermiteTrajectory` does (what the sampler
+    computes), no member of either path overridden."""
+    return (cls.__call__ is Trajectory.__call__ and cls.speed_bound is Trajectory.speed_bound
+            and cls.segment_of is Trajectory.segment_of and cls._eval_one is HermiteTrajectory._eval_one
+            and cls._bound is HermiteTrajectory._bound)
