@@ -86,11 +86,11 @@ def test_compiled_sample_bounds_refuse_non_finite_values():
 
 
 def _signatures():
-    from splineopt.geometry import _lever_kernels
+    from splineopt.geometry import _gjk, _lever_kernels
     from splineopt.splines import _bound_kernels
 
     out = {}
-    for mod in (_lever_kernels, _bound_kernels):
+    for mod in (_lever_kernels, _bound_kernels, _gjk):
         for name in mod.__all__:
             fn = getattr(mod, name)
             if hasattr(fn, "signatures"):
@@ -248,6 +248,126 @@ def test_second_order_gap_bound_holds_over_the_step(tmp_path):
     assert max(ratios) > 0.5  # and B is close to the largest acceleration somewhere (measured 0.995)
 
 
+def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tmp_path):
+    """Sweep._fast_pair (GJK and the certificate in one compiled call) gives coal's distance of every clear
+    convex pair (ProximityEngine.exact) and the certified distance, gap speed and second-order cover of
+    Sweep._fast_certify on coal's witness points, on every test robot, against boxes, spheres and convex
+    meshes, static and moving; where the inflated shapes touch or overlap it measures nothing (coal
+    answers), and it never does so for a pair coal finds clear by more than 1e-9 m."""
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep
+
+    pytest.importorskip("numba")
+    trimesh = pytest.importorskip("trimesh")
+    assert config_radii.warm()
+    rng = np.random.default_rng(778)
+    hull = rng.normal(size=(20, 3)) * [0.1, 0.05, 0.08]
+    measured = refused = 0
+    for name, robot in _robots(tmp_path):
+        obstacles = [so.Obstacle.box([0.2, 0.3, 0.1], pose=np.eye(4), name="box"),
+                     so.Obstacle.sphere(0.05, pose=_moving_pose, max_speed=0.3, name="ball"),
+                     so.Obstacle.from_trimesh(trimesh.convex.convex_hull(hull), pose=np.eye(4), name="hull")]
+        for obstacle in obstacles:
+            scene = so.Scene([obstacle])
+            traj = so.plan([0.0, 1.0, 2.0], np.array([random_q(robot, rng) for _ in range(3)]), engine="bspline")
+            eng = engine_for(robot, scene)
+            sw = Sweep(traj, robot, scene, eng, 0.02, 1e-3, self_collision=False)
+            sw._read(0.0, 2.0)
+            for _ in range(25):
+                t = float(rng.uniform(0.2, 1.8))
+                h = float(rng.choice([0.004, 0.05]))
+                sw._at = (t, h)
+                q, s, _ = sw._values(t, h, (t, t + h))
+                q = random_q(robot, rng)  # any placement: the bounds hold for the speeds s whatever q is
+                _, R, _ = sw._fast_bounds(q, t, h, s)
+                for k in range(sw.n_obs):
+                    if not sw._fast["certify"][k]:
+                        continue
+                    d, known, res = sw._exact(k)
+                    got = sw._fast_pair(k, R, s)
+                    if got is None:
+                        assert not (known and d > 1e-9), (name, d)
+                        refused += 1
+                        continue
+                    assert known and d > 0.0
+                    dist, lower, speed, cover = got
+                    assert dist == pytest.approx(d, rel=1e-9, abs=1e-10), name
+                    ref_lower, ref_speed, ref_cover = sw._fast_certify(k, d, res, R, s)
+                    # the same bounds along witness directions that agree to the solvers' tolerance
+                    assert lower == pytest.approx(ref_lower, rel=1e-6, abs=1e-9), name
+                    assert speed == pytest.approx(ref_speed, rel=1e-6, abs=1e-9), name
+                    assert cover == pytest.approx(ref_cover, rel=1e-5, abs=1e-9), name
+                    assert lower <= dist
+                    measured += 1
+    assert measured > 200 and refused > 10, (measured, refused)
+
+
+def test_gjk_distance_equals_coal_on_random_hulls():
+    """The compiled GJK of the sweep against coal (tolerance 1e-12) on random placed hulls, boxes and single
+    points: the same distance, witness points that distance apart and on their shapes' hulls; overlap
+    reported only where coal finds no clearance."""
+    pytest.importorskip("numba")
+    coal = pytest.importorskip("coal")
+    from scipy.spatial import ConvexHull
+    from scipy.spatial.transform import Rotation
+
+    from splineopt.geometry._gjk import gjk_distance
+
+    rng = np.random.default_rng(5)
+
+    def hull(n):
+        p = rng.normal(size=(n, 3)) * rng.uniform(0.02, 0.3, 3)
+        return p[ConvexHull(p).vertices]
+
+    def convex(p):
+        verts = coal.StdVec_Vec3s()
+        for x in p:
+            verts.append(x)
+        tris = coal.StdVec_Triangle()
+        for f in ConvexHull(p).simplices:
+            tris.append(coal.Triangle(*map(int, f)))
+        return coal.Convex(verts, tris)
+
+    def placed():
+        H = np.eye(4)
+        H[:3, :3] = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+        H[:3, 3] = rng.normal(size=3) * 0.3
+        return H
+
+    box = np.array([[x, y, z] for x in (-0.1, 0.1) for y in (-0.05, 0.05) for z in (-0.2, 0.2)])
+    separated = overlap = 0
+    for trial in range(1500):
+        A = hull(int(rng.integers(4, 60)))
+        B = box if trial % 5 == 0 else hull(int(rng.integers(4, 30)))
+        point = trial % 7 == 0
+        if point:
+            B = B[:1]
+        Ha, Hb = placed(), placed()
+        out = np.zeros(6)
+        d = gjk_distance(Ha, A, Hb, B, out)
+        req = coal.DistanceRequest()
+        req.gjk_tolerance = 1e-12
+        res = coal.DistanceResult()
+        if point:
+            gb, tb = coal.Sphere(1e-300), coal.Transform3s(np.eye(3), Hb[:3, :3] @ B[0] + Hb[:3, 3])
+        else:
+            gb, tb = convex(B), coal.Transform3s(Hb[:3, :3], Hb[:3, 3])
+        dc = coal.distance(convex(A), coal.Transform3s(Ha[:3, :3], Ha[:3, 3]), gb, tb, req, res)
+        if d < 0.0:
+            assert dc <= 1e-9, (trial, dc)
+            overlap += 1
+            continue
+        separated += 1
+        assert d == pytest.approx(dc, rel=1e-10, abs=1e-12), trial
+        pa, pb = out[:3], out[3:]
+        assert np.linalg.norm(pa - pb) == pytest.approx(d, rel=1e-12)
+        n = (pa - pb) / d  # the witness direction separates: A lies beyond pa along n, B before pb
+        wa = A @ Ha[:3, :3].T + Ha[:3, 3]
+        wb = B @ Hb[:3, :3].T + Hb[:3, 3]
+        assert (wa @ n).min() >= pa @ n - 1e-9 and (wb @ n).max() <= pb @ n + 1e-9, trial
+    assert separated > 800 and overlap > 100, (separated, overlap)
+    assert gjk_distance(np.eye(4), np.full((2, 3), np.nan), np.eye(4), box, np.zeros(6)) == -1.0
+
 # -- the trajectory's compiled reader (Trajectory.sampler) ------------------------------------------------
 def _reader_cases(rng):
     t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.2, 1.2, 13))])
@@ -362,9 +482,10 @@ def test_trajectory_reader_is_refused_where_it_would_not_read_the_trajectory():
         hermite.use_compiled_bounds(True)
 
 
-def test_checks_with_and_without_the_trajectory_reader_agree():
-    """check() reading the trajectory through its compiled reader and through traj(t) / speed_bound only: the
-    same verdict, conflicts and samples (the values agree to rounding) on random
+def test_checks_with_and_without_the_trajectory_reader_and_compiled_pairs_agree():
+    """check() reading the trajectory through its compiled reader and measuring clear convex pairs by the
+    compiled GJK, and through traj(t) / speed_bound and coal only: the same verdict, conflicts and samples
+    (as many, to 10 %; the values agree to rounding and to the solvers' tolerance) on random
     trajectories against static and moving obstacles, with and without the self pairs."""
     pytest.importorskip("numba")
     from splineopt.geometry.compiled_sample import CompiledSample
@@ -387,19 +508,20 @@ def test_checks_with_and_without_the_trajectory_reader_agree():
         kw = dict(margin=0.02, t_span=(0.3, 3.7), self_collision=bool(trial % 2))
         reports = []
         for on in (True, False):
-            CompiledSample.USE_READER = on
+            CompiledSample.USE_READER = CompiledSample.FAST_PAIRS = on
             try:
                 reports.append(so.check(traj, robot, scene, **kw))
             finally:
-                CompiledSample.USE_READER = True
+                CompiledSample.USE_READER = CompiledSample.FAST_PAIRS = True
         fast, ref = reports
         assert fast.certified == ref.certified and fast.reason == ref.reason
         assert [(c.link, c.obstacle, c.kind) for c in fast.conflicts] == [(c.link, c.obstacle, c.kind) for c in ref.conflicts]
         for c, r in zip(fast.conflicts, ref.conflicts):
             assert abs(c.t_start - r.t_start) <= 2e-3 and abs(c.t_end - r.t_end) <= 2e-3
-        # positions equal to rounding move the exact distances by the collision library's tolerance (~1e-11 m),
-        # and the steps taken from them by about as much relative to the step
-        assert fast.samples == ref.samples and np.allclose(fast.sample_times, ref.sample_times, rtol=0, atol=1e-6)
-        assert np.allclose(fast.sample_clearances, ref.sample_clearances, rtol=0, atol=1e-6)
+        # positions equal to rounding and two GJK solvers (coal's tolerance) give distances apart by up to
+        # about 1e-9 m; each step depends on the previous ones, so the sample times drift apart along the sweep
+        # (seen up to 7e-4 s after 160 samples), but the sweeps take as many samples and find the same minimum
+        assert abs(fast.samples - ref.samples) <= max(2, 0.1 * ref.samples), (fast.samples, ref.samples)
+        assert fast.min_clearance == pytest.approx(ref.min_clearance, abs=1e-4)
         verdicts.add(fast.certified)
     assert verdicts == {True, False}

@@ -14,7 +14,10 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel"]
+from . import _gjk
+from ._gjk import gjk_distance
+
+__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel", "pair_kernel", "state_flags"]
 
 
 @njit(cache=True)
@@ -253,6 +256,55 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
     return 1
 
 
+@njit(cache=True)
+def pair_kernel(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism,
+                s, Vp, second, qd, acc, between, out):  # pragma: no cover
+    """A separated convex pair measured and certified in one call: the distance ``d`` of the element (vertex
+    set ``epts`` placed by ``He``, inflated by ``einfl``) and the piece (``ppts``, ``Hp``, ``pinfl``) by
+    :func:`._gjk.gjk_distance` into ``out[5]``, then :func:`certify_kernel` on its witness points into
+    ``out[0:5]``; returns certify_kernel's flag, or 2 when the inflated shapes touch or overlap (nothing
+    measured: the caller asks coal, which gives the depth)."""
+    w = np.empty(6)
+    dh = gjk_distance(He, epts, Hp, ppts, w)
+    if not dh > 0.0:
+        return 2
+    d = dh - einfl - pinfl
+    if not d > 0.0:
+        return 2
+    n0 = (w[0] - w[3]) / dh
+    n1 = (w[1] - w[4]) / dh
+    n2 = (w[2] - w[5]) / dh
+    pr = np.empty(3)
+    po = np.empty(3)
+    pr[0], pr[1], pr[2] = w[0] - einfl * n0, w[1] - einfl * n1, w[2] - einfl * n2
+    po[0], po[1], po[2] = w[3] + pinfl * n0, w[4] + pinfl * n1, w[5] + pinfl * n2
+    flag = certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R,
+                          cols, moves, rho, prism, s, Vp, second, qd, acc, between, out)
+    out[5] = d
+    return flag
+
+
+@njit(cache=True)
+def state_flags(state, lower, upper):  # pragma: no cover
+    """What a sweep sample must know of a trajectory reader's answer ``state`` (4, dof) -- q, q', the speed
+    bound, the acceleration bound -- as bits: 1 a position is not finite, 2 a speed bound is not finite and
+    >= 0, 4 a velocity or acceleration bound is not (finite, >= 0), 8 a finite position lies outside
+    [lower, upper]."""
+    flags = 0
+    for j in range(state.shape[1]):
+        x = state[0, j]
+        if not abs(x) < math.inf:
+            flags |= 1
+        elif x < lower[j] or x > upper[j]:
+            flags |= 8
+        sj = state[2, j]
+        if not (sj >= 0.0 and sj < math.inf):
+            flags |= 2
+        if not (abs(state[1, j]) < math.inf and state[3, j] >= 0.0 and state[3, j] < math.inf):
+            flags |= 4
+    return flags
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) both kernels on tiny inputs."""
     z3 = np.zeros((1, 3))
@@ -267,6 +319,13 @@ def warm_up() -> None:
                    z3.copy(), 0, z3.copy(), z3.copy(), z, 0.0, np.zeros(1), np.zeros(1), z, i1,
                    np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), 0.0, True, np.zeros(1), np.zeros(1),
                    np.zeros((1, 1, 1)), np.zeros(5))
+    state_flags(np.zeros((4, 1)), np.zeros(1), np.ones(1))
+    _gjk.warm_up()
+    far = eye.copy()
+    far[0, 3] = 1.0
+    pair_kernel(eye, z3.copy(), 0.0, far, z3.copy(), 0.0, z3.copy(), 0, z3.copy(), z3.copy(), z, 0.0, np.zeros(1),
+                np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), 0.0, True,
+                np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(6))
     prelude_kernel(np.zeros((3, 4)), i1, z3, z3.copy(), z3.copy(), z, np.zeros(1), i1, i1, np.zeros(1),
                    np.zeros((1, 1), np.bool_), np.zeros((1, 1), np.bool_), z, np.zeros(1), 0.0, np.zeros((1, 1, 1)),
                    z, np.zeros(1), np.ones((1, 1), np.bool_), i1, z, 0.0, np.zeros((1, 3)), np.zeros((1, 3)),

@@ -59,6 +59,13 @@ class CompiledSample:
     ``cfg``, ``sp``, ``n_obs``, ``n_self``, ``R``, ``slides``, ``V``, ``m``, ``t``, ``_at``, ``_motion_at``,
     ``_reader``, ``_q`` and ``_speed``)."""
 
+    #: whether a clear convex obstacle pair is measured by the compiled GJK with its certificate in one call
+    #: (:meth:`_fast_pair`; False: coal measures it, :meth:`_fast_certify` certifies it; the tests compare them)
+    FAST_PAIRS = True
+
+    #: the compiled check of a reader's answer (:func:`._lever_kernels.state_flags`), loaded with the reader
+    _flags: Any = None
+
     #: whether samples read the trajectory through its compiled reader when it has one (False: through
     #: ``traj(t)`` and ``traj.speed_bound`` only; the tests compare the two)
     USE_READER = True
@@ -97,7 +104,8 @@ class CompiledSample:
                         and eng._elem_cyl[e] is None and eng._piece_cyl[p] is None)
                    for e in range(n_el) for p in range(eng.n_pieces)] if self.n_obs else []
         return dict(
-            certify=certify, certify_kernel=k.certify_kernel, prism=_ints(cfg.prismatic), pair_out=np.zeros(5),
+            certify=certify, certify_kernel=k.certify_kernel, pair_kernel=k.pair_kernel, prism=_ints(cfg.prismatic),
+            pair_out=np.zeros(6),
             second=bool(SECOND_ORDER and cfg._all_revolute and _has_second_derivative_bound(self.traj)),
             elem_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._elem_points],
             piece_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._piece_points],
@@ -165,16 +173,7 @@ class CompiledSample:
         if flag < 0:
             raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {self.t!r} s")
         lower, speed = float(out[0]), float(out[1])
-        cover = 0.0
-        gap = lower - self.m
-        if second and gap > 0.0 and h > 0.0:
-            B = float(out[4])
-            cover = h
-            for rate in (float(out[2]), float(out[3])):  # forward and backward in time
-                den = rate + math.sqrt(rate * rate + 2.0 * B * gap)
-                if den > 0.0:
-                    cover = min(cover, 2.0 * gap / den)
-        return lower, speed, cover
+        return lower, speed, self._second_cover(lower, h, out, second)
 
     def _read(self, a: float, b: float) -> None:
         """Take the trajectory's compiled reader of [a, b] (its optional ``sampler``; see
@@ -184,27 +183,35 @@ class CompiledSample:
         get = getattr(type(traj), "sampler", None)
         reader = get(traj, a, b) if callable(get) and self.USE_READER else None
         self._reader = reader if reader is not None and getattr(reader, "source", None) is traj else None
+        if self._reader is not None and self._flags is None:
+            k = config_radii._compiled()
+            if k is None:
+                self._reader = None
+            else:
+                self._flags = k.state_flags
 
-    def _values(self, t: float, h: float, span: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray | None]:
-        """q(t) and the speed bound on ``span`` (None without a span) of the sample at ``t`` with step ``h``
-        [s], checked as :meth:`_q` and :meth:`_speed` check them (the same errors).  With the trajectory's
-        compiled reader one call also leaves the joint velocities at ``t`` and the acceleration bound on
-        ``[t - h, t + h]`` for :meth:`_motion`; without it (or where it cannot answer) the trajectory is asked."""
+    def _values(self, t: float, h: float, span: tuple[float, float] | None
+                ) -> tuple[np.ndarray, np.ndarray | None, bool | None]:
+        """q(t), the speed bound on ``span`` (None without a span) of the sample at ``t`` with step ``h`` [s],
+        and whether q is outside the joint limits (None: not looked at), checked as :meth:`_q` and
+        :meth:`_speed` check them (the same errors).  With the trajectory's compiled reader one call also
+        leaves the joint velocities at ``t`` and the acceleration bound on ``[t - h, t + h]`` for
+        :meth:`_motion`; without it (or where it cannot answer) the trajectory is asked."""
         reader = self._reader
         if reader is not None:
             sa, sb = span if span is not None else (t, t)
             out = reader.state(t, sa, sb, t - h, t + h)
             if out is not None:
-                q, qd, s, acc = out
-                if span is not None and not (s.min() >= 0.0 and math.isfinite(s.sum())):
+                flags = self._flags(out, self.robot.lower, self.robot.upper)
+                q = out[0]
+                if span is not None and flags & 2:
                     raise InputError(f"traj.speed_bound({sa}, {sb}) must return {self.robot.dof} finite values >= 0")
-                if not math.isfinite(q.sum()):
+                if flags & 1:
                     raise InputError(f"traj({t}) must return {self.robot.dof} finite positions, got {q!r}")
-                ok = h > 0.0 and math.isfinite(qd.sum()) and acc.min() >= 0.0 and math.isfinite(acc.sum())
-                self._motion_at = ((t, h), (qd, acc) if ok else None)
-                return q, (s if span is not None else None)
+                self._motion_at = ((t, h), (out[1], out[3]) if h > 0.0 and not flags & 4 else None)
+                return q, (out[2] if span is not None else None), bool(flags & 8)
         s = self._speed(*span) if span is not None else None
-        return self._q(t), s
+        return self._q(t), s, None
 
     def _position(self, t: float) -> np.ndarray:
         """q(t), checked as :meth:`_q` checks it (by the compiled reader when there is one)."""
@@ -216,6 +223,47 @@ class CompiledSample:
                     raise InputError(f"traj({t}) must return {self.robot.dof} finite positions, got {out[0]!r}")
                 return out[0]
         return self._q(t)
+
+    def _fast_pair(self, k: int, R: np.ndarray, s: np.ndarray) -> tuple[float, float, float, float] | None:
+        """Obstacle pair ``k`` (one that ``_fast["certify"]`` lists) measured and certified in one compiled
+        call (:func:`._lever_kernels.pair_kernel`: GJK for the distance, then :meth:`_fast_certify`'s bounds
+        on its witness points), at the placement and step of the last :meth:`_fast_bounds`:
+        ``(distance [m], certified distance [m], speed bound of its gap [m/s], second-order cover [s])``, or
+        None when the shapes touch or overlap (then :meth:`_exact` measures the depth)."""
+        f, eng, cfg = self._fast, self.eng, self.cfg
+        e, p = divmod(k, eng.n_pieces)
+        epts, einfl = f["elem_pts"][e]
+        ppts, pinfl = f["piece_pts"][p]
+        A, drift, h, omega, sc = cfg._last
+        out = f["pair_out"]
+        motion = self._motion() if f["second"] else None
+        second = motion is not None
+        qd, acc = motion if second else (s, s)
+        flag = f["pair_kernel"](
+            eng._oMf[eng._frames[e]].homogeneous, epts, einfl, eng._piece_pose[p](), ppts, pinfl, eng.element_centre,
+            e, cfg._O, A, drift, h, omega, sc, R, f["cols"], f["moves"], f["rho"], f["prism"], s, float(self.V[p]),
+            second, qd, acc, f["between"], out)
+        if flag == 2:
+            return None
+        eng.queries += 1
+        if flag < 0:
+            raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {self.t!r} s")
+        lower, speed = float(out[0]), float(out[1])
+        return float(out[5]), lower, speed, self._second_cover(lower, h, out, second)
+
+    def _second_cover(self, lower: float, h: float, out: np.ndarray, second: bool) -> float:
+        """The second-order cover [s] of a pair whose certified distance is ``lower`` (see :meth:`_fast_certify`;
+        0 where it does not apply)."""
+        cover = 0.0
+        gap = lower - self.m
+        if second and gap > 0.0 and h > 0.0:
+            B = float(out[4])
+            cover = h
+            for rate in (float(out[2]), float(out[3])):  # forward and backward in time
+                den = rate + math.sqrt(rate * rate + 2.0 * B * gap)
+                if den > 0.0:
+                    cover = min(cover, 2.0 * gap / den)
+        return cover
 
     def _motion(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The joint velocities at the current sample and a bound of the accelerations on its step

@@ -183,10 +183,14 @@ class Sweep(CompiledSample):
         """
         tol = self.tol
         self._at = (t, h)
-        q, s = self._values(t, h, span)
+        q, s, outside = self._values(t, h, span)
         self.evaluations += 1
-        self._note_limits(q, t)
+        if outside is None:
+            self._note_limits(q, t)
+        elif outside and len(self.outside) < 100:
+            self.outside.append(t)
         fast_certify = None
+        fast_pair = self.FAST_PAIRS
         if s is not None and self._fast is not None:
             lbl, Rs, Ll = self._fast_bounds(q, t, h, s)
             fast_certify = self._fast["certify"]
@@ -214,7 +218,13 @@ class Sweep(CompiledSample):
             kind = 0 if k < n_obs else 1
             if low >= best[kind] and low - m >= tau * L:
                 continue
-            d, known, res = self._exact(k)
+            pre = None  # (certified distance, gap speed, second-order cover) measured with the distance
+            if kind == 0 and fast_certify is not None and fast_certify[k] and fast_pair:
+                pre = self._fast_pair(k, Rs, s)
+            if pre is not None:
+                d, known, res = pre[0], True, None
+            else:
+                d, known, res = self._exact(k)
             if d < best[kind]:
                 best[kind] = d
             if d < m or not known:
@@ -227,7 +237,10 @@ class Sweep(CompiledSample):
                 continue
             if L > 0.0 and low - m < tau * L:  # the sphere bound does not cover the step: certify
                 c2 = 0.0
-                if kind == 0 and fast_certify is not None and fast_certify[k] and d > 0.0:
+                if pre is not None:
+                    _, lower, Ln, c2 = pre
+                    gap = max(lower - m, 0.0)
+                elif kind == 0 and fast_certify is not None and fast_certify[k] and d > 0.0:
                     lower, Ln, c2 = self._fast_certify(k, d, res, Rs, s)
                     gap = max(lower - m, 0.0)
                 else:
