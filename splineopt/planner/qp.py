@@ -19,6 +19,9 @@ class QPBackend(Protocol):
         """min ½xᵀPx + qᵀx s.t. lo ≤ Ax ≤ hi: ``(status words, x or None)``; never raises."""
         ...
 
+    # optional: ``reserve(sizes)`` sets up whatever the solver keeps per number of variables, ahead of the
+    # first problem of each size (called by Planner.prepare when present)
+
 
 class OSQPBackend:
     """A persistent OSQP workspace for problems min ½xᵀPx + qᵀx s.t. l ≤ Ax ≤ u, P and A dense.
@@ -90,6 +93,15 @@ class OSQPBackend:
         if not np.all(np.isfinite(x)):
             return f"{status} with a non-finite solution", None
         return status, np.array(x)
+
+    def reserve(self, sizes: Any) -> None:
+        """Set up a workspace (``MIN_ROWS`` rows) for each number of variables in ``sizes`` that has none yet,
+        ahead of the first problem of that size (:meth:`Planner.prepare` calls it for the sizes its knot sets
+        take).  A solve then starts with a numeric update instead of a set-up."""
+        for nv in sizes:
+            nv = int(nv)
+            if nv > 0 and nv not in self._spaces:
+                self._setup(nv, self.MIN_ROWS)
 
     def _setup(self, nv: int, cap: int) -> None:
         P = sp.csc_matrix(np.triu(np.ones((nv, nv))))

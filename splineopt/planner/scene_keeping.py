@@ -17,7 +17,7 @@ from ..geometry.certify import check
 from ..geometry.hierarchy import SweptSpheres
 from ..geometry.obstacles import as_scene
 from ..trajectory import Trajectory
-from .bands import band_method
+from .bands import BAND_PROFILES, band_method
 
 __all__ = ["SceneKeeping"]
 
@@ -55,8 +55,9 @@ class SceneKeeping:
         It also computes the correction weights (patch maps) of every knot after t_now for the planner's
         method, criterion and window, and for the band corrections' method
         (:meth:`Trajectory.prepare_modifications`; O(n), kept in the trajectory's lineage, so the
-        trajectories :meth:`avoid` returns use them too), and builds and keeps the swept bounding spheres of
-        ``traj`` on a grid of [t_now, t_n] (:class:`splineopt.geometry.hierarchy.SweptSpheres`): the checks
+        trajectories :meth:`avoid` returns use them too), sets up the QP solver's workspaces for the sizes of
+        the knot sets and bands :meth:`avoid` tries (when the solver has ``reserve``), and builds and keeps the
+        swept bounding spheres of ``traj`` on a grid of [t_now, t_n] (:class:`splineopt.geometry.hierarchy.SweptSpheres`): the checks
         of a later :meth:`avoid` prove the intervals far from a new obstacle with them, without samples, and
         the re-checks of its modified trajectories reuse them (grown by the modification's displacement
         bound).  For a trajectory :meth:`avoid` returned only the changed span is built anew.
@@ -79,6 +80,10 @@ class SceneKeeping:
             if method is None or method in traj.METHODS:  # a method of another engine: avoid() refuses it
                 corrections_s += traj.prepare_modifications(method, criterion=self.criterion, window=self.window,
                                                             t_now=t_now if t_now > traj.times[0] else None)
+        reserve = getattr(self._qp, "reserve", None)
+        if callable(reserve):  # the solver's workspaces for the sizes of the knot sets and bands avoid() tries
+            reserve(sorted({traj.dof * k for k in range(1, self.max_knots + 1)}
+                           | {traj.dof * nb for nb in BAND_PROFILES}))
         done, not_done = [], []
         ts = self._clock()
         swept = self._prepare_swept(traj, t_now, tn)
