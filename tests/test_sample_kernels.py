@@ -86,11 +86,11 @@ def test_compiled_sample_bounds_refuse_non_finite_values():
 
 
 def _signatures():
-    from splineopt.geometry import _gjk, _lever_kernels
+    from splineopt.geometry import _gjk, _lever_kernels, _sample_loop
     from splineopt.splines import _bound_kernels
 
     out = {}
-    for mod in (_lever_kernels, _bound_kernels, _gjk):
+    for mod in (_lever_kernels, _bound_kernels, _gjk, _sample_loop):
         for name in mod.__all__:
             fn = getattr(mod, name)
             if hasattr(fn, "signatures"):
@@ -302,6 +302,67 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
     assert measured > 200 and refused > 10, (measured, refused)
 
 
+def test_compiled_pair_loop_takes_the_python_loops_decisions(tmp_path):
+    """Sweep._fast_sample (the pair loop of an obstacle sweep compiled) and the Python loop of Sweep._sample
+    over the same compiled pair measure: the same clearance, violations, step and unproved flag at random
+    samples of every test robot against boxes, spheres and convex meshes, static and moving -- or, where a
+    pair touches or overlaps, no answer (the Python loop then measures it with coal)."""
+    from splineopt.geometry.compiled_sample import CompiledSample
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep
+
+    pytest.importorskip("numba")
+    trimesh = pytest.importorskip("trimesh")
+    assert config_radii.warm()
+    rng = np.random.default_rng(780)
+    hull = rng.normal(size=(20, 3)) * [0.1, 0.05, 0.08]
+    answered = handed_back = violating = 0
+    robots_used: set[str] = set()
+    for name, robot in _robots(tmp_path):
+        away = np.eye(4)  # off the base link, within the arms' reach
+        away[:3, 3] = [0.35, 0.15, 0.05 if name == "planar4" else 0.45]
+        obstacles = [so.Obstacle.box([0.2, 0.3, 0.1], pose=away, name="box"),
+                     so.Obstacle.sphere(0.05, pose=_moving_pose, max_speed=0.3, name="ball"),
+                     so.Obstacle.from_trimesh(trimesh.convex.convex_hull(hull), pose=away, name="hull")]
+        for scene in (so.Scene(obstacles[:1]), so.Scene(obstacles[1:])):
+            traj = so.plan([0.0, 1.0, 2.0], np.array([random_q(robot, rng) for _ in range(3)]), engine="bspline")
+            eng = engine_for(robot, scene)
+            sw = Sweep(traj, robot, scene, eng, 0.02, 1e-3, self_collision=False)
+            if sw._loop is None:  # an element that is not a convex vertex set (a cylinder, a mesh)
+                assert not all(sw._fast["certify"]), name
+                continue
+            robots_used.add(name)
+            sw._read(0.0, 2.0)
+            for _ in range(40):
+                t = float(rng.uniform(0.2, 1.8))
+                h = float(rng.choice([0.004, 0.05, 0.3]))
+                span = (t, t + h)
+                loop = sw._loop
+                fast = sw._sample(t, h, span)
+                sw._loop = None
+                try:
+                    ref = sw._sample(t, h, span)
+                finally:
+                    sw._loop = loop
+                best, viol, tau, unproved = ref
+                q, s, _ = sw._values(t, h, span)
+                sw._at = (t, h)
+                got = sw._fast_sample(q, t, h, s)
+                if got[0] is None:
+                    handed_back += 1
+                    assert any(not kn or d <= 1e-9 for d, kn in viol.values()), name  # a pair touches/overlaps
+                    continue
+                answered += 1
+                violating += bool(viol)
+                assert fast[0] == pytest.approx(best, rel=1e-12, abs=1e-13), name
+                assert fast[2] == pytest.approx(tau, rel=1e-9, abs=1e-13), name
+                assert fast[3] == unproved
+                assert fast[1].keys() == viol.keys()
+                for key, (d, kn) in viol.items():
+                    assert kn and fast[1][key][0] == pytest.approx(d, rel=1e-12, abs=1e-13)
+    assert len(robots_used) >= 2 and answered > 150 and violating >= 5 and handed_back > 5, (
+        robots_used, answered, violating, handed_back)
+
 def test_gjk_distance_equals_coal_on_random_hulls():
     """The compiled GJK of the sweep against coal (tolerance 1e-12) on random placed hulls, boxes and single
     points: the same distance, witness points that distance apart and on their shapes' hulls; overlap
@@ -508,11 +569,11 @@ def test_checks_with_and_without_the_trajectory_reader_and_compiled_pairs_agree(
         kw = dict(margin=0.02, t_span=(0.3, 3.7), self_collision=bool(trial % 2))
         reports = []
         for on in (True, False):
-            CompiledSample.USE_READER = CompiledSample.FAST_PAIRS = on
+            CompiledSample.USE_READER = CompiledSample.FAST_PAIRS = CompiledSample.USE_LOOP = on
             try:
                 reports.append(so.check(traj, robot, scene, **kw))
             finally:
-                CompiledSample.USE_READER = CompiledSample.FAST_PAIRS = True
+                CompiledSample.USE_READER = CompiledSample.FAST_PAIRS = CompiledSample.USE_LOOP = True
         fast, ref = reports
         assert fast.certified == ref.certified and fast.reason == ref.reason
         assert [(c.link, c.obstacle, c.kind) for c in fast.conflicts] == [(c.link, c.obstacle, c.kind) for c in ref.conflicts]

@@ -63,6 +63,10 @@ class CompiledSample:
     #: (:meth:`_fast_pair`; False: coal measures it, :meth:`_fast_certify` certifies it; the tests compare them)
     FAST_PAIRS = True
 
+    #: whether an obstacle sweep of clear-convex pairs runs its pair loop compiled (:meth:`_fast_sample`;
+    #: False: :meth:`Sweep._sample` loops in Python over the same compiled pair measure; the tests compare them)
+    USE_LOOP = True
+
     #: the compiled check of a reader's answer (:func:`._lever_kernels.state_flags`), loaded with the reader
     _flags: Any = None
 
@@ -73,7 +77,20 @@ class CompiledSample:
     def _fast_setup(self) -> dict[str, Any] | None:
         """The arrays of the compiled sample bounds (:func:`._lever_kernels.prelude_kernel`), or None where
         they do not apply (no compiled loops, no static-regressor placement, no revolute joint): then
-        :meth:`_bounds`, :meth:`_radii` and :meth:`_pair_speeds` answer one by one."""
+        :meth:`_bounds`, :meth:`_radii` and :meth:`_pair_speeds` answer one by one.  They depend on the robot
+        and the scene only, so the engine keeps them for its later sweeps (with the work buffers: sweeps of
+        one engine run one at a time); whether the second-order step applies is the trajectory's."""
+        key = ("fast", self.n_obs, self.n_self, config_radii.USE_COMPILED)
+        cache = self.eng._sweep_arrays
+        if key not in cache:
+            cache[key] = self._fast_arrays()
+        arrays = cache[key]
+        if arrays is None:
+            return None
+        return dict(arrays, second=bool(SECOND_ORDER and self.cfg._all_revolute and _has_second_derivative_bound(self.traj)))
+
+    def _fast_arrays(self) -> dict[str, Any] | None:
+        """What :meth:`_fast_setup` keeps (see there)."""
         k = config_radii._compiled()
         robot, cfg, eng = self.robot, self.cfg, self.eng
         if k is None or robot._centre_map is None or not cfg.joint_ids:
@@ -106,7 +123,6 @@ class CompiledSample:
         return dict(
             certify=certify, certify_kernel=k.certify_kernel, pair_kernel=k.pair_kernel, prism=_ints(cfg.prismatic),
             pair_out=np.zeros(6),
-            second=bool(SECOND_ORDER and cfg._all_revolute and _has_second_derivative_bound(self.traj)),
             elem_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._elem_points],
             piece_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._piece_points],
             kernel=k.prelude_kernel, jblk=_ints([i - 1 for i in cfg.joint_ids]), axes=_floats(cfg.axes),
@@ -120,6 +136,12 @@ class CompiledSample:
         """:meth:`_bounds`, :meth:`_radii` and :meth:`_pair_speeds` of one sample in one compiled call (the
         same bounds; see :meth:`_fast_setup`).  Leaves the configuration radii ready for
         :meth:`ConfigRadii.normal_speed`, as :meth:`ConfigRadii.radii` does."""
+        lb, out, L = self._fast_prelude(q, t, h, s)
+        return lb.tolist(), out, L.tolist()
+
+    def _fast_prelude(self, q: np.ndarray, t: float, h: float,
+                      s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_fast_bounds` as arrays (the kernel's own buffers, valid until the next sample)."""
         f = self._fast
         eng, robot, cfg = self.eng, self.robot, self.cfg
         robot.place(q)
@@ -146,7 +168,94 @@ class CompiledSample:
             raise Unprovable("a speed bound of the robot's links is not finite")
         cfg._centres = centres
         cfg._last = (A, drift, float(h), omega, s[f["cols"]])
-        return lb.tolist(), out, L.tolist()
+        return lb, out, L
+
+    # -- the compiled pair loop (obstacle sweeps of clear-convex pairs only) --------------------------
+    def _loop_setup(self) -> dict[str, Any] | None:
+        """The arrays of :func:`._sample_loop.obstacle_loop_kernel`, or None where it does not apply: a sweep
+        with self pairs, or with an obstacle pair that is not a convex vertex-set pair, or without the
+        compiled sample bounds (then :meth:`Sweep._sample` loops in Python).  The element poses it forms from
+        the static regressor are compared with pinocchio's frame placements at the first sample
+        (:meth:`_loop_pose_check`); a mismatch turns it off for the sweep."""
+        self._loop_checked = False
+        f = self._fast
+        if (f is None or not (self.FAST_PAIRS and self.USE_LOOP) or self.n_self or not self.n_obs
+                or not all(f["certify"])):
+            return None
+        key = ("loop", self.n_obs)
+        cache = self.eng._sweep_arrays
+        if key not in cache:
+            cache[key] = self._loop_arrays()
+        return cache[key]
+
+    def _loop_arrays(self) -> dict[str, Any] | None:
+        """What :meth:`_loop_setup` keeps on the engine (robot and scene only; see there)."""
+        f = self._fast
+        try:
+            from . import _sample_loop
+        except ImportError:  # numba missing (the compiled sample bounds would be off too)
+            return None
+        eng, robot = self.eng, self.robot
+        frames = [robot.model.frames[int(fr)] for fr in eng._frames]
+        e_sizes = [pts.shape[0] for pts, _ in f["elem_pts"]]
+        p_sizes = [pts.shape[0] for pts, _ in f["piece_pts"]]
+        return dict(
+            kernel=_sample_loop.obstacle_loop_kernel, poses=_sample_loop.element_poses_kernel,
+            jblk=_ints([int(fr.parentJoint) - 1 for fr in frames]),
+            local=_floats(np.stack([fr.placement.homogeneous for fr in frames])),
+            epts=_floats(np.concatenate([pts for pts, _ in f["elem_pts"]])), e_off=_ints(np.cumsum([0] + e_sizes)),
+            einfl=_floats([infl for _, infl in f["elem_pts"]]),
+            ppts=_floats(np.concatenate([pts for pts, _ in f["piece_pts"]])), p_off=_ints(np.cumsum([0] + p_sizes)),
+            pinfl=_floats([infl for _, infl in f["piece_pts"]]), Hp=np.zeros((eng.n_pieces, 4, 4)),
+            dist=np.zeros(self.n_obs), state=np.zeros(self.n_obs, np.int64), res=np.zeros(4))
+
+    def _loop_pose_check(self, lp: dict[str, Any], G: np.ndarray) -> bool:
+        """Whether the element poses formed from the regressor ``G`` equal pinocchio's frame placements now
+        (to 1e-12 m and 1e-12 in the rotations), checked once per sweep."""
+        eng = self.eng
+        got = lp["poses"](G, lp["jblk"], lp["local"], np.zeros((len(eng._frames), 4, 4)))
+        ref = np.stack([eng._oMf[int(fr)].homogeneous for fr in eng._frames])
+        self._loop_checked = True
+        return bool(np.all(np.abs(got - ref) <= 1e-12))
+
+    def _fast_sample(self, q: np.ndarray, t: float, h: float, s: np.ndarray) -> tuple[Any, ...]:
+        """One sample with step ``h`` and speed bound ``s`` by the compiled bounds and the compiled pair loop:
+        ``(best, violations, step, unproved)`` as :meth:`Sweep._sample` returns them, or ``(None, lb, R, L)``
+        (the sample's bounds as lists) where the loop could not finish it (a pair touches or overlaps: the
+        Python loop measures it with coal)."""
+        lp = self._loop
+        f, eng, cfg = self._fast, self.eng, self.cfg
+        lb, R, L = self._fast_prelude(q, t, h, s)
+        G = self.robot._regressor
+        if not G.flags.c_contiguous:
+            G = np.ascontiguousarray(G)
+        if not self._loop_checked and not self._loop_pose_check(lp, G):
+            self._loop = None
+            return None, lb.tolist(), R, L.tolist()
+        Hp = lp["Hp"]
+        for p, pose in enumerate(eng._piece_pose):
+            Hp[p] = pose()
+        A, drift, hh, omega, sc = cfg._last
+        motion = self._motion() if f["second"] else None
+        second = motion is not None
+        qd, acc = motion if second else (s, s)
+        dist, state, res = lp["dist"], lp["state"], lp["res"]
+        code = lp["kernel"](lb, L, self.m, hh, self.tol, G, lp["jblk"], lp["local"], lp["epts"], lp["e_off"],
+                            lp["einfl"], Hp, lp["ppts"], lp["p_off"], lp["pinfl"], eng.element_centre, cfg._O, A,
+                            drift, omega, sc, R, f["cols"], f["moves"], f["rho"], f["prism"], s, self.V, second, qd,
+                            acc, f["between"], dist, state, res)
+        if code == 0:
+            return None, lb.tolist(), R, L.tolist()
+        if code < 0:
+            raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {t!r} s")
+        eng.queries += int(res[3])
+        viol: dict[tuple[int, int, int], tuple[float, bool]] = {}
+        for k in np.flatnonzero(state == 2).tolist():
+            key = self._key(k)
+            d = float(dist[k])
+            old = viol.get(key)
+            viol[key] = (d, True) if old is None or d < old[0] else old
+        return float(res[0]), viol, float(res[1]), bool(res[2])
 
     def _fast_certify(self, k: int, d: float, res: Any, R: np.ndarray,
                       s: np.ndarray) -> tuple[float, float, float]:

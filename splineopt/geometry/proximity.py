@@ -254,6 +254,8 @@ class ProximityEngine:
         self._solid_rows = [[a is not None or b is not None for b in self._piece_solid] for a in self._elem_solid]
         self.containment_tests = 0
         self._self_pairs: SelfPairs | None = None
+        # the arrays of the sweeps' compiled paths (robot and scene only), kept for later sweeps
+        self._sweep_arrays: dict[Any, Any] = {}
         self._link_elements: list[np.ndarray] | None = None  # element indices per collision link
         # point-cloud pieces (splineopt.geometry.pointcloud answers their pairs); their frame counters
         self._clouds = [getattr(o, "cloud", None) for o in scene.obstacles for _ in o.pieces]

@@ -81,6 +81,7 @@ class Sweep(CompiledSample):
         self._motion_at: Any = None
         self._reader: Any = None
         self._fast = self._fast_setup()
+        self._loop = self._loop_setup()
 
     # --------------------------------------------------------------------------------------------
     def _q(self, t: float) -> np.ndarray:
@@ -191,7 +192,13 @@ class Sweep(CompiledSample):
             self.outside.append(t)
         fast_certify = None
         fast_pair = self.FAST_PAIRS
-        if s is not None and self._fast is not None:
+        if s is not None and self._loop is not None:
+            got = self._fast_sample(q, t, h, s)
+            if got[0] is not None:
+                return got
+            _, lbl, Rs, Ll = got
+            fast_certify = self._fast["certify"]
+        elif s is not None and self._fast is not None:
             lbl, Rs, Ll = self._fast_bounds(q, t, h, s)
             fast_certify = self._fast["certify"]
         elif s is not None:

@@ -1,0 +1,174 @@
+"""Compiled pair loop (numba) of a sweep sample against the obstacles: the loop of
+:meth:`splineopt.geometry.sweep.Sweep._sample` for a sweep whose pairs are all clear-convex pairs
+(:meth:`.compiled_sample.CompiledSample._fast_loop_setup`), run in one call after the sample's bounds
+(:func:`._lever_kernels.prelude_kernel`).
+
+It visits the pairs in the order of their bounding-sphere bound and takes the same decisions as the Python
+loop: a pair is measured when its bound could be the sample's smallest distance or could cover less than the
+current step; a measured pair below the margin is a violation (the step shrinks to what the violation
+persists); a clear one is certified by :func:`._lever_kernels.pair_kernel` (GJK, the separating-plane bound,
+the first- and second-order covers).  Element poses come from the placement's static regressor (joint
+placements) and each element frame's fixed placement in its joint.  A pair whose inflated shapes touch or
+overlap stops the loop (code 0): the caller redoes the sample on the Python path, where coal measures depth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ._lever_kernels import pair_kernel
+
+__all__ = ["obstacle_loop_kernel", "element_poses_kernel", "warm_up"]
+
+
+@njit(cache=True)
+def _element_pose(G, jblk, local, e, He):  # pragma: no cover
+    """He (4, 4) = (joint placement from G) . local[e]; ``jblk[e] < 0``: the element is fixed to the base."""
+    b = jblk[e]
+    if b < 0:
+        for r in range(4):
+            for c in range(4):
+                He[r, c] = local[e, r, c]
+        return
+    base = 4 * b
+    for r in range(3):
+        for c in range(4):
+            acc = G[r, base + 1] * local[e, 0, c] + G[r, base + 2] * local[e, 1, c] + G[r, base + 3] * local[e, 2, c]
+            if c == 3:
+                acc += G[r, base]
+            He[r, c] = acc
+    He[3, 0] = 0.0
+    He[3, 1] = 0.0
+    He[3, 2] = 0.0
+    He[3, 3] = 1.0
+
+
+@njit(cache=True)
+def element_poses_kernel(G, jblk, local, out):  # pragma: no cover
+    """Every element's world pose (n_el, 4, 4) into ``out`` (for the set-up's check against pinocchio)."""
+    He = np.empty((4, 4))
+    for e in range(out.shape[0]):
+        _element_pose(G, jblk, local, e, He)
+        for r in range(4):
+            for c in range(4):
+                out[e, r, c] = He[r, c]
+    return out
+
+
+@njit(cache=True)
+def _second_cover(lower, m, h, rate_f, rate_b, B, second):  # pragma: no cover
+    """The second-order cover [s] of :meth:`CompiledSample._second_cover`."""
+    cover = 0.0
+    gap = lower - m
+    if second and gap > 0.0 and h > 0.0:
+        cover = h
+        for rate in (rate_f, rate_b):
+            den = rate + math.sqrt(rate * rate + 2.0 * B * gap)
+            if den > 0.0:
+                c = 2.0 * gap / den
+                if c < cover:
+                    cover = c
+    return cover
+
+
+@njit(cache=True)
+def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, Hp, ppts, p_off, pinfl, centres, O, A,
+                         drift, omega, sc, R, cols, moves, rho, prism, s, V, second, qd, acc, between,
+                         dist, state, res):  # pragma: no cover
+    """The pair loop of one sample (see the module docstring).  Pairs ``k = e * n_pieces + p``.
+
+    Writes ``dist[k]`` (the measured distance, NaN where not measured) and ``state[k]`` (0 not measured, 1
+    clear, 2 below the margin ``m``), and ``res = (best, tau, unproved, measured)``: the smallest measured
+    distance, the covered step (at most ``h``), 1.0 if some clear pair covers less than ``tol``, and the
+    number of pairs measured.  Returns 1; 0 when a pair's inflated shapes touch or overlap (nothing is final:
+    redo the sample on the Python path); -1 when a bound is not finite (the proof fails)."""
+    n_pairs = lb.shape[0]
+    n_p = Hp.shape[0]
+    for k in range(n_pairs):
+        dist[k] = math.nan
+        state[k] = 0
+    order = np.argsort(lb, kind="mergesort")
+    covers = np.full(n_pairs, math.nan)
+    He = np.empty((4, 4))
+    out = np.empty(6)
+    tau = h
+    best = math.inf
+    measured = 0
+    for idx in range(n_pairs):
+        k = order[idx]
+        low = lb[k]
+        Lk = L[k]
+        if low >= best and low - m >= tau * Lk:
+            continue
+        e = k // n_p
+        p = k - e * n_p
+        _element_pose(G, jblk, local, e, He)
+        flag = pair_kernel(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
+                           centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p], second, qd, acc,
+                           between, out)
+        if flag == 2:
+            return 0
+        if flag < 0:
+            return -1
+        measured += 1
+        d = out[5]
+        dist[k] = d
+        if d < best:
+            best = d
+        if d < m:
+            state[k] = 2
+            if Lk > 0.0:
+                t = (m - d) / Lk
+                if t < tau:
+                    tau = t
+            continue
+        state[k] = 1
+        if Lk > 0.0 and low - m < tau * Lk:
+            gap = out[0] - m
+            if gap < 0.0:
+                gap = 0.0
+            Ln = out[1]
+            cover = gap / Ln if Ln > 0.0 else math.inf
+            c2 = _second_cover(out[0], m, h, out[2], out[3], out[4], second)
+            if c2 > cover:
+                cover = c2
+            covers[k] = cover
+            if cover < tau:
+                tau = cover
+    unproved = 0.0
+    if tau < tol:
+        for k in range(n_pairs):
+            if state[k] == 2:
+                continue
+            cover = covers[k]
+            if cover != cover:
+                cover = (lb[k] - m) / L[k] if L[k] > 0.0 else math.inf
+            if cover < tol:
+                unproved = 1.0
+                break
+    res[0] = best
+    res[1] = tau
+    res[2] = unproved
+    res[3] = measured
+    return 1
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the kernels on tiny inputs, with the argument types of a sweep."""
+    eye = np.eye(4)
+    z3 = np.zeros((1, 3))
+    z = np.zeros((1, 1))
+    i1 = np.zeros(1, np.int64)
+    G = np.zeros((3, 4))
+    local = eye.reshape(1, 4, 4).copy()
+    element_poses_kernel(G, i1, local, np.zeros((1, 4, 4)))
+    Hp = eye.reshape(1, 4, 4).copy()
+    Hp[0, 0, 3] = 1.0
+    obstacle_loop_kernel(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, i1, local, z3.copy(), np.array([0, 1]),
+                         np.zeros(1), Hp, z3.copy(), np.array([0, 1]), np.zeros(1), z3.copy(), z3.copy(), z3.copy(),
+                         z, np.zeros(1), np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0],
+                         np.zeros(1), np.zeros(1), True, np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(1),
+                         np.zeros(1, np.int64), np.zeros(4))
