@@ -208,3 +208,96 @@ def test_swept_check_with_a_slider_never_certifies_what_dense_sampling_violates(
                 certified += judged[0]
                 violated += judged[1] < MARGIN
     assert certified and violated
+
+
+def test_interval_bounds_hold_at_dense_samples_and_moving_poses_are_asked_once():
+    """SweptSpheres.obstacle_bounds on every grid interval is at most the clearance at 9 samples of it (fresh
+    scene oracle), for a static box and for moving balls whose poses come from the absolute grid of
+    OBSTACLE_STEP; a second call (another check of the same event) asks the pose function nothing new, and
+    a span further on asks only for its new grid cells.  self_bounds equals its formula."""
+    from splineopt.geometry import hierarchy
+    from splineopt.geometry.proximity import engine_for
+
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(41)
+    tested = 0
+    for trial in range(4):
+        traj, make = _case(rng, robot, moving=trial % 2 == 1)
+        tn = float(traj.times[-1])
+        asked: list[float] = []
+        if trial % 2:
+            (ball,) = make()
+            fn = ball._pose_fn
+            obstacles = [so.Obstacle.sphere(float(ball.radius), pose=lambda s, fn=fn: asked.append(s) or fn(s),
+                                            max_speed=ball.max_speed, name="ball")]
+        else:
+            obstacles = [so.Obstacle.box([0.2, 0.1, 0.15], pose=_pose(rng.uniform(-0.3, 0.3, 3) + [0.3, 0.0, 0.4]),
+                                         name="box")]
+        scene = so.Scene(obstacles)
+        eng = engine_for(robot, scene)
+        sw = SweptSpheres(traj, robot, (0.0, tn))
+        ks = sw.intervals(0.0, 0.6 * tn)
+        asked.clear()
+        lb = sw.obstacle_bounds(eng, ks)
+        first = len(asked)
+        again = sw.obstacle_bounds(eng, ks)
+        assert np.array_equal(lb, again) and len(asked) == first
+        if trial % 2:
+            cells = np.unique(np.floor(sw.mid[ks] / hierarchy.OBSTACLE_STEP))
+            assert first == cells.size and len(set(asked)) == first
+            more = sw.intervals(0.0, tn)
+            sw.obstacle_bounds(eng, more)
+            new = np.setdiff1d(np.unique(np.floor(sw.mid[more] / hierarchy.OBSTACLE_STEP)), cells)
+            assert len(asked) == first + new.size
+        fresh = (lambda: [so.Obstacle.sphere(float(obstacles[0].radius), pose=fn, max_speed=obstacles[0].max_speed,
+                                             name="ball")]) if trial % 2 else (lambda: [so.Obstacle.box(
+                                                 [0.2, 0.1, 0.15], pose=obstacles[0].pose(), name="box")])
+        for j in range(0, ks.size, 4):
+            k = int(ks[j])
+            if not np.isfinite(lb[j]):
+                continue
+            ts = np.linspace(sw.edges[k], sw.edges[k + 1], 9)
+            d, _ = fresh_dense_min(robot, fresh, traj, ts)
+            assert lb[j] <= d + 1e-9, (trial, k, lb[j], d)
+            tested += 1
+        sp = eng.self_pairs
+        C, Rc, s = sw.centres[ks], sw.centre_radii[ks], sw.s[ks]
+        diff = C[:, sp.a] - C[:, sp.b]
+        rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
+               + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
+        ref = (np.sqrt(np.einsum("kpj,kpj->kp", diff, diff)) - sp.radius_sum[None, :] - rel * sw.half[ks][:, None]
+               - sw.displacement[ks][:, sp.a] - sw.displacement[ks][:, sp.b]).min(axis=1)
+        assert np.array_equal(sw.self_bounds(sp, ks), np.where(np.isnan(ref), -np.inf, ref))
+    assert tested > 40
+
+
+def test_self_bounds_of_moved_and_rebuilt_spheres_follow_their_own_arrays():
+    """The self bounds kept per pair set follow each copy: a moved copy (same spheres, grown displacement)
+    and a rebuilt one (its own spheres on the changed span) give their formula's value, and the original
+    is unchanged by either."""
+    from splineopt.geometry.proximity import engine_for
+
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(42)
+    traj, _ = _case(rng, robot, moving=False)
+    tn = float(traj.times[-1])
+    sp = engine_for(robot, so.Scene([])).self_pairs
+    sw = SweptSpheres(traj, robot, (0.0, tn))
+    ks = sw.intervals(0.0, tn)
+    before = sw.self_bounds(sp, ks).copy()
+    new = traj.modify(4, rng.normal(0, 0.3, robot.dof), method="optimal")
+
+    def formula(x):
+        C, Rc, s = x.centres[ks], x.centre_radii[ks], x.s[ks]
+        diff = C[:, sp.a] - C[:, sp.b]
+        rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
+               + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
+        ref = (np.sqrt(np.einsum("kpj,kpj->kp", diff, diff)) - sp.radius_sum[None, :] - rel * x.half[ks][:, None]
+               - x.displacement[ks][:, sp.a] - x.displacement[ks][:, sp.b]).min(axis=1)
+        return np.where(np.isnan(ref), -np.inf, ref)
+
+    for copy in (sw.moved(new, new.changed_span), sw.rebuilt(new, new.changed_span)):
+        got = copy.self_bounds(sp, ks)
+        assert np.array_equal(got, formula(copy))
+        assert not np.array_equal(got, before)  # the change shows
+    assert np.array_equal(sw.self_bounds(sp, ks), before) and np.array_equal(before, formula(sw))

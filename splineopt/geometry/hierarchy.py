@@ -78,6 +78,7 @@ class SweptSpheres:
         self.stroke = np.zeros((K, dof))
         self.radius = np.zeros((K, n_el))
         self.displacement = np.zeros((K, n_el))  # of a modified trajectory's points from this one's
+        self._cache: dict[int, Any] = {}  # derived arrays of the ones above (see _self_base)
         self._fill(traj, np.arange(K))
 
     def _fill(self, traj: Any, ks: np.ndarray) -> None:
@@ -114,6 +115,8 @@ class SweptSpheres:
         out._traj = weakref.ref(new)
         for name in own:
             setattr(out, name, getattr(self, name).copy())
+        if set(own) - {"displacement"}:  # its own spheres: what was derived from the shared ones is not its
+            out._cache = {}
         return out
 
     def moved(self, new: Any, span: tuple[float, float]) -> SweptSpheres:
@@ -180,16 +183,16 @@ class SweptSpheres:
                 H = o.current_pose
                 P[:, pieces] = (local[pieces] @ H[:3, :3].T + H[:3, 3])[None]
                 continue
-            lo_t, hi_t = float(mid[0] - half[0]), float(mid[-1] + half[-1])
-            m = max(1, math.ceil((hi_t - lo_t) / OBSTACLE_STEP))
-            taus = lo_t + (hi_t - lo_t) * (np.arange(m) + 0.5) / m
-            poses = [o.pose(float(tau)) for tau in taus]
-            near = np.clip(np.round((mid - lo_t) / (hi_t - lo_t) * m - 0.5).astype(int), 0, m - 1)
-            for j, H in enumerate(poses):
-                sel = near == j
-                if sel.any():
-                    P[np.ix_(sel, pieces)] = (local[pieces] @ H[:3, :3].T + H[:3, 3])[None]
-            grow[:, pieces] = (np.abs(mid - taus[near]) + half)[:, None] * eng.piece_speed[pieces][None, :]
+            # each interval is bounded from the pose at the middle of its cell of the absolute grid of step
+            # OBSTACLE_STEP (so later checks of the same obstacle ask for the same times: see _grid_poses)
+            cell = np.floor(mid / OBSTACLE_STEP)
+            used, at = np.unique(cell, return_inverse=True)
+            Hs = _grid_poses(o, used)  # (u, 4, 4)
+            taus = (used + 0.5) * OBSTACLE_STEP
+            # piece centres at each pose used: R local + t, then each interval's from its cell's pose
+            Pu = np.einsum("uab,pb->upa", Hs[:, :3, :3], local[pieces]) + Hs[:, None, :3, 3]
+            P[:, pieces] = Pu[at]
+            grow[:, pieces] = (np.abs(mid - taus[at]) + half)[:, None] * eng.piece_speed[pieces][None, :]
         C = self.centres[ks]
         diff = C[:, :, None, :] - P[:, None, :, :]
         dist = np.sqrt(np.einsum("kepj,kepj->kep", diff, diff))
@@ -203,17 +206,49 @@ class SweptSpheres:
         (:class:`.self_collision.SelfPairs`) on the intervals ``ks`` (-inf where nothing is proved)."""
         if sp.n == 0 or ks.size == 0:
             return np.full(ks.size, np.inf)
-        C = self.centres[ks]
-        diff = C[:, sp.a] - C[:, sp.b]
-        dist = np.sqrt(np.einsum("kpj,kpj->kp", diff, diff))
-        Rc = self.centre_radii[ks]
-        s = self.s[ks]
-        rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
-               + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
+        base = self._self_base(sp)[ks]
         disp = self.displacement[ks]
-        lb = dist - sp.radius_sum[None, :] - rel * self.half[ks][:, None] - disp[:, sp.a] - disp[:, sp.b]
+        lb = base - disp[:, sp.a] - disp[:, sp.b]
         low = lb.min(axis=1)
         return np.where(np.isnan(low), -np.inf, low)
+
+    def _self_base(self, sp: Any) -> np.ndarray:
+        """(K, n_pairs) [m]: the self pairs' bounds on every interval before the displacement of a modified
+        trajectory, ``|c_a - c_b| - rho_a - rho_b - (relative speed) * half``; computed once per pair set
+        (the spheres' arrays it reads are never changed in place: :meth:`rebuilt` copies them)."""
+        got = self._cache.get(id(sp))
+        if got is not None and got[0] is sp:
+            return got[1]
+        C = self.centres
+        diff = C[:, sp.a] - C[:, sp.b]
+        dist = np.sqrt(np.einsum("kpj,kpj->kp", diff, diff))
+        Rc, s = self.centre_radii, self.s
+        rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
+               + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
+        base = dist - sp.radius_sum[None, :] - rel * self.half[:, None]
+        self._cache[id(sp)] = (sp, base)
+        return base
+
+
+#: the most grid poses kept per moving obstacle (then they are forgotten and asked again)
+GRID_POSES_KEPT = 4096
+
+
+def _grid_poses(obstacle: Any, cells: np.ndarray) -> np.ndarray:
+    """The poses (len(cells), 4, 4) of a moving obstacle at the middles ``(cell + 0.5) * OBSTACLE_STEP`` [s] of
+    grid cells, each asked of the obstacle once (:meth:`Obstacle.pose` checks it) and kept on the obstacle: a
+    pose function is a function of time (the planner's certificates of a moving obstacle already rest on
+    that), so the checks of one event, and of later ones, share them."""
+    kept = obstacle.__dict__.setdefault("_grid_poses", {})
+    if len(kept) > GRID_POSES_KEPT:
+        kept.clear()
+    out = np.empty((cells.size, 4, 4))
+    for i, c in enumerate(cells.tolist()):
+        H = kept.get(c)
+        if H is None:
+            H = kept[c] = obstacle.pose((c + 0.5) * OBSTACLE_STEP)
+        out[i] = H
+    return out
 
 
 def _radii_at(robot: Any, stroke: np.ndarray) -> np.ndarray:
