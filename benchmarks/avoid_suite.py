@@ -518,8 +518,8 @@ def run_splineopt(b: Built) -> tuple[dict[str, Any], so.AvoidResult]:
     # scaled up); the plain linear scaling is kept too
     rec["prepare_ms_per_100_knots"] = 1e3 * rec["prepare_s"] * 100.0 / max(rec["knots"], 100)
     rec["prepare_ms_per_100_knots_linear"] = 1e3 * rec["prepare_s"] * 100.0 / rec["knots"]
-    for o in b.scene.obstacles:
-        ev.add_obstacle(o)
+    # a new obstacle object, as a sensor would give: nothing the cold run kept on its obstacle is reused
+    ev.add_obstacle(make_obstacle(spec))
     t = time.perf_counter()
     res_ev = ev.avoid(b.traj, t_now=spec.t_now)
     rec["event_latency_s"] = time.perf_counter() - t
