@@ -174,3 +174,41 @@ def test_the_probe_skips_only_times_the_swept_spheres_prove_clear(setup):
     # a trajectory the spheres were not built on: no time is skipped
     other = traj.modify(3, np.full(traj.dof, 0.01))
     assert planner._probe(other, ts, swept) == planner._probe(other, ts)
+
+
+@pytest.mark.parametrize("name", ["planar4", "arm7"])
+def test_the_compiled_probe_answers_as_the_plain_one(name):
+    """Sweep.violates (the probe's compiled sphere bounds, then exact distances) says what
+    Planner._violated_at says -- margin to the obstacles, self margin between the links -- at random
+    configurations near a box and a ball, static and moving, with the self pairs on and off; both answers
+    occur."""
+    import splineopt.models as models
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep
+
+    robot = models.robot(name)
+    rng = np.random.default_rng(17)
+    seen = set()
+    for trial in range(6):
+        qs = rng.uniform(robot.lower, robot.upper, (40, robot.dof))
+        tip = robot.fk(qs[0])["tool" if "tool" in robot.fk(qs[0]) else robot.collision_links[-1]][:3, 3]
+        H = np.eye(4)
+        H[:3, 3] = tip + rng.normal(0, 0.05, 3)
+        moving = so.Obstacle.sphere(0.06, pose=lambda t, H=H: H + np.pad(np.full((3, 1), 0.05 * t), ((0, 1), (3, 0))),
+                                    max_speed=0.1, name="ball")
+        box = so.Obstacle.box([0.1, 0.2, 0.1], pose=H, name="box")
+        planner = so.Planner(robot, [box, moving] if trial % 2 else [box], margin=0.03,
+                             self_collision=bool(trial % 3), self_margin=0.01)
+        sw = Sweep(cases_traj(robot), robot, planner.scene, engine_for(robot, planner.scene), planner.margin, 1e-3,
+                   self_collision=planner.self_collision, self_margin=planner.self_margin)
+        for q in qs:
+            t = float(rng.uniform(0.0, 2.0))
+            got = sw.violates(q, t)
+            assert got is not None
+            assert got == planner._violated_at(q, t), (name, trial)
+            seen.add(got)
+    assert seen == {True, False}
+
+
+def cases_traj(robot):
+    return so.plan([0.0, 1.0, 2.0], np.zeros((3, robot.dof)), engine="bspline")

@@ -80,6 +80,7 @@ class Sweep(CompiledSample):
         self._at: tuple[float, float] = (math.nan, 0.0)
         self._motion_at: Any = None
         self._reader: Any = None
+        self._zero_speed = np.zeros(robot.dof)
         self._fast = self._fast_setup()
         self._loop = self._loop_setup()
 
@@ -272,6 +273,23 @@ class Sweep(CompiledSample):
                     unproved = True
                     break
         return best[0], viol, tau, unproved
+
+    def violates(self, q: np.ndarray, t: float) -> bool | None:
+        """Whether configuration ``q`` (within the joint limits) at time ``t`` [s] is closer than a pair's
+        margin (plain, no certificate): the sphere bounds of every pair in one compiled call, then exact
+        distances for the pairs they do not clear.  None where the compiled bounds do not apply or are not
+        finite (ask :meth:`Planner._violated_at`)."""
+        if self._fast is None:
+            return None
+        try:
+            lb, _, _ = self._fast_prelude(q, t, 0.0, self._zero_speed)
+        except Unprovable:
+            return None
+        margins = self.margins
+        for k in np.flatnonzero(lb < self.margin_vec).tolist():
+            if self._exact(k)[0] < margins[k]:
+                return True
+        return False
 
     def _pair_violates(self, key: tuple[int, int, int], t: float) -> tuple[bool, float, bool]:
         """Whether the pair group ``key`` (see :meth:`_key`) violates the margin at ``t`` (bisection)."""

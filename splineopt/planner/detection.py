@@ -16,6 +16,7 @@ import numpy as np
 
 from ..geometry.certify import check
 from ..geometry.proximity import engine_for
+from ..geometry.sweep import Sweep
 from ..geometry.reports import CheckReport
 from ..trajectory import Trajectory
 
@@ -92,7 +93,19 @@ class Detection:
             inside = np.all((qs >= self.robot.lower) & (qs <= self.robot.upper), axis=1)
             keep = ~(self._proved_clear(swept, ts) & inside)
             ts, qs = ts[keep], qs[keep]
-        return [float(s) for s, q in zip(ts, qs) if self._violated_at(q, float(s))]
+        if not ts.size:
+            return []
+        # the sphere bounds of every pair in one compiled call per time (Sweep.violates), as _violated_at
+        sw = Sweep(traj, self.robot, self.scene, engine_for(self.robot, self.scene), self.margin, self.time_tol,
+                   self_collision=self.self_collision, self_margin=self.self_margin)
+        bad = []
+        for s, q in zip(ts.tolist(), qs):
+            hit = sw.violates(self._within(q), s)
+            if hit is None:
+                hit = self._violated_at(q, s)
+            if hit:
+                bad.append(s)
+        return bad
 
     def _proved_clear(self, swept: Any, ts: np.ndarray) -> np.ndarray:
         """Which of the times ``ts`` [s] lie in a grid interval of ``swept`` whose bounds keep the obstacle
