@@ -389,10 +389,15 @@ def test_fcl_nan_answers_raise(monkeypatch, tmp_path):
 
     with pytest.raises(CollisionBackendError, match="witness"):
         eng.proximity(0, 0, 0.5, True, FakeResult())
-    # sphere/capsule pairs are closed-form (no backend); a box pair goes to coal, then FCL: both answer NaN
+    # sphere/capsule pairs are closed-form (no backend); a box pair goes to the compiled GJK (declining
+    # here, as it does for non-finite data), then coal, then FCL: both answer NaN
     import coal
 
+    from splineopt.geometry import gjk_pairs
+
     box = Scene([Obstacle.box([0.2, 0.2, 0.2], pose=np.eye(4) + np.pad(np.array([[1.0], [0], [0]]), ((0, 1), (3, 0))))])
+    monkeypatch.setattr(gjk_pairs, "distance", lambda *a: None)
+    monkeypatch.setattr(gjk_pairs, "exact", lambda *a: None)
     monkeypatch.setattr(fcl, "distance", lambda *a: float("nan"))
     monkeypatch.setattr(coal, "distance", lambda *a: float("nan"))
     with pytest.raises(CollisionBackendError, match="non-finite distance"):
@@ -455,3 +460,55 @@ def test_fcl_path_gives_the_signed_depth_of_a_penetrating_convex_pair(tmp_path):
     eng.set_state(np.zeros(1), 0.0)
     d, known, _ = eng.exact(0, 0)
     assert known and d == pytest.approx(-0.03, abs=2e-3)
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_compiled_gjk_answers_as_coal_for_separated_convex_pairs(name):
+    """ProximityEngine.exact's first answer for separated convex pairs (splineopt.geometry.gjk_pairs) against
+    coal's (the engine's own query): the same distance; witness points that distance apart whose direction
+    is the normal and along which the separating-plane bound is the distance (so the certificate built on
+    it is as tight as coal's); clearance() the same with the compiled GJK on and off; touching or
+    overlapping pairs left to coal."""
+    import trimesh
+
+    from splineopt.geometry import gjk_pairs
+    from splineopt.geometry.proximity import _GJK
+
+    robot = models.robot(name)
+    rng = np.random.default_rng(23)
+    hull = trimesh.convex.convex_hull(rng.normal(size=(30, 3)) * [0.08, 0.05, 0.1])
+    answered = declined = 0
+    for trial in range(24):
+        H = np.eye(4)
+        H[:3, :3] = rpy_matrix(rng.uniform(-np.pi, np.pi, 3))
+        H[:3, 3] = rng.uniform([-0.6, -0.6, 0.0], [0.6, 0.6, 0.0 if name == "planar4" else 0.8])
+        obstacle = [Obstacle.box([0.2, 0.1, 0.15], pose=H), Obstacle.sphere(0.07, pose=H),
+                    Obstacle.capsule(0.05, 0.3, pose=H), Obstacle.from_trimesh(hull, pose=H)][trial % 4]
+        scene = Scene([obstacle])
+        eng = engine_for(robot, scene)
+        q = rng.uniform(robot.lower, robot.upper)
+        eng.set_state(q, 0.0)
+        rows = gjk_pairs.rows(eng, _GJK)
+        assert rows is not None
+        for e in range(eng.n_elements):
+            for p in range(eng.n_pieces):
+                if not rows[e][p]:
+                    continue
+                ref = eng._coal_exact(e, p)
+                got = gjk_pairs.exact(eng, e, p)
+                if got is None:
+                    declined += 1
+                    assert ref is None or ref[0] <= 1e-9, ref
+                    continue
+                answered += 1
+                d, known, res = got
+                assert known and ref is not None and d == pytest.approx(ref[0], rel=1e-9, abs=1e-10)
+                pr, po = res.nearest_points
+                assert np.linalg.norm(pr - po) == pytest.approx(d, rel=1e-9)
+                assert np.allclose(res.normal, (pr - po) / np.linalg.norm(pr - po), atol=1e-12)
+                assert eng.certified_lower(e, p, d, res) == pytest.approx(d, rel=1e-7, abs=1e-9)
+        with_gjk = eng.clearance(q, 0.0)
+        eng._fast_rows = False
+        assert eng.clearance(q, 0.0) == pytest.approx(with_gjk, rel=1e-9, abs=1e-10)
+        eng._fast_rows = None
+    assert answered > 50 and declined > 0, (answered, declined)

@@ -545,10 +545,11 @@ def test_trajectory_reader_is_refused_where_it_would_not_read_the_trajectory():
 
 def test_checks_with_and_without_the_trajectory_reader_and_compiled_pairs_agree():
     """check() reading the trajectory through its compiled reader and measuring clear convex pairs by the
-    compiled GJK, and through traj(t) / speed_bound and coal only: the same verdict, conflicts and samples
+    compiled GJK in the compiled pair loop, and through traj(t) / speed_bound and coal in the Python loop: the same verdict, conflicts and samples
     (as many, to 10 %; the values agree to rounding and to the solvers' tolerance) on random
     trajectories against static and moving obstacles, with and without the self pairs."""
     pytest.importorskip("numba")
+    from splineopt.geometry import certify
     from splineopt.geometry.compiled_sample import CompiledSample
 
     rng = np.random.default_rng(79)
@@ -570,10 +571,12 @@ def test_checks_with_and_without_the_trajectory_reader_and_compiled_pairs_agree(
         reports = []
         for on in (True, False):
             CompiledSample.USE_READER = CompiledSample.FAST_PAIRS = CompiledSample.USE_LOOP = on
+            certify.SPLIT_SWEEPS = False  # one sweep over every pair both ways: the samples compare
             try:
                 reports.append(so.check(traj, robot, scene, **kw))
             finally:
                 CompiledSample.USE_READER = CompiledSample.FAST_PAIRS = CompiledSample.USE_LOOP = True
+                certify.SPLIT_SWEEPS = True
         fast, ref = reports
         assert fast.certified == ref.certified and fast.reason == ref.reason
         assert [(c.link, c.obstacle, c.kind) for c in fast.conflicts] == [(c.link, c.obstacle, c.kind) for c in ref.conflicts]
@@ -585,4 +588,43 @@ def test_checks_with_and_without_the_trajectory_reader_and_compiled_pairs_agree(
         assert abs(fast.samples - ref.samples) <= max(2, 0.1 * ref.samples), (fast.samples, ref.samples)
         assert fast.min_clearance == pytest.approx(ref.min_clearance, abs=1e-4)
         verdicts.add(fast.certified)
+    assert verdicts == {True, False}
+
+
+def test_checks_with_the_obstacle_and_self_pairs_swept_apart_agree_with_one_sweep():
+    """check() without swept spheres sweeps the obstacle pairs (compiled pair loop) and the self pairs apart
+    (certify.SPLIT_SWEEPS) or together: the same verdict and conflicts on random arm7 trajectories, the
+    margins kept where certified."""
+    pytest.importorskip("numba")
+    from splineopt.geometry import certify
+
+    rng = np.random.default_rng(81)
+    robot = models.robot("arm7")
+    verdicts = set()
+    for trial in range(8):
+        t = np.linspace(0.0, 4.0, 9)
+        traj = so.plan(t, np.array([random_q(robot, rng) * 0.5 for _ in t]), engine="bspline")
+        pose = np.eye(4)
+        pose[:3, 3] = rng.uniform([0.2, -0.4, 0.1], [0.6, 0.4, 0.7])
+        scene = so.Scene([so.Obstacle.box([0.15, 0.2, 0.1], pose=pose, name="box")])
+        kw = dict(margin=0.02, t_span=(0.3, 3.7), self_collision=True, self_margin=0.005)
+        reports = []
+        for split in (True, False):
+            certify.SPLIT_SWEEPS = split
+            try:
+                reports.append(so.check(traj, robot, scene, **kw))
+            finally:
+                certify.SPLIT_SWEEPS = True
+        apart, together = reports
+        assert apart.certified == together.certified and apart.complete and together.complete
+        assert [(c.link, c.obstacle, c.kind) for c in apart.conflicts] == [
+            (c.link, c.obstacle, c.kind) for c in together.conflicts]
+        for rep in reports:  # the smallest clearance at each sweep's own samples
+            assert math.isfinite(rep.min_clearance) and (rep.min_clearance >= kw["margin"]) == rep.certified
+        # the links' clearance is the smallest at each sweep's own samples (other samples each way)
+        for rep in reports:
+            assert math.isfinite(rep.min_self_clearance)
+            if rep.certified:
+                assert rep.min_self_clearance >= kw["self_margin"]
+        verdicts.add(apart.certified)
     assert verdicts == {True, False}

@@ -222,7 +222,8 @@ def check(
         sweeps = _swept_sweeps(traj, robot, sc, eng, m, tol, deadline, bool(self_collision), sm, stride, swept,
                                a, b)
     else:
-        sweeps = [(Sweep(traj, robot, sc, eng, m, tol, deadline, bool(self_collision), sm, stride), None, None)]
+        sweeps = _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, bool(self_collision), sm, stride,
+                               bool(hierarchy) or b - a < SPLIT_MIN_SPAN)
     try:
         for sw, spans, best_t in sweeps:
             if spans is None:
@@ -301,6 +302,28 @@ def _spans(swept: SweptSpheres, ks: np.ndarray, proved: np.ndarray, a: float, b:
         else:
             out.append((u, v))
     return out
+
+
+def _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride, together):
+    """The sweeps of a check without swept spheres: ``[(Sweep, None, None)]`` -- one over every pair, or,
+    unless ``together`` (a coarse pass asked for, or a span shorter than ``SPLIT_MIN_SPAN``) and where the
+    obstacle pairs alone can take the compiled pair loop (:meth:`Sweep._loop_setup`), one over the obstacle
+    pairs and one over the self pairs (each then steps by its own pairs' covers)."""
+    both = Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride)
+    if together or not (len(sc) and self_collision and both.n_self and SPLIT_SWEEPS):
+        return [(both, None, None)]
+    obstacles = Sweep(traj, robot, sc, eng, m, tol, deadline, False, sm, stride)
+    if obstacles._loop is None:
+        return [(both, None, None)]
+    own = Sweep(traj, robot, sc, eng, m, tol, deadline, True, sm, stride, obstacles=False)
+    return [(obstacles, None, None), (own, None, None)]
+
+
+#: whether a check without swept spheres sweeps the obstacle pairs and the self pairs separately where the
+#: obstacle pairs can take the compiled pair loop (see _plain_sweeps); False: one sweep over every pair
+SPLIT_SWEEPS = True
+#: spans shorter than this [s] are swept once over every pair (two sweeps do not pay there)
+SPLIT_MIN_SPAN = 0.5
 
 
 def _swept_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride, swept, a, b):

@@ -45,7 +45,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from ..errors import CollisionBackendError, InputError
-from . import pointcloud
+from . import gjk_pairs, pointcloud
 from .kernels import (
     CoalAnswer,
     closest_points_of_segments,
@@ -242,6 +242,8 @@ class ProximityEngine:
         self.coal_primary = COAL_PRIMARY
         self.queries = 0
         self.coal_queries = 0
+        self.gjk_queries = 0  # answered by the compiled GJK (splineopt.geometry.gjk_pairs)
+        self._fast_rows: Any = None  # per pair: whether it answers first (built on first use; False: never)
         self.second_opinions = 0
         self.coal_fallbacks = 0
         # inside tests of BVH meshes (see splineopt.containment): the solids, and one point per connected
@@ -300,6 +302,13 @@ class ProximityEngine:
         kind = self._kind_rows[e][p]
         if kind == _GJK:
             if self.coal_primary:
+                fast = self._fast_rows
+                if fast is None:
+                    fast = self._fast_rows = gjk_pairs.rows(self, _GJK) or False
+                if fast and fast[e][p]:
+                    ans = gjk_pairs.exact(self, e, p)
+                    if ans is not None:
+                        return ans
                 ans = self._coal_exact(e, p)
                 if ans is not None:
                     return ans
@@ -546,6 +555,14 @@ class ProximityEngine:
         """Build the :class:`Proximity` of a pair from an :meth:`exact` answer (validating witnesses)."""
         link = self.robot.elements[e].link
         obstacle = self.scene.names[self.piece_obstacle[p]]
+        if known and isinstance(res, CoalAnswer):  # the common case, in plain floats
+            pr, po = res.nearest_points
+            a, b, c = res.normal.tolist()
+            nv = math.sqrt(a * a + b * b + c * c)
+            if (nv >= 1e-9 * max(1.0, abs(d)) and nv >= 1e-12 and nv < math.inf
+                    and math.isfinite(sum(pr.tolist()) + sum(po.tolist()))):
+                return Proximity(link, obstacle, d, np.array(pr, dtype=float), np.array(po, dtype=float),
+                                 np.array([a / nv, b / nv, c / nv]), known)
         pr, po = (np.array(x, dtype=float) for x in res.nearest_points)
         if not (np.all(np.isfinite(pr)) and np.all(np.isfinite(po))):
             raise CollisionBackendError(
@@ -682,6 +699,13 @@ class ProximityEngine:
         same checks) without building the answer object."""
         if self._kind_rows[e][p] != _GJK or not self.coal_primary:
             return self.exact(e, p)[0]
+        fast = self._fast_rows
+        if fast is None:
+            fast = self._fast_rows = gjk_pairs.rows(self, _GJK) or False
+        if fast and fast[e][p]:
+            d = gjk_pairs.distance(self, e, p)
+            if d is not None:
+                return d
         d = self._coal_exact(e, p, False)
         if d is None:
             return self._fcl_exact(e, p, False)[0]  # coal's answer was unusable: FCL's, as it is
