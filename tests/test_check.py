@@ -163,7 +163,14 @@ def test_backend_failure_is_reported_not_raised(planar, monkeypatch):
     import coal
     import fcl
 
-    # both distance backends answer NaN (coal is asked first for convex pairs, FCL is the fallback)
+    from splineopt.geometry import gjk_pairs
+    from splineopt.geometry.compiled_sample import CompiledSample
+
+    # every distance backend fails: the compiled GJK declines (as it does on non-finite data), coal (asked
+    # next for convex pairs) and FCL (the fallback) answer NaN
+    monkeypatch.setattr(CompiledSample, "FAST_PAIRS", False)
+    monkeypatch.setattr(gjk_pairs, "distance", lambda *a: None)
+    monkeypatch.setattr(gjk_pairs, "exact", lambda *a: None)
     monkeypatch.setattr(fcl, "distance", lambda *a: float("nan"))
     monkeypatch.setattr(coal, "distance", lambda *a: float("nan"))
     tr = CubicTraj([0, 1], np.zeros((2, 4)))

@@ -217,8 +217,9 @@ def test_correction_lp_solver_fails(scene, monkeypatch):
 # -- the collision backend -----------------------------------------------------------------------------
 def _fault_fcl(monkeypatch, mode, after=None):
     """Patch the distance backends: python-fcl's distance gives a 'nan' distance, 'nan-witness' points, or
-    raises ('raise'); coal (asked first for convex pairs) raises or answers NaN, so that the engine falls
-    back to the faulty FCL.  With ``after`` a dict {"armed": bool}, the faults are active only once armed."""
+    raises ('raise'); coal raises or answers NaN, so that the engine falls back to the faulty FCL; the
+    compiled GJK asked before them declines.  With ``after`` a dict {"armed": bool}, the faults are active
+    only once armed."""
     real = fcl.distance
     real_coal = coal.distance
 
@@ -243,6 +244,23 @@ def _fault_fcl(monkeypatch, mode, after=None):
         return d
 
     monkeypatch.setattr(fcl, "distance", faulty)
+    # the compiled GJK (asked before coal for separated convex pairs) declines once armed, as it does on
+    # non-finite data, so the faulty backends answer
+    from splineopt.geometry import gjk_pairs
+    from splineopt.geometry.compiled_sample import CompiledSample
+
+    real_exact, real_distance = gjk_pairs.exact, gjk_pairs.distance
+    monkeypatch.setattr(gjk_pairs, "exact", lambda *a: real_exact(*a) if after is not None and not after["armed"]
+                        else None)
+    monkeypatch.setattr(gjk_pairs, "distance", lambda *a: real_distance(*a) if after is not None
+                        and not after["armed"] else None)
+    if after is None:
+        monkeypatch.setattr(CompiledSample, "FAST_PAIRS", False)
+    else:  # the sweeps' compiled pair measure declines once armed: their pairs go to the faulty backends
+        real_pair = CompiledSample._fast_pair
+        monkeypatch.setattr(CompiledSample, "_fast_pair", lambda self, *a: real_pair(self, *a)
+                            if not after["armed"] else None)
+        monkeypatch.setattr(CompiledSample, "USE_LOOP", False)
 
 
 @pytest.mark.parametrize("mode, words", [("nan", "non-finite"), ("nan-witness", ""), ("raise", "fcl exploded")])

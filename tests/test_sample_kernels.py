@@ -363,6 +363,63 @@ def test_compiled_pair_loop_takes_the_python_loops_decisions(tmp_path):
     assert len(robots_used) >= 2 and answered > 150 and violating >= 5 and handed_back > 5, (
         robots_used, answered, violating, handed_back)
 
+def test_compiled_self_pair_loop_takes_the_python_loops_decisions(tmp_path):
+    """The compiled pair loop of a sweep over the robot's own pairs (_sample_loop.self_loop_kernel) and the
+    Python loop over coal's answers: the same clearance between the links, violations, step and unproved
+    flag at random samples of the robots whose pairs are all convex vertex sets -- or, where a pair touches
+    or overlaps, no answer (the Python loop measures it)."""
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep
+
+    pytest.importorskip("numba")
+    assert config_radii.warm()
+    rng = np.random.default_rng(782)
+    answered = handed_back = violating = 0
+    robots_used: set[str] = set()
+    for name, robot in _robots(tmp_path):
+        traj = so.plan([0.0, 1.0, 2.0], np.array([random_q(robot, rng) for _ in range(3)]), engine="bspline")
+        eng = engine_for(robot, so.Scene([]))
+        sw = Sweep(traj, robot, so.Scene([]), eng, 0.02, 1e-3, self_collision=True, self_margin=0.03,
+                   obstacles=False)
+        if sw._loop is None:
+            assert not all(sw._self_convex()), name
+            continue
+        robots_used.add(name)
+        sw._read(0.0, 2.0)
+        for _ in range(60):
+            t = float(rng.uniform(0.2, 1.8))
+            h = float(rng.choice([0.004, 0.05, 0.3]))
+            span = (t, t + h)
+            loop = sw._loop
+            before = sw.min_self
+            fast = sw._sample(t, h, span)
+            fast_self = sw.min_self
+            sw._loop, sw.min_self = None, before
+            try:
+                ref = sw._sample(t, h, span)
+            finally:
+                sw._loop = loop
+            ref_self = sw.min_self
+            _, viol, tau, unproved = ref
+            q, s, _ = sw._values(t, h, span)
+            sw._at = (t, h)
+            sw.min_self = before
+            got = sw._fast_sample(q, t, h, s)
+            if got[0] is None:
+                handed_back += 1
+                assert any(not kn or d <= 1e-9 for d, kn in viol.values()), name
+                continue
+            answered += 1
+            violating += bool(viol)
+            assert fast[0] == ref[0] == math.inf
+            assert fast_self == pytest.approx(ref_self, rel=1e-9, abs=1e-10), name
+            assert fast[2] == pytest.approx(tau, rel=1e-6, abs=1e-12), name
+            assert fast[3] == unproved
+            assert fast[1].keys() == viol.keys()
+            for key, (d, kn) in viol.items():
+                assert kn and fast[1][key][0] == pytest.approx(d, rel=1e-9, abs=1e-10)
+    assert len(robots_used) >= 2 and answered > 60 and violating >= 3, (robots_used, answered, violating, handed_back)
+
 def test_gjk_distance_equals_coal_on_random_hulls():
     """The compiled GJK of the sweep against coal (tolerance 1e-12) on random placed hulls, boxes and single
     points: the same distance, witness points that distance apart and on their shapes' hulls; overlap

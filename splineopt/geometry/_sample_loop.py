@@ -19,9 +19,10 @@ import math
 import numpy as np
 from numba import njit
 
+from ._gjk import gjk_distance
 from ._lever_kernels import pair_kernel
 
-__all__ = ["obstacle_loop_kernel", "element_poses_kernel", "warm_up"]
+__all__ = ["obstacle_loop_kernel", "self_loop_kernel", "element_poses_kernel", "warm_up"]
 
 
 @njit(cache=True)
@@ -156,6 +157,102 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
     return 1
 
 
+@njit(cache=True)
+def _support_min(H, pts, n0, n1, n2):  # pragma: no cover
+    """min over the placed points of n . x (the vertex set ``pts`` in the frame placed by ``H``)."""
+    m0 = H[0, 0] * n0 + H[1, 0] * n1 + H[2, 0] * n2
+    m1 = H[0, 1] * n0 + H[1, 1] * n1 + H[2, 1] * n2
+    m2 = H[0, 2] * n0 + H[1, 2] * n1 + H[2, 2] * n2
+    lo = math.inf
+    for i in range(pts.shape[0]):
+        x = pts[i, 0] * m0 + pts[i, 1] * m1 + pts[i, 2] * m2
+        if not x >= lo:  # NaN propagates
+            lo = x
+    return (n0 * H[0, 3] + n1 * H[1, 3] + n2 * H[2, 3]) + lo
+
+
+@njit(cache=True)
+def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, dist, state, res):  # pragma: no cover
+    """The pair loop of one sample of a sweep over the robot's own pairs (``pa[k]``, ``pb[k]``: the elements
+    of pair ``k``, each a convex vertex set): as :func:`obstacle_loop_kernel`, with the self margin ``m``,
+    a clear pair certified by the separating-plane bound of :meth:`SelfPairs.certified_lower` along the GJK
+    witness direction (both elements placed), covering ``(bound - m) / L[k]`` with ``L[k]`` the pair's
+    relative speed bound.  Returns 1, 0 (a pair touches or overlaps: redo on the Python path) or -1."""
+    n_pairs = lb.shape[0]
+    for k in range(n_pairs):
+        dist[k] = math.nan
+        state[k] = 0
+    order = np.argsort(lb, kind="mergesort")
+    covers = np.full(n_pairs, math.nan)
+    Ha = np.empty((4, 4))
+    Hb = np.empty((4, 4))
+    w = np.empty(6)
+    tau = h
+    best = math.inf
+    measured = 0
+    for idx in range(n_pairs):
+        k = order[idx]
+        low = lb[k]
+        Lk = L[k]
+        if low >= best and low - m >= tau * Lk:
+            continue
+        a = pa[k]
+        b = pb[k]
+        _element_pose(G, jblk, local, a, Ha)
+        _element_pose(G, jblk, local, b, Hb)
+        xa = epts[e_off[a]:e_off[a + 1]]
+        xb = epts[e_off[b]:e_off[b + 1]]
+        dh = gjk_distance(Ha, xa, Hb, xb, w)
+        if not dh > 0.0:
+            return 0
+        d = dh - einfl[a] - einfl[b]
+        if not d > 0.0:
+            return 0
+        measured += 1
+        dist[k] = d
+        if d < best:
+            best = d
+        if d < m:
+            state[k] = 2
+            if Lk > 0.0:
+                t = (m - d) / Lk
+                if t < tau:
+                    tau = t
+            continue
+        state[k] = 1
+        if Lk > 0.0 and low - m < tau * Lk:
+            n0 = (w[0] - w[3]) / dh
+            n1 = (w[1] - w[4]) / dh
+            n2 = (w[2] - w[5]) / dh
+            plane = (_support_min(Ha, xa, n0, n1, n2) - einfl[a]) + (_support_min(Hb, xb, -n0, -n1, -n2) - einfl[b])
+            if not abs(plane) < math.inf:
+                return -1
+            lower = d if d <= plane else plane
+            gap = lower - m
+            if gap < 0.0:
+                gap = 0.0
+            cover = gap / Lk
+            covers[k] = cover
+            if cover < tau:
+                tau = cover
+    unproved = 0.0
+    if tau < tol:
+        for k in range(n_pairs):
+            if state[k] == 2:
+                continue
+            cover = covers[k]
+            if cover != cover:
+                cover = (lb[k] - m) / L[k] if L[k] > 0.0 else math.inf
+            if cover < tol:
+                unproved = 1.0
+                break
+    res[0] = best
+    res[1] = tau
+    res[2] = unproved
+    res[3] = measured
+    return 1
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels on tiny inputs, with the argument types of a sweep."""
     eye = np.eye(4)
@@ -172,3 +269,8 @@ def warm_up() -> None:
                          z, np.zeros(1), np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0],
                          np.zeros(1), np.zeros(1), True, np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(1),
                          np.zeros(1, np.int64), np.zeros(4))
+    two = np.zeros((2, 3))
+    two[1, 0] = 1.0
+    self_loop_kernel(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, np.array([-1, -1]), np.stack([eye, eye]), two,
+                     np.array([0, 1, 2]), np.zeros(2), np.array([0]), np.array([1]), np.zeros(1),
+                     np.zeros(1, np.int64), np.zeros(4))

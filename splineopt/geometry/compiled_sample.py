@@ -170,25 +170,38 @@ class CompiledSample:
         cfg._last = (A, drift, float(h), omega, s[f["cols"]])
         return lb, out, L
 
-    # -- the compiled pair loop (obstacle sweeps of clear-convex pairs only) --------------------------
+    # -- the compiled pair loop (sweeps of clear-convex pairs only) -----------------------------------
     def _loop_setup(self) -> dict[str, Any] | None:
-        """The arrays of :func:`._sample_loop.obstacle_loop_kernel`, or None where it does not apply: a sweep
-        with self pairs, or with an obstacle pair that is not a convex vertex-set pair, or without the
-        compiled sample bounds (then :meth:`Sweep._sample` loops in Python).  The element poses it forms from
-        the static regressor are compared with pinocchio's frame placements at the first sample
-        (:meth:`_loop_pose_check`); a mismatch turns it off for the sweep."""
+        """The arrays of :func:`._sample_loop.obstacle_loop_kernel` (a sweep of obstacle pairs only) or
+        :func:`._sample_loop.self_loop_kernel` (of self pairs only), or None where neither applies: a sweep of
+        both kinds, a pair that is not one of two convex vertex sets, no compiled sample bounds (then
+        :meth:`Sweep._sample` loops in Python).  The element poses they form from the static regressor are
+        compared with pinocchio's frame placements at the first sample (:meth:`_loop_pose_check`); a
+        mismatch turns the loop off for the sweep."""
         self._loop_checked = False
         f = self._fast
-        if (f is None or not (self.FAST_PAIRS and self.USE_LOOP) or self.n_self or not self.n_obs
-                or not all(f["certify"])):
+        if f is None or not (self.FAST_PAIRS and self.USE_LOOP):
             return None
-        key = ("loop", self.n_obs)
+        if self.n_obs and not self.n_self and all(f["certify"]):
+            kind = "obstacles"
+        elif self.n_self and not self.n_obs and all(self._self_convex()):
+            kind = "self"
+        else:
+            return None
+        key = ("loop", kind, self.n_obs, self.n_self)
         cache = self.eng._sweep_arrays
         if key not in cache:
-            cache[key] = self._loop_arrays()
+            cache[key] = self._loop_arrays(kind)
         return cache[key]
 
-    def _loop_arrays(self) -> dict[str, Any] | None:
+    def _self_convex(self) -> list[bool]:
+        """Per self pair: whether both elements are convex vertex sets (no closed-form pair, cylinder or mesh)."""
+        sp, eng, els = self.sp, self.eng, self.robot.elements
+        return [bool(sp._coal[k] and not sp._closed[k] and not sp._solid[k] and els[a].kind != "mesh"
+                     and els[b].kind != "mesh" and eng._elem_cyl[a] is None and eng._elem_cyl[b] is None)
+                for k, (a, b) in enumerate(sp.pairs)]
+
+    def _loop_arrays(self, kind: str) -> dict[str, Any] | None:
         """What :meth:`_loop_setup` keeps on the engine (robot and scene only; see there)."""
         f = self._fast
         try:
@@ -198,16 +211,23 @@ class CompiledSample:
         eng, robot = self.eng, self.robot
         frames = [robot.model.frames[int(fr)] for fr in eng._frames]
         e_sizes = [pts.shape[0] for pts, _ in f["elem_pts"]]
-        p_sizes = [pts.shape[0] for pts, _ in f["piece_pts"]]
-        return dict(
-            kernel=_sample_loop.obstacle_loop_kernel, poses=_sample_loop.element_poses_kernel,
+        n = self.n_obs + self.n_self
+        out = dict(
+            kind=kind, poses=_sample_loop.element_poses_kernel,
             jblk=_ints([int(fr.parentJoint) - 1 for fr in frames]),
             local=_floats(np.stack([fr.placement.homogeneous for fr in frames])),
             epts=_floats(np.concatenate([pts for pts, _ in f["elem_pts"]])), e_off=_ints(np.cumsum([0] + e_sizes)),
             einfl=_floats([infl for _, infl in f["elem_pts"]]),
-            ppts=_floats(np.concatenate([pts for pts, _ in f["piece_pts"]])), p_off=_ints(np.cumsum([0] + p_sizes)),
-            pinfl=_floats([infl for _, infl in f["piece_pts"]]), Hp=np.zeros((eng.n_pieces, 4, 4)),
-            dist=np.zeros(self.n_obs), state=np.zeros(self.n_obs, np.int64), res=np.zeros(4))
+            dist=np.zeros(n), state=np.zeros(n, np.int64), res=np.zeros(4))
+        if kind == "self":
+            out.update(kernel=_sample_loop.self_loop_kernel, pa=_ints(self.sp.a), pb=_ints(self.sp.b))
+            return out
+        p_sizes = [pts.shape[0] for pts, _ in f["piece_pts"]]
+        out.update(kernel=_sample_loop.obstacle_loop_kernel,
+                   ppts=_floats(np.concatenate([pts for pts, _ in f["piece_pts"]])),
+                   p_off=_ints(np.cumsum([0] + p_sizes)), pinfl=_floats([infl for _, infl in f["piece_pts"]]),
+                   Hp=np.zeros((eng.n_pieces, 4, 4)))
+        return out
 
     def _loop_pose_check(self, lp: dict[str, Any], G: np.ndarray) -> bool:
         """Whether the element poses formed from the regressor ``G`` equal pinocchio's frame placements now
@@ -232,30 +252,40 @@ class CompiledSample:
         if not self._loop_checked and not self._loop_pose_check(lp, G):
             self._loop = None
             return None, lb.tolist(), R, L.tolist()
-        Hp = lp["Hp"]
-        for p, pose in enumerate(eng._piece_pose):
-            Hp[p] = pose()
-        A, drift, hh, omega, sc = cfg._last
-        motion = self._motion() if f["second"] else None
-        second = motion is not None
-        qd, acc = motion if second else (s, s)
         dist, state, res = lp["dist"], lp["state"], lp["res"]
-        code = lp["kernel"](lb, L, self.m, hh, self.tol, G, lp["jblk"], lp["local"], lp["epts"], lp["e_off"],
-                            lp["einfl"], Hp, lp["ppts"], lp["p_off"], lp["pinfl"], eng.element_centre, cfg._O, A,
-                            drift, omega, sc, R, f["cols"], f["moves"], f["rho"], f["prism"], s, self.V, second, qd,
-                            acc, f["between"], dist, state, res)
+        own = lp["kind"] == "self"
+        if own:
+            code = lp["kernel"](lb, L, self.self_m, float(h), self.tol, G, lp["jblk"], lp["local"], lp["epts"],
+                                lp["e_off"], lp["einfl"], lp["pa"], lp["pb"], dist, state, res)
+        else:
+            Hp = lp["Hp"]
+            for p, pose in enumerate(eng._piece_pose):
+                Hp[p] = pose()
+            A, drift, hh, omega, sc = cfg._last
+            motion = self._motion() if f["second"] else None
+            second = motion is not None
+            qd, acc = motion if second else (s, s)
+            code = lp["kernel"](lb, L, self.m, hh, self.tol, G, lp["jblk"], lp["local"], lp["epts"], lp["e_off"],
+                                lp["einfl"], Hp, lp["ppts"], lp["p_off"], lp["pinfl"], eng.element_centre, cfg._O,
+                                A, drift, omega, sc, R, f["cols"], f["moves"], f["rho"], f["prism"], s, self.V,
+                                second, qd, acc, f["between"], dist, state, res)
         if code == 0:
             return None, lb.tolist(), R, L.tolist()
         if code < 0:
             raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {t!r} s")
-        eng.queries += int(res[3])
+        if own:
+            self.sp.queries += int(res[3])
+            if res[0] < self.min_self:
+                self.min_self = float(res[0])
+        else:
+            eng.queries += int(res[3])
         viol: dict[tuple[int, int, int], tuple[float, bool]] = {}
         for k in np.flatnonzero(state == 2).tolist():
             key = self._key(k)
             d = float(dist[k])
             old = viol.get(key)
             viol[key] = (d, True) if old is None or d < old[0] else old
-        return float(res[0]), viol, float(res[1]), bool(res[2])
+        return (math.inf if own else float(res[0])), viol, float(res[1]), bool(res[2])
 
     def _fast_certify(self, k: int, d: float, res: Any, R: np.ndarray,
                       s: np.ndarray) -> tuple[float, float, float]:
