@@ -305,8 +305,8 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
 def test_compiled_pair_loop_takes_the_python_loops_decisions(tmp_path):
     """Sweep._fast_sample (the pair loop of an obstacle sweep compiled) and the Python loop of Sweep._sample
     over the same compiled pair measure: the same clearance, violations, step and unproved flag at random
-    samples of every test robot against boxes, spheres and convex meshes, static and moving -- or, where a
-    pair touches or overlaps, no answer (the Python loop then measures it with coal)."""
+    samples of every test robot against boxes, spheres and convex meshes, static and moving, pairs that touch
+    or overlap included (the loop asks coal for their depth and goes on)."""
     from splineopt.geometry.compiled_sample import CompiledSample
     from splineopt.geometry.proximity import engine_for
     from splineopt.geometry.sweep import Sweep
@@ -316,7 +316,7 @@ def test_compiled_pair_loop_takes_the_python_loops_decisions(tmp_path):
     assert config_radii.warm()
     rng = np.random.default_rng(780)
     hull = rng.normal(size=(20, 3)) * [0.1, 0.05, 0.08]
-    answered = handed_back = violating = 0
+    answered = handed_back = violating = overlapping = 0
     robots_used: set[str] = set()
     for name, robot in _robots(tmp_path):
         away = np.eye(4)  # off the base link, within the arms' reach
@@ -348,33 +348,33 @@ def test_compiled_pair_loop_takes_the_python_loops_decisions(tmp_path):
                 q, s, _ = sw._values(t, h, span)
                 sw._at = (t, h)
                 got = sw._fast_sample(q, t, h, s)
-                if got[0] is None:
+                if got[0] is None:  # a pair coal finds clear where GJK saw contact: the Python loop certifies it
                     handed_back += 1
-                    assert any(not kn or d <= 1e-9 for d, kn in viol.values()), name  # a pair touches/overlaps
                     continue
                 answered += 1
                 violating += bool(viol)
+                overlapping += any(not kn or d <= 1e-9 for d, kn in viol.values())  # measured by coal
                 assert fast[0] == pytest.approx(best, rel=1e-12, abs=1e-13), name
                 assert fast[2] == pytest.approx(tau, rel=1e-9, abs=1e-13), name
                 assert fast[3] == unproved
                 assert fast[1].keys() == viol.keys()
                 for key, (d, kn) in viol.items():
                     assert kn and fast[1][key][0] == pytest.approx(d, rel=1e-12, abs=1e-13)
-    assert len(robots_used) >= 2 and answered > 150 and violating >= 5 and handed_back > 5, (
-        robots_used, answered, violating, handed_back)
+    assert len(robots_used) >= 2 and answered > 150 and violating >= 5 and overlapping >= 5 and handed_back < 5, (
+        robots_used, answered, violating, overlapping, handed_back)
 
 def test_compiled_self_pair_loop_takes_the_python_loops_decisions(tmp_path):
     """The compiled pair loop of a sweep over the robot's own pairs (_sample_loop.self_loop_kernel) and the
     Python loop over coal's answers: the same clearance between the links, violations, step and unproved
-    flag at random samples of the robots whose pairs are all convex vertex sets -- or, where a pair touches
-    or overlaps, no answer (the Python loop measures it)."""
+    flag at random samples of the robots whose pairs are all convex vertex sets, pairs that touch or overlap
+    included (measured by coal inside the loop)."""
     from splineopt.geometry.proximity import engine_for
     from splineopt.geometry.sweep import Sweep
 
     pytest.importorskip("numba")
     assert config_radii.warm()
     rng = np.random.default_rng(782)
-    answered = handed_back = violating = 0
+    answered = handed_back = violating = overlapping = 0
     robots_used: set[str] = set()
     for name, robot in _robots(tmp_path):
         traj = so.plan([0.0, 1.0, 2.0], np.array([random_q(robot, rng) for _ in range(3)]), engine="bspline")
@@ -405,12 +405,12 @@ def test_compiled_self_pair_loop_takes_the_python_loops_decisions(tmp_path):
             sw._at = (t, h)
             sw.min_self = before
             got = sw._fast_sample(q, t, h, s)
-            if got[0] is None:
+            if got[0] is None:  # a pair coal finds clear where GJK saw contact: the Python loop certifies it
                 handed_back += 1
-                assert any(not kn or d <= 1e-9 for d, kn in viol.values()), name
                 continue
             answered += 1
             violating += bool(viol)
+            overlapping += any(not kn or d <= 1e-9 for d, kn in viol.values())
             assert fast[0] == ref[0] == math.inf
             assert fast_self == pytest.approx(ref_self, rel=1e-9, abs=1e-10), name
             assert fast[2] == pytest.approx(tau, rel=1e-6, abs=1e-12), name
@@ -418,7 +418,8 @@ def test_compiled_self_pair_loop_takes_the_python_loops_decisions(tmp_path):
             assert fast[1].keys() == viol.keys()
             for key, (d, kn) in viol.items():
                 assert kn and fast[1][key][0] == pytest.approx(d, rel=1e-9, abs=1e-10)
-    assert len(robots_used) >= 2 and answered > 60 and violating >= 3, (robots_used, answered, violating, handed_back)
+    assert len(robots_used) >= 2 and answered > 60 and violating >= 3 and overlapping >= 3 and handed_back < 5, (
+        robots_used, answered, violating, overlapping, handed_back)
 
 def test_gjk_distance_equals_coal_on_random_hulls():
     """The compiled GJK of the sweep against coal (tolerance 1e-12) on random placed hulls, boxes and single

@@ -78,14 +78,17 @@ def _second_cover(lower, m, h, rate_f, rate_b, B, second):  # pragma: no cover
 @njit(cache=True)
 def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, Hp, ppts, p_off, pinfl, centres, O, A,
                          drift, omega, sc, R, cols, moves, rho, prism, s, V, second, qd, acc, between,
-                         dist, state, res):  # pragma: no cover
+                         given, given_d, dist, state, res):  # pragma: no cover
     """The pair loop of one sample (see the module docstring).  Pairs ``k = e * n_pieces + p``.
 
-    Writes ``dist[k]`` (the measured distance, NaN where not measured) and ``state[k]`` (0 not measured, 1
-    clear, 2 below the margin ``m``), and ``res = (best, tau, unproved, measured)``: the smallest measured
-    distance, the covered step (at most ``h``), 1.0 if some clear pair covers less than ``tol``, and the
-    number of pairs measured.  Returns 1; 0 when a pair's inflated shapes touch or overlap (nothing is final:
-    redo the sample on the Python path); -1 when a bound is not finite (the proof fails)."""
+    ``given[k]``: 0, or the caller measured pair ``k`` (coal, with depth) as ``given_d[k]``: 1 with its depth
+    known, 2 unknown.  Writes ``dist[k]`` (the distance, NaN where not measured) and ``state[k]`` (0 not
+    measured, 1 clear, 2 below the margin ``m``, 3 in contact with unknown depth), and ``res = (best, tau,
+    unproved, measured, ask)``: the smallest distance, the covered step (at most ``h``), 1.0 if some clear
+    pair covers less than ``tol``, the number of pairs measured here, and the pair to measure.  Returns 1;
+    3 when pair ``res[4]``'s inflated shapes touch or overlap (measure it, give it, call again); 0 when a
+    given pair is clear (the Python loop certifies it from coal's witness points); -1 when a bound is not
+    finite (the proof fails)."""
     n_pairs = lb.shape[0]
     n_p = Hp.shape[0]
     for k in range(n_pairs):
@@ -104,6 +107,20 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
         Lk = L[k]
         if low >= best and low - m >= tau * Lk:
             continue
+        if given[k] != 0:
+            d = given_d[k]
+            known = given[k] == 1
+            dist[k] = d
+            if d < best:
+                best = d
+            if d < m or not known:
+                state[k] = 2 if known else 3
+                if Lk > 0.0:
+                    t = (m - (d if known else 0.0)) / Lk
+                    if t < tau:
+                        tau = t
+                continue
+            return 0
         e = k // n_p
         p = k - e * n_p
         _element_pose(G, jblk, local, e, He)
@@ -111,7 +128,8 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
                            centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p], second, qd, acc,
                            between, out)
         if flag == 2:
-            return 0
+            res[4] = k
+            return 3
         if flag < 0:
             return -1
         measured += 1
@@ -142,7 +160,7 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
     unproved = 0.0
     if tau < tol:
         for k in range(n_pairs):
-            if state[k] == 2:
+            if state[k] >= 2:
                 continue
             cover = covers[k]
             if cover != cover:
@@ -172,12 +190,13 @@ def _support_min(H, pts, n0, n1, n2):  # pragma: no cover
 
 
 @njit(cache=True)
-def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, dist, state, res):  # pragma: no cover
+def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, given, given_d, dist, state,
+                     res):  # pragma: no cover
     """The pair loop of one sample of a sweep over the robot's own pairs (``pa[k]``, ``pb[k]``: the elements
-    of pair ``k``, each a convex vertex set): as :func:`obstacle_loop_kernel`, with the self margin ``m``,
-    a clear pair certified by the separating-plane bound of :meth:`SelfPairs.certified_lower` along the GJK
-    witness direction (both elements placed), covering ``(bound - m) / L[k]`` with ``L[k]`` the pair's
-    relative speed bound.  Returns 1, 0 (a pair touches or overlaps: redo on the Python path) or -1."""
+    of pair ``k``, each a convex vertex set): as :func:`obstacle_loop_kernel` (the same ``given``, outputs and
+    return codes), with the self margin ``m``, a clear pair certified by the separating-plane bound of
+    :meth:`SelfPairs.certified_lower` along the GJK witness direction (both elements placed), covering
+    ``(bound - m) / L[k]`` with ``L[k]`` the pair's relative speed bound."""
     n_pairs = lb.shape[0]
     for k in range(n_pairs):
         dist[k] = math.nan
@@ -196,6 +215,20 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
         Lk = L[k]
         if low >= best and low - m >= tau * Lk:
             continue
+        if given[k] != 0:
+            d = given_d[k]
+            known = given[k] == 1
+            dist[k] = d
+            if d < best:
+                best = d
+            if d < m or not known:
+                state[k] = 2 if known else 3
+                if Lk > 0.0:
+                    t = (m - (d if known else 0.0)) / Lk
+                    if t < tau:
+                        tau = t
+                continue
+            return 0
         a = pa[k]
         b = pb[k]
         _element_pose(G, jblk, local, a, Ha)
@@ -203,11 +236,10 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
         xa = epts[e_off[a]:e_off[a + 1]]
         xb = epts[e_off[b]:e_off[b + 1]]
         dh = gjk_distance(Ha, xa, Hb, xb, w)
-        if not dh > 0.0:
-            return 0
         d = dh - einfl[a] - einfl[b]
-        if not d > 0.0:
-            return 0
+        if not (dh > 0.0 and d > 0.0):
+            res[4] = k
+            return 3
         measured += 1
         dist[k] = d
         if d < best:
@@ -238,7 +270,7 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
     unproved = 0.0
     if tau < tol:
         for k in range(n_pairs):
-            if state[k] == 2:
+            if state[k] >= 2:
                 continue
             cover = covers[k]
             if cover != cover:
@@ -267,10 +299,10 @@ def warm_up() -> None:
     obstacle_loop_kernel(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, i1, local, z3.copy(), np.array([0, 1]),
                          np.zeros(1), Hp, z3.copy(), np.array([0, 1]), np.zeros(1), z3.copy(), z3.copy(), z3.copy(),
                          z, np.zeros(1), np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0],
-                         np.zeros(1), np.zeros(1), True, np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(1),
-                         np.zeros(1, np.int64), np.zeros(4))
+                         np.zeros(1), np.zeros(1), True, np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)),
+                         np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.zeros(1, np.int64), np.zeros(5))
     two = np.zeros((2, 3))
     two[1, 0] = 1.0
     self_loop_kernel(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, np.array([-1, -1]), np.stack([eye, eye]), two,
-                     np.array([0, 1, 2]), np.zeros(2), np.array([0]), np.array([1]), np.zeros(1),
-                     np.zeros(1, np.int64), np.zeros(4))
+                     np.array([0, 1, 2]), np.zeros(2), np.array([0]), np.array([1]), np.zeros(1, np.int64),
+                     np.zeros(1), np.zeros(1), np.zeros(1, np.int64), np.zeros(5))

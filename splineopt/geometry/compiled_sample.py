@@ -218,7 +218,8 @@ class CompiledSample:
             local=_floats(np.stack([fr.placement.homogeneous for fr in frames])),
             epts=_floats(np.concatenate([pts for pts, _ in f["elem_pts"]])), e_off=_ints(np.cumsum([0] + e_sizes)),
             einfl=_floats([infl for _, infl in f["elem_pts"]]),
-            dist=np.zeros(n), state=np.zeros(n, np.int64), res=np.zeros(4))
+            dist=np.zeros(n), state=np.zeros(n, np.int64), res=np.zeros(5), given=np.zeros(n, np.int64),
+            given_d=np.zeros(n))
         if kind == "self":
             out.update(kernel=_sample_loop.self_loop_kernel, pa=_ints(self.sp.a), pb=_ints(self.sp.b))
             return out
@@ -252,11 +253,11 @@ class CompiledSample:
         if not self._loop_checked and not self._loop_pose_check(lp, G):
             self._loop = None
             return None, lb.tolist(), R, L.tolist()
-        dist, state, res = lp["dist"], lp["state"], lp["res"]
+        dist, state, res, given, given_d = lp["dist"], lp["state"], lp["res"], lp["given"], lp["given_d"]
         own = lp["kind"] == "self"
         if own:
-            code = lp["kernel"](lb, L, self.self_m, float(h), self.tol, G, lp["jblk"], lp["local"], lp["epts"],
-                                lp["e_off"], lp["einfl"], lp["pa"], lp["pb"], dist, state, res)
+            args = (lb, L, self.self_m, float(h), self.tol, G, lp["jblk"], lp["local"], lp["epts"], lp["e_off"],
+                    lp["einfl"], lp["pa"], lp["pb"], given, given_d, dist, state, res)
         else:
             Hp = lp["Hp"]
             for p, pose in enumerate(eng._piece_pose):
@@ -265,11 +266,25 @@ class CompiledSample:
             motion = self._motion() if f["second"] else None
             second = motion is not None
             qd, acc = motion if second else (s, s)
-            code = lp["kernel"](lb, L, self.m, hh, self.tol, G, lp["jblk"], lp["local"], lp["epts"], lp["e_off"],
-                                lp["einfl"], Hp, lp["ppts"], lp["p_off"], lp["pinfl"], eng.element_centre, cfg._O,
-                                A, drift, omega, sc, R, f["cols"], f["moves"], f["rho"], f["prism"], s, self.V,
-                                second, qd, acc, f["between"], dist, state, res)
-        if code == 0:
+            args = (lb, L, self.m, hh, self.tol, G, lp["jblk"], lp["local"], lp["epts"], lp["e_off"], lp["einfl"], Hp,
+                    lp["ppts"], lp["p_off"], lp["pinfl"], eng.element_centre, cfg._O, A, drift, omega, sc, R,
+                    f["cols"], f["moves"], f["rho"], f["prism"], s, self.V, second, qd, acc, f["between"], given,
+                    given_d, dist, state, res)
+        kernel = lp["kernel"]
+        asked: list[int] = []
+        while True:
+            code = kernel(*args)
+            if code != 3 or len(asked) >= len(given):
+                break
+            # a pair touches or overlaps: coal measures it (with its depth), and the loop goes on from there
+            k = int(res[4])
+            d, known, _ = self._exact(k)
+            given[k] = 1 if known else 2
+            given_d[k] = d
+            asked.append(k)
+        for k in asked:
+            given[k] = 0
+        if code == 0 or code == 3:
             return None, lb.tolist(), R, L.tolist()
         if code < 0:
             raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {t!r} s")
@@ -280,11 +295,11 @@ class CompiledSample:
         else:
             eng.queries += int(res[3])
         viol: dict[tuple[int, int, int], tuple[float, bool]] = {}
-        for k in np.flatnonzero(state == 2).tolist():
+        for k in np.flatnonzero(state >= 2).tolist():
             key = self._key(k)
-            d = float(dist[k])
+            d, kn = float(dist[k]), bool(state[k] == 2)
             old = viol.get(key)
-            viol[key] = (d, True) if old is None or d < old[0] else old
+            viol[key] = (d, kn) if old is None else (min(old[0], d), old[1] and kn)
         return (math.inf if own else float(res[0])), viol, float(res[1]), bool(res[2])
 
     def _fast_certify(self, k: int, d: float, res: Any, R: np.ndarray,
