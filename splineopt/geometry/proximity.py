@@ -259,6 +259,7 @@ class ProximityEngine:
         # the arrays of the sweeps' compiled paths (robot and scene only), kept for later sweeps
         self._sweep_arrays: dict[Any, Any] = {}
         self._link_elements: list[np.ndarray] | None = None  # element indices per collision link
+        self._link_element_lists: list[list[int]] = []  # the same, as lists
         # point-cloud pieces (splineopt.geometry.pointcloud answers their pairs); their frame counters
         self._clouds = [getattr(o, "cloud", None) for o in scene.obstacles for _ in o.pieces]
         self._cloud_frames = [None if c is None else c.frame for c in self._clouds]
@@ -592,11 +593,12 @@ class ProximityEngine:
             link_of = self.robot.element_link
             groups = self._link_elements = [np.nonzero(link_of == li)[0]
                                             for li in range(len(self.robot.collision_links))]
+            self._link_element_lists = [g.tolist() for g in groups]
         near = lb.min(axis=1).tolist()  # per element, over the pieces
-        for elems in groups:
-            if elems.size == 0:
+        for elems, listed in zip(groups, self._link_element_lists):
+            if not listed:
                 continue
-            if within < math.inf and all(near[e] >= within for e in elems.tolist()):  # (a NaN bound is not)
+            if within < math.inf and all(near[e] >= within for e in listed):  # (a NaN bound is not)
                 continue
             d, e, p, known, res = self.min_over(lb, elems)
             out.append(self.proximity(e, p, d, known, res))

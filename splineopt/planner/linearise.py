@@ -38,7 +38,8 @@ class Linearisation:
         rows: list[np.ndarray] = []
         lo: list[float] = []
         ws = np.asarray(witnesses)
-        phi = np.stack([U(ws)[:, 0] - u0(ws)[:, 0] for U in units], axis=1)  # (W, k)
+        base = u0(ws)[:, 0]
+        phi = np.stack([U(ws)[:, 0] - base for U in units], axis=1)  # (W, k)
         qs = cand(ws)
         mflat = M.ravel()
         need = self.margin + self.buffer
@@ -101,7 +102,8 @@ class Linearisation:
             finite = np.isfinite(lo_j) | np.isfinite(hi_j)
             if not finite.any():
                 continue
-            phi = np.stack([U(ts, nu)[:, 0] - u0(ts, nu)[:, 0] for U in units], axis=1)  # (T, k)
+            base = u0(ts, nu)[:, 0]
+            phi = np.stack([U(ts, nu)[:, 0] - base for U in units], axis=1)  # (T, k)
             val = cand(ts, nu)  # (T, dof)
             reach = self.trust_region * np.abs(phi).sum(axis=1)  # most a row can change within the region
             for j in np.flatnonzero(finite):
