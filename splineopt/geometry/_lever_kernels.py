@@ -321,9 +321,6 @@ def warm_up() -> None:
                    np.zeros((1, 1, 1)), np.zeros(5))
     state_flags(np.zeros((4, 1)), np.zeros(1), np.ones(1))
     _gjk.warm_up()
-    from . import _sample_loop  # it imports this module: loaded once this one is
-
-    _sample_loop.warm_up()
     far = eye.copy()
     far[0, 3] = 1.0
     pair_kernel(eye, z3.copy(), 0.0, far, z3.copy(), 0.0, z3.copy(), 0, z3.copy(), z3.copy(), z, 0.0, np.zeros(1),
