@@ -686,3 +686,37 @@ def test_checks_with_the_obstacle_and_self_pairs_swept_apart_agree_with_one_swee
                 assert rep.min_self_clearance >= kw["self_margin"]
         verdicts.add(apart.certified)
     assert verdicts == {True, False}
+
+
+def test_compiled_pair_loop_leaves_nothing_given_when_a_backend_fails(monkeypatch):
+    """A backend failure while the compiled loop has coal measure an overlapping pair propagates (check()
+    reports it) and leaves the loop's shared arrays as they were: the next sample gives nothing."""
+    from splineopt.errors import CollisionBackendError
+    from splineopt.geometry.proximity import engine_for
+    from splineopt.geometry.sweep import Sweep
+
+    pytest.importorskip("numba")
+    robot = models.robot("arm7")
+    q = 0.5 * (robot.lower + robot.upper)
+    H = np.eye(4)
+    H[:3, 3] = robot.fk(q)[robot.collision_links[-1]][:3, 3]  # on the last link: it overlaps
+    scene = so.Scene([so.Obstacle.sphere(0.25, pose=H, name="ball")])  # over several links
+    traj = so.plan([0.0, 1.0, 2.0], np.tile(q, (3, 1)), engine="bspline")
+    sw = Sweep(traj, robot, scene, engine_for(robot, scene), 0.02, 1e-3, self_collision=False)
+    assert sw._loop is not None
+    sw._read(0.0, 2.0)
+    real, calls = sw._exact, []
+
+    def broken(k):  # the first overlapping pair is measured, the second fails
+        calls.append(k)
+        if len(calls) > 1:
+            raise CollisionBackendError("coal exploded")
+        return real(k)
+
+    monkeypatch.setattr(sw, "_exact", broken)
+    with pytest.raises(CollisionBackendError):
+        sw._sample(1.0, 0.05, (1.0, 1.05))
+    assert len(calls) == 2 and not sw._loop["given"].any()
+    monkeypatch.undo()
+    best, viol, _, _ = sw._sample(1.0, 0.05, (1.0, 1.05))
+    assert viol and best < 0.0

@@ -272,18 +272,20 @@ class CompiledSample:
                     given_d, dist, state, res)
         kernel = lp["kernel"]
         asked: list[int] = []
-        while True:
-            code = kernel(*args)
-            if code != 3 or len(asked) >= len(given):
-                break
-            # a pair touches or overlaps: coal measures it (with its depth), and the loop goes on from there
-            k = int(res[4])
-            d, known, _ = self._exact(k)
-            given[k] = 1 if known else 2
-            given_d[k] = d
-            asked.append(k)
-        for k in asked:
-            given[k] = 0
+        try:
+            while True:
+                code = kernel(*args)
+                if code != 3 or len(asked) >= len(given):
+                    break
+                # a pair touches or overlaps: coal measures it (with its depth), and the loop goes on from there
+                k = int(res[4])
+                d, known, _ = self._exact(k)
+                given[k] = 1 if known else 2
+                given_d[k] = d
+                asked.append(k)
+        finally:  # the arrays are the engine's: the next sample starts with nothing given
+            for k in asked:
+                given[k] = 0
         if code == 0 or code == 3:
             return None, lb.tolist(), R, L.tolist()
         if code < 0:
