@@ -693,12 +693,6 @@ def test_hair_gaps_at_margin_zero(tmp_path_factory, s):
             assert (ob @ n).min() - (el @ n).max() > 0.0, g
 
 
-@pytest.mark.xfail(strict=True, reason="SweptSpheres.obstacle_bounds asks a moving obstacle's pose at the middle of "
-                                       "its absolute OBSTACLE_STEP cell, which can lie beyond the span and the "
-                                       "trajectory (t = 3.125 s for a span ending at 3.05 s): a pose function "
-                                       "defined on the trajectory's time range (a recorded or predicted track) "
-                                       "makes check(swept=...) and the planner probe raise where they answered "
-                                       "before 06ab3db")
 def test_swept_sphere_bounds_ask_a_moving_obstacle_only_inside_the_span(tmp_path_factory):
     """A track known on [0, 3.05] s (its pose function raises ValueError outside), the trajectory on
     [0.2, 3.05] s: check with the trajectory's swept spheres answers as the plain check does (certified), and
@@ -724,15 +718,11 @@ def test_swept_sphere_bounds_ask_a_moving_obstacle_only_inside_the_span(tmp_path
     assert so.check(traj, robot, scene, margin=0.01, swept=sw).certified
 
 
-@pytest.mark.xfail(strict=True, reason="with SPLIT_SWEEPS each of the two sweeps of a plain check gets the whole "
-                                       "max_samples (certify.check calls sw.cover(a, b, max_samples) per sweep): "
-                                       "max_samples=22 certifies with 23 samples, max_samples=12 reports 20 "
-                                       "samples (the joint sweep: 16 and 13); a capped obstacle sweep also skips "
-                                       "the self sweep, so its conflicts at the span start go unreported")
 def test_split_sweeps_honour_max_samples(tmp_path_factory):
     """planar motion of the boxy robot on [0, 3] s, one far box, margin 5 mm, self margin 1 mm: the check
     certifies with S samples (obstacle sweep + self sweep); with max_samples = S - 1 (and S // 2 + 1) the cap
-    is reached, so the report must not be certified (as the joint sweep reports) or have at most the cap."""
+    is reached, so the report must not be certified or have at most the cap (the check's cap, over both
+    sweeps)."""
     robot = _robot(tmp_path_factory)
     traj = so.plan([0.0, 1.0, 2.0, 3.0], np.array([[0.0, 0.0, 0.0, 0.0], [0.8, -0.6, 0.9, 0.5],
                                                   [1.6, 0.4, -0.8, -0.5], [2.2, 0.0, 0.3, 0.0]]))
@@ -747,7 +737,9 @@ def test_split_sweeps_honour_max_samples(tmp_path_factory):
         rep = _run(traj, robot, scene, max_samples=cap, **kw)
         assert not joint.certified or joint.samples <= cap
         assert not rep.certified or rep.samples <= cap, (cap, rep.samples)
-        assert rep.certified == joint.certified, (cap, rep.samples, joint.samples)
+        # two sweeps take more samples than one (each steps by its own pairs): a cap the joint sweep fits in
+        # may stop the split ones, never the other way round
+        assert rep.certified <= joint.certified, (cap, rep.samples, joint.samples)
 
 
 def test_a_non_convex_mesh_obstacle_keeps_the_loop_off_and_the_answers(tmp_path_factory):

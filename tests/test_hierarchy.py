@@ -213,8 +213,9 @@ def test_swept_check_with_a_slider_never_certifies_what_dense_sampling_violates(
 def test_interval_bounds_hold_at_dense_samples_and_moving_poses_are_asked_once():
     """SweptSpheres.obstacle_bounds on every grid interval is at most the clearance at 9 samples of it (fresh
     scene oracle), for a static box and for moving balls whose poses come from the absolute grid of
-    OBSTACLE_STEP; a second call (another check of the same event) asks the pose function nothing new, and
-    a span further on asks only for its new grid cells.  self_bounds equals its formula."""
+    OBSTACLE_STEP (kept within the intervals asked for); a second call (another check of the same event) asks
+    the pose function nothing new, and a span further on only the times it adds.  self_bounds equals its
+    formula."""
     from splineopt.geometry import hierarchy
     from splineopt.geometry.proximity import engine_for
 
@@ -243,12 +244,17 @@ def test_interval_bounds_hold_at_dense_samples_and_moving_poses_are_asked_once()
         again = sw.obstacle_bounds(eng, ks)
         assert np.array_equal(lb, again) and len(asked) == first
         if trial % 2:
-            cells = np.unique(np.floor(sw.mid[ks] / hierarchy.OBSTACLE_STEP))
-            assert first == cells.size and len(set(asked)) == first
+
+            def taus(idx):  # the cells' middles, kept within the intervals asked for
+                cells = np.unique(np.floor(sw.mid[idx] / hierarchy.OBSTACLE_STEP))
+                lo, hi = sw.edges[idx[0]], sw.edges[idx[-1] + 1]
+                return set(np.clip((cells + 0.5) * hierarchy.OBSTACLE_STEP, lo, hi).tolist())
+
+            assert set(asked) == taus(ks) and len(asked) == first
+            assert min(asked) >= sw.edges[ks[0]] and max(asked) <= sw.edges[ks[-1] + 1]
             more = sw.intervals(0.0, tn)
             sw.obstacle_bounds(eng, more)
-            new = np.setdiff1d(np.unique(np.floor(sw.mid[more] / hierarchy.OBSTACLE_STEP)), cells)
-            assert len(asked) == first + new.size
+            assert len(asked) == len(taus(ks) | taus(more)) and set(asked) == taus(ks) | taus(more)
         fresh = (lambda: [so.Obstacle.sphere(float(obstacles[0].radius), pose=fn, max_speed=obstacles[0].max_speed,
                                              name="ball")]) if trial % 2 else (lambda: [so.Obstacle.box(
                                                  [0.2, 0.1, 0.15], pose=obstacles[0].pose(), name="box")])

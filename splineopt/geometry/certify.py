@@ -226,10 +226,11 @@ def check(
                                bool(hierarchy) or b - a < SPLIT_MIN_SPAN)
     try:
         for sw, spans, best_t in sweeps:
+            left = max_samples - sum(x[0].samples for x in sweeps)  # the cap is the check's, over its sweeps
             if spans is None:
-                sw.cover(a, b, max_samples, bool(hierarchy))
+                sw.cover(a, b, left, bool(hierarchy))
             else:
-                sw.run_spans(spans, max_samples - sum(x[0].samples for x in sweeps), best_t)
+                sw.run_spans(spans, left, best_t)
             if sw.capped or sw.out_of_time:
                 break
     except CollisionBackendError as exc:

@@ -184,11 +184,12 @@ class SweptSpheres:
                 P[:, pieces] = (local[pieces] @ H[:3, :3].T + H[:3, 3])[None]
                 continue
             # each interval is bounded from the pose at the middle of its cell of the absolute grid of step
-            # OBSTACLE_STEP (so later checks of the same obstacle ask for the same times: see _grid_poses)
+            # OBSTACLE_STEP (so later checks of the same obstacle ask for the same times: see _grid_poses),
+            # that time kept within the intervals asked for (a pose function may be defined on them only)
             cell = np.floor(mid / OBSTACLE_STEP)
             used, at = np.unique(cell, return_inverse=True)
-            Hs = _grid_poses(o, used)  # (u, 4, 4)
-            taus = (used + 0.5) * OBSTACLE_STEP
+            taus = np.clip((used + 0.5) * OBSTACLE_STEP, float(mid[0] - half[0]), float(mid[-1] + half[-1]))
+            Hs = _grid_poses(o, taus)  # (u, 4, 4)
             # piece centres at each pose used: R local + t, then each interval's from its cell's pose
             Pu = np.einsum("uab,pb->upa", Hs[:, :3, :3], local[pieces]) + Hs[:, None, :3, 3]
             P[:, pieces] = Pu[at]
@@ -234,19 +235,19 @@ class SweptSpheres:
 GRID_POSES_KEPT = 4096
 
 
-def _grid_poses(obstacle: Any, cells: np.ndarray) -> np.ndarray:
-    """The poses (len(cells), 4, 4) of a moving obstacle at the middles ``(cell + 0.5) * OBSTACLE_STEP`` [s] of
-    grid cells, each asked of the obstacle once (:meth:`Obstacle.pose` checks it) and kept on the obstacle: a
-    pose function is a function of time (the planner's certificates of a moving obstacle already rest on
+def _grid_poses(obstacle: Any, taus: np.ndarray) -> np.ndarray:
+    """The poses (len(taus), 4, 4) of a moving obstacle at the times ``taus`` [s] (grid-cell middles, or a
+    span's end), each asked of the obstacle once (:meth:`Obstacle.pose` checks it) and kept on the obstacle:
+    a pose function is a function of time (the planner's certificates of a moving obstacle already rest on
     that), so the checks of one event, and of later ones, share them."""
     kept = obstacle.__dict__.setdefault("_grid_poses", {})
     if len(kept) > GRID_POSES_KEPT:
         kept.clear()
-    out = np.empty((cells.size, 4, 4))
-    for i, c in enumerate(cells.tolist()):
-        H = kept.get(c)
+    out = np.empty((taus.size, 4, 4))
+    for i, tau in enumerate(taus.tolist()):
+        H = kept.get(tau)
         if H is None:
-            H = kept[c] = obstacle.pose((c + 0.5) * OBSTACLE_STEP)
+            H = kept[tau] = obstacle.pose(tau)
         out[i] = H
     return out
 
