@@ -229,8 +229,8 @@ def test_interval_bounds_hold_at_dense_samples_and_moving_poses_are_asked_once()
         if trial % 2:
             (ball,) = make()
             fn = ball._pose_fn
-            obstacles = [so.Obstacle.sphere(float(ball.radius), pose=lambda s, fn=fn: asked.append(s) or fn(s),
-                                            max_speed=ball.max_speed, name="ball")]
+            obstacles = [so.Obstacle.sphere(float(ball.radius), pose=lambda s, fn=fn, asked=asked: asked.append(s)
+                                            or fn(s), max_speed=ball.max_speed, name="ball")]
         else:
             obstacles = [so.Obstacle.box([0.2, 0.1, 0.15], pose=_pose(rng.uniform(-0.3, 0.3, 3) + [0.3, 0.0, 0.4]),
                                          name="box")]
@@ -245,7 +245,7 @@ def test_interval_bounds_hold_at_dense_samples_and_moving_poses_are_asked_once()
         assert np.array_equal(lb, again) and len(asked) == first
         if trial % 2:
 
-            def taus(idx):  # the cells' middles, kept within the intervals asked for
+            def taus(idx, sw=sw):  # the cells' middles, kept within the intervals asked for
                 cells = np.unique(np.floor(sw.mid[idx] / hierarchy.OBSTACLE_STEP))
                 lo, hi = sw.edges[idx[0]], sw.edges[idx[-1] + 1]
                 return set(np.clip((cells + 0.5) * hierarchy.OBSTACLE_STEP, lo, hi).tolist())
@@ -255,9 +255,13 @@ def test_interval_bounds_hold_at_dense_samples_and_moving_poses_are_asked_once()
             more = sw.intervals(0.0, tn)
             sw.obstacle_bounds(eng, more)
             assert len(asked) == len(taus(ks) | taus(more)) and set(asked) == taus(ks) | taus(more)
-        fresh = (lambda: [so.Obstacle.sphere(float(obstacles[0].radius), pose=fn, max_speed=obstacles[0].max_speed,
-                                             name="ball")]) if trial % 2 else (lambda: [so.Obstacle.box(
-                                                 [0.2, 0.1, 0.15], pose=obstacles[0].pose(), name="box")])
+        first_obstacle = obstacles[0]
+        if trial % 2:
+            def fresh(o=first_obstacle, fn=fn):
+                return [so.Obstacle.sphere(float(o.radius), pose=fn, max_speed=o.max_speed, name="ball")]
+        else:
+            def fresh(o=first_obstacle):
+                return [so.Obstacle.box([0.2, 0.1, 0.15], pose=o.pose(), name="box")]
         for j in range(0, ks.size, 4):
             k = int(ks[j])
             if not np.isfinite(lb[j]):

@@ -307,7 +307,6 @@ def test_compiled_pair_loop_takes_the_python_loops_decisions(tmp_path):
     over the same compiled pair measure: the same clearance, violations, step and unproved flag at random
     samples of every test robot against boxes, spheres and convex meshes, static and moving, pairs that touch
     or overlap included (the loop asks coal for their depth and goes on)."""
-    from splineopt.geometry.compiled_sample import CompiledSample
     from splineopt.geometry.proximity import engine_for
     from splineopt.geometry.sweep import Sweep
 
@@ -603,9 +602,10 @@ def test_trajectory_reader_is_refused_where_it_would_not_read_the_trajectory():
 
 def test_checks_with_and_without_the_trajectory_reader_and_compiled_pairs_agree():
     """check() reading the trajectory through its compiled reader and measuring clear convex pairs by the
-    compiled GJK in the compiled pair loop, and through traj(t) / speed_bound and coal in the Python loop: the same verdict, conflicts and samples
-    (as many, to 10 %; the values agree to rounding and to the solvers' tolerance) on random
-    trajectories against static and moving obstacles, with and without the self pairs."""
+    compiled GJK in the compiled pair loop, and through traj(t) / speed_bound and coal in the Python loop:
+    the same verdict, conflicts and samples (as many, to 10 %; the values agree to rounding and to the
+    solvers' tolerance) on random trajectories against static and moving obstacles, with and without the
+    self pairs."""
     pytest.importorskip("numba")
     from splineopt.geometry import certify
     from splineopt.geometry.compiled_sample import CompiledSample
@@ -637,7 +637,8 @@ def test_checks_with_and_without_the_trajectory_reader_and_compiled_pairs_agree(
                 certify.SPLIT_SWEEPS = True
         fast, ref = reports
         assert fast.certified == ref.certified and fast.reason == ref.reason
-        assert [(c.link, c.obstacle, c.kind) for c in fast.conflicts] == [(c.link, c.obstacle, c.kind) for c in ref.conflicts]
+        keys = [[(c.link, c.obstacle, c.kind) for c in rep.conflicts] for rep in (fast, ref)]
+        assert keys[0] == keys[1]
         for c, r in zip(fast.conflicts, ref.conflicts):
             assert abs(c.t_start - r.t_start) <= 2e-3 and abs(c.t_end - r.t_end) <= 2e-3
         # positions equal to rounding and two GJK solvers (coal's tolerance) give distances apart by up to
@@ -659,7 +660,7 @@ def test_checks_with_the_obstacle_and_self_pairs_swept_apart_agree_with_one_swee
     rng = np.random.default_rng(81)
     robot = models.robot("arm7")
     verdicts = set()
-    for trial in range(8):
+    for _ in range(8):
         t = np.linspace(0.0, 4.0, 9)
         traj = so.plan(t, np.array([random_q(robot, rng) * 0.5 for _ in t]), engine="bspline")
         pose = np.eye(4)

@@ -87,7 +87,8 @@ class CompiledSample:
         arrays = cache[key]
         if arrays is None:
             return None
-        return dict(arrays, second=bool(SECOND_ORDER and self.cfg._all_revolute and _has_second_derivative_bound(self.traj)))
+        second = SECOND_ORDER and self.cfg._all_revolute and _has_second_derivative_bound(self.traj)
+        return dict(arrays, second=bool(second))
 
     def _fast_arrays(self) -> dict[str, Any] | None:
         """What :meth:`_fast_setup` keeps (see there)."""

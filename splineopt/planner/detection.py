@@ -16,8 +16,8 @@ import numpy as np
 
 from ..geometry.certify import check
 from ..geometry.proximity import engine_for
-from ..geometry.sweep import Sweep
 from ..geometry.reports import CheckReport
+from ..geometry.sweep import Sweep
 from ..trajectory import Trajectory
 
 __all__ = ["Detection", "CONFLICT_STRIDE"]

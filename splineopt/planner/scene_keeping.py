@@ -57,7 +57,8 @@ class SceneKeeping:
         (:meth:`Trajectory.prepare_modifications`; O(n), kept in the trajectory's lineage, so the
         trajectories :meth:`avoid` returns use them too), sets up the QP solver's workspaces for the sizes of
         the knot sets and bands :meth:`avoid` tries (when the solver has ``reserve``), and builds and keeps the
-        swept bounding spheres of ``traj`` on a grid of [t_now, t_n] (:class:`splineopt.geometry.hierarchy.SweptSpheres`): the checks
+        swept bounding spheres of ``traj`` on a grid of [t_now, t_n]
+        (:class:`splineopt.geometry.hierarchy.SweptSpheres`): the checks
         of a later :meth:`avoid` prove the intervals far from a new obstacle with them, without samples, and
         the re-checks of its modified trajectories reuse them (grown by the modification's displacement
         bound).  For a trajectory :meth:`avoid` returned only the changed span is built anew.
