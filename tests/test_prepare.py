@@ -55,21 +55,28 @@ def test_prepared_and_cold_planners_answer_the_same_event(setup):
 
 
 def test_prepare_sets_up_the_qp_workspaces_the_event_solves_in(setup):
-    """prepare() sets up the QP solver's workspace for every knot-set and band size avoid() tries; the event
+    """prepare() sets up the QP solver's workspace for every knot-set size avoid() tries (and the band sizes
+    on a densely knotted trajectory); the event
     after it then updates them (no set-up inside the timed call) and moves the knots a planner without them
     moves."""
-    from splineopt.planner.bands import BAND_PROFILES
+    from splineopt.planner.bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES
 
     robot, traj = setup
     planner = so.Planner(robot, [], margin=MARGIN)
     planner.prepare(traj, t_now=1.0)
-    sizes = {traj.dof * k for k in range(1, planner.max_knots + 1)} | {traj.dof * nb for nb in BAND_PROFILES}
+    sizes = {traj.dof * k for k in range(1, planner.max_knots + 1)}
+    assert np.diff(traj.times).min() * (BAND_MIN_KNOTS - 1) > 2 * BAND_PAD  # sparse: no band workspace
     assert set(planner._qp._spaces) == sizes and planner._qp.setups == len(sizes)
     hit = _ball(robot, traj, T_HIT, "hit")
     planner.add_obstacle(hit)
     warm = planner.avoid(traj, t_now=1.0)
     assert warm.status is so.Status.MODIFIED and warm.iterations >= 1
     assert planner._qp.setups == len(sizes)  # every QP of the event fitted a reserved workspace
+    ts = np.linspace(0.0, 10.0, 101)  # knots every 0.1 s: bands
+    dense = so.plan(ts, traj(ts), engine="bspline")
+    banded = so.Planner(robot, [], margin=MARGIN)
+    banded.prepare(dense, t_now=1.0)
+    assert set(banded._qp._spaces) == sizes | {dense.dof * nb for nb in BAND_PROFILES}
     cold = so.Planner(robot, [hit], margin=MARGIN).avoid(traj, t_now=1.0)
     # the same knots moved (by displacements a few per cent apart: OSQP's tolerance, from other starts)
     assert cold.status is so.Status.MODIFIED and cold.affected_knots == warm.affected_knots

@@ -11,13 +11,15 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from .._validation import as_float
 from ..errors import DomainError, InputError
 from ..geometry.certify import check
 from ..geometry.hierarchy import SweptSpheres
 from ..geometry.obstacles import as_scene
 from ..trajectory import Trajectory
-from .bands import BAND_PROFILES, band_method
+from .bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES, band_method
 
 __all__ = ["SceneKeeping"]
 
@@ -82,9 +84,13 @@ class SceneKeeping:
                 corrections_s += traj.prepare_modifications(method, criterion=self.criterion, window=self.window,
                                                             t_now=t_now if t_now > traj.times[0] else None)
         reserve = getattr(self._qp, "reserve", None)
-        if callable(reserve):  # the solver's workspaces for the sizes of the knot sets and bands avoid() tries
-            reserve(sorted({traj.dof * k for k in range(1, self.max_knots + 1)}
-                           | {traj.dof * nb for nb in BAND_PROFILES}))
+        if callable(reserve):  # the solver's workspaces for the sizes of the knot sets (and bands) avoid() tries
+            sizes = {traj.dof * k for k in range(1, self.max_knots + 1)}
+            t, w = traj.times, BAND_MIN_KNOTS - 1
+            if t.size > w and bool(np.any(t[w:] - t[:-w] <= 2.0 * BAND_PAD)):
+                # knotted densely enough that a short conflict's band has BAND_MIN_KNOTS knots: bands first
+                sizes |= {traj.dof * nb for nb in BAND_PROFILES}
+            reserve(sorted(sizes))
         done, not_done = [], []
         ts = self._clock()
         swept = self._prepare_swept(traj, t_now, tn)
