@@ -1,6 +1,6 @@
 """The compiled GJK (:mod:`._gjk`) as the first answer of :meth:`ProximityEngine.exact` for separated convex
-pairs: vertex sets on both sides (boxes, spheres and capsules as their points plus inflation, convex meshes as
-their points; no cylinder, no non-convex mesh, no point cloud).
+pairs: vertex sets of at most ``MAX_POINTS`` points on both sides (boxes, spheres and capsules as their points
+plus inflation, convex meshes as their points; no cylinder, no non-convex mesh, no point cloud).
 
 The distance of the inflated shapes is the hulls' distance minus both inflations, and the witness points are
 moved along the witness direction by the inflations.  Where the inflated shapes touch or overlap nothing is
@@ -20,7 +20,12 @@ import numpy as np
 from . import config_radii
 from .kernels import CoalAnswer
 
-__all__ = ["rows", "exact", "distance"]
+__all__ = ["rows", "exact", "distance", "MAX_POINTS"]
+
+#: the compiled GJK answers first only where both vertex sets have at most this many points: its support
+#: function visits every point, coal's climbs the hull, and on the example-robot-data Panda's links (100-150
+#: points) coal was measured faster (a clearance query 39 against 71 us with it first)
+MAX_POINTS = 64
 
 
 def rows(eng: Any, gjk_kind: int) -> list[list[bool]] | None:
@@ -34,8 +39,10 @@ def rows(eng: Any, gjk_kind: int) -> list[list[bool]] | None:
                      for pts, infl in eng._elem_points]
     eng._gjk_piece = [(np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3), float(infl))
                       for pts, infl in eng._piece_points]
-    return [[kind == gjk_kind and convex and eng._elem_cyl[e] is None and eng._piece_cyl[p] is None
-             for p, (kind, convex) in enumerate(zip(kinds, conv))]
+    small_e = [pts.shape[0] <= MAX_POINTS for pts, _ in eng._gjk_elem]
+    small_p = [pts.shape[0] <= MAX_POINTS for pts, _ in eng._gjk_piece]
+    return [[kind == gjk_kind and convex and small_e[e] and small_p[p] and eng._elem_cyl[e] is None
+             and eng._piece_cyl[p] is None for p, (kind, convex) in enumerate(zip(kinds, conv))]
             for e, (kinds, conv) in enumerate(zip(eng._kind_rows, eng._convex_rows))]
 
 
