@@ -43,4 +43,8 @@ class TrajectoryLike(Protocol):
         """Indices of the knots whose modification can change the trajectory on (t_start, t_end)."""
 
     # optional: ``warm_up()``, called (when present) by check() and the planner before their clocks start,
-    # loads whatever compiled code the trajectory's evaluation and bounds use
+    # loads whatever compiled code the trajectory's evaluation and bounds use; ``sampler(t_start, t_end)``, a
+    # member of the trajectory's type, returns a reader whose ``source`` is the trajectory and whose
+    # ``state(t, sa, sb, ha, hb)`` gives q(t), q'(t) and the bounds of |q'| on [sa, sb] and |q''| on [ha, hb]
+    # as an array (4, dof), or None (see splineopt.Trajectory.sampler): the sweep then reads its samples
+    # through it
