@@ -248,6 +248,18 @@ def _run(traj, robot, make_scene, **kw):
     return so.check(traj, robot, make_scene(), **kw)
 
 
+def _new_and_old(traj, robot, make_scene, **kw):
+    """:func:`_run` with every new path on, then with every one off (left on afterwards)."""
+    _paths(True)
+    new = _run(traj, robot, make_scene, **kw)
+    _paths(False)
+    try:
+        old = _run(traj, robot, make_scene, **kw)
+    finally:
+        _paths(True)
+    return new, old
+
+
 def _loop_kinds(traj, robot, scene, margin, self_margin=0.0):
     """Which compiled loops the sweeps of a plain check take: (obstacle sweep, self sweep)."""
     eng = engine_for(robot, scene)
@@ -282,11 +294,7 @@ def test_new_and_old_paths_agree_and_certificates_hold_at_dense_samples(tmp_path
                   hierarchy=bool(rng.random() < 0.3))
         if trial == 0 and joint2 == "revolute":
             assert _loop_kinds(traj, robot, make(), margin, self_margin) == ("obstacles", "self")
-        _paths(True)
-        new = _run(traj, robot, make, **kw)
-        _paths(False)
-        old = _run(traj, robot, make, **kw)
-        _paths(True)
+        new, old = _new_and_old(traj, robot, make, **kw)
         if new.certified != old.certified:
             # the one disagreement the paths explain: the compiled path's second-order cover certifies a close
             # approach the old first-order steps leave uncovered (within time_tol); never a conflict it misses
@@ -769,11 +777,7 @@ def test_a_non_convex_mesh_obstacle_keeps_the_loop_off_and_the_answers(tmp_path_
         assert _loop_kinds(traj, robot, make(), margin)[0] is None
         span = _random_span(rng, times)
         kw = dict(margin=margin, t_span=span, self_collision=bool(rng.integers(2)))
-        _paths(True)
-        new = _run(traj, robot, make, **kw)
-        _paths(False)
-        old = _run(traj, robot, make, **kw)
-        _paths(True)
+        new, old = _new_and_old(traj, robot, make, **kw)
         assert new.certified == old.certified and _keys(new) == _keys(old), (trial, new.reason, old.reason)
         verdicts.add(new.certified)
         if new.certified:
@@ -842,11 +846,7 @@ def test_trig_trajectories_agree_and_certificates_hold(tmp_path_factory, s):
         span = _random_span(rng, times)
         kw = dict(margin=margin, t_span=span, self_collision=bool(rng.random() < 0.7), self_margin=sm,
                   hierarchy=bool(rng.random() < 0.3))
-        _paths(True)
-        new = _run(traj, robot, make, **kw)
-        _paths(False)
-        old = _run(traj, robot, make, **kw)
-        _paths(True)
+        new, old = _new_and_old(traj, robot, make, **kw)
         if new.certified != old.certified:
             assert new.certified and not old.conflicts and old.uncovered, (trial, new.reason, old.reason)
         assert _keys(new) == _keys(old), trial

@@ -271,13 +271,7 @@ def test_interval_bounds_hold_at_dense_samples_and_moving_poses_are_asked_once()
             assert lb[j] <= d + 1e-9, (trial, k, lb[j], d)
             tested += 1
         sp = eng.self_pairs
-        C, Rc, s = sw.centres[ks], sw.centre_radii[ks], sw.s[ks]
-        diff = C[:, sp.a] - C[:, sp.b]
-        rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
-               + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
-        ref = (np.sqrt(np.einsum("kpj,kpj->kp", diff, diff)) - sp.radius_sum[None, :] - rel * sw.half[ks][:, None]
-               - sw.displacement[ks][:, sp.a] - sw.displacement[ks][:, sp.b]).min(axis=1)
-        assert np.array_equal(sw.self_bounds(sp, ks), np.where(np.isnan(ref), -np.inf, ref))
+        assert np.array_equal(sw.self_bounds(sp, ks), _self_bounds_formula(sw, sp, ks))
     assert tested > 40
 
 
@@ -297,17 +291,19 @@ def test_self_bounds_of_moved_and_rebuilt_spheres_follow_their_own_arrays():
     before = sw.self_bounds(sp, ks).copy()
     new = traj.modify(4, rng.normal(0, 0.3, robot.dof), method="optimal")
 
-    def formula(x):
-        C, Rc, s = x.centres[ks], x.centre_radii[ks], x.s[ks]
-        diff = C[:, sp.a] - C[:, sp.b]
-        rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
-               + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
-        ref = (np.sqrt(np.einsum("kpj,kpj->kp", diff, diff)) - sp.radius_sum[None, :] - rel * x.half[ks][:, None]
-               - x.displacement[ks][:, sp.a] - x.displacement[ks][:, sp.b]).min(axis=1)
-        return np.where(np.isnan(ref), -np.inf, ref)
-
     for copy in (sw.moved(new, new.changed_span), sw.rebuilt(new, new.changed_span)):
         got = copy.self_bounds(sp, ks)
-        assert np.array_equal(got, formula(copy))
+        assert np.array_equal(got, _self_bounds_formula(copy, sp, ks))
         assert not np.array_equal(got, before)  # the change shows
-    assert np.array_equal(sw.self_bounds(sp, ks), before) and np.array_equal(before, formula(sw))
+    assert np.array_equal(sw.self_bounds(sp, ks), before) and np.array_equal(before, _self_bounds_formula(sw, sp, ks))
+
+
+def _self_bounds_formula(sw, sp, ks):
+    """Oracle: SweptSpheres.self_bounds by its formula, from the spheres' arrays directly."""
+    C, Rc, s = sw.centres[ks], sw.centre_radii[ks], sw.s[ks]
+    diff = C[:, sp.a] - C[:, sp.b]
+    rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
+           + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
+    ref = (np.sqrt(np.einsum("kpj,kpj->kp", diff, diff)) - sp.radius_sum[None, :] - rel * sw.half[ks][:, None]
+           - sw.displacement[ks][:, sp.a] - sw.displacement[ks][:, sp.b]).min(axis=1)
+    return np.where(np.isnan(ref), -np.inf, ref)

@@ -600,6 +600,18 @@ def test_trajectory_reader_is_refused_where_it_would_not_read_the_trajectory():
         hermite.use_compiled_bounds(True)
 
 
+def _arm_case(rng, robot, modified=False):
+    """A random B-spline trajectory of ``robot`` on [0, 4] s (9 knots; two knots moved by the optimal
+    correction when ``modified``) and a box somewhere in its reach."""
+    t = np.linspace(0.0, 4.0, 9)
+    traj = so.plan(t, np.array([random_q(robot, rng) * 0.5 for _ in t]), engine="bspline")
+    if modified:
+        traj = traj.modify([3, 4], rng.normal(0, 0.1, (2, robot.dof)), method="optimal")
+    pose = np.eye(4)
+    pose[:3, 3] = rng.uniform([0.2, -0.4, 0.1], [0.6, 0.4, 0.7])
+    return traj, so.Obstacle.box([0.15, 0.2, 0.1], pose=pose, name="box")
+
+
 def test_checks_with_and_without_the_trajectory_reader_and_compiled_pairs_agree():
     """check() reading the trajectory through its compiled reader and measuring clear convex pairs by the
     compiled GJK in the compiled pair loop, and through traj(t) / speed_bound and coal in the Python loop:
@@ -614,14 +626,8 @@ def test_checks_with_and_without_the_trajectory_reader_and_compiled_pairs_agree(
     robot = models.robot("arm7")
     verdicts = set()
     for trial in range(8):
-        t = np.linspace(0.0, 4.0, 9)
-        qs = np.array([random_q(robot, rng) * 0.5 for _ in t])
-        traj = so.plan(t, qs, engine="bspline")
-        if trial % 2:
-            traj = traj.modify([3, 4], rng.normal(0, 0.1, (2, robot.dof)), method="optimal")
-        pose = np.eye(4)
-        pose[:3, 3] = rng.uniform([0.2, -0.4, 0.1], [0.6, 0.4, 0.7])
-        obstacles = [so.Obstacle.box([0.15, 0.2, 0.1], pose=pose, name="box")]
+        traj, box = _arm_case(rng, robot, modified=bool(trial % 2))
+        obstacles = [box]
         if trial % 3 == 0:
             obstacles.append(so.Obstacle.sphere(0.08, pose=_moving_pose, max_speed=0.3, name="ball"))
         scene = so.Scene(obstacles)
@@ -661,11 +667,8 @@ def test_checks_with_the_obstacle_and_self_pairs_swept_apart_agree_with_one_swee
     robot = models.robot("arm7")
     verdicts = set()
     for _ in range(8):
-        t = np.linspace(0.0, 4.0, 9)
-        traj = so.plan(t, np.array([random_q(robot, rng) * 0.5 for _ in t]), engine="bspline")
-        pose = np.eye(4)
-        pose[:3, 3] = rng.uniform([0.2, -0.4, 0.1], [0.6, 0.4, 0.7])
-        scene = so.Scene([so.Obstacle.box([0.15, 0.2, 0.1], pose=pose, name="box")])
+        traj, box = _arm_case(rng, robot)
+        scene = so.Scene([box])
         kw = dict(margin=0.02, t_span=(0.3, 3.7), self_collision=True, self_margin=0.005)
         reports = []
         for split in (True, False):

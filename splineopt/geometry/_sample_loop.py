@@ -76,6 +76,39 @@ def _second_cover(lower, m, h, rate_f, rate_b, B, second):  # pragma: no cover
 
 
 @njit(cache=True)
+def _violation(k, d, known, m, Lk, tau, state):  # pragma: no cover
+    """Pair ``k`` below the margin ``m`` at distance ``d`` (depth ``known`` or not): its state (2 or 3) and the
+    step shrunk to what the violation persists at the pair's speed bound ``Lk``, as the Python loop does."""
+    state[k] = 2 if known else 3
+    if Lk > 0.0:
+        t = (m - (d if known else 0.0)) / Lk
+        if t < tau:
+            return t
+    return tau
+
+
+@njit(cache=True)
+def _finish(lb, L, m, tol, state, covers, best, tau, measured, res):  # pragma: no cover
+    """``res = (best, tau, unproved, measured)`` of a loop: unproved when the step is below ``tol`` and some
+    pair not in violation covers less than ``tol`` (its certified cover, else its sphere bound's)."""
+    unproved = 0.0
+    if tau < tol:
+        for k in range(lb.shape[0]):
+            if state[k] >= 2:
+                continue
+            cover = covers[k]
+            if cover != cover:
+                cover = (lb[k] - m) / L[k] if L[k] > 0.0 else math.inf
+            if cover < tol:
+                unproved = 1.0
+                break
+    res[0] = best
+    res[1] = tau
+    res[2] = unproved
+    res[3] = measured
+
+
+@njit(cache=True)
 def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, Hp, ppts, p_off, pinfl, centres, O, A,
                          drift, omega, sc, R, cols, moves, rho, prism, s, V, second, qd, acc, between,
                          given, given_d, dist, state, res):  # pragma: no cover
@@ -109,16 +142,11 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
             continue
         if given[k] != 0:
             d = given_d[k]
-            known = given[k] == 1
             dist[k] = d
             if d < best:
                 best = d
-            if d < m or not known:
-                state[k] = 2 if known else 3
-                if Lk > 0.0:
-                    t = (m - (d if known else 0.0)) / Lk
-                    if t < tau:
-                        tau = t
+            if d < m or given[k] == 2:
+                tau = _violation(k, d, given[k] == 1, m, Lk, tau, state)
                 continue
             return 0
         e = k // n_p
@@ -138,11 +166,7 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
         if d < best:
             best = d
         if d < m:
-            state[k] = 2
-            if Lk > 0.0:
-                t = (m - d) / Lk
-                if t < tau:
-                    tau = t
+            tau = _violation(k, d, True, m, Lk, tau, state)
             continue
         state[k] = 1
         if Lk > 0.0 and low - m < tau * Lk:
@@ -157,21 +181,7 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
             covers[k] = cover
             if cover < tau:
                 tau = cover
-    unproved = 0.0
-    if tau < tol:
-        for k in range(n_pairs):
-            if state[k] >= 2:
-                continue
-            cover = covers[k]
-            if cover != cover:
-                cover = (lb[k] - m) / L[k] if L[k] > 0.0 else math.inf
-            if cover < tol:
-                unproved = 1.0
-                break
-    res[0] = best
-    res[1] = tau
-    res[2] = unproved
-    res[3] = measured
+    _finish(lb, L, m, tol, state, covers, best, tau, measured, res)
     return 1
 
 
@@ -217,16 +227,11 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
             continue
         if given[k] != 0:
             d = given_d[k]
-            known = given[k] == 1
             dist[k] = d
             if d < best:
                 best = d
-            if d < m or not known:
-                state[k] = 2 if known else 3
-                if Lk > 0.0:
-                    t = (m - (d if known else 0.0)) / Lk
-                    if t < tau:
-                        tau = t
+            if d < m or given[k] == 2:
+                tau = _violation(k, d, given[k] == 1, m, Lk, tau, state)
                 continue
             return 0
         a = pa[k]
@@ -245,11 +250,7 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
         if d < best:
             best = d
         if d < m:
-            state[k] = 2
-            if Lk > 0.0:
-                t = (m - d) / Lk
-                if t < tau:
-                    tau = t
+            tau = _violation(k, d, True, m, Lk, tau, state)
             continue
         state[k] = 1
         if Lk > 0.0 and low - m < tau * Lk:
@@ -267,21 +268,7 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
             covers[k] = cover
             if cover < tau:
                 tau = cover
-    unproved = 0.0
-    if tau < tol:
-        for k in range(n_pairs):
-            if state[k] >= 2:
-                continue
-            cover = covers[k]
-            if cover != cover:
-                cover = (lb[k] - m) / L[k] if L[k] > 0.0 else math.inf
-            if cover < tol:
-                unproved = 1.0
-                break
-    res[0] = best
-    res[1] = tau
-    res[2] = unproved
-    res[3] = measured
+    _finish(lb, L, m, tol, state, covers, best, tau, measured, res)
     return 1
 
 

@@ -264,9 +264,7 @@ class CompiledSample:
             for p, pose in enumerate(eng._piece_pose):
                 Hp[p] = pose()
             A, drift, hh, omega, sc = cfg._last
-            motion = self._motion() if f["second"] else None
-            second = motion is not None
-            qd, acc = motion if second else (s, s)
+            second, qd, acc = self._second_args(s)
             args = (lb, L, self.m, hh, self.tol, G, lp["jblk"], lp["local"], lp["epts"], lp["e_off"], lp["einfl"], Hp,
                     lp["ppts"], lp["p_off"], lp["pinfl"], eng.element_centre, cfg._O, A, drift, omega, sc, R,
                     f["cols"], f["moves"], f["rho"], f["prism"], s, self.V, second, qd, acc, f["between"], given,
@@ -320,9 +318,7 @@ class CompiledSample:
         ppts, pinfl = f["piece_pts"][p]
         A, drift, h, omega, sc = cfg._last
         out = f["pair_out"]
-        motion = self._motion() if f["second"] else None
-        second = motion is not None
-        qd, acc = motion if second else (s, s)
+        second, qd, acc = self._second_args(s)
         flag = f["certify_kernel"](
             np.asarray(pr, dtype=float), np.asarray(po, dtype=float), float(d), eng._oMf[eng._frames[e]].homogeneous,
             epts, einfl, eng._piece_pose[p](), ppts, pinfl, eng.element_centre, e, cfg._O, A, drift, h, omega, sc, R,
@@ -393,9 +389,7 @@ class CompiledSample:
         ppts, pinfl = f["piece_pts"][p]
         A, drift, h, omega, sc = cfg._last
         out = f["pair_out"]
-        motion = self._motion() if f["second"] else None
-        second = motion is not None
-        qd, acc = motion if second else (s, s)
+        second, qd, acc = self._second_args(s)
         flag = f["pair_kernel"](
             eng._oMf[eng._frames[e]].homogeneous, epts, einfl, eng._piece_pose[p](), ppts, pinfl, eng.element_centre,
             e, cfg._O, A, drift, h, omega, sc, R, f["cols"], f["moves"], f["rho"], f["prism"], s, float(self.V[p]),
@@ -421,6 +415,15 @@ class CompiledSample:
                 if den > 0.0:
                     cover = min(cover, 2.0 * gap / den)
         return cover
+
+    def _second_args(self, s: np.ndarray) -> tuple[bool, np.ndarray, np.ndarray]:
+        """``(second, qd, acc)`` for the compiled pair certificate: whether the second-order step applies at
+        the current sample, with the joint velocities and acceleration bound of :meth:`_motion` (or ``s``
+        twice, unused, where it does not)."""
+        motion = self._motion() if self._fast["second"] else None
+        if motion is None:
+            return False, s, s
+        return True, motion[0], motion[1]
 
     def _motion(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The joint velocities at the current sample and a bound of the accelerations on its step

@@ -303,10 +303,7 @@ class ProximityEngine:
         kind = self._kind_rows[e][p]
         if kind == _GJK:
             if self.coal_primary:
-                fast = self._fast_rows
-                if fast is None:
-                    fast = self._fast_rows = gjk_pairs.rows(self, _GJK) or False
-                if fast and fast[e][p]:
+                if self._gjk_first(e, p):
                     ans = gjk_pairs.exact(self, e, p)
                     if ans is not None:
                         return ans
@@ -320,6 +317,13 @@ class ProximityEngine:
         if kind == _CLOUD:
             return pointcloud.exact(self, e, p, self._clouds[p])
         return self._fcl_exact(e, p, False)
+
+    def _gjk_first(self, e: int, p: int) -> bool:
+        """Whether the compiled GJK answers pair ``(e, p)`` first (:mod:`.gjk_pairs`; its rows built on first use)."""
+        fast = self._fast_rows
+        if fast is None:
+            fast = self._fast_rows = gjk_pairs.rows(self, _GJK) or False
+        return bool(fast) and fast[e][p]
 
     def _fcl_exact(self, e: int, p: int, gjk: bool) -> tuple[float, bool, Any]:
         """FCL's answer for pair ``(e, p)``; ``gjk``: a convex pair whose answer coal checks (second opinion)."""
@@ -701,10 +705,7 @@ class ProximityEngine:
         same checks) without building the answer object."""
         if self._kind_rows[e][p] != _GJK or not self.coal_primary:
             return self.exact(e, p)[0]
-        fast = self._fast_rows
-        if fast is None:
-            fast = self._fast_rows = gjk_pairs.rows(self, _GJK) or False
-        if fast and fast[e][p]:
+        if self._gjk_first(e, p):
             d = gjk_pairs.distance(self, e, p)
             if d is not None:
                 return d
