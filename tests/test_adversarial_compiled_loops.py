@@ -31,6 +31,7 @@ import pytest
 
 import splineopt as so
 import splineopt.geometry.certify as certify
+import splineopt.geometry.compiled_sweep as compiled_sweep
 import splineopt.geometry.config_radii as config_radii
 from splineopt.geometry.compiled_sample import CompiledSample
 from splineopt.geometry.proximity import engine_for
@@ -103,9 +104,10 @@ def _restore_paths():
 
 
 def _paths(on: bool, **only: bool) -> None:
-    """All new paths on/off, or (``only``) set single switches: loop, pairs, reader, split, compiled."""
-    sw = dict(loop=on, pairs=on, reader=on, split=on, compiled=on)
+    """All new paths on/off, or (``only``) set single switches: loop, pairs, reader, split, compiled, drive."""
+    sw = dict(loop=on, pairs=on, reader=on, split=on, compiled=on, drive=on)
     sw.update(only)
+    compiled_sweep.USE_DRIVER = sw["drive"]
     CompiledSample.USE_LOOP = sw["loop"]
     CompiledSample.FAST_PAIRS = sw["pairs"]
     CompiledSample.USE_READER = sw["reader"]
@@ -309,14 +311,14 @@ def test_new_and_old_paths_agree_and_certificates_hold_at_dense_samples(tmp_path
     assert verdicts == {True, False}
 
 
-@pytest.mark.parametrize("switch", ["loop", "pairs", "reader", "split"])
+@pytest.mark.parametrize("switch", ["loop", "pairs", "reader", "split", "drive"])
 def test_each_new_path_alone_gives_the_old_verdict(tmp_path_factory, switch):
     """One switch at a time (the loop, the compiled pair measure, the trajectory reader, the split sweeps):
     the same verdict, conflicts and (for the loop, which takes the Python loop's decisions) the same number
     of samples as with every path on (the loop on sweeps of one kind: obstacle pairs alone or self pairs
     alone; with it off a plain check sweeps both kinds together, so its samples differ)."""
     robot = _robot(tmp_path_factory)
-    rng = np.random.default_rng({"loop": 7, "pairs": 8, "reader": 9, "split": 10}[switch])
+    rng = np.random.default_rng({"loop": 7, "pairs": 8, "reader": 9, "split": 10, "drive": 11}[switch])
     verdicts = set()
     for trial in range(8):
         traj, times = _random_traj(rng, robot)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from .compiled_sample import CompiledSample, Unprovable
+from .compiled_sweep import CompiledSweep
 from .config_radii import ConfigRadii
 from .obstacles import Scene
 from .reports import Conflict
@@ -36,7 +37,7 @@ class _Open:
         self.t_start, self.t_last, self.min_d, self.t_min, self.known = t_start, t, d, t, known
 
 
-class Sweep(CompiledSample):
+class Sweep(CompiledSample, CompiledSweep):
     """State of one forward sweep of :func:`check`."""
 
     def __init__(self, traj: Any, robot: Robot, scene: Scene, eng: Any, margin: float, tol: float,
@@ -397,6 +398,9 @@ class Sweep(CompiledSample):
         guess = (b - a) / 8.0
         island: tuple[float, float, float] | None = None  # (lo, hi, centre): proved clear, ahead of t
         strided = False  # the last step was the conflict stride: the open conflicts reach the next sample
+        drive = self._drive_setup()  # the compiled driver of the clear stretches (None: sample by sample)
+        handed = False  # the driver handed the sweep back: this loop takes the next sample itself
+        forward = False  # ... starting with the forward sample at t (the driver took the centred one)
         while True:
             self.t = t
             if t >= b and not open_ and self.samples > 0:
@@ -406,13 +410,25 @@ class Sweep(CompiledSample):
                 for key, c in open_.items():
                     self._close(key, c, t)
                 return
+            if drive is not None and not open_ and not handed and self.samples > 0 and t < b and self._loop_checked:
+                if self._loop is None:  # the first sample's pose check turned the compiled loop off
+                    drive = None
+                    continue
+                code, t, t_prev, guess, island, forward = self._drive(drive, t, t_prev, guess, island, a, b,
+                                                                      max_samples)
+                handed = code == 1
+                continue
             last = t >= b
-            if island is not None and island[0] <= t:
+            if forward:
+                forward = False
+            elif island is not None and island[0] <= t:
                 t_prev, t = island[2], max(t, island[1])
                 island = None
+                handed = False
                 continue
-            if island is None and not open_ and not last and self.samples < max_samples:
-                # centred sample: at t + g with the speed bound over [t, t + 2 g]; a sample covers both
+            elif island is None and not open_ and not last and self.samples + 1 < max_samples:
+                # centred sample (when the forward sample after it stays within max_samples): at t + g with
+                # the speed bound over [t, t + 2 g]; a sample covers both
                 # sides, so if it covers g the frontier moves by 2 g for one evaluation.  If it covers less
                 # but is clear, its covered stretch is kept as an island that the forward sweep jumps over;
                 # a violation there is discarded and found again by the forward sweep.
@@ -428,6 +444,7 @@ class Sweep(CompiledSample):
                     if not viol and tau >= g:
                         t_prev, t = tc, min(t + 2.0 * g, b)
                         guess = 1.5 * g
+                        handed = False
                         continue
                     if not viol and tau > tol:
                         island = (tc - tau, min(tc + tau, b), tc)
@@ -480,6 +497,7 @@ class Sweep(CompiledSample):
                 raise Unprovable(f"the sweep cannot advance from t = {t!r} s by {step!r} s in floating point")
             t_prev, t = t, t_next
             guess = max(1.5 * step, tol)
+            handed = False
 
     def _refine(self, key: tuple[int, int], lo: float, hi: float, *, start: bool) -> float:
         """Bisect the margin crossing of ``key`` in [lo, hi]; return the outer end (clear side).  When the

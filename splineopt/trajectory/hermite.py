@@ -49,12 +49,13 @@ class HermiteSampler:
     """The compiled reader of :meth:`HermiteTrajectory.sampler`: the knot data of base pieces ``k_lo..k_hi``
     (no patch or pin among them) and the kernel that evaluates them."""
 
-    __slots__ = ("source", "times", "knots", "k_lo", "k_hi", "dof", "_kernel")
+    __slots__ = ("source", "times", "knots", "k_lo", "k_hi", "dof", "safety", "_kernel")
 
     def __init__(self, source: HermiteTrajectory, knots: np.ndarray, k_lo: int, k_hi: int, kernel: Any) -> None:
         self.source = source  # the trajectory it reads (a wrapper delegating to it is another trajectory)
         self.times, self.knots, self.k_lo, self.k_hi = source.times, knots, k_lo, k_hi
         self.dof = int(knots.shape[2])
+        self.safety = BOUND_SAFETY  # the relative inflation of the bounds (that of Trajectory.speed_bound)
         self._kernel = kernel
 
     def state(self, t: float, sa: float, sb: float, ha: float, hb: float) -> np.ndarray | None:
@@ -62,7 +63,7 @@ class HermiteSampler:
         :meth:`Trajectory.speed_bound`, intervals clipped to the trajectory's times); None when a piece
         needed lies outside the reader's or ``t`` is outside the times."""
         out = np.empty((4, self.dof))
-        if self._kernel(self.times, self.knots, self.k_lo, self.k_hi, t, sa, sb, ha, hb, BOUND_SAFETY, out) != 1:
+        if self._kernel(self.times, self.knots, self.k_lo, self.k_hi, t, sa, sb, ha, hb, self.safety, out) != 1:
             return None
         return out
 

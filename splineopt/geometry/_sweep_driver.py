@@ -1,0 +1,415 @@
+"""Compiled driver (numba) of a sweep's clear stretches: the state machine of
+:meth:`splineopt.geometry.sweep.Sweep.run` while no pair violates the margin, one call for many samples.
+
+A sample here is what the per-sample compiled path computes (:meth:`.compiled_sample.CompiledSample._fast_sample`):
+the trajectory's reader (:func:`splineopt.splines._bound_kernels.hermite_state_kernel`) and its checks
+(:func:`._lever_kernels.state_flags`), the placement (:func:`fk_kernel`, pinocchio's static-regressor layout,
+compared with pinocchio when the driver is set up), the bounds of every pair (:func:`._lever_kernels.prelude_kernel`)
+and the pair loop (:func:`._sample_loop.obstacle_loop_kernel` or :func:`._sample_loop.self_loop_kernel`).  The
+steps are those of ``Sweep.run``: a centred sample first, its island, then the forward sample, the step
+shrunk to the smallest cover and floored at ``tol`` (listing the stretch as uncovered when a clear pair is
+unproved there).
+
+The driver hands the sweep back (:data:`HANDOVER`) with the state as it was before the sample it could not
+finish: a forward sample with a violation (conflicts are opened, refined and closed by the Python loop), a
+pair in contact (coal measures the depth), a reader that cannot answer or a value that is not finite (the
+Python path raises its error), a step that cannot advance, and the last samples before ``max_samples``.
+It never decides anything the Python loop would not: the tests compare the two sample by sample.
+
+Arrays are packed in two flat buffers (floats ``F`` and integers ``I``) with a layout table, so that one call
+takes ten arguments (numba's dispatch costs about 0.06 us per argument).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..splines._bound_kernels import hermite_state_kernel
+from ._lever_kernels import prelude_kernel, state_flags
+from ._sample_loop import obstacle_loop_kernel, self_loop_kernel
+
+__all__ = ["fk_kernel", "drive_kernel", "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD",
+           "JOINT_KINDS", "warm_up"]
+
+#: return codes of :func:`drive_kernel`: the span is covered; the Python loop goes on from the state; the
+#: obstacles' poses are needed at ``st[NEED_T]``; the step budget or the record buffer is spent
+DONE, HANDOVER, NEED_POSE, YIELD = 0, 1, 2, 3
+
+#: joint kinds of :func:`fk_kernel` (pinocchio's JointModel short names): revolute about x, y, z or an axis,
+#: prismatic along x, y, z or an axis; continuous joints (RUB*) read their angle as the revolute ones do
+JOINT_KINDS = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelRevoluteUnaligned": 3,
+               "JointModelRUBX": 0, "JointModelRUBY": 1, "JointModelRUBZ": 2,
+               "JointModelRevoluteUnboundedUnaligned": 3,
+               "JointModelPX": 4, "JointModelPY": 5, "JointModelPZ": 6, "JointModelPrismaticUnaligned": 7}
+
+#: the float arrays of the buffer ``F`` (name, number of dimensions) and the integer arrays of ``I``, in order
+#: (the robot's arrays first, the scene's last: ``SCENE_FLOATS`` and ``SCENE_INTS`` of each are the scene's)
+FLOATS = (("lower", 1), ("upper", 1), ("axes", 2), ("between", 3), ("radius_rev", 2), ("rho", 1), ("anc_rev", 2),
+          ("R", 2), ("sp_rsum", 1), ("local", 3), ("epts", 2), ("einfl", 1), ("place", 3), ("jaxis", 2),
+          ("clocal", 2), ("C0", 2), ("rsum", 2), ("V", 1), ("ppts", 2), ("pinfl", 1))
+INTS = (("jblk", 1), ("cols", 1), ("moves", 2), ("ex_a", 2), ("ex_b", 2), ("sp_a", 1), ("sp_b", 1), ("ljblk", 1),
+        ("e_off", 1), ("pa", 1), ("pb", 1), ("prism", 1), ("parent", 1), ("jkind", 1), ("vidx", 1), ("cjoint", 1),
+        ("p_off", 1))
+SCENE_FLOATS, SCENE_INTS = 4, 1
+
+# layout rows (compile-time constants): floats first, then integers
+(_LOWER, _UPPER, _AXES, _BETWEEN, _RREV, _RHO, _ANC, _R, _SPRSUM, _LOCAL, _EPTS, _EINFL, _PLACE, _JAXIS, _CLOCAL,
+ _C0, _RSUM, _V, _PPTS, _PINFL) = range(20)
+(_JBLK, _COLS, _MOVES, _EXA, _EXB, _SPA, _SPB, _LJBLK, _EOFF, _PA, _PB, _PRISM, _PARENT, _JKIND, _VIDX, _CJOINT,
+ _POFF) = range(20, 37)
+
+#: the state vector ``st`` of :func:`drive_kernel` (float64): index of each entry
+STATE = ("t", "t_prev", "guess", "isl_lo", "isl_hi", "isl_c", "has_isl", "phase", "pose_t", "min_clear", "min_time",
+         "min_self", "samples", "evaluations", "queries", "a", "b", "max_samples", "m", "tol", "kind", "need_t",
+         "n_rec", "n_unc", "steps_left", "moving", "second", "k_lo", "k_hi", "safety", "slack")
+(T, T_PREV, GUESS, ISL_LO, ISL_HI, ISL_C, HAS_ISL, PHASE, POSE_T, MIN_CLEAR, MIN_TIME, MIN_SELF, SAMPLES, EVALS,
+ QUERIES, A, B, MAX_SAMPLES, M, TOL, KIND, NEED_T, N_REC, N_UNC, STEPS_LEFT, MOVING, SECOND, K_LO, K_HI, SAFETY,
+ SLACK) = range(31)
+
+
+@njit(cache=True)
+def _f1(F, lay, i):  # pragma: no cover
+    o = lay[i, 0]
+    return F[o:o + lay[i, 1]]
+
+
+@njit(cache=True)
+def _f2(F, lay, i):  # pragma: no cover
+    o = lay[i, 0]
+    return F[o:o + lay[i, 1] * lay[i, 2]].reshape((lay[i, 1], lay[i, 2]))
+
+
+@njit(cache=True)
+def _f3(F, lay, i):  # pragma: no cover
+    o = lay[i, 0]
+    return F[o:o + lay[i, 1] * lay[i, 2] * lay[i, 3]].reshape((lay[i, 1], lay[i, 2], lay[i, 3]))
+
+
+@njit(cache=True)
+def _motion(kind, axis, x, M):  # pragma: no cover
+    """M (4, 4): the joint's own transform at position ``x`` (pinocchio's conventions)."""
+    for r in range(4):
+        for c in range(4):
+            M[r, c] = 1.0 if r == c else 0.0
+    if kind <= 3:
+        ca = math.cos(x)
+        sa = math.sin(x)
+        if kind == 0:
+            M[1, 1] = ca
+            M[1, 2] = -sa
+            M[2, 1] = sa
+            M[2, 2] = ca
+        elif kind == 1:
+            M[0, 0] = ca
+            M[0, 2] = sa
+            M[2, 0] = -sa
+            M[2, 2] = ca
+        elif kind == 2:
+            M[0, 0] = ca
+            M[0, 1] = -sa
+            M[1, 0] = sa
+            M[1, 1] = ca
+        else:  # R = c I + (1 - c) a a^T + s [a]x
+            u = 1.0 - ca
+            a0, a1, a2 = axis[0], axis[1], axis[2]
+            M[0, 0] = ca + u * a0 * a0
+            M[0, 1] = u * a0 * a1 - sa * a2
+            M[0, 2] = u * a0 * a2 + sa * a1
+            M[1, 0] = u * a1 * a0 + sa * a2
+            M[1, 1] = ca + u * a1 * a1
+            M[1, 2] = u * a1 * a2 - sa * a0
+            M[2, 0] = u * a2 * a0 - sa * a1
+            M[2, 1] = u * a2 * a1 + sa * a0
+            M[2, 2] = ca + u * a2 * a2
+    elif kind == 4:
+        M[0, 3] = x
+    elif kind == 5:
+        M[1, 3] = x
+    elif kind == 6:
+        M[2, 3] = x
+    else:
+        M[0, 3] = axis[0] * x
+        M[1, 3] = axis[1] * x
+        M[2, 3] = axis[2] * x
+
+
+@njit(cache=True)
+def _se3(X, Y, out):  # pragma: no cover
+    """out = X . Y for rigid transforms (4, 4): R = R_X R_Y, p = p_X + R_X p_Y."""
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = X[r, 0] * Y[0, c] + X[r, 1] * Y[1, c] + X[r, 2] * Y[2, c]
+        out[r, 3] = X[r, 3] + (X[r, 0] * Y[0, 3] + X[r, 1] * Y[1, 3] + X[r, 2] * Y[2, 3])
+    out[3, 0] = 0.0
+    out[3, 1] = 0.0
+    out[3, 2] = 0.0
+    out[3, 3] = 1.0
+
+
+@njit(cache=True)
+def fk_kernel(q, parent, kind, vidx, place, axis, oMi, G):  # pragma: no cover
+    """Forward kinematics of a tree of one-dof joints into the static-regressor layout ``G`` (3, 4 (nj - 1)):
+    per joint ``j >= 1`` the columns ``4 (j - 1) .. 4 j - 1`` hold the translation and the rotation of its world
+    placement ``oMi[j] = oMi[parent[j]] . place[j] . M_j(q[vidx[j]])`` (joint 0 is the world)."""
+    nj = parent.shape[0]
+    for r in range(4):
+        for c in range(4):
+            oMi[0, r, c] = 1.0 if r == c else 0.0
+    M = np.empty((4, 4))
+    L = np.empty((4, 4))
+    for j in range(1, nj):
+        _motion(kind[j], axis[j], q[vidx[j]], M)
+        _se3(place[j], M, L)
+        _se3(oMi[parent[j]], L, oMi[j])
+        base = 4 * (j - 1)
+        for r in range(3):
+            G[r, base] = oMi[j, r, 3]
+            G[r, base + 1] = oMi[j, r, 0]
+            G[r, base + 2] = oMi[j, r, 1]
+            G[r, base + 3] = oMi[j, r, 2]
+
+
+@njit(cache=True)
+def _centres(G, cjoint, clocal, C0, out):  # pragma: no cover
+    """The elements' bounding-sphere centres (n_el, 3): ``p_j + R_j c`` of their joint, ``C0`` if fixed."""
+    for e in range(out.shape[0]):
+        j = cjoint[e]
+        if j < 0:
+            out[e, 0] = C0[e, 0]
+            out[e, 1] = C0[e, 1]
+            out[e, 2] = C0[e, 2]
+            continue
+        b = 4 * j
+        c0, c1, c2 = clocal[e, 0], clocal[e, 1], clocal[e, 2]
+        for x in range(3):
+            out[e, x] = G[x, b] + G[x, b + 1] * c0 + G[x, b + 2] * c1 + G[x, b + 3] * c2 + C0[e, x]
+
+
+@njit(cache=True)
+def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
+            lb, L, dist, state, res, given, given_d, sc):  # pragma: no cover
+    """One sample at ``t`` with step ``h`` and the speed bound on [sa, sb]: ``(ok, best, violated, tau, unproved,
+    outside, self_best, measured)``; ``ok`` False where the Python path must take it (see the module docstring)."""
+    if hermite_state_kernel(times, knots, int(st[K_LO]), int(st[K_HI]), t, sa, sb, t - h, t + h, st[SAFETY],
+                            rdr) != 1:
+        return False, 0.0, False, 0.0, False, False, 0.0, 0
+    flags = state_flags(rdr, _f1(F, lay, _LOWER), _f1(F, lay, _UPPER))
+    if flags & 3:
+        return False, 0.0, False, 0.0, False, False, 0.0, 0
+    second = st[SECOND] != 0.0 and h > 0.0 and (flags & 4) == 0
+    q = rdr[0]
+    s = rdr[2]
+    fk_kernel(q, _f1(I, lay, _PARENT), _f1(I, lay, _JKIND), _f1(I, lay, _VIDX), _f3(F, lay, _PLACE),
+              _f2(F, lay, _JAXIS), oMi, G)
+    _centres(G, _f1(I, lay, _CJOINT), _f2(F, lay, _CLOCAL), _f2(F, lay, _C0), centres)
+    cols = _f1(I, lay, _COLS)
+    moves = _f2(I, lay, _MOVES)
+    rho = _f1(F, lay, _RHO)
+    between = _f3(F, lay, _BETWEEN)
+    V = _f1(F, lay, _V)
+    total = prelude_kernel(G, _f1(I, lay, _JBLK), _f2(F, lay, _AXES), centres, piece_c, _f2(F, lay, _RSUM), V,
+                           _f1(I, lay, _SPA), _f1(I, lay, _SPB), _f1(F, lay, _SPRSUM), _f2(I, lay, _EXA),
+                           _f2(I, lay, _EXB), _f2(F, lay, _R), s, h, between, _f2(F, lay, _RREV), rho, moves, cols,
+                           _f2(F, lay, _ANC), st[SLACK], O, A, out, drift, omega, lb, L)
+    if not abs(total) < math.inf:
+        return False, 0.0, False, 0.0, False, False, 0.0, 0
+    for i in range(cols.shape[0]):
+        sc[i] = s[cols[i]]
+    qd = rdr[1] if second else s
+    acc = rdr[3] if second else s
+    m = st[M]
+    tol = st[TOL]
+    if st[KIND] == 0.0:
+        code = obstacle_loop_kernel(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
+                                    _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), Hp, _f2(F, lay, _PPTS),
+                                    _f1(I, lay, _POFF), _f1(F, lay, _PINFL), centres, O, A, drift, omega, sc, out,
+                                    cols, moves, rho, _f1(I, lay, _PRISM), s, V, second, qd, acc, between, given,
+                                    given_d, dist, state, res)
+    else:
+        code = self_loop_kernel(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
+                                _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), _f1(I, lay, _PA), _f1(I, lay, _PB), given,
+                                given_d, dist, state, res)
+    if code != 1:
+        return False, 0.0, False, 0.0, False, False, 0.0, 0
+    violated = False
+    for k in range(state.shape[0]):
+        if state[k] >= 2:
+            violated = True
+            break
+    best = res[0] if st[KIND] == 0.0 else math.inf
+    return True, best, violated, res[1], res[2] != 0.0, (flags & 8) != 0, res[0], int(res[3])
+
+
+@njit(cache=True)
+def _save(st, t, t_prev, guess, ilo, ihi, ic, has_isl, phase):  # pragma: no cover
+    st[T] = t
+    st[T_PREV] = t_prev
+    st[GUESS] = guess
+    st[ISL_LO] = ilo
+    st[ISL_HI] = ihi
+    st[ISL_C] = ic
+    st[HAS_ISL] = 1.0 if has_isl else 0.0
+    st[PHASE] = phase
+
+
+@njit(cache=True)
+def _commit(st, rec, n_rec, t, best, outside, self_best, measured):  # pragma: no cover
+    """Count a finished sample: its record (t, clearance, outside the limits) and the sweep's minima."""
+    rec[n_rec, 0] = t
+    rec[n_rec, 1] = best
+    rec[n_rec, 2] = 1.0 if outside else 0.0
+    st[SAMPLES] += 1.0
+    st[EVALS] += 1.0
+    st[QUERIES] += measured
+    if best < st[MIN_CLEAR]:
+        st[MIN_CLEAR] = best
+        st[MIN_TIME] = t
+    if st[KIND] != 0.0 and self_best < st[MIN_SELF]:
+        st[MIN_SELF] = self_best
+    return n_rec + 1
+
+
+@njit(cache=True)
+def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc):  # pragma: no cover
+    """Run the sweep from the state ``st`` (see :data:`STATE`) until it is covered, handed back, needs the
+    obstacles' poses or has spent ``st[STEPS_LEFT]`` samples or the record buffer ``rec`` (n, 3).  The samples
+    are recorded in ``rec`` (``st[N_REC]`` rows), the uncovered stretches in ``unc`` (``st[N_UNC]`` rows).
+    Returns :data:`DONE`, :data:`HANDOVER`, :data:`NEED_POSE` or :data:`YIELD`; ``st`` then holds the state
+    to go on from (before the sample that was not finished)."""
+    dof = knots.shape[2]
+    n_el = _f2(F, lay, _R).shape[0]
+    nr = _f2(F, lay, _AXES).shape[0]
+    n_pairs = lay[_RSUM, 1] * lay[_RSUM, 2] + lay[_SPA, 1]
+    rdr = np.empty((4, dof))
+    G = np.empty((3, 4 * (lay[_PLACE, 1] - 1)))
+    oMi = np.empty((lay[_PLACE, 1], 4, 4))
+    centres = np.empty((n_el, 3))
+    O = np.empty((nr, 3))
+    A = np.empty((nr, 3))
+    out = np.empty((n_el, dof))
+    drift = np.empty((n_el, nr))
+    omega = np.empty(nr)
+    lb = np.empty(n_pairs)
+    L = np.empty(n_pairs)
+    dist = np.empty(n_pairs)
+    state = np.empty(n_pairs, np.int64)
+    res = np.zeros(5)
+    given = np.zeros(n_pairs, np.int64)
+    given_d = np.zeros(n_pairs)
+    sc = np.empty(_f1(I, lay, _COLS).shape[0])
+    t, t_prev, guess = st[T], st[T_PREV], st[GUESS]
+    ilo, ihi, ic = st[ISL_LO], st[ISL_HI], st[ISL_C]
+    has_isl = st[HAS_ISL] != 0.0
+    phase = int(st[PHASE])
+    b, tol, max_samples = st[B], st[TOL], st[MAX_SAMPLES]
+    moving = st[MOVING] != 0.0
+    n_rec = 0
+    n_unc = 0
+    code = YIELD
+    while True:
+        _save(st, t, t_prev, guess, ilo, ihi, ic, has_isl, phase)
+        if phase == 0:
+            if t >= b:
+                code = DONE if st[SAMPLES] > 0.0 else HANDOVER
+                break
+            if st[STEPS_LEFT] <= 0.0 or n_rec + 2 > rec.shape[0]:
+                code = YIELD
+                break
+            if st[SAMPLES] + 3.0 > max_samples:  # the Python loop takes the samples up to the cap
+                code = HANDOVER
+                break
+            if has_isl and ilo <= t:
+                t_prev = ic
+                t = t if t >= ihi else ihi
+                has_isl = False
+                continue
+            if not has_isl:
+                g = guess if guess < 0.5 * (b - t) else 0.5 * (b - t)
+                if g > tol:
+                    tc = t + g
+                    if moving and st[POSE_T] != tc:
+                        st[NEED_T] = tc
+                        code = NEED_POSE
+                        break
+                    ok, best, viol, tau, _, outside, self_best, measured = _sample(
+                        tc, g, t, t + 2.0 * g, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A,
+                        out, drift, omega, lb, L, dist, state, res, given, given_d, sc)
+                    if not ok:
+                        code = HANDOVER
+                        break
+                    n_rec = _commit(st, rec, n_rec, tc, best, outside, self_best, measured)
+                    st[STEPS_LEFT] -= 1.0
+                    if not viol and tau >= g:
+                        t_prev = tc
+                        t = t + 2.0 * g if t + 2.0 * g < b else b
+                        guess = 1.5 * g
+                        continue
+                    if not viol and tau > tol:
+                        ilo, ihi, ic = tc - tau, (tc + tau if tc + tau < b else b), tc
+                        has_isl = True
+                    guess = tau if tau > tol else tol
+            phase = 1
+            continue
+        # the forward sample at t < b
+        h = guess if guess < b - t else b - t
+        if has_isl:
+            gap = ilo - t if ilo - t > tol else tol
+            if gap < h:
+                h = gap
+        if moving and st[POSE_T] != t:
+            st[NEED_T] = t
+            code = NEED_POSE
+            break
+        ok, best, viol, step, unproved, outside, self_best, measured = _sample(
+            t, h, t, t + h, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
+            lb, L, dist, state, res, given, given_d, sc)
+        if not ok or viol:
+            code = HANDOVER
+            break
+        lo_unc = math.nan
+        if step < tol:
+            step = tol if tol < b - t else b - t
+            if unproved:
+                if n_unc >= unc.shape[0]:
+                    code = HANDOVER
+                    break
+                lo_unc = t
+        t_next = t + step if t + step < b else b
+        if not t_next > t:
+            code = HANDOVER
+            break
+        if lo_unc == lo_unc:
+            unc[n_unc, 0] = t
+            unc[n_unc, 1] = t + step
+            n_unc += 1
+        n_rec = _commit(st, rec, n_rec, t, best, outside, self_best, measured)
+        st[STEPS_LEFT] -= 1.0
+        t_prev = t
+        t = t_next
+        g15 = 1.5 * step
+        guess = g15 if g15 > tol else tol
+        phase = 0
+    st[N_REC] = n_rec
+    st[N_UNC] = n_unc
+    return code
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) :func:`fk_kernel` and :func:`drive_kernel` with a sweep's argument types."""
+    oMi = np.zeros((2, 4, 4))
+    G = np.zeros((3, 4))
+    place = np.stack([np.eye(4), np.eye(4)])
+    fk_kernel(np.zeros(1), np.array([0, 0]), np.array([0, 2]), np.array([0, 0]), place, np.zeros((2, 3)), oMi, G)
+    st = np.zeros(len(STATE))
+    st[B] = -1.0  # t >= b at once: nothing is sampled
+    F = np.zeros(0)
+    lay = np.zeros((len(FLOATS) + len(INTS), 4), np.int64)
+    lay[:, 1:] = 0
+    lay[_PLACE, 1:] = (1, 4, 4)
+    lay[_R, 1:3] = (0, 1)
+    drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, np.zeros(2), np.zeros((2, 2, 1)), np.zeros((0, 3)),
+                 np.zeros((0, 4, 4)), np.zeros((4, 3)), np.zeros((2, 2)))
+    del F

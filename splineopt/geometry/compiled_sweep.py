@@ -1,0 +1,265 @@
+"""The compiled driver of a sweep's clear stretches (:class:`CompiledSweep`, a mix-in of :class:`.sweep.Sweep`):
+:func:`._sweep_driver.drive_kernel` runs many samples of :meth:`Sweep.run` in one call and hands the sweep
+back to the Python loop wherever that loop has more to do than step (see the kernel's module docstring).
+
+It applies where the per-sample compiled path does (:meth:`.compiled_sample.CompiledSample._loop_setup`), the
+trajectory's compiled reader covers the span (:meth:`splineopt.Trajectory.sampler`), the robot has no
+prismatic joint and :func:`._sweep_driver.fk_kernel` gives pinocchio's placements for it (checked once per
+robot at two configurations, to 1e-12).  A moving obstacle's pose is asked of the obstacle, as on every
+path, once per sample: the kernel returns for it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from . import config_radii
+
+__all__ = ["CompiledSweep", "USE_DRIVER"]
+
+#: whether sweeps run their clear stretches in the compiled driver where it applies (False: sample by
+#: sample in :meth:`Sweep.run`; the tests compare the two)
+USE_DRIVER = True
+
+#: samples per driver call when the check has a time budget (the clock is read between calls)
+BUDGET_STEPS = 16
+#: rows of the sample record of one call
+RECORD_ROWS = 256
+
+
+def _driver() -> Any:
+    """The driver module, or None (numba missing, compiled loops off)."""
+    if config_radii._compiled() is None:
+        return None
+    try:
+        from . import _sweep_driver
+    except ImportError:  # pragma: no cover - numba missing (the compiled loops above would be off too)
+        return None
+    return _sweep_driver
+
+
+def _fk_tables(robot: Any, drv: Any) -> dict[str, np.ndarray] | None:
+    """The joint tables of :func:`._sweep_driver.fk_kernel` for ``robot``, or None where a joint is not one
+    of its kinds or its placements differ from pinocchio's (at the neutral and one generic configuration)."""
+    got = getattr(robot, "_fk_tables", None)
+    if got is not None:
+        return got or None
+    model = robot.model
+    nj = model.njoints
+    parent = np.zeros(nj, np.int64)
+    kind = np.zeros(nj, np.int64)
+    vidx = np.zeros(nj, np.int64)
+    place = np.zeros((nj, 4, 4))
+    place[0] = np.eye(4)
+    axis = np.zeros((nj, 3))
+    tables: dict[str, np.ndarray] | bool = False
+    ok = robot._centre_map is not None and nj >= 2
+    local_axes = None
+    for j in range(1, nj if ok else 1):
+        jm = model.joints[j]
+        k = drv.JOINT_KINDS.get(jm.shortname())
+        if k is None or jm.nv != 1:
+            ok = False
+            break
+        parent[j], kind[j], vidx[j] = int(model.parents[j]), k, int(jm.idx_v)
+        place[j] = model.jointPlacements[j].homogeneous
+        if k in (3, 7):  # the joint's own motion subspace [v; w] in its frame: the axis of a slide / a turn
+            if local_axes is None:
+                data = model.createData()
+                pin.computeJointJacobians(model, data, pin.neutral(model))
+                local_axes = data
+            S = pin.getJointJacobian(model, local_axes, j, pin.ReferenceFrame.LOCAL)[:, jm.idx_v]
+            axis[j] = S[:3] if k == 7 else S[3:]
+    if ok:
+        oMi, G = np.zeros((nj, 4, 4)), np.zeros((3, 4 * (nj - 1)))
+        for q in (np.zeros(robot.dof), np.linspace(0.3, 1.1, robot.dof)):
+            q = np.clip(q, robot.lower, robot.upper)
+            drv.fk_kernel(q, parent, kind, vidx, place, axis, oMi, G)
+            robot.place(q)
+            if not np.all(np.abs(G - robot._regressor) <= 1e-12):
+                ok = False
+                break
+    if ok:
+        tables = dict(parent=parent, jkind=kind, vidx=vidx, place=place, jaxis=axis)
+    robot._fk_tables = tables
+    return tables or None
+
+
+def _pack(arrays: dict[str, np.ndarray], spec: tuple, dtype: Any, lay: list) -> np.ndarray | None:
+    """One flat buffer of ``arrays`` in the order of ``spec`` (name, ndim); appends their layout rows (None
+    where an array has another number of dimensions)."""
+    parts, off = [], 0
+    for name, ndim in spec:
+        x = np.ascontiguousarray(arrays[name], dtype=dtype)
+        if x.ndim != ndim:
+            return None
+        dims = list(x.shape) + [1] * (3 - x.ndim)
+        lay.append([off] + dims)
+        parts.append(x.ravel())
+        off += x.size
+    return np.concatenate(parts) if parts else np.zeros(0, dtype)
+
+
+class CompiledSweep:
+    """The compiled driver of a :class:`.sweep.Sweep` (which supplies ``_fast``, ``_loop``, ``_reader``, ``robot``,
+    ``eng``, ``sp``, ``slides``, ``R``, ``m``, ``self_m``, ``tol``, ``deadline`` and the sweep's records)."""
+
+    def _drive_setup(self) -> dict[str, Any] | None:
+        """The driver's arrays for this sweep (robot and scene arrays kept on the engine), or None where it
+        does not apply (see the module docstring)."""
+        reader, lp, f = self._reader, self._loop, self._fast
+        if not USE_DRIVER or reader is None or lp is None or f is None or self.slides:
+            return None
+        drv = _driver()
+        if drv is None or getattr(reader, "_kernel", None) is not drv.hermite_state_kernel:
+            return None
+        key = ("drive", lp["kind"], self.n_obs, self.n_self)
+        cache = self.eng._sweep_arrays
+        if key not in cache:
+            cache[key] = self._drive_arrays(drv)
+        packed = cache[key]
+        if packed is None:
+            return None
+        return dict(packed, drv=drv, times=reader.times, knots=reader.knots, k_lo=reader.k_lo, k_hi=reader.k_hi,
+                    safety=float(reader.safety))
+
+    def _drive_arrays(self, drv: Any) -> dict[str, Any] | None:
+        """What :meth:`_drive_setup` keeps on the engine: the robot's packed arrays (kept on the robot, per
+        sweep kind) followed by the scene's."""
+        robot, eng, f, lp = self.robot, self.eng, self._fast, self._loop
+        obstacles = lp["kind"] == "obstacles"
+        parts = getattr(robot, "_drive_parts", None)
+        if parts is None:
+            parts = robot._drive_parts = {}
+        rkey = (lp["kind"], self.n_self)
+        if rkey not in parts:
+            parts[rkey] = self._robot_parts(drv)
+        rp = parts[rkey]
+        if rp is None:
+            return None
+        n_el = rp["n_el"]
+        scene_f = dict(rsum=eng.radius_sum if obstacles else f["rsum"], V=eng.piece_speed if obstacles else f["V"],
+                       ppts=lp.get("ppts", np.zeros((0, 3))), pinfl=lp.get("pinfl", np.zeros(0)))
+        if scene_f["rsum"].shape != (n_el, eng.n_pieces if obstacles else 0):
+            return None
+        lay_f: list[list[int]] = []
+        lay_i: list[list[int]] = []
+        Fs = _pack(scene_f, drv.FLOATS[-drv.SCENE_FLOATS:], np.float64, lay_f)
+        Is = _pack(dict(p_off=lp.get("p_off", np.zeros(1, np.int64))), drv.INTS[-drv.SCENE_INTS:], np.int64, lay_i)
+        if Fs is None or Is is None:
+            return None
+        lay = np.array(rp["lay_f"] + lay_f + rp["lay_i"] + lay_i, dtype=np.int64)
+        n_rf, n_ri = len(rp["lay_f"]), len(rp["lay_i"])
+        lay[n_rf:n_rf + len(lay_f), 0] += rp["F"].size
+        lay[n_rf + len(lay_f) + n_ri:, 0] += rp["I"].size
+        return dict(F=np.concatenate([rp["F"], Fs]), I=np.concatenate([rp["I"], Is]), lay=lay,
+                    Hp=np.zeros((eng.n_pieces if obstacles else 0, 4, 4)),
+                    piece_c=eng.piece_centre if obstacles else np.zeros((0, 3)),
+                    rec=np.zeros((RECORD_ROWS, 3)), unc=np.zeros((64, 2)), st=np.zeros(len(drv.STATE)))
+
+    def _robot_parts(self, drv: Any) -> dict[str, Any] | None:
+        """The robot's part of :meth:`_drive_arrays` (packed buffers and their layout rows), or None."""
+        robot, f, lp = self.robot, self._fast, self._loop
+        fk = _fk_tables(robot, drv)
+        if fk is None:
+            return None
+        W, C0 = robot._centre_map
+        n_el = W.shape[0]
+        cjoint = np.full(n_el, -1, np.int64)
+        clocal = np.zeros((n_el, 3))
+        for e in range(n_el):
+            hits = np.flatnonzero(W[e, 0::4] == 1.0)
+            if hits.size:
+                cjoint[e] = int(hits[0])
+                clocal[e] = W[e, 4 * hits[0] + 1:4 * hits[0] + 4]
+        floats = dict(
+            lower=robot.lower, upper=robot.upper, axes=f["axes"], between=f["between"], radius_rev=f["radius_rev"],
+            rho=f["rho"], anc_rev=f["anc_rev"], R=self.R, sp_rsum=f["sp_rsum"], local=lp["local"], epts=lp["epts"],
+            einfl=lp["einfl"], place=fk["place"], jaxis=fk["jaxis"], clocal=clocal,
+            C0=np.zeros((n_el, 3)) if C0 is None else C0)
+        ints = dict(
+            jblk=f["jblk"], cols=f["cols"], moves=f["moves"], ex_a=f["ex_a"], ex_b=f["ex_b"], sp_a=f["sp_a"],
+            sp_b=f["sp_b"], ljblk=lp["jblk"], e_off=lp["e_off"], pa=lp.get("pa", np.zeros(0, np.int64)),
+            pb=lp.get("pb", np.zeros(0, np.int64)), prism=f["prism"], parent=fk["parent"], jkind=fk["jkind"],
+            vidx=fk["vidx"], cjoint=cjoint)
+        lay_f: list[list[int]] = []
+        lay_i: list[list[int]] = []
+        F = _pack(floats, drv.FLOATS[:-drv.SCENE_FLOATS], np.float64, lay_f)
+        I_ = _pack(ints, drv.INTS[:-drv.SCENE_INTS], np.int64, lay_i)
+        if F is None or I_ is None:
+            return None
+        return dict(F=F, I=I_, lay_f=lay_f, lay_i=lay_i, n_el=n_el)
+
+    def _drive(self, d: dict[str, Any], t: float, t_prev: float, guess: float, island: Any, a: float, b: float,
+               max_samples: int) -> tuple[int, float, float, float, Any, bool]:
+        """Run the driver from the loop's state; returns ``(code, t, t_prev, guess, island, forward)`` with
+        ``forward`` True where the loop goes on with the forward sample at ``t`` (its centred sample done)."""
+        drv, st, eng = d["drv"], d["st"], self.eng
+        obstacles = self.n_obs > 0
+        st[:] = 0.0
+        st[drv.T], st[drv.T_PREV], st[drv.GUESS] = t, t_prev, guess
+        if island is not None:
+            st[drv.ISL_LO], st[drv.ISL_HI], st[drv.ISL_C] = island
+            st[drv.HAS_ISL] = 1.0
+        st[drv.MIN_CLEAR], st[drv.MIN_TIME], st[drv.MIN_SELF] = self.min_clear, self.min_time, self.min_self
+        st[drv.SAMPLES] = self.samples
+        st[drv.A], st[drv.B], st[drv.MAX_SAMPLES] = a, b, max_samples
+        st[drv.M] = self.m if obstacles else self.self_m
+        st[drv.TOL] = self.tol
+        st[drv.KIND] = 0.0 if obstacles else 1.0
+        st[drv.POSE_T] = math.nan
+        st[drv.STEPS_LEFT] = BUDGET_STEPS if self.deadline < math.inf else RECORD_ROWS
+        moving = obstacles and bool(self.scene.moving)
+        st[drv.MOVING] = 1.0 if moving else 0.0
+        st[drv.SECOND] = 1.0 if self._fast["second"] else 0.0
+        st[drv.K_LO], st[drv.K_HI] = d["k_lo"], d["k_hi"]
+        st[drv.SAFETY] = d["safety"]
+        st[drv.SLACK] = config_radii.ARM_SLACK
+        Hp = d["Hp"]
+        if obstacles and not moving:
+            eng._update_pieces(t)  # static poses: whoever moved an obstacle since, its pose now
+            for p, pose in enumerate(eng._piece_pose):
+                Hp[p] = pose()
+        F, I_, lay, times, knots, pc, rec, unc = d["F"], d["I"], d["lay"], d["times"], d["knots"], d["piece_c"], \
+            d["rec"], d["unc"]
+        kernel = drv.drive_kernel
+        samples0 = int(st[drv.SAMPLES])
+        while True:
+            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc)
+            self._take_records(rec, int(st[drv.N_REC]), unc, int(st[drv.N_UNC]))
+            if code != drv.NEED_POSE:
+                break
+            tn = float(st[drv.NEED_T])
+            eng._update_pieces(tn)
+            for p, pose in enumerate(eng._piece_pose):
+                Hp[p] = pose()
+            st[drv.POSE_T] = tn
+        n = int(st[drv.SAMPLES]) - samples0
+        self.samples += n
+        self.evaluations += n
+        if obstacles:
+            eng.queries += int(st[drv.QUERIES])
+        else:
+            self.sp.queries += int(st[drv.QUERIES])
+        self.min_clear, self.min_time = float(st[drv.MIN_CLEAR]), float(st[drv.MIN_TIME])
+        self.min_self = float(st[drv.MIN_SELF])
+        isl = (float(st[drv.ISL_LO]), float(st[drv.ISL_HI]), float(st[drv.ISL_C])) if st[drv.HAS_ISL] else None
+        return (int(code), float(st[drv.T]), float(st[drv.T_PREV]), float(st[drv.GUESS]), isl,
+                bool(st[drv.PHASE] == 1.0))
+
+    def _take_records(self, rec: np.ndarray, n_rec: int, unc: np.ndarray, n_unc: int) -> None:
+        """Append one driver call's samples (time, clearance, outside the limits) and uncovered stretches."""
+        if n_rec:
+            rows = rec[:n_rec].tolist()
+            self.sample_t.extend(r[0] for r in rows)
+            self.sample_d.extend(r[1] for r in rows)
+            for r in rows:
+                if r[2] and len(self.outside) < 100:
+                    self.outside.append(r[0])
+        for lo, hi in unc[:n_unc].tolist():
+            self._add_uncovered(lo, hi)
+

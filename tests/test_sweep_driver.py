@@ -1,0 +1,295 @@
+"""The compiled sweep driver (splineopt.geometry._sweep_driver, used by Sweep.run through
+splineopt.geometry.compiled_sweep): its forward kinematics against pinocchio, and whole checks against the
+sample-by-sample Python loop (USE_DRIVER off) as the oracle -- the same samples, verdicts, conflicts and
+clearances, under budgets, sample caps, moving obstacles and non-finite poses."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from test_robot import random_q
+
+import splineopt as so
+import splineopt.geometry.compiled_sweep as compiled_sweep
+import splineopt.geometry.config_radii as config_radii
+import splineopt.models as models
+from splineopt.geometry.proximity import engine_for
+from splineopt.geometry.sweep import Sweep
+
+numba = pytest.importorskip("numba")
+pin = pytest.importorskip("pinocchio")
+
+
+@pytest.fixture(autouse=True)
+def _driver_on():
+    assert config_radii.warm()
+    compiled_sweep.USE_DRIVER = True
+    yield
+    compiled_sweep.USE_DRIVER = True
+
+
+def _driver_samples():
+    """A counter of the samples the compiled driver takes (patches the kernel the sweep calls)."""
+    from splineopt.geometry import _sweep_driver as drv
+
+    count = {"n": 0}
+    kernel = drv.drive_kernel
+
+    def counted(st, *args):
+        before = float(st[drv.SAMPLES])
+        code = kernel(st, *args)
+        count["n"] += int(float(st[drv.SAMPLES]) - before)
+        return code
+
+    return drv, kernel, counted, count
+
+
+def test_fk_kernel_gives_pinocchios_static_regressor_for_every_joint_kind():
+    """A tree of every supported joint kind (revolute about x, y, z and a tilted axis, continuous, prismatic
+    along x, y, z and a tilted axis) with random joint placements: the kernel's placements equal pinocchio's
+    static regressor of the 1 kg kinematic model to 1e-13 at random configurations."""
+    from splineopt.geometry._sweep_driver import JOINT_KINDS, fk_kernel
+
+    rng = np.random.default_rng(11)
+    model = pin.Model()
+    kinds = [pin.JointModelRX(), pin.JointModelRY(), pin.JointModelRZ(),
+             pin.JointModelRevoluteUnaligned(*(np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5]))),
+             pin.JointModelRUBZ(), pin.JointModelPX(), pin.JointModelPY(), pin.JointModelPZ(),
+             pin.JointModelPrismaticUnaligned(*(np.array([0.3, 0.4, -1.0]) / np.linalg.norm([0.3, 0.4, -1.0])))]
+    parent = 0
+    for i, jm in enumerate(kinds):
+        place = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
+        jid = model.addJoint(parent if i != 5 else 2, jm, place, f"j{i}")  # joint 5 branches off joint 2
+        model.appendBodyToJoint(jid, pin.Inertia.Zero(), pin.SE3.Identity())
+        parent = jid
+    kin = pin.Model(model)
+    for i in range(len(kin.inertias)):
+        kin.inertias[i] = pin.Inertia.Zero()
+    kin.inertias[1] = pin.Inertia(1.0, np.zeros(3), np.eye(3))
+    data = kin.createData()
+    nj = model.njoints
+    par = np.array([0] + [int(model.parents[j]) for j in range(1, nj)], np.int64)
+    kind = np.array([0] + [JOINT_KINDS[model.joints[j].shortname()] for j in range(1, nj)], np.int64)
+    vidx = np.array([0] + [model.joints[j].idx_v for j in range(1, nj)], np.int64)
+    place = np.stack([np.eye(4)] + [model.jointPlacements[j].homogeneous for j in range(1, nj)])
+    axis = np.zeros((nj, 3))
+    for j, jm in zip((4, 9), kinds[3::5]):  # the two tilted axes, as built
+        axis[j] = jm.axis
+    oMi, G = np.zeros((nj, 4, 4)), np.zeros((3, 4 * (nj - 1)))
+    for _ in range(20):
+        v = rng.uniform(-3.0, 3.0, model.nv)
+        qp = pin.neutral(model)
+        for j in range(1, nj):
+            jm = model.joints[j]
+            if jm.nq == 2:
+                qp[jm.idx_q], qp[jm.idx_q + 1] = math.cos(v[jm.idx_v]), math.sin(v[jm.idx_v])
+            else:
+                qp[jm.idx_q] = v[jm.idx_v]
+        ref = pin.computeStaticRegressor(kin, data, qp)
+        fk_kernel(v, par, kind, vidx, place, axis, oMi, G)
+        assert np.allclose(G, ref, rtol=0.0, atol=1e-13), np.abs(G - ref).max()
+        # a mutation: another angle on one joint is seen
+        v[3] += 1e-6
+        fk_kernel(v, par, kind, vidx, place, axis, oMi, G)
+        assert not np.allclose(G, ref, rtol=0.0, atol=1e-9)
+
+
+def _arm_case(rng, robot, n=6, moving=False, shape="box"):
+    times = np.linspace(0.0, 4.0, n)
+    qs = np.array([random_q(robot, rng) * 0.6 for _ in range(n)])
+    traj = so.plan(times, qs)
+    ts = np.linspace(0.0, 4.0, 41)
+    # an obstacle near the reach of the arm at one time of the motion, so some checks conflict
+    t_hit = float(rng.uniform(0.5, 3.5))
+    robot.place(np.asarray(traj(t_hit), float))
+    tip = np.asarray(robot.data.oMf[robot.element_frames[-1]].translation)
+    centre = tip + rng.normal(size=3) * float(rng.uniform(0.05, 0.3))
+    v = rng.normal(size=3) * 0.3
+    del ts
+
+    def make():
+        kw = {}
+        if moving:
+            def pose(t, c=centre.copy(), v=v.copy(), t_hit=t_hit):
+                H = np.eye(4)
+                H[:3, 3] = c + v * (t - t_hit)
+                return H
+            kw = dict(pose=pose, max_speed=float(np.linalg.norm(v)) + 1e-9)
+        else:
+            H = np.eye(4)
+            H[:3, 3] = centre
+            kw = dict(pose=H)
+        if shape == "sphere":
+            return so.Scene([so.Obstacle.sphere(0.06, name="ball", **kw)])
+        return so.Scene([so.Obstacle.box([0.12, 0.08, 0.1], name="box", **kw)])
+
+    return traj, make
+
+
+def _both(traj, robot, make, **kw):
+    """check() with the driver (counting its samples) and without it, each on a fresh scene."""
+    drv, kernel, counted, count = _driver_samples()
+    drv.drive_kernel = counted
+    try:
+        new = so.check(traj, robot, make(), **kw)
+    finally:
+        drv.drive_kernel = kernel
+    compiled_sweep.USE_DRIVER = False
+    try:
+        old = so.check(traj, robot, make(), **kw)
+    finally:
+        compiled_sweep.USE_DRIVER = True
+    return new, old, count["n"]
+
+
+def _assert_same(new, old, label):
+    assert new.certified == old.certified, (label, new.reason, old.reason)
+    assert new.samples == old.samples, (label, new.samples, old.samples)
+    assert np.allclose(new.sample_times, old.sample_times, rtol=0.0, atol=1e-8), label
+    assert np.allclose(new.sample_clearances, old.sample_clearances, rtol=0.0, atol=1e-8), label
+    assert sorted((c.kind, c.link, c.obstacle) for c in new.conflicts) == \
+        sorted((c.kind, c.link, c.obstacle) for c in old.conflicts), label
+    for a, b in zip(sorted(new.conflicts, key=lambda c: (c.t_start, c.link)),
+                    sorted(old.conflicts, key=lambda c: (c.t_start, c.link))):
+        assert abs(a.t_start - b.t_start) <= 1e-8 and abs(a.t_end - b.t_end) <= 1e-8, label
+        assert abs(a.min_distance - b.min_distance) <= 1e-8, label
+    assert abs(new.min_clearance - old.min_clearance) <= 1e-8, label
+    assert new.min_self_clearance == pytest.approx(old.min_self_clearance, abs=1e-8), label
+    assert len(new.uncovered) == len(old.uncovered), label
+    assert new.evaluations == old.evaluations, label
+    assert new.outside_limits == pytest.approx(old.outside_limits, abs=1e-8), label
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+@pytest.mark.parametrize("moving", [False, True])
+def test_driver_takes_the_python_loops_samples_and_verdicts(name, moving):
+    """Random motions against a box or a sphere near the arm (static or moving), with and without the self
+    pairs, margins 0-40 mm: the driver's checks give the Python loop's samples (times and clearances to
+    1e-8), verdicts, conflicts, uncovered stretches and evaluations; the driver took most clear samples,
+    and both verdicts occur."""
+    robot = models.robot(name)
+    rng = np.random.default_rng(hash((name, moving)) % 2**32)
+    verdicts, driven, total = set(), 0, 0
+    for trial in range(10):
+        traj, make = _arm_case(rng, robot, moving=moving, shape="sphere" if trial % 3 == 0 else "box")
+        kw = dict(margin=float(rng.uniform(0.0, 0.04)), self_collision=bool(trial % 2),
+                  self_margin=float(rng.uniform(0.0, 0.01)))
+        if trial % 4 == 3:
+            kw["t_span"] = (0.7, 3.1)
+        new, old, n = _both(traj, robot, make, **kw)
+        _assert_same(new, old, (name, moving, trial))
+        driven += n
+        total += new.samples
+        verdicts.add(new.certified)
+    assert verdicts == {True, False}
+    assert driven > 0.3 * total, (driven, total)
+
+
+def test_driver_honours_time_budgets_and_sample_caps():
+    """A tiny budget: not certified, budget_exceeded, back within the budget plus a few samples.  A sample
+    cap: the Python loop's capped report (the same samples and reason) with the driver on."""
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(5)
+    traj, make = _arm_case(rng, robot, n=12)
+    far = so.Scene([so.Obstacle.box([0.1, 0.1, 0.1], pose=np.array([[1, 0, 0, 4.0], [0, 1, 0, 0],
+                                                                      [0, 0, 1, 0], [0, 0, 0, 1.0]]))])
+    full = so.check(traj, robot, far, margin=0.01)
+    assert full.certified and full.samples > 20
+    for budget in (1e-5, 2e-4):
+        t = time.perf_counter()
+        rep = so.check(traj, robot, far, margin=0.01, time_budget=budget)
+        took = time.perf_counter() - t
+        assert not rep.certified and rep.budget_exceeded and not rep.complete
+        assert took < budget + 0.01, took
+    for cap in (3, 7, full.samples - 1):
+        new, old, _ = _both(traj, robot, lambda: far, margin=0.01, max_samples=cap)
+        assert not new.certified and "max_samples" in new.reason
+        _assert_same(new, old, cap)
+        assert new.samples <= cap
+
+
+def test_moving_obstacle_is_asked_its_pose_at_every_sample_of_the_driver():
+    """The driver asks a moving obstacle its pose at each sample time (never an interpolation): every sample
+    time of a check is among the times the pose function was called with."""
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(8)
+    traj, _ = _arm_case(rng, robot)
+    asked = []
+
+    def pose(t):
+        asked.append(float(t))
+        H = np.eye(4)
+        H[:3, 3] = [0.4 + 0.1 * t, 0.2, 0.5]
+        return H
+
+    scene = so.Scene([so.Obstacle.sphere(0.05, pose=pose, max_speed=0.1 + 1e-9, name="ball")])
+    drv, kernel, counted, count = _driver_samples()
+    drv.drive_kernel = counted
+    try:
+        rep = so.check(traj, robot, scene, margin=0.01, self_collision=False)
+    finally:
+        drv.drive_kernel = kernel
+    assert count["n"] > 0
+    got = set(asked)
+    assert all(t in got for t in rep.sample_times)
+
+
+@pytest.mark.parametrize("where", ["nan", "raise"])
+def test_a_moving_pose_that_fails_mid_span_is_never_certified_on_the_driver(where):
+    """A pose that turns NaN (or raises) after t = 2 s: the driver's check is not certified or raises what the
+    Python loop raises -- never a certificate."""
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(9)
+    traj, _ = _arm_case(rng, robot)
+
+    def pose(t):
+        H = np.eye(4)
+        H[:3, 3] = [2.0, 0.0, 0.5]
+        if t > 2.0:
+            if where == "raise":
+                raise RuntimeError("tracker lost")
+            H[0, 3] = math.nan
+        return H
+
+    def make():
+        return so.Scene([so.Obstacle.sphere(0.05, pose=pose, max_speed=0.1, name="ball")])
+
+    outcomes = []
+    for use in (True, False):
+        compiled_sweep.USE_DRIVER = use
+        try:
+            rep = so.check(traj, robot, make(), margin=0.01, self_collision=False)
+            outcomes.append(("report", rep.certified))
+        except Exception as exc:  # noqa: BLE001 - the same exception type on both paths is the point
+            outcomes.append(("raised", type(exc).__name__))
+    compiled_sweep.USE_DRIVER = True
+    assert outcomes[0] == outcomes[1], outcomes
+    assert outcomes[0] != ("report", True)
+
+
+def test_driver_does_not_apply_to_prismatic_robots_or_patched_windows(tmp_path):
+    """No driver on a robot with a prismatic joint (its radii grow with the stroke) or where the reader cannot
+    read the span (a patch among the pieces): the sweep runs sample by sample there."""
+    from test_config_radii import RPR_URDF
+
+    p = tmp_path / "rpr.urdf"
+    p.write_text(RPR_URDF)
+    rpr = so.Robot.from_urdf(p)
+    arm = models.robot("arm7")
+    rng = np.random.default_rng(3)
+    box = so.Scene([so.Obstacle.box([0.1, 0.1, 0.1], pose=np.eye(4))])
+    traj = so.plan(np.linspace(0.0, 2.0, 4), np.array([random_q(rpr, rng) for _ in range(4)]))
+    sw = Sweep(traj, rpr, box, engine_for(rpr, box), 0.01, 1e-3, self_collision=False)
+    sw._read(0.0, 2.0)
+    assert sw.slides and sw._drive_setup() is None
+    traj = so.plan(np.linspace(0.0, 2.0, 6), np.array([random_q(arm, rng) * 0.5 for _ in range(6)]), engine="cubic")
+    sw = Sweep(traj, arm, box, engine_for(arm, box), 0.01, 1e-3, self_collision=False)
+    sw._read(0.0, 2.0)
+    assert sw._drive_setup() is not None
+    patched = traj.modify(2, np.full(arm.dof, 0.05), method="trig3")
+    sw = Sweep(patched, arm, box, engine_for(arm, box), 0.01, 1e-3, self_collision=False)
+    sw._read(0.0, 2.0)
+    assert sw._reader is None and sw._drive_setup() is None
