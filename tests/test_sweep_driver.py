@@ -110,13 +110,13 @@ def _arm_case(rng, robot, n=6, moving=False, shape="box"):
     v = rng.normal(size=3) * 0.3
     del ts
 
+    def pose(t):
+        H = np.eye(4)
+        H[:3, 3] = centre + v * (t - t_hit)
+        return H
+
     def make():
-        kw = {}
         if moving:
-            def pose(t, c=centre.copy(), v=v.copy(), t_hit=t_hit):
-                H = np.eye(4)
-                H[:3, 3] = c + v * (t - t_hit)
-                return H
             kw = dict(pose=pose, max_speed=float(np.linalg.norm(v)) + 1e-9)
         else:
             H = np.eye(4)

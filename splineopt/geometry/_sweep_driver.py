@@ -31,8 +31,8 @@ from ..splines._bound_kernels import hermite_state_kernel
 from ._lever_kernels import prelude_kernel, state_flags
 from ._sample_loop import obstacle_loop_kernel, self_loop_kernel
 
-__all__ = ["fk_kernel", "drive_kernel", "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD",
-           "JOINT_KINDS", "warm_up"]
+__all__ = ["fk_kernel", "drive_kernel", "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER",
+           "NEED_POSE", "YIELD", "JOINT_KINDS", "warm_up"]
 
 #: return codes of :func:`drive_kernel`: the span is covered; the Python loop goes on from the state; the
 #: obstacles' poses are needed at ``st[NEED_T]``; the step budget or the record buffer is spent
