@@ -405,11 +405,12 @@ def warm_up() -> None:
     fk_kernel(np.zeros(1), np.array([0, 0]), np.array([0, 2]), np.array([0, 0]), place, np.zeros((2, 3)), oMi, G)
     st = np.zeros(len(STATE))
     st[B] = -1.0  # t >= b at once: nothing is sampled
-    F = np.zeros(0)
     lay = np.zeros((len(FLOATS) + len(INTS), 4), np.int64)
     lay[:, 1:] = 0
     lay[_PLACE, 1:] = (1, 4, 4)
     lay[_R, 1:3] = (0, 1)
-    drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, np.zeros(2), np.zeros((2, 2, 1)), np.zeros((0, 3)),
-                 np.zeros((0, 4, 4)), np.zeros((4, 3)), np.zeros((2, 2)))
-    del F
+    times, knots = np.zeros(2), np.zeros((2, 2, 1))
+    times.flags.writeable = False  # as the trajectories hand them over
+    knots.flags.writeable = False
+    drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, times, knots, np.zeros((0, 3)), np.zeros((0, 4, 4)),
+                 np.zeros((4, 3)), np.zeros((2, 2)))

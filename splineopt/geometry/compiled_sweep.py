@@ -89,6 +89,15 @@ def _fk_tables(robot: Any, drv: Any) -> dict[str, np.ndarray] | None:
     return tables or None
 
 
+def _frozen(x: np.ndarray) -> np.ndarray:
+    """A read-only view of ``x`` (the driver is compiled once, for the trajectories' read-only arrays)."""
+    if not x.flags.writeable:
+        return x
+    v = x.view()
+    v.flags.writeable = False
+    return v
+
+
 def _pack(arrays: dict[str, np.ndarray], spec: tuple, dtype: Any, lay: list) -> np.ndarray | None:
     """One flat buffer of ``arrays`` in the order of ``spec`` (name, ndim); appends their layout rows (None
     where an array has another number of dimensions)."""
@@ -124,8 +133,8 @@ class CompiledSweep:
         packed = cache[key]
         if packed is None:
             return None
-        return dict(packed, drv=drv, times=reader.times, knots=reader.knots, k_lo=reader.k_lo, k_hi=reader.k_hi,
-                    safety=float(reader.safety))
+        return dict(packed, drv=drv, times=_frozen(reader.times), knots=_frozen(reader.knots), k_lo=reader.k_lo,
+                    k_hi=reader.k_hi, safety=float(reader.safety))
 
     def _drive_arrays(self, drv: Any) -> dict[str, Any] | None:
         """What :meth:`_drive_setup` keeps on the engine: the robot's packed arrays (kept on the robot, per
