@@ -293,3 +293,39 @@ def test_driver_does_not_apply_to_prismatic_robots_or_patched_windows(tmp_path):
     sw = Sweep(patched, arm, box, engine_for(arm, box), 0.01, 1e-3, self_collision=False)
     sw._read(0.0, 2.0)
     assert sw._reader is None and sw._drive_setup() is None
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
+    """The linearisation's compiled obstacle rows (splineopt.geometry.link_rows) at random configurations
+    near a box and a moving sphere: the same links, distances (1e-12 m) and gradients J(p)^T n (1e-10) as
+    ProximityEngine.link_proximities with Robot.point_jacobian_at; a configuration where a pair overlaps is
+    left to the engine (None)."""
+    from splineopt.geometry.link_rows import link_rows
+
+    robot = models.robot(name)
+    rng = np.random.default_rng(21)
+    seen = overlaps = 0
+    for trial in range(25):
+        traj, make = _arm_case(rng, robot, moving=bool(trial % 2), shape="sphere" if trial % 3 else "box")
+        scene = make()
+        eng = engine_for(robot, scene)
+        fast = link_rows(traj, robot, scene, eng)
+        assert fast is not None
+        for t in rng.uniform(0.0, 4.0, 6):
+            q = np.clip(np.asarray(traj(t), float), robot.lower, robot.upper)
+            within = float(rng.uniform(0.02, 0.3))
+            got = fast.rows(q, float(t), within)
+            ref = [p for p in eng.link_proximities(q, float(t), within=within) if p.distance < within]
+            if got is None:
+                assert any(p.distance <= 0.0 for p in eng.link_proximities(q, float(t)))
+                overlaps += 1
+                continue
+            assert len(got) == len(ref), (trial, t)
+            robot.jacobians_at(q)
+            for (d, g), p in zip(got, ref):
+                assert abs(d - p.distance) <= 1e-12
+                J = robot.point_jacobian_at(robot.frame_id(p.link), p.point_robot)
+                assert np.allclose(g, J.T @ p.normal, rtol=0.0, atol=1e-10)
+                seen += 1
+    assert seen > 20 and overlaps > 0, (seen, overlaps)

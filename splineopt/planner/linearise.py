@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.link_rows import link_rows
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
 
@@ -45,10 +46,20 @@ class Linearisation:
         need = self.margin + self.buffer
         eng = engine_for(self.robot, self.scene)
         reach = self.margin + self.activation
+        fast = link_rows(cand, self.robot, self.scene, eng)
         for j, s in enumerate(ws):
             q = self._within(qs[j])
             jac_ready = False
-            for p in eng.link_proximities(q, float(s), within=reach):
+            got = fast.rows(q, float(s), reach) if fast is not None else None
+            if got is not None:  # the compiled rows: each near link's distance and its gradient in the joints
+                for d, g in got:
+                    row = (phi[j][:, None] * g[None, :]).ravel()
+                    rows.append(row)
+                    lo.append(need - d + row @ mflat)
+                if self.self_collision:  # the self pairs below read the robot's placement and sphere centres
+                    self.robot.place(q)
+                    self.robot.sphere_centres(eng.element_centre)
+            for p in (eng.link_proximities(q, float(s), within=reach) if got is None else ()):
                 if p.distance >= reach:
                     continue
                 n = p.normal
