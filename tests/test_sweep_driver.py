@@ -329,3 +329,33 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
                 assert np.allclose(g, J.T @ p.normal, rtol=0.0, atol=1e-10)
                 seen += 1
     assert seen > 20 and overlaps > 0, (seen, overlaps)
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_compiled_probe_finds_the_violations_of_the_plain_probe(name):
+    """The planner's probe in one compiled call (splineopt.geometry.link_rows.probe) at 60 times of random
+    motions near a box or a moving sphere, margins 0-60 mm, with and without the self pairs: the same
+    violating times as Planner._violated_at time by time (the oracle), and the compiled path answers."""
+    import splineopt.geometry.link_rows as lr
+    from splineopt.planner import Planner
+
+    robot = models.robot(name)
+    rng = np.random.default_rng(31)
+    hits = clear = 0
+    for trial in range(16):
+        traj, make = _arm_case(rng, robot, moving=bool(trial % 2), shape="sphere" if trial % 3 else "box")
+        scene = make()
+        margin = 0.0 if trial % 5 == 0 else float(rng.uniform(0.0, 0.06))
+        pl = Planner(robot, scene, margin=margin, self_collision=bool(trial % 4 < 2),
+                     self_margin=float(rng.uniform(0.0, 0.01)))
+        ts = np.sort(rng.uniform(0.0, 4.0, 60))
+        eng = engine_for(robot, scene)
+        qs = np.clip(traj(ts), robot.lower, robot.upper)
+        got = lr.probe(traj, robot, scene, eng, qs, ts, pl.margin, pl.self_margin if pl.self_collision else None)
+        assert got is not None
+        bad = pl._probe(traj, ts)
+        ref = [float(t) for t, q in zip(ts, traj(ts)) if pl._violated_at(q, float(t))]
+        assert bad == ref, (trial, len(bad), len(ref))
+        hits += len(ref)
+        clear += len(ts) - len(ref)
+    assert hits > 20 and clear > 20, (hits, clear)

@@ -28,12 +28,12 @@ import numpy as np
 from numba import njit
 
 from ..splines._bound_kernels import hermite_state_kernel
-from ._lever_kernels import prelude_kernel, state_flags
 from ._gjk import gjk_distance
+from ._lever_kernels import prelude_kernel, state_flags
 from ._sample_loop import _element_pose, obstacle_loop_kernel, self_loop_kernel
 
-__all__ = ["fk_kernel", "drive_kernel", "link_rows_kernel", "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER",
-           "NEED_POSE", "YIELD", "JOINT_KINDS", "warm_up"]
+__all__ = ["fk_kernel", "drive_kernel", "link_rows_kernel", "probe_kernel", "FLOATS", "INTS", "SCENE_FLOATS",
+           "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD", "JOINT_KINDS", "warm_up"]
 
 #: return codes of :func:`drive_kernel`: the span is covered; the Python loop goes on from the state; the
 #: obstacles' poses are needed at ``st[NEED_T]``; the step budget or the record buffer is spent
@@ -418,6 +418,8 @@ def warm_up() -> None:
     lay[_RSUM, 1:3] = (0, 0)
     link_rows_kernel(np.zeros(1), np.zeros(16), np.zeros(0, np.int64), lay, np.zeros((0, 3)), np.zeros((0, 4, 4)),
                      np.zeros(0, np.int64), 0, 0.0, np.zeros(0), np.zeros((0, 1)))
+    probe_kernel(np.zeros((0, 1)), np.zeros(16), np.zeros(0, np.int64), lay, np.zeros((0, 0, 3)),
+                 np.zeros((0, 0, 4, 4)), 0.0, np.zeros(0, np.int64))
 
 
 @njit(cache=True)
@@ -542,3 +544,90 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
             if not abs(g_out[li, c]) < math.inf:
                 return 0
     return 1
+
+
+@njit(cache=True)
+def probe_kernel(qs, F, I, lay, piece_c, Hp, m, out):  # pragma: no cover
+    """Whether each configuration ``qs[i]`` is closer than the margin ``m`` [m] for the pairs of the packed
+    arrays (obstacle pairs when ``lay`` holds pieces, with the pieces placed at ``piece_c[i]`` / ``Hp[i]``;
+    else the self pairs): ``out[i]`` = 1 (a pair measured below ``m``, or two hulls overlap with ``m > 0``),
+    0 (every pair whose sphere bound is below ``m`` measured at least ``m``), -1 (a value not finite, or
+    shapes touching at ``m = 0``: the caller measures).  Plain samples, no certificate."""
+    nj = lay[_PLACE, 1]
+    oMi = np.empty((nj, 4, 4))
+    G = np.empty((3, 4 * (nj - 1)))
+    parent = _f1(I, lay, _PARENT)
+    kind = _f1(I, lay, _JKIND)
+    vidx = _f1(I, lay, _VIDX)
+    axis = _f2(F, lay, _JAXIS)
+    place = _f3(F, lay, _PLACE)
+    rsum = _f2(F, lay, _RSUM)
+    n_el = rsum.shape[0]
+    n_p = rsum.shape[1]
+    cjoint = _f1(I, lay, _CJOINT)
+    clocal = _f2(F, lay, _CLOCAL)
+    C0 = _f2(F, lay, _C0)
+    ljblk = _f1(I, lay, _LJBLK)
+    local = _f3(F, lay, _LOCAL)
+    epts = _f2(F, lay, _EPTS)
+    e_off = _f1(I, lay, _EOFF)
+    einfl = _f1(F, lay, _EINFL)
+    ppts = _f2(F, lay, _PPTS)
+    p_off = _f1(I, lay, _POFF)
+    pinfl = _f1(F, lay, _PINFL)
+    pa = _f1(I, lay, _PA)
+    pb = _f1(I, lay, _PB)
+    sp_rsum = _f1(F, lay, _SPRSUM)
+    centres = np.empty((n_el, 3))
+    Ha = np.empty((4, 4))
+    Hb = np.empty((4, 4))
+    w = np.empty(6)
+    for i in range(qs.shape[0]):
+        fk_kernel(qs[i], parent, kind, vidx, place, axis, oMi, G)
+        _centres(G, cjoint, clocal, C0, centres)
+        verdict = 0
+        # obstacle pairs (e, p), then self pairs (pa, pb): n_p == 0 or pa empty leaves one kind
+        n_pairs = n_el * n_p + pa.shape[0]
+        for k in range(n_pairs):
+            if k < n_el * n_p:
+                e = k // n_p
+                p = k - e * n_p
+                dx = centres[e, 0] - piece_c[i, p, 0]
+                dy = centres[e, 1] - piece_c[i, p, 1]
+                dz = centres[e, 2] - piece_c[i, p, 2]
+                low = math.sqrt(dx * dx + dy * dy + dz * dz) - rsum[e, p]
+            else:
+                j = k - n_el * n_p
+                e = pa[j]
+                p = pb[j]
+                dx = centres[e, 0] - centres[p, 0]
+                dy = centres[e, 1] - centres[p, 1]
+                dz = centres[e, 2] - centres[p, 2]
+                low = math.sqrt(dx * dx + dy * dy + dz * dz) - sp_rsum[j]
+            if not abs(low) < math.inf:
+                verdict = -1
+                break
+            if not low < m:
+                continue
+            _element_pose(G, ljblk, local, e, Ha)
+            if k < n_el * n_p:
+                dh = gjk_distance(Ha, epts[e_off[e]:e_off[e + 1]], Hp[i, p], ppts[p_off[p]:p_off[p + 1]], w)
+                d = dh - einfl[e] - pinfl[p]
+            else:
+                _element_pose(G, ljblk, local, p, Hb)
+                dh = gjk_distance(Ha, epts[e_off[e]:e_off[e + 1]], Hb, epts[e_off[p]:e_off[p + 1]], w)
+                d = dh - einfl[e] - einfl[p]
+            if dh > 0.0 and d > 0.0 and d < math.inf:
+                if d < m:
+                    verdict = 1
+                    break
+                continue
+            if m > 0.0 and not dh > 0.0 and dh == dh:  # the hulls overlap: closer than any positive margin
+                verdict = 1
+                break
+            if m > 0.0 and dh > 0.0 and d <= 0.0:  # the inflated shapes meet
+                verdict = 1
+                break
+            verdict = -1
+            break
+        out[i] = verdict

@@ -1,4 +1,7 @@
-"""The obstacle rows of the planner's linearisation in one compiled call per witness
+"""The planner's compiled queries on the sweep driver's arrays: the obstacle rows of its linearisation in one
+call per witness, and its probe of many times in one call.
+
+The obstacle rows
 (:func:`._sweep_driver.link_rows_kernel`): each collision link's smallest distance to the obstacles and its
 gradient in the joints, as :meth:`ProximityEngine.link_proximities` and :meth:`Robot.point_jacobian_at` give
 them, on the robot / scene arrays of the sweep's compiled driver.
@@ -17,9 +20,10 @@ import numpy as np
 from . import compiled_sweep
 from .sweep import Sweep
 
-__all__ = ["LinkRows", "link_rows", "USE_LINK_ROWS"]
+__all__ = ["LinkRows", "link_rows", "probe", "packed", "USE_LINK_ROWS"]
 
-#: whether the linearisation asks :class:`LinkRows` first (False: the engine only; the tests compare them)
+#: whether the linearisation asks :class:`LinkRows` first and the planner's probe :func:`probe` (False: the
+#: engine only; the tests compare them)
 USE_LINK_ROWS = True
 
 
@@ -56,6 +60,26 @@ class LinkRows:
         return [(float(d), self._g[li].copy()) for li, d in enumerate(self._d.tolist()) if d < within]
 
 
+def packed(traj: Any, robot: Any, scene: Any, eng: Any, kind: str) -> dict[str, Any] | None:
+    """The compiled driver's arrays of ``eng`` for the obstacle pairs (``kind="obstacles"``) or the self pairs
+    (``"self"``), kept on the engine; None where the driver does not apply to them."""
+    cache = eng._sweep_arrays
+    key = ("packed", kind)
+    if key not in cache:
+        got = None
+        drv = compiled_sweep._driver()
+        obstacles = kind == "obstacles"
+        if drv is not None and (eng.n_pieces if obstacles else eng.self_pairs.n):
+            sw = Sweep(traj, robot, scene, eng, 0.0, 1e-3, self_collision=not obstacles, obstacles=obstacles)
+            if sw._loop is not None and sw._loop["kind"] == kind and not sw.slides:
+                k = ("drive", kind, sw.n_obs, sw.n_self)
+                if k not in cache:
+                    cache[k] = sw._drive_arrays(drv)
+                got = cache[k]
+        cache[key] = got
+    return cache[key]
+
+
 def link_rows(traj: Any, robot: Any, scene: Any, eng: Any) -> LinkRows | None:
     """The :class:`LinkRows` of ``eng`` (kept on it), or None where they do not apply."""
     if not (USE_LINK_ROWS and compiled_sweep.USE_DRIVER) or eng.n_pieces == 0:
@@ -63,14 +87,46 @@ def link_rows(traj: Any, robot: Any, scene: Any, eng: Any) -> LinkRows | None:
     cache = eng._sweep_arrays
     got = cache.get("link_rows")
     if got is None:
-        got = False
-        drv = compiled_sweep._driver()
-        sw = Sweep(traj, robot, scene, eng, 0.0, 1e-3, self_collision=False) if drv is not None else None
-        if sw is not None and sw._loop is not None and sw._loop["kind"] == "obstacles" and not sw.slides:
-            key = ("drive", "obstacles", sw.n_obs, 0)
-            if key not in cache:
-                cache[key] = sw._drive_arrays(drv)
-            if cache[key] is not None:
-                got = LinkRows(eng, cache[key], drv.link_rows_kernel)
-        cache["link_rows"] = got
+        p = packed(traj, robot, scene, eng, "obstacles")
+        got = cache["link_rows"] = False if p is None else LinkRows(eng, p, compiled_sweep._driver().link_rows_kernel)
     return got or None
+
+
+def probe(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, ts: np.ndarray, margin: float,
+          self_margin: float | None) -> np.ndarray | None:
+    """Per time ``ts[i]`` [s] with configuration ``qs[i]`` (within the limits): 1 where a pair is closer than
+    its margin (obstacles: ``margin`` [m]; the self pairs when ``self_margin`` [m] is not None), 0 where none
+    is, -1 where the engine must measure (see :func:`._sweep_driver.probe_kernel`); None where the compiled
+    probe does not apply to every pair kind asked."""
+    if not (USE_LINK_ROWS and compiled_sweep.USE_DRIVER):
+        return None
+    kinds = []
+    if eng.n_pieces:
+        kinds.append(("obstacles", margin))
+    if self_margin is not None and eng.self_pairs.n:
+        kinds.append(("self", self_margin))
+    packs = [(packed(traj, robot, scene, eng, k), m) for k, m in kinds]
+    if any(p is None for p, _ in packs):
+        return None
+    drv = compiled_sweep._driver()
+    Q = np.ascontiguousarray(qs, dtype=np.float64)
+    T = Q.shape[0]
+    verdict = np.zeros(T, np.int64)
+    out = np.zeros(T, np.int64)
+    for (p, m), (kind, _) in zip(packs, kinds):
+        n_p = eng.n_pieces if kind == "obstacles" else 0
+        Hp = np.zeros((T, n_p, 4, 4))
+        pc = np.zeros((T, n_p, 3))
+        if n_p:
+            static = not scene.moving
+            for i, t in enumerate(ts.tolist()):
+                if i == 0 or not static:
+                    eng._update_pieces(t)
+                    for k, pose in enumerate(eng._piece_pose):
+                        Hp[i, k] = pose()
+                    pc[i] = eng.piece_centre
+                else:
+                    Hp[i], pc[i] = Hp[0], pc[0]
+        drv.probe_kernel(Q, p["F"], p["I"], p["lay"], pc, Hp, float(m), out)
+        verdict = np.where((verdict == 1) | (out == 1), 1, np.where((verdict == -1) | (out == -1), -1, 0))
+    return verdict

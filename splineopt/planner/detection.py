@@ -14,6 +14,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..geometry import link_rows
 from ..geometry.certify import check
 from ..geometry.proximity import engine_for
 from ..geometry.reports import CheckReport
@@ -95,6 +96,13 @@ class Detection:
             ts, qs = ts[keep], qs[keep]
         if not ts.size:
             return []
+        eng = engine_for(self.robot, self.scene)
+        clipped = np.clip(qs, self.robot.lower, self.robot.upper)
+        got = link_rows.probe(traj, self.robot, self.scene, eng, clipped, ts, self.margin,
+                              self.self_margin if self.self_collision else None)
+        if got is not None:  # every time in one compiled call per pair kind; the engine where it cannot tell
+            return [s for s, v, q in zip(ts.tolist(), got.tolist(), qs)
+                    if v == 1 or (v == -1 and self._violated_at(q, s))]
         # the sphere bounds of every pair in one compiled call per time (Sweep.violates), as _violated_at
         sw = Sweep(traj, self.robot, self.scene, engine_for(self.robot, self.scene), self.margin, self.time_tol,
                    self_collision=self.self_collision, self_margin=self.self_margin)
