@@ -435,7 +435,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
         probe_times = np.linspace(lo_t, hi_t, 4 * self.witness_samples + 1)
         # objective: the mean squared change of the trajectory over the changed span, weighted per joint,
         # Σ_j w_j mean_s (Σ_r φ_r(s) M_rj)² = vec(M)ᵀ (G ⊗ diag(w)) vec(M); a small ridge keeps it definite
-        phi_l = np.stack([U(limit_times)[:, 0] - u0(limit_times)[:, 0] for U in units], axis=1)
+        memo: dict = {}  # the unit responses at the witnesses and limit times, for every step of this SQP
+        phi_l = self._unit_phi(u0, units, limit_times, 0, memo)[1]
         G = phi_l.T @ phi_l / limit_times.size
         G += 1e-9 * max(np.trace(G), 1e-12) * np.eye(k)
         P = 2.0 * np.kron(G, np.diag(self.weights))
@@ -448,7 +449,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             if self._clock() > deadline:
                 return Attempt(cand, knots, M, None, False, "time_budget spent", it - 1)
             tl = self._clock()
-            A, lo, hi = self._constraints(cand, u0, units, M, witnesses, limit_times)
+            A, lo, hi = self._constraints(cand, u0, units, M, witnesses, limit_times, memo)
             timings["linearise"] += self._clock() - tl
             if A is None:
                 return Attempt(cand, knots, M, None, False,

@@ -30,17 +30,30 @@ LIMIT_SAFETY = 1e-5
 class Linearisation:
     """The QP rows of the planner (see the module docstring)."""
 
+    @staticmethod
+    def _unit_phi(u0: Trajectory, units: list[Trajectory], ts: np.ndarray, nu: int, memo: dict | None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """``(base, phi)``: joint 0 of ``u0`` at ``ts`` and the change of each unit response over it (T, k), for
+        the derivative ``nu``; kept in ``memo`` (the responses of one SQP do not change between its steps)."""
+        key = (nu, ts.tobytes())
+        got = memo.get(key) if memo is not None else None
+        if got is None:
+            base = u0(ts, nu)[:, 0]
+            got = (base, np.stack([U(ts, nu)[:, 0] - base for U in units], axis=1))
+            if memo is not None:
+                memo[key] = got
+        return got
+
     def _constraints(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
-                     witnesses: list[float], limit_times: np.ndarray):
+                     witnesses: list[float], limit_times: np.ndarray, memo: dict | None = None):
         """Rows of the linearised problem in x = vec(M_new) (k*dof): clearance at the witnesses, joint
-        limits at ``limit_times``."""
+        limits at ``limit_times``; ``memo``: the unit responses' values kept between the steps of one SQP."""
         dof = cand.dof
         k = len(units)
         rows: list[np.ndarray] = []
         lo: list[float] = []
-        ws = np.asarray(witnesses)
-        base = u0(ws)[:, 0]
-        phi = np.stack([U(ws)[:, 0] - base for U in units], axis=1)  # (W, k)
+        ws = np.asarray(witnesses, dtype=float)
+        phi = self._unit_phi(u0, units, ws, 0, memo)[1]  # (W, k)
         qs = cand(ws)
         mflat = M.ravel()
         need = self.margin + self.buffer
@@ -93,11 +106,11 @@ class Linearisation:
         A = np.array(rows).reshape(-1, k * dof)
         lo_a = np.array(lo)
         hi_a = np.full(lo_a.size, np.inf)
-        Al, ll, hl = self._limit_rows(cand, u0, units, M, limit_times)
+        Al, ll, hl = self._limit_rows(cand, u0, units, M, limit_times, memo)
         return np.vstack([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
 
     def _limit_rows(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
-                    ts: np.ndarray):
+                    ts: np.ndarray, memo: dict | None = None):
         dof = cand.dof
         k = len(units)
         blocks, lows, highs = [], [], []
@@ -113,8 +126,7 @@ class Linearisation:
             finite = np.isfinite(lo_j) | np.isfinite(hi_j)
             if not finite.any():
                 continue
-            base = u0(ts, nu)[:, 0]
-            phi = np.stack([U(ts, nu)[:, 0] - base for U in units], axis=1)  # (T, k)
+            phi = self._unit_phi(u0, units, np.asarray(ts, dtype=float), nu, memo)[1]  # (T, k)
             val = cand(ts, nu)  # (T, dof)
             reach = self.trust_region * np.abs(phi).sum(axis=1)  # most a row can change within the region
             for j in np.flatnonzero(finite):
