@@ -83,11 +83,19 @@ class Detection:
         return False
 
     def _probe(self, traj: Trajectory, ts: np.ndarray, swept: Any = None) -> list[float]:
-        """The times among ``ts`` at which a margin is violated (plain samples, no certificate).  With the
-        swept spheres of ``traj`` (:class:`~splineopt.geometry.hierarchy.SweptSpheres`), the times in grid
+        """The times among ``ts`` at which a margin is violated (plain samples, no certificate): every time in
+        one compiled call per pair kind where :func:`splineopt.geometry.link_rows.probe` applies; else, with
+        the swept spheres of ``traj`` (:class:`~splineopt.geometry.hierarchy.SweptSpheres`), the times in grid
         intervals they prove clear of every margin are not sampled (none of them can violate one)."""
         ts = np.asarray(ts, dtype=float)
         qs = traj(ts)
+        eng = engine_for(self.robot, self.scene)
+        if ts.size:  # every time in one compiled call per pair kind (cheaper than the swept-sphere filter below)
+            got = link_rows.probe(traj, self.robot, self.scene, eng, np.clip(qs, self.robot.lower, self.robot.upper),
+                                  ts, self.margin, self.self_margin if self.self_collision else None)
+            if got is not None:  # the engine measures where the compiled probe cannot tell
+                return [s for s, v, q in zip(ts.tolist(), got.tolist(), qs)
+                        if v == 1 or (v == -1 and self._violated_at(q, s))]
         if swept is not None and swept.built_on(traj) and ts.size:
             # a configuration outside the joint limits is probed clipped into them (_violated_at), which the
             # spheres of the trajectory itself do not bound: those times are always probed
@@ -96,15 +104,8 @@ class Detection:
             ts, qs = ts[keep], qs[keep]
         if not ts.size:
             return []
-        eng = engine_for(self.robot, self.scene)
-        clipped = np.clip(qs, self.robot.lower, self.robot.upper)
-        got = link_rows.probe(traj, self.robot, self.scene, eng, clipped, ts, self.margin,
-                              self.self_margin if self.self_collision else None)
-        if got is not None:  # every time in one compiled call per pair kind; the engine where it cannot tell
-            return [s for s, v, q in zip(ts.tolist(), got.tolist(), qs)
-                    if v == 1 or (v == -1 and self._violated_at(q, s))]
         # the sphere bounds of every pair in one compiled call per time (Sweep.violates), as _violated_at
-        sw = Sweep(traj, self.robot, self.scene, engine_for(self.robot, self.scene), self.margin, self.time_tol,
+        sw = Sweep(traj, self.robot, self.scene, eng, self.margin, self.time_tol,
                    self_collision=self.self_collision, self_margin=self.self_margin)
         bad = []
         for s, q in zip(ts.tolist(), qs):
