@@ -65,10 +65,14 @@ SCENE_FLOATS, SCENE_INTS = 4, 1
 #: the state vector ``st`` of :func:`drive_kernel` (float64): index of each entry
 STATE = ("t", "t_prev", "guess", "isl_lo", "isl_hi", "isl_c", "has_isl", "phase", "pose_t", "min_clear", "min_time",
          "min_self", "samples", "evaluations", "queries", "a", "b", "max_samples", "m", "tol", "kind", "need_t",
-         "n_rec", "n_unc", "steps_left", "moving", "second", "k_lo", "k_hi", "safety", "slack")
+         "n_rec", "n_unc", "steps_left", "moving", "second", "k_lo", "k_hi", "safety", "slack", "strided",
+         "conflict_step")
 (T, T_PREV, GUESS, ISL_LO, ISL_HI, ISL_C, HAS_ISL, PHASE, POSE_T, MIN_CLEAR, MIN_TIME, MIN_SELF, SAMPLES, EVALS,
  QUERIES, A, B, MAX_SAMPLES, M, TOL, KIND, NEED_T, N_REC, N_UNC, STEPS_LEFT, MOVING, SECOND, K_LO, K_HI, SAFETY,
- SLACK) = range(31)
+ SLACK, STRIDED, CONFLICT_STEP) = range(33)
+#: the columns of the open conflicts ``oc`` (n_keys, 5) of :func:`drive_kernel`: open (1.0 / 0.0), smallest
+#: distance, its time, depth known (1.0 / 0.0), time of the last sample inside
+OPEN, O_MIN, O_TMIN, O_KNOWN, O_TLAST = range(5)
 
 
 @njit(cache=True)
@@ -274,12 +278,17 @@ def _commit(st, rec, n_rec, t, best, outside, self_best, measured):  # pragma: n
 
 
 @njit(cache=True)
-def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc):  # pragma: no cover
+def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc):  # pragma: no cover
     """Run the sweep from the state ``st`` (see :data:`STATE`) until it is covered, handed back, needs the
     obstacles' poses or has spent ``st[STEPS_LEFT]`` samples or the record buffer ``rec`` (n, 3).  The samples
     are recorded in ``rec`` (``st[N_REC]`` rows), the uncovered stretches in ``unc`` (``st[N_UNC]`` rows).
-    Returns :data:`DONE`, :data:`HANDOVER`, :data:`NEED_POSE` or :data:`YIELD`; ``st`` then holds the state
-    to go on from (before the sample that was not finished)."""
+
+    Inside open conflicts (``oc``, see :data:`OPEN`; ``pkey[k]``: the conflict key of pair ``k``) a forward
+    sample whose violating keys are exactly the open ones extends them (smallest distance, depth, last
+    time) and steps as the Python loop does (the conflict stride, ``st[STRIDED]`` after the step); a sample
+    that would open or close a conflict is handed back.  Returns :data:`DONE`, :data:`HANDOVER`,
+    :data:`NEED_POSE` or :data:`YIELD`; ``st`` then holds the state to go on from (before the sample that was
+    not finished)."""
     dof = knots.shape[2]
     n_el = _f2(F, lay, _R).shape[0]
     nr = _f2(F, lay, _AXES).shape[0]
@@ -301,6 +310,13 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc):  # pragma:
     given = np.zeros(n_pairs, np.int64)
     given_d = np.zeros(n_pairs)
     sc = np.empty(_f1(I, lay, _COLS).shape[0])
+    n_keys = oc.shape[0]
+    kd = np.empty(n_keys)
+    kk = np.empty(n_keys, np.bool_)
+    any_open = False
+    for j in range(n_keys):
+        if oc[j, OPEN] != 0.0:
+            any_open = True
     t, t_prev, guess = st[T], st[T_PREV], st[GUESS]
     ilo, ihi, ic = st[ISL_LO], st[ISL_HI], st[ISL_C]
     has_isl = st[HAS_ISL] != 0.0
@@ -314,7 +330,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc):  # pragma:
         _save(st, t, t_prev, guess, ilo, ihi, ic, has_isl, phase)
         if phase == 0:
             if t >= b:
-                code = DONE if st[SAMPLES] > 0.0 else HANDOVER
+                code = DONE if st[SAMPLES] > 0.0 and not any_open else HANDOVER
                 break
             if st[STEPS_LEFT] <= 0.0 or n_rec + 2 > rec.shape[0]:
                 code = YIELD
@@ -327,7 +343,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc):  # pragma:
                 t = t if t >= ihi else ihi
                 has_isl = False
                 continue
-            if not has_isl:
+            if not has_isl and not any_open:
                 g = guess if guess < 0.5 * (b - t) else 0.5 * (b - t)
                 if g > tol:
                     tc = t + g
@@ -367,11 +383,37 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc):  # pragma:
         ok, best, viol, step, unproved, outside, self_best, measured = _sample(
             t, h, t, t + h, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
             lb, L, dist, state, res, given, given_d, sc)
-        if not ok or viol:
+        if not ok or (viol and not any_open):
             code = HANDOVER
             break
+        if any_open:  # the violating keys must be the open ones (else a conflict opens or closes: Python)
+            for j in range(n_keys):
+                kd[j] = math.inf
+                kk[j] = True
+            same = True
+            for k in range(state.shape[0]):
+                if state[k] >= 2:
+                    j = pkey[k]
+                    if oc[j, OPEN] == 0.0:
+                        same = False
+                        break
+                    if dist[k] < kd[j]:
+                        kd[j] = dist[k]
+                    if state[k] != 2:
+                        kk[j] = False
+            if same:
+                for j in range(n_keys):
+                    if oc[j, OPEN] != 0.0 and not kd[j] < math.inf:
+                        same = False
+                        break
+            if not same:
+                code = HANDOVER
+                break
         lo_unc = math.nan
-        if step < tol:
+        strided = any_open and step < st[CONFLICT_STEP]
+        if strided:
+            step = st[CONFLICT_STEP] if st[CONFLICT_STEP] < b - t else b - t
+        elif step < tol:
             step = tol if tol < b - t else b - t
             if unproved:
                 if n_unc >= unc.shape[0]:
@@ -386,6 +428,16 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc):  # pragma:
             unc[n_unc, 0] = t
             unc[n_unc, 1] = t + step
             n_unc += 1
+        if any_open:
+            for j in range(n_keys):
+                if oc[j, OPEN] != 0.0:
+                    oc[j, O_TLAST] = t
+                    if not kk[j]:
+                        oc[j, O_KNOWN] = 0.0
+                    if kd[j] < oc[j, O_MIN]:
+                        oc[j, O_MIN] = kd[j]
+                        oc[j, O_TMIN] = t
+        st[STRIDED] = 1.0 if strided else 0.0
         n_rec = _commit(st, rec, n_rec, t, best, outside, self_best, measured)
         st[STEPS_LEFT] -= 1.0
         t_prev = t
@@ -414,7 +466,7 @@ def warm_up() -> None:
     times.flags.writeable = False  # as the trajectories hand them over
     knots.flags.writeable = False
     drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, times, knots, np.zeros((0, 3)), np.zeros((0, 4, 4)),
-                 np.zeros((4, 3)), np.zeros((2, 2)))
+                 np.zeros((4, 3)), np.zeros((2, 2)), np.zeros(0, np.int64), np.zeros((0, 5)))
     lay[_RSUM, 1:3] = (0, 0)
     link_rows_kernel(np.zeros(1), np.zeros(16), np.zeros(0, np.int64), lay, np.zeros((0, 3)), np.zeros((0, 4, 4)),
                      np.zeros(0, np.int64), 0, 0.0, np.zeros(0), np.zeros((0, 1)))

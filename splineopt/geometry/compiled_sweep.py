@@ -133,6 +133,13 @@ class CompiledSweep:
         packed = cache[key]
         if packed is None:
             return None
+        if "pkey" not in packed:  # the conflict key of every pair (the pair numbering is the engine's)
+            keys = [self._key(k) for k in range(self.n_obs + self.n_self)]
+            index = {kk: j for j, kk in enumerate(dict.fromkeys(keys))}
+            packed["keys"] = list(index)
+            packed["key_index"] = index
+            packed["pkey"] = np.array([index[kk] for kk in keys], dtype=np.int64)
+            packed["oc"] = np.zeros((len(index), 5))
         return dict(packed, drv=drv, times=_frozen(reader.times), knots=_frozen(reader.knots), k_lo=reader.k_lo,
                     k_hi=reader.k_hi, safety=float(reader.safety))
 
@@ -204,10 +211,17 @@ class CompiledSweep:
         return dict(F=F, I=I_, lay_f=lay_f, lay_i=lay_i, n_el=n_el)
 
     def _drive(self, d: dict[str, Any], t: float, t_prev: float, guess: float, island: Any, a: float, b: float,
-               max_samples: int) -> tuple[int, float, float, float, Any, bool]:
-        """Run the driver from the loop's state; returns ``(code, t, t_prev, guess, island, forward)`` with
-        ``forward`` True where the loop goes on with the forward sample at ``t`` (its centred sample done)."""
+               max_samples: int, open_: dict, strided: bool) -> tuple[int, float, float, float, Any, bool, bool]:
+        """Run the driver from the loop's state (``open_``: its open conflicts, extended in place; ``strided``:
+        whether its last step was the conflict stride); returns ``(code, t, t_prev, guess, island, forward,
+        strided)`` with ``forward`` True where the loop goes on with the forward sample at ``t`` (its centred
+        sample done)."""
         drv, st, eng = d["drv"], d["st"], self.eng
+        oc, index = d["oc"], d["key_index"]
+        oc[:] = 0.0
+        for key, c in open_.items():
+            j = index[key]
+            oc[j] = (1.0, c.min_d, c.t_min, 1.0 if c.known else 0.0, c.t_last)
         obstacles = self.n_obs > 0
         st[:] = 0.0
         st[drv.T], st[drv.T_PREV], st[drv.GUESS] = t, t_prev, guess
@@ -228,6 +242,8 @@ class CompiledSweep:
         st[drv.K_LO], st[drv.K_HI] = d["k_lo"], d["k_hi"]
         st[drv.SAFETY] = d["safety"]
         st[drv.SLACK] = config_radii.ARM_SLACK
+        st[drv.STRIDED] = 1.0 if strided else 0.0
+        st[drv.CONFLICT_STEP] = self.conflict_step
         Hp = d["Hp"]
         if obstacles and not moving:
             eng._update_pieces(t)  # static poses: whoever moved an obstacle since, its pose now
@@ -238,7 +254,7 @@ class CompiledSweep:
         kernel = drv.drive_kernel
         samples0 = int(st[drv.SAMPLES])
         while True:
-            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc)
+            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, d["pkey"], oc)
             self._take_records(rec, int(st[drv.N_REC]), unc, int(st[drv.N_UNC]))
             if code != drv.NEED_POSE:
                 break
@@ -256,9 +272,12 @@ class CompiledSweep:
             self.sp.queries += int(st[drv.QUERIES])
         self.min_clear, self.min_time = float(st[drv.MIN_CLEAR]), float(st[drv.MIN_TIME])
         self.min_self = float(st[drv.MIN_SELF])
+        for key, c in open_.items():  # the samples inside them
+            _, c.min_d, c.t_min, known, c.t_last = oc[index[key]].tolist()
+            c.known = known != 0.0
         isl = (float(st[drv.ISL_LO]), float(st[drv.ISL_HI]), float(st[drv.ISL_C])) if st[drv.HAS_ISL] else None
         return (int(code), float(st[drv.T]), float(st[drv.T_PREV]), float(st[drv.GUESS]), isl,
-                bool(st[drv.PHASE] == 1.0))
+                bool(st[drv.PHASE] == 1.0), bool(st[drv.STRIDED]))
 
     def _take_records(self, rec: np.ndarray, n_rec: int, unc: np.ndarray, n_unc: int) -> None:
         """Append one driver call's samples (time, clearance, outside the limits) and uncovered stretches."""
