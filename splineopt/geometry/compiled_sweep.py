@@ -218,43 +218,46 @@ class CompiledSweep:
         sample done)."""
         drv, st, eng = d["drv"], d["st"], self.eng
         oc, index = d["oc"], d["key_index"]
-        oc[:] = 0.0
-        for key, c in open_.items():
-            j = index[key]
-            oc[j] = (1.0, c.min_d, c.t_min, 1.0 if c.known else 0.0, c.t_last)
+        if open_ or d.get("oc_dirty", True):
+            oc[:] = 0.0
+            for key, c in open_.items():
+                oc[index[key]] = (1.0, c.min_d, c.t_min, 1.0 if c.known else 0.0, c.t_last)
+            d["oc_dirty"] = bool(open_)
         obstacles = self.n_obs > 0
-        st[:] = 0.0
-        st[drv.T], st[drv.T_PREV], st[drv.GUESS] = t, t_prev, guess
-        if island is not None:
-            st[drv.ISL_LO], st[drv.ISL_HI], st[drv.ISL_C] = island
-            st[drv.HAS_ISL] = 1.0
-        st[drv.MIN_CLEAR], st[drv.MIN_TIME], st[drv.MIN_SELF] = self.min_clear, self.min_time, self.min_self
-        st[drv.SAMPLES] = self.samples
-        st[drv.A], st[drv.B], st[drv.MAX_SAMPLES] = a, b, max_samples
-        st[drv.M] = self.m if obstacles else self.self_m
-        st[drv.TOL] = self.tol
-        st[drv.KIND] = 0.0 if obstacles else 1.0
-        st[drv.POSE_T] = math.nan
-        st[drv.STEPS_LEFT] = BUDGET_STEPS if self.deadline < math.inf else RECORD_ROWS
         moving = obstacles and bool(self.scene.moving)
-        st[drv.MOVING] = 1.0 if moving else 0.0
-        st[drv.SECOND] = 1.0 if self._fast["second"] else 0.0
-        st[drv.K_LO], st[drv.K_HI] = d["k_lo"], d["k_hi"]
-        st[drv.SAFETY] = d["safety"]
-        st[drv.SLACK] = config_radii.ARM_SLACK
+        st0 = d.get("st0")
+        if st0 is None:  # what stays the same over the sweep's run
+            st0 = d["st0"] = np.zeros(len(drv.STATE))
+            st0[drv.A], st0[drv.B], st0[drv.MAX_SAMPLES] = a, b, max_samples
+            st0[drv.M] = self.m if obstacles else self.self_m
+            st0[drv.TOL] = self.tol
+            st0[drv.KIND] = 0.0 if obstacles else 1.0
+            st0[drv.STEPS_LEFT] = BUDGET_STEPS if self.deadline < math.inf else RECORD_ROWS
+            st0[drv.MOVING] = 1.0 if moving else 0.0
+            st0[drv.SECOND] = 1.0 if self._fast["second"] else 0.0
+            st0[drv.K_LO], st0[drv.K_HI] = d["k_lo"], d["k_hi"]
+            st0[drv.SAFETY] = d["safety"]
+            st0[drv.SLACK] = config_radii.ARM_SLACK
+            st0[drv.CONFLICT_STEP] = self.conflict_step
+        st[:] = st0
+        isl = island if island is not None else (0.0, 0.0, 0.0)
+        st[drv.T:drv.SAMPLES + 1] = (t, t_prev, guess, isl[0], isl[1], isl[2], 0.0 if island is None else 1.0,
+                                     0.0, math.nan, self.min_clear, self.min_time, self.min_self, self.samples)
         st[drv.STRIDED] = 1.0 if strided else 0.0
-        st[drv.CONFLICT_STEP] = self.conflict_step
         Hp = d["Hp"]
         if obstacles and not moving:
             eng._update_pieces(t)  # static poses: whoever moved an obstacle since, its pose now
-            for p, pose in enumerate(eng._piece_pose):
-                Hp[p] = pose()
-        F, I_, lay, times, knots, pc, rec, unc = d["F"], d["I"], d["lay"], d["times"], d["knots"], d["piece_c"], \
-            d["rec"], d["unc"]
+            versions = eng._versions
+            if d.get("hp_versions") != versions:
+                for p, pose in enumerate(eng._piece_pose):
+                    Hp[p] = pose()
+                d["hp_versions"] = versions
+        F, I_, lay, times, knots, pc, rec, unc, pkey = d["F"], d["I"], d["lay"], d["times"], d["knots"], \
+            d["piece_c"], d["rec"], d["unc"], d["pkey"]
         kernel = drv.drive_kernel
-        samples0 = int(st[drv.SAMPLES])
+        samples0 = self.samples
         while True:
-            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, d["pkey"], oc)
+            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc)
             self._take_records(rec, int(st[drv.N_REC]), unc, int(st[drv.N_UNC]))
             if code != drv.NEED_POSE:
                 break
@@ -263,21 +266,22 @@ class CompiledSweep:
             for p, pose in enumerate(eng._piece_pose):
                 Hp[p] = pose()
             st[drv.POSE_T] = tn
-        n = int(st[drv.SAMPLES]) - samples0
+        v = st.tolist()
+        n = int(v[drv.SAMPLES]) - samples0
         self.samples += n
         self.evaluations += n
         if obstacles:
-            eng.queries += int(st[drv.QUERIES])
+            eng.queries += int(v[drv.QUERIES])
         else:
-            self.sp.queries += int(st[drv.QUERIES])
-        self.min_clear, self.min_time = float(st[drv.MIN_CLEAR]), float(st[drv.MIN_TIME])
-        self.min_self = float(st[drv.MIN_SELF])
-        for key, c in open_.items():  # the samples inside them
-            _, c.min_d, c.t_min, known, c.t_last = oc[index[key]].tolist()
-            c.known = known != 0.0
-        isl = (float(st[drv.ISL_LO]), float(st[drv.ISL_HI]), float(st[drv.ISL_C])) if st[drv.HAS_ISL] else None
-        return (int(code), float(st[drv.T]), float(st[drv.T_PREV]), float(st[drv.GUESS]), isl,
-                bool(st[drv.PHASE] == 1.0), bool(st[drv.STRIDED]))
+            self.sp.queries += int(v[drv.QUERIES])
+        self.min_clear, self.min_time, self.min_self = v[drv.MIN_CLEAR], v[drv.MIN_TIME], v[drv.MIN_SELF]
+        if open_:
+            rows = oc.tolist()
+            for key, c in open_.items():  # the samples inside them
+                _, c.min_d, c.t_min, known, c.t_last = rows[index[key]]
+                c.known = known != 0.0
+        isl = (v[drv.ISL_LO], v[drv.ISL_HI], v[drv.ISL_C]) if v[drv.HAS_ISL] else None
+        return int(code), v[drv.T], v[drv.T_PREV], v[drv.GUESS], isl, v[drv.PHASE] == 1.0, bool(v[drv.STRIDED])
 
     def _take_records(self, rec: np.ndarray, n_rec: int, unc: np.ndarray, n_unc: int) -> None:
         """Append one driver call's samples (time, clearance, outside the limits) and uncovered stretches."""
