@@ -250,7 +250,10 @@ class ProximityEngine:
         # component of every element / piece in its own frame
         self._elem_solid = [x.solid for x in robot.elements]
         self._piece_solid = [o.solids[k] for o in scene.obstacles for k in range(len(o.pieces))]
-        self._elem_reps = [representatives(x.solid, x.points) for x in robot.elements]
+        reps = getattr(robot, "_element_reps", None)  # the robot's own: every engine of the robot shares them
+        if reps is None or len(reps) != self.n_elements:
+            reps = robot._element_reps = [representatives(x.solid, x.points) for x in robot.elements]
+        self._elem_reps = reps
         self._piece_reps = [representatives(o.solids[k], o.piece_points[k]) for o in scene.obstacles
                             for k in range(len(o.pieces))]
         self._solid_rows = [[a is not None or b is not None for b in self._piece_solid] for a in self._elem_solid]
