@@ -139,11 +139,14 @@ def check(
         most ``2 ceil((t_end - t_start) / time_tol) + 2`` samples (every forward sample but the last advances
         by at least ``time_tol``; at most one centred sample precedes each).
     time_budget : float, optional
-        Wall-clock budget [s].  The sweep looks at the clock before every evaluation and stops when the
-        budget is spent (``complete=False``, ``budget_exceeded=True``, not certified), so the call returns
-        within the budget plus the cost of one evaluation (one FK and the distance queries of one sample,
-        about 0.1–1 ms) plus the set-up.  The first call in a process also loads the sweep's compiled loops
-        (:func:`splineopt.geometry.config_radii.warm`, about 1 s) before the clock starts.
+        Wall-clock budget [s].  The sweep looks at the clock before every evaluation -- the compiled driver
+        of its clear stretches (:mod:`splineopt.geometry.compiled_sweep`) between runs of at most
+        ``BUDGET_STEPS`` = 16 samples -- and stops when the budget is spent (``complete=False``,
+        ``budget_exceeded=True``, not certified), so the call returns within the budget plus the cost of one
+        evaluation (one FK and the distance queries of one sample, about 0.01–1 ms) or of 16 compiled ones
+        (about 0.2 ms) plus the set-up.  The first call in a process also loads the sweep's compiled loops
+        (:func:`splineopt.geometry.config_radii.warm`, about 1.5 s; 15-25 s the first time after an install,
+        when numba compiles them) before the clock starts.
     hierarchy : bool
         Prove whole intervals first by swept bounding spheres (:meth:`splineopt.geometry.sweep.Sweep.cover`),
         sweeping sample by sample only where that is inconclusive.  The certificate means the same either
