@@ -31,9 +31,25 @@ class Unprovable(Exception):
 SECOND_ORDER = True
 
 
+#: the trajectory types of this package whose speed_bound takes ``nu=2`` (asked once per type)
+_SECOND_BOUND_TYPES: dict[type, bool] = {}
+
+
 def _has_second_derivative_bound(traj: Any) -> bool:
     """Whether ``traj.speed_bound`` takes ``nu=2`` (a bound of the second derivative; not part of
-    :class:`~splineopt.geometry.protocol.TrajectoryLike`, so asked once)."""
+    :class:`~splineopt.geometry.protocol.TrajectoryLike`, so asked: once per type for this package's own
+    trajectory types, once per sweep for others)."""
+    kind = type(traj)
+    own = kind.__module__.startswith("splineopt.trajectory")
+    if own and kind in _SECOND_BOUND_TYPES:
+        return _SECOND_BOUND_TYPES[kind]
+    got = _asks_second(traj)
+    if own:
+        _SECOND_BOUND_TYPES[kind] = got
+    return got
+
+
+def _asks_second(traj: Any) -> bool:
     try:
         t0 = float(traj.times[0])
         got = np.asarray(traj.speed_bound(t0, t0, nu=2), dtype=float)

@@ -216,9 +216,12 @@ class SweptSpheres:
     def _self_base(self, sp: Any) -> np.ndarray:
         """(K, n_pairs) [m]: the self pairs' bounds on every interval before the displacement of a modified
         trajectory, ``|c_a - c_b| - rho_a - rho_b - (relative speed) * half``; computed once per pair set
-        (the spheres' arrays it reads are never changed in place: :meth:`rebuilt` copies them)."""
-        got = self._cache.get(id(sp))
-        if got is not None and got[0] is sp:
+        per robot (the spheres' arrays it reads are never changed in place: :meth:`rebuilt` copies them)."""
+        # the pairs, their radii and exclusive joints are the robot's (every engine of the robot has the same
+        # pair set), so the bounds are kept per robot
+        key = ("self", id(sp.engine.robot), sp.n)
+        got = self._cache.get(key)
+        if got is not None and got[0] is sp.engine.robot:
             return got[1]
         C = self.centres
         diff = C[:, sp.a] - C[:, sp.b]
@@ -227,7 +230,7 @@ class SweptSpheres:
         rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
                + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
         base = dist - sp.radius_sum[None, :] - rel * self.half[:, None]
-        self._cache[id(sp)] = (sp, base)
+        self._cache[key] = (sp.engine.robot, base)
         return base
 
 
