@@ -97,7 +97,7 @@ class CompiledSample:
         and the scene only, so the engine keeps them for its later sweeps (with the work buffers: sweeps of
         one engine run one at a time); whether the second-order step applies is the trajectory's."""
         key = ("fast", self.n_obs, self.n_self, config_radii.USE_COMPILED)
-        cache = self.eng._sweep_arrays
+        cache = self._arrays_cache()
         if key not in cache:
             cache[key] = self._fast_arrays()
         arrays = cache[key]
@@ -105,6 +105,16 @@ class CompiledSample:
             return None
         second = SECOND_ORDER and self.cfg._all_revolute and _has_second_derivative_bound(self.traj)
         return dict(arrays, second=bool(second))
+
+    def _arrays_cache(self) -> dict[Any, Any]:
+        """Where this sweep's compiled arrays are kept: on the distance engine, or on the robot for a sweep of
+        the self pairs alone (its arrays are the robot's, the same for every scene)."""
+        if self.n_obs:
+            return self.eng._sweep_arrays
+        got = self.robot.__dict__.get("_self_sweep_arrays")
+        if got is None:
+            got = self.robot._self_sweep_arrays = {}
+        return got
 
     def _fast_arrays(self) -> dict[str, Any] | None:
         """What :meth:`_fast_setup` keeps (see there)."""
@@ -206,7 +216,7 @@ class CompiledSample:
         else:
             return None
         key = ("loop", kind, self.n_obs, self.n_self)
-        cache = self.eng._sweep_arrays
+        cache = self._arrays_cache()
         if key not in cache:
             cache[key] = self._loop_arrays(kind)
         return cache[key]

@@ -127,7 +127,7 @@ class CompiledSweep:
         if drv is None or getattr(reader, "_kernel", None) is not drv.hermite_state_kernel:
             return None
         key = ("drive", lp["kind"], self.n_obs, self.n_self)
-        cache = self.eng._sweep_arrays
+        cache = self._arrays_cache()
         if key not in cache:
             cache[key] = self._drive_arrays(drv)
         packed = cache[key]

@@ -73,9 +73,10 @@ def packed(traj: Any, robot: Any, scene: Any, eng: Any, kind: str) -> dict[str, 
             sw = Sweep(traj, robot, scene, eng, 0.0, 1e-3, self_collision=not obstacles, obstacles=obstacles)
             if sw._loop is not None and sw._loop["kind"] == kind and not sw.slides:
                 k = ("drive", kind, sw.n_obs, sw.n_self)
-                if k not in cache:
-                    cache[k] = sw._drive_arrays(drv)
-                got = cache[k]
+                arrays = sw._arrays_cache()
+                if k not in arrays:
+                    arrays[k] = sw._drive_arrays(drv)
+                got = arrays[k]
         cache[key] = got
     return cache[key]
 
