@@ -33,11 +33,14 @@ from ._lever_kernels import prelude_kernel, state_flags
 from ._sample_loop import _element_pose, obstacle_loop_kernel, self_loop_kernel
 
 __all__ = ["fk_kernel", "drive_kernel", "link_rows_kernel", "probe_kernel", "FLOATS", "INTS", "SCENE_FLOATS",
-           "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD", "JOINT_KINDS", "warm_up"]
+           "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD", "NEED_DEPTH", "N_STATE",
+           "JOINT_KINDS", "warm_up"]
 
 #: return codes of :func:`drive_kernel`: the span is covered; the Python loop goes on from the state; the
-#: obstacles' poses are needed at ``st[NEED_T]``; the step budget or the record buffer is spent
-DONE, HANDOVER, NEED_POSE, YIELD = 0, 1, 2, 3
+#: obstacles' poses are needed at ``st[NEED_T]``; the step budget or the record buffer is spent; pair
+#: ``st[NEED_K]`` touches or overlaps at the sample at ``st[NEED_T]`` (configuration ``st[N_STATE:]``): its
+#: exact distance (coal's, with its depth) is needed in ``given`` / ``given_d``
+DONE, HANDOVER, NEED_POSE, YIELD, NEED_DEPTH = 0, 1, 2, 3, 4
 
 #: joint kinds of :func:`fk_kernel` (pinocchio's JointModel short names): revolute about x, y, z or an axis,
 #: prismatic along x, y, z or an axis; continuous joints (RUB*) read their angle as the revolute ones do
@@ -66,13 +69,15 @@ SCENE_FLOATS, SCENE_INTS = 4, 1
 STATE = ("t", "t_prev", "guess", "isl_lo", "isl_hi", "isl_c", "has_isl", "phase", "pose_t", "min_clear", "min_time",
          "min_self", "samples", "evaluations", "queries", "a", "b", "max_samples", "m", "tol", "kind", "need_t",
          "n_rec", "n_unc", "steps_left", "moving", "second", "k_lo", "k_hi", "safety", "slack", "strided",
-         "conflict_step")
+         "conflict_step", "need_k", "given_t", "n_given")
 (T, T_PREV, GUESS, ISL_LO, ISL_HI, ISL_C, HAS_ISL, PHASE, POSE_T, MIN_CLEAR, MIN_TIME, MIN_SELF, SAMPLES, EVALS,
  QUERIES, A, B, MAX_SAMPLES, M, TOL, KIND, NEED_T, N_REC, N_UNC, STEPS_LEFT, MOVING, SECOND, K_LO, K_HI, SAFETY,
- SLACK, STRIDED, CONFLICT_STEP) = range(33)
+ SLACK, STRIDED, CONFLICT_STEP, NEED_K, GIVEN_T, N_GIVEN) = range(36)
 #: the columns of the open conflicts ``oc`` (n_keys, 5) of :func:`drive_kernel`: open (1.0 / 0.0), smallest
 #: distance, its time, depth known (1.0 / 0.0), time of the last sample inside
 OPEN, O_MIN, O_TMIN, O_KNOWN, O_TLAST = range(5)
+#: ``st`` holds the state entries, then the configuration of a :data:`NEED_DEPTH` sample (dof entries)
+N_STATE = len(STATE)
 
 
 @njit(cache=True)
@@ -197,13 +202,15 @@ def _centres(G, cjoint, clocal, C0, out):  # pragma: no cover
 def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
             lb, L, dist, state, res, given, given_d, sc):  # pragma: no cover
     """One sample at ``t`` with step ``h`` and the speed bound on [sa, sb]: ``(ok, best, violated, tau, unproved,
-    outside, self_best, measured)``; ``ok`` False where the Python path must take it (see the module docstring)."""
+    outside, self_best, measured, need)``; ``ok`` False where the Python path must take it (see the module
+    docstring) or where pair ``need`` (>= 0) touches or overlaps and is not in ``given``.  The configuration is
+    left in ``rdr[0]``."""
     if hermite_state_kernel(times, knots, int(st[K_LO]), int(st[K_HI]), t, sa, sb, t - h, t + h, st[SAFETY],
                             rdr) != 1:
-        return False, 0.0, False, 0.0, False, False, 0.0, 0
+        return False, 0.0, False, 0.0, False, False, 0.0, 0, -1
     flags = state_flags(rdr, _f1(F, lay, _LOWER), _f1(F, lay, _UPPER))
     if flags & 3:
-        return False, 0.0, False, 0.0, False, False, 0.0, 0
+        return False, 0.0, False, 0.0, False, False, 0.0, 0, -1
     second = st[SECOND] != 0.0 and h > 0.0 and (flags & 4) == 0
     q = rdr[0]
     s = rdr[2]
@@ -220,7 +227,7 @@ def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi,
                            _f2(I, lay, _EXB), _f2(F, lay, _R), s, h, between, _f2(F, lay, _RREV), rho, moves, cols,
                            _f2(F, lay, _ANC), st[SLACK], O, A, out, drift, omega, lb, L)
     if not abs(total) < math.inf:
-        return False, 0.0, False, 0.0, False, False, 0.0, 0
+        return False, 0.0, False, 0.0, False, False, 0.0, 0, -1
     for i in range(cols.shape[0]):
         sc[i] = s[cols[i]]
     qd = rdr[1] if second else s
@@ -237,15 +244,17 @@ def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi,
         code = self_loop_kernel(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
                                 _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), _f1(I, lay, _PA), _f1(I, lay, _PB), given,
                                 given_d, dist, state, res)
+    if code == 3:  # a pair touches or overlaps: its depth is coal's (asked of the caller)
+        return False, 0.0, False, 0.0, False, False, 0.0, 0, int(res[4])
     if code != 1:
-        return False, 0.0, False, 0.0, False, False, 0.0, 0
+        return False, 0.0, False, 0.0, False, False, 0.0, 0, -1
     violated = False
     for k in range(state.shape[0]):
         if state[k] >= 2:
             violated = True
             break
     best = res[0] if st[KIND] == 0.0 else math.inf
-    return True, best, violated, res[1], res[2] != 0.0, (flags & 8) != 0, res[0], int(res[3])
+    return True, best, violated, res[1], res[2] != 0.0, (flags & 8) != 0, res[0], int(res[3]), -1
 
 
 @njit(cache=True)
@@ -278,7 +287,31 @@ def _commit(st, rec, n_rec, t, best, outside, self_best, measured):  # pragma: n
 
 
 @njit(cache=True)
-def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc):  # pragma: no cover
+def _forget_given(st, t, given):  # pragma: no cover
+    """The depths in ``given`` belong to the sample at ``st[GIVEN_T]``: cleared before a sample at another time."""
+    if st[N_GIVEN] > 0.0 and st[GIVEN_T] != t:
+        for k in range(given.shape[0]):
+            given[k] = 0
+        st[N_GIVEN] = 0.0
+        st[GIVEN_T] = math.nan
+
+
+@njit(cache=True)
+def _ask_depth(st, need, t, rdr):  # pragma: no cover
+    """:data:`NEED_DEPTH` for pair ``need`` at the sample at ``t`` (its configuration into ``st``), else
+    :data:`HANDOVER`."""
+    if need < 0:
+        return HANDOVER
+    st[NEED_K] = need
+    st[NEED_T] = t
+    base = N_STATE
+    for j in range(rdr.shape[1]):
+        st[base + j] = rdr[0, j]
+    return NEED_DEPTH
+
+
+@njit(cache=True)
+def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, given, given_d):  # pragma: no cover
     """Run the sweep from the state ``st`` (see :data:`STATE`) until it is covered, handed back, needs the
     obstacles' poses or has spent ``st[STEPS_LEFT]`` samples or the record buffer ``rec`` (n, 3).  The samples
     are recorded in ``rec`` (``st[N_REC]`` rows), the uncovered stretches in ``unc`` (``st[N_UNC]`` rows).
@@ -307,8 +340,6 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc): 
     dist = np.empty(n_pairs)
     state = np.empty(n_pairs, np.int64)
     res = np.zeros(5)
-    given = np.zeros(n_pairs, np.int64)
-    given_d = np.zeros(n_pairs)
     sc = np.empty(_f1(I, lay, _COLS).shape[0])
     n_keys = oc.shape[0]
     kd = np.empty(n_keys)
@@ -351,11 +382,12 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc): 
                         st[NEED_T] = tc
                         code = NEED_POSE
                         break
-                    ok, best, viol, tau, _, outside, self_best, measured = _sample(
+                    _forget_given(st, tc, given)
+                    ok, best, viol, tau, _, outside, self_best, measured, need = _sample(
                         tc, g, t, t + 2.0 * g, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A,
                         out, drift, omega, lb, L, dist, state, res, given, given_d, sc)
                     if not ok:
-                        code = HANDOVER
+                        code = _ask_depth(st, need, tc, rdr)
                         break
                     n_rec = _commit(st, rec, n_rec, tc, best, outside, self_best, measured)
                     st[STEPS_LEFT] -= 1.0
@@ -380,10 +412,14 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc): 
             st[NEED_T] = t
             code = NEED_POSE
             break
-        ok, best, viol, step, unproved, outside, self_best, measured = _sample(
+        _forget_given(st, t, given)
+        ok, best, viol, step, unproved, outside, self_best, measured, need = _sample(
             t, h, t, t + h, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
             lb, L, dist, state, res, given, given_d, sc)
-        if not ok or (viol and not any_open):
+        if not ok:
+            code = _ask_depth(st, need, t, rdr)
+            break
+        if viol and not any_open:
             code = HANDOVER
             break
         if any_open:  # the violating keys must be the open ones (else a conflict opens or closes: Python)
@@ -456,7 +492,7 @@ def warm_up() -> None:
     G = np.zeros((3, 4))
     place = np.stack([np.eye(4), np.eye(4)])
     fk_kernel(np.zeros(1), np.array([0, 0]), np.array([0, 2]), np.array([0, 0]), place, np.zeros((2, 3)), oMi, G)
-    st = np.zeros(len(STATE))
+    st = np.zeros(N_STATE + 1)
     st[B] = -1.0  # t >= b at once: nothing is sampled
     lay = np.zeros((len(FLOATS) + len(INTS), 4), np.int64)
     lay[:, 1:] = 0
@@ -466,7 +502,8 @@ def warm_up() -> None:
     times.flags.writeable = False  # as the trajectories hand them over
     knots.flags.writeable = False
     drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, times, knots, np.zeros((0, 3)), np.zeros((0, 4, 4)),
-                 np.zeros((4, 3)), np.zeros((2, 2)), np.zeros(0, np.int64), np.zeros((0, 5)))
+                 np.zeros((4, 3)), np.zeros((2, 2)), np.zeros(0, np.int64), np.zeros((0, 5)), np.zeros(0, np.int64),
+                 np.zeros(0))
     lay[_RSUM, 1:3] = (0, 0)
     link_rows_kernel(np.zeros(1), np.zeros(16), np.zeros(0, np.int64), lay, np.zeros((0, 3)), np.zeros((0, 4, 4)),
                      np.zeros(0, np.int64), 0, 0.0, np.zeros(0), np.zeros((0, 1)))

@@ -169,13 +169,16 @@ class CompiledSweep:
         if Fs is None or Is is None:
             return None
         lay = np.array(rp["lay_f"] + lay_f + rp["lay_i"] + lay_i, dtype=np.int64)
+        n_pairs = self.n_obs + self.n_self
         n_rf, n_ri = len(rp["lay_f"]), len(rp["lay_i"])
         lay[n_rf:n_rf + len(lay_f), 0] += rp["F"].size
         lay[n_rf + len(lay_f) + n_ri:, 0] += rp["I"].size
         return dict(F=np.concatenate([rp["F"], Fs]), I=np.concatenate([rp["I"], Is]), lay=lay,
                     Hp=np.zeros((eng.n_pieces if obstacles else 0, 4, 4)),
                     piece_c=eng.piece_centre if obstacles else np.zeros((0, 3)),
-                    rec=np.zeros((RECORD_ROWS, 3)), unc=np.zeros((64, 2)), st=np.zeros(len(drv.STATE)))
+                    rec=np.zeros((RECORD_ROWS, 3)), unc=np.zeros((64, 2)),
+                    st=np.zeros(drv.N_STATE + self.robot.dof), given=np.zeros(n_pairs, np.int64),
+                    given_d=np.zeros(n_pairs))
 
     def _robot_parts(self, drv: Any) -> dict[str, Any] | None:
         """The robot's part of :meth:`_drive_arrays` (packed buffers and their layout rows), or None."""
@@ -227,7 +230,7 @@ class CompiledSweep:
         moving = obstacles and bool(self.scene.moving)
         st0 = d.get("st0")
         if st0 is None:  # what stays the same over the sweep's run
-            st0 = d["st0"] = np.zeros(len(drv.STATE))
+            st0 = d["st0"] = np.zeros(drv.N_STATE + self.robot.dof)
             st0[drv.A], st0[drv.B], st0[drv.MAX_SAMPLES] = a, b, max_samples
             st0[drv.M] = self.m if obstacles else self.self_m
             st0[drv.TOL] = self.tol
@@ -256,16 +259,30 @@ class CompiledSweep:
             d["piece_c"], d["rec"], d["unc"], d["pkey"]
         kernel = drv.drive_kernel
         samples0 = self.samples
+        given, given_d = d["given"], d["given_d"]
+        given[:] = 0  # nothing measured for the driver yet
+        dof = self.robot.dof
         while True:
-            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc)
+            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc, given, given_d)
             self._take_records(rec, int(st[drv.N_REC]), unc, int(st[drv.N_UNC]))
-            if code != drv.NEED_POSE:
+            if code == drv.NEED_POSE:
+                tn = float(st[drv.NEED_T])
+                eng._update_pieces(tn)
+                for p, pose in enumerate(eng._piece_pose):
+                    Hp[p] = pose()
+                st[drv.POSE_T] = tn
+            elif code == drv.NEED_DEPTH:
+                # a pair touches or overlaps: coal measures it (with its depth) at the sample's placement
+                k = int(st[drv.NEED_K])
+                self.robot.place(st[drv.N_STATE:drv.N_STATE + dof].copy())
+                self.robot.sphere_centres(eng.element_centre)
+                dk, known, _ = self._exact(k)
+                given[k] = 1 if known else 2
+                given_d[k] = dk
+                st[drv.GIVEN_T] = st[drv.NEED_T]
+                st[drv.N_GIVEN] += 1.0
+            else:
                 break
-            tn = float(st[drv.NEED_T])
-            eng._update_pieces(tn)
-            for p, pose in enumerate(eng._piece_pose):
-                Hp[p] = pose()
-            st[drv.POSE_T] = tn
         v = st.tolist()
         n = int(v[drv.SAMPLES]) - samples0
         self.samples += n
