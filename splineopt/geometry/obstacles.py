@@ -43,7 +43,23 @@ POSE_ORTHONORMAL_TOL = 1e-6
 Pose = Any  # (4, 4) array_like or callable t -> (4, 4)
 
 
-def check_pose(name: str, pose: Any) -> np.ndarray:
+class _PoseName:
+    """``pose(t) of obstacle 'name'``, formatted only when an error message needs it (a moving obstacle's
+    pose is checked at every sample)."""
+
+    __slots__ = ("t", "name")
+
+    def __init__(self, t: float, name: str) -> None:
+        self.t, self.name = t, name
+
+    def __str__(self) -> str:
+        return f"pose({self.t}) of obstacle {self.name!r}"
+
+    def __format__(self, spec: str) -> str:
+        return format(str(self), spec)
+
+
+def check_pose(name: Any, pose: Any) -> np.ndarray:
     """Validate a homogeneous pose: shape (4, 4), finite, orthonormal rotation, last row ``0 0 0 1``."""
     try:
         H = np.asarray(pose, dtype=float)
@@ -187,7 +203,7 @@ class Obstacle:
         """The pose (4, 4) at time ``t`` [s] (checked: finite and orthonormal)."""
         if self._pose_fn is None:
             return self._pose.copy()
-        return check_pose(f"pose({t}) of obstacle {self.name!r}", self._pose_fn(float(t)))
+        return check_pose(_PoseName(t, self.name), self._pose_fn(float(t)))
 
     def set_pose(self, pose: Any) -> None:
         """Give this static obstacle a new pose (4, 4) (a sensor's new estimate between two planner calls).

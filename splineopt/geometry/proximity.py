@@ -268,6 +268,8 @@ class ProximityEngine:
         self._cloud_frames = [None if c is None else c.frame for c in self._clouds]
         self._has_clouds = any(c is not None for c in self._clouds)
         self._versions: tuple[int, ...] = ()
+        self._piece_obstacle_list = self.piece_obstacle.tolist()
+        self._piece_local_list = self._piece_local.tolist()
         self._update_pieces(0.0, force=True)
 
     def _update_pieces(self, t: float, force: bool = False) -> None:
@@ -284,9 +286,10 @@ class ProximityEngine:
         self._facets_epoch += 1
         if self._has_clouds:
             pointcloud.refresh(self)  # new points (Scene.set_points) change a cloud's bounding sphere
-        for k, i in enumerate(self.piece_obstacle):
-            H = scene.obstacles[i].current_pose
-            self.piece_centre[k] = H[:3, :3] @ self._piece_local[k] + H[:3, 3]
+        obstacles, centre = scene.obstacles, self.piece_centre
+        for k, (i, (x, y, z)) in enumerate(zip(self._piece_obstacle_list, self._piece_local_list)):
+            (a, b, c, u), (d, e, f, v), (g, h, j, w), _ = obstacles[i].current_pose.tolist()
+            centre[k] = (a * x + b * y + c * z + u, d * x + e * y + f * z + v, g * x + h * y + j * z + w)
 
     def set_state(self, q: np.ndarray, t: float) -> np.ndarray:
         """Place robot (q, unchecked) and scene (t); return the sphere lower bounds (n_elements, n_pieces)."""
