@@ -35,13 +35,16 @@ def _driver_samples():
     """A counter of the samples the compiled driver takes (patches the kernel the sweep calls)."""
     from splineopt.geometry import _sweep_driver as drv
 
-    count = {"n": 0}
+    count = {"n": 0, "depth": 0, "inside": 0}
     kernel = drv.drive_kernel
 
     def counted(st, *args):
         before = float(st[drv.SAMPLES])
+        inside = bool(args[-3][:, drv.OPEN].any())  # the open conflicts it was given
         code = kernel(st, *args)
         count["n"] += int(float(st[drv.SAMPLES]) - before)
+        count["depth"] += code == drv.NEED_DEPTH
+        count["inside"] += int(float(st[drv.SAMPLES]) - before) if inside else 0
         return code
 
     return drv, kernel, counted, count
@@ -142,6 +145,7 @@ def _both(traj, robot, make, **kw):
         old = so.check(traj, robot, make(), **kw)
     finally:
         compiled_sweep.USE_DRIVER = True
+    _both.last = count
     return new, old, count["n"]
 
 
@@ -168,11 +172,11 @@ def _assert_same(new, old, label):
 def test_driver_takes_the_python_loops_samples_and_verdicts(name, moving):
     """Random motions against a box or a sphere near the arm (static or moving), with and without the self
     pairs, margins 0-40 mm: the driver's checks give the Python loop's samples (times and clearances to
-    1e-8), verdicts, conflicts, uncovered stretches and evaluations; the driver took most clear samples,
-    and both verdicts occur."""
+    1e-8), verdicts, conflicts, uncovered stretches and evaluations; the driver took most samples, asked
+    coal for overlapping pairs and walked inside open conflicts, and both verdicts occur."""
     robot = models.robot(name)
     rng = np.random.default_rng(hash((name, moving)) % 2**32)
-    verdicts, driven, total = set(), 0, 0
+    verdicts, driven, total, depths, inside = set(), 0, 0, 0, 0
     for trial in range(10):
         traj, make = _arm_case(rng, robot, moving=moving, shape="sphere" if trial % 3 == 0 else "box")
         kw = dict(margin=float(rng.uniform(0.0, 0.04)), self_collision=bool(trial % 2),
@@ -183,9 +187,13 @@ def test_driver_takes_the_python_loops_samples_and_verdicts(name, moving):
         _assert_same(new, old, (name, moving, trial))
         driven += n
         total += new.samples
+        depths += _both.last["depth"]
+        inside += _both.last["inside"]
         verdicts.add(new.certified)
     assert verdicts == {True, False}
     assert driven > 0.3 * total, (driven, total)
+    # the driver measured overlapping pairs through coal and took samples inside open conflicts
+    assert depths > 0 and inside > 0, (depths, inside)
 
 
 def test_driver_honours_time_budgets_and_sample_caps():
