@@ -1,5 +1,6 @@
-"""Compiled driver (numba) of a sweep's clear stretches: the state machine of
-:meth:`splineopt.geometry.sweep.Sweep.run` while no pair violates the margin, one call for many samples.
+"""Compiled driver (numba) of a sweep: the state machine of :meth:`splineopt.geometry.sweep.Sweep.run`, one
+call for many samples, with the planner's compiled queries on the same arrays (:func:`link_rows_kernel`,
+:func:`probe_kernel`).
 
 A sample here is what the per-sample compiled path computes (:meth:`.compiled_sample.CompiledSample._fast_sample`):
 the trajectory's reader (:func:`splineopt.splines._bound_kernels.hermite_state_kernel`) and its checks
@@ -8,16 +9,18 @@ compared with pinocchio when the driver is set up), the bounds of every pair (:f
 and the pair loop (:func:`._sample_loop.obstacle_loop_kernel` or :func:`._sample_loop.self_loop_kernel`).  The
 steps are those of ``Sweep.run``: a centred sample first, its island, then the forward sample, the step
 shrunk to the smallest cover and floored at ``tol`` (listing the stretch as uncovered when a clear pair is
-unproved there).
+unproved there); inside open conflicts the forward samples extend them and step by the conflict stride.
 
-The driver hands the sweep back (:data:`HANDOVER`) with the state as it was before the sample it could not
-finish: a forward sample with a violation (conflicts are opened, refined and closed by the Python loop), a
-pair in contact (coal measures the depth), a reader that cannot answer or a value that is not finite (the
-Python path raises its error), a step that cannot advance, and the last samples before ``max_samples``.
-It never decides anything the Python loop would not: the tests compare the two sample by sample.
+The driver returns for what only the caller has -- a moving obstacle's pose at a sample's time
+(:data:`NEED_POSE`), coal's exact distance of a pair that touches or overlaps (:data:`NEED_DEPTH`; the sample
+is then redone with it given) -- and hands the sweep back (:data:`HANDOVER`) with the state as it was before
+the sample it could not finish: a forward sample that opens or closes a conflict (the Python loop refines
+its ends), a reader that cannot answer or a value that is not finite (the Python path raises its error), a
+step that cannot advance, and the last samples before ``max_samples``.  It never decides anything the Python
+loop would not: the tests compare the two sample by sample.
 
 Arrays are packed in two flat buffers (floats ``F`` and integers ``I``) with a layout table, so that one call
-takes ten arguments (numba's dispatch costs about 0.06 us per argument).
+takes fourteen arguments (numba's dispatch costs about 0.06 us per argument).
 """
 
 from __future__ import annotations

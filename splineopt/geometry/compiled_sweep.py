@@ -1,12 +1,15 @@
-"""The compiled driver of a sweep's clear stretches (:class:`CompiledSweep`, a mix-in of :class:`.sweep.Sweep`):
-:func:`._sweep_driver.drive_kernel` runs many samples of :meth:`Sweep.run` in one call and hands the sweep
-back to the Python loop wherever that loop has more to do than step (see the kernel's module docstring).
+"""The compiled driver of a sweep (:class:`CompiledSweep`, a mix-in of :class:`.sweep.Sweep`):
+:func:`._sweep_driver.drive_kernel` runs many samples of :meth:`Sweep.run` in one call -- clear stretches and
+the inside of open conflicts -- and hands the sweep back to the Python loop wherever that loop has more to
+do than step: a conflict opens or closes (its ends are refined there), a value is not finite, the sample cap
+is near (see the kernel's module docstring).  The kernel returns to this module for what only Python has:
+a moving obstacle's pose at a sample's time (asked of the obstacle, as on every path) and coal's exact
+distance of a pair that touches or overlaps.
 
 It applies where the per-sample compiled path does (:meth:`.compiled_sample.CompiledSample._loop_setup`), the
 trajectory's compiled reader covers the span (:meth:`splineopt.Trajectory.sampler`), the robot has no
 prismatic joint and :func:`._sweep_driver.fk_kernel` gives pinocchio's placements for it (checked once per
-robot at two configurations, to 1e-12).  A moving obstacle's pose is asked of the obstacle, as on every
-path, once per sample: the kernel returns for it.
+robot at two configurations, to 1e-12).
 """
 
 from __future__ import annotations
@@ -21,8 +24,8 @@ from . import config_radii
 
 __all__ = ["CompiledSweep", "USE_DRIVER"]
 
-#: whether sweeps run their clear stretches in the compiled driver where it applies (False: sample by
-#: sample in :meth:`Sweep.run`; the tests compare the two)
+#: whether sweeps run in the compiled driver where it applies (False: sample by sample in :meth:`Sweep.run`;
+#: the tests compare the two)
 USE_DRIVER = True
 
 #: samples per driver call when the check has a time budget (the clock is read between calls)
