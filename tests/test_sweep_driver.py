@@ -40,7 +40,7 @@ def _driver_samples():
 
     def counted(st, *args):
         before = float(st[drv.SAMPLES])
-        inside = bool(args[-3][:, drv.OPEN].any())  # the open conflicts it was given
+        inside = bool(args[10][:, drv.OPEN].any())  # the open conflicts it was given (oc)
         code = kernel(st, *args)
         count["n"] += int(float(st[drv.SAMPLES]) - before)
         count["depth"] += code == drv.NEED_DEPTH

@@ -13,14 +13,15 @@ unproved there); inside open conflicts the forward samples extend them and step 
 
 The driver returns for what only the caller has -- a moving obstacle's pose at a sample's time
 (:data:`NEED_POSE`), coal's exact distance of a pair that touches or overlaps (:data:`NEED_DEPTH`; the sample
-is then redone with it given) -- and hands the sweep back (:data:`HANDOVER`) with the state as it was before
-the sample it could not finish: a forward sample that opens or closes a conflict (the Python loop refines
-its ends), a reader that cannot answer or a value that is not finite (the Python path raises its error), a
-step that cannot advance, and the last samples before ``max_samples``.  It never decides anything the Python
-loop would not: the tests compare the two sample by sample.
+is then redone with it given) -- and hands the sweep back to the Python loop with the state as it was before
+a forward sample that opens or closes a conflict, that sample's results given (:data:`SAMPLED`: the loop
+refines the conflict's ends), or before the sample it could not finish (:data:`HANDOVER`): a reader that
+cannot answer or a value that is not finite (the Python path raises its error), a step that cannot advance,
+the last samples before ``max_samples``.  It never decides anything the Python loop would not: the tests
+compare the two sample by sample.
 
 Arrays are packed in two flat buffers (floats ``F`` and integers ``I``) with a layout table, so that one call
-takes fourteen arguments (numba's dispatch costs about 0.06 us per argument).
+takes fifteen arguments (numba's dispatch costs about 0.06 us per argument).
 """
 
 from __future__ import annotations
@@ -36,14 +37,16 @@ from ._lever_kernels import prelude_kernel, state_flags
 from ._sample_loop import _element_pose, obstacle_loop_kernel, self_loop_kernel
 
 __all__ = ["fk_kernel", "drive_kernel", "link_rows_kernel", "probe_kernel", "FLOATS", "INTS", "SCENE_FLOATS",
-           "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD", "NEED_DEPTH", "N_STATE",
+           "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD", "NEED_DEPTH", "SAMPLED", "N_STATE",
            "JOINT_KINDS", "warm_up"]
 
 #: return codes of :func:`drive_kernel`: the span is covered; the Python loop goes on from the state; the
 #: obstacles' poses are needed at ``st[NEED_T]``; the step budget or the record buffer is spent; pair
 #: ``st[NEED_K]`` touches or overlaps at the sample at ``st[NEED_T]`` (configuration ``st[N_STATE:]``): its
 #: exact distance (coal's, with its depth) is needed in ``given`` / ``given_d``
-DONE, HANDOVER, NEED_POSE, YIELD, NEED_DEPTH = 0, 1, 2, 3, 4
+#: :data:`SAMPLED`: as :data:`HANDOVER`, with the forward sample at ``st[T]`` already taken (its results in
+#: ``st[P_BEST:]`` and, per conflict key, in ``kv``)
+DONE, HANDOVER, NEED_POSE, YIELD, NEED_DEPTH, SAMPLED = 0, 1, 2, 3, 4, 5
 
 #: joint kinds of :func:`fk_kernel` (pinocchio's JointModel short names): revolute about x, y, z or an axis,
 #: prismatic along x, y, z or an axis; continuous joints (RUB*) read their angle as the revolute ones do
@@ -72,10 +75,12 @@ SCENE_FLOATS, SCENE_INTS = 4, 1
 STATE = ("t", "t_prev", "guess", "isl_lo", "isl_hi", "isl_c", "has_isl", "phase", "pose_t", "min_clear", "min_time",
          "min_self", "samples", "evaluations", "queries", "a", "b", "max_samples", "m", "tol", "kind", "need_t",
          "n_rec", "n_unc", "steps_left", "moving", "second", "k_lo", "k_hi", "safety", "slack", "strided",
-         "conflict_step", "need_k", "given_t", "n_given")
+         "conflict_step", "need_k", "given_t", "n_given", "p_best", "p_step", "p_unproved", "p_outside",
+         "p_self", "p_measured")
 (T, T_PREV, GUESS, ISL_LO, ISL_HI, ISL_C, HAS_ISL, PHASE, POSE_T, MIN_CLEAR, MIN_TIME, MIN_SELF, SAMPLES, EVALS,
  QUERIES, A, B, MAX_SAMPLES, M, TOL, KIND, NEED_T, N_REC, N_UNC, STEPS_LEFT, MOVING, SECOND, K_LO, K_HI, SAFETY,
- SLACK, STRIDED, CONFLICT_STEP, NEED_K, GIVEN_T, N_GIVEN) = range(36)
+ SLACK, STRIDED, CONFLICT_STEP, NEED_K, GIVEN_T, N_GIVEN, P_BEST, P_STEP, P_UNPROVED, P_OUTSIDE, P_SELF,
+ P_MEASURED) = range(42)
 #: the columns of the open conflicts ``oc`` (n_keys, 5) of :func:`drive_kernel`: open (1.0 / 0.0), smallest
 #: distance, its time, depth known (1.0 / 0.0), time of the last sample inside
 OPEN, O_MIN, O_TMIN, O_KNOWN, O_TLAST = range(5)
@@ -314,7 +319,8 @@ def _ask_depth(st, need, t, rdr):  # pragma: no cover
 
 
 @njit(cache=True)
-def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, given, given_d):  # pragma: no cover
+def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, given, given_d,
+                 kv):  # pragma: no cover
     """Run the sweep from the state ``st`` (see :data:`STATE`) until it is covered, handed back, needs the
     obstacles' poses or has spent ``st[STEPS_LEFT]`` samples or the record buffer ``rec`` (n, 3).  The samples
     are recorded in ``rec`` (``st[N_REC]`` rows), the uncovered stretches in ``unc`` (``st[N_UNC]`` rows).
@@ -422,10 +428,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
         if not ok:
             code = _ask_depth(st, need, t, rdr)
             break
-        if viol and not any_open:
-            code = HANDOVER
-            break
-        if any_open:  # the violating keys must be the open ones (else a conflict opens or closes: Python)
+        if viol or any_open:  # the violating keys must be the open ones (else a conflict opens or closes)
             for j in range(n_keys):
                 kd[j] = math.inf
                 kk[j] = True
@@ -435,18 +438,24 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                     j = pkey[k]
                     if oc[j, OPEN] == 0.0:
                         same = False
-                        break
                     if dist[k] < kd[j]:
                         kd[j] = dist[k]
                     if state[k] != 2:
                         kk[j] = False
-            if same:
+            for j in range(n_keys):
+                if oc[j, OPEN] != 0.0 and not kd[j] < math.inf:
+                    same = False
+            if not same:  # the Python loop opens / closes them, with this sample's results
                 for j in range(n_keys):
-                    if oc[j, OPEN] != 0.0 and not kd[j] < math.inf:
-                        same = False
-                        break
-            if not same:
-                code = HANDOVER
+                    kv[j, 0] = kd[j]
+                    kv[j, 1] = 1.0 if kk[j] else 0.0
+                st[P_BEST] = best
+                st[P_STEP] = step
+                st[P_UNPROVED] = 1.0 if unproved else 0.0
+                st[P_OUTSIDE] = 1.0 if outside else 0.0
+                st[P_SELF] = self_best
+                st[P_MEASURED] = measured
+                code = SAMPLED
                 break
         lo_unc = math.nan
         strided = any_open and step < st[CONFLICT_STEP]
@@ -506,7 +515,7 @@ def warm_up() -> None:
     knots.flags.writeable = False
     drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, times, knots, np.zeros((0, 3)), np.zeros((0, 4, 4)),
                  np.zeros((4, 3)), np.zeros((2, 2)), np.zeros(0, np.int64), np.zeros((0, 5)), np.zeros(0, np.int64),
-                 np.zeros(0))
+                 np.zeros(0), np.zeros((0, 2)))
     lay[_RSUM, 1:3] = (0, 0)
     link_rows_kernel(np.zeros(1), np.zeros(16), np.zeros(0, np.int64), lay, np.zeros((0, 3)), np.zeros((0, 4, 4)),
                      np.zeros(0, np.int64), 0, 0.0, np.zeros(0), np.zeros((0, 1)))

@@ -143,6 +143,7 @@ class CompiledSweep:
             packed["key_index"] = index
             packed["pkey"] = np.array([index[kk] for kk in keys], dtype=np.int64)
             packed["oc"] = np.zeros((len(index), 5))
+            packed["kv"] = np.zeros((len(index), 2))
         return dict(packed, drv=drv, times=_frozen(reader.times), knots=_frozen(reader.knots), k_lo=reader.k_lo,
                     k_hi=reader.k_hi, safety=float(reader.safety))
 
@@ -179,7 +180,7 @@ class CompiledSweep:
         return dict(F=np.concatenate([rp["F"], Fs]), I=np.concatenate([rp["I"], Is]), lay=lay,
                     Hp=np.zeros((eng.n_pieces if obstacles else 0, 4, 4)),
                     piece_c=eng.piece_centre if obstacles else np.zeros((0, 3)),
-                    rec=np.zeros((RECORD_ROWS, 3)), unc=np.zeros((64, 2)),
+                    rec=np.zeros((RECORD_ROWS, 3)), unc=np.zeros((64, 2)), kv=None,
                     st=np.zeros(drv.N_STATE + self.robot.dof), given=np.zeros(n_pairs, np.int64),
                     given_d=np.zeros(n_pairs))
 
@@ -258,15 +259,15 @@ class CompiledSweep:
                 for p, pose in enumerate(eng._piece_pose):
                     Hp[p] = pose()
                 d["hp_versions"] = versions
-        F, I_, lay, times, knots, pc, rec, unc, pkey = d["F"], d["I"], d["lay"], d["times"], d["knots"], \
-            d["piece_c"], d["rec"], d["unc"], d["pkey"]
+        F, I_, lay, times, knots, pc, rec, unc, pkey, kv = d["F"], d["I"], d["lay"], d["times"], d["knots"], \
+            d["piece_c"], d["rec"], d["unc"], d["pkey"], d["kv"]
         kernel = drv.drive_kernel
         samples0 = self.samples
         given, given_d = d["given"], d["given_d"]
         given[:] = 0  # nothing measured for the driver yet
         dof = self.robot.dof
         while True:
-            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc, given, given_d)
+            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc, given, given_d, kv)
             self._take_records(rec, int(st[drv.N_REC]), unc, int(st[drv.N_UNC]))
             if code == drv.NEED_POSE:
                 tn = float(st[drv.NEED_T])
@@ -301,6 +302,20 @@ class CompiledSweep:
                 _, c.min_d, c.t_min, known, c.t_last = rows[index[key]]
                 c.known = known != 0.0
         isl = (v[drv.ISL_LO], v[drv.ISL_HI], v[drv.ISL_C]) if v[drv.HAS_ISL] else None
+        self._pending = None
+        if code == drv.SAMPLED:  # the forward sample at t, taken: what Sweep._sample would have returned
+            self.evaluations += 1
+            if v[drv.P_OUTSIDE] and len(self.outside) < 100:
+                self.outside.append(v[drv.T])
+            if obstacles:
+                eng.queries += int(v[drv.P_MEASURED])
+            else:
+                self.sp.queries += int(v[drv.P_MEASURED])
+                if v[drv.P_SELF] < self.min_self:
+                    self.min_self = v[drv.P_SELF]
+            viol = {key: (d_, kn != 0.0) for key, (d_, kn) in zip(d["keys"], kv.tolist()) if d_ < math.inf}
+            self._pending = (v[drv.P_BEST], viol, v[drv.P_STEP], v[drv.P_UNPROVED] != 0.0)
+            code = drv.HANDOVER
         return int(code), v[drv.T], v[drv.T_PREV], v[drv.GUESS], isl, v[drv.PHASE] == 1.0, bool(v[drv.STRIDED])
 
     def _take_records(self, rec: np.ndarray, n_rec: int, unc: np.ndarray, n_unc: int) -> None:

@@ -81,6 +81,7 @@ class Sweep(CompiledSample, CompiledSweep):
         self._at: tuple[float, float] = (math.nan, 0.0)
         self._motion_at: Any = None
         self._reader: Any = None
+        self._pending: Any = None  # a forward sample the compiled driver took and handed over (compiled_sweep)
         self._zero_speed = np.zeros(robot.dof)
         self._fast = self._fast_setup()
         self._loop = self._loop_setup()
@@ -452,7 +453,11 @@ class Sweep(CompiledSample, CompiledSweep):
             h = 0.0 if last else min(guess, b - t)
             if island is not None and not last:
                 h = min(h, max(island[0] - t, tol))
-            best, viol, step, unproved = self._sample(t, h, (t, t + h) if h > 0 else None)
+            if self._pending is not None:  # the driver took this sample and handed it over
+                best, viol, step, unproved = self._pending
+                self._pending = None
+            else:
+                best, viol, step, unproved = self._sample(t, h, (t, t + h) if h > 0 else None)
             self.samples += 1
             self.sample_t.append(t)
             self.sample_d.append(best)
