@@ -148,9 +148,9 @@ class Linearisation:
         """Whether ``traj`` keeps the limits on the span of ``ts`` [s], and the times to add to the limit
         rows of the next QP where it does not.
 
-        Velocity and acceleration: the guaranteed bound of :meth:`Trajectory.speed_bound` on every knot
-        interval of the span (the exact maximum on cubic pieces), so the limits hold between the samples
-        too.  Position: the samples ``ts`` and eight per knot interval of the span.
+        Velocity and acceleration: the guaranteed bound of :meth:`Trajectory.speed_bound` on the span, and
+        where that is above a limit on every knot interval of it (the exact maximum on cubic pieces), so the
+        limits hold between the samples too.  Position: the samples ``ts`` and eight per knot interval of the span.
         """
         lo_t, hi_t = float(ts[0]), float(ts[-1])
         t = traj.times
@@ -158,6 +158,8 @@ class Linearisation:
         extra: list[float] = []
         for nu, lim in ((1, self.limits.velocity), (2, self.limits.acceleration)):
             if lim is None:
+                continue
+            if not np.any(traj.speed_bound(lo_t, hi_t, nu) > lim):  # the whole span within the limit
                 continue
             for u, v in zip(edges[:-1], edges[1:]):
                 if np.any(traj.speed_bound(u, v, nu) > lim):
