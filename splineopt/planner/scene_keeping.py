@@ -142,7 +142,11 @@ class SceneKeeping:
         return self.certificates.obstacle_key(obstacle, self.margin, self.time_tol)
 
     def _subscene(self, obstacles: list[Any]) -> Any:
-        """A Scene of some of the scene's obstacles (kept, so that its distance engines are reused)."""
+        """A Scene of some of the scene's obstacles (kept, so that its distance engines are reused); the
+        planner's scene itself when they are all of its obstacles, in its order (one engine serves both)."""
+        own = self.scene.obstacles
+        if len(obstacles) == len(own) and all(a is b for a, b in zip(obstacles, own)):
+            return self.scene
         key = tuple(id(o) for o in obstacles)
         sub = self._subscenes.get(key)
         if sub is None or any(a is not b for a, b in zip(sub.obstacles, obstacles)):
