@@ -367,3 +367,21 @@ def test_compiled_probe_finds_the_violations_of_the_plain_probe(name):
         hits += len(ref)
         clear += len(ts) - len(ref)
     assert hits > 20 and clear > 20, (hits, clear)
+
+
+def test_driver_is_refused_when_its_placements_differ_from_pinocchios():
+    """The driver's joint tables checked against pinocchio once per robot: tables with one joint placement
+    moved by 1e-9 m give no driver (the sweep then runs sample by sample), the true ones do."""
+    from splineopt.geometry import _sweep_driver as drv
+    from splineopt.geometry.compiled_sweep import _element_poses_match, _fk_tables
+
+    robot = models.robot("arm7")
+    fk = _fk_tables(robot, drv)
+    assert fk is not None
+    box = so.Scene([so.Obstacle.box([0.1, 0.1, 0.1], pose=np.eye(4))])
+    traj = so.plan(np.linspace(0.0, 2.0, 4), np.zeros((4, robot.dof)))
+    sw = Sweep(traj, robot, box, engine_for(robot, box), 0.01, 1e-3, self_collision=False)
+    assert _element_poses_match(robot, drv, fk, sw._loop)
+    bad = dict(fk, place=fk["place"].copy())
+    bad["place"][3, 0, 3] += 1e-9
+    assert not _element_poses_match(robot, drv, bad, sw._loop)

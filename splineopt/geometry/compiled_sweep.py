@@ -8,8 +8,8 @@ distance of a pair that touches or overlaps.
 
 It applies where the per-sample compiled path does (:meth:`.compiled_sample.CompiledSample._loop_setup`), the
 trajectory's compiled reader covers the span (:meth:`splineopt.Trajectory.sampler`), the robot has no
-prismatic joint and :func:`._sweep_driver.fk_kernel` gives pinocchio's placements for it (checked once per
-robot at two configurations, to 1e-12).
+prismatic joint and :func:`._sweep_driver.fk_kernel` gives pinocchio's joint and element placements for it
+(checked once per robot at two configurations each, to 1e-12); it then takes a sweep's first sample too.
 """
 
 from __future__ import annotations
@@ -90,6 +90,27 @@ def _fk_tables(robot: Any, drv: Any) -> dict[str, np.ndarray] | None:
         tables = dict(parent=parent, jkind=kind, vidx=vidx, place=place, jaxis=axis)
     robot._fk_tables = tables
     return tables or None
+
+
+def _element_poses_match(robot: Any, drv: Any, fk: dict[str, np.ndarray], lp: dict[str, Any]) -> bool:
+    """Whether the element poses the kernels form from :func:`._sweep_driver.fk_kernel` and the elements'
+    fixed placements in their joints (``lp``: the loop arrays) equal pinocchio's frame placements, to 1e-12,
+    at two configurations (so that the driver may take a sweep's first sample too)."""
+    from ._sample_loop import element_poses_kernel
+
+    nj = robot.model.njoints
+    oMi, G = np.zeros((nj, 4, 4)), np.zeros((3, 4 * (nj - 1)))
+    frames = robot.element_frames
+    got = np.zeros((len(frames), 4, 4))
+    for q in (np.zeros(robot.dof), np.linspace(-0.7, 0.9, robot.dof)):
+        q = np.clip(q, robot.lower, robot.upper)
+        drv.fk_kernel(q, fk["parent"], fk["jkind"], fk["vidx"], fk["place"], fk["jaxis"], oMi, G)
+        element_poses_kernel(G, lp["jblk"], lp["local"], got)
+        robot.place(q)
+        ref = np.stack([robot.data.oMf[int(fr)].homogeneous for fr in frames])
+        if not np.all(np.abs(got - ref) <= 1e-12):
+            return False
+    return True
 
 
 def _frozen(x: np.ndarray) -> np.ndarray:
@@ -188,7 +209,7 @@ class CompiledSweep:
         """The robot's part of :meth:`_drive_arrays` (packed buffers and their layout rows), or None."""
         robot, f, lp = self.robot, self._fast, self._loop
         fk = _fk_tables(robot, drv)
-        if fk is None:
+        if fk is None or not _element_poses_match(robot, drv, fk, lp):
             return None
         W, C0 = robot._centre_map
         n_el = W.shape[0]

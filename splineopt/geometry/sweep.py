@@ -411,10 +411,7 @@ class Sweep(CompiledSample, CompiledSweep):
                 for key, c in open_.items():
                     self._close(key, c, t)
                 return
-            if drive is not None and not handed and self.samples > 0 and t < b and self._loop_checked:
-                if self._loop is None:  # the first sample's pose check turned the compiled loop off
-                    drive = None
-                    continue
+            if drive is not None and not handed and t < b:
                 code, t, t_prev, guess, island, forward, strided = self._drive(
                     drive, t, t_prev, guess, island, a, b, max_samples, open_, strided)
                 handed = code == 1
