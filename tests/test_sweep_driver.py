@@ -149,22 +149,25 @@ def _both(traj, robot, make, **kw):
     return new, old, count["n"]
 
 
-def _assert_same(new, old, label):
+def _assert_same(new, old, label, atol=1e-6):
+    """The same report to rounding: the driver's kinematics and pinocchio's differ in the last bits, and a
+    bisected conflict end passes such differences on to the later samples (``atol`` [s] / [m]: 1e-3 of the
+    time tolerance)."""
     assert new.certified == old.certified, (label, new.reason, old.reason)
     assert new.samples == old.samples, (label, new.samples, old.samples)
-    assert np.allclose(new.sample_times, old.sample_times, rtol=0.0, atol=1e-8), label
-    assert np.allclose(new.sample_clearances, old.sample_clearances, rtol=0.0, atol=1e-8), label
+    assert np.allclose(new.sample_times, old.sample_times, rtol=0.0, atol=atol), label
+    assert np.allclose(new.sample_clearances, old.sample_clearances, rtol=0.0, atol=atol), label
     assert sorted((c.kind, c.link, c.obstacle) for c in new.conflicts) == \
         sorted((c.kind, c.link, c.obstacle) for c in old.conflicts), label
     for a, b in zip(sorted(new.conflicts, key=lambda c: (c.t_start, c.link)),
                     sorted(old.conflicts, key=lambda c: (c.t_start, c.link))):
-        assert abs(a.t_start - b.t_start) <= 1e-8 and abs(a.t_end - b.t_end) <= 1e-8, label
-        assert abs(a.min_distance - b.min_distance) <= 1e-8, label
-    assert abs(new.min_clearance - old.min_clearance) <= 1e-8, label
-    assert new.min_self_clearance == pytest.approx(old.min_self_clearance, abs=1e-8), label
+        assert abs(a.t_start - b.t_start) <= atol and abs(a.t_end - b.t_end) <= atol, label
+        assert abs(a.min_distance - b.min_distance) <= atol, label
+    assert abs(new.min_clearance - old.min_clearance) <= atol, label
+    assert new.min_self_clearance == pytest.approx(old.min_self_clearance, abs=atol), label
     assert len(new.uncovered) == len(old.uncovered), label
     assert new.evaluations == old.evaluations, label
-    assert new.outside_limits == pytest.approx(old.outside_limits, abs=1e-8), label
+    assert new.outside_limits == pytest.approx(old.outside_limits, abs=atol), label
 
 
 @pytest.mark.parametrize("name", ["arm7", "planar4"])
@@ -172,10 +175,10 @@ def _assert_same(new, old, label):
 def test_driver_takes_the_python_loops_samples_and_verdicts(name, moving):
     """Random motions against a box or a sphere near the arm (static or moving), with and without the self
     pairs, margins 0-40 mm: the driver's checks give the Python loop's samples (times and clearances to
-    1e-8), verdicts, conflicts, uncovered stretches and evaluations; the driver took most samples, asked
+    1e-6, see _assert_same), verdicts, conflicts, uncovered stretches and evaluations; the driver took most samples, asked
     coal for overlapping pairs and walked inside open conflicts, and both verdicts occur."""
     robot = models.robot(name)
-    rng = np.random.default_rng(hash((name, moving)) % 2**32)
+    rng = np.random.default_rng({"arm7": 101, "planar4": 202}[name] + int(moving))
     verdicts, driven, total, depths, inside = set(), 0, 0, 0, 0
     for trial in range(10):
         traj, make = _arm_case(rng, robot, moving=moving, shape="sphere" if trial % 3 == 0 else "box")
