@@ -175,8 +175,8 @@ def _assert_same(new, old, label, atol=1e-6):
 def test_driver_takes_the_python_loops_samples_and_verdicts(name, moving):
     """Random motions against a box or a sphere near the arm (static or moving), with and without the self
     pairs, margins 0-40 mm: the driver's checks give the Python loop's samples (times and clearances to
-    1e-6, see _assert_same), verdicts, conflicts, uncovered stretches and evaluations; the driver took most samples, asked
-    coal for overlapping pairs and walked inside open conflicts, and both verdicts occur."""
+    1e-6, see _assert_same), verdicts, conflicts, uncovered stretches and evaluations; the driver took most
+    samples, asked coal for overlapping pairs and walked inside open conflicts, and both verdicts occur."""
     robot = models.robot(name)
     rng = np.random.default_rng({"arm7": 101, "planar4": 202}[name] + int(moving))
     verdicts, driven, total, depths, inside = set(), 0, 0, 0, 0
