@@ -399,9 +399,11 @@ class Sweep(CompiledSample, CompiledSweep):
         guess = (b - a) / 8.0
         island: tuple[float, float, float] | None = None  # (lo, hi, centre): proved clear, ahead of t
         strided = False  # the last step was the conflict stride: the open conflicts reach the next sample
-        drive = self._drive_setup()  # the compiled driver of the clear stretches (None: sample by sample)
+        drive = self._drive_setup()  # the compiled driver of the sweep (None: sample by sample)
         handed = False  # the driver handed the sweep back: this loop takes the next sample itself
-        forward = False  # ... starting with the forward sample at t (the driver took the centred one)
+        # ... starting with the forward sample at t (the driver took the centred one; its results may come
+        # with it in self._pending)
+        forward = False
         while True:
             self.t = t
             if t >= b and not open_ and self.samples > 0:
@@ -414,7 +416,7 @@ class Sweep(CompiledSample, CompiledSweep):
             if drive is not None and not handed and t < b:
                 code, t, t_prev, guess, island, forward, strided = self._drive(
                     drive, t, t_prev, guess, island, a, b, max_samples, open_, strided)
-                handed = code == 1
+                handed = code == 1  # HANDOVER (else: DONE, or YIELD to read the clock)
                 continue
             last = t >= b
             if forward:
