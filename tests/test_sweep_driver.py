@@ -388,3 +388,40 @@ def test_driver_is_refused_when_its_placements_differ_from_pinocchios():
     bad = dict(fk, place=fk["place"].copy())
     bad["place"][3, 0, 3] += 1e-9
     assert not _element_poses_match(robot, drv, bad, sw._loop)
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_driver_on_self_collisions_takes_the_python_loops_samples(name):
+    """Motions over the whole joint ranges, so that the robot's own links cross: the self sweep's driver
+    (coal's depth for every overlapping self pair, conflicts walked inside) gives the Python loop's report;
+    self conflicts occur and the driver asked coal for self pairs."""
+    from splineopt.geometry import _sweep_driver as drv
+
+    robot = models.robot(name)
+    rng = np.random.default_rng({"arm7": 7, "planar4": 8}[name])
+    far = np.eye(4)
+    far[0, 3] = 5.0
+    seen = {"self_conflicts": 0, "self_depth": 0}
+    kernel = drv.drive_kernel
+
+    def counted(st, *args):
+        code = kernel(st, *args)
+        seen["self_depth"] += int(st[drv.KIND] == 1.0 and code == drv.NEED_DEPTH)
+        return code
+
+    for trial in range(6):
+        traj = so.plan(np.linspace(0.0, 4.0, 6), np.array([random_q(robot, rng) for _ in range(6)]))
+        kw = dict(margin=0.01, self_collision=True, self_margin=float(rng.choice([0.0, 0.005])))
+        drv.drive_kernel = counted
+        try:
+            new = so.check(traj, robot, so.Scene([so.Obstacle.box([0.1, 0.1, 0.1], pose=far)]), **kw)
+        finally:
+            drv.drive_kernel = kernel
+        compiled_sweep.USE_DRIVER = False
+        try:
+            old = so.check(traj, robot, so.Scene([so.Obstacle.box([0.1, 0.1, 0.1], pose=far)]), **kw)
+        finally:
+            compiled_sweep.USE_DRIVER = True
+        _assert_same(new, old, (name, trial))
+        seen["self_conflicts"] += sum(c.kind == "self" for c in new.conflicts)
+    assert seen["self_conflicts"] > 0 and seen["self_depth"] > 0, seen
