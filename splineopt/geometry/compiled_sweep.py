@@ -22,7 +22,7 @@ import pinocchio as pin
 
 from . import config_radii
 
-__all__ = ["CompiledSweep", "USE_DRIVER"]
+__all__ = ["CompiledSweep", "USE_DRIVER", "place_pieces"]
 
 #: whether sweeps run in the compiled driver where it applies (False: sample by sample in :meth:`Sweep.run`;
 #: the tests compare the two)
@@ -90,6 +90,14 @@ def _fk_tables(robot: Any, drv: Any) -> dict[str, np.ndarray] | None:
         tables = dict(parent=parent, jkind=kind, vidx=vidx, place=place, jaxis=axis)
     robot._fk_tables = tables
     return tables or None
+
+
+def place_pieces(eng: Any, t: float, Hp: np.ndarray) -> None:
+    """Place ``eng``'s scene at ``t`` [s] (moving obstacles; static ones wherever they are now) and copy every
+    piece's pose into ``Hp`` (n_pieces, 4, 4)."""
+    eng._update_pieces(t)
+    for p, pose in enumerate(eng._piece_pose):
+        Hp[p] = pose()
 
 
 def _element_poses_match(robot: Any, drv: Any, fk: dict[str, np.ndarray], lp: dict[str, Any]) -> bool:
@@ -275,11 +283,9 @@ class CompiledSweep:
         Hp = d["Hp"]
         if obstacles and not moving:
             eng._update_pieces(t)  # static poses: whoever moved an obstacle since, its pose now
-            versions = eng._versions
-            if d.get("hp_versions") != versions:
-                for p, pose in enumerate(eng._piece_pose):
-                    Hp[p] = pose()
-                d["hp_versions"] = versions
+            if d.get("hp_versions") != eng._versions:
+                place_pieces(eng, t, Hp)
+                d["hp_versions"] = eng._versions
         F, I_, lay, times, knots, pc, rec, unc, pkey, kv = d["F"], d["I"], d["lay"], d["times"], d["knots"], \
             d["piece_c"], d["rec"], d["unc"], d["pkey"], d["kv"]
         kernel = drv.drive_kernel
@@ -292,9 +298,7 @@ class CompiledSweep:
             self._take_records(rec, int(st[drv.N_REC]), unc, int(st[drv.N_UNC]))
             if code == drv.NEED_POSE:
                 tn = float(st[drv.NEED_T])
-                eng._update_pieces(tn)
-                for p, pose in enumerate(eng._piece_pose):
-                    Hp[p] = pose()
+                place_pieces(eng, tn, Hp)
                 st[drv.POSE_T] = tn
             elif code == drv.NEED_DEPTH:
                 # a pair touches or overlaps: coal measures it (with its depth) at the sample's placement

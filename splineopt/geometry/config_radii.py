@@ -49,11 +49,12 @@ def _compiled() -> Any:
     if _kernels is None:
         try:
             from . import _lever_kernels as k
-            from . import _sample_loop, _sweep_driver
+            from . import _query_kernels, _sample_loop, _sweep_driver
 
             k.warm_up()
             _sample_loop.warm_up()
             _sweep_driver.warm_up()
+            _query_kernels.warm_up()
             _kernels = k
         except ImportError:  # numba is not installed: the numpy reference answers
             _kernels = False

@@ -2,7 +2,7 @@
 call per witness, and its probe of many times in one call.
 
 The obstacle rows
-(:func:`._sweep_driver.link_rows_kernel`): each collision link's smallest distance to the obstacles and its
+(:func:`._query_kernels.link_rows_kernel`): each collision link's smallest distance to the obstacles and its
 gradient in the joints, as :meth:`ProximityEngine.link_proximities` and :meth:`Robot.point_jacobian_at` give
 them, on the robot / scene arrays of the sweep's compiled driver.
 
@@ -49,15 +49,20 @@ class LinkRows:
         scene = eng.scene
         versions = None if scene.moving else scene.versions()
         if versions is None or versions != self._versions:
-            eng._update_pieces(t)  # moving obstacles at t; static ones wherever they are now
-            for k, pose in enumerate(eng._piece_pose):
-                self._Hp[k] = pose()
+            compiled_sweep.place_pieces(eng, t, self._Hp)
             self._versions = versions
         q = np.ascontiguousarray(q, dtype=np.float64)
         if self._kernel(q, p["F"], p["I"], p["lay"], eng.piece_centre, self._Hp, self._elink, self._n_links,
                         float(within), self._d, self._g) != 1:
             return None
         return [(float(d), self._g[li].copy()) for li, d in enumerate(self._d.tolist()) if d < within]
+
+
+def _query_kernels() -> Any:
+    """The compiled queries (loaded with the sweep's compiled loops, whose driver arrays they read)."""
+    from . import _query_kernels as k
+
+    return k
 
 
 def packed(traj: Any, robot: Any, scene: Any, eng: Any, kind: str) -> dict[str, Any] | None:
@@ -89,7 +94,7 @@ def link_rows(traj: Any, robot: Any, scene: Any, eng: Any) -> LinkRows | None:
     got = cache.get("link_rows")
     if got is None:
         p = packed(traj, robot, scene, eng, "obstacles")
-        got = cache["link_rows"] = False if p is None else LinkRows(eng, p, compiled_sweep._driver().link_rows_kernel)
+        got = cache["link_rows"] = False if p is None else LinkRows(eng, p, _query_kernels().link_rows_kernel)
     return got or None
 
 
@@ -97,7 +102,7 @@ def probe(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, ts: np.nd
           self_margin: float | None) -> np.ndarray | None:
     """Per time ``ts[i]`` [s] with configuration ``qs[i]`` (within the limits): 1 where a pair is closer than
     its margin (obstacles: ``margin`` [m]; the self pairs when ``self_margin`` [m] is not None), 0 where none
-    is, -1 where the engine must measure (see :func:`._sweep_driver.probe_kernel`); None where the compiled
+    is, -1 where the engine must measure (see :func:`._query_kernels.probe_kernel`); None where the compiled
     probe does not apply to every pair kind asked."""
     if not (USE_LINK_ROWS and compiled_sweep.USE_DRIVER):
         return None
@@ -109,7 +114,7 @@ def probe(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, ts: np.nd
     packs = [(packed(traj, robot, scene, eng, k), m) for k, m in kinds]
     if any(p is None for p, _ in packs):
         return None
-    drv = compiled_sweep._driver()
+    kernels = _query_kernels()
     Q = np.ascontiguousarray(qs, dtype=np.float64)
     T = Q.shape[0]
     verdict = np.zeros(T, np.int64)
@@ -122,12 +127,10 @@ def probe(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, ts: np.nd
             static = not scene.moving
             for i, t in enumerate(ts.tolist()):
                 if i == 0 or not static:
-                    eng._update_pieces(t)
-                    for k, pose in enumerate(eng._piece_pose):
-                        Hp[i, k] = pose()
+                    compiled_sweep.place_pieces(eng, t, Hp[i])
                     pc[i] = eng.piece_centre
                 else:
                     Hp[i], pc[i] = Hp[0], pc[0]
-        drv.probe_kernel(Q, p["F"], p["I"], p["lay"], pc, Hp, float(m), out)
+        kernels.probe_kernel(Q, p["F"], p["I"], p["lay"], pc, Hp, float(m), out)
         verdict = np.where((verdict == 1) | (out == 1), 1, np.where((verdict == -1) | (out == -1), -1, 0))
     return verdict

@@ -1,0 +1,252 @@
+"""Compiled queries (numba) of the planner on the sweep driver's packed arrays (:mod:`._sweep_driver`): the
+obstacle rows of its linearisation at a witness (:func:`link_rows_kernel`) and its probe of many times
+(:func:`probe_kernel`); :mod:`.link_rows` calls them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ._gjk import gjk_distance
+from ._sample_loop import _element_pose
+from ._sweep_driver import (
+    _EINFL,
+    _EOFF,
+    _EPTS,
+    _JAXIS,
+    _JKIND,
+    _LJBLK,
+    _LOCAL,
+    _PA,
+    _PARENT,
+    _PB,
+    _PINFL,
+    _PLACE,
+    _POFF,
+    _PPTS,
+    _RSUM,
+    _SPRSUM,
+    _VIDX,
+    FLOATS,
+    INTS,
+    _f1,
+    _f2,
+    _f3,
+    place_kernel,
+)
+
+__all__ = ["link_rows_kernel", "probe_kernel", "warm_up"]
+
+
+@njit(cache=True)
+def _local_axis(kind, axis, j, out):  # pragma: no cover
+    """The joint's axis in its own frame (x, y, z or its tilted one)."""
+    out[0] = 0.0
+    out[1] = 0.0
+    out[2] = 0.0
+    k = kind[j] % 4
+    if k == 3:
+        out[0] = axis[j, 0]
+        out[1] = axis[j, 1]
+        out[2] = axis[j, 2]
+    else:
+        out[k] = 1.0
+
+
+@njit(cache=True)
+def _normal_gradient(j, p, n, oMi, parent, kind, vidx, axis, g):  # pragma: no cover
+    """g (dof,) += J(p)^T n for the world point ``p`` fixed on joint ``j``'s body: per joint ``i`` on the path
+    to the world, ``n . (a_i x (p - o_i))`` for a turn and ``n . a_i`` for a slide (world axis ``a_i``)."""
+    ax = np.empty(3)
+    while j > 0:
+        _local_axis(kind, axis, j, ax)
+        a0 = oMi[j, 0, 0] * ax[0] + oMi[j, 0, 1] * ax[1] + oMi[j, 0, 2] * ax[2]
+        a1 = oMi[j, 1, 0] * ax[0] + oMi[j, 1, 1] * ax[1] + oMi[j, 1, 2] * ax[2]
+        a2 = oMi[j, 2, 0] * ax[0] + oMi[j, 2, 1] * ax[1] + oMi[j, 2, 2] * ax[2]
+        if kind[j] >= 4:
+            g[vidx[j]] += n[0] * a0 + n[1] * a1 + n[2] * a2
+        else:
+            r0 = p[0] - oMi[j, 0, 3]
+            r1 = p[1] - oMi[j, 1, 3]
+            r2 = p[2] - oMi[j, 2, 3]
+            # a x r, dotted with n
+            g[vidx[j]] += n[0] * (a1 * r2 - a2 * r1) + n[1] * (a2 * r0 - a0 * r2) + n[2] * (a0 * r1 - a1 * r0)
+        j = parent[j]
+
+
+@njit(cache=True)
+def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g_out):  # pragma: no cover
+    """The obstacle rows of the planner's linearisation at configuration ``q`` (as
+    :meth:`ProximityEngine.link_proximities` and :meth:`Robot.point_jacobian_at` give them): per collision
+    link whose bounding spheres come closer than ``within`` [m] to a piece, its smallest distance over its
+    element / piece pairs (``d_out``, inf where the link is skipped) and ``g_out`` = the gradient of that
+    distance in the joints (the robot witness point's Jacobian times the unit normal from the obstacle's
+    witness point to the robot's).  Returns 1; 0 where a pair needed touches or overlaps, or a value is not
+    finite (the caller then asks the engine)."""
+    nj = lay[_PLACE, 1]
+    oMi = np.empty((nj, 4, 4))
+    G = np.empty((3, 4 * (nj - 1)))
+    parent = _f1(I, lay, _PARENT)
+    kind = _f1(I, lay, _JKIND)
+    vidx = _f1(I, lay, _VIDX)
+    axis = _f2(F, lay, _JAXIS)
+    rsum = _f2(F, lay, _RSUM)
+    n_el = rsum.shape[0]
+    n_p = rsum.shape[1]
+    centres = np.empty((n_el, 3))
+    place_kernel(q, F, I, lay, oMi, G, centres)
+    ljblk = _f1(I, lay, _LJBLK)
+    local = _f3(F, lay, _LOCAL)
+    epts = _f2(F, lay, _EPTS)
+    e_off = _f1(I, lay, _EOFF)
+    einfl = _f1(F, lay, _EINFL)
+    ppts = _f2(F, lay, _PPTS)
+    p_off = _f1(I, lay, _POFF)
+    pinfl = _f1(F, lay, _PINFL)
+    lb = np.empty(n_el * n_p)
+    near = np.full(n_links, math.inf)
+    for e in range(n_el):
+        for p in range(n_p):
+            dx = centres[e, 0] - piece_c[p, 0]
+            dy = centres[e, 1] - piece_c[p, 1]
+            dz = centres[e, 2] - piece_c[p, 2]
+            v = math.sqrt(dx * dx + dy * dy + dz * dz) - rsum[e, p]
+            if not abs(v) < math.inf:
+                return 0
+            lb[e * n_p + p] = v
+            if v < near[elink[e]]:
+                near[elink[e]] = v
+    order = np.argsort(lb, kind="mergesort")
+    He = np.empty((4, 4))
+    w = np.empty(6)
+    best_w = np.empty((n_links, 6))
+    best_e = np.full(n_links, -1)
+    best_h = np.zeros(n_links)
+    for li in range(n_links):
+        d_out[li] = math.inf
+        for c in range(g_out.shape[1]):
+            g_out[li, c] = 0.0
+    for idx in range(n_el * n_p):
+        k = order[idx]
+        e = k // n_p
+        p = k - e * n_p
+        li = elink[e]
+        if not near[li] < within or lb[k] >= d_out[li]:
+            continue
+        _element_pose(G, ljblk, local, e, He)
+        dh = gjk_distance(He, epts[e_off[e]:e_off[e + 1]], Hp[p], ppts[p_off[p]:p_off[p + 1]], w)
+        d = dh - einfl[e] - pinfl[p]
+        if not (dh > 0.0 and d > 0.0 and d < math.inf):
+            return 0
+        if d < d_out[li]:
+            d_out[li] = d
+            best_e[li] = e
+            best_h[li] = dh
+            for c in range(6):
+                best_w[li, c] = w[c]
+    pt = np.empty(3)
+    n = np.empty(3)
+    for li in range(n_links):
+        e = best_e[li]
+        if e < 0:
+            continue
+        dh = best_h[li]
+        for c in range(3):
+            n[c] = (best_w[li, c] - best_w[li, 3 + c]) / dh
+            pt[c] = best_w[li, c] - einfl[e] * n[c]
+        _normal_gradient(ljblk[e] + 1, pt, n, oMi, parent, kind, vidx, axis, g_out[li])
+        for c in range(g_out.shape[1]):
+            if not abs(g_out[li, c]) < math.inf:
+                return 0
+    return 1
+
+
+@njit(cache=True)
+def probe_kernel(qs, F, I, lay, piece_c, Hp, m, out):  # pragma: no cover
+    """Whether each configuration ``qs[i]`` is closer than the margin ``m`` [m] for the pairs of the packed
+    arrays (obstacle pairs when ``lay`` holds pieces, with the pieces placed at ``piece_c[i]`` / ``Hp[i]``;
+    else the self pairs): ``out[i]`` = 1 (a pair measured below ``m``, or two hulls overlap with ``m > 0``),
+    0 (every pair whose sphere bound is below ``m`` measured at least ``m``), -1 (a value not finite, or
+    shapes touching at ``m = 0``: the caller measures).  Plain samples, no certificate."""
+    nj = lay[_PLACE, 1]
+    oMi = np.empty((nj, 4, 4))
+    G = np.empty((3, 4 * (nj - 1)))
+    rsum = _f2(F, lay, _RSUM)
+    n_el = rsum.shape[0]
+    n_p = rsum.shape[1]
+    ljblk = _f1(I, lay, _LJBLK)
+    local = _f3(F, lay, _LOCAL)
+    epts = _f2(F, lay, _EPTS)
+    e_off = _f1(I, lay, _EOFF)
+    einfl = _f1(F, lay, _EINFL)
+    ppts = _f2(F, lay, _PPTS)
+    p_off = _f1(I, lay, _POFF)
+    pinfl = _f1(F, lay, _PINFL)
+    pa = _f1(I, lay, _PA)
+    pb = _f1(I, lay, _PB)
+    sp_rsum = _f1(F, lay, _SPRSUM)
+    centres = np.empty((n_el, 3))
+    Ha = np.empty((4, 4))
+    Hb = np.empty((4, 4))
+    w = np.empty(6)
+    for i in range(qs.shape[0]):
+        place_kernel(qs[i], F, I, lay, oMi, G, centres)
+        verdict = 0
+        # obstacle pairs (e, p), then self pairs (pa, pb): n_p == 0 or pa empty leaves one kind
+        n_pairs = n_el * n_p + pa.shape[0]
+        for k in range(n_pairs):
+            if k < n_el * n_p:
+                e = k // n_p
+                p = k - e * n_p
+                dx = centres[e, 0] - piece_c[i, p, 0]
+                dy = centres[e, 1] - piece_c[i, p, 1]
+                dz = centres[e, 2] - piece_c[i, p, 2]
+                low = math.sqrt(dx * dx + dy * dy + dz * dz) - rsum[e, p]
+            else:
+                j = k - n_el * n_p
+                e = pa[j]
+                p = pb[j]
+                dx = centres[e, 0] - centres[p, 0]
+                dy = centres[e, 1] - centres[p, 1]
+                dz = centres[e, 2] - centres[p, 2]
+                low = math.sqrt(dx * dx + dy * dy + dz * dz) - sp_rsum[j]
+            if not abs(low) < math.inf:
+                verdict = -1
+                break
+            if not low < m:
+                continue
+            _element_pose(G, ljblk, local, e, Ha)
+            if k < n_el * n_p:
+                dh = gjk_distance(Ha, epts[e_off[e]:e_off[e + 1]], Hp[i, p], ppts[p_off[p]:p_off[p + 1]], w)
+                d = dh - einfl[e] - pinfl[p]
+            else:
+                _element_pose(G, ljblk, local, p, Hb)
+                dh = gjk_distance(Ha, epts[e_off[e]:e_off[e + 1]], Hb, epts[e_off[p]:e_off[p + 1]], w)
+                d = dh - einfl[e] - einfl[p]
+            if dh > 0.0 and d > 0.0 and d < math.inf:
+                if d < m:
+                    verdict = 1
+                    break
+                continue
+            if m > 0.0 and not dh > 0.0 and dh == dh:  # the hulls overlap: closer than any positive margin
+                verdict = 1
+                break
+            if m > 0.0 and dh > 0.0 and d <= 0.0:  # the inflated shapes meet
+                verdict = 1
+                break
+            verdict = -1
+            break
+        out[i] = verdict
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) both kernels with the argument types of their callers."""
+    lay = np.zeros((len(FLOATS) + len(INTS), 4), np.int64)
+    lay[_PLACE, 1:] = (1, 4, 4)
+    F, I_ = np.zeros(16), np.zeros(0, np.int64)
+    link_rows_kernel(np.zeros(1), F, I_, lay, np.zeros((0, 3)), np.zeros((0, 4, 4)), np.zeros(0, np.int64), 0, 0.0,
+                     np.zeros(0), np.zeros((0, 1)))
+    probe_kernel(np.zeros((0, 1)), F, I_, lay, np.zeros((0, 0, 3)), np.zeros((0, 0, 4, 4)), 0.0,
+                 np.zeros(0, np.int64))
