@@ -41,8 +41,9 @@ def test_suite_on_local_cluster_matches_sequential(caplog):
             assert ra.get("modified_knots") == rb.get("modified_knots")
             # the same to the QP's accuracy only: a worker process has its own history of cached engines,
             # robots and correction weights (the sequential run reuses them across scenes and earlier tests),
-            # and the planner's OSQP answers agree to its tolerance (eps 1e-6 on unit-scaled rows), so the
-            # modified trajectories -- and their clearances [m] -- agree to about that; seen up to 1.2e-7 m
+            # and the planner's QP answers agree to its tolerance (1e-9 on unit-scaled rows for the active-set
+            # solver, eps 1e-6 where OSQP answers), so the modified trajectories -- and their clearances
+            # [m] -- agree to about that; seen up to 1.2e-7 m
             assert ra["min_clearance_m"] == pytest.approx(rb["min_clearance_m"], abs=1e-5)
     # the summary figures other than timings agree
     sa, sb = suite.summarise(seq), suite.summarise(dist)

@@ -46,7 +46,9 @@ def _samples(traj) -> list[np.ndarray]:
 
 
 def _run(st, **kw):
-    """avoid() on the scene; asserts the result is a failure, not certified, and the input untouched."""
+    """avoid() on the scene; asserts the result is a failure, not certified, and the input untouched.  The
+    OSQP faults below reach the OSQP workspace the default backend falls back to only through an
+    :class:`OSQPBackend` of its own: the default's active-set solver answers these problems itself."""
     before = _samples(st.trajectory)
     res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now, **kw)
     assert res.status in FAILURES, (res.status, res.reason)
@@ -94,7 +96,7 @@ def _fake_osqp(monkeypatch, *, status=None, x=None, solve_raises=None, setup_rai
 
 def test_osqp_primal_infeasible(scene, monkeypatch):
     calls = _fake_osqp(monkeypatch, status="primal infeasible", x=lambda x: np.full_like(x, np.nan))
-    res = _run(scene)
+    res = _run(scene, qp=OSQPBackend())
     assert calls
     assert res.status is so.Status.INFEASIBLE
     assert "primal infeasible" in res.reason
@@ -102,7 +104,7 @@ def test_osqp_primal_infeasible(scene, monkeypatch):
 
 def test_osqp_inaccurate_without_a_solution(scene, monkeypatch):
     _fake_osqp(monkeypatch, status="solved inaccurate", x=lambda x: np.full_like(x, np.nan))
-    res = _run(scene)
+    res = _run(scene, qp=OSQPBackend())
     assert res.status is so.Status.SOLVER_FAILED
     assert "solved inaccurate" in res.reason
 
@@ -111,7 +113,7 @@ def test_osqp_inaccurate_and_useless(scene, monkeypatch):
     """Inaccurate answers that never help (x = 0: no change): the re-check never certifies, and the reason
     must still carry the solver's words."""
     calls = _fake_osqp(monkeypatch, status="solved inaccurate", x=lambda x: np.zeros_like(x))
-    res = _run(scene)
+    res = _run(scene, qp=OSQPBackend())
     assert calls
     assert res.status in (so.Status.INFEASIBLE, so.Status.SOLVER_FAILED)
     assert "inaccurate" in res.reason
@@ -122,7 +124,8 @@ def test_osqp_inaccurate_but_good_is_only_accepted_when_certified(scene, monkeyp
     certified by an independent check() or a failure."""
     _fake_osqp(monkeypatch, status="solved inaccurate")
     st = scene
-    res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now)
+    res = avoid(st.trajectory, st.robot, st.scene, margin=MARGIN, t_now=st.spec.t_now,
+                qp=OSQPBackend())
     if res.ok:
         rep = so.check(res.trajectory, st.robot, st.scene, margin=MARGIN, t_span=(st.spec.t_now, 10.0))
         assert rep.certified
@@ -133,7 +136,7 @@ def test_osqp_inaccurate_but_good_is_only_accepted_when_certified(scene, monkeyp
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_osqp_non_finite_solution(scene, monkeypatch, bad):
     _fake_osqp(monkeypatch, status="solved", x=lambda x: np.full_like(x, bad))
-    res = _run(scene)
+    res = _run(scene, qp=OSQPBackend())
     assert res.status is so.Status.SOLVER_FAILED
     assert "OSQP" in res.reason
     # "OSQP: solved" alone would not say what went wrong
@@ -142,23 +145,63 @@ def test_osqp_non_finite_solution(scene, monkeypatch, bad):
 
 def test_osqp_solve_raises(scene, monkeypatch):
     _fake_osqp(monkeypatch, solve_raises=RuntimeError("osqp exploded"))
-    res = _run(scene)
+    res = _run(scene, qp=OSQPBackend())
     assert res.status is so.Status.SOLVER_FAILED
     assert "osqp exploded" in res.reason
 
 
 def test_osqp_update_raises(scene, monkeypatch):
     _fake_osqp(monkeypatch, update_raises=ValueError("update rejected the data"))
-    res = _run(scene)
+    res = _run(scene, qp=OSQPBackend())
     assert res.status is so.Status.SOLVER_FAILED
     assert "update rejected the data" in res.reason
 
 
 def test_osqp_setup_raises(scene, monkeypatch):
     _fake_osqp(monkeypatch, setup_raises=ValueError("setup rejected the problem"))
-    res = _run(scene)
+    res = _run(scene, qp=OSQPBackend())
     assert res.status is so.Status.SOLVER_FAILED
     assert "setup rejected the problem" in res.reason
+
+
+def _fake_active_set(monkeypatch, answer):
+    """Give the default backend an active-set kernel whose every call ``answer()``s; returns its calls."""
+    from splineopt.planner import _dense_qp
+
+    calls = []
+
+    def qp_kernel(*a):
+        calls.append(1)
+        return answer()
+
+    fake = types.SimpleNamespace(SOLVED=_dense_qp.SOLVED, INFEASIBLE=_dense_qp.INFEASIBLE,
+                                 UNDECIDED=_dense_qp.UNDECIDED, UNUSABLE=_dense_qp.UNUSABLE, qp_kernel=qp_kernel)
+    monkeypatch.setattr(qp_mod, "_KERNEL", fake)
+    return calls
+
+
+def test_active_set_undecided_falls_back_to_a_faulty_osqp(scene, monkeypatch):
+    """The default backend's active-set solver undecided on every problem hands each to its OSQP workspace;
+    an OSQP that raises there ends the call as SOLVER_FAILED in OSQP's words."""
+    from splineopt.planner import _dense_qp
+
+    kernel_calls = _fake_active_set(monkeypatch, lambda: (_dense_qp.UNDECIDED, 0))
+    osqp_calls = _fake_osqp(monkeypatch, solve_raises=RuntimeError("osqp exploded"))
+    res = _run(scene)
+    assert kernel_calls and osqp_calls
+    assert res.status is so.Status.SOLVER_FAILED
+    assert "osqp exploded" in res.reason
+
+
+def test_active_set_kernel_raises(scene, monkeypatch):
+    def boom():
+        raise RuntimeError("active-set kernel exploded")
+
+    calls = _fake_active_set(monkeypatch, boom)
+    res = _run(scene)
+    assert calls
+    assert res.status is so.Status.SOLVER_FAILED
+    assert "active-set kernel exploded" in res.reason
 
 
 @pytest.mark.parametrize("answer, status, words", [

@@ -535,7 +535,9 @@ def test_limit_violation_after_a_certified_recheck_is_not_a_check_failure(monkey
 def test_planner_reuse_with_a_moved_obstacle(name):
     st = demo_avoid.setup(name)
     spec = st.spec
-    planner = Planner(st.robot, st.scene, margin=MARGIN)
+    from splineopt.planner.qp import OSQPBackend
+
+    planner = Planner(st.robot, st.scene, margin=MARGIN, qp=OSQPBackend())  # the workspace under test
     r1 = planner.avoid(st.trajectory, t_now=spec.t_now)
     assert r1.status is so.Status.MODIFIED, r1.reason
     setups = planner._qp.setups

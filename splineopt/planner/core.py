@@ -10,14 +10,14 @@ The algorithm (a sequential QP over knot displacements):
    witness samples s the clearance is linearised, d + nᵀ J (q_M(s) − q_M⁰(s)) ≥ margin + buffer, with the
    witness normal n and the point Jacobian J of the closest link point; joint position, velocity and
    acceleration limits at samples of the changed span are linear in M as well; a box trust region bounds
-   the step.  OSQP minimises the weighted ‖M‖² subject to them.
+   the step.  A QP (:mod:`splineopt.planner.qp`) minimises the weighted ‖M‖² subject to them.
 4. The chosen engine applies M locally (:meth:`Trajectory.modify`); the changed span is re-checked with
    certification; new violations become witnesses of the next iteration.
 
 Outside the changed spans the trajectory is bit-for-bit the input, so the first check's certificate holds
 there; inside them the re-check certifies.  Nothing on [t_0, t_now] ever changes.
 
-Thread safety: a :class:`Planner` owns its OSQP workspace and caches and must not be shared between
+Thread safety: a :class:`Planner` owns its QP solver's workspace and caches and must not be shared between
 threads; the collision objects of one Robot/Scene pair are shared, so give each thread its own Robot and
 Scene objects.
 """
@@ -44,7 +44,7 @@ from .bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES, band_method, bump_ba
 from .certificates import Certificates
 from .detection import Detection, _remaining
 from .linearise import Linearisation
-from .qp import OSQPBackend, QPBackend
+from .qp import ActiveSetBackend, QPBackend
 from .results import Attempt, AvoidResult, Limits, check_limits
 from .scene_keeping import SceneKeeping
 from .status import Status
@@ -58,7 +58,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
     """A real-time collision-avoidance planner for one robot and scene.
 
     Keeps what can be kept between calls: the correction weights (in each trajectory lineage), the
-    influence functions of the knots it modified, and a set-up OSQP workspace warm-started across calls.
+    influence functions of the knots it modified, and its QP solver's set-up workspaces across calls.
 
     Parameters
     ----------
@@ -105,7 +105,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
     clock : callable, optional
         The wall clock [s] the budget and the timings are read from (default ``time.perf_counter``).
     qp : QPBackend, optional
-        The QP solver (default: a persistent, warm-started :class:`~splineopt.planner.OSQPBackend`).
+        The QP solver (default: :class:`~splineopt.planner.qp.ActiveSetBackend`, a dense active-set solver with
+        a persistent, warm-started OSQP workspace as its fallback).
     """
 
     def __init__(self, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = None,
@@ -143,7 +144,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         if w.shape != (robot.dof,) or np.any(w <= 0):
             raise ShapeError(f"weights must have shape ({robot.dof},) with positive entries, got {w}")
         self.weights = w
-        self._qp: QPBackend = OSQPBackend() if qp is None else qp
+        self._qp: QPBackend = ActiveSetBackend() if qp is None else qp
         self._clock: Callable[[], float] = time.perf_counter if clock is None else clock
         self.certificates = Certificates()
         warm()  # the sweep's compiled loops, once per process: never inside a call's time budget

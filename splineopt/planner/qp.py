@@ -1,4 +1,5 @@
-"""The planner's QP backend: a persistent, warm-started OSQP workspace."""
+"""The planner's QP backends: a dense dual active-set solver for its small problems (the default), and a
+persistent, warm-started OSQP workspace (the active-set solver's fallback, or a backend of its own)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-__all__ = ["QPBackend", "OSQPBackend"]
+__all__ = ["QPBackend", "OSQPBackend", "ActiveSetBackend"]
 
 
 class QPBackend(Protocol):
@@ -52,18 +53,10 @@ class OSQPBackend:
 
     def solve(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
               hi: np.ndarray) -> tuple[str, np.ndarray | None]:
-        # scale every row to unit norm (OSQP converges far faster on well-scaled rows); a zero row is
-        # either satisfied (dropped) or makes the problem infeasible at once
-        norms = np.linalg.norm(A, axis=1)
-        zero = norms <= 1e-12
-        if np.any(zero & ((lo > 1e-12) | (hi < -1e-12))):
-            return "primal infeasible (a constraint no variable can change)", None
-        keep = ~zero
-        A, lo, hi = A[keep] / norms[keep, None], lo[keep] / norms[keep], hi[keep] / norms[keep]
+        bad, A, lo, hi = _scaled(P, A, lo, hi)
+        if bad:
+            return bad, None
         nv, nc = A.shape[1], A.shape[0]
-        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(A)) and np.all(~np.isnan(lo))
-                and np.all(~np.isnan(hi))):
-            return "non-finite problem data", None
         if nv != self._nv and nv in self._spaces:
             self._prob, self._prow, self._pcol, self._cap = self._spaces[nv]
             self._nv = nv
@@ -114,3 +107,77 @@ class OSQPBackend:
         self._prob, self._nv, self._cap = prob, nv, cap
         self._spaces[nv] = (prob, self._prow, self._pcol, cap)
         self.setups += 1
+
+
+def _scaled(P: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
+            ) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+    """Every row of ``lo ≤ Ax ≤ hi`` scaled to unit norm (both solvers converge faster and judge their
+    tolerances alike on well-scaled rows); a zero row is dropped where it holds.  Returns ``(words, A, lo,
+    hi)`` with ``words`` non-empty where the problem is already decided (infeasible) or unusable."""
+    norms = np.linalg.norm(A, axis=1)
+    zero = norms <= 1e-12
+    if np.any(zero & ((lo > 1e-12) | (hi < -1e-12))):
+        return "primal infeasible (a constraint no variable can change)", A, lo, hi
+    keep = ~zero
+    A, lo, hi = A[keep] / norms[keep, None], lo[keep] / norms[keep], hi[keep] / norms[keep]
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(A)) and np.all(~np.isnan(lo))
+            and np.all(~np.isnan(hi))):
+        return "non-finite problem data", A, lo, hi
+    return "", A, lo, hi
+
+
+class ActiveSetBackend(OSQPBackend):
+    """The planner's default QP backend: a dense dual active-set solve (Goldfarb-Idnani,
+    :mod:`._dense_qp`) of min ½xᵀPx + qᵀx s.t. lo ≤ Ax ≤ hi, exact to ``TOL`` on the scaled rows, and the
+    OSQP workspace of :class:`OSQPBackend` where it cannot conclude (P not numerically definite, its
+    iteration cap, an infeasibility certificate too weak to trust).
+
+    The planner's QPs have 7-21 variables and 10-130 rows: there an active-set step is a few microseconds and
+    a problem takes tens of them, where OSQP's iterations to 1e-6 take about half a millisecond.  "primal
+    infeasible" is answered only with a checked Farkas certificate (see :func:`._dense_qp._infeasible`)."""
+
+    #: the violation [units of x] a constraint (scaled to a unit row) may keep in a solved answer
+    TOL = 1e-9
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.fallbacks = 0  # problems handed to OSQP
+        self._kernel = _active_set_kernel()  # compiled (or loaded from numba's cache) here, not in a solve
+
+    def solve(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
+              hi: np.ndarray) -> tuple[str, np.ndarray | None]:
+        if self._kernel is None:  # numba is not installed: OSQP answers
+            return super().solve(P, q, A, lo, hi)
+        qp_kernel = self._kernel.qp_kernel
+        P, q, A = np.asarray(P, dtype=float), np.asarray(q, dtype=float), np.asarray(A, dtype=float)
+        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        nv = q.shape[0] if q.ndim == 1 else -1
+        if not (P.shape == (nv, nv) and A.ndim == 2 and A.shape[1] == nv and lo.shape == hi.shape == A.shape[:1]):
+            return super().solve(P, q, A, lo, hi)
+        x = np.zeros(nv)
+        code, _ = qp_kernel(P, q, A, lo, hi, self.TOL, x)
+        if code == self._kernel.SOLVED and np.all(np.isfinite(x)):
+            return "solved", x
+        if code == self._kernel.INFEASIBLE:
+            return "primal infeasible", None
+        if code != self._kernel.UNUSABLE:
+            self.fallbacks += 1
+        return super().solve(P, q, A, lo, hi)  # UNUSABLE data: OSQPBackend words it
+
+
+_KERNEL: Any = None
+
+
+def _active_set_kernel() -> Any:
+    """The compiled active-set module (:mod:`._dense_qp`), warmed up once per process, or None without
+    numba."""
+    global _KERNEL
+    if _KERNEL is None:
+        try:
+            from . import _dense_qp
+
+            _dense_qp.warm_up()
+            _KERNEL = _dense_qp
+        except ImportError:
+            _KERNEL = False
+    return _KERNEL or None
