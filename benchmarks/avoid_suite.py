@@ -89,6 +89,7 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 import splineopt as so
 from splineopt import Obstacle, Planner, Scene, check, clearance, distances, models, plan
+from splineopt.geometry.motion import ConstantVelocity
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _bench  # noqa: E402  (the benchmarks' shared helper, next to this script)
@@ -219,16 +220,25 @@ def _pose(R: np.ndarray, c: np.ndarray) -> np.ndarray:
     return H
 
 
+#: moving obstacles as plain pose functions (``--pose-functions``) instead of declared
+#: :class:`~splineopt.geometry.motion.ConstantVelocity` motions: the same poses, bit for bit, asked from Python
+#: at every sample
+POSE_FUNCTIONS = False
+
+
 def make_obstacle(spec: SceneSpec) -> Obstacle:
-    """The scene's obstacle: at ``spec.centre`` at ``t_hit``, moving with ``spec.velocity`` if moving."""
+    """The scene's obstacle: at ``spec.centre`` at ``t_hit``, moving with ``spec.velocity`` if moving (a
+    declared constant-velocity motion, or with :data:`POSE_FUNCTIONS` a closure giving the same poses)."""
     R = np.array(spec.rotation)
     c0 = np.array(spec.centre)
     v = np.array(spec.velocity)
     if spec.motion == "moving":
         t_hit = spec.t_hit
-
-        def pose(t: float) -> np.ndarray:
-            return _pose(R, c0 + v * (t - t_hit))
+        if POSE_FUNCTIONS:
+            def pose(t: float) -> np.ndarray:
+                return _pose(R, c0 + v * (t - t_hit))
+        else:
+            pose = ConstantVelocity(_pose(R, c0), v, t0=t_hit)
 
         motion: dict[str, Any] = {"pose": pose, "max_speed": spec.max_speed}
     else:
@@ -1263,6 +1273,8 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"also the dense variant (knots every {', '.join(map(str, DENSE_SPACINGS))} s)")
     ap.add_argument("--dense-no-global", action="store_true", help="dense variant without the global peer")
     ap.add_argument("--no-drake", action="store_true", help="skip the Drake peer even when pydrake is installed")
+    ap.add_argument("--pose-functions", action="store_true",
+                    help="moving obstacles as Python pose functions, not declared ConstantVelocity motions")
     ap.add_argument("--drake-samples", type=int, default=drake_peer.SAMPLES, metavar="N",
                     help=f"minimum-distance sample times of the Drake peer (default {drake_peer.SAMPLES})")
     where = ap.add_mutually_exclusive_group()
@@ -1273,6 +1285,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         ap.error("--workers must be >= 1")
+    if args.pose_functions and (args.workers is not None or args.scheduler is not None):
+        ap.error("--pose-functions runs in this process only (not with --workers or --scheduler)")
+    global POSE_FUNCTIONS
+    POSE_FUNCTIONS = args.pose_functions
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("splineopt.distributed").setLevel(logging.INFO)
     n = args.scenes if args.scenes is not None else (QUICK_SCENES if args.quick else DEFAULT_SCENES)
@@ -1302,7 +1318,7 @@ def main(argv: list[str] | None = None) -> int:
     payload = {"environment": env, "seed": args.seed, "scenes": n, "margin_m": MARGIN,
                "settings": {"witness_step_s": WITNESS_STEP, "activation_m": ACTIVATION, "buffer_m": BUFFER,
                             "trust_region_rad": TRUST_REGION, "sqp_rounds": SQP_ROUNDS, "dense_step_s": DENSE_STEP,
-                            "methods": list(methods),
+                            "methods": list(methods), "pose_functions": POSE_FUNCTIONS,
                             "drake": {"samples": drake_peer.SAMPLES, "bound_m": DRAKE_BOUND,
                                       "influence_offset_m": drake_peer.INFLUENCE_OFFSET,
                                       "time_cap_s": drake_peer.TIME_CAP, "snopt_options": drake_peer.SNOPT_OPTIONS}},

@@ -44,6 +44,7 @@ _LAZY = {
     "Robot": (".geometry.robot", "Robot"),
     "Obstacle": (".geometry.obstacles", "Obstacle"),
     "Scene": (".geometry.obstacles", "Scene"),
+    "ConstantVelocity": (".geometry.motion", "ConstantVelocity"),
     "Proximity": (".geometry.proximity", "Proximity"),
     "distances": (".geometry.queries", "distances"),
     "clearance": (".geometry.queries", "clearance"),
@@ -77,7 +78,8 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
-    "plan", "Trajectory", "Status", "Robot", "Obstacle", "Scene", "Proximity", "distances", "clearance",
+    "plan", "Trajectory", "Status", "Robot", "Obstacle", "Scene", "ConstantVelocity", "Proximity", "distances",
+    "clearance",
     "self_clearance", "check", "CheckReport", "Conflict", "models", "planner", "io", "avoid", "Planner",
     "AvoidResult", "Limits", "ENGINES", "METHODS", "CRITERIA", "Correction", "ModificationRecord",
     "SplineoptError", "InputError", "KnotError", "ShapeError", "NonFiniteError", "DomainError", "MethodError",

@@ -16,6 +16,7 @@ import splineopt as so
 import splineopt.geometry.compiled_sweep as compiled_sweep
 import splineopt.geometry.config_radii as config_radii
 import splineopt.models as models
+from splineopt.geometry.motion import ConstantVelocity
 from splineopt.geometry.proximity import engine_for
 from splineopt.geometry.sweep import Sweep
 
@@ -101,6 +102,9 @@ def test_fk_kernel_gives_pinocchios_static_regressor_for_every_joint_kind():
 
 
 def _arm_case(rng, robot, n=6, moving=False, shape="box"):
+    """A random motion and a scene maker: a box or sphere near the arm's reach, static (``moving`` False),
+    moving by a pose function (True) or by a declared ConstantVelocity motion that also turns
+    (``"declared"``)."""
     times = np.linspace(0.0, 4.0, n)
     qs = np.array([random_q(robot, rng) * 0.6 for _ in range(n)])
     traj = so.plan(times, qs)
@@ -118,8 +122,16 @@ def _arm_case(rng, robot, n=6, moving=False, shape="box"):
         H[:3, 3] = centre + v * (t - t_hit)
         return H
 
+    w = rng.normal(size=3) * 0.8
+    R0 = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R0 *= np.sign(np.linalg.det(R0))
+
     def make():
-        if moving:
+        if moving == "declared":
+            H0 = np.eye(4)
+            H0[:3, :3], H0[:3, 3] = R0, centre
+            kw = dict(pose=ConstantVelocity(H0, v, angular_velocity=w, t0=t_hit))
+        elif moving:
             kw = dict(pose=pose, max_speed=float(np.linalg.norm(v)) + 1e-9)
         else:
             H = np.eye(4)
@@ -171,14 +183,15 @@ def _assert_same(new, old, label, atol=1e-6):
 
 
 @pytest.mark.parametrize("name", ["arm7", "planar4"])
-@pytest.mark.parametrize("moving", [False, True])
+@pytest.mark.parametrize("moving", [False, True, "declared"])
 def test_driver_takes_the_python_loops_samples_and_verdicts(name, moving):
-    """Random motions against a box or a sphere near the arm (static or moving), with and without the self
+    """Random motions against a box or a sphere near the arm (static, moving by a pose function, or a declared
+    ConstantVelocity motion that turns too, which the driver places itself), with and without the self
     pairs, margins 0-40 mm: the driver's checks give the Python loop's samples (times and clearances to
     1e-6, see _assert_same), verdicts, conflicts, uncovered stretches and evaluations; the driver took most
     samples, asked coal for overlapping pairs and walked inside open conflicts, and both verdicts occur."""
     robot = models.robot(name)
-    rng = np.random.default_rng({"arm7": 101, "planar4": 202}[name] + int(moving))
+    rng = np.random.default_rng({"arm7": 101, "planar4": 202}[name] + {False: 0, True: 1, "declared": 2}[moving])
     verdicts, driven, total, depths, inside = set(), 0, 0, 0, 0
     for trial in range(10):
         traj, make = _arm_case(rng, robot, moving=moving, shape="sphere" if trial % 3 == 0 else "box")
@@ -248,10 +261,11 @@ def test_moving_obstacle_is_asked_its_pose_at_every_sample_of_the_driver():
     assert all(t in got for t in rep.sample_times)
 
 
-@pytest.mark.parametrize("where", ["nan", "raise"])
+@pytest.mark.parametrize("where", ["nan", "raise", "overflow"])
 def test_a_moving_pose_that_fails_mid_span_is_never_certified_on_the_driver(where):
-    """A pose that turns NaN (or raises) after t = 2 s: the driver's check is not certified or raises what the
-    Python loop raises -- never a certificate."""
+    """A pose that turns NaN (or raises) after t = 2 s, or a declared motion whose position overflows to inf
+    after t = 1.8 s: the driver's check is not certified or raises what the Python loop raises -- never a
+    certificate."""
     robot = models.robot("arm7")
     rng = np.random.default_rng(9)
     traj, _ = _arm_case(rng, robot)
@@ -266,6 +280,11 @@ def test_a_moving_pose_that_fails_mid_span_is_never_certified_on_the_driver(wher
         return H
 
     def make():
+        if where == "overflow":
+            H0 = np.eye(4)
+            H0[:3, 3] = [2.0, 0.0, 0.5]
+            return so.Scene([so.Obstacle.sphere(0.05, pose=ConstantVelocity(H0, [1e308, 0.0, 0.0], t0=0.2),
+                                                name="ball")])
         return so.Scene([so.Obstacle.sphere(0.05, pose=pose, max_speed=0.1, name="ball")])
 
     outcomes = []
@@ -309,16 +328,17 @@ def test_driver_does_not_apply_to_prismatic_robots_or_patched_windows(tmp_path):
 @pytest.mark.parametrize("name", ["arm7", "planar4"])
 def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
     """The linearisation's compiled obstacle rows (splineopt.geometry.link_rows) at random configurations
-    near a box and a moving sphere: the same links, distances (1e-12 m) and gradients J(p)^T n (1e-10) as
-    ProximityEngine.link_proximities with Robot.point_jacobian_at; a configuration where a pair overlaps is
-    left to the engine (None)."""
+    near a box or a sphere (static, moving by a pose function, or a declared turning motion): the same links,
+    distances (1e-12 m) and gradients J(p)^T n (1e-10) as ProximityEngine.link_proximities with
+    Robot.point_jacobian_at; a configuration where a pair overlaps is left to the engine (None)."""
     from splineopt.geometry.link_rows import link_rows
 
     robot = models.robot(name)
     rng = np.random.default_rng(21)
     seen = overlaps = 0
-    for trial in range(25):
-        traj, make = _arm_case(rng, robot, moving=bool(trial % 2), shape="sphere" if trial % 3 else "box")
+    for trial in range(45):
+        traj, make = _arm_case(rng, robot, moving=(False, True, "declared")[trial % 3],
+                               shape="sphere" if trial % 4 else "box")
         scene = make()
         eng = engine_for(robot, scene)
         fast = link_rows(traj, robot, scene, eng)
@@ -345,8 +365,9 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
 @pytest.mark.parametrize("name", ["arm7", "planar4"])
 def test_compiled_probe_finds_the_violations_of_the_plain_probe(name):
     """The planner's probe in one compiled call (splineopt.geometry.link_rows.probe) at 60 times of random
-    motions near a box or a moving sphere, margins 0-60 mm, with and without the self pairs: the same
-    violating times as Planner._violated_at time by time (the oracle), and the compiled path answers."""
+    motions near a box or a sphere (static, a pose function or a declared turning motion), margins 0-60 mm,
+    with and without the self pairs: the same violating times as Planner._violated_at time by time (the
+    oracle), and the compiled path answers."""
     import splineopt.geometry.link_rows as lr
     from splineopt.planner import Planner
 
@@ -354,7 +375,8 @@ def test_compiled_probe_finds_the_violations_of_the_plain_probe(name):
     rng = np.random.default_rng(31)
     hits = clear = 0
     for trial in range(16):
-        traj, make = _arm_case(rng, robot, moving=bool(trial % 2), shape="sphere" if trial % 3 else "box")
+        traj, make = _arm_case(rng, robot, moving=(False, True, "declared")[trial % 3],
+                               shape="sphere" if trial % 4 else "box")
         scene = make()
         margin = 0.0 if trial % 5 == 0 else float(rng.uniform(0.0, 0.06))
         pl = Planner(robot, scene, margin=margin, self_collision=bool(trial % 4 < 2),

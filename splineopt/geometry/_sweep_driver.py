@@ -34,7 +34,8 @@ from ..splines._bound_kernels import hermite_state_kernel
 from ._lever_kernels import prelude_kernel, state_flags
 from ._sample_loop import obstacle_loop_kernel, self_loop_kernel
 
-__all__ = ["fk_kernel", "place_kernel", "drive_kernel", "FLOATS", "INTS", "SCENE_FLOATS",
+__all__ = ["fk_kernel", "place_kernel", "drive_kernel", "motion_pose", "place_declared", "place_declared_many",
+           "FLOATS", "INTS", "SCENE_FLOATS",
            "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD", "NEED_DEPTH", "SAMPLED", "N_STATE",
            "JOINT_KINDS", "warm_up"]
 
@@ -57,17 +58,24 @@ JOINT_KINDS = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointMo
 #: (the robot's arrays first, the scene's last: ``SCENE_FLOATS`` and ``SCENE_INTS`` of each are the scene's)
 FLOATS = (("lower", 1), ("upper", 1), ("axes", 2), ("between", 3), ("radius_rev", 2), ("rho", 1), ("anc_rev", 2),
           ("R", 2), ("sp_rsum", 1), ("local", 3), ("epts", 2), ("einfl", 1), ("place", 3), ("jaxis", 2),
-          ("clocal", 2), ("C0", 2), ("rsum", 2), ("V", 1), ("ppts", 2), ("pinfl", 1))
+          ("clocal", 2), ("C0", 2), ("rsum", 2), ("V", 1), ("ppts", 2), ("pinfl", 1), ("motion", 2))
 INTS = (("jblk", 1), ("cols", 1), ("moves", 2), ("ex_a", 2), ("ex_b", 2), ("sp_a", 1), ("sp_b", 1), ("ljblk", 1),
         ("e_off", 1), ("pa", 1), ("pb", 1), ("prism", 1), ("parent", 1), ("jkind", 1), ("vidx", 1), ("cjoint", 1),
         ("p_off", 1))
-SCENE_FLOATS, SCENE_INTS = 4, 1
+SCENE_FLOATS, SCENE_INTS = 5, 1
 
 # layout rows (compile-time constants): floats first, then integers
 (_LOWER, _UPPER, _AXES, _BETWEEN, _RREV, _RHO, _ANC, _R, _SPRSUM, _LOCAL, _EPTS, _EINFL, _PLACE, _JAXIS, _CLOCAL,
- _C0, _RSUM, _V, _PPTS, _PINFL) = range(20)
+ _C0, _RSUM, _V, _PPTS, _PINFL, _MOTION) = range(21)
 (_JBLK, _COLS, _MOVES, _EXA, _EXB, _SPA, _SPB, _LJBLK, _EOFF, _PA, _PB, _PRISM, _PARENT, _JKIND, _VIDX, _CJOINT,
- _POFF) = range(20, 37)
+ _POFF) = range(21, 38)
+
+#: ``st[MOVING]``: no moving obstacle, some placed by their pose functions (:data:`NEED_POSE`), or all of the
+#: moving ones declared motions the driver places itself (:func:`motion_pose`)
+STILL, CALLED, DECLARED = 0.0, 1.0, 2.0
+#: the columns of a piece's row of the ``motion`` array: a flag (1: a declared motion), t0, R0 (row-major),
+#: p0, v, the unit rotation axis, the angular speed, and the piece's bounding-sphere centre in its frame
+MOTION_COLUMNS = 24
 
 #: the state vector ``st`` of :func:`drive_kernel` (float64): index of each entry
 STATE = ("t", "t_prev", "guess", "isl_lo", "isl_hi", "isl_c", "has_isl", "phase", "pose_t", "min_clear", "min_time",
@@ -324,6 +332,61 @@ def _ask_depth(st, need, t, rdr):  # pragma: no cover
 
 
 @njit(cache=True)
+def motion_pose(m, t, H):  # pragma: no cover
+    """H (4, 4): the pose at ``t`` [s] of the declared motion ``m`` (a row of the ``motion`` array), with the
+    floating-point operations of :meth:`splineopt.geometry.motion.ConstantVelocity.__call__`."""
+    tau = t - m[1]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10]
+    if m[20] > 0.0:
+        kx, ky, kz = m[17], m[18], m[19]
+        th = m[20] * tau
+        s = math.sin(th)
+        c = 1.0 - math.cos(th)
+        e00, e01, e02 = (1.0 - c) + c * kx * kx, c * kx * ky - s * kz, c * kx * kz + s * ky
+        e10, e11, e12 = c * ky * kx + s * kz, (1.0 - c) + c * ky * ky, c * ky * kz - s * kx
+        e20, e21, e22 = c * kz * kx - s * ky, c * kz * ky + s * kx, (1.0 - c) + c * kz * kz
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+            e00 * r00 + e01 * r10 + e02 * r20, e00 * r01 + e01 * r11 + e02 * r21, e00 * r02 + e01 * r12 + e02 * r22,
+            e10 * r00 + e11 * r10 + e12 * r20, e10 * r01 + e11 * r11 + e12 * r21, e10 * r02 + e11 * r12 + e12 * r22,
+            e20 * r00 + e21 * r10 + e22 * r20, e20 * r01 + e21 * r11 + e22 * r21, e20 * r02 + e21 * r12 + e22 * r22)
+    H[0, 0], H[0, 1], H[0, 2], H[0, 3] = r00, r01, r02, m[11] + m[14] * tau
+    H[1, 0], H[1, 1], H[1, 2], H[1, 3] = r10, r11, r12, m[12] + m[15] * tau
+    H[2, 0], H[2, 1], H[2, 2], H[2, 3] = r20, r21, r22, m[13] + m[16] * tau
+    H[3, 0], H[3, 1], H[3, 2], H[3, 3] = 0.0, 0.0, 0.0, 1.0
+
+
+@njit(cache=True)
+def place_declared(t, mot, Hp, piece_c):  # pragma: no cover
+    """Place every piece of a declared motion at ``t`` [s] (its pose in ``Hp``, its bounding-sphere centre
+    in ``piece_c``, as :meth:`DistanceEngine._update_pieces` forms it); False where a value is not finite
+    (the Python placement then raises its error)."""
+    for p in range(mot.shape[0]):
+        m = mot[p]
+        if m[0] == 0.0:
+            continue
+        H = Hp[p]
+        motion_pose(m, t, H)
+        x, y, z = m[21], m[22], m[23]
+        for r in range(3):
+            piece_c[p, r] = H[r, 0] * x + H[r, 1] * y + H[r, 2] * z + H[r, 3]
+        for r in range(3):
+            for c in range(4):
+                if not math.isfinite(H[r, c]):
+                    return False
+    return True
+
+
+@njit(cache=True)
+def place_declared_many(ts, mot, Hp, pc):  # pragma: no cover
+    """:func:`place_declared` at every time ``ts[i]`` into ``Hp[i]`` and ``pc[i]``; False where a value is
+    not finite."""
+    for i in range(ts.shape[0]):
+        if not place_declared(ts[i], mot, Hp[i], pc[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
 def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, given, given_d,
                  kv):  # pragma: no cover
     """Run the sweep from the state ``st`` (see :data:`STATE`) until it is covered, handed back, needs the
@@ -367,7 +430,9 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
     has_isl = st[HAS_ISL] != 0.0
     phase = int(st[PHASE])
     b, tol, max_samples = st[B], st[TOL], st[MAX_SAMPLES]
-    moving = st[MOVING] != 0.0
+    moving = st[MOVING] != STILL
+    declared = st[MOVING] == DECLARED
+    mot = _f2(F, lay, _MOTION)
     n_rec = 0
     n_unc = 0
     code = YIELD
@@ -393,9 +458,11 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                 if g > tol:
                     tc = t + g
                     if moving and st[POSE_T] != tc:
-                        st[NEED_T] = tc
-                        code = NEED_POSE
-                        break
+                        if not (declared and place_declared(tc, mot, Hp, piece_c)):
+                            st[NEED_T] = tc
+                            code = NEED_POSE
+                            break
+                        st[POSE_T] = tc
                     _forget_given(st, tc, given)
                     ok, best, viol, tau, _, outside, self_best, measured, need = _sample(
                         tc, g, t, t + 2.0 * g, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A,
@@ -423,9 +490,11 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
             if gap < h:
                 h = gap
         if moving and st[POSE_T] != t:
-            st[NEED_T] = t
-            code = NEED_POSE
-            break
+            if not (declared and place_declared(t, mot, Hp, piece_c)):
+                st[NEED_T] = t
+                code = NEED_POSE
+                break
+            st[POSE_T] = t
         _forget_given(st, t, given)
         ok, best, viol, step, unproved, outside, self_best, measured, need = _sample(
             t, h, t, t + h, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
@@ -518,6 +587,10 @@ def warm_up() -> None:
     times, knots = np.zeros(2), np.zeros((2, 2, 1))
     times.flags.writeable = False  # as the trajectories hand them over
     knots.flags.writeable = False
+    mot = np.zeros((1, MOTION_COLUMNS))
+    mot[0, 0] = 1.0
+    place_declared_many(np.zeros(1), mot, np.zeros((1, 1, 4, 4)), np.zeros((1, 1, 3)))
+    place_declared(0.0, mot, np.zeros((1, 4, 4)), np.zeros((1, 3)))
     drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, times, knots, np.zeros((0, 3)), np.zeros((0, 4, 4)),
                  np.zeros((4, 3)), np.zeros((2, 2)), np.zeros(0, np.int64), np.zeros((0, 5)), np.zeros(0, np.int64),
                  np.zeros(0), np.zeros((0, 2)))

@@ -92,6 +92,49 @@ def _fk_tables(robot: Any, drv: Any) -> dict[str, np.ndarray] | None:
     return tables or None
 
 
+def _declared_motions(eng: Any, drv: Any) -> np.ndarray:
+    """The driver's ``motion`` array of ``eng``'s pieces (see :data:`._sweep_driver.MOTION_COLUMNS`): a row
+    per piece, zero for pieces of static obstacles and of pose functions."""
+    mot = np.zeros((eng.n_pieces, drv.MOTION_COLUMNS))
+    k = 0
+    for o in eng.scene.obstacles:
+        for _ in o.pieces:
+            m = o.motion
+            if m is not None:
+                prm = m.params
+                mot[k, 0] = 1.0
+                mot[k, 1:17] = prm[:16]  # t0, R0, p0, v
+                mot[k, 17:20] = m._axis
+                mot[k, 20] = m.angular_speed
+                mot[k, 21:24] = eng._piece_local[k]
+            k += 1
+    return mot
+
+
+def declared(scene: Any) -> bool:
+    """Whether ``scene`` moves and each of its moving obstacles is a declared motion (the compiled code
+    places them: :func:`._sweep_driver.place_declared`)."""
+    return bool(scene.moving) and all(o.motion is not None for o in scene.obstacles if o.moving)
+
+
+def place_at_times(eng: Any, packed: dict[str, Any], ts: np.ndarray, Hp: np.ndarray, pc: np.ndarray) -> None:
+    """Every piece of ``eng``'s scene at each time ``ts[i]`` [s]: its pose in ``Hp[i]`` (T, n_pieces, 4, 4)
+    and bounding-sphere centre in ``pc[i]`` (T, n_pieces, 3); declared motions in one compiled call
+    (``packed``: the driver's arrays), pose functions one time after the other."""
+    scene = eng.scene
+    T = len(ts)
+    if not scene.moving or declared(scene):
+        place_pieces(eng, float(ts[0]), Hp[0])
+        pc[0] = eng.piece_centre
+        Hp[1:], pc[1:] = Hp[0], pc[0]
+        if not scene.moving or _driver().place_declared_many(np.asarray(ts, dtype=np.float64), packed["motion"],
+                                                             Hp, pc):
+            return
+    for i, t in enumerate(np.asarray(ts, dtype=float).tolist()[:T]):
+        place_pieces(eng, t, Hp[i])  # a pose function (or a value not finite: the obstacle raises)
+        pc[i] = eng.piece_centre
+
+
 def place_pieces(eng: Any, t: float, Hp: np.ndarray) -> None:
     """Place ``eng``'s scene at ``t`` [s] (moving obstacles; static ones wherever they are now) and copy every
     piece's pose into ``Hp`` (n_pieces, 4, 4)."""
@@ -192,7 +235,8 @@ class CompiledSweep:
             return None
         n_el = rp["n_el"]
         scene_f = dict(rsum=eng.radius_sum if obstacles else f["rsum"], V=eng.piece_speed if obstacles else f["V"],
-                       ppts=lp.get("ppts", np.zeros((0, 3))), pinfl=lp.get("pinfl", np.zeros(0)))
+                       ppts=lp.get("ppts", np.zeros((0, 3))), pinfl=lp.get("pinfl", np.zeros(0)),
+                       motion=_declared_motions(eng, drv) if obstacles else np.zeros((0, drv.MOTION_COLUMNS)))
         if scene_f["rsum"].shape != (n_el, eng.n_pieces if obstacles else 0):
             return None
         lay_f: list[list[int]] = []
@@ -206,7 +250,7 @@ class CompiledSweep:
         n_rf, n_ri = len(rp["lay_f"]), len(rp["lay_i"])
         lay[n_rf:n_rf + len(lay_f), 0] += rp["F"].size
         lay[n_rf + len(lay_f) + n_ri:, 0] += rp["I"].size
-        return dict(F=np.concatenate([rp["F"], Fs]), I=np.concatenate([rp["I"], Is]), lay=lay,
+        return dict(F=np.concatenate([rp["F"], Fs]), I=np.concatenate([rp["I"], Is]), lay=lay, motion=scene_f["motion"],
                     Hp=np.zeros((eng.n_pieces if obstacles else 0, 4, 4)),
                     piece_c=eng.piece_centre if obstacles else np.zeros((0, 3)),
                     rec=np.zeros((RECORD_ROWS, 3)), unc=np.zeros((64, 2)), kv=None,
@@ -261,6 +305,7 @@ class CompiledSweep:
             d["oc_dirty"] = bool(open_)
         obstacles = self.n_obs > 0
         moving = obstacles and bool(self.scene.moving)
+        declared_ = moving and declared(self.scene)
         st0 = d.get("st0")
         if st0 is None:  # what stays the same over the sweep's run
             st0 = d["st0"] = np.zeros(drv.N_STATE + self.robot.dof)
@@ -269,7 +314,7 @@ class CompiledSweep:
             st0[drv.TOL] = self.tol
             st0[drv.KIND] = 0.0 if obstacles else 1.0
             st0[drv.STEPS_LEFT] = BUDGET_STEPS if self.deadline < math.inf else RECORD_ROWS
-            st0[drv.MOVING] = 1.0 if moving else 0.0
+            st0[drv.MOVING] = drv.DECLARED if declared_ else drv.CALLED if moving else drv.STILL
             st0[drv.SECOND] = 1.0 if self._fast["second"] else 0.0
             st0[drv.K_LO], st0[drv.K_HI] = d["k_lo"], d["k_hi"]
             st0[drv.SAFETY] = d["safety"]
@@ -286,6 +331,9 @@ class CompiledSweep:
             if d.get("hp_versions") != eng._versions:
                 place_pieces(eng, t, Hp)
                 d["hp_versions"] = eng._versions
+        elif declared_ and d.get("hp_versions") != self.scene.versions():
+            place_pieces(eng, t, Hp)  # the static pieces' poses; the driver places the declared motions
+            d["hp_versions"] = self.scene.versions()
         F, I_, lay, times, knots, pc, rec, unc, pkey, kv = d["F"], d["I"], d["lay"], d["times"], d["knots"], \
             d["piece_c"], d["rec"], d["unc"], d["pkey"], d["kv"]
         kernel = drv.drive_kernel
@@ -303,6 +351,8 @@ class CompiledSweep:
             elif code == drv.NEED_DEPTH:
                 # a pair touches or overlaps: coal measures it (with its depth) at the sample's placement
                 k = int(st[drv.NEED_K])
+                if declared_:  # the driver placed the declared motions, not the engine's fcl objects
+                    eng._update_pieces(float(st[drv.NEED_T]))
                 self.robot.place(st[drv.N_STATE:drv.N_STATE + dof].copy())
                 self.robot.sphere_centres(eng.element_centre)
                 dk, known, _ = self._exact(k)

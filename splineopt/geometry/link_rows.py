@@ -40,6 +40,7 @@ class LinkRows:
         self._d = np.zeros(self._n_links)
         self._g = np.zeros((self._n_links, self.robot.dof))
         self._Hp = np.zeros_like(packed["Hp"])
+        self._pc = np.zeros((len(self._Hp), 3))
         self._versions: Any = None  # the static obstacles' versions when their poses were put in _Hp
 
     def rows(self, q: np.ndarray, t: float, within: float) -> list[tuple[float, np.ndarray]] | None:
@@ -47,12 +48,19 @@ class LinkRows:
         order of the robot's collision links; None where the engine must answer (see the module docstring)."""
         eng, p = self.eng, self._p
         scene = eng.scene
-        versions = None if scene.moving else scene.versions()
-        if versions is None or versions != self._versions:
+        declared = compiled_sweep.declared(scene)
+        if not scene.moving or declared:  # static poses: placed again only when an obstacle was moved
+            if scene.versions() != self._versions:
+                compiled_sweep.place_pieces(eng, t, self._Hp)
+                self._pc[:] = eng.piece_centre
+                self._versions = scene.versions()
+            if declared and not compiled_sweep._driver().place_declared(float(t), p["motion"], self._Hp, self._pc):
+                return None  # a value not finite: the engine places the obstacle (and raises)
+        else:
             compiled_sweep.place_pieces(eng, t, self._Hp)
-            self._versions = versions
+            self._pc[:] = eng.piece_centre
         q = np.ascontiguousarray(q, dtype=np.float64)
-        if self._kernel(q, p["F"], p["I"], p["lay"], eng.piece_centre, self._Hp, self._elink, self._n_links,
+        if self._kernel(q, p["F"], p["I"], p["lay"], self._pc, self._Hp, self._elink, self._n_links,
                         float(within), self._d, self._g) != 1:
             return None
         return [(float(d), self._g[li].copy()) for li, d in enumerate(self._d.tolist()) if d < within]
@@ -124,13 +132,7 @@ def probe(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, ts: np.nd
         Hp = np.zeros((T, n_p, 4, 4))
         pc = np.zeros((T, n_p, 3))
         if n_p:
-            static = not scene.moving
-            for i, t in enumerate(ts.tolist()):
-                if i == 0 or not static:
-                    compiled_sweep.place_pieces(eng, t, Hp[i])
-                    pc[i] = eng.piece_centre
-                else:
-                    Hp[i], pc[i] = Hp[0], pc[0]
+            compiled_sweep.place_at_times(eng, p, ts, Hp, pc)
         kernels.probe_kernel(Q, p["F"], p["I"], p["lay"], pc, Hp, float(m), out)
         verdict = np.where((verdict == 1) | (out == 1), 1, np.where((verdict == -1) | (out == -1), -1, 0))
     return verdict

@@ -4,7 +4,8 @@ Poses are 4x4 homogeneous matrices (rotation orthonormal to 1e-6, last row ``0 0
 ``t -> (4, 4)`` for a moving obstacle together with its declared ``max_speed`` [m/s] (of the pose origin)
 and ``max_angular_speed`` [rad/s]; the certification of :func:`splineopt.check` bounds the speed of every
 obstacle point by ``max_speed + max_angular_speed * radius`` (``radius``: the largest distance of the
-geometry from the pose origin).
+geometry from the pose origin).  A :class:`~splineopt.geometry.motion.ConstantVelocity` pose brings its own
+speeds (declared ones may only be larger), and the sweep's compiled driver places it without calling back.
 
 Non-convex meshes (:meth:`Obstacle.from_file`, :meth:`Obstacle.from_trimesh`): with ``decompose="auto"``
 (default) a mesh that is convex becomes one ``fcl.Convex``; a non-convex one is split into convex pieces
@@ -17,7 +18,6 @@ installation ``coacd`` is not a dependency, so the BVH path is the one taken unl
 from __future__ import annotations
 
 import logging
-import math
 import os
 import pickle
 import weakref
@@ -28,60 +28,18 @@ import numpy as np
 import trimesh
 
 from .._validation import as_float, as_float_array
-from ..errors import InputError, MethodError, ModelError, NonFiniteError, ShapeError
+from ..errors import InputError, MethodError, ModelError, ShapeError
 from . import pointcloud
 from .containment import MeshSolid
 from .elements import bvh_from_mesh, capsule_points, check_mesh, convex_from_mesh, load_mesh
+from .motion import ConstantVelocity
+from .poses import _PoseName, check_pose
 
 __all__ = ["Obstacle", "Scene", "check_pose", "as_scene"]
 
 logger = logging.getLogger(__name__)
 
-#: Tolerance on ``R^T R - I`` and ``det R - 1`` for a pose's rotation to count as orthonormal.
-POSE_ORTHONORMAL_TOL = 1e-6
-
 Pose = Any  # (4, 4) array_like or callable t -> (4, 4)
-
-
-class _PoseName:
-    """``pose(t) of obstacle 'name'``, formatted only when an error message needs it (a moving obstacle's
-    pose is checked at every sample)."""
-
-    __slots__ = ("t", "name")
-
-    def __init__(self, t: float, name: str) -> None:
-        self.t, self.name = t, name
-
-    def __str__(self) -> str:
-        return f"pose({self.t}) of obstacle {self.name!r}"
-
-    def __format__(self, spec: str) -> str:
-        return format(str(self), spec)
-
-
-def check_pose(name: Any, pose: Any) -> np.ndarray:
-    """Validate a homogeneous pose: shape (4, 4), finite, orthonormal rotation, last row ``0 0 0 1``."""
-    try:
-        H = np.asarray(pose, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name} must be a (4, 4) homogeneous matrix, got {type(pose).__name__}") from exc
-    if H.shape != (4, 4):
-        raise ShapeError(f"{name} must be a (4, 4) homogeneous matrix, got shape {H.shape}")
-    # plain floats: on a 4 x 4 matrix a few dozen float operations beat a dozen small numpy calls (moving
-    # obstacles are placed at every sample of a check)
-    (a, b, c, x), (d, e, f, y), (g, h, i, z), last = H.tolist()
-    if not all(map(math.isfinite, (a, b, c, d, e, f, g, h, i, x, y, z, *last))):
-        raise NonFiniteError(f"{name} must be finite (no NaN or inf)")
-    err = max(abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0), abs(c * c + f * f + i * i - 1.0),
-              abs(a * b + d * e + g * h), abs(a * c + d * f + g * i), abs(b * c + e * f + h * i))
-    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    if not (err <= POSE_ORTHONORMAL_TOL and abs(det - 1.0) <= POSE_ORTHONORMAL_TOL):
-        raise ModelError(
-            f"{name}: the rotation block is not orthonormal with determinant 1 (|R^T R - I| = {err:.3g})"
-        )
-    if last != [0.0, 0.0, 0.0, 1.0]:
-        raise ModelError(f"{name}: the last row must be [0, 0, 0, 1], got {last}")
-    return H.copy()
 
 
 class Obstacle:
@@ -113,6 +71,8 @@ class Obstacle:
         Declared bound of the pose origin's speed [m/s] (0 for a static obstacle).
     max_angular_speed : float
         Declared bound of the angular speed [rad/s].
+    motion : ConstantVelocity or None
+        The pose when it is a declared :class:`~splineopt.geometry.motion.ConstantVelocity` motion.
     version : int
         Incremented by every change of the static pose (:meth:`set_pose`).  Everything that caches
         pose-dependent data of this obstacle (distance engines, broadphase trees) compares it before use,
@@ -159,7 +119,12 @@ class Obstacle:
         self.piece_centres = np.array([0.5 * (p.min(axis=0) + p.max(axis=0)) for p in self.piece_points])
         self.piece_radii = np.array([np.linalg.norm(p - c, axis=1).max() + r for p, c, r in
                                      zip(self.piece_points, self.piece_centres, self.piece_inflations)])
+        self.motion: ConstantVelocity | None = pose if isinstance(pose, ConstantVelocity) else None
         if callable(pose):
+            if max_speed is None and self.motion is not None:
+                max_speed = self.motion.speed
+            if max_angular_speed is None and self.motion is not None:
+                max_angular_speed = self.motion.angular_speed
             if max_speed is None:
                 raise InputError(
                     f"max_speed [m/s] must be declared for the moving obstacle {name!r} (pose is callable)"
@@ -169,6 +134,16 @@ class Obstacle:
             self.max_angular_speed = as_float(
                 "max_angular_speed", 0.0 if max_angular_speed is None else max_angular_speed, minimum=0.0
             )
+            if self.motion is not None and (self.max_speed < self.motion.speed * (1.0 - 1e-9)
+                                            or self.max_angular_speed < self.motion.angular_speed * (1.0 - 1e-9)):
+                raise InputError(
+                    f"max_speed {self.max_speed} m/s and max_angular_speed {self.max_angular_speed} rad/s of "
+                    f"obstacle {name!r} must be at least its motion's {self.motion.speed} m/s and "
+                    f"{self.motion.angular_speed} rad/s"
+                )
+            if self.motion is not None:  # a declared speed equal to the motion's but for its rounding
+                self.max_speed = max(self.max_speed, self.motion.speed)
+                self.max_angular_speed = max(self.max_angular_speed, self.motion.angular_speed)
             H = check_pose(f"pose({0.0}) of obstacle {name!r}", pose(0.0))
         else:
             self._pose_fn = None
