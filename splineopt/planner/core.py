@@ -270,7 +270,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
                     timings["recheck"] += self._clock() - tc
                     if pre.certified:
                         continue
-                attempt = self._fix(cur, (a, b), t_now, timings, deadline, swept_for)
+                attempt = self._fix(cur, (a, b), t_now, timings, deadline)
                 iterations += attempt.iterations
                 if not attempt.certified:
                     status = attempt.status or Status.INFEASIBLE
@@ -320,7 +320,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         return ks
 
     def _fix(self, base: Trajectory, interval: tuple[float, float], t_now: float, timings: dict,
-             deadline: float, swept_for: Callable[..., Any] = lambda tr, extra=None: None) -> Attempt:
+             deadline: float) -> Attempt:
         cands = self._candidates(base, interval, t_now)
         if not cands:
             return Attempt(base, [], np.zeros((0, base.dof)), None, False,
@@ -338,7 +338,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             Phi = bump_basis(base.times[band], nb)
             try:
                 att = self._sqp(base, band, interval, t_now, timings, deadline, Phi, band_method(base),
-                                swept_for, learned)
+                                learned=learned)
             except MethodError as exc:
                 att = Attempt(base, band, np.zeros((len(band), base.dof)), None, False, str(exc), 0)
             except SolverError as exc:
@@ -359,7 +359,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         for nk in sizes:
             knots = sorted(cands[:nk])
             try:
-                att = self._sqp(base, knots, interval, t_now, timings, deadline, swept_for=swept_for,
+                att = self._sqp(base, knots, interval, t_now, timings, deadline,
                                 learned=learned)
             except MethodError as exc:  # this knot set cannot respect t_now with this method
                 att = Attempt(base, knots, np.zeros((nk, base.dof)), None, False, str(exc), 0)
@@ -407,7 +407,6 @@ class Planner(SceneKeeping, Detection, Linearisation):
 
     def _sqp(self, base: Trajectory, knots: list[int], interval: tuple[float, float], t_now: float,
              timings: dict, deadline: float, Phi: np.ndarray | None = None, method: str | None = None,
-             swept_for: Callable[..., Any] = lambda tr, extra=None: None,
              learned: list[float] | None = None) -> Attempt:
         """Sequential QP over the displacements of ``knots`` -- or, with a profile basis ``Phi``
         (len(knots), nb), over the nb profile coefficients per joint (knot displacements ``Phi @ M``).
@@ -483,8 +482,10 @@ class Planner(SceneKeeping, Detection, Linearisation):
             # a cheap probe first: where plain samples of the changed span already violate the margin, the
             # certified re-check would only confirm it; those samples become witnesses of the next step
             tc = self._clock()
-            swept_c = swept_for(cand, cand.changed_span)
-            bad = self._probe(cand, probe_times, swept_c)
+            # the probe and the re-check of a candidate take no swept spheres: grown by the displacement
+            # bound over the changed span, which is where the obstacle is, they prove little there, and
+            # their set-up costs more than the samples they save (arm events: median 8.1 -> 7.2 ms)
+            bad = self._probe(cand, probe_times)
             timings["recheck"] += self._clock() - tc
             if bad:
                 witnesses.extend(bad)
@@ -495,7 +496,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
                         time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock),
-                        swept=swept_c, conflict_step=self._stride, **self._check_kw)
+                        conflict_step=self._stride, **self._check_kw)
             timings["recheck"] += self._clock() - tc
             if rep.budget_exceeded:
                 return Attempt(cand, knots, M, None, False, "time_budget spent", it)
