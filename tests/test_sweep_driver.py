@@ -330,7 +330,8 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
     """The linearisation's compiled obstacle rows (splineopt.geometry.link_rows) at random configurations
     near a box or a sphere (static, moving by a pose function, or a declared turning motion): the same links,
     distances (1e-12 m) and gradients J(p)^T n (1e-10) as ProximityEngine.link_proximities with
-    Robot.point_jacobian_at; a configuration where a pair overlaps is left to the engine (None)."""
+    Robot.point_jacobian_at; a link with a pair that touches or overlaps is left to the engine (its index
+    returned, the engine's distance there <= 0), the other links' rows still given."""
     from splineopt.geometry.link_rows import link_rows
 
     robot = models.robot(name)
@@ -347,14 +348,18 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
             q = np.clip(np.asarray(traj(t), float), robot.lower, robot.upper)
             within = float(rng.uniform(0.02, 0.3))
             got = fast.rows(q, float(t), within)
+            assert got is not None
+            rows, engine_links = got
             ref = [p for p in eng.link_proximities(q, float(t), within=within) if p.distance < within]
-            if got is None:
-                assert any(p.distance <= 0.0 for p in eng.link_proximities(q, float(t)))
+            names = [robot.collision_links[li] for li in engine_links]
+            for li, name in zip(engine_links, names):
+                p = eng.link_proximities(q, float(t), links=[li])[0]
+                assert p.link == name and p.distance <= 1e-12, (trial, t, p)
                 overlaps += 1
-                continue
-            assert len(got) == len(ref), (trial, t)
+            ref = [p for p in ref if p.link not in names]
+            assert len(rows) == len(ref), (trial, t)
             robot.jacobians_at(q)
-            for (d, g), p in zip(got, ref):
+            for (d, g), p in zip(rows, ref):
                 assert abs(d - p.distance) <= 1e-12
                 J = robot.point_jacobian_at(robot.frame_id(p.link), p.point_robot)
                 assert np.allclose(g, J.T @ p.normal, rtol=0.0, atol=1e-10)

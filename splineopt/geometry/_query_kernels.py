@@ -83,8 +83,9 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
     link whose bounding spheres come closer than ``within`` [m] to a piece, its smallest distance over its
     element / piece pairs (``d_out``, inf where the link is skipped) and ``g_out`` = the gradient of that
     distance in the joints (the robot witness point's Jacobian times the unit normal from the obstacle's
-    witness point to the robot's).  Returns 1; 0 where a pair needed touches or overlaps, or a value is not
-    finite (the caller then asks the engine)."""
+    witness point to the robot's).  Returns 1; 2 where a pair needed touches or overlaps (its link's
+    ``d_out`` is then -inf and its row left to the caller, who asks the engine for that link's depth); 0
+    where a value is not finite (the caller asks the engine for every link)."""
     nj = lay[_PLACE, 1]
     oMi = np.empty((nj, 4, 4))
     G = np.empty((3, 4 * (nj - 1)))
@@ -128,6 +129,7 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
         d_out[li] = math.inf
         for c in range(g_out.shape[1]):
             g_out[li, c] = 0.0
+    partial = False
     for idx in range(n_el * n_p):
         k = order[idx]
         e = k // n_p
@@ -138,8 +140,13 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
         _element_pose(G, ljblk, local, e, He)
         dh = gjk_distance(He, epts[e_off[e]:e_off[e + 1]], Hp[p], ppts[p_off[p]:p_off[p + 1]], w)
         d = dh - einfl[e] - pinfl[p]
-        if not (dh > 0.0 and d > 0.0 and d < math.inf):
+        if not (d < math.inf and dh == dh):
             return 0
+        if not (dh > 0.0 and d > 0.0):  # touching or overlapping: the engine's depth for this link
+            d_out[li] = -math.inf
+            best_e[li] = -1
+            partial = True
+            continue
         if d < d_out[li]:
             d_out[li] = d
             best_e[li] = e
@@ -160,7 +167,7 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
         for c in range(g_out.shape[1]):
             if not abs(g_out[li, c]) < math.inf:
                 return 0
-    return 1
+    return 2 if partial else 1
 
 
 @njit(cache=True)

@@ -13,6 +13,7 @@ joints whose placements :func:`._sweep_driver.fk_kernel` gives); a witness where
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -43,9 +44,12 @@ class LinkRows:
         self._pc = np.zeros((len(self._Hp), 3))
         self._versions: Any = None  # the static obstacles' versions when their poses were put in _Hp
 
-    def rows(self, q: np.ndarray, t: float, within: float) -> list[tuple[float, np.ndarray]] | None:
-        """``[(distance [m], gradient (dof,))]`` of every link closer than ``within`` [m] at (q, t), in the
-        order of the robot's collision links; None where the engine must answer (see the module docstring)."""
+    def rows(self, q: np.ndarray, t: float, within: float
+             ) -> tuple[list[tuple[float, np.ndarray]], list[int]] | None:
+        """``([(distance [m], gradient (dof,))], links)``: the rows of every link closer than ``within`` [m]
+        at (q, t), in the order of the robot's collision links, and the indices of the links (near enough)
+        with a pair that touches or overlaps, whose rows the engine must give (coal's depth); None where the
+        engine must answer for every link (a value not finite)."""
         eng, p = self.eng, self._p
         scene = eng.scene
         declared = compiled_sweep.declared(scene)
@@ -60,10 +64,13 @@ class LinkRows:
             compiled_sweep.place_pieces(eng, t, self._Hp)
             self._pc[:] = eng.piece_centre
         q = np.ascontiguousarray(q, dtype=np.float64)
-        if self._kernel(q, p["F"], p["I"], p["lay"], self._pc, self._Hp, self._elink, self._n_links,
-                        float(within), self._d, self._g) != 1:
+        code = self._kernel(q, p["F"], p["I"], p["lay"], self._pc, self._Hp, self._elink, self._n_links,
+                            float(within), self._d, self._g)
+        if code == 0:
             return None
-        return [(float(d), self._g[li].copy()) for li, d in enumerate(self._d.tolist()) if d < within]
+        d = self._d.tolist()
+        rows = [(x, self._g[li].copy()) for li, x in enumerate(d) if -math.inf < x < within]
+        return rows, ([li for li, x in enumerate(d) if x == -math.inf] if code == 2 else [])
 
 
 def _query_kernels() -> Any:

@@ -591,9 +591,11 @@ class ProximityEngine:
         return Proximity(link, obstacle, d, pr, po, v / nv, known)
 
     # ------------------------------------------------------------------------------------------------
-    def link_proximities(self, q: np.ndarray, t: float, within: float = math.inf) -> list[Proximity]:
+    def link_proximities(self, q: np.ndarray, t: float, within: float = math.inf,
+                         links: list[int] | None = None) -> list[Proximity]:
         """The closest pair of every collision link at (q, t) (unchecked); with ``within`` [m] only the links
-        whose bounding spheres come closer than that (the others cannot be within it)."""
+        whose bounding spheres come closer than that (the others cannot be within it); with ``links`` only
+        those collision links (indices into ``robot.collision_links``)."""
         lb = self.set_state(q, t)
         out: list[Proximity] = []
         if self.n_pieces == 0:
@@ -605,7 +607,9 @@ class ProximityEngine:
                                             for li in range(len(self.robot.collision_links))]
             self._link_element_lists = [g.tolist() for g in groups]
         near = lb.min(axis=1).tolist()  # per element, over the pieces
-        for elems, listed in zip(groups, self._link_element_lists):
+        pick = range(len(groups)) if links is None else links
+        for li in pick:
+            elems, listed = groups[li], self._link_element_lists[li]
             if not listed:
                 continue
             if within < math.inf and all(near[e] >= within for e in listed):  # (a NaN bound is not)

@@ -64,15 +64,18 @@ class Linearisation:
             q = self._within(qs[j])
             jac_ready = False
             got = fast.rows(q, float(s), reach) if fast is not None else None
+            engine_links = None  # the links whose rows the engine gives (None: every link)
             if got is not None:  # the compiled rows: each near link's distance and its gradient in the joints
-                for d, g in got:
+                for d, g in got[0]:
                     row = (phi[j][:, None] * g[None, :]).ravel()
                     rows.append(row)
                     lo.append(need - d + row @ mflat)
-                if self.self_collision:  # the self pairs below read the robot's placement and sphere centres
+                engine_links = got[1]
+                if self.self_collision and not engine_links:  # the self pairs below read the robot's placement
                     self.robot.place(q)
                     self.robot.sphere_centres(eng.element_centre)
-            for p in (eng.link_proximities(q, float(s), within=reach) if got is None else ()):
+            for p in (eng.link_proximities(q, float(s), within=reach, links=engine_links)
+                      if engine_links is None or engine_links else ()):
                 if p.distance >= reach:
                     continue
                 n = p.normal
