@@ -232,6 +232,9 @@ class CompiledSample:
         """What :meth:`_loop_setup` keeps on the engine (robot and scene only; see there)."""
         f = self._fast
         try:
+            from .._kernel_cache import guard
+
+            guard()
             from . import _sample_loop
         except ImportError:  # numba missing (the compiled sample bounds would be off too)
             return None

@@ -48,6 +48,9 @@ def _compiled() -> Any:
         return None
     if _kernels is None:
         try:
+            from .._kernel_cache import guard
+
+            guard()
             from . import _lever_kernels as k
             from . import _query_kernels, _sample_loop, _sweep_driver
 

@@ -523,9 +523,6 @@ class Planner(SceneKeeping, Detection, Linearisation):
                         self.max_iterations)
 
 
-
-
-
 def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = "optimal",
           criterion: str = "S", window: int = 2, t_now: float = 0.0, limits: Limits | None = None,
           time_budget: float | None = None, **options: Any) -> AvoidResult:
@@ -559,8 +556,6 @@ def avoid(traj: Trajectory, robot: Robot, scene: Any, *, margin: float = 0.02, m
 #: the wall-clock budget [s] of an avoid() call that names none: about ten times a typical certified answer
 #: on the bundled arms, so an infeasible scene answers in bounded time
 DEFAULT_TIME_BUDGET = 2.0
-
-
 
 
 #: the most knots one conflict is given when it spans many knot intervals

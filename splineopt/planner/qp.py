@@ -174,6 +174,9 @@ def _active_set_kernel() -> Any:
     global _KERNEL
     if _KERNEL is None:
         try:
+            from .._kernel_cache import guard
+
+            guard()
             from . import _dense_qp
 
             _dense_qp.warm_up()

@@ -37,6 +37,9 @@ def use_compiled_bounds(on: bool = True) -> bool:
         return False
     if _kernel is None:
         try:
+            from .._kernel_cache import guard
+
+            guard()
             from ..splines import _bound_kernels as k
         except ImportError:  # numba is not installed: the numpy path answers
             return False
