@@ -10,7 +10,7 @@ import pytest
 import trimesh
 
 import splineopt as so
-from splineopt.errors import FileFormatError
+from splineopt.errors import FileFormatError, InputError
 from splineopt.geometry.elements import rpy_matrix
 from splineopt.geometry.scene_file import ConstantVelocity, rpy_from_matrix
 
@@ -123,3 +123,23 @@ def test_unsupported_suffix(tmp_path):
     (tmp_path / "s.txt").write_text("")
     with pytest.raises(FileFormatError, match="yaml"):
         so.io.load_scene(tmp_path / "s.txt")
+
+
+def test_only_translations_at_constant_velocity_are_written(tmp_path):
+    """A ConstantVelocity translation (any t0) is written as its pose at t = 0 and its velocity and read back
+    with the same poses; a turning one, or another pose function, is refused."""
+    H = np.eye(4)
+    H[:3, 3] = [0.3, 0.1, 0.5]
+    moving = so.Obstacle.sphere(0.1, name="ball", pose=ConstantVelocity(H, [0.0, -0.1, 0.2], t0=2.0))
+    path = tmp_path / "moving.yaml"
+    so.io.save_scene(path, so.Scene([moving]))
+    back = so.io.load_scene(path).obstacles[0]
+    for t in (0.0, 2.0, 7.5):
+        np.testing.assert_allclose(back.pose(t), moving.pose(t), atol=1e-14)
+    assert back.max_speed == pytest.approx(moving.max_speed)
+    turning = so.Obstacle.sphere(0.1, name="spin", pose=ConstantVelocity(H, [0.1, 0, 0], angular_velocity=[0, 0, 1]))
+    with pytest.raises(InputError, match="spin"):
+        so.io.save_scene(tmp_path / "t.yaml", so.Scene([turning]))
+    other = so.Obstacle.sphere(0.1, name="fn", pose=lambda t: H, max_speed=0.0)
+    with pytest.raises(InputError, match="fn"):
+        so.io.save_scene(tmp_path / "f.yaml", so.Scene([other]))

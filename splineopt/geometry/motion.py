@@ -72,6 +72,16 @@ class ConstantVelocity:
         self._params.flags.writeable = False
 
     @property
+    def velocity(self) -> np.ndarray:
+        """The velocity (3,) of the frame origin [m/s] (a copy)."""
+        return np.array(self._v)
+
+    @property
+    def angular_velocity(self) -> np.ndarray:
+        """The angular velocity (3,) [rad/s] (a copy)."""
+        return np.array(self._w)
+
+    @property
     def params(self) -> np.ndarray:
         """The read-only parameters (:data:`MOTION_FLOATS`,): t0, R0 row-major, p0, v, ω."""
         return self._params

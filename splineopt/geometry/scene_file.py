@@ -20,7 +20,8 @@ Keys of an obstacle: ``name`` (required, unique), ``type`` (required), the type'
 (optional, default identity) and ``velocity`` (optional).  ``pose`` is either ``{xyz: [x, y, z], rpy: [roll,
 pitch, yaw]}`` (metres; radians, fixed-axis roll-pitch-yaw as in URDF: ``Rz(yaw) Ry(pitch) Rx(roll)``; either
 part may be left out) or a 4x4 homogeneous matrix as a list of four rows.  A moving obstacle's ``pose`` is
-its pose at ``t = 0`` and it translates with ``velocity`` [m/s] (:class:`ConstantVelocity`).  Relative
+its pose at ``t = 0`` and it translates with ``velocity`` [m/s]
+(:class:`~splineopt.geometry.motion.ConstantVelocity`).  Relative
 ``file`` paths are resolved against the folder of the scene file.  Unknown keys and bad values raise
 :class:`splineopt.FileFormatError` naming the file, the obstacle and the key.
 """
@@ -37,6 +38,7 @@ import numpy as np
 
 from ..errors import FileFormatError, InputError, SplineoptError
 from .elements import rpy_matrix
+from .motion import ConstantVelocity
 from .obstacles import Obstacle, Scene, check_pose
 
 __all__ = ["load_scene", "save_scene", "scene_from_dict", "scene_to_dict", "ConstantVelocity"]
@@ -51,38 +53,6 @@ _TYPES: dict[str, tuple[set, set]] = {
     "mesh": ({"file"}, {"scale", "decompose"}),
     "points": ({"file", "resolution"}, {"scale"}),
 }
-
-
-class ConstantVelocity:
-    """The pose of an obstacle translating at constant velocity: ``pose(t) = [R0, p0 + v t]``.
-
-    Parameters
-    ----------
-    pose0 : array_like, shape (4, 4)
-        Pose at ``t = 0``.
-    velocity : array_like, shape (3,)
-        Velocity [m/s] in the world frame.
-    """
-
-    def __init__(self, pose0: Any, velocity: Any) -> None:
-        self.pose0 = check_pose("pose0", pose0)
-        v = np.asarray(velocity, dtype=float)
-        if v.shape != (3,) or not np.all(np.isfinite(v)):
-            raise InputError(f"velocity must be 3 finite numbers [m/s], got {velocity!r}")
-        self.velocity = v
-
-    @property
-    def speed(self) -> float:
-        """|velocity| [m/s]: the obstacle's ``max_speed``."""
-        return float(np.linalg.norm(self.velocity))
-
-    def __call__(self, t: float) -> np.ndarray:
-        H = self.pose0.copy()
-        H[:3, 3] += self.velocity * float(t)
-        return H
-
-    def __repr__(self) -> str:
-        return f"ConstantVelocity(p0={self.pose0[:3, 3].tolist()}, v={self.velocity.tolist()})"
 
 
 # -- reading ----------------------------------------------------------------------------------------------
@@ -160,9 +130,7 @@ def _obstacle(item: Any, i: int, base: Path, where: str) -> Obstacle:
     motion: dict[str, Any] = {}
     if "velocity" in item:
         v = _vector(item["velocity"], 3, f"{loc}: key 'velocity'")
-        fn = ConstantVelocity(H, v)
-        pose: Any = fn
-        motion["max_speed"] = fn.speed
+        pose: Any = ConstantVelocity(H, v)  # its speed is the obstacle's max_speed
     else:
         pose = H
 
@@ -249,8 +217,9 @@ def scene_to_dict(scene: Scene, *, files: str | os.PathLike | None = None) -> di
     Raises
     ------
     InputError
-        An obstacle that the format cannot describe: moving by another pose function than
-        :class:`ConstantVelocity`, or made without an Obstacle constructor, or a mesh / cloud without ``files``.
+        An obstacle that the format cannot describe: moving by another pose function than a
+        :class:`~splineopt.geometry.motion.ConstantVelocity` translation, or made without an Obstacle
+        constructor, or a mesh / cloud without ``files``.
     """
     if not isinstance(scene, Scene):
         raise InputError(f"scene must be a splineopt.Scene, got {type(scene).__name__}")
@@ -277,10 +246,11 @@ def scene_to_dict(scene: Scene, *, files: str | os.PathLike | None = None) -> di
             d.update(type="points", file=f"{name}.npy", resolution=float(kwargs["resolution"]))
         if ob.moving:
             fn = ob._pose_fn
-            if not isinstance(fn, ConstantVelocity):
+            if not isinstance(fn, ConstantVelocity) or fn.angular_speed > 0.0:
                 raise InputError(f"scene: obstacle {name!r} moves by a pose function the scene format cannot "
-                                 "describe (only a constant velocity, splineopt.geometry.scene_file.ConstantVelocity)")
-            H, d["velocity"] = fn.pose0, fn.velocity.tolist()
+                                 "describe (only a translation at constant velocity, "
+                                 "splineopt.ConstantVelocity without angular velocity)")
+            H, d["velocity"] = fn(0.0), fn.velocity.tolist()
         else:
             H = ob.pose()
         d["pose"] = {"xyz": H[:3, 3].tolist(), "rpy": rpy_from_matrix(H[:3, :3])}
