@@ -252,8 +252,9 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
     """Sweep._fast_pair (GJK and the certificate in one compiled call) gives coal's distance of every clear
     convex pair (ProximityEngine.exact) and the certified distance, gap speed and second-order cover of
     Sweep._fast_certify on coal's witness points, on every test robot, against boxes, spheres and convex
-    meshes, static and moving; where the inflated shapes touch or overlap it measures nothing (coal
-    answers), and it never does so for a pair coal finds clear by more than 1e-9 m."""
+    meshes, static and moving; where the hulls touch or overlap it measures nothing (coal answers), and it
+    never does so for a pair coal finds clear by more than 1e-9 m; where only the inflations overlap (the
+    ball reaching into a link) it gives coal's negative distance."""
     from splineopt.geometry.proximity import engine_for
     from splineopt.geometry.sweep import Sweep
 
@@ -262,7 +263,7 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
     assert config_radii.warm()
     rng = np.random.default_rng(778)
     hull = rng.normal(size=(20, 3)) * [0.1, 0.05, 0.08]
-    measured = refused = 0
+    measured = refused = inflated = 0
     for name, robot in _robots(tmp_path):
         obstacles = [so.Obstacle.box([0.2, 0.3, 0.1], pose=np.eye(4), name="box"),
                      so.Obstacle.sphere(0.05, pose=_moving_pose, max_speed=0.3, name="ball"),
@@ -289,8 +290,12 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
                         assert not (known and d > 1e-9), (name, d)
                         refused += 1
                         continue
-                    assert known and d > 0.0
                     dist, lower, speed, cover = got
+                    if dist < 0.0:
+                        assert known and dist == pytest.approx(d, rel=1e-9, abs=1e-10), name
+                        inflated += 1
+                        continue
+                    assert known and d > 0.0
                     assert dist == pytest.approx(d, rel=1e-9, abs=1e-10), name
                     ref_lower, ref_speed, ref_cover = sw._fast_certify(k, d, res, R, s)
                     # the same bounds along witness directions that agree to the solvers' tolerance
@@ -299,7 +304,7 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
                     assert cover == pytest.approx(ref_cover, rel=1e-5, abs=1e-9), name
                     assert lower <= dist
                     measured += 1
-    assert measured > 200 and refused > 10, (measured, refused)
+    assert measured > 200 and refused > 10 and inflated > 0, (measured, refused, inflated)
 
 
 def test_compiled_pair_loop_takes_the_python_loops_decisions(tmp_path):

@@ -262,15 +262,21 @@ def pair_kernel(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, om
     """A separated convex pair measured and certified in one call: the distance ``d`` of the element (vertex
     set ``epts`` placed by ``He``, inflated by ``einfl``) and the piece (``ppts``, ``Hp``, ``pinfl``) by
     :func:`._gjk.gjk_distance` into ``out[5]``, then :func:`certify_kernel` on its witness points into
-    ``out[0:5]``; returns certify_kernel's flag, or 2 when the inflated shapes touch or overlap (nothing
-    measured: the caller asks coal, which gives the depth)."""
+    ``out[0:5]``; returns certify_kernel's flag, or 2 when the shapes touch or the hulls overlap (nothing
+    measured: the caller asks coal, which gives the depth), or 3 when the hulls are apart but their
+    inflations overlap: then ``out[5]`` = ``d`` < 0 is the signed distance, exactly the hulls'
+    distance minus both inflations (a convex set inflated by a ball: its distance to a point outside the
+    set, minus the radius, is the signed distance to the inflated set), and nothing is certified."""
     w = np.empty(6)
     dh = gjk_distance(He, epts, Hp, ppts, w)
     if not dh > 0.0:
         return 2
     d = dh - einfl - pinfl
     if not d > 0.0:
-        return 2
+        if not (d < 0.0 and d > -math.inf):
+            return 2
+        out[5] = d
+        return 3
     n0 = (w[0] - w[3]) / dh
     n1 = (w[1] - w[4]) / dh
     n2 = (w[2] - w[5]) / dh

@@ -83,9 +83,10 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
     link whose bounding spheres come closer than ``within`` [m] to a piece, its smallest distance over its
     element / piece pairs (``d_out``, inf where the link is skipped) and ``g_out`` = the gradient of that
     distance in the joints (the robot witness point's Jacobian times the unit normal from the obstacle's
-    witness point to the robot's).  Returns 1; 2 where a pair needed touches or overlaps (its link's
-    ``d_out`` is then -inf and its row left to the caller, who asks the engine for that link's depth); 0
-    where a value is not finite (the caller asks the engine for every link)."""
+    witness point to the robot's).  Returns 1; 2 where the hulls of a pair needed touch or overlap (its
+    link's ``d_out`` is then -inf and its row left to the caller, who asks the engine for that link's
+    depth); 0 where a value is not finite (the caller asks the engine for every link).  Hulls apart whose
+    inflations overlap give their exact signed distance d <= 0 and a row."""
     nj = lay[_PLACE, 1]
     oMi = np.empty((nj, 4, 4))
     G = np.empty((3, 4 * (nj - 1)))
@@ -140,9 +141,11 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
         _element_pose(G, ljblk, local, e, He)
         dh = gjk_distance(He, epts[e_off[e]:e_off[e + 1]], Hp[p], ppts[p_off[p]:p_off[p + 1]], w)
         d = dh - einfl[e] - pinfl[p]
-        if not (d < math.inf and dh == dh):
+        if not (abs(d) < math.inf and dh == dh):
             return 0
-        if not (dh > 0.0 and d > 0.0):  # touching or overlapping: the engine's depth for this link
+        # hulls touching or overlapping: the engine's depth for this link (hulls apart whose inflations
+        # overlap give d <= 0 exactly, and a row like any other)
+        if not dh > 0.0:
             d_out[li] = -math.inf
             best_e[li] = -1
             partial = True

@@ -165,7 +165,7 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
         dist[k] = d
         if d < best:
             best = d
-        if d < m:
+        if d < m:  # (flag 3, the inflations overlapping: d < 0 exact, see pair_kernel)
             tau = _violation(k, d, True, m, Lk, tau, state)
             continue
         state[k] = 1

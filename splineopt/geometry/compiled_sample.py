@@ -411,7 +411,8 @@ class CompiledSample:
         call (:func:`._lever_kernels.pair_kernel`: GJK for the distance, then :meth:`_fast_certify`'s bounds
         on its witness points), at the placement and step of the last :meth:`_fast_bounds`:
         ``(distance [m], certified distance [m], speed bound of its gap [m/s], second-order cover [s])``, or
-        None when the shapes touch or overlap (then :meth:`_exact` measures the depth)."""
+        None when the shapes touch or the hulls overlap (then :meth:`_exact` measures the depth); hulls apart
+        whose inflations overlap give their exact negative distance (nothing certified: ``(d, d, inf, 0)``)."""
         f, eng, cfg = self._fast, self.eng, self.cfg
         e, p = divmod(k, eng.n_pieces)
         epts, einfl = f["elem_pts"][e]
@@ -426,6 +427,8 @@ class CompiledSample:
         if flag == 2:
             return None
         eng.queries += 1
+        if flag == 3:
+            return float(out[5]), float(out[5]), math.inf, 0.0
         if flag < 0:
             raise Unprovable(f"a separating-plane bound or a speed bound is not finite at t = {self.t!r} s")
         lower, speed = float(out[0]), float(out[1])
