@@ -52,9 +52,9 @@ def _cache_dirs() -> dict[str, set[str]]:
     for name in KERNEL_MODULES:
         mod = importlib.import_module(name)  # defines the dispatchers; nothing is compiled or loaded yet
         stem = name.rsplit(".", 1)[1]
-        for obj in vars(mod).values():
+        for obj in vars(mod).values():  # a kernel defined here (not one imported from another module)
             path = getattr(getattr(obj, "_cache", None), "_cache_path", None)
-            if isinstance(path, str):
+            if isinstance(path, str) and getattr(getattr(obj, "py_func", None), "__module__", None) == name:
                 dirs.setdefault(path, set()).add(stem)
                 break
     return dirs

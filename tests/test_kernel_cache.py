@@ -63,6 +63,9 @@ def test_every_kernel_module_is_found_and_stamped_after_loading():
     dirs = kc._cache_dirs()
     stems = set().union(*dirs.values())
     assert stems == {m.rsplit(".", 1)[1] for m in kc.KERNEL_MODULES}
+    for path, in_dir in dirs.items():  # each module's kernels are cached next to its own source
+        for stem in in_dir:
+            assert os.path.exists(os.path.join(os.path.dirname(path), stem + ".py")), (path, stem)
     current = kc.stamp()
     for path in dirs:
         assert open(os.path.join(path, kc.STAMP_FILE)).read().strip() == current

@@ -467,9 +467,9 @@ def test_compiled_gjk_answers_as_coal_for_separated_convex_pairs(name):
     """ProximityEngine.exact's first answer for separated convex pairs (splineopt.geometry.gjk_pairs) against
     coal's (the engine's own query): the same distance; witness points that distance apart whose direction
     is the normal and along which the separating-plane bound is the distance (so the certificate built on
-    it is as tight as coal's); clearance() the same with the compiled GJK on and off.  Hulls apart whose
-    inflations overlap (a sphere or capsule reaching into a link) are answered too, with coal's negative
-    distance, normal and witness points; touching or overlapping hulls are left to coal."""
+    it is as tight as coal's); clearance() the same with the compiled GJK on and off.  Overlapping shapes
+    (a sphere or capsule reaching into a link, or hulls that overlap: EPA's depth) are answered too, with
+    coal's negative distance, normal and witness points; touching hulls are left to coal."""
     import trimesh
 
     from splineopt.geometry import gjk_pairs
@@ -478,7 +478,7 @@ def test_compiled_gjk_answers_as_coal_for_separated_convex_pairs(name):
     robot = models.robot(name)
     rng = np.random.default_rng(23)
     hull = trimesh.convex.convex_hull(rng.normal(size=(30, 3)) * [0.08, 0.05, 0.1])
-    answered = declined = inflated = 0
+    answered = declined = overlapping = 0
     for trial in range(24):
         H = np.eye(4)
         H[:3, :3] = rpy_matrix(rng.uniform(-np.pi, np.pi, 3))
@@ -507,8 +507,8 @@ def test_compiled_gjk_answers_as_coal_for_separated_convex_pairs(name):
                 pr, po = res.nearest_points
                 assert np.linalg.norm(pr - po) == pytest.approx(abs(d), rel=1e-9)
                 assert np.allclose(res.normal, (pr - po) / d, atol=1e-9)  # pr - po = d n
-                if d <= 0.0:  # the inflations overlap: coal's answer is the oracle
-                    inflated += 1
+                if d <= 0.0:  # the shapes overlap: coal's answer is the oracle
+                    overlapping += 1
                     assert np.allclose(res.normal, ref[2].normal, atol=1e-6)
                     assert np.allclose(pr, ref[2].nearest_points[0], atol=1e-6)
                     assert np.allclose(po, ref[2].nearest_points[1], atol=1e-6)
@@ -518,4 +518,17 @@ def test_compiled_gjk_answers_as_coal_for_separated_convex_pairs(name):
         eng._fast_rows = False
         assert eng.clearance(q, 0.0) == pytest.approx(with_gjk, rel=1e-9, abs=1e-10)
         eng._fast_rows = None
-    assert answered > 50 and declined > 0 and inflated > 0, (answered, declined, inflated)
+    assert answered > 50 and overlapping > 3, (answered, overlapping)
+    # hulls that touch (a box face through a vertex of a link's hull): left to coal, which finds 0
+    q = np.clip(np.linspace(-0.5, 0.6, robot.dof), robot.lower, robot.upper)
+    robot.place(q)
+    e = len(robot.elements) - 1
+    He = robot.data.oMf[robot.element_frames[e]].homogeneous
+    pts = robot.elements[e].points @ He[:3, :3].T + He[:3, 3]
+    H = np.eye(4)
+    H[:3, 3] = pts[int(np.argmax(pts[:, 0]))] + [0.05, 0.0, 0.0]
+    eng = engine_for(robot, Scene([Obstacle.box([0.1, 0.02, 0.02], pose=H)]))
+    eng.set_state(q, 0.0)
+    gjk_pairs.rows(eng, _GJK)
+    assert gjk_pairs.exact(eng, e, 0) is None
+    assert abs(eng._coal_exact(e, 0)[0]) <= 1e-9

@@ -252,9 +252,9 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
     """Sweep._fast_pair (GJK and the certificate in one compiled call) gives coal's distance of every clear
     convex pair (ProximityEngine.exact) and the certified distance, gap speed and second-order cover of
     Sweep._fast_certify on coal's witness points, on every test robot, against boxes, spheres and convex
-    meshes, static and moving; where the hulls touch or overlap it measures nothing (coal answers), and it
-    never does so for a pair coal finds clear by more than 1e-9 m; where only the inflations overlap (the
-    ball reaching into a link) it gives coal's negative distance."""
+    meshes, static and moving; where the shapes overlap (a ball reaching into a link, hulls overlapping: the
+    compiled EPA's depth) it gives coal's negative distance; where it measures nothing (the hulls touch)
+    coal answers, and never for a pair coal finds clear by more than 1e-9 m."""
     from splineopt.geometry.proximity import engine_for
     from splineopt.geometry.sweep import Sweep
 
@@ -263,7 +263,7 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
     assert config_radii.warm()
     rng = np.random.default_rng(778)
     hull = rng.normal(size=(20, 3)) * [0.1, 0.05, 0.08]
-    measured = refused = inflated = 0
+    measured = refused = overlapping = 0
     for name, robot in _robots(tmp_path):
         obstacles = [so.Obstacle.box([0.2, 0.3, 0.1], pose=np.eye(4), name="box"),
                      so.Obstacle.sphere(0.05, pose=_moving_pose, max_speed=0.3, name="ball"),
@@ -292,8 +292,10 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
                         continue
                     dist, lower, speed, cover = got
                     if dist < 0.0:
-                        assert known and dist == pytest.approx(d, rel=1e-9, abs=1e-10), name
-                        inflated += 1
+                        e, p = divmod(k, eng.n_pieces)
+                        coal_d = eng._coal_exact(e, p)[0]  # coal itself, not the engine's first answer
+                        assert known and dist == pytest.approx(coal_d, rel=1e-8, abs=1e-9), name
+                        overlapping += 1
                         continue
                     assert known and d > 0.0
                     assert dist == pytest.approx(d, rel=1e-9, abs=1e-10), name
@@ -304,7 +306,7 @@ def test_compiled_pair_measure_equals_coal_and_its_certificate_the_engine_one(tm
                     assert cover == pytest.approx(ref_cover, rel=1e-5, abs=1e-9), name
                     assert lower <= dist
                     measured += 1
-    assert measured > 200 and refused > 10 and inflated > 0, (measured, refused, inflated)
+    assert measured > 200 and overlapping > 50, (measured, refused, overlapping)
 
 
 def test_compiled_pair_loop_takes_the_python_loops_decisions(tmp_path):
@@ -698,8 +700,10 @@ def test_checks_with_the_obstacle_and_self_pairs_swept_apart_agree_with_one_swee
 
 
 def test_compiled_pair_loop_leaves_nothing_given_when_a_backend_fails(monkeypatch):
-    """A backend failure while the compiled loop has coal measure an overlapping pair propagates (check()
-    reports it) and leaves the loop's shared arrays as they were: the next sample gives nothing."""
+    """A backend failure while the compiled loop has coal measure a pair it hands back (hulls that touch: two
+    boxes whose faces pass through a vertex of two links' hulls) propagates (check() reports it) and leaves
+    the loop's shared arrays as they were: the next sample gives nothing.  A ball over several links makes
+    the sample violate (its depths are the compiled EPA's)."""
     from splineopt.errors import CollisionBackendError
     from splineopt.geometry.proximity import engine_for
     from splineopt.geometry.sweep import Sweep
@@ -709,7 +713,15 @@ def test_compiled_pair_loop_leaves_nothing_given_when_a_backend_fails(monkeypatc
     q = 0.5 * (robot.lower + robot.upper)
     H = np.eye(4)
     H[:3, 3] = robot.fk(q)[robot.collision_links[-1]][:3, 3]  # on the last link: it overlaps
-    scene = so.Scene([so.Obstacle.sphere(0.25, pose=H, name="ball")])  # over several links
+    obstacles = [so.Obstacle.sphere(0.25, pose=H, name="ball")]  # over several links
+    robot.place(q)
+    for e in (1, 3):  # a thin box touching the hull of element e at its vertex of largest z
+        He = robot.data.oMf[robot.element_frames[e]].homogeneous
+        pts = robot.elements[e].points @ He[:3, :3].T + He[:3, 3]
+        Hb = np.eye(4)
+        Hb[:3, 3] = pts[int(np.argmax(pts[:, 2]))] + [0.0, 0.0, 0.005]
+        obstacles.append(so.Obstacle.box([0.004, 0.004, 0.01], pose=Hb, name=f"touch{e}"))
+    scene = so.Scene(obstacles)
     traj = so.plan([0.0, 1.0, 2.0], np.tile(q, (3, 1)), engine="bspline")
     sw = Sweep(traj, robot, scene, engine_for(robot, scene), 0.02, 1e-3, self_collision=False)
     assert sw._loop is not None

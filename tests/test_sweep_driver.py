@@ -189,10 +189,11 @@ def test_driver_takes_the_python_loops_samples_and_verdicts(name, moving):
     ConstantVelocity motion that turns too, which the driver places itself), with and without the self
     pairs, margins 0-40 mm: the driver's checks give the Python loop's samples (times and clearances to
     1e-6, see _assert_same), verdicts, conflicts, uncovered stretches and evaluations; the driver took most
-    samples, asked coal for overlapping pairs and walked inside open conflicts, and both verdicts occur."""
+    samples, measured overlapping pairs (the compiled EPA) and walked inside open conflicts, and both verdicts
+    occur."""
     robot = models.robot(name)
     rng = np.random.default_rng({"arm7": 101, "planar4": 202}[name] + {False: 0, True: 1, "declared": 2}[moving])
-    verdicts, driven, total, depths, inside = set(), 0, 0, 0, 0
+    verdicts, driven, total, inside, deepest = set(), 0, 0, 0, math.inf
     for trial in range(10):
         traj, make = _arm_case(rng, robot, moving=moving, shape="sphere" if trial % 3 == 0 else "box")
         kw = dict(margin=float(rng.uniform(0.0, 0.04)), self_collision=bool(trial % 2),
@@ -203,13 +204,37 @@ def test_driver_takes_the_python_loops_samples_and_verdicts(name, moving):
         _assert_same(new, old, (name, moving, trial))
         driven += n
         total += new.samples
-        depths += _both.last["depth"]
         inside += _both.last["inside"]
+        deepest = min(deepest, new.min_clearance)
         verdicts.add(new.certified)
     assert verdicts == {True, False}
     assert driven > 0.3 * total, (driven, total)
-    # the driver measured overlapping pairs through coal and took samples inside open conflicts
-    assert depths > 0 and inside > 0, (depths, inside)
+    # the driver measured overlapping pairs and took samples inside open conflicts
+    assert deepest < 0.0 and inside > 0, (deepest, inside)
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_driver_asks_coal_where_hulls_touch(name):
+    """A robot at rest and a box whose face passes through a vertex of a link's hull (the hulls touch: GJK
+    cannot tell a direction, EPA has no tetrahedron): the driver asks coal at every sample (NEED_DEPTH) and
+    gives the Python loop's report."""
+    robot = models.robot(name)
+    q = np.clip(np.linspace(-0.5, 0.6, robot.dof), robot.lower, robot.upper)
+    robot.place(q)
+    e = len(robot.elements) - 1
+    He = robot.data.oMf[robot.element_frames[e]].homogeneous
+    pts = robot.elements[e].points @ He[:3, :3].T + He[:3, 3]
+    H = np.eye(4)
+    H[:3, 3] = pts[int(np.argmax(pts[:, 0]))] + [0.05, 0.0, 0.0]
+    traj = so.plan([0.0, 1.0, 2.0], np.tile(q, (3, 1)))
+
+    def make():
+        return so.Scene([so.Obstacle.box([0.1, 0.02, 0.02], pose=H, name="box")])
+
+    new, old, n = _both(traj, robot, make, margin=0.01, self_collision=False)
+    _assert_same(new, old, name)
+    assert not new.certified and new.min_clearance <= 1e-9
+    assert _both.last["depth"] > 0 and n > 0
 
 
 def test_driver_honours_time_budgets_and_sample_caps():
@@ -330,13 +355,14 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
     """The linearisation's compiled obstacle rows (splineopt.geometry.link_rows) at random configurations
     near a box or a sphere (static, moving by a pose function, or a declared turning motion): the same links,
     distances (1e-12 m) and gradients J(p)^T n (1e-10) as ProximityEngine.link_proximities with
-    Robot.point_jacobian_at; a link with a pair that touches or overlaps is left to the engine (its index
-    returned, the engine's distance there <= 0), the other links' rows still given."""
+    Robot.point_jacobian_at; rows of overlapping shapes (the depth by the compiled EPA) also equal coal's
+    depth and its normal's gradient; a link whose pair touches is left to the engine (its index returned,
+    the engine's distance there 0), the other links' rows still given."""
     from splineopt.geometry.link_rows import link_rows
 
     robot = models.robot(name)
     rng = np.random.default_rng(21)
-    seen = overlaps = 0
+    seen = deep = 0
     for trial in range(45):
         traj, make = _arm_case(rng, robot, moving=(False, True, "declared")[trial % 3],
                                shape="sphere" if trial % 4 else "box")
@@ -355,16 +381,44 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
             for li, name in zip(engine_links, names):
                 p = eng.link_proximities(q, float(t), links=[li])[0]
                 assert p.link == name and p.distance <= 1e-12, (trial, t, p)
-                overlaps += 1
             ref = [p for p in ref if p.link not in names]
             assert len(rows) == len(ref), (trial, t)
+            eng._fast_rows = False  # coal answers every pair: the independent oracle of the depths
+            by_coal = {p.link: p for p in eng.link_proximities(q, float(t))}
+            eng._fast_rows = None
             robot.jacobians_at(q)
             for (d, g), p in zip(rows, ref):
                 assert abs(d - p.distance) <= 1e-12
                 J = robot.point_jacobian_at(robot.frame_id(p.link), p.point_robot)
                 assert np.allclose(g, J.T @ p.normal, rtol=0.0, atol=1e-10)
                 seen += 1
-    assert seen > 20 and overlaps > 0, (seen, overlaps)
+                if d < 0.0:
+                    c = by_coal[p.link]
+                    assert d == pytest.approx(c.distance, abs=1e-8), (trial, t, p.link)
+                    Jc = robot.point_jacobian_at(robot.frame_id(c.link), c.point_robot)
+                    assert np.allclose(g, Jc.T @ c.normal, rtol=0.0, atol=1e-6), (trial, t, p.link)
+                    deep += 1
+    assert seen > 20 and deep > 0, (seen, deep)
+    # a box whose face passes through a vertex of a link's hull: the hulls touch, and that link is left to
+    # the engine (coal: distance 0)
+    q = np.clip(np.linspace(-0.5, 0.6, robot.dof), robot.lower, robot.upper)
+    robot.place(q)
+    e = len(robot.elements) - 1
+    He = robot.data.oMf[robot.element_frames[e]].homogeneous
+    pts = robot.elements[e].points @ He[:3, :3].T + He[:3, 3]
+    v = pts[int(np.argmax(pts[:, 0]))]
+    H = np.eye(4)
+    H[:3, 3] = v + [0.05, 0.0, 0.0]
+    scene = so.Scene([so.Obstacle.box([0.1, 0.02, 0.02], pose=H, name="box")])
+    eng = engine_for(robot, scene)
+    rows, engine_links = link_rows(so.plan([0.0, 1.0, 2.0], [q, q, q]), robot, scene, eng).rows(q, 0.0, 0.3)
+    li = robot.collision_links.index(robot.elements[e].link)
+    assert li in engine_links
+    others = [p for p in eng.link_proximities(q, 0.0, within=0.3) if p.distance < 0.3 and p.link
+              not in {robot.collision_links[k] for k in engine_links}]
+    assert len(rows) == len(others)
+    p = eng.link_proximities(q, 0.0, links=[li])[0]
+    assert abs(p.distance) <= 1e-9, p
 
 
 @pytest.mark.parametrize("name", ["arm7", "planar4"])

@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from . import _gjk
-from ._gjk import gjk_distance
+from ._gjk import gjk_signed
 
 __all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel", "pair_kernel", "state_flags"]
 
@@ -261,14 +261,20 @@ def pair_kernel(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, om
                 s, Vp, second, qd, acc, between, out):  # pragma: no cover
     """A separated convex pair measured and certified in one call: the distance ``d`` of the element (vertex
     set ``epts`` placed by ``He``, inflated by ``einfl``) and the piece (``ppts``, ``Hp``, ``pinfl``) by
-    :func:`._gjk.gjk_distance` into ``out[5]``, then :func:`certify_kernel` on its witness points into
-    ``out[0:5]``; returns certify_kernel's flag, or 2 when the shapes touch or the hulls overlap (nothing
-    measured: the caller asks coal, which gives the depth), or 3 when the hulls are apart but their
-    inflations overlap: then ``out[5]`` = ``d`` < 0 is the signed distance, exactly the hulls'
-    distance minus both inflations (a convex set inflated by a ball: its distance to a point outside the
-    set, minus the radius, is the signed distance to the inflated set), and nothing is certified."""
+    :func:`._gjk.gjk_signed` into ``out[5]``, then :func:`certify_kernel` on its witness points into
+    ``out[0:5]``; returns certify_kernel's flag, or 3 when the shapes overlap: then ``out[5]`` = ``d`` < 0
+    is their signed distance, the hulls' signed distance (minus the penetration depth by EPA where the hulls
+    overlap) minus both inflations -- a convex set inflated by a ball: the signed distance to it is the
+    signed distance to the set minus the radius -- and nothing is certified; or 2 when the shapes touch or
+    EPA does not conclude (nothing measured: the caller asks coal)."""
     w = np.empty(6)
-    dh = gjk_distance(He, epts, Hp, ppts, w)
+    dh = gjk_signed(He, epts, Hp, ppts, w)
+    if dh < 0.0:
+        d = dh - einfl - pinfl
+        if not d > -math.inf:
+            return 2
+        out[5] = d
+        return 3
     if not dh > 0.0:
         return 2
     d = dh - einfl - pinfl

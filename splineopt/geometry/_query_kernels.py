@@ -9,7 +9,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._gjk import gjk_distance
+from ._gjk import gjk_distance, gjk_signed
 from ._sample_loop import _element_pose
 from ._sweep_driver import (
     _EINFL,
@@ -83,10 +83,10 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
     link whose bounding spheres come closer than ``within`` [m] to a piece, its smallest distance over its
     element / piece pairs (``d_out``, inf where the link is skipped) and ``g_out`` = the gradient of that
     distance in the joints (the robot witness point's Jacobian times the unit normal from the obstacle's
-    witness point to the robot's).  Returns 1; 2 where the hulls of a pair needed touch or overlap (its
-    link's ``d_out`` is then -inf and its row left to the caller, who asks the engine for that link's
-    depth); 0 where a value is not finite (the caller asks the engine for every link).  Hulls apart whose
-    inflations overlap give their exact signed distance d <= 0 and a row."""
+    witness point to the robot's).  Returns 1; 2 where the hulls of a pair needed touch or their depth is
+    not found (its link's ``d_out`` is then -inf and its row left to the caller, who asks the engine for
+    that link's depth); 0 where a value is not finite (the caller asks the engine for every link).
+    Overlapping shapes give their signed distance d < 0 (:func:`._gjk.gjk_signed`) and a row."""
     nj = lay[_PLACE, 1]
     oMi = np.empty((nj, 4, 4))
     G = np.empty((3, 4 * (nj - 1)))
@@ -139,13 +139,14 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
         if not near[li] < within or lb[k] >= d_out[li]:
             continue
         _element_pose(G, ljblk, local, e, He)
-        dh = gjk_distance(He, epts[e_off[e]:e_off[e + 1]], Hp[p], ppts[p_off[p]:p_off[p + 1]], w)
+        dh = gjk_signed(He, epts[e_off[e]:e_off[e + 1]], Hp[p], ppts[p_off[p]:p_off[p + 1]], w)
         d = dh - einfl[e] - pinfl[p]
-        if not (abs(d) < math.inf and dh == dh):
+        # NaN: hulls touching, EPA not concluding or a value not finite -- the engine answers this link
+        # (overlapping shapes give their signed distance d < 0 and a row like any other: the witness points
+        # are the deepest points)
+        if dh == dh and not abs(d) < math.inf:
             return 0
-        # hulls touching or overlapping: the engine's depth for this link (hulls apart whose inflations
-        # overlap give d <= 0 exactly, and a row like any other)
-        if not dh > 0.0:
+        if not (dh > 0.0 or dh < 0.0):
             d_out[li] = -math.inf
             best_e[li] = -1
             partial = True

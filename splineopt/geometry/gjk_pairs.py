@@ -2,11 +2,11 @@
 pairs: vertex sets of at most ``MAX_POINTS`` points on both sides (boxes, spheres and capsules as their points
 plus inflation, convex meshes as their points; no cylinder, no non-convex mesh, no point cloud).
 
-The distance of the inflated shapes is the hulls' distance minus both inflations, and the witness points are
-moved along the witness direction by the inflations; that holds for a negative distance too while the hulls
-are apart (a sphere or capsule reaching into a link: the signed distance to a ball-inflated convex set is
-the distance to the set minus the radius).  Where the hulls themselves touch or overlap nothing is answered
-here: coal measures the depth (and FCL answers where coal's answer is unusable), as before.  The
+The signed distance of the inflated shapes is the hulls' signed distance (:func:`._gjk.gjk_signed`: GJK, and
+EPA's penetration depth where the hulls overlap) minus both inflations, and the witness points are moved
+along the witness direction by the inflations (the signed distance to a ball-inflated convex set is the
+signed distance to the set minus the radius).  Where the hulls touch or EPA does not conclude nothing is
+answered here: coal measures the depth (and FCL answers where coal's answer is unusable), as before.  The
 answer has :class:`.kernels.CoalAnswer`'s shape and conventions (the normal points from the obstacle to the
 robot).  Nothing here certifies: a clearance certificate is the separating-plane bound of
 :meth:`ProximityEngine.certified_lower`, which holds for any direction.
@@ -35,7 +35,9 @@ def rows(eng: Any, gjk_kind: int) -> list[list[bool]] | None:
     k = config_radii._compiled()
     if k is None:
         return None
-    eng._gjk_kernel = k.gjk_distance
+    from . import _gjk
+
+    eng._gjk_kernel = _gjk.gjk_signed
     eng._gjk_out = np.zeros(6)
     eng._gjk_elem = [(np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3), float(infl))
                      for pts, infl in eng._elem_points]
@@ -49,13 +51,13 @@ def rows(eng: Any, gjk_kind: int) -> list[list[bool]] | None:
 
 
 def distance(eng: Any, e: int, p: int) -> float | None:
-    """The signed distance [m] of pair ``(e, p)`` now, whose hulls are apart (negative where the
-    inflations overlap), or None (the shapes touching, the hulls overlapping, a value not finite)."""
+    """The signed distance [m] of pair ``(e, p)`` now (negative where the shapes overlap), or None (the
+    shapes or the hulls touching, EPA not concluding, a value not finite)."""
     epts, einfl = eng._gjk_elem[e]
     ppts, pinfl = eng._gjk_piece[p]
     dh = eng._gjk_kernel(eng._oMf[eng._frames[e]].homogeneous, epts, eng._piece_obs[p].current_pose, ppts,
                          eng._gjk_out)
-    if not dh > 0.0:
+    if not (dh > 0.0 or dh < 0.0):
         return None
     d = dh - einfl - pinfl
     if not (d != 0.0 and abs(d) < math.inf):
@@ -66,8 +68,7 @@ def distance(eng: Any, e: int, p: int) -> float | None:
 
 
 def exact(eng: Any, e: int, p: int) -> tuple[float, bool, CoalAnswer] | None:
-    """:meth:`ProximityEngine.exact`'s answer for pair ``(e, p)`` with hulls apart, or None (see
-    :func:`distance`)."""
+    """:meth:`ProximityEngine.exact`'s answer for pair ``(e, p)``, or None (see :func:`distance`)."""
     d = distance(eng, e, p)
     if d is None:
         return None
