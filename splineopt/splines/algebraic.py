@@ -107,8 +107,8 @@ def hermite_weights(s, h, nu: int):
         a = 12.0 / (h * h * h) + 0.0 * s
         b = 6.0 / (h * h) + 0.0 * s
         w = (a, b, -a, b)
-    if np.ndim(s):
-        return np.array(np.broadcast_arrays(*w))
+    if np.ndim(s):  # every weight is an array of s's shape (h a scalar or of that shape)
+        return np.array(w)
     return w
 
 

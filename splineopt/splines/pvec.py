@@ -214,11 +214,7 @@ class PVec(_Trie):
     def take_window(self, idx: np.ndarray, width: int) -> np.ndarray:
         """Rows ``idx[j] .. idx[j] + width - 1`` for every j: shape (len(idx), width, *row_shape)."""
         if self._flat is not None:
-            f = self._flat
-            view = np.lib.stride_tricks.as_strided(
-                f, shape=(f.shape[0] - width + 1, width) + f.shape[1:], strides=(f.strides[0],) + f.strides,
-                writeable=False)
-            return view[idx]
+            return self._flat[np.asarray(idx, dtype=np.intp)[:, None] + np.arange(width)]
         return np.stack([self.take(idx + j) for j in range(width)], axis=1)
 
     def to_array(self) -> np.ndarray:

@@ -207,6 +207,14 @@ class Trajectory:
             if self._pins is not None and tf == tl[k] and k in self._pins:
                 return self._pins[k]._eval_one(k, tf, nu)
             return self._eval_one(k, tf, nu)
+        if type(t) is np.ndarray and t.dtype == np.float64 and t.ndim == 1 and t.size:
+            # a float array in the domain (NaN fails the comparison): no conversion, one min and one max (the
+            # times array, not the lazily built list: this runs under the lineage's lock too)
+            times = self.times
+            lo, hi = float(t.min()), float(t.max())
+            if times[0] <= lo and hi <= times[-1]:
+                if t.size <= _CHUNK:
+                    return self._eval_pinned(t, nu)
         if np.ndim(t) == 0:
             tf = as_float("t", t)
             if not self.times[0] <= tf <= self.times[-1]:

@@ -90,7 +90,7 @@ class HermiteTrajectory(Trajectory):
 
     def _eval_batch(self, ts: np.ndarray, nu: int) -> np.ndarray:
         seg = np.searchsorted(self.times, ts, side="right") - 1
-        np.clip(seg, 0, self.times.shape[0] - 2, out=seg)
+        np.minimum(np.maximum(seg, 0, out=seg), self.times.shape[0] - 2, out=seg)
         tk = self.times[seg]
         h = self.times[seg + 1] - tk
         w = hermite_weights((ts - tk) / h, h, nu)  # (4, K)
