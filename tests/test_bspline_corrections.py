@@ -17,6 +17,7 @@ from scipy.interpolate import BSpline
 from scipy.linalg import null_space
 from scipy.optimize import linprog
 
+import splineopt as so
 import splineopt.modify.bspline_optimal as corr
 from splineopt.errors import DomainError, InputError, KnotError, MethodError, ShapeError, SolverError
 from splineopt.modify import Correction
@@ -606,3 +607,47 @@ def test_lp_at_osqp_iteration_limit_is_solved_exactly():
     cw = correction_weights(tk, 9, method="optimal", criterion="S", window=1)
     assert cw.effects[cw.effect_knots == 9][0] == 1.0
     check_against_scipy(tk, cw, np.random.default_rng(9))
+
+
+def test_band_superposition_equals_the_knot_by_knot_one(monkeypatch):
+    """Knot sets of 4 or more (a planner's bands) go through kept dense maps: the same trajectory as the
+    superposition knot by knot (to 1e-13), the same changed span, for every B-spline method, with and without
+    t_now; the maps kept are bounded."""
+    import splineopt.modify.bspline as bmod
+    from splineopt.splines.lineage import BAND_CACHE_ENTRIES
+
+    rng = np.random.default_rng(17)
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.05, 0.15, 199)])
+    q = np.cumsum(rng.normal(size=(200, 3)) * 0.02, axis=0)
+    base = so.plan(t, q, engine="bspline")
+    ts = np.linspace(t[0], t[-1], 2001)
+    cases = []
+    for trial in range(30):
+        lo = int(rng.integers(5, 150))
+        knots = sorted(set(int(k) for k in rng.integers(lo, lo + 40, int(rng.integers(4, 30)))))
+        if len(knots) < 4:
+            continue
+        method = ["one-point", "three-point", "optimal"][trial % 3]
+        t_now = float(t[knots[0] - 3]) if trial % 2 else None
+        cases.append((knots, rng.normal(0.0, 0.05, (len(knots), 3)), method, t_now))
+    got = []
+    for knots, disp, method, t_now in cases:
+        try:
+            got.append(base.modify(knots, disp, method=method, t_now=t_now))
+        except MethodError as exc:
+            got.append(exc)
+    assert len(base._ctx.bands) <= BAND_CACHE_ENTRIES
+    monkeypatch.setattr(bmod, "_SUPERPOSE_MIN", 10**9)
+    compared = 0
+    for (knots, disp, method, t_now), new in zip(cases, got):
+        try:
+            ref = base.modify(knots, disp, method=method, t_now=t_now)
+        except MethodError as exc:
+            assert isinstance(new, MethodError) and str(new) == str(exc)
+            continue
+        assert new.changed_span == ref.changed_span
+        for nu in range(3):
+            np.testing.assert_allclose(new(ts, nu), ref(ts, nu), rtol=0.0, atol=1e-13 * 10 ** nu)
+        np.testing.assert_allclose(new.control_points, ref.control_points, rtol=0.0, atol=1e-13)
+        compared += 1
+    assert compared > 15

@@ -255,24 +255,16 @@ def correct(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterio
     E x = m, E[s, r] = effect of correction r at requested knot s.
     """
     ctx = p.ctx
-    ups = [_bspline_update(ctx, k, method, criterion, window, t_now) for k in knots]
-    if len(ups) == 1:
-        up = ups[0]
+    if len(knots) == 1:
+        up = _bspline_update(ctx, knots[0], method, criterion, window, t_now)
         a = disp[0]
         coef = p.coef.set_range(up.k_lo, p.coef.rows(up.k_lo, up.k_lo + up.dknot.shape[0])
                                 + up.dknot[:, :, None] * a)
         return Pieces(p.ctx, coef, p.patches, p.m, p.scale), (up.r_lo, up.w[:, None] * a), up.span
-    pos = {k: s for s, k in enumerate(knots)}
-    E = np.eye(len(knots))
-    for r, up in enumerate(ups):
-        for kk, e in zip(up.effect_knots, up.effects):
-            s = pos.get(int(kk))
-            if s is not None:
-                E[s, r] = e
-    if np.linalg.cond(E) > 1e8:
-        raise MethodError(f"the corrections for knots {knots} cancel each other (joint system singular); "
-                          "modify fewer or farther-apart knots, or use a larger window")
-    amp = np.linalg.solve(E, disp)
+    if len(knots) >= _SUPERPOSE_MIN:
+        return _correct_superposed(p, knots, disp, method, criterion, window, t_now)
+    ups = [_bspline_update(ctx, k, method, criterion, window, t_now) for k in knots]
+    amp = np.linalg.solve(_effects(knots, ups), disp)
     r_lo = min(up.r_lo for up in ups)
     r_hi = max(up.r_lo + up.w.size for up in ups)
     k_lo = min(up.k_lo for up in ups)
@@ -287,3 +279,68 @@ def correct(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterio
     return Pieces(p.ctx, coef, p.patches, p.m, p.scale), (r_lo, dctrl), span
 
 
+
+
+def _effects(knots: list[int], ups: list[_BsplineUpdate]) -> np.ndarray:
+    """E (K, K): the effect of knot r's correction at requested knot s (identity on the diagonal); raises
+    MethodError where the corrections cancel each other."""
+    pos = {k: s for s, k in enumerate(knots)}
+    E = np.eye(len(knots))
+    for r, up in enumerate(ups):
+        for kk, e in zip(up.effect_knots, up.effects):
+            s = pos.get(int(kk))
+            if s is not None:
+                E[s, r] = e
+    if np.linalg.cond(E) > 1e8:
+        raise MethodError(f"the corrections for knots {knots} cancel each other (joint system singular); "
+                          "modify fewer or farther-apart knots, or use a larger window")
+    return E
+
+
+#: knot sets at least this large (a band of a dense trajectory) are superposed through a kept dense map
+_SUPERPOSE_MIN = 4
+
+
+@dataclass(frozen=True)
+class _Superposed:
+    """The corrections of one knot set as dense maps: amplitudes ``E⁻¹ m``, then control rows ``W x`` and knot
+    data ``D x`` (per unit amplitude of each knot's correction)."""
+
+    E: np.ndarray  # (K, K) effect of correction r at requested knot s
+    W: np.ndarray  # (rows, K) control-row weights, rows r_lo ..
+    D: np.ndarray  # (knots, 2, K) change of (y_k, v_k), knots k_lo ..
+    r_lo: int
+    k_lo: int
+    span: tuple[float, float]
+
+
+def _correct_superposed(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterion: str, window: int,
+                        t_now: float | None) -> tuple[Pieces, tuple[int, np.ndarray], tuple[float, float]]:
+    """:func:`correct` for a larger knot set: its dense maps built once and kept in the lineage's
+    :attr:`~splineopt.splines.lineage.Lineage.bands` (a planner moves one band many times: its unit responses
+    and every candidate), then three small products."""
+    ctx = p.ctx
+    key = ("bspline-superposed", tuple(knots), method, criterion, window, t_now)
+    sup = ctx.bands.get(key)
+    if sup is None:
+        ups = [_bspline_update(ctx, k, method, criterion, window, t_now) for k in knots]
+        K = len(knots)
+        E = _effects(knots, ups)
+        r_lo = min(up.r_lo for up in ups)
+        r_hi = max(up.r_lo + up.w.size for up in ups)
+        k_lo = min(up.k_lo for up in ups)
+        k_hi = max(up.k_lo + up.dknot.shape[0] for up in ups)
+        W = np.zeros((r_hi - r_lo, K))
+        D = np.zeros((k_hi - k_lo, 2, K))
+        for r, up in enumerate(ups):
+            W[up.r_lo - r_lo : up.r_lo - r_lo + up.w.size, r] = up.w
+            D[up.k_lo - k_lo : up.k_lo - k_lo + up.dknot.shape[0], :, r] = up.dknot
+        for a in (E, W, D):
+            a.setflags(write=False)
+        span = (min(up.span[0] for up in ups), max(up.span[1] for up in ups))
+        sup = ctx.bands.put(key, _Superposed(E, W, D, r_lo, k_lo, span))
+    amp = np.linalg.solve(sup.E, disp)
+    dctrl = sup.W @ amp
+    dknot = (sup.D.reshape(-1, len(knots)) @ amp).reshape(sup.D.shape[0], 2, -1)
+    coef = p.coef.set_range(sup.k_lo, p.coef.rows(sup.k_lo, sup.k_lo + sup.D.shape[0]) + dknot)
+    return Pieces(p.ctx, coef, p.patches, p.m, p.scale), (sup.r_lo, dctrl), sup.span

@@ -28,6 +28,8 @@ __all__ = ["Lineage", "Pieces", "CACHE_MAX_ENTRIES"]
 #: out).  Every entry is a few small matrices (at most ~10 kB), so a full cache stays below ~100 MB; a
 #: lineage that modifies the same few thousand knots again and again keeps all of them.
 CACHE_MAX_ENTRIES = 8192
+#: the band maps a lineage keeps (:attr:`Lineage.bands`)
+BAND_CACHE_ENTRIES = 16
 
 
 _LAZY_LOCK = threading.Lock()
@@ -72,9 +74,12 @@ class Lineage:
     computed : int
         How many per-knot correction data (weights, patch maps) were computed on a miss of both the cache
         and the tables (a diagnostic counter: approximate when several threads compute at once).
+    bands : BoundedCache
+        The dense maps of the last few large knot sets moved together (a planner's bands), each up to about
+        a hundred kB: at most ``BAND_CACHE_ENTRIES`` of them.
     """
 
-    __slots__ = ("times", "t_mid", "tk", "cache", "tables", "computed", "_tlist")
+    __slots__ = ("times", "t_mid", "tk", "cache", "tables", "computed", "_tlist", "bands")
 
     def __init__(self, times: np.ndarray, tk: np.ndarray | None = None) -> None:
         self.times = times
@@ -83,6 +88,7 @@ class Lineage:
         self.t_mid = t_mid
         self.tk = tk
         self.cache = BoundedCache()
+        self.bands = BoundedCache(BAND_CACHE_ENTRIES)
         self.tables: dict = {}
         self.computed = 0
         self._tlist: list | None = None
