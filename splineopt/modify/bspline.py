@@ -318,11 +318,16 @@ def _correct_superposed(p: Pieces, knots: list[int], disp: np.ndarray, method: s
                         t_now: float | None) -> tuple[Pieces, tuple[int, np.ndarray], tuple[float, float]]:
     """:func:`correct` for a larger knot set: its dense maps built once and kept in the lineage's
     :attr:`~splineopt.splines.lineage.Lineage.bands` (a planner moves one band many times: its unit responses
-    and every candidate), then three small products."""
+    and every candidate), then three small products.  A fixed method's corrections are first prepared in one
+    vectorised pass (:func:`prepare`) from the set's first knot on."""
     ctx = p.ctx
     key = ("bspline-superposed", tuple(knots), method, criterion, window, t_now)
     sup = ctx.bands.get(key)
     if sup is None:
+        if method != "optimal":
+            # the fixed corrections of every knot from the band's first on, vectorised (about 1 ms for 250
+            # knots, where one by one 80 knots took 10 ms); kept in the lineage's tables, as prepare() does
+            prepare(ctx, method, criterion, window, k_first=knots[0])
         ups = [_bspline_update(ctx, k, method, criterion, window, t_now) for k in knots]
         K = len(knots)
         E = _effects(knots, ups)
