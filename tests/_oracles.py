@@ -19,6 +19,19 @@ def hulls(robot) -> list[tuple[np.ndarray, np.ndarray, trimesh.Trimesh]]:
     return out
 
 
+def touching_box_pose(robot, q, e: int, axis: int = 0, half: float = 0.05) -> np.ndarray:
+    """The pose (4, 4) of an axis-aligned box of half-length ``half`` [m] along world ``axis`` whose face passes
+    through the vertex of element ``e``'s hull farthest along that axis, the robot at ``q`` (the hulls touch:
+    GJK finds no direction, EPA no tetrahedron).  Leaves the robot placed at ``q``."""
+    robot.place(q)
+    He = robot.data.oMf[robot.element_frames[e]].homogeneous
+    pts = robot.elements[e].points @ He[:3, :3].T + He[:3, 3]
+    H = np.eye(4)
+    H[:3, 3] = pts[int(np.argmax(pts[:, axis]))]
+    H[axis, 3] += half
+    return H
+
+
 def sphere_clearance(robot, element_hulls, q, core: np.ndarray, radius: float, exact_below: float) -> float:
     """Clearance [m] between the robot at q and a sphere (centre ``core``, ``radius``): exact where it is
     below ``exact_below``; above it, a lower bound that is itself above ``exact_below`` (a supporting plane

@@ -8,6 +8,7 @@ import coal
 import fcl
 import numpy as np
 import pytest
+from _oracles import touching_box_pose
 from scipy.optimize import minimize
 from scipy.spatial import ConvexHull
 
@@ -521,12 +522,8 @@ def test_compiled_gjk_answers_as_coal_for_separated_convex_pairs(name):
     assert answered > 50 and overlapping > 3, (answered, overlapping)
     # hulls that touch (a box face through a vertex of a link's hull): left to coal, which finds 0
     q = np.clip(np.linspace(-0.5, 0.6, robot.dof), robot.lower, robot.upper)
-    robot.place(q)
     e = len(robot.elements) - 1
-    He = robot.data.oMf[robot.element_frames[e]].homogeneous
-    pts = robot.elements[e].points @ He[:3, :3].T + He[:3, 3]
-    H = np.eye(4)
-    H[:3, 3] = pts[int(np.argmax(pts[:, 0]))] + [0.05, 0.0, 0.0]
+    H = touching_box_pose(robot, q, e)
     eng = engine_for(robot, Scene([Obstacle.box([0.1, 0.02, 0.02], pose=H)]))
     eng.set_state(q, 0.0)
     gjk_pairs.rows(eng, _GJK)

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from _oracles import touching_box_pose
 from test_config_radii import _robots
 from test_robot import random_q
 
@@ -714,12 +715,8 @@ def test_compiled_pair_loop_leaves_nothing_given_when_a_backend_fails(monkeypatc
     H = np.eye(4)
     H[:3, 3] = robot.fk(q)[robot.collision_links[-1]][:3, 3]  # on the last link: it overlaps
     obstacles = [so.Obstacle.sphere(0.25, pose=H, name="ball")]  # over several links
-    robot.place(q)
     for e in (1, 3):  # a thin box touching the hull of element e at its vertex of largest z
-        He = robot.data.oMf[robot.element_frames[e]].homogeneous
-        pts = robot.elements[e].points @ He[:3, :3].T + He[:3, 3]
-        Hb = np.eye(4)
-        Hb[:3, 3] = pts[int(np.argmax(pts[:, 2]))] + [0.0, 0.0, 0.005]
+        Hb = touching_box_pose(robot, q, e, axis=2, half=0.005)
         obstacles.append(so.Obstacle.box([0.004, 0.004, 0.01], pose=Hb, name=f"touch{e}"))
     scene = so.Scene(obstacles)
     traj = so.plan([0.0, 1.0, 2.0], np.tile(q, (3, 1)), engine="bspline")

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from _oracles import touching_box_pose
 from test_robot import random_q
 
 import splineopt as so
@@ -220,12 +221,8 @@ def test_driver_asks_coal_where_hulls_touch(name):
     gives the Python loop's report."""
     robot = models.robot(name)
     q = np.clip(np.linspace(-0.5, 0.6, robot.dof), robot.lower, robot.upper)
-    robot.place(q)
     e = len(robot.elements) - 1
-    He = robot.data.oMf[robot.element_frames[e]].homogeneous
-    pts = robot.elements[e].points @ He[:3, :3].T + He[:3, 3]
-    H = np.eye(4)
-    H[:3, 3] = pts[int(np.argmax(pts[:, 0]))] + [0.05, 0.0, 0.0]
+    H = touching_box_pose(robot, q, e)
     traj = so.plan([0.0, 1.0, 2.0], np.tile(q, (3, 1)))
 
     def make():
@@ -402,13 +399,8 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
     # a box whose face passes through a vertex of a link's hull: the hulls touch, and that link is left to
     # the engine (coal: distance 0)
     q = np.clip(np.linspace(-0.5, 0.6, robot.dof), robot.lower, robot.upper)
-    robot.place(q)
     e = len(robot.elements) - 1
-    He = robot.data.oMf[robot.element_frames[e]].homogeneous
-    pts = robot.elements[e].points @ He[:3, :3].T + He[:3, 3]
-    v = pts[int(np.argmax(pts[:, 0]))]
-    H = np.eye(4)
-    H[:3, 3] = v + [0.05, 0.0, 0.0]
+    H = touching_box_pose(robot, q, e)
     scene = so.Scene([so.Obstacle.box([0.1, 0.02, 0.02], pose=H, name="box")])
     eng = engine_for(robot, scene)
     rows, engine_links = link_rows(so.plan([0.0, 1.0, 2.0], [q, q, q]), robot, scene, eng).rows(q, 0.0, 0.3)

@@ -35,9 +35,8 @@ from ._lever_kernels import prelude_kernel, state_flags
 from ._sample_loop import obstacle_loop_kernel, self_loop_kernel
 
 __all__ = ["fk_kernel", "place_kernel", "drive_kernel", "motion_pose", "place_declared", "place_declared_many",
-           "FLOATS", "INTS", "SCENE_FLOATS",
-           "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD", "NEED_DEPTH", "SAMPLED", "N_STATE",
-           "JOINT_KINDS", "warm_up"]
+           "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD",
+           "NEED_DEPTH", "SAMPLED", "N_STATE", "JOINT_KINDS", "warm_up"]
 
 #: return codes of :func:`drive_kernel`: the span is covered; the Python loop goes on from the state; the
 #: obstacles' poses are needed at ``st[NEED_T]``; the step budget or the record buffer is spent; pair
@@ -366,20 +365,29 @@ def place_declared(t, mot, Hp, piece_c):  # pragma: no cover
             continue
         H = Hp[p]
         motion_pose(m, t, H)
-        x, y, z = m[21], m[22], m[23]
+        x, y, z = m[21], m[22], m[23]  # finite: a value of H not finite makes its row's centre not finite
         for r in range(3):
             piece_c[p, r] = H[r, 0] * x + H[r, 1] * y + H[r, 2] * z + H[r, 3]
-        for r in range(3):
-            for c in range(4):
-                if not math.isfinite(H[r, c]):
-                    return False
+            if not abs(piece_c[p, r]) < math.inf:
+                return False
     return True
 
 
 @njit(cache=True)
+def _placed(st, t, declared, mot, Hp, piece_c):  # pragma: no cover
+    """Whether the moving obstacles are placed at ``t`` [s] (now, if declared); else ``st[NEED_T]`` = ``t``."""
+    if st[POSE_T] == t:
+        return True
+    if declared and place_declared(t, mot, Hp, piece_c):
+        st[POSE_T] = t
+        return True
+    st[NEED_T] = t
+    return False
+
+
+@njit(cache=True)
 def place_declared_many(ts, mot, Hp, pc):  # pragma: no cover
-    """:func:`place_declared` at every time ``ts[i]`` into ``Hp[i]`` and ``pc[i]``; False where a value is
-    not finite."""
+    """:func:`place_declared` at every time ``ts[i]`` into ``Hp[i]``, ``pc[i]``; False where one is not finite."""
     for i in range(ts.shape[0]):
         if not place_declared(ts[i], mot, Hp[i], pc[i]):
             return False
@@ -457,12 +465,9 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                 g = guess if guess < 0.5 * (b - t) else 0.5 * (b - t)
                 if g > tol:
                     tc = t + g
-                    if moving and st[POSE_T] != tc:
-                        if not (declared and place_declared(tc, mot, Hp, piece_c)):
-                            st[NEED_T] = tc
-                            code = NEED_POSE
-                            break
-                        st[POSE_T] = tc
+                    if moving and not _placed(st, tc, declared, mot, Hp, piece_c):
+                        code = NEED_POSE
+                        break
                     _forget_given(st, tc, given)
                     ok, best, viol, tau, _, outside, self_best, measured, need = _sample(
                         tc, g, t, t + 2.0 * g, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A,
@@ -489,12 +494,9 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
             gap = ilo - t if ilo - t > tol else tol
             if gap < h:
                 h = gap
-        if moving and st[POSE_T] != t:
-            if not (declared and place_declared(t, mot, Hp, piece_c)):
-                st[NEED_T] = t
-                code = NEED_POSE
-                break
-            st[POSE_T] = t
+        if moving and not _placed(st, t, declared, mot, Hp, piece_c):
+            code = NEED_POSE
+            break
         _forget_given(st, t, given)
         ok, best, viol, step, unproved, outside, self_best, measured, need = _sample(
             t, h, t, t + h, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,

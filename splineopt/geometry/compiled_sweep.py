@@ -99,13 +99,9 @@ def _declared_motions(eng: Any, drv: Any) -> np.ndarray:
     k = 0
     for o in eng.scene.obstacles:
         for _ in o.pieces:
-            m = o.motion
-            if m is not None:
-                prm = m.params
+            if o.motion is not None:
                 mot[k, 0] = 1.0
-                mot[k, 1:17] = prm[:16]  # t0, R0, p0, v
-                mot[k, 17:20] = m._axis
-                mot[k, 20] = m.angular_speed
+                mot[k, 1:21] = o.motion.params
                 mot[k, 21:24] = eng._piece_local[k]
             k += 1
     return mot
@@ -122,7 +118,6 @@ def place_at_times(eng: Any, packed: dict[str, Any], ts: np.ndarray, Hp: np.ndar
     and bounding-sphere centre in ``pc[i]`` (T, n_pieces, 3); declared motions in one compiled call
     (``packed``: the driver's arrays), pose functions one time after the other."""
     scene = eng.scene
-    T = len(ts)
     if not scene.moving or declared(scene):
         place_pieces(eng, float(ts[0]), Hp[0])
         pc[0] = eng.piece_centre
@@ -130,7 +125,7 @@ def place_at_times(eng: Any, packed: dict[str, Any], ts: np.ndarray, Hp: np.ndar
         if not scene.moving or _driver().place_declared_many(np.asarray(ts, dtype=np.float64), packed["motion"],
                                                              Hp, pc):
             return
-    for i, t in enumerate(np.asarray(ts, dtype=float).tolist()[:T]):
+    for i, t in enumerate(np.asarray(ts, dtype=float).tolist()):
         place_pieces(eng, t, Hp[i])  # a pose function (or a value not finite: the obstacle raises)
         pc[i] = eng.piece_centre
 
@@ -305,7 +300,7 @@ class CompiledSweep:
             d["oc_dirty"] = bool(open_)
         obstacles = self.n_obs > 0
         moving = obstacles and bool(self.scene.moving)
-        declared_ = moving and declared(self.scene)
+        declared_ = obstacles and declared(self.scene)
         st0 = d.get("st0")
         if st0 is None:  # what stays the same over the sweep's run
             st0 = d["st0"] = np.zeros(drv.N_STATE + self.robot.dof)

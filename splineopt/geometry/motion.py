@@ -19,8 +19,9 @@ from .poses import check_pose
 
 __all__ = ["ConstantVelocity", "MOTION_FLOATS"]
 
-#: the parameters of a motion as the compiled driver reads them: t0, R0 (row-major), p0, v, ω
-MOTION_FLOATS = 19
+#: the parameters of a motion as the compiled driver reads them: t0, R0 (row-major), p0, v, the unit rotation
+#: axis (zero without rotation), the angular speed
+MOTION_FLOATS = 20
 
 
 class ConstantVelocity:
@@ -68,7 +69,7 @@ class ConstantVelocity:
         self.angular_speed = math.sqrt(sum(x * x for x in self._w))
         s = self.angular_speed
         self._axis = [x / s for x in self._w] if s > 0.0 else [0.0, 0.0, 0.0]
-        self._params = np.array([self.t0, *self._R0, *self._p0, *self._v, *self._w])
+        self._params = np.array([self.t0, *self._R0, *self._p0, *self._v, *self._axis, self.angular_speed])
         self._params.flags.writeable = False
 
     @property
@@ -83,7 +84,8 @@ class ConstantVelocity:
 
     @property
     def params(self) -> np.ndarray:
-        """The read-only parameters (:data:`MOTION_FLOATS`,): t0, R0 row-major, p0, v, ω."""
+        """The read-only parameters (:data:`MOTION_FLOATS`,) of the compiled placement: t0, R0 row-major, p0, v,
+        the unit rotation axis, the angular speed."""
         return self._params
 
     def __call__(self, t: float) -> np.ndarray:
