@@ -445,6 +445,43 @@ def test_compiled_probe_finds_the_violations_of_the_plain_probe(name):
     assert hits > 20 and clear > 20, (hits, clear)
 
 
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_compiled_self_near_lists_every_pair_coal_finds_within_reach(name):
+    """The linearisation's compiled self-pair filter (splineopt.geometry.link_rows.self_near) at random
+    configurations (some folded so that links come close) and thresholds 0-80 mm: every pair whose exact
+    distance (SelfPairs.exact: coal / closed form, the oracle) is below the threshold is listed, the pairs it
+    lists hold all of SelfPairs.near's answers unchanged, and it proves some pairs apart that the sphere
+    bounds alone do not."""
+    import splineopt.geometry.link_rows as lr
+
+    robot = models.robot(name)
+    scene = so.Scene([])
+    eng = engine_for(robot, scene)
+    sp = eng.self_pairs
+    rng = np.random.default_rng(7)
+    traj = so.plan([0.0, 1.0, 2.0], [random_q(robot, rng) * 0.5 for _ in range(3)])
+    listed = pruned = 0
+    for trial in range(120):
+        q = random_q(robot, rng) * (1.0 if trial % 2 else 0.4)
+        within = float(rng.choice([0.0, 0.005, 0.02, 0.08]))
+        only = lr.self_near(traj, robot, scene, eng, q, within)
+        assert only is not None
+        eng.set_state(q, 0.0)
+        lb = sp.lower_bounds()
+        exact = {k: sp.exact(k)[0] for k in range(sp.n)}
+        must = {k for k, d in exact.items() if d < within}
+        assert must <= set(only), (trial, must, only)
+        full = sp.near(within)
+        part = sp.near(within, only)
+        assert [x[0] for x in full] == [x[0] for x in part]
+        for a, b in zip(full, part):
+            assert a[1] == b[1] and np.array_equal(a[3], b[3]) and np.array_equal(a[5], b[5])
+        listed += len(only)
+        pruned += int(np.sum(lb < within)) - len(only)
+    assert pruned > 20, pruned
+    assert name != "arm7" or listed > 0, listed
+
+
 def test_driver_is_refused_when_its_placements_differ_from_pinocchios():
     """The driver's joint tables checked against pinocchio once per robot: tables with one joint placement
     moved by 1e-9 m give no driver (the sweep then runs sample by sample), the true ones do."""

@@ -37,7 +37,12 @@ from ._sweep_driver import (
     place_kernel,
 )
 
-__all__ = ["link_rows_kernel", "probe_kernel", "warm_up"]
+__all__ = ["link_rows_kernel", "probe_kernel", "self_near_kernel", "NEAR_TOL", "warm_up"]
+
+
+#: :func:`self_near_kernel` lists a pair whose compiled distance is below ``within + NEAR_TOL`` [m] (the
+#: compiled GJK and coal agree to about 1e-10 m: a pair it leaves out is at least ``within`` apart for coal)
+NEAR_TOL = 1e-6
 
 
 @njit(cache=True)
@@ -252,6 +257,57 @@ def probe_kernel(qs, F, I, lay, piece_c, Hp, m, out):  # pragma: no cover
         out[i] = verdict
 
 
+@njit(cache=True)
+def self_near_kernel(q, F, I, lay, within, near):  # pragma: no cover
+    """Which self pairs of the packed arrays may come closer than ``within`` [m] at configuration ``q``:
+    ``near[j]`` = 1 where pair ``j``'s bounding spheres and then its hulls (compiled GJK, inflations taken
+    off) are closer than ``within + NEAR_TOL``, or where they touch or overlap (nothing is measured then);
+    0 where it is proved at least that far apart.  Returns the number of pairs listed, or -1 where a value is
+    not finite (the caller measures every pair)."""
+    nj = lay[_PLACE, 1]
+    oMi = np.empty((nj, 4, 4))
+    G = np.empty((3, 4 * (nj - 1)))
+    n_el = lay[_RSUM, 1]
+    centres = np.empty((n_el, 3))
+    place_kernel(q, F, I, lay, oMi, G, centres)
+    ljblk = _f1(I, lay, _LJBLK)
+    local = _f3(F, lay, _LOCAL)
+    epts = _f2(F, lay, _EPTS)
+    e_off = _f1(I, lay, _EOFF)
+    einfl = _f1(F, lay, _EINFL)
+    pa = _f1(I, lay, _PA)
+    pb = _f1(I, lay, _PB)
+    sp_rsum = _f1(F, lay, _SPRSUM)
+    Ha = np.empty((4, 4))
+    Hb = np.empty((4, 4))
+    w = np.empty(6)
+    reach = within + NEAR_TOL
+    count = 0
+    for j in range(pa.shape[0]):
+        a = pa[j]
+        b = pb[j]
+        dx = centres[a, 0] - centres[b, 0]
+        dy = centres[a, 1] - centres[b, 1]
+        dz = centres[a, 2] - centres[b, 2]
+        low = math.sqrt(dx * dx + dy * dy + dz * dz) - sp_rsum[j]
+        if not abs(low) < math.inf:
+            return -1
+        near[j] = 0
+        if not low < reach:
+            continue
+        _element_pose(G, ljblk, local, a, Ha)
+        _element_pose(G, ljblk, local, b, Hb)
+        dh = gjk_distance(Ha, epts[e_off[a]:e_off[a + 1]], Hb, epts[e_off[b]:e_off[b + 1]], w)
+        d = dh - einfl[a] - einfl[b]
+        if dh > 0.0 and not abs(d) < math.inf:
+            return -1
+        if dh > 0.0 and d >= reach:
+            continue
+        near[j] = 1
+        count += 1
+    return count
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) both kernels with the argument types of their callers."""
     lay = np.zeros((len(FLOATS) + len(INTS), 4), np.int64)
@@ -261,3 +317,4 @@ def warm_up() -> None:
                      np.zeros(0), np.zeros((0, 1)))
     probe_kernel(np.zeros((0, 1)), F, I_, lay, np.zeros((0, 0, 3)), np.zeros((0, 0, 4, 4)), 0.0,
                  np.zeros(0, np.int64))
+    self_near_kernel(np.zeros(1), F, I_, lay, 0.0, np.zeros(0, np.int64))

@@ -239,15 +239,19 @@ class CompiledSample:
         except ImportError:  # numba missing (the compiled sample bounds would be off too)
             return None
         eng, robot = self.eng, self.robot
-        frames = [robot.model.frames[int(fr)] for fr in eng._frames]
-        e_sizes = [pts.shape[0] for pts, _ in f["elem_pts"]]
+        # the elements' part is the robot's (the same for every scene): built once per robot
+        got = robot.__dict__.get("_loop_elements")
+        if got is None or got[0] is not robot.elements:
+            frames = [robot.model.frames[int(fr)] for fr in eng._frames]
+            e_sizes = [pts.shape[0] for pts, _ in f["elem_pts"]]
+            part = dict(jblk=_ints([int(fr.parentJoint) - 1 for fr in frames]),
+                        local=_floats(np.stack([fr.placement.homogeneous for fr in frames])),
+                        epts=_floats(np.concatenate([pts for pts, _ in f["elem_pts"]])),
+                        e_off=_ints(np.cumsum([0] + e_sizes)), einfl=_floats([infl for _, infl in f["elem_pts"]]))
+            got = robot._loop_elements = (robot.elements, part)
         n = self.n_obs + self.n_self
         out = dict(
-            kind=kind, poses=_sample_loop.element_poses_kernel,
-            jblk=_ints([int(fr.parentJoint) - 1 for fr in frames]),
-            local=_floats(np.stack([fr.placement.homogeneous for fr in frames])),
-            epts=_floats(np.concatenate([pts for pts, _ in f["elem_pts"]])), e_off=_ints(np.cumsum([0] + e_sizes)),
-            einfl=_floats([infl for _, infl in f["elem_pts"]]),
+            kind=kind, poses=_sample_loop.element_poses_kernel, **got[1],
             dist=np.zeros(n), state=np.zeros(n, np.int64), res=np.zeros(5), given=np.zeros(n, np.int64),
             given_d=np.zeros(n))
         if kind == "self":

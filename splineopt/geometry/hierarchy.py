@@ -246,6 +246,8 @@ def _grid_poses(obstacle: Any, taus: np.ndarray) -> np.ndarray:
     kept = obstacle.__dict__.setdefault("_grid_poses", {})
     if len(kept) > GRID_POSES_KEPT:
         kept.clear()
+    if getattr(obstacle, "motion", None) is not None:
+        _declared_poses(obstacle.motion, taus, kept)
     out = np.empty((taus.size, 4, 4))
     for i, tau in enumerate(taus.tolist()):
         H = kept.get(tau)
@@ -253,6 +255,28 @@ def _grid_poses(obstacle: Any, taus: np.ndarray) -> np.ndarray:
             H = kept[tau] = obstacle.pose(tau)
         out[i] = H
     return out
+
+
+def _declared_poses(motion: Any, taus: np.ndarray, kept: dict[float, np.ndarray]) -> None:
+    """Put the poses of the declared motion ``motion`` (:class:`.motion.ConstantVelocity`) at the times of
+    ``taus`` not in ``kept`` into it, in one compiled call (:func:`._sweep_driver.place_declared_many`, the
+    floating-point operations of the motion's own ``__call__``); nothing where the compiled code is missing
+    or a value is not finite (then each is asked of the obstacle, which raises)."""
+    todo = [tau for tau in dict.fromkeys(taus.tolist()) if tau not in kept]
+    if len(todo) < 2:
+        return
+    from .compiled_sweep import _driver
+
+    drv = _driver()
+    if drv is None:
+        return
+    mot = np.zeros((1, drv.MOTION_COLUMNS))
+    mot[0, 0] = 1.0
+    mot[0, 1:21] = motion.params
+    Hp = np.zeros((len(todo), 1, 4, 4))
+    if drv.place_declared_many(np.array(todo, dtype=np.float64), mot, Hp, np.zeros((len(todo), 1, 3))):
+        for tau, H in zip(todo, Hp[:, 0]):
+            kept[tau] = H
 
 
 def _radii_at(robot: Any, stroke: np.ndarray) -> np.ndarray:

@@ -1,5 +1,5 @@
 """The planner's compiled queries on the sweep driver's arrays: the obstacle rows of its linearisation in one
-call per witness, and its probe of many times in one call.
+call per witness, the self pairs its self rows must measure, and its probe of many times in one call.
 
 The obstacle rows
 (:func:`._query_kernels.link_rows_kernel`): each collision link's smallest distance to the obstacles and its
@@ -21,7 +21,7 @@ import numpy as np
 from . import compiled_sweep
 from .sweep import Sweep
 
-__all__ = ["LinkRows", "link_rows", "probe", "packed", "USE_LINK_ROWS"]
+__all__ = ["LinkRows", "link_rows", "probe", "self_near", "packed", "USE_LINK_ROWS"]
 
 #: whether the linearisation asks :class:`LinkRows` first and the planner's probe :func:`probe` (False: the
 #: engine only; the tests compare them)
@@ -143,3 +143,23 @@ def probe(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, ts: np.nd
         kernels.probe_kernel(Q, p["F"], p["I"], p["lay"], pc, Hp, float(m), out)
         verdict = np.where((verdict == 1) | (out == 1), 1, np.where((verdict == -1) | (out == -1), -1, 0))
     return verdict
+
+
+def self_near(traj: Any, robot: Any, scene: Any, eng: Any, q: np.ndarray, within: float) -> list[int] | None:
+    """The self pairs that may be closer than ``within`` [m] at configuration ``q`` (within the limits), by the
+    compiled bounds and GJK (:func:`._query_kernels.self_near_kernel`): every pair left out is at least
+    ``within`` apart, so :meth:`SelfPairs.near` needs to measure only these.  None where the compiled query
+    does not apply or a value is not finite (measure every pair)."""
+    if not (USE_LINK_ROWS and compiled_sweep.USE_DRIVER) or not eng.self_pairs.n:
+        return None
+    p = packed(traj, robot, scene, eng, "self")
+    if p is None:
+        return None
+    buf = p.get("near")
+    if buf is None:
+        buf = p["near"] = np.zeros(eng.self_pairs.n, np.int64)
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    count = _query_kernels().self_near_kernel(q, p["F"], p["I"], p["lay"], float(within), buf)
+    if count < 0:
+        return None
+    return np.flatnonzero(buf).tolist() if count else []

@@ -146,6 +146,23 @@ def coal_geometry(geom: Any, points: np.ndarray, inflation: float) -> Any:
     return None
 
 
+def _robot_rows(robot: Robot) -> dict[str, Any]:
+    """The per-element data every :class:`ProximityEngine` of ``robot`` reads (kinds, vertex sets, cylinder
+    axes, FCL shapes, solids), built once per robot and kept on it: a robot's elements never change after it
+    is built, so an engine for a new scene only adds its pieces.  Read-only for the engines."""
+    rows = robot.__dict__.get("_engine_rows")
+    if rows is None or rows["elements"] is not robot.elements:
+        els = robot.elements
+        rows = robot._engine_rows = dict(
+            elements=els, depth=np.array([e.depth_known for e in els], dtype=bool),
+            kind=[type(x.geometry).__name__ for x in els], convex=[x.kind != "mesh" for x in els],
+            points=[(np.ascontiguousarray(x.points), x.inflation) for x in els],
+            cyl=[cylinder_axis(x.geometry) for x in els],
+            fcl=[(x.geometry, np.asarray(x.points, float), x.inflation) for x in els],
+            coal=[type(x.geometry).__name__ in _COAL_KINDS for x in els], solid=[x.solid for x in els])
+    return rows
+
+
 class ProximityEngine:
     """Cached per (robot, scene) distance machinery; the unchecked hot path of the public queries.
 
@@ -175,7 +192,8 @@ class ProximityEngine:
         self.n_pieces = len(pieces)
         self.element_radius = robot.sphere_radii
         self.element_centre = np.zeros((self.n_elements, 3))
-        elem_depth = np.array([e.depth_known for e in robot.elements], dtype=bool)
+        rp = _robot_rows(robot)  # the robot's own per-element data, shared by every engine of the robot
+        elem_depth = rp["depth"]
         piece_depth = np.array([p[4] for p in pieces], dtype=bool)
         self.depth_known = elem_depth[:, None] & piece_depth[None, :]
         self.radius_sum = self.element_radius[:, None] + self.piece_radius[None, :]
@@ -184,10 +202,10 @@ class ProximityEngine:
         self._depth_rows = self.depth_known.tolist()
         # closed-form pairs in FCL's unsigned query, and convex pairs (plane bound applies)
         closed = {"Sphere", "Capsule"}
-        e_kind = [type(x.geometry).__name__ for x in robot.elements]
+        e_kind = rp["kind"]
         p_kind = [type(o.pieces[k]).__name__ for o in scene.obstacles for k in range(len(o.pieces))]
         self._exact_rows = [[a in closed and b in closed for b in p_kind] for a in e_kind]
-        e_convex = [x.kind != "mesh" for x in robot.elements]
+        e_convex = rp["convex"]
         p_convex = [o.kind != "mesh" for o in scene.obstacles for _ in o.pieces]
         self._convex_rows = [[a and b for b in p_convex] for a in e_convex]
         self._piece_points = [
@@ -196,16 +214,16 @@ class ProximityEngine:
             for k in range(len(o.pieces))
         ]
         self._piece_pose = [(lambda o=o: o.current_pose) for o in scene.obstacles for _ in o.pieces]
-        self._elem_points = [(np.ascontiguousarray(x.points), x.inflation) for x in robot.elements]
+        self._elem_points = rp["points"]
         self._frames = robot.element_frames
         self._oMf = robot.data.oMf
         self._robot_objects = robot._objects
         self._placed = [False] * self.n_elements
         # coal: the second opinion (or the primary answer, see ``coal_primary``) for convex pairs that FCL
         # solves by GJK; shapes are built on first use, transforms at query time
-        self._elem_cyl = [cylinder_axis(x.geometry) for x in robot.elements]
+        self._elem_cyl = rp["cyl"]
         self._piece_cyl = [cylinder_axis(g) for o in scene.obstacles for g in o.pieces]
-        self._elem_fcl = [(x.geometry, np.asarray(x.points, float), x.inflation) for x in robot.elements]
+        self._elem_fcl = rp["fcl"]
         self._piece_fcl = [(g, o.piece_points[k], o.piece_inflations[k]) for o in scene.obstacles
                            for k, g in enumerate(o.pieces)]
         # the robot's coal shapes are the robot's: every engine (one per scene) shares them
@@ -216,7 +234,7 @@ class ProximityEngine:
         # (pose array, coal.Transform3s, coal shape) per piece, rebuilt when the pose array is replaced
         self._coal_piece_tf: list[Any] = [None] * len(pieces)
         self._piece_obs = [scene.obstacles[i] for i in self.piece_obstacle]
-        e_coal = [type(x.geometry).__name__ in _COAL_KINDS for x in robot.elements]
+        e_coal = rp["coal"]
         p_coal = [type(g).__name__ in _COAL_KINDS for o in scene.obstacles for g in o.pieces]
         self._gjk_rows = [[a and b and not c for b, c in zip(p_coal, row)] for a, row in zip(e_coal, self._exact_rows)]
         self.coal_request = coal.DistanceRequest()
@@ -248,7 +266,7 @@ class ProximityEngine:
         self.coal_fallbacks = 0
         # inside tests of BVH meshes (see splineopt.containment): the solids, and one point per connected
         # component of every element / piece in its own frame
-        self._elem_solid = [x.solid for x in robot.elements]
+        self._elem_solid = rp["solid"]
         self._piece_solid = [o.solids[k] for o in scene.obstacles for k in range(len(o.pieces))]
         reps = getattr(robot, "_element_reps", None)  # the robot's own: every engine of the robot shares them
         if reps is None or len(reps) != self.n_elements:

@@ -42,26 +42,14 @@ class SelfPairs:
         self.engine = engine
         robot = engine.robot
         self.robot = robot
-        pairs = robot.self_pairs()
-        self.pairs = pairs
-        self.n = len(pairs)
-        self.a = np.array([a for a, _ in pairs], dtype=int)
-        self.b = np.array([b for _, b in pairs], dtype=int)
-        radii = engine.element_radius
-        self.radius_sum = radii[self.a] + radii[self.b] if self.n else np.zeros(0)
-        moved = robot.element_moved_by
-        self.exclusive_a = moved[self.a] & ~moved[self.b] if self.n else np.zeros((0, robot.dof), bool)
-        self.exclusive_b = moved[self.b] & ~moved[self.a] if self.n else np.zeros((0, robot.dof), bool)
-        self.link_a = [int(robot.element_link[a]) for a in self.a]
-        self.link_b = [int(robot.element_link[b]) for b in self.b]
-        kinds = [type(x.geometry).__name__ for x in robot.elements]
-        closed = {"Sphere", "Capsule"}
-        coalable = {"Box", "Sphere", "Capsule", "Cylinder", "Convex"}
-        self._closed = [kinds[a] in closed and kinds[b] in closed for a, b in pairs]
-        self._coal = [kinds[a] in coalable and kinds[b] in coalable for a, b in pairs]
-        self._depth = [robot.elements[a].depth_known and robot.elements[b].depth_known for a, b in pairs]
-        self._solid = [robot.elements[a].solid is not None or robot.elements[b].solid is not None
-                       for a, b in pairs]
+        # the pair tables are the robot's (every engine of the robot has the same pairs): built once per robot
+        t = robot.__dict__.get("_self_pair_tables")
+        if t is None or t["elements"] is not robot.elements or t["allowed"] is not robot.allowed_pairs:
+            t = robot._self_pair_tables = _tables(robot, engine.element_radius)
+        self.pairs, self.n, self.a, self.b = t["pairs"], t["n"], t["a"], t["b"]
+        self.radius_sum, self.exclusive_a, self.exclusive_b = t["radius_sum"], t["exclusive_a"], t["exclusive_b"]
+        self.link_a, self.link_b = t["link_a"], t["link_b"]
+        self._closed, self._coal, self._depth, self._solid = t["closed"], t["coal"], t["depth"], t["solid"]
         self._fcl_request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
         self._fcl_signed = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
         self.queries = 0
@@ -110,12 +98,19 @@ class SelfPairs:
             d = float(fcl.distance(oa, ob, self._fcl_signed, res))
         return d, True, res
 
-    def near(self, within: float) -> list[tuple[int, float, bool, np.ndarray, np.ndarray, np.ndarray]]:
+    def near(self, within: float, pairs: list[int] | None = None
+             ) -> list[tuple[int, float, bool, np.ndarray, np.ndarray, np.ndarray]]:
         """The pairs whose distance may be below ``within`` [m] at the current placement, with their exact
-        answer: ``(pair, distance, depth_known, point on a, point on b, unit normal from b to a)``."""
+        answer: ``(pair, distance, depth_known, point on a, point on b, unit normal from b to a)``; only
+        among ``pairs`` (indices, ascending) when given -- the caller's guarantee that the others are at least
+        ``within`` apart."""
         out = []
         lb = self.lower_bounds()
-        for k in np.nonzero(lb < within)[0].tolist():
+        ks = np.nonzero(lb < within)[0].tolist()
+        if pairs is not None:
+            keep = set(pairs)
+            ks = [k for k in ks if k in keep]
+        for k in ks:
             d, known, res = self.exact(k)
             if d >= within:
                 continue
@@ -233,3 +228,27 @@ def _usable(d: float, pa: np.ndarray, pb: np.ndarray, n: np.ndarray) -> tuple[fl
             and abs(gap - abs(d)) <= 1e-6 + 1e-4 * abs(d)):
         return None
     return d, True, CoalAnswer(d, pa, pb, n)
+
+
+def _tables(robot: Any, radii: np.ndarray) -> dict[str, Any]:
+    """The self-pair tables of ``robot`` (read-only for every :class:`SelfPairs` of the robot): the pairs,
+    their element indices, radius sums and exclusive joint masks, links and pair kinds."""
+    pairs = robot.self_pairs()
+    n = len(pairs)
+    a = np.array([x for x, _ in pairs], dtype=int)
+    b = np.array([y for _, y in pairs], dtype=int)
+    moved = robot.element_moved_by
+    kinds = [type(x.geometry).__name__ for x in robot.elements]
+    closed = {"Sphere", "Capsule"}
+    coalable = {"Box", "Sphere", "Capsule", "Cylinder", "Convex"}
+    out = dict(
+        elements=robot.elements, allowed=robot.allowed_pairs, pairs=pairs, n=n, a=a, b=b,
+        radius_sum=radii[a] + radii[b] if n else np.zeros(0),
+        exclusive_a=moved[a] & ~moved[b] if n else np.zeros((0, robot.dof), bool),
+        exclusive_b=moved[b] & ~moved[a] if n else np.zeros((0, robot.dof), bool),
+        link_a=[int(robot.element_link[x]) for x in a], link_b=[int(robot.element_link[y]) for y in b],
+        closed=[kinds[x] in closed and kinds[y] in closed for x, y in pairs],
+        coal=[kinds[x] in coalable and kinds[y] in coalable for x, y in pairs],
+        depth=[robot.elements[x].depth_known and robot.elements[y].depth_known for x, y in pairs],
+        solid=[robot.elements[x].solid is not None or robot.elements[y].solid is not None for x, y in pairs])
+    return out

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.link_rows import link_rows
+from ..geometry.link_rows import link_rows, self_near
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
 
@@ -71,9 +71,6 @@ class Linearisation:
                     rows.append(row)
                     lo.append(need - d + row @ mflat)
                 engine_links = got[1]
-                if self.self_collision and not engine_links:  # the self pairs below read the robot's placement
-                    self.robot.place(q)
-                    self.robot.sphere_centres(eng.element_centre)
             for p in (eng.link_proximities(q, float(s), within=reach, links=engine_links)
                       if engine_links is None or engine_links else ()):
                 if p.distance >= reach:
@@ -90,8 +87,15 @@ class Linearisation:
                 rows.append(row)
                 lo.append(need - p.distance + row @ mflat)
             if self.self_collision:
-                sp = eng.self_pairs  # link_proximities above placed the robot at q already
-                for k_pair, d, _, pa, pb, n in sp.near(self.self_margin + min(self.activation, SELF_ACTIVATION)):
+                sp = eng.self_pairs
+                within = self.self_margin + min(self.activation, SELF_ACTIVATION)
+                only = self_near(cand, self.robot, self.scene, eng, q, within)  # the pairs worth measuring
+                if only is not None and not only:
+                    continue
+                if engine_links is not None and not engine_links:  # link_proximities did not place the robot
+                    self.robot.place(q)
+                    self.robot.sphere_centres(eng.element_centre)
+                for k_pair, d, _, pa, pb, n in sp.near(within, only):
                     if not np.all(np.isfinite(n)):
                         return None, None, None
                     if not jac_ready:
