@@ -150,7 +150,7 @@ class CompiledSample:
         return dict(
             certify=certify, certify_kernel=k.certify_kernel, pair_kernel=k.pair_kernel, prism=_ints(cfg.prismatic),
             pair_out=np.zeros(6),
-            elem_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._elem_points],
+            elem_pts=eng._elem_vertex_sets,
             piece_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._piece_points],
             kernel=k.prelude_kernel, jblk=_ints([i - 1 for i in cfg.joint_ids]), axes=_floats(cfg.axes),
             between=_floats(cfg.between), radius_rev=_floats(cfg.radius_rev), rho=_floats(cfg.sphere_radii),

@@ -157,6 +157,9 @@ def _robot_rows(robot: Robot) -> dict[str, Any]:
             elements=els, depth=np.array([e.depth_known for e in els], dtype=bool),
             kind=[type(x.geometry).__name__ for x in els], convex=[x.kind != "mesh" for x in els],
             points=[(np.ascontiguousarray(x.points), x.inflation) for x in els],
+            # the same as float64 vertex arrays (n, 3) with float inflations: the compiled paths' copies
+            vertex_sets=[(np.ascontiguousarray(x.points, dtype=np.float64).reshape(-1, 3), float(x.inflation))
+                         for x in els],
             cyl=[cylinder_axis(x.geometry) for x in els],
             fcl=[(x.geometry, np.asarray(x.points, float), x.inflation) for x in els],
             coal=[type(x.geometry).__name__ in _COAL_KINDS for x in els], solid=[x.solid for x in els])
@@ -215,6 +218,7 @@ class ProximityEngine:
         ]
         self._piece_pose = [(lambda o=o: o.current_pose) for o in scene.obstacles for _ in o.pieces]
         self._elem_points = rp["points"]
+        self._elem_vertex_sets = rp["vertex_sets"]
         self._frames = robot.element_frames
         self._oMf = robot.data.oMf
         self._robot_objects = robot._objects
