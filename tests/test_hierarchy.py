@@ -307,3 +307,43 @@ def _self_bounds_formula(sw, sp, ks):
     ref = (np.sqrt(np.einsum("kpj,kpj->kp", diff, diff)) - sp.radius_sum[None, :] - rel * sw.half[ks][:, None]
            - sw.displacement[ks][:, sp.a] - sw.displacement[ks][:, sp.b]).min(axis=1)
     return np.where(np.isnan(ref), -np.inf, ref)
+
+
+def test_compiled_interval_bounds_equal_the_numpy_expression():
+    """SweptSpheres.obstacle_bounds by its compiled kernel and by its numpy expression (USE_COMPILED_BOUNDS
+    off, the oracle) on static and moving scenes of several pieces, on built and on moved spheres, with a
+    NaN centre and an infinite displacement: the same bounds to rounding, -inf exactly where the numpy one
+    is, and no NaN."""
+    from splineopt.geometry import hierarchy
+    from splineopt.geometry.proximity import engine_for
+
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(5)
+    compared = 0
+    for trial in range(6):
+        traj, make = _case(rng, robot, moving=trial % 2 == 1)
+        tn = float(traj.times[-1])
+        extra = so.Obstacle.box([0.1, 0.2, 0.1], pose=_pose(rng.uniform(-0.4, 0.4, 3) + [0.3, 0.0, 0.5]), name="b2")
+        scene = so.Scene(list(make()) + [extra])
+        eng = engine_for(robot, scene)
+        sw = SweptSpheres(traj, robot, (0.0, tn))
+        ks = sw.intervals(0.1 * tn, 0.9 * tn)
+        if trial == 4:
+            sw.centres[ks[3], 2] = np.nan
+        if trial == 5:
+            sw.displacement[ks[7], 1] = np.inf
+        try:
+            hierarchy.USE_COMPILED_BOUNDS = True
+            got = sw.obstacle_bounds(eng, ks)
+            hierarchy.USE_COMPILED_BOUNDS = False
+            ref = sw.obstacle_bounds(eng, ks)
+        finally:
+            hierarchy.USE_COMPILED_BOUNDS = True
+        assert not np.any(np.isnan(got))
+        assert np.array_equal(np.isneginf(got), np.isneginf(ref))
+        fin = np.isfinite(ref)
+        assert np.allclose(got[fin], ref[fin], rtol=0.0, atol=1e-12)
+        compared += int(fin.sum())
+        if trial == 4:
+            assert np.isneginf(got[3])
+    assert compared > 500

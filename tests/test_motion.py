@@ -130,10 +130,10 @@ def test_a_check_on_a_declared_motion_equals_one_on_the_same_pose_function(name)
 
 def test_swept_sphere_grid_poses_of_a_declared_motion_are_the_obstacles_own():
     """The swept spheres' grid poses of a declared motion come from one compiled call; they are bit for bit
-    the obstacle's own pose(t) (the oracle) at every grid time, turning or not, and a motion whose pose
-    overflows is asked of the obstacle, which raises."""
+    the obstacle's own pose(t) (the oracle) at every grid time, turning or not; a motion whose pose
+    overflows gets none (the obstacle is asked, and raises), a pose function none either."""
     from splineopt.errors import NonFiniteError
-    from splineopt.geometry.hierarchy import _grid_poses
+    from splineopt.geometry.hierarchy import _declared_grid, _grid_poses
 
     rng = np.random.default_rng(3)
     for w in ((0.0, 0.0, 0.0), tuple(rng.normal(size=3))):
@@ -142,9 +142,12 @@ def test_swept_sphere_grid_poses_of_a_declared_motion_are_the_obstacles_own():
         H0[:3, 3] = rng.normal(size=3)
         ob = so.Obstacle.sphere(0.1, pose=ConstantVelocity(H0, rng.normal(size=3), angular_velocity=w, t0=0.7))
         taus = np.sort(rng.uniform(-3.0, 12.0, 40))
-        got = _grid_poses(ob, taus)
+        got = _declared_grid(ob, taus)
         ref = np.stack([ob.pose(t) for t in taus])
         assert np.array_equal(got, ref)
+        fn = ob.motion
+        assert _declared_grid(so.Obstacle.sphere(0.1, pose=lambda t, fn=fn: fn(t), max_speed=10.0), taus) is None
     far = so.Obstacle.sphere(0.1, pose=ConstantVelocity(np.eye(4), [1e150, 0.0, 0.0]))
+    assert _declared_grid(far, np.array([1.0, 1e160])) is None
     with pytest.raises(NonFiniteError):
         _grid_poses(far, np.array([1.0, 1e160]))

@@ -1,6 +1,8 @@
 """Compiled queries (numba) of the planner on the sweep driver's packed arrays (:mod:`._sweep_driver`): the
-obstacle rows of its linearisation at a witness (:func:`link_rows_kernel`) and its probe of many times
-(:func:`probe_kernel`); :mod:`.link_rows` calls them."""
+obstacle rows of its linearisation at a witness (:func:`link_rows_kernel`), the self pairs its self rows
+measure (:func:`self_near_kernel`) and its probe of many times (:func:`probe_kernel`), which :mod:`.link_rows`
+calls; and the swept spheres' interval bounds against a scene (:func:`sphere_bounds_kernel`, for
+:meth:`.hierarchy.SweptSpheres.obstacle_bounds`)."""
 
 from __future__ import annotations
 
@@ -37,7 +39,7 @@ from ._sweep_driver import (
     place_kernel,
 )
 
-__all__ = ["link_rows_kernel", "probe_kernel", "self_near_kernel", "NEAR_TOL", "warm_up"]
+__all__ = ["link_rows_kernel", "probe_kernel", "self_near_kernel", "sphere_bounds_kernel", "NEAR_TOL", "warm_up"]
 
 
 #: :func:`self_near_kernel` lists a pair whose compiled distance is below ``within + NEAR_TOL`` [m] (the
@@ -308,6 +310,34 @@ def self_near_kernel(q, F, I, lay, within, near):  # pragma: no cover
     return count
 
 
+@njit(cache=True)
+def sphere_bounds_kernel(ks, centres, radius, displacement, P, at, piece_r, grow, low):  # pragma: no cover
+    """``low[i]`` = min over elements e and pieces p of ``|centres[k, e] - P[at[i], p]| - radius[k, e] -
+    displacement[k, e] - piece_r[p] - grow[i, p]`` with ``k = ks[i]``: the swept spheres' bound of interval
+    ``k`` against pieces placed at ``P[at[i]]`` (n_pieces, 3); -inf where a value is NaN (nothing is
+    proved), as the numpy expression it replaces."""
+    n_el = centres.shape[1]
+    n_p = P.shape[1]
+    for i in range(ks.shape[0]):
+        k = ks[i]
+        u = at[i]
+        best = math.inf
+        nan = False
+        for e in range(n_el):
+            cx, cy, cz = centres[k, e, 0], centres[k, e, 1], centres[k, e, 2]
+            r = radius[k, e] + displacement[k, e]
+            for p in range(n_p):
+                dx = cx - P[u, p, 0]
+                dy = cy - P[u, p, 1]
+                dz = cz - P[u, p, 2]
+                v = math.sqrt(dx * dx + dy * dy + dz * dz) - r - piece_r[p] - grow[i, p]
+                if v != v:
+                    nan = True
+                elif v < best:
+                    best = v
+        low[i] = -math.inf if nan else best
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) both kernels with the argument types of their callers."""
     lay = np.zeros((len(FLOATS) + len(INTS), 4), np.int64)
@@ -318,3 +348,5 @@ def warm_up() -> None:
     probe_kernel(np.zeros((0, 1)), F, I_, lay, np.zeros((0, 0, 3)), np.zeros((0, 0, 4, 4)), 0.0,
                  np.zeros(0, np.int64))
     self_near_kernel(np.zeros(1), F, I_, lay, 0.0, np.zeros(0, np.int64))
+    sphere_bounds_kernel(np.zeros(0, np.int64), np.zeros((0, 0, 3)), np.zeros((0, 0)), np.zeros((0, 0)),
+                         np.zeros((0, 0, 3)), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 0)), np.zeros(0))

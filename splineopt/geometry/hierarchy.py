@@ -189,11 +189,19 @@ class SweptSpheres:
             cell = np.floor(mid / OBSTACLE_STEP)
             used, at = np.unique(cell, return_inverse=True)
             taus = np.clip((used + 0.5) * OBSTACLE_STEP, float(mid[0] - half[0]), float(mid[-1] + half[-1]))
-            Hs = _grid_poses(o, taus)  # (u, 4, 4)
+            Hs = _declared_grid(o, taus)  # (u, 4, 4)
+            if Hs is None:
+                Hs = _grid_poses(o, taus)
             # piece centres at each pose used: R local + t, then each interval's from its cell's pose
             Pu = np.einsum("uab,pb->upa", Hs[:, :3, :3], local[pieces]) + Hs[:, None, :3, 3]
             P[:, pieces] = Pu[at]
             grow[:, pieces] = (np.abs(mid - taus[at]) + half)[:, None] * eng.piece_speed[pieces][None, :]
+        kernel = _bounds_kernel()
+        if kernel is not None:
+            low = np.empty(K)
+            kernel(np.ascontiguousarray(ks, dtype=np.int64), self.centres, self.radius, self.displacement, P,
+                   np.arange(K), np.ascontiguousarray(eng.piece_radius, dtype=np.float64), grow, low)
+            return low
         C = self.centres[ks]
         diff = C[:, :, None, :] - P[:, None, :, :]
         dist = np.sqrt(np.einsum("kepj,kepj->kep", diff, diff))
@@ -234,6 +242,26 @@ class SweptSpheres:
         return base
 
 
+#: whether :meth:`SweptSpheres.obstacle_bounds` takes the compiled bound (False: its numpy expression; the
+#: tests compare the two)
+USE_COMPILED_BOUNDS = True
+
+
+def _bounds_kernel() -> Any:
+    """The compiled interval bound (:func:`._query_kernels.sphere_bounds_kernel`), or None (numba missing, or
+    turned off by :data:`USE_COMPILED_BOUNDS`)."""
+    if not USE_COMPILED_BOUNDS:
+        return None
+    try:
+        from .._kernel_cache import guard
+
+        guard()
+        from ._query_kernels import sphere_bounds_kernel
+    except ImportError:
+        return None
+    return sphere_bounds_kernel
+
+
 #: the most grid poses kept per moving obstacle (then they are forgotten and asked again)
 GRID_POSES_KEPT = 4096
 
@@ -246,8 +274,6 @@ def _grid_poses(obstacle: Any, taus: np.ndarray) -> np.ndarray:
     kept = obstacle.__dict__.setdefault("_grid_poses", {})
     if len(kept) > GRID_POSES_KEPT:
         kept.clear()
-    if getattr(obstacle, "motion", None) is not None:
-        _declared_poses(obstacle.motion, taus, kept)
     out = np.empty((taus.size, 4, 4))
     for i, tau in enumerate(taus.tolist()):
         H = kept.get(tau)
@@ -257,26 +283,26 @@ def _grid_poses(obstacle: Any, taus: np.ndarray) -> np.ndarray:
     return out
 
 
-def _declared_poses(motion: Any, taus: np.ndarray, kept: dict[float, np.ndarray]) -> None:
-    """Put the poses of the declared motion ``motion`` (:class:`.motion.ConstantVelocity`) at the times of
-    ``taus`` not in ``kept`` into it, in one compiled call (:func:`._sweep_driver.place_declared_many`, the
-    floating-point operations of the motion's own ``__call__``); nothing where the compiled code is missing
-    or a value is not finite (then each is asked of the obstacle, which raises)."""
-    todo = [tau for tau in dict.fromkeys(taus.tolist()) if tau not in kept]
-    if len(todo) < 2:
-        return
+def _declared_grid(obstacle: Any, taus: np.ndarray) -> np.ndarray | None:
+    """The poses (len(taus), 4, 4) of an obstacle moving by a declared motion (:class:`.motion.ConstantVelocity`)
+    at the times ``taus`` [s], in one compiled call (:func:`._sweep_driver.place_declared_many`, the
+    floating-point operations of the motion's own ``__call__``); None for a pose function, without the
+    compiled code, or where a value is not finite (then :func:`_grid_poses` asks the obstacle, which raises)."""
+    motion = getattr(obstacle, "motion", None)
+    if motion is None:
+        return None
     from .compiled_sweep import _driver
 
     drv = _driver()
     if drv is None:
-        return
+        return None
     mot = np.zeros((1, drv.MOTION_COLUMNS))
     mot[0, 0] = 1.0
     mot[0, 1:21] = motion.params
-    Hp = np.zeros((len(todo), 1, 4, 4))
-    if drv.place_declared_many(np.array(todo, dtype=np.float64), mot, Hp, np.zeros((len(todo), 1, 3))):
-        for tau, H in zip(todo, Hp[:, 0]):
-            kept[tau] = H
+    Hp = np.zeros((taus.size, 1, 4, 4))
+    if not drv.place_declared_many(np.ascontiguousarray(taus, dtype=np.float64), mot, Hp, np.zeros((taus.size, 1, 3))):
+        return None
+    return Hp[:, 0]
 
 
 def _radii_at(robot: Any, stroke: np.ndarray) -> np.ndarray:
