@@ -209,23 +209,33 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
         return -1
     if second:
         nr = O.shape[0]
-        # n . (a_c x (x - o_c)) = (x - o_c) . (n x a_c): the rows n x a_c, once per column
-        W = np.empty((nr, 3))
+        # the speed of a point x along n: sum over the moving columns of q'_c n . (a_c x (x - o_c)) =
+        # sum_c q'_c (x - o_c) . w_c with w_c = n x a_c, which is affine in x: x . u - beta with
+        # u = sum_c q'_c w_c and beta = sum_c q'_c o_c . w_c; with x = R p + t of a vertex p in the element's
+        # frame, p . (R^T u) + (t . u - beta).  (Grouped so, its rounding differs from the per-column sum by
+        # a few ulps of the terms, far inside the relative 1e-9 and absolute 1e-12 the rates are raised by.)
+        u0 = 0.0
+        u1 = 0.0
+        u2 = 0.0
+        beta = 0.0
         for c in range(nr):
-            W[c, 0] = n[1] * A[c, 2] - n[2] * A[c, 1]
-            W[c, 1] = n[2] * A[c, 0] - n[0] * A[c, 2]
-            W[c, 2] = n[0] * A[c, 1] - n[1] * A[c, 0]
+            if moves[e, c]:
+                w0 = n[1] * A[c, 2] - n[2] * A[c, 1]
+                w1 = n[2] * A[c, 0] - n[0] * A[c, 2]
+                w2 = n[0] * A[c, 1] - n[1] * A[c, 0]
+                qc = qd[cols[c]]
+                u0 += qc * w0
+                u1 += qc * w1
+                u2 += qc * w2
+                beta += qc * (O[c, 0] * w0 + O[c, 1] * w1 + O[c, 2] * w2)
+        r0 = He[0, 0] * u0 + He[1, 0] * u1 + He[2, 0] * u2
+        r1 = He[0, 1] * u0 + He[1, 1] * u1 + He[2, 1] * u2
+        r2 = He[0, 2] * u0 + He[1, 2] * u1 + He[2, 2] * u2
+        off = (He[0, 3] * u0 + He[1, 3] * u1 + He[2, 3] * u2) - beta
         vmin = math.inf
         vmax = -math.inf
         for i in range(epts.shape[0]):
-            x0 = He[0, 0] * epts[i, 0] + He[0, 1] * epts[i, 1] + He[0, 2] * epts[i, 2] + He[0, 3]
-            x1 = He[1, 0] * epts[i, 0] + He[1, 1] * epts[i, 1] + He[1, 2] * epts[i, 2] + He[1, 3]
-            x2 = He[2, 0] * epts[i, 0] + He[2, 1] * epts[i, 1] + He[2, 2] * epts[i, 2] + He[2, 3]
-            vn = 0.0
-            for c in range(nr):
-                if moves[e, c]:
-                    vn += qd[cols[c]] * ((x0 - O[c, 0]) * W[c, 0] + (x1 - O[c, 1]) * W[c, 1]
-                                         + (x2 - O[c, 2]) * W[c, 2])
+            vn = (epts[i, 0] * r0 + epts[i, 1] * r1 + epts[i, 2] * r2) + off
             if not vn >= vmin:
                 vmin = vn
             if not vn <= vmax:
