@@ -510,11 +510,12 @@ def test_moving_obstacle_is_avoided_where_it_crosses():
     assert d.min() >= MARGIN - ORACLE_TOL, (d.min(), dense[int(np.argmin(d))])
 
 
-def test_limit_violation_after_a_certified_recheck_is_not_a_check_failure(monkeypatch):
-    """A re-check that certifies the clearance while the candidate leaves the kinematic limits (OSQP's
-    1e-6 accuracy against the 1e-9 tolerance of the limit test is enough for that) is no failed check:
-    the planner must iterate on or report INFEASIBLE naming the limits, never CHECK_FAILED ("the re-check
-    could not certify").  Here every candidate is reported outside the limits."""
+def test_limit_violation_of_a_clear_candidate_is_not_a_check_failure(monkeypatch):
+    """A candidate clear of the obstacles (its probe samples) that leaves the kinematic limits (OSQP's 1e-6
+    accuracy against the 1e-9 tolerance of the limit test is enough for that) is no failed check: the
+    planner tests the limits before the certified re-check, iterates on, and reports INFEASIBLE naming the
+    limits, never CHECK_FAILED ("the re-check could not certify").  Here every candidate is reported
+    outside the limits."""
     st = demo_avoid.setup("planar4")
     calls = []
 

@@ -492,6 +492,14 @@ class Planner(SceneKeeping, Detection, Linearisation):
                 learned.extend(bad)
                 reason = "the probe samples of the changed span still violate the margin"
                 continue
+            # the limits next (samples, cheap): a candidate outside them is not certified at all
+            ok, worst = self._limits_ok(cand, limit_times)
+            if not ok:
+                reason = "clear of the obstacles at the probe samples, but the limits are violated"
+                # the limit rows stay in the next QP, linearised at the new candidate, with rows where the
+                # limits were exceeded
+                limit_times = np.unique(np.concatenate([limit_times, worst]))
+                continue
             tc = self._clock()
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
@@ -501,14 +509,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             if rep.budget_exceeded:
                 return Attempt(cand, knots, M, None, False, "time_budget spent", it)
             if rep.certified:
-                ok, worst = self._limits_ok(cand, limit_times)
-                if ok:
-                    return Attempt(cand, knots, M, rep, True, None, it)
-                reason = "clear of the obstacles, but the limits are violated"
-                # the limit rows stay in the next QP, linearised at the new candidate, with rows where the
-                # limits were exceeded
-                limit_times = np.unique(np.concatenate([limit_times, worst]))
-                continue
+                return Attempt(cand, knots, M, rep, True, None, it)
             new = [c.t_min if math.isfinite(c.t_min) else 0.5 * (c.t_start + c.t_end) for c in rep.conflicts]
             new += [0.5 * (u + v) for u, v in rep.uncovered]
             for c in rep.conflicts:
