@@ -397,7 +397,7 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
                     deep += 1
     assert seen > 20 and deep > 0, (seen, deep)
     # a box whose face passes through a vertex of a link's hull: the hulls touch, and that link is left to
-    # the engine (coal: distance 0)
+    # the engine (coal: distance 0); the batch call answers as the one-by-one calls
     q = np.clip(np.linspace(-0.5, 0.6, robot.dof), robot.lower, robot.upper)
     e = len(robot.elements) - 1
     H = touching_box_pose(robot, q, e)
@@ -411,6 +411,60 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
     assert len(rows) == len(others)
     p = eng.link_proximities(q, 0.0, links=[li])[0]
     assert abs(p.distance) <= 1e-9, p
+    batch = link_rows(so.plan([0.0, 1.0, 2.0], [q, q, q]), robot, scene, eng).rows_many(q[None], np.zeros(1), 0.3)
+    assert batch[0][1] == engine_links and len(batch[0][0]) == len(rows)
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_batched_link_rows_and_self_filters_equal_the_one_by_one_calls(name):
+    """LinkRows.rows_many and link_rows.self_near_many (one compiled call for all the witnesses of a
+    linearisation) give exactly what LinkRows.rows and self_near give witness by witness (the oracle), for
+    static obstacles, pose functions and declared turning motions, and the planner's rows are the same with
+    the batch calls as without."""
+    import splineopt.geometry.link_rows as lr
+    import splineopt.planner.linearise as lin
+    from splineopt.planner import Planner
+
+    robot = models.robot(name)
+    rng = np.random.default_rng(23)
+    compared = 0
+    for trial in range(18):
+        traj, make = _arm_case(rng, robot, moving=(False, True, "declared")[trial % 3],
+                               shape="sphere" if trial % 2 else "box")
+        scene = make()
+        eng = engine_for(robot, scene)
+        fast = lr.link_rows(traj, robot, scene, eng)
+        ts = np.sort(rng.uniform(0.0, 4.0, 9))
+        Q = np.clip(traj(ts), robot.lower, robot.upper)
+        within = float(rng.uniform(0.02, 0.3))
+        many = fast.rows_many(Q, ts, within)
+        near_many = lr.self_near_many(traj, robot, scene, eng, Q, 0.02)
+        for j, t in enumerate(ts):
+            one = fast.rows(Q[j], float(t), within)
+            assert (many[j] is None) == (one is None)
+            if one is not None:
+                assert many[j][1] == one[1] and len(many[j][0]) == len(one[0])
+                for (d1, g1), (d2, g2) in zip(many[j][0], one[0]):
+                    assert d1 == d2 and np.array_equal(g1, g2)
+                    compared += 1
+            assert near_many[j] == lr.self_near(traj, robot, scene, eng, Q[j], 0.02)
+        # the planner's linearisation with and without the batch calls
+        pl = Planner(robot, scene, margin=0.02)
+        knots = [2, 3]
+        u0, units = pl._influence(traj, knots, 0.0)
+        M = np.zeros((2, robot.dof))
+        lt = np.linspace(0.5, 3.5, 9)
+        A1, lo1, hi1 = pl._constraints(u0, u0, units, M, list(ts), lt)
+        old_many = lin.self_near_many
+        try:  # the one-by-one calls (the batch calls answering None)
+            fast.rows_many = lambda *a: None
+            lin.self_near_many = lambda *a: None
+            A2, lo2, hi2 = pl._constraints(u0, u0, units, M, list(ts), lt)
+        finally:
+            del fast.rows_many
+            lin.self_near_many = old_many
+        assert np.array_equal(A1, A2) and np.array_equal(lo1, lo2) and np.array_equal(hi1, hi2)
+    assert compared > 30, compared
 
 
 @pytest.mark.parametrize("name", ["arm7", "planar4"])

@@ -39,7 +39,8 @@ from ._sweep_driver import (
     place_kernel,
 )
 
-__all__ = ["link_rows_kernel", "probe_kernel", "self_near_kernel", "sphere_bounds_kernel", "NEAR_TOL", "warm_up"]
+__all__ = ["link_rows_kernel", "probe_kernel", "self_near_kernel", "link_rows_many", "self_near_many",
+           "sphere_bounds_kernel", "NEAR_TOL", "warm_up"]
 
 
 #: :func:`self_near_kernel` lists a pair whose compiled distance is below ``within + NEAR_TOL`` [m] (the
@@ -311,6 +312,23 @@ def self_near_kernel(q, F, I, lay, within, near):  # pragma: no cover
 
 
 @njit(cache=True)
+def link_rows_many(Q, F, I, lay, PC, HP, elink, n_links, within, D, GR, codes):  # pragma: no cover
+    """:func:`link_rows_kernel` at every configuration ``Q[i]`` with the pieces placed at ``PC[i]`` / ``HP[i]``:
+    its distances into ``D[i]``, gradients into ``GR[i]`` and return code into ``codes[i]`` (one call for
+    all the witnesses of a linearisation)."""
+    for i in range(Q.shape[0]):
+        codes[i] = link_rows_kernel(Q[i], F, I, lay, PC[i], HP[i], elink, n_links, within, D[i], GR[i])
+
+
+@njit(cache=True)
+def self_near_many(Q, F, I, lay, within, NEAR, counts):  # pragma: no cover
+    """:func:`self_near_kernel` at every configuration ``Q[i]``: its flags into ``NEAR[i]``, its count into
+    ``counts[i]``."""
+    for i in range(Q.shape[0]):
+        counts[i] = self_near_kernel(Q[i], F, I, lay, within, NEAR[i])
+
+
+@njit(cache=True)
 def sphere_bounds_kernel(ks, centres, radius, displacement, P, at, piece_r, grow, low):  # pragma: no cover
     """``low[i]`` = min over elements e and pieces p of ``|centres[k, e] - P[at[i], p]| - radius[k, e] -
     displacement[k, e] - piece_r[p] - grow[i, p]`` with ``k = ks[i]``: the swept spheres' bound of interval
@@ -348,5 +366,8 @@ def warm_up() -> None:
     probe_kernel(np.zeros((0, 1)), F, I_, lay, np.zeros((0, 0, 3)), np.zeros((0, 0, 4, 4)), 0.0,
                  np.zeros(0, np.int64))
     self_near_kernel(np.zeros(1), F, I_, lay, 0.0, np.zeros(0, np.int64))
+    link_rows_many(np.zeros((0, 1)), F, I_, lay, np.zeros((0, 0, 3)), np.zeros((0, 0, 4, 4)), np.zeros(0, np.int64), 0,
+                   0.0, np.zeros((0, 0)), np.zeros((0, 0, 1)), np.zeros(0, np.int64))
+    self_near_many(np.zeros((0, 1)), F, I_, lay, 0.0, np.zeros((0, 0), np.int64), np.zeros(0, np.int64))
     sphere_bounds_kernel(np.zeros(0, np.int64), np.zeros((0, 0, 3)), np.zeros((0, 0)), np.zeros((0, 0)),
                          np.zeros((0, 0, 3)), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 0)), np.zeros(0))

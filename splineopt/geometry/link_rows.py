@@ -21,7 +21,7 @@ import numpy as np
 from . import compiled_sweep
 from .sweep import Sweep
 
-__all__ = ["LinkRows", "link_rows", "probe", "self_near", "packed", "USE_LINK_ROWS"]
+__all__ = ["LinkRows", "link_rows", "probe", "self_near", "self_near_many", "packed", "USE_LINK_ROWS"]
 
 #: whether the linearisation asks :class:`LinkRows` first and the planner's probe :func:`probe` (False: the
 #: engine only; the tests compare them)
@@ -71,6 +71,59 @@ class LinkRows:
         d = self._d.tolist()
         rows = [(x, self._g[li].copy()) for li, x in enumerate(d) if -math.inf < x < within]
         return rows, ([li for li, x in enumerate(d) if x == -math.inf] if code == 2 else [])
+
+
+    def rows_many(self, qs: np.ndarray, ts: np.ndarray, within: float
+                  ) -> list[tuple[list[tuple[float, np.ndarray]], list[int]] | None] | None:
+        """:meth:`rows` at every configuration ``qs[i]`` (T, dof) and time ``ts[i]`` [s], in one compiled call
+        (the same answers, one per witness); None where the pieces cannot be placed here (a declared motion
+        whose pose is not finite: ask :meth:`rows` one by one)."""
+        eng, p = self.eng, self._p
+        scene = eng.scene
+        ts = np.ascontiguousarray(ts, dtype=np.float64)
+        T = ts.size
+        n_p = self._Hp.shape[0]
+        if not scene.moving:  # static poses: placed again only when an obstacle was moved
+            if scene.versions() != self._versions:
+                compiled_sweep.place_pieces(eng, float(ts[0]) if T else 0.0, self._Hp)
+                self._pc[:] = eng.piece_centre
+                self._versions = scene.versions()
+            HP = np.ascontiguousarray(np.broadcast_to(self._Hp, (T, n_p, 4, 4)))
+            PC = np.ascontiguousarray(np.broadcast_to(self._pc, (T, n_p, 3)))
+        else:
+            HP = np.zeros((T, n_p, 4, 4))
+            PC = np.zeros((T, n_p, 3))
+            if compiled_sweep.declared(scene):
+                HP[:], PC[:] = self._static_poses(float(ts[0]) if T else 0.0)
+                if not compiled_sweep._driver().place_declared_many(ts, p["motion"], HP, PC):
+                    return None
+            else:
+                compiled_sweep.place_at_times(eng, p, ts, HP, PC)
+        Q = np.ascontiguousarray(qs, dtype=np.float64)
+        D = np.zeros((T, self._n_links))
+        GR = np.zeros((T, self._n_links, self.robot.dof))
+        codes = np.zeros(T, np.int64)
+        _query_kernels().link_rows_many(Q, p["F"], p["I"], p["lay"], PC, HP, self._elink, self._n_links,
+                                        float(within), D, GR, codes)
+        out: list[tuple[list[tuple[float, np.ndarray]], list[int]] | None] = []
+        for i, (code, d) in enumerate(zip(codes.tolist(), D.tolist())):
+            if code == 0:
+                out.append(None)
+                continue
+            rows = [(x, GR[i, li].copy()) for li, x in enumerate(d) if -math.inf < x < within]
+            out.append((rows, [li for li, x in enumerate(d) if x == -math.inf] if code == 2 else []))
+        return out
+
+    def _static_poses(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The pieces' poses and centres with the static obstacles where they are now, as :meth:`rows` keeps
+        them (placed at ``t`` [s] when an obstacle was moved; the declared motions' rows are overwritten by
+        the compiled placement)."""
+        eng = self.eng
+        if eng.scene.versions() != self._versions:
+            compiled_sweep.place_pieces(eng, t, self._Hp)
+            self._pc[:] = eng.piece_centre
+            self._versions = eng.scene.versions()
+        return self._Hp, self._pc
 
 
 def _query_kernels() -> Any:
@@ -163,3 +216,19 @@ def self_near(traj: Any, robot: Any, scene: Any, eng: Any, q: np.ndarray, within
     if count < 0:
         return None
     return np.flatnonzero(buf).tolist() if count else []
+
+
+def self_near_many(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, within: float
+                   ) -> list[list[int] | None] | None:
+    """:func:`self_near` at every configuration ``qs[i]`` (T, dof) in one compiled call; None where it does
+    not apply."""
+    if not (USE_LINK_ROWS and compiled_sweep.USE_DRIVER) or not eng.self_pairs.n:
+        return None
+    p = packed(traj, robot, scene, eng, "self")
+    if p is None:
+        return None
+    Q = np.ascontiguousarray(qs, dtype=np.float64)
+    near = np.zeros((Q.shape[0], eng.self_pairs.n), np.int64)
+    counts = np.zeros(Q.shape[0], np.int64)
+    _query_kernels().self_near_many(Q, p["F"], p["I"], p["lay"], float(within), near, counts)
+    return [None if c < 0 else (np.flatnonzero(row).tolist() if c else []) for c, row in zip(counts.tolist(), near)]

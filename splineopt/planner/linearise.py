@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.link_rows import link_rows, self_near
+from ..geometry.link_rows import link_rows, self_near, self_near_many
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
 
@@ -60,10 +60,18 @@ class Linearisation:
         eng = engine_for(self.robot, self.scene)
         reach = self.margin + self.activation
         fast = link_rows(cand, self.robot, self.scene, eng)
+        within = self.self_margin + min(self.activation, SELF_ACTIVATION)
+        # the compiled rows and self-pair filters of every witness in one call each (None: one by one)
+        Q = self._within(qs)
+        many = fast.rows_many(Q, ws, reach) if fast is not None else None
+        near_many = self_near_many(cand, self.robot, self.scene, eng, Q, within) if self.self_collision else None
         for j, s in enumerate(ws):
-            q = self._within(qs[j])
+            q = Q[j]
             jac_ready = False
-            got = fast.rows(q, float(s), reach) if fast is not None else None
+            if many is not None:
+                got = many[j]
+            else:
+                got = fast.rows(q, float(s), reach) if fast is not None else None
             engine_links = None  # the links whose rows the engine gives (None: every link)
             if got is not None:  # the compiled rows: each near link's distance and its gradient in the joints
                 for d, g in got[0]:
@@ -88,8 +96,9 @@ class Linearisation:
                 lo.append(need - p.distance + row @ mflat)
             if self.self_collision:
                 sp = eng.self_pairs
-                within = self.self_margin + min(self.activation, SELF_ACTIVATION)
-                only = self_near(cand, self.robot, self.scene, eng, q, within)  # the pairs worth measuring
+                # the pairs worth measuring
+                only = near_many[j] if near_many is not None else self_near(cand, self.robot, self.scene, eng, q,
+                                                                             within)
                 if only is not None and not only:
                     continue
                 if engine_links is not None and not engine_links:  # link_proximities did not place the robot
