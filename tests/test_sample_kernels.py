@@ -738,3 +738,38 @@ def test_compiled_pair_loop_leaves_nothing_given_when_a_backend_fails(monkeypatc
     monkeypatch.undo()
     best, viol, _, _ = sw._sample(1.0, 0.05, (1.0, 1.05))
     assert viol and best < 0.0
+
+
+def test_compiled_batch_evaluation_equals_the_numpy_path():
+    """HermiteTrajectory's batch evaluation by the compiled kernel gives bit for bit the numpy path's values
+    (the oracle: hermite_weights and einsum), for both Hermite engines, every derivative order, plain and
+    modified trajectories (B-spline corrections, cubic trig / quintic patches), times at the knots included;
+    a few times spread over a long trajectory take the numpy path (no O(n) copy of the knot data)."""
+    from splineopt.trajectory import hermite
+
+    rng = np.random.default_rng(17)
+    compared = patched = 0
+    for trial in range(48):
+        n = int(rng.integers(4, 40))
+        times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.1, 1.0, n - 1))])
+        engine = ("cubic", "bspline")[trial % 2]
+        traj = so.plan(times, rng.normal(size=(n, 3)), engine=engine)
+        assert traj.warm_up() and hermite._eval_kernel is not None
+        if trial % 3:
+            method = {"cubic": ("trig3", "quintic"), "bspline": ("one-point", "optimal")}[engine][trial % 3 - 1]
+            traj = traj.modify([int(rng.integers(1, n - 1))], rng.normal(size=(1, 3)) * 0.1, method=method)
+            patched += traj._patches is not None and traj._patches.count > 0
+        for nu in range(4):
+            ts = np.sort(rng.uniform(times[0], times[-1], int(rng.integers(1, 60))))
+            if trial % 4 == 0:
+                ts = np.sort(np.concatenate([ts, times]))
+            got = traj._eval_compiled(hermite._eval_kernel, ts, nu)
+            assert got is not None
+            ref = traj._eval_numpy(ts, nu)
+            assert np.array_equal(got, ref), (trial, nu, np.abs(got - ref).max())
+            compared += got.size
+    assert compared > 5000 and patched > 5
+    long = so.plan(np.linspace(0.0, 100.0, 2001), rng.normal(size=(2001, 2)))
+    long.warm_up()
+    assert long._eval_compiled(hermite._eval_kernel, np.array([1.0, 99.0]), 0) is None
+    assert np.array_equal(long(np.array([1.0, 99.0])), long._eval_numpy(np.array([1.0, 99.0]), 0))

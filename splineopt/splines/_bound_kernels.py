@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["hermite_bound_kernel", "hermite_state_kernel", "warm_up"]
+__all__ = ["hermite_bound_kernel", "hermite_state_kernel", "hermite_eval_kernel", "warm_up"]
 
 _EPS16 = 16.0 * float(np.finfo(float).eps)
 
@@ -153,6 +153,46 @@ def hermite_state_kernel(times, knots, k_lo, k_hi, t, sa, sb, ha, hb, safety, ou
     return 1
 
 
+@njit(cache=True)
+def hermite_eval_kernel(times, knots, k_lo, ts, nu, out):  # pragma: no cover
+    """The nu-th derivative (nu = 0..3) of the cubic Hermite base pieces at every time ``ts[i]`` (within
+    [t_0, t_n]) into ``out[i]`` (``knots``: the data of knots k_lo.. on, covering every piece needed): the
+    weights of :func:`splineopt.splines.algebraic.hermite_weights`, formed with the same operations, summed
+    in order -- the values of :meth:`HermiteTrajectory._eval_batch`'s numpy path.  Returns 1, or 0 (``out``
+    unfinished) where a piece lies outside ``knots``."""
+    m = knots.shape[0]
+    dof = out.shape[1]
+    for i in range(ts.shape[0]):
+        t = ts[i]
+        k = _segment(times, t)
+        if k < 0:
+            k = 0
+        r = k - k_lo
+        if r < 0 or r + 1 >= m:
+            return 0
+        tk = times[k]
+        h = times[k + 1] - tk
+        s = (t - tk) / h
+        if nu == 0:
+            s2 = s * s
+            s3 = s2 * s
+            w0, w1, w2, w3 = 2.0 * s3 - 3.0 * s2 + 1.0, (s3 - 2.0 * s2 + s) * h, 3.0 * s2 - 2.0 * s3, (s3 - s2) * h
+        elif nu == 1:
+            s2 = s * s
+            w0, w1 = (6.0 * s2 - 6.0 * s) / h, 3.0 * s2 - 4.0 * s + 1.0
+            w2, w3 = (6.0 * s - 6.0 * s2) / h, 3.0 * s2 - 2.0 * s
+        elif nu == 2:
+            w0, w1 = (12.0 * s - 6.0) / (h * h), (6.0 * s - 4.0) / h
+            w2, w3 = (6.0 - 12.0 * s) / (h * h), (6.0 * s - 2.0) / h
+        else:
+            w0 = 12.0 / (h * h * h) + 0.0 * s
+            w1 = 6.0 / (h * h) + 0.0 * s
+            w2, w3 = -w0, w1
+        for j in range(dof):
+            out[i, j] = w0 * knots[r, 0, j] + w1 * knots[r, 1, j] + w2 * knots[r + 1, 0, j] + w3 * knots[r + 1, 1, j]
+    return 1
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernel on tiny inputs: with read-only and with writable times and
     knot data (a trajectory's arrays are read-only; a knot range over two storage blocks is a new array)."""
@@ -163,3 +203,4 @@ def warm_up() -> None:
         for y in (knots, np.zeros((2, 2, 1))):
             hermite_bound_kernel(times, y, 0, 0, 0.0, 1.0, 1, 1e-12, np.zeros(1))
             hermite_state_kernel(times, y, 0, 0, 0.5, 0.0, 1.0, 0.0, 1.0, 1e-12, np.zeros((4, 1)))
+            hermite_eval_kernel(times, y, 0, np.array([0.5]), 0, np.zeros((1, 1)))

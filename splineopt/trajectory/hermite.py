@@ -18,6 +18,8 @@ __all__ = ["HermiteTrajectory", "HermiteSampler", "use_compiled_bounds"]
 _kernel = None
 #: the compiled sample reader (:func:`splineopt.splines._bound_kernels.hermite_state_kernel`), loaded with it
 _state_kernel = None
+#: the compiled batch evaluation (:func:`splineopt.splines._bound_kernels.hermite_eval_kernel`), loaded with it
+_eval_kernel = None
 #: whether :meth:`HermiteTrajectory.warm_up` loads it (set by :func:`use_compiled_bounds`; False: the numpy
 #: path answers until it is turned on again)
 _wanted = True
@@ -30,10 +32,10 @@ def use_compiled_bounds(on: bool = True) -> bool:
     which the certified check and the planner call before their clocks start (``import splineopt`` and the
     spline engines never import numba otherwise); after ``on=False`` it stays off until turned on again.
     Returns whether it is on."""
-    global _kernel, _state_kernel, _wanted
+    global _kernel, _state_kernel, _eval_kernel, _wanted
     _wanted = bool(on)
     if not on:
-        _kernel = _state_kernel = None
+        _kernel = _state_kernel = _eval_kernel = None
         return False
     if _kernel is None:
         try:
@@ -44,7 +46,7 @@ def use_compiled_bounds(on: bool = True) -> bool:
         except ImportError:  # numba is not installed: the numpy path answers
             return False
         k.warm_up()
-        _kernel, _state_kernel = k.hermite_bound_kernel, k.hermite_state_kernel
+        _kernel, _state_kernel, _eval_kernel = k.hermite_bound_kernel, k.hermite_state_kernel, k.hermite_eval_kernel
     return True
 
 
@@ -88,7 +90,44 @@ class HermiteTrajectory(Trajectory):
         block = self._coef.rows(k, k + 2).reshape(4, -1)
         return block.T.dot(hermite_weights((t - tl[k]) / h, h, nu))
 
+    #: the compiled batch evaluation reads the knot data of the pieces between the first and the last time
+    #: asked: where that range is longer than this many pieces per time (plus EVAL_SPAN_PAD), the numpy path
+    #: answers (a few times spread over a long trajectory)
+    EVAL_SPAN_PER_TIME, EVAL_SPAN_PAD = 4, 64
+
     def _eval_batch(self, ts: np.ndarray, nu: int) -> np.ndarray:
+        kern = _eval_kernel
+        if kern is not None and ts.dtype == np.float64 and ts.ndim == 1 and ts.size:
+            out = self._eval_compiled(kern, ts, nu)
+            if out is not None:
+                return out
+        return self._eval_numpy(ts, nu)
+
+    def _eval_compiled(self, kern: Any, ts: np.ndarray, nu: int) -> np.ndarray | None:
+        """:meth:`_eval_batch` by the compiled kernel on the base pieces (the same values: the same operations
+        in the same order), the patched segments then as the numpy path gives them; None where the pieces
+        between the first and the last time are too many (see :attr:`EVAL_SPAN_PER_TIME`)."""
+        times = self.times
+        last = times.shape[0] - 2
+        ends = np.searchsorted(times, (ts.min(), ts.max()), side="right") - 1
+        k_lo, k_hi = min(max(int(ends[0]), 0), last), min(max(int(ends[1]), 0), last)
+        if k_hi - k_lo > self.EVAL_SPAN_PER_TIME * ts.size + self.EVAL_SPAN_PAD:
+            return None
+        knots = self._coef.rows(k_lo, k_hi + 2)
+        if knots.dtype != np.float64 or not knots.flags.c_contiguous:
+            knots = np.ascontiguousarray(knots, dtype=np.float64)
+        out = np.empty((ts.size, self.dof))
+        if kern(times, knots, k_lo, np.ascontiguousarray(ts), nu, out) != 1:
+            return None
+        patches = self._patches
+        if patches is not None and patches.count:
+            seg = np.searchsorted(times, ts, side="right") - 1
+            np.minimum(np.maximum(seg, 0, out=seg), last, out=seg)
+            self._apply_patches(out, ts, seg, nu)
+        return out
+
+    def _eval_numpy(self, ts: np.ndarray, nu: int) -> np.ndarray:
+        """:meth:`_eval_batch` by numpy."""
         seg = np.searchsorted(self.times, ts, side="right") - 1
         np.minimum(np.maximum(seg, 0, out=seg), self.times.shape[0] - 2, out=seg)
         tk = self.times[seg]
@@ -98,18 +137,23 @@ class HermiteTrajectory(Trajectory):
         out = np.einsum("jk,kjd->kd", w, block)
         patches = self._patches
         if patches is not None and patches.count:
-            useg = np.unique(seg)
-            if useg.size <= patches.count:
-                found = [(int(k), patches.get(int(k))) for k in useg]
-            else:
-                found = patches.items()
-            for k, patch in found:
-                if patch is None:
-                    continue
-                sel = np.flatnonzero(seg == k)
-                if sel.size:
-                    out[sel] = patch.eval(self.times[k], self._ctx.t_mid[k], ts[sel], nu)
+            self._apply_patches(out, ts, seg, nu)
         return out
+
+    def _apply_patches(self, out: np.ndarray, ts: np.ndarray, seg: np.ndarray, nu: int) -> None:
+        """Overwrite the rows of ``out`` whose segment ``seg`` is patched with the patch's values."""
+        patches = self._patches
+        useg = np.unique(seg)
+        if useg.size <= patches.count:
+            found = [(int(k), patches.get(int(k))) for k in useg]
+        else:
+            found = patches.items()
+        for k, patch in found:
+            if patch is None:
+                continue
+            sel = np.flatnonzero(seg == k)
+            if sel.size:
+                out[sel] = patch.eval(self.times[k], self._ctx.t_mid[k], ts[sel], nu)
 
     def warm_up(self) -> bool:
         """Load the compiled cubic Hermite bound (:func:`use_compiled_bounds`); see :meth:`Trajectory.warm_up`."""
