@@ -347,3 +347,34 @@ def test_compiled_interval_bounds_equal_the_numpy_expression():
         if trial == 4:
             assert np.isneginf(got[3])
     assert compared > 500
+
+
+def test_unproved_stretches_are_the_merged_unproved_intervals():
+    """certify._spans (runs of unproved grid intervals found with numpy) equals the plain construction (the
+    oracle: every unproved interval clipped to [a, b], the parts of [a, b] outside the grid, touching
+    stretches merged), for random proof masks and spans reaching past the grid on either side."""
+    from splineopt.geometry.certify import _spans
+
+    robot = models.robot("planar4")
+    rng = np.random.default_rng(9)
+    traj, _ = _case(rng, robot, moving=False)
+    tn = float(traj.times[-1])
+    sw = SweptSpheres(traj, robot, (0.2 * tn, 0.8 * tn))
+    for trial in range(200):
+        a, b = np.sort(rng.uniform(0.0, tn, 2))
+        ks = sw.intervals(a, b)
+        proved = rng.random(ks.size) < rng.uniform(0.0, 1.0)
+        ref, todo = [], []
+        lo, hi = float(sw.edges[0]), float(sw.edges[-1])
+        if a < lo:
+            todo.append((a, min(b, lo)))
+        todo += [(max(float(sw.edges[k]), a), min(float(sw.edges[k + 1]), b))
+                 for k, ok in zip(ks.tolist(), proved.tolist()) if not ok]
+        if b > hi:
+            todo.append((max(a, hi), b))
+        for u, v in todo:
+            if ref and ref[-1][1] >= u:
+                ref[-1] = (ref[-1][0], max(ref[-1][1], v))
+            else:
+                ref.append((u, v))
+        assert _spans(sw, ks, proved, float(a), float(b)) == ref, trial

@@ -291,12 +291,17 @@ def _spans(swept: SweptSpheres, ks: np.ndarray, proved: np.ndarray, a: float, b:
            ) -> list[tuple[float, float]]:
     """The stretches of [a, b] that the intervals ``ks`` do not prove: those not ``proved`` and whatever of
     [a, b] lies outside the grid (merged, in time order)."""
-    lo, hi = float(swept.edges[0]), float(swept.edges[-1])
+    edges = swept.edges
+    lo, hi = float(edges[0]), float(edges[-1])
     todo: list[tuple[float, float]] = []
     if a < lo:
         todo.append((a, min(b, lo)))
-    todo += [(max(float(swept.edges[k]), a), min(float(swept.edges[k + 1]), b))
-             for k, ok in zip(ks.tolist(), proved.tolist()) if not ok]
+    bad = ks[~proved]
+    if bad.size:  # runs of consecutive intervals, each one stretch (their edges are shared)
+        cut = np.flatnonzero(np.diff(bad) != 1)
+        first = np.concatenate([bad[:1], bad[cut + 1]]).tolist()
+        last = np.concatenate([bad[cut], bad[-1:]]).tolist()
+        todo += [(max(float(edges[u]), a), min(float(edges[v + 1]), b)) for u, v in zip(first, last)]
     if b > hi:
         todo.append((max(a, hi), b))
     out: list[tuple[float, float]] = []
