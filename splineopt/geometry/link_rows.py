@@ -53,11 +53,8 @@ class LinkRows:
         eng, p = self.eng, self._p
         scene = eng.scene
         declared = compiled_sweep.declared(scene)
-        if not scene.moving or declared:  # static poses: placed again only when an obstacle was moved
-            if scene.versions() != self._versions:
-                compiled_sweep.place_pieces(eng, t, self._Hp)
-                self._pc[:] = eng.piece_centre
-                self._versions = scene.versions()
+        if not scene.moving or declared:
+            self._static_poses(t)
             if declared and not compiled_sweep._driver().place_declared(float(t), p["motion"], self._Hp, self._pc):
                 return None  # a value not finite: the engine places the obstacle (and raises)
         else:
@@ -66,12 +63,7 @@ class LinkRows:
         q = np.ascontiguousarray(q, dtype=np.float64)
         code = self._kernel(q, p["F"], p["I"], p["lay"], self._pc, self._Hp, self._elink, self._n_links,
                             float(within), self._d, self._g)
-        if code == 0:
-            return None
-        d = self._d.tolist()
-        rows = [(x, self._g[li].copy()) for li, x in enumerate(d) if -math.inf < x < within]
-        return rows, ([li for li, x in enumerate(d) if x == -math.inf] if code == 2 else [])
-
+        return _answer(code, self._d.tolist(), self._g, within)
 
     def rows_many(self, qs: np.ndarray, ts: np.ndarray, within: float
                   ) -> list[tuple[list[tuple[float, np.ndarray]], list[int]] | None] | None:
@@ -83,18 +75,16 @@ class LinkRows:
         ts = np.ascontiguousarray(ts, dtype=np.float64)
         T = ts.size
         n_p = self._Hp.shape[0]
-        if not scene.moving:  # static poses: placed again only when an obstacle was moved
-            if scene.versions() != self._versions:
-                compiled_sweep.place_pieces(eng, float(ts[0]) if T else 0.0, self._Hp)
-                self._pc[:] = eng.piece_centre
-                self._versions = scene.versions()
-            HP = np.ascontiguousarray(np.broadcast_to(self._Hp, (T, n_p, 4, 4)))
-            PC = np.ascontiguousarray(np.broadcast_to(self._pc, (T, n_p, 3)))
+        t0 = float(ts[0]) if T else 0.0
+        if not scene.moving:
+            Hp, pc = self._static_poses(t0)
+            HP = np.ascontiguousarray(np.broadcast_to(Hp, (T, n_p, 4, 4)))
+            PC = np.ascontiguousarray(np.broadcast_to(pc, (T, n_p, 3)))
         else:
             HP = np.zeros((T, n_p, 4, 4))
             PC = np.zeros((T, n_p, 3))
             if compiled_sweep.declared(scene):
-                HP[:], PC[:] = self._static_poses(float(ts[0]) if T else 0.0)
+                HP[:], PC[:] = self._static_poses(t0)
                 if not compiled_sweep._driver().place_declared_many(ts, p["motion"], HP, PC):
                     return None
             else:
@@ -105,25 +95,28 @@ class LinkRows:
         codes = np.zeros(T, np.int64)
         _query_kernels().link_rows_many(Q, p["F"], p["I"], p["lay"], PC, HP, self._elink, self._n_links,
                                         float(within), D, GR, codes)
-        out: list[tuple[list[tuple[float, np.ndarray]], list[int]] | None] = []
-        for i, (code, d) in enumerate(zip(codes.tolist(), D.tolist())):
-            if code == 0:
-                out.append(None)
-                continue
-            rows = [(x, GR[i, li].copy()) for li, x in enumerate(d) if -math.inf < x < within]
-            out.append((rows, [li for li, x in enumerate(d) if x == -math.inf] if code == 2 else []))
-        return out
+        return [_answer(code, d, GR[i], within) for i, (code, d) in enumerate(zip(codes.tolist(), D.tolist()))]
 
     def _static_poses(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """The pieces' poses and centres with the static obstacles where they are now, as :meth:`rows` keeps
-        them (placed at ``t`` [s] when an obstacle was moved; the declared motions' rows are overwritten by
-        the compiled placement)."""
+        """The pieces' poses and centres with the static obstacles where they are now, kept in ``_Hp`` /
+        ``_pc`` and placed again (at ``t`` [s]) only when an obstacle was moved (the declared motions' rows
+        are overwritten by the compiled placement)."""
         eng = self.eng
         if eng.scene.versions() != self._versions:
             compiled_sweep.place_pieces(eng, t, self._Hp)
             self._pc[:] = eng.piece_centre
             self._versions = eng.scene.versions()
         return self._Hp, self._pc
+
+
+def _answer(code: int, d: list[float], g: np.ndarray, within: float
+            ) -> tuple[list[tuple[float, np.ndarray]], list[int]] | None:
+    """What :meth:`LinkRows.rows` returns from the kernel's code, distances ``d`` (per link) and gradients
+    ``g`` (n_links, dof) of one witness."""
+    if code == 0:
+        return None
+    rows = [(x, g[li].copy()) for li, x in enumerate(d) if -math.inf < x < within]
+    return rows, ([li for li, x in enumerate(d) if x == -math.inf] if code == 2 else [])
 
 
 def _query_kernels() -> Any:
@@ -203,25 +196,14 @@ def self_near(traj: Any, robot: Any, scene: Any, eng: Any, q: np.ndarray, within
     compiled bounds and GJK (:func:`._query_kernels.self_near_kernel`): every pair left out is at least
     ``within`` apart, so :meth:`SelfPairs.near` needs to measure only these.  None where the compiled query
     does not apply or a value is not finite (measure every pair)."""
-    if not (USE_LINK_ROWS and compiled_sweep.USE_DRIVER) or not eng.self_pairs.n:
-        return None
-    p = packed(traj, robot, scene, eng, "self")
-    if p is None:
-        return None
-    buf = p.get("near")
-    if buf is None:
-        buf = p["near"] = np.zeros(eng.self_pairs.n, np.int64)
-    q = np.ascontiguousarray(q, dtype=np.float64)
-    count = _query_kernels().self_near_kernel(q, p["F"], p["I"], p["lay"], float(within), buf)
-    if count < 0:
-        return None
-    return np.flatnonzero(buf).tolist() if count else []
+    got = self_near_many(traj, robot, scene, eng, np.asarray(q, dtype=np.float64)[None], within)
+    return None if got is None else got[0]
 
 
 def self_near_many(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, within: float
                    ) -> list[list[int] | None] | None:
-    """:func:`self_near` at every configuration ``qs[i]`` (T, dof) in one compiled call; None where it does
-    not apply."""
+    """:func:`self_near` at every configuration ``qs[i]`` (T, dof) in one compiled call: per configuration the
+    pairs to measure, or None there (a value not finite); None where the compiled query does not apply."""
     if not (USE_LINK_ROWS and compiled_sweep.USE_DRIVER) or not eng.self_pairs.n:
         return None
     p = packed(traj, robot, scene, eng, "self")

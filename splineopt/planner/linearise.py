@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.link_rows import link_rows, self_near, self_near_many
+from ..geometry.link_rows import link_rows, self_near_many
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
 
@@ -96,9 +96,7 @@ class Linearisation:
                 lo.append(need - p.distance + row @ mflat)
             if self.self_collision:
                 sp = eng.self_pairs
-                # the pairs worth measuring
-                only = near_many[j] if near_many is not None else self_near(cand, self.robot, self.scene, eng, q,
-                                                                             within)
+                only = near_many[j] if near_many is not None else None  # the pairs worth measuring (None: all)
                 if only is not None and not only:
                     continue
                 if engine_links is not None and not engine_links:  # link_proximities did not place the robot
