@@ -102,11 +102,23 @@ class OSQPBackend:
         self._prow = P.indices.copy()
         dense = np.ones((cap, nv))
         A = sp.csc_matrix(dense)
-        prob = osqp.OSQP()
+        prob = osqp.OSQP(algebra=_algebra())
         prob.setup(P, np.zeros(nv), A, np.full(cap, -np.inf), np.full(cap, np.inf), **self.SETTINGS)
         self._prob, self._nv, self._cap = prob, nv, cap
         self._spaces[nv] = (prob, self._prow, self._pcol, cap)
         self.setups += 1
+
+
+_ALGEBRA: str | None = None
+
+
+def _algebra() -> str:
+    """OSQP's default linear-algebra backend (its environment variable, else the first that imports), looked
+    up once per process: OSQP itself tries to import every backend again at each set-up."""
+    global _ALGEBRA
+    if _ALGEBRA is None:
+        _ALGEBRA = osqp.default_algebra()
+    return _ALGEBRA
 
 
 def _scaled(P: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
