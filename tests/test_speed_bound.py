@@ -161,3 +161,26 @@ def test_compiled_bound_switched_off_stays_off_through_a_check():
         assert traj.warm_up() and hermite._kernel is not None
     finally:
         hermite.use_compiled_bounds(True)
+
+
+def test_speed_bounds_of_many_intervals_equal_speed_bound_on_each(hermite_path):
+    """Trajectory.speed_bounds(edges) row by row bit for bit the speed_bound of each interval, on every engine
+    and patch kind, with pins (a modification from t_now at a knot), grids reaching past the domain's ends and
+    empty intervals, for the first and the second derivative."""
+    rng = np.random.default_rng(41)
+    cases = _cases(rng)
+    b = cases["bspline"]
+    cases["bspline+pinned"] = b.modify(5, rng.normal(0, 0.3, 3), t_now=float(b.times[3]))
+    compared = 0
+    for name, traj in cases.items():
+        t0, tn = float(traj.times[0]), float(traj.times[-1])
+        grids = [np.linspace(t0, tn, 171), np.sort(rng.uniform(t0, tn, 40)), np.array([t0, t0, 0.5 * tn, tn]),
+                 np.linspace(t0 - 0.5, tn + 0.5, 23), np.array([tn, tn + 1.0])]
+        for edges in grids:
+            for nu in (1, 2):
+                got = traj.speed_bounds(edges, nu)
+                ref = np.array([traj.speed_bound(edges[i], edges[i + 1], nu) for i in range(edges.size - 1)])
+                assert got.shape == ref.shape
+                assert np.array_equal(got, ref), (name, nu)
+                compared += got.shape[0]
+    assert compared > 3000

@@ -81,6 +81,16 @@ def hermite_bound_kernel(times, knots, ka, kb, a, b, nu, safety, out):  # pragma
 
 
 @njit(cache=True)
+def hermite_bounds_kernel(times, knots, ka, kb, a, b, nu, safety, out):  # pragma: no cover
+    """:func:`hermite_bound_kernel` on many intervals: row ``i`` of ``out`` (n, dof) bounds the pieces
+    ``ka[i]..kb[i]`` on ``[a[i], b[i]]``; ``knots`` holds the data of knots 0.. on, covering every piece
+    named (the same operations as one call per interval, so the same values)."""
+    for i in range(out.shape[0]):
+        _bound_into(times, knots, 0, ka[i], kb[i], a[i], b[i], nu, safety, out[i])
+    return out
+
+
+@njit(cache=True)
 def _segment(times, t):  # pragma: no cover
     """bisect_right(times, t) - 1, at most the last segment (``t`` within the times)."""
     lo = 0
@@ -202,5 +212,7 @@ def warm_up() -> None:
             x.setflags(write=writable)
         for y in (knots, np.zeros((2, 2, 1))):
             hermite_bound_kernel(times, y, 0, 0, 0.0, 1.0, 1, 1e-12, np.zeros(1))
+            hermite_bounds_kernel(times, y, np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1), np.ones(1), 1,
+                                  1e-12, np.zeros((1, 1)))
             hermite_state_kernel(times, y, 0, 0, 0.5, 0.0, 1.0, 0.0, 1.0, 1e-12, np.zeros((4, 1)))
             hermite_eval_kernel(times, y, 0, np.array([0.5]), 0, np.zeros((1, 1)))

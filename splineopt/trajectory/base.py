@@ -258,7 +258,8 @@ class Trajectory:
 
     # -- bounds and locality (used by collision certification and the planner) -----------------------
     def speed_bound(self, t_start: float, t_end: float, nu: int = 1) -> np.ndarray:
-        """A guaranteed upper bound of |q^(nu)_j(t)| over t in [t_start, t_end], shape (dof,).
+        """A guaranteed upper bound of |q^(nu)_j(t)| over t in [t_start, t_end] (its part in the domain; an
+        interval wholly outside the domain: the nearest end), shape (dof,).
 
         The true maximum on cubic pieces (inflated by a relative 1e-12 for rounding); on trigonometric and
         quintic pieces the largest value on a 5-point grid of the sub-interval plus a guaranteed bound of
@@ -270,8 +271,9 @@ class Trajectory:
         t_start, t_end = float(t_start), float(t_end)
         if not (math.isfinite(t_start) and math.isfinite(t_end)):
             raise NonFiniteError(f"t_start and t_end must be finite [s], got ({t_start}, {t_end})")
-        a = max(t_start, tl[0])
-        b = min(t_end, tl[-1])
+        # the part of the interval in the domain (an interval wholly outside it: the nearest end)
+        a = min(max(t_start, tl[0]), tl[-1])
+        b = min(max(t_end, tl[0]), tl[-1])
         if b < a:
             a, b = b, a
         last = len(tl) - 2
@@ -284,6 +286,14 @@ class Trajectory:
                     at = np.maximum(np.abs(source(tl[k], nu)), np.abs(source(np.array([tl[k]]), nu)[0]))
                     bound = np.maximum(bound, at * (1.0 + BOUND_SAFETY))
         return bound
+
+    def speed_bounds(self, edges: np.ndarray, nu: int = 1) -> np.ndarray:
+        """:meth:`speed_bound` on every interval ``[edges[i], edges[i + 1]]`` [s]: (len(edges) - 1, dof)."""
+        edges = np.asarray(edges, dtype=float).reshape(-1)
+        out = np.empty((max(edges.size - 1, 0), self.dof))
+        for i in range(out.shape[0]):
+            out[i] = self.speed_bound(edges[i], edges[i + 1], nu)
+        return out
 
     def _bound(self, ka: int, kb: int, a: float, b: float, nu: int) -> np.ndarray:
         """Guaranteed bound of |q^(nu)| on [a, b] within segments ka..kb, shape (dof,) (pins not applied)."""

@@ -20,6 +20,8 @@ _kernel = None
 _state_kernel = None
 #: the compiled batch evaluation (:func:`splineopt.splines._bound_kernels.hermite_eval_kernel`), loaded with it
 _eval_kernel = None
+#: the compiled bound of many intervals (:func:`splineopt.splines._bound_kernels.hermite_bounds_kernel`)
+_bounds_kernel = None
 #: whether :meth:`HermiteTrajectory.warm_up` loads it (set by :func:`use_compiled_bounds`; False: the numpy
 #: path answers until it is turned on again)
 _wanted = True
@@ -32,10 +34,10 @@ def use_compiled_bounds(on: bool = True) -> bool:
     which the certified check and the planner call before their clocks start (``import splineopt`` and the
     spline engines never import numba otherwise); after ``on=False`` it stays off until turned on again.
     Returns whether it is on."""
-    global _kernel, _state_kernel, _eval_kernel, _wanted
+    global _kernel, _state_kernel, _eval_kernel, _bounds_kernel, _wanted
     _wanted = bool(on)
     if not on:
-        _kernel = _state_kernel = _eval_kernel = None
+        _kernel = _state_kernel = _eval_kernel = _bounds_kernel = None
         return False
     if _kernel is None:
         try:
@@ -47,6 +49,7 @@ def use_compiled_bounds(on: bool = True) -> bool:
             return False
         k.warm_up()
         _kernel, _state_kernel, _eval_kernel = k.hermite_bound_kernel, k.hermite_state_kernel, k.hermite_eval_kernel
+        _bounds_kernel = k.hermite_bounds_kernel
     return True
 
 
@@ -182,6 +185,31 @@ class HermiteTrajectory(Trajectory):
         if knots.dtype != np.float64 or not knots.flags.c_contiguous:
             knots = np.ascontiguousarray(knots, dtype=np.float64)
         return HermiteSampler(self, knots, k_lo, k_hi, kern)
+
+    def speed_bounds(self, edges: np.ndarray, nu: int = 1) -> np.ndarray:
+        """:meth:`speed_bound` on every interval ``[edges[i], edges[i + 1]]`` [s] (increasing, finite): (n, dof),
+        row ``i`` the value :meth:`speed_bound` gives there -- in one compiled call where no patch or pin
+        lies on the trajectory, else one call per interval."""
+        edges = np.asarray(edges, dtype=float)
+        kern = _bounds_kernel
+        patches = self._patches
+        if (kern is None or not (nu == 1 or nu == 2) or self._pins is not None
+                or (patches is not None and patches.count) or edges.ndim != 1 or edges.size < 2
+                or not np.all(np.isfinite(edges)) or not np.all(edges[1:] >= edges[:-1])):
+            return super().speed_bounds(edges, nu)
+        times = self.times
+        last = times.shape[0] - 2
+        a = np.minimum(np.maximum(edges[:-1], times[0]), times[-1])
+        b = np.minimum(np.maximum(edges[1:], times[0]), times[-1])
+        ka = np.minimum(np.searchsorted(times, a, side="right") - 1, last)
+        kb = np.minimum(np.searchsorted(times, b, side="right") - 1, last)
+        if b.size and not (np.all(b >= a) and ka.min() >= 0):
+            return super().speed_bounds(edges, nu)
+        knots = self._coef.rows(0, times.shape[0])
+        if knots.dtype != np.float64 or not knots.flags.c_contiguous:
+            knots = np.ascontiguousarray(knots, dtype=np.float64)
+        return kern(times, knots, ka.astype(np.int64), kb.astype(np.int64), a, b, nu, BOUND_SAFETY,
+                    np.empty((a.size, self.dof)))
 
     def _bound(self, ka: int, kb: int, a: float, b: float, nu: int) -> np.ndarray:
         tl = self._ctx.tlist
