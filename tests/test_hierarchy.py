@@ -378,3 +378,86 @@ def test_unproved_stretches_are_the_merged_unproved_intervals():
             else:
                 ref.append((u, v))
         assert _spans(sw, ks, proved, float(a), float(b)) == ref, trial
+
+
+def _fill_both(traj, robot, span, ks=None):
+    """SweptSpheres of ``traj`` built by the compiled fill and by the interval-by-interval path (the oracle)."""
+    from splineopt.geometry import hierarchy
+
+    try:
+        hierarchy.USE_COMPILED_FILL = True
+        got = SweptSpheres(traj, robot, span)
+        hierarchy.USE_COMPILED_FILL = False
+        ref = SweptSpheres(traj, robot, span)
+    finally:
+        hierarchy.USE_COMPILED_FILL = True
+    return got, ref
+
+
+def _assert_same_spheres(got, ref):
+    for name in ("s", "stroke", "displacement"):
+        assert np.array_equal(getattr(got, name), getattr(ref, name), equal_nan=True), name
+    for name in ("centres", "centre_radii", "radius"):
+        a, b = getattr(got, name), getattr(ref, name)
+        assert np.array_equal(np.isnan(a), np.isnan(b)), name
+        fin = ~np.isnan(b)
+        assert np.allclose(a[fin], b[fin], rtol=1e-12, atol=1e-12), (name, np.abs(a[fin] - b[fin]).max())
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_compiled_fill_equals_the_interval_by_interval_construction(name):
+    """SweptSpheres built by the compiled fill (one call for every interval) and by pinocchio's placement and
+    ConfigRadii interval by interval (USE_COMPILED_FILL off, the oracle): the same joint speed bounds and
+    strokes bit for bit, the same centres and radii to rounding; also on rebuilt spans, on a trajectory
+    whose modification carries pins, and with a NaN position."""
+    from splineopt.geometry import hierarchy
+
+    robot = models.robot(name)
+    assert hierarchy._fill_tables(robot) is not None  # the compiled fill applies to these robots
+    rng = np.random.default_rng(17)
+    for _ in range(4):
+        traj, _ = _case(rng, robot, moving=False)
+        tn = float(traj.times[-1])
+        got, ref = _fill_both(traj, robot, (0.3, tn))
+        _assert_same_spheres(got, ref)
+        new = traj.modify(4, rng.normal(0, 0.2, robot.dof), t_now=float(traj.times[2]))
+        try:
+            hierarchy.USE_COMPILED_FILL = True
+            a = got.rebuilt(new, new.changed_span)
+            hierarchy.USE_COMPILED_FILL = False
+            b = ref.rebuilt(new, new.changed_span)
+        finally:
+            hierarchy.USE_COMPILED_FILL = True
+        _assert_same_spheres(a, b)
+        assert not np.array_equal(a.centres, got.centres)  # the changed span was built anew
+    # a position that is not finite: that interval's centres are NaN either way (nothing proved there)
+    traj, _ = _case(rng, robot, moving=False)
+
+    class Poisoned:
+        times = traj.times
+
+        def __call__(self, t, nu=0):
+            q = np.array(traj(t, nu), dtype=float)
+            q[np.atleast_1d(np.asarray(t) > 2.0)] = np.nan
+            return q
+
+        def speed_bound(self, a, b, nu=1):
+            return traj.speed_bound(a, b, nu)
+
+    got, ref = _fill_both(Poisoned(), robot, (0.0, 4.0))
+    assert np.isnan(got.centres[-1]).all()
+    _assert_same_spheres(got, ref)
+
+
+def test_compiled_fill_does_not_apply_to_a_slider(tmp_path):
+    """A prismatic joint's stroke enters the radii: the swept spheres of such a robot are built interval by
+    interval."""
+    from test_config_radii import RPR_URDF
+
+    from splineopt.geometry import hierarchy
+
+    p = tmp_path / "rpr.urdf"
+    p.write_text(RPR_URDF)
+    robot = so.Robot.from_urdf(p)
+    assert hierarchy._fill_tables(robot) is None
+    assert hierarchy._fill_tables(models.robot("arm7")) is not None

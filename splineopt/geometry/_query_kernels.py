@@ -1,8 +1,8 @@
 """Compiled queries (numba) of the planner on the sweep driver's packed arrays (:mod:`._sweep_driver`): the
 obstacle rows of its linearisation at a witness (:func:`link_rows_kernel`), the self pairs its self rows
 measure (:func:`self_near_kernel`) and its probe of many times (:func:`probe_kernel`), which :mod:`.link_rows`
-calls; and the swept spheres' interval bounds against a scene (:func:`sphere_bounds_kernel`, for
-:meth:`.hierarchy.SweptSpheres.obstacle_bounds`)."""
+calls; the swept spheres' interval bounds against a scene (:func:`sphere_bounds_kernel`, for
+:meth:`.hierarchy.SweptSpheres.obstacle_bounds`) and their construction (:func:`fill_kernel`)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from ._gjk import gjk_distance, gjk_signed
+from ._lever_kernels import radii_kernel
 from ._sample_loop import _element_pose
 from ._sweep_driver import (
     _EINFL,
@@ -33,13 +34,15 @@ from ._sweep_driver import (
     _VIDX,
     FLOATS,
     INTS,
+    _centres,
     _f1,
     _f2,
     _f3,
+    fk_kernel,
     place_kernel,
 )
 
-__all__ = ["link_rows_kernel", "probe_kernel", "self_near_kernel", "link_rows_many", "self_near_many",
+__all__ = ["fill_kernel", "link_rows_kernel", "probe_kernel", "self_near_kernel", "link_rows_many", "self_near_many",
            "sphere_bounds_kernel", "NEAR_TOL", "warm_up"]
 
 
@@ -356,6 +359,38 @@ def sphere_bounds_kernel(ks, centres, radius, displacement, P, at, piece_r, grow
         low[i] = -math.inf if nan else best
 
 
+@njit(cache=True)
+def fill_kernel(ks, qs, S, half, parent, jkind, vidx, place, jaxis, cjoint, clocal, C0, jid, axes, R, between,
+                radius_rev, rho, moves, cols, slack, rev_add, centres, centre_radii):  # pragma: no cover
+    """The swept spheres' intervals ``ks[i]`` (see :meth:`.hierarchy.SweptSpheres._fill`) at the configurations
+    ``qs[i]`` and joint speed bounds ``S[i]`` (finite), half lengths ``half[i]`` [s]: the elements'
+    bounding-sphere centres into ``centres[ks[i]]`` (the placement of :func:`._sweep_driver.fk_kernel`) and
+    the speed radii of the centres into ``centre_radii[ks[i]]``: :func:`._lever_kernels.radii_kernel` at the
+    configuration-independent radii ``R`` (a robot without slides), plus ``rev_add``, as
+    :meth:`.config_radii.ConfigRadii.radii` forms them from the joints ``jid`` with local axes ``axes``."""
+    nj = parent.shape[0]
+    nr = jid.shape[0]
+    oMi = np.empty((nj, 4, 4))
+    G = np.empty((3, 4 * (nj - 1)))
+    O = np.empty((nr, 3))
+    A = np.empty((nr, 3))
+    out = np.empty(R.shape)
+    drift = np.empty((R.shape[0], nr))
+    for i in range(ks.shape[0]):
+        k = ks[i]
+        fk_kernel(qs[i], parent, jkind, vidx, place, jaxis, oMi, G)
+        _centres(G, cjoint, clocal, C0, centres[k])
+        for c in range(nr):
+            j = jid[c]
+            for x in range(3):
+                O[c, x] = oMi[j, x, 3]
+                A[c, x] = oMi[j, x, 0] * axes[c, 0] + oMi[j, x, 1] * axes[c, 1] + oMi[j, x, 2] * axes[c, 2]
+        radii_kernel(centres[k], O, A, R, S[i], half[i], between, radius_rev, rho, moves, cols, slack, out, drift)
+        for e in range(R.shape[0]):
+            for d in range(R.shape[1]):
+                centre_radii[k, e, d] = out[e, d] + rev_add[e, d]
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) both kernels with the argument types of their callers."""
     lay = np.zeros((len(FLOATS) + len(INTS), 4), np.int64)
@@ -369,5 +404,10 @@ def warm_up() -> None:
     link_rows_many(np.zeros((0, 1)), F, I_, lay, np.zeros((0, 0, 3)), np.zeros((0, 0, 4, 4)), np.zeros(0, np.int64), 0,
                    0.0, np.zeros((0, 0)), np.zeros((0, 0, 1)), np.zeros(0, np.int64))
     self_near_many(np.zeros((0, 1)), F, I_, lay, 0.0, np.zeros((0, 0), np.int64), np.zeros(0, np.int64))
+    fill_kernel(np.zeros(0, np.int64), np.zeros((0, 1)), np.zeros((0, 1)), np.zeros(0), np.zeros(2, np.int64),
+                np.zeros(2, np.int64), np.zeros(2, np.int64), np.zeros((2, 4, 4)), np.zeros((2, 3)),
+                np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3)),
+                np.zeros((0, 1)), np.zeros((0, 0, 1)), np.zeros((0, 1)), np.zeros(0), np.zeros((0, 0), np.bool_),
+                np.zeros(0, np.int64), 0.0, np.zeros((0, 1)), np.zeros((1, 0, 3)), np.zeros((1, 0, 1)))
     sphere_bounds_kernel(np.zeros(0, np.int64), np.zeros((0, 0, 3)), np.zeros((0, 0)), np.zeros((0, 0)),
                          np.zeros((0, 0, 3)), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 0)), np.zeros(0))

@@ -82,24 +82,40 @@ class SweptSpheres:
         self._fill(traj, np.arange(K))
 
     def _fill(self, traj: Any, ks: np.ndarray) -> None:
-        """Build the intervals ``ks`` from ``traj``."""
+        """Build the intervals ``ks`` from ``traj``: the placements and radii in one compiled call where
+        :func:`_fill_tables` applies (:data:`USE_COMPILED_FILL`), else one interval after the other."""
         robot = self.robot
-        cfg = ConfigRadii.of(robot)
         dof = robot.dof
         edges = self.edges
+        ks = np.asarray(ks, dtype=np.int64)
         qs = np.asarray(traj(self.mid[ks]), dtype=float).reshape(ks.size, dof)
-        for q, k in zip(qs, ks.tolist()):
-            s = np.asarray(traj.speed_bound(edges[k], edges[k + 1]), dtype=float).reshape(dof)
-            self.s[k] = s
-            self.stroke[k] = np.abs(q) + s * self.half[k]
-            self.displacement[k] = 0.0
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(s))):
-                self.centres[k] = np.nan
-                continue
-            robot.place(q)
-            robot.sphere_centres(self.centres[k])
-            R = _radii_at(robot, self.stroke[k])
-            self.centre_radii[k] = cfg.radii(self.centres[k], R, float(self.half[k]), s) + robot.element_radius_rev
+        bounds = getattr(traj, "speed_bounds", None)
+        if callable(bounds) and ks.size and np.all(np.diff(ks) == 1):  # consecutive intervals: one call
+            S = np.asarray(bounds(edges[ks[0]:ks[-1] + 2]), dtype=float).reshape(ks.size, dof)
+        else:
+            S = np.array([np.asarray(traj.speed_bound(edges[k], edges[k + 1]), dtype=float).reshape(dof)
+                          for k in ks.tolist()]).reshape(ks.size, dof)
+        self.s[ks] = S
+        self.stroke[ks] = np.abs(qs) + S * self.half[ks][:, None]
+        self.displacement[ks] = 0.0
+        finite = np.all(np.isfinite(qs), axis=1) & np.all(np.isfinite(S), axis=1)
+        tables = _fill_tables(robot) if USE_COMPILED_FILL else None
+        if tables is not None:
+            ok = ks[finite]
+            tables["kernel"](ok, qs[finite], S[finite], self.half[ok], *tables["args"], self.centres,
+                             self.centre_radii)
+            self.centres[ks[~finite]] = np.nan
+        else:
+            cfg = ConfigRadii.of(robot)
+            for q, s, k, fin in zip(qs, S, ks.tolist(), finite.tolist()):
+                if not fin:
+                    self.centres[k] = np.nan
+                    continue
+                robot.place(q)
+                robot.sphere_centres(self.centres[k])
+                R = _radii_at(robot, self.stroke[k])
+                self.centre_radii[k] = (cfg.radii(self.centres[k], R, float(self.half[k]), s)
+                                        + robot.element_radius_rev)
         travel = np.einsum("ked,kd->ke", self.centre_radii[ks], self.s[ks]) * self.half[ks][:, None]
         self.radius[ks] = robot.sphere_radii[None, :] + travel
 
@@ -303,6 +319,78 @@ def _declared_grid(obstacle: Any, taus: np.ndarray) -> np.ndarray | None:
     if not drv.place_declared_many(np.ascontiguousarray(taus, dtype=np.float64), mot, Hp, np.zeros((taus.size, 1, 3))):
         return None
     return Hp[:, 0]
+
+
+#: whether :meth:`SweptSpheres._fill` takes the compiled construction where it applies (False: the interval by
+#: interval path through pinocchio; the tests compare the two)
+USE_COMPILED_FILL = True
+#: the largest difference [m] between the compiled and pinocchio's sphere centres, and the relative one of the
+#: speed radii, that :func:`_fill_tables` accepts in its check at two configurations
+FILL_CHECK_TOL = 1e-12
+
+
+def _fill_tables(robot: Any) -> dict[str, Any] | None:
+    """The kernel and arrays of the compiled :meth:`SweptSpheres._fill` for ``robot`` (kept on it), or None
+    where it does not apply: numba missing, a prismatic joint (its radii depend on the stroke), no revolute
+    joint, a joint the compiled kinematics does not model, or centres or radii that differ from the
+    interval-by-interval path by more than :data:`FILL_CHECK_TOL` at two configurations."""
+    got = getattr(robot, "_fill_tables", None)
+    if got is not None and got[0] is robot:
+        return got[1]
+    tables = _build_fill_tables(robot)
+    robot._fill_tables = (robot, tables)
+    return tables
+
+
+def _build_fill_tables(robot: Any) -> dict[str, Any] | None:
+    from . import compiled_sweep, config_radii
+
+    if config_radii._compiled() is None or len(robot.slide_joints) or robot._centre_map is None:
+        return None
+    cfg = ConfigRadii.of(robot)
+    if not cfg.joint_ids:
+        return None
+    drv = compiled_sweep._driver()
+    fk = compiled_sweep._fk_tables(robot, drv) if drv is not None else None
+    if fk is None:
+        return None
+    from ._query_kernels import fill_kernel
+
+    W, C0 = robot._centre_map
+    n_el = W.shape[0]
+    cjoint = np.full(n_el, -1, np.int64)
+    clocal = np.zeros((n_el, 3))
+    for e in range(n_el):
+        hits = np.flatnonzero(W[e, 0::4] == 1.0)
+        if hits.size:
+            cjoint[e] = int(hits[0])
+            clocal[e] = W[e, 4 * hits[0] + 1:4 * hits[0] + 4]
+    args = (fk["parent"], fk["jkind"], fk["vidx"], fk["place"], fk["jaxis"], cjoint, clocal,
+            np.zeros((n_el, 3)) if C0 is None else np.ascontiguousarray(C0, dtype=float),
+            np.array(cfg.joint_ids, dtype=np.int64), np.ascontiguousarray(cfg.axes, dtype=float),
+            np.ascontiguousarray(robot.radii_base, dtype=float), np.ascontiguousarray(cfg.between, dtype=float),
+            np.ascontiguousarray(cfg.radius_rev, dtype=float), np.ascontiguousarray(cfg.sphere_radii, dtype=float),
+            np.ascontiguousarray(cfg.moves, dtype=np.bool_), np.ascontiguousarray(cfg.cols, dtype=np.int64),
+            float(config_radii.ARM_SLACK), np.ascontiguousarray(robot.element_radius_rev, dtype=float))
+    # the check: the compiled centres and radii against pinocchio's placement and ConfigRadii at two
+    # configurations (inside the limits), with speeds and a half length of a sweep's size
+    dof = robot.dof
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -3.0)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, 3.0)
+    qs = np.stack([np.clip(np.zeros(dof), lo, hi), lo + (hi - lo) * np.linspace(0.2, 0.8, dof)])
+    S = np.stack([np.full(dof, 0.5), np.linspace(0.3, 1.7, dof)])
+    half = np.array([0.025, 0.05])
+    centres = np.zeros((2, n_el, 3))
+    radii = np.zeros((2, n_el, dof))
+    fill_kernel(np.arange(2, dtype=np.int64), qs, S, half, *args, centres, radii)
+    for i in range(2):
+        robot.place(qs[i])
+        ref_c = robot.sphere_centres(np.zeros((n_el, 3)))
+        ref_r = cfg.radii(ref_c, robot.radii_base, float(half[i]), S[i]) + robot.element_radius_rev
+        if not (np.all(np.abs(centres[i] - ref_c) <= FILL_CHECK_TOL)
+                and np.all(np.abs(radii[i] - ref_r) <= FILL_CHECK_TOL * np.maximum(1.0, np.abs(ref_r)))):
+            return None
+    return dict(kernel=fill_kernel, args=args)
 
 
 def _radii_at(robot: Any, stroke: np.ndarray) -> np.ndarray:
