@@ -318,12 +318,11 @@ def _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, st
     unless ``together`` (a coarse pass asked for, or a span shorter than ``SPLIT_MIN_SPAN``) and where the
     obstacle pairs alone can take the compiled pair loop (:meth:`Sweep._loop_setup`), one over the obstacle
     pairs and one over the self pairs (each then steps by its own pairs' covers)."""
-    both = Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride)
-    if together or not (len(sc) and self_collision and both.n_self and SPLIT_SWEEPS):
-        return [(both, None, None)]
+    if together or not (len(sc) and self_collision and eng.self_pairs.n and SPLIT_SWEEPS):
+        return [(Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride), None, None)]
     obstacles = Sweep(traj, robot, sc, eng, m, tol, deadline, False, sm, stride)
     if obstacles._loop is None:
-        return [(both, None, None)]
+        return [(Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride), None, None)]
     own = Sweep(traj, robot, sc, eng, m, tol, deadline, True, sm, stride, obstacles=False)
     return [(obstacles, None, None), (own, None, None)]
 

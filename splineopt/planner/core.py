@@ -439,7 +439,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
         phi_l = self._unit_phi(u0, units, limit_times, 0, memo)[1]
         G = phi_l.T @ phi_l / limit_times.size
         G += 1e-9 * max(np.trace(G), 1e-12) * np.eye(k)
-        P = 2.0 * np.kron(G, np.diag(self.weights))
+        # P = 2 (G ⊗ diag(w)): the Kronecker product's entries G_ab w_i on the diagonal of each block
+        P = 2.0 * (G[:, None, :, None] * np.diag(self.weights)[None, :, None, :]).reshape(k * dof, k * dof)
         M = np.zeros((k, dof))
         cand = u0
         rho = self.trust_region

@@ -142,12 +142,11 @@ class Linearisation:
                 continue
             phi = self._unit_phi(u0, units, np.asarray(ts, dtype=float), nu, memo)[1]  # (T, k)
             val = cand(ts, nu)  # (T, dof)
-            reach = self.trust_region * np.abs(phi).sum(axis=1)  # most a row can change within the region
-            for j in np.flatnonzero(finite):
-                # only rows that can become active within the trust region
-                near = (val[:, j] - reach <= lo_j[j]) | (val[:, j] + reach >= hi_j[j])
-                if not near.any():
-                    continue
+            reach = (self.trust_region * np.abs(phi).sum(axis=1))[:, None]  # most a row can change in the region
+            # only rows that can become active within the trust region
+            near_all = (val - reach <= lo_j) | (val + reach >= hi_j)
+            for j in np.flatnonzero(finite & near_all.any(axis=0)).tolist():
+                near = near_all[:, j]
                 R = np.zeros((int(near.sum()), k * dof))
                 R[:, j::dof] = phi[near]
                 base = val[near, j] - R @ mflat
@@ -181,7 +180,7 @@ class Linearisation:
                     excess = (np.abs(traj(grid, nu)) - lim).max(axis=1)
                     extra.append(float(grid[int(np.argmax(excess))]))
         if self.limits.position:
-            dense = np.unique(np.concatenate([ts] + [np.linspace(u, v, 9) for u, v in zip(edges[:-1], edges[1:])]))
+            dense = np.unique(np.concatenate([ts, np.linspace(edges[:-1], edges[1:], 9).ravel()]))
             q = traj(dense)
             bad = np.any((q < self.robot.lower) | (q > self.robot.upper), axis=1)
             extra += [float(x) for x in dense[bad][:8]]

@@ -33,6 +33,8 @@ def check_knots(n: int, i: Any) -> list[int]:
     """Knot index or indices ``i`` (0..n) as a list of distinct ints."""
     if type(i) is int and 0 <= i <= n:
         return [i]
+    if type(i) is list and i and all(type(k) is int and 0 <= k <= n for k in i) and len(set(i)) == len(i):
+        return list(i)  # distinct ints in range (the planner's knot sets)
     items = [i] if is_integer(i) else i
     if isinstance(items, np.ndarray):
         items = items.tolist()
@@ -53,6 +55,9 @@ def check_displacements(dof: int, knots: list[int], m: Any) -> np.ndarray:
     if (type(m) is np.ndarray and m.dtype.char == "d" and m.shape == (dof,) and len(knots) == 1
             and math.isfinite(m.dot(m))):
         return m.reshape(1, -1).copy()
+    if (type(m) is np.ndarray and m.dtype.char == "d" and m.shape == (len(knots), dof)
+            and math.isfinite(float(np.einsum("ij,ij->", m, m)))):
+        return m.copy()
     arr = as_float_array("m", m, ndim=(0, 1, 2))
     if arr.ndim == 0 and dof == 1:
         arr = arr.reshape(1, 1)
