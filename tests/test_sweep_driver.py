@@ -37,16 +37,20 @@ def _driver_samples():
     """A counter of the samples the compiled driver takes (patches the kernel the sweep calls)."""
     from splineopt.geometry import _sweep_driver as drv
 
-    count = {"n": 0, "depth": 0, "inside": 0}
+    count = {"n": 0, "depth": 0, "inside": 0, "closed": 0, "handed": 0}
     kernel = drv.drive_kernel
 
     def counted(st, *args):
         before = float(st[drv.SAMPLES])
         inside = bool(args[10][:, drv.OPEN].any())  # the open conflicts it was given (oc)
         code = kernel(st, *args)
+        closed = int(st[drv.N_CC])  # the conflicts it closed itself
+        inside = inside or closed > 0 or bool(args[10][:, drv.OPEN].any())  # ... or opened
         count["n"] += int(float(st[drv.SAMPLES]) - before)
         count["depth"] += code == drv.NEED_DEPTH
         count["inside"] += int(float(st[drv.SAMPLES]) - before) if inside else 0
+        count["closed"] += closed
+        count["handed"] += code == drv.SAMPLED
         return code
 
     return drv, kernel, counted, count
@@ -589,3 +593,36 @@ def test_driver_on_self_collisions_takes_the_python_loops_samples(name):
         _assert_same(new, old, (name, trial))
         seen["self_conflicts"] += sum(c.kind == "self" for c in new.conflicts)
     assert seen["self_conflicts"] > 0 and seen["self_depth"] > 0, seen
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_driver_opens_and_closes_conflicts_as_the_python_loop_does(name):
+    """The driver opening and closing conflicts itself (KERNEL_OPENS, their ends bisected by its exact
+    samples) against the same sweeps with those samples handed back to the Python loop (KERNEL_OPENS off) and
+    against the Python loop alone (USE_DRIVER off): the same reports (samples, conflicts and their ends,
+    evaluations), with and without a conflict stride, static, moving and declared obstacles, the self pairs;
+    the driver closed conflicts itself and handed none of them back where it could bisect."""
+    robot = models.robot(name)
+    rng = np.random.default_rng({"arm7": 61, "planar4": 62}[name])
+    closed = handed = conflicts = 0
+    for trial in range(9):
+        moving = (False, True, "declared")[trial % 3]
+        traj, make = _arm_case(rng, robot, moving=moving, shape="sphere" if trial % 2 else "box")
+        kw = dict(margin=float(rng.uniform(0.01, 0.05)), self_collision=bool(trial % 2), time_tol=1e-3)
+        if trial % 4 == 1:
+            kw["conflict_step"] = 0.04
+        new, old, _ = _both(traj, robot, make, **kw)
+        count = _both.last
+        _assert_same(new, old, (name, trial))
+        compiled_sweep.KERNEL_OPENS = False
+        try:
+            handed_back, _, _ = _both(traj, robot, make, **kw)
+        finally:
+            compiled_sweep.KERNEL_OPENS = True
+        _assert_same(handed_back, old, (name, trial, "handed back"))
+        if moving is not True:  # a pose function is the Python loop's: its bisection samples too
+            closed += count["closed"]
+            handed += count["handed"]
+        conflicts += len(new.conflicts)
+    assert conflicts > 0 and closed > 0, (conflicts, closed)
+    assert handed <= closed // 4, (handed, closed)

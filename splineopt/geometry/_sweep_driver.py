@@ -8,19 +8,24 @@ compared with pinocchio when the driver is set up), the bounds of every pair (:f
 and the pair loop (:func:`._sample_loop.obstacle_loop_kernel` or :func:`._sample_loop.self_loop_kernel`).  The
 steps are those of ``Sweep.run``: a centred sample first, its island, then the forward sample, the step
 shrunk to the smallest cover and floored at ``tol`` (listing the stretch as uncovered when a clear pair is
-unproved there); inside open conflicts the forward samples extend them and step by the conflict stride.
+unproved there); inside open conflicts the forward samples extend them and step by the conflict stride.  A
+forward sample that opens or closes a conflict has its ends bisected here (:func:`_refine_key`: exact samples
+without a step, the conflict's pairs deciding, as :meth:`.sweep.Sweep._refine` does); the closed conflicts are
+recorded for the caller (``cc``).
 
 The driver returns for what only the caller has -- a moving obstacle's pose at a sample's time
 (:data:`NEED_POSE`), coal's exact distance of a pair that touches or overlaps (:data:`NEED_DEPTH`; the sample
 is then redone with it given) -- and hands the sweep back to the Python loop with the state as it was before
-a forward sample that opens or closes a conflict, that sample's results given (:data:`SAMPLED`: the loop
-refines the conflict's ends), or before the sample it could not finish (:data:`HANDOVER`): a reader that
+a forward sample that opens or closes a conflict whose ends it cannot bisect itself (a bisection sample at an
+obstacle pose only a pose function gives, or where a pair touches), that sample's results given
+(:data:`SAMPLED`: the loop refines the conflict's ends), or before the sample it could not finish
+(:data:`HANDOVER`): a reader that
 cannot answer or a value that is not finite (the Python path raises its error), a step that cannot advance,
 the last samples before ``max_samples``.  It never decides anything the Python loop would not: the tests
 compare the two sample by sample.
 
 Arrays are packed in two flat buffers (floats ``F`` and integers ``I``) with a layout table, so that one call
-takes fifteen arguments (numba's dispatch costs about 0.06 us per argument).
+takes sixteen arguments (numba's dispatch costs about 0.06 us per argument).
 """
 
 from __future__ import annotations
@@ -81,14 +86,18 @@ STATE = ("t", "t_prev", "guess", "isl_lo", "isl_hi", "isl_c", "has_isl", "phase"
          "min_self", "samples", "evaluations", "queries", "a", "b", "max_samples", "m", "tol", "kind", "need_t",
          "n_rec", "n_unc", "steps_left", "moving", "second", "k_lo", "k_hi", "safety", "slack", "strided",
          "conflict_step", "need_k", "given_t", "n_given", "p_best", "p_step", "p_unproved", "p_outside",
-         "p_self", "p_measured")
+         "p_self", "p_measured", "n_cc", "own_open")
 (T, T_PREV, GUESS, ISL_LO, ISL_HI, ISL_C, HAS_ISL, PHASE, POSE_T, MIN_CLEAR, MIN_TIME, MIN_SELF, SAMPLES, EVALS,
  QUERIES, A, B, MAX_SAMPLES, M, TOL, KIND, NEED_T, N_REC, N_UNC, STEPS_LEFT, MOVING, SECOND, K_LO, K_HI, SAFETY,
  SLACK, STRIDED, CONFLICT_STEP, NEED_K, GIVEN_T, N_GIVEN, P_BEST, P_STEP, P_UNPROVED, P_OUTSIDE, P_SELF,
- P_MEASURED) = range(42)
-#: the columns of the open conflicts ``oc`` (n_keys, 5) of :func:`drive_kernel`: open (1.0 / 0.0), smallest
-#: distance, its time, depth known (1.0 / 0.0), time of the last sample inside
-OPEN, O_MIN, O_TMIN, O_KNOWN, O_TLAST = range(5)
+ P_MEASURED, N_CC, OWN_OPEN) = range(44)
+_A_AT = A  # the index of ``a``, under another name where the kernels' axes arrays are called A
+#: the columns of the open conflicts ``oc`` (n_keys, 6) of :func:`drive_kernel`: open (1.0 / 0.0), smallest
+#: distance, its time, depth known (1.0 / 0.0), time of the last sample inside, start time
+OPEN, O_MIN, O_TMIN, O_KNOWN, O_TLAST, O_START = range(6)
+#: the columns of the conflicts :func:`drive_kernel` closed, ``cc`` (n, 6): key, start, end, smallest distance,
+#: its time, depth known (1.0 / 0.0)
+C_KEY, C_START, C_END, C_MIN, C_TMIN, C_KNOWN = range(6)
 #: ``st`` holds the state entries, then the configuration of a :data:`NEED_DEPTH` sample (dof entries)
 N_STATE = len(STATE)
 
@@ -395,8 +404,49 @@ def place_declared_many(ts, mot, Hp, pc):  # pragma: no cover
 
 
 @njit(cache=True)
+def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb,
+                  L, dist, state, res, given, given_d, sc, pkey, moving, declared, mot):  # pragma: no cover
+    """Whether a pair of conflict key ``j`` is below the margin at ``t`` [s] (an exact sample without a step,
+    as :meth:`.sweep.Sweep._pair_violates` decides it): 1 or 0, counted as an evaluation; -1 where the Python
+    loop must decide (an obstacle placed by its pose function, a pair that touches or overlaps, a
+    configuration the compiled sample does not take)."""
+    if moving and not _placed(st, t, declared, mot, Hp, piece_c):
+        return -1
+    _forget_given(st, t, given)
+    ok, _, _, _, _, _, _, measured, _ = _sample(
+        t, 0.0, t, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb, L,
+        dist, state, res, given, given_d, sc)
+    if not ok:
+        return -1
+    st[EVALS] += 1.0
+    st[QUERIES] += measured
+    for k in range(state.shape[0]):
+        if state[k] >= 2 and pkey[k] == j:
+            return 1
+    return 0
+
+
+@njit(cache=True)
+def _refine_key(j, lo, hi, start, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
+                omega, lb, L, dist, state, res, given, given_d, sc, pkey, moving, declared, mot):  # pragma: no cover
+    """The margin crossing of key ``j`` in [lo, hi] bisected to ``st[TOL]`` (:meth:`.sweep.Sweep._refine`): the
+    outer end (clear side), or NaN where a bisection sample must be the Python loop's."""
+    while hi - lo > st[TOL]:
+        mid = 0.5 * (lo + hi)
+        v = _key_violates(j, mid, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
+                          omega, lb, L, dist, state, res, given, given_d, sc, pkey, moving, declared, mot)
+        if v < 0:
+            return math.nan
+        if (v == 1) == start:
+            hi = mid
+        else:
+            lo = mid
+    return lo if start else hi
+
+
+@njit(cache=True)
 def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, given, given_d,
-                 kv):  # pragma: no cover
+                 kv, cc):  # pragma: no cover
     """Run the sweep from the state ``st`` (see :data:`STATE`) until it is covered, handed back, needs the
     obstacles' poses or has spent ``st[STEPS_LEFT]`` samples or the record buffer ``rec`` (n, 3).  The samples
     are recorded in ``rec`` (``st[N_REC]`` rows), the uncovered stretches in ``unc`` (``st[N_UNC]`` rows).
@@ -404,9 +454,11 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
     Inside open conflicts (``oc``, see :data:`OPEN`; ``pkey[k]``: the conflict key of pair ``k``) a forward
     sample whose violating keys are exactly the open ones extends them (smallest distance, depth, last
     time) and steps as the Python loop does (the conflict stride, ``st[STRIDED]`` after the step); a sample
-    that would open or close a conflict is handed back.  Returns :data:`DONE`, :data:`HANDOVER`,
-    :data:`NEED_POSE` or :data:`YIELD`; ``st`` then holds the state to go on from (before the sample that was
-    not finished)."""
+    that opens or closes a conflict has the conflict's ends bisected (``st[OWN_OPEN]``; the closed ones in
+    ``cc``, ``st[N_CC]`` rows, see :data:`C_KEY`), or is handed back where that takes the Python loop (or
+    ``cc`` has no room).  The bisection samples count as evaluations, not against ``st[STEPS_LEFT]``.
+    Returns :data:`DONE`, :data:`HANDOVER`, :data:`NEED_POSE`, :data:`YIELD`, :data:`NEED_DEPTH` or
+    :data:`SAMPLED`; ``st`` then holds the state to go on from (before the sample that was not finished)."""
     dof = knots.shape[2]
     n_el = _f2(F, lay, _R).shape[0]
     nr = _f2(F, lay, _AXES).shape[0]
@@ -429,6 +481,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
     n_keys = oc.shape[0]
     kd = np.empty(n_keys)
     kk = np.empty(n_keys, np.bool_)
+    ends = np.empty(n_keys)
     any_open = False
     for j in range(n_keys):
         if oc[j, OPEN] != 0.0:
@@ -521,7 +574,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
             for j in range(n_keys):
                 if oc[j, OPEN] != 0.0 and not kd[j] < math.inf:
                     same = False
-            if not same:  # the Python loop opens / closes them, with this sample's results
+            if not same:  # conflicts open or close: here (their ends bisected), else in the Python loop
                 for j in range(n_keys):
                     kv[j, 0] = kd[j]
                     kv[j, 1] = 1.0 if kk[j] else 0.0
@@ -531,8 +584,59 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                 st[P_OUTSIDE] = 1.0 if outside else 0.0
                 st[P_SELF] = self_best
                 st[P_MEASURED] = measured
-                code = SAMPLED
-                break
+                n_cc = int(st[N_CC])
+                handled = st[OWN_OPEN] != 0.0 and n_cc + n_keys <= cc.shape[0]
+                if handled:
+                    prev_strided = st[STRIDED] != 0.0
+                    for j in range(n_keys):
+                        ends[j] = math.nan
+                        if kd[j] < math.inf and oc[j, OPEN] == 0.0:  # opens: its start
+                            if t == st[_A_AT]:
+                                ends[j] = t
+                            else:
+                                ends[j] = _refine_key(j, t_prev, t, True, st, F, I, lay, times, knots, piece_c, Hp,
+                                                      rdr, G, oMi, centres, O, A, out, drift, omega, lb, L, dist,
+                                                      state, res, given, given_d, sc, pkey, moving, declared, mot)
+                        elif not kd[j] < math.inf and oc[j, OPEN] != 0.0:  # closes: its end
+                            if prev_strided:
+                                ends[j] = t
+                            else:
+                                ends[j] = _refine_key(j, oc[j, O_TLAST], t, False, st, F, I, lay, times, knots,
+                                                      piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb,
+                                                      L, dist, state, res, given, given_d, sc, pkey, moving,
+                                                      declared, mot)
+                        else:
+                            continue
+                        if ends[j] != ends[j]:
+                            handled = False
+                            break
+                if not handled:
+                    code = SAMPLED
+                    break
+                for j in range(n_keys):
+                    if ends[j] != ends[j]:
+                        continue
+                    if oc[j, OPEN] != 0.0:  # the closed conflict, recorded for the Python loop
+                        cc[n_cc, C_KEY] = j
+                        cc[n_cc, C_START] = oc[j, O_START]
+                        cc[n_cc, C_END] = ends[j]
+                        cc[n_cc, C_MIN] = oc[j, O_MIN]
+                        cc[n_cc, C_TMIN] = oc[j, O_TMIN]
+                        cc[n_cc, C_KNOWN] = oc[j, O_KNOWN]
+                        n_cc += 1
+                        oc[j, OPEN] = 0.0
+                    else:
+                        oc[j, OPEN] = 1.0
+                        oc[j, O_MIN] = kd[j]
+                        oc[j, O_TMIN] = t
+                        oc[j, O_KNOWN] = 1.0 if kk[j] else 0.0
+                        oc[j, O_TLAST] = t
+                        oc[j, O_START] = ends[j]
+                st[N_CC] = n_cc
+                any_open = False
+                for j in range(n_keys):
+                    if oc[j, OPEN] != 0.0:
+                        any_open = True
         lo_unc = math.nan
         strided = any_open and step < st[CONFLICT_STEP]
         if strided:
@@ -594,7 +698,7 @@ def warm_up() -> None:
     place_declared_many(np.zeros(1), mot, np.zeros((1, 1, 4, 4)), np.zeros((1, 1, 3)))
     place_declared(0.0, mot, np.zeros((1, 4, 4)), np.zeros((1, 3)))
     drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, times, knots, np.zeros((0, 3)), np.zeros((0, 4, 4)),
-                 np.zeros((4, 3)), np.zeros((2, 2)), np.zeros(0, np.int64), np.zeros((0, 5)), np.zeros(0, np.int64),
-                 np.zeros(0), np.zeros((0, 2)))
+                 np.zeros((4, 3)), np.zeros((2, 2)), np.zeros(0, np.int64), np.zeros((0, 6)), np.zeros(0, np.int64),
+                 np.zeros(0), np.zeros((0, 2)), np.zeros((1, 6)))
 
 

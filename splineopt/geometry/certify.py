@@ -144,7 +144,9 @@ def check(
         ``BUDGET_STEPS`` = 16 samples -- and stops when the budget is spent (``complete=False``,
         ``budget_exceeded=True``, not certified), so the call returns within the budget plus the cost of one
         evaluation (one FK and the distance queries of one sample, about 0.01–1 ms) or of 16 compiled ones
-        (about 0.2 ms) plus the set-up.  The first call in a process also loads the sweep's compiled loops
+        and the bisection of the conflict ends they meet (at most about log2(step / time_tol) exact samples
+        per end; together about 0.2-0.4 ms) plus the set-up.  The first call in a process also loads the
+        sweep's compiled loops
         (:func:`splineopt.geometry.config_radii.warm`, about 1.5 s; 15-25 s the first time after an install,
         when numba compiles them) before the clock starts.
     hierarchy : bool

@@ -1,8 +1,10 @@
 """The compiled driver of a sweep (:class:`CompiledSweep`, a mix-in of :class:`.sweep.Sweep`):
-:func:`._sweep_driver.drive_kernel` runs many samples of :meth:`Sweep.run` in one call -- clear stretches and
-the inside of open conflicts -- and hands the sweep back to the Python loop wherever that loop has more to
-do than step: a conflict opens or closes (its ends are refined there), a value is not finite, the sample cap
-is near (see the kernel's module docstring).  The kernel returns to this module for what only Python has:
+:func:`._sweep_driver.drive_kernel` runs many samples of :meth:`Sweep.run` in one call -- clear stretches, the
+inside of open conflicts, and the conflicts that open or close (their ends bisected there; this module makes
+the :class:`Conflict` records of the closed ones) -- and hands the sweep back to the Python loop wherever that
+loop has more to do than step: a conflict end a bisection sample of the kernel cannot decide, a value is not
+finite, the sample cap is near (see the kernel's module docstring).  The kernel returns to this module for
+what only Python has:
 a moving obstacle's pose at a sample's time (asked of the obstacle, as on every path) and coal's exact
 distance of a pair that touches or overlaps.
 
@@ -22,11 +24,16 @@ import pinocchio as pin
 
 from . import config_radii
 
-__all__ = ["CompiledSweep", "USE_DRIVER", "place_pieces"]
+__all__ = ["CompiledSweep", "USE_DRIVER", "KERNEL_OPENS", "place_pieces"]
 
 #: whether sweeps run in the compiled driver where it applies (False: sample by sample in :meth:`Sweep.run`;
 #: the tests compare the two)
 USE_DRIVER = True
+
+#: whether the driver opens and closes conflicts itself (their ends bisected by exact samples of the conflict's
+#: pairs, as :meth:`.sweep.Sweep._refine` does) instead of handing such a sample back to the Python loop
+#: (False: the Python loop does; the tests compare the two)
+KERNEL_OPENS = True
 
 #: samples per driver call when the check has a time budget (the clock is read between calls)
 BUDGET_STEPS = 16
@@ -183,6 +190,15 @@ def _pack(arrays: dict[str, np.ndarray], spec: tuple, dtype: Any, lay: list) -> 
     return np.concatenate(parts) if parts else np.zeros(0, dtype)
 
 
+class _Open:
+    """A conflict the sweep is inside: start, last sample inside, smallest distance and its time, depth known."""
+
+    __slots__ = ("t_start", "t_last", "min_d", "t_min", "known")
+
+    def __init__(self, t_start: float, t: float, d: float, known: bool) -> None:
+        self.t_start, self.t_last, self.min_d, self.t_min, self.known = t_start, t, d, t, known
+
+
 class CompiledSweep:
     """The compiled driver of a :class:`.sweep.Sweep` (which supplies ``_fast``, ``_loop``, ``_reader``, ``robot``,
     ``eng``, ``sp``, ``slides``, ``R``, ``m``, ``self_m``, ``tol``, ``deadline`` and the sweep's records)."""
@@ -209,7 +225,8 @@ class CompiledSweep:
             packed["keys"] = list(index)
             packed["key_index"] = index
             packed["pkey"] = np.array([index[kk] for kk in keys], dtype=np.int64)
-            packed["oc"] = np.zeros((len(index), 5))
+            packed["oc"] = np.zeros((len(index), 6))
+            packed["cc"] = np.zeros((max(64, 2 * len(index)), 6))
             packed["kv"] = np.zeros((len(index), 2))
         return dict(packed, drv=drv, times=_frozen(reader.times), knots=_frozen(reader.knots), k_lo=reader.k_lo,
                     k_hi=reader.k_hi, safety=float(reader.safety))
@@ -296,8 +313,7 @@ class CompiledSweep:
         if open_ or d.get("oc_dirty", True):
             oc[:] = 0.0
             for key, c in open_.items():
-                oc[index[key]] = (1.0, c.min_d, c.t_min, 1.0 if c.known else 0.0, c.t_last)
-            d["oc_dirty"] = bool(open_)
+                oc[index[key]] = (1.0, c.min_d, c.t_min, 1.0 if c.known else 0.0, c.t_last, c.t_start)
         obstacles = self.n_obs > 0
         moving = obstacles and bool(self.scene.moving)
         declared_ = obstacles and declared(self.scene)
@@ -315,6 +331,7 @@ class CompiledSweep:
             st0[drv.SAFETY] = d["safety"]
             st0[drv.SLACK] = config_radii.ARM_SLACK
             st0[drv.CONFLICT_STEP] = self.conflict_step
+            st0[drv.OWN_OPEN] = 1.0 if KERNEL_OPENS else 0.0
         st[:] = st0
         isl = island if island is not None else (0.0, 0.0, 0.0)
         st[drv.T:drv.SAMPLES + 1] = (t, t_prev, guess, isl[0], isl[1], isl[2], 0.0 if island is None else 1.0,
@@ -336,9 +353,17 @@ class CompiledSweep:
         given, given_d = d["given"], d["given_d"]
         given[:] = 0  # nothing measured for the driver yet
         dof = self.robot.dof
+        cc, keys = d["cc"], d["keys"]
         while True:
-            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc, given, given_d, kv)
+            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc, given, given_d, kv, cc)
             self._take_records(rec, int(st[drv.N_REC]), unc, int(st[drv.N_UNC]))
+            n_cc = int(st[drv.N_CC])
+            if n_cc:  # the conflicts the driver closed, in order
+                for j, t0, t1, dmin, tmin, known in cc[:n_cc].tolist():
+                    c = _Open(t0, t1, dmin, known != 0.0)
+                    c.t_min = tmin
+                    self._close(keys[int(j)], c, t1)
+                st[drv.N_CC] = 0.0
             if code == drv.NEED_POSE:
                 tn = float(st[drv.NEED_T])
                 place_pieces(eng, tn, Hp)
@@ -360,17 +385,25 @@ class CompiledSweep:
         v = st.tolist()
         n = int(v[drv.SAMPLES]) - samples0
         self.samples += n
-        self.evaluations += n
+        self.evaluations += int(v[drv.EVALS])  # its samples and the bisection samples of conflict ends
         if obstacles:
             eng.queries += int(v[drv.QUERIES])
         else:
             self.sp.queries += int(v[drv.QUERIES])
         self.min_clear, self.min_time, self.min_self = v[drv.MIN_CLEAR], v[drv.MIN_TIME], v[drv.MIN_SELF]
-        if open_:
+        if open_ or KERNEL_OPENS:  # the samples inside them; the conflicts the driver opened or closed
             rows = oc.tolist()
-            for key, c in open_.items():  # the samples inside them
-                _, c.min_d, c.t_min, known, c.t_last = rows[index[key]]
-                c.known = known != 0.0
+            for key, j in index.items():
+                opened, min_d, t_min, known, t_last, t_start = rows[j]
+                c = open_.get(key)
+                if opened == 0.0:
+                    if c is not None:
+                        del open_[key]
+                    continue
+                if c is None:
+                    c = open_[key] = _Open(t_start, t_last, min_d, known != 0.0)
+                c.min_d, c.t_min, c.known, c.t_last, c.t_start = min_d, t_min, known != 0.0, t_last, t_start
+        d["oc_dirty"] = bool(open_)
         isl = (v[drv.ISL_LO], v[drv.ISL_HI], v[drv.ISL_C]) if v[drv.HAS_ISL] else None
         self._pending = None
         if code == drv.SAMPLED:  # the forward sample at t, taken: what Sweep._sample would have returned

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from .compiled_sample import CompiledSample, Unprovable
-from .compiled_sweep import CompiledSweep
+from .compiled_sweep import CompiledSweep, _Open
 from .config_radii import ConfigRadii
 from .obstacles import Scene
 from .reports import Conflict
@@ -28,13 +28,6 @@ __all__ = ["Sweep", "Unprovable", "COARSE_INTERVALS", "COARSE_STEP", "COARSE_DEP
 COARSE_INTERVALS, COARSE_STEP, COARSE_DEPTH = 8, 0.5, 4
 #: spans shorter than this [s] go to the sample-by-sample sweep directly (the coarse pass does not pay there)
 COARSE_MIN_SPAN = 3.0
-
-
-class _Open:
-    __slots__ = ("t_start", "t_last", "min_d", "t_min", "known")
-
-    def __init__(self, t_start: float, t: float, d: float, known: bool) -> None:
-        self.t_start, self.t_last, self.min_d, self.t_min, self.known = t_start, t, d, t, known
 
 
 class Sweep(CompiledSample, CompiledSweep):
