@@ -458,16 +458,24 @@ def test_batched_link_rows_and_self_filters_equal_the_one_by_one_calls(name):
         u0, units = pl._influence(traj, knots, 0.0)
         M = np.zeros((2, robot.dof))
         lt = np.linspace(0.5, 3.5, 9)
-        A1, lo1, hi1 = pl._constraints(u0, u0, units, M, list(ts), lt)
-        old_many = lin.self_near_many
-        try:  # the one-by-one calls (the batch calls answering None)
-            fast.rows_many = lambda *a: None
-            lin.self_near_many = lambda *a: None
-            A2, lo2, hi2 = pl._constraints(u0, u0, units, M, list(ts), lt)
-        finally:
-            del fast.rows_many
-            lin.self_near_many = old_many
-        assert np.array_equal(A1, A2) and np.array_equal(lo1, lo2) and np.array_equal(hi1, hi2)
+        for M in (np.zeros((2, robot.dof)), rng.normal(0.0, 0.05, (2, robot.dof))):
+            A1, lo1, hi1 = pl._constraints(u0, u0, units, M, list(ts), lt)
+            old_many = lin.self_near_many
+            try:  # the one-by-one calls (the batch calls answering None)
+                fast.rows_many = lambda *a: None
+                fast.rows_arrays = lambda *a: None
+                lin.self_near_many = lambda *a: None
+                A2, lo2, hi2 = pl._constraints(u0, u0, units, M, list(ts), lt)
+            finally:
+                del fast.rows_many, fast.rows_arrays
+                lin.self_near_many = old_many
+            # the same rows (the batch path lists the obstacle rows of every witness before the self rows)
+            assert A1.shape == A2.shape and np.array_equal(hi1, hi2)
+            k1, k2 = (np.lexsort(np.vstack([lo, A.T[::-1]])) for A, lo in ((A1, lo1), (A2, lo2)))  # by A's rows
+            assert np.array_equal(A1[k1], A2[k2])
+            assert np.allclose(lo1[k1], lo2[k2], rtol=1e-14, atol=1e-15)
+            if not M.any():
+                assert np.array_equal(lo1[k1], lo2[k2])
     assert compared > 30, compared
 
 

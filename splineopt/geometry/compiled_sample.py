@@ -222,11 +222,18 @@ class CompiledSample:
         return cache[key]
 
     def _self_convex(self) -> list[bool]:
-        """Per self pair: whether both elements are convex vertex sets (no closed-form pair, cylinder or mesh)."""
+        """Per self pair: whether both elements are convex vertex sets (no closed-form pair, cylinder or mesh);
+        kept per robot with the pair tables it reads (the robot's, shared by its engines)."""
         sp, eng, els = self.sp, self.eng, self.robot.elements
-        return [bool(sp._coal[k] and not sp._closed[k] and not sp._solid[k] and els[a].kind != "mesh"
-                     and els[b].kind != "mesh" and eng._elem_cyl[a] is None and eng._elem_cyl[b] is None)
-                for k, (a, b) in enumerate(sp.pairs)]
+        cache = self.robot.__dict__.setdefault("_self_convex", {})
+        got = cache.get(id(sp._coal))
+        if got is not None and got[0] is sp._coal and got[1] is sp._closed and got[2] is sp._solid:
+            return got[3]
+        out = [bool(sp._coal[k] and not sp._closed[k] and not sp._solid[k] and els[a].kind != "mesh"
+                    and els[b].kind != "mesh" and eng._elem_cyl[a] is None and eng._elem_cyl[b] is None)
+               for k, (a, b) in enumerate(sp.pairs)]
+        cache[id(sp._coal)] = (sp._coal, sp._closed, sp._solid, out)
+        return out
 
     def _loop_arrays(self, kind: str) -> dict[str, Any] | None:
         """What :meth:`_loop_setup` keeps on the engine (robot and scene only; see there)."""

@@ -70,6 +70,18 @@ class LinkRows:
         """:meth:`rows` at every configuration ``qs[i]`` (T, dof) and time ``ts[i]`` [s], in one compiled call
         (the same answers, one per witness); None where the pieces cannot be placed here (a declared motion
         whose pose is not finite: ask :meth:`rows` one by one)."""
+        got = self.rows_arrays(qs, ts, within)
+        if got is None:
+            return None
+        codes, D, GR = got
+        return [_answer(code, d, GR[i], within, copy=False) for i, (code, d) in enumerate(zip(codes.tolist(),
+                                                                                            D.tolist()))]
+
+    def rows_arrays(self, qs: np.ndarray, ts: np.ndarray, within: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """What :meth:`rows_many` reads, as arrays: per witness the kernel's code (0: no answer, 1: every link
+        answered, 2: the links at ``-inf`` are the engine's), per witness and link the distance [m] (``inf``
+        beyond reach) and its gradient in the joints (T, n_links, dof); None as for :meth:`rows_many`."""
         eng, p = self.eng, self._p
         scene = eng.scene
         ts = np.ascontiguousarray(ts, dtype=np.float64)
@@ -95,7 +107,7 @@ class LinkRows:
         codes = np.zeros(T, np.int64)
         _query_kernels().link_rows_many(Q, p["F"], p["I"], p["lay"], PC, HP, self._elink, self._n_links,
                                         float(within), D, GR, codes)
-        return [_answer(code, d, GR[i], within) for i, (code, d) in enumerate(zip(codes.tolist(), D.tolist()))]
+        return codes, D, GR
 
     def _static_poses(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The pieces' poses and centres with the static obstacles where they are now, kept in ``_Hp`` /
@@ -109,13 +121,13 @@ class LinkRows:
         return self._Hp, self._pc
 
 
-def _answer(code: int, d: list[float], g: np.ndarray, within: float
+def _answer(code: int, d: list[float], g: np.ndarray, within: float, copy: bool = True
             ) -> tuple[list[tuple[float, np.ndarray]], list[int]] | None:
     """What :meth:`LinkRows.rows` returns from the kernel's code, distances ``d`` (per link) and gradients
-    ``g`` (n_links, dof) of one witness."""
+    ``g`` (n_links, dof) of one witness (``copy``: the gradients copied out of ``g``, a kept buffer)."""
     if code == 0:
         return None
-    rows = [(x, g[li].copy()) for li, x in enumerate(d) if -math.inf < x < within]
+    rows = [(x, g[li].copy() if copy else g[li]) for li, x in enumerate(d) if -math.inf < x < within]
     return rows, ([li for li, x in enumerate(d) if x == -math.inf] if code == 2 else [])
 
 

@@ -8,6 +8,8 @@ position, velocity and acceleration limits at limit samples.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..geometry.link_rows import link_rows, self_near_many
@@ -63,8 +65,22 @@ class Linearisation:
         within = self.self_margin + min(self.activation, SELF_ACTIVATION)
         # the compiled rows and self-pair filters of every witness in one call each (None: one by one)
         Q = self._within(qs)
-        many = fast.rows_many(Q, ws, reach) if fast is not None else None
+        arrays = fast.rows_arrays(Q, ws, reach) if fast is not None else None
         near_many = self_near_many(cand, self.robot, self.scene, eng, Q, within) if self.self_collision else None
+        if arrays is not None and bool(np.all(arrays[0] == 1)):
+            # every link of every witness answered by the compiled rows: their rows in one product (witness by
+            # witness, link by link), then the self rows
+            _, D, GR = arrays
+            wj, li = np.nonzero((D > -np.inf) & (D < reach))
+            R = (phi[wj][:, :, None] * GR[wj, li][:, None, :]).reshape(wj.size, k * dof)
+            rows.extend(R)
+            lo.extend((need - D[wj, li] + R @ mflat).tolist())
+            if self.self_collision:
+                for j in range(ws.size):
+                    if self._self_rows(Q[j], j, phi, eng, within, near_many, False, mflat, rows, lo) is None:
+                        return None, None, None
+            return self._stack(rows, lo, k * dof, cand, u0, units, M, limit_times, memo)
+        many = None if arrays is None else fast.rows_many(Q, ws, reach)
         for j, s in enumerate(ws):
             q = Q[j]
             jac_ready = False
@@ -95,29 +111,45 @@ class Linearisation:
                 rows.append(row)
                 lo.append(need - p.distance + row @ mflat)
             if self.self_collision:
-                sp = eng.self_pairs
-                only = near_many[j] if near_many is not None else None  # the pairs worth measuring (None: all)
-                if only is not None and not only:
-                    continue
-                if engine_links is not None and not engine_links:  # link_proximities did not place the robot
-                    self.robot.place(q)
-                    self.robot.sphere_centres(eng.element_centre)
-                for k_pair, d, _, pa, pb, n in sp.near(within, only):
-                    if not np.all(np.isfinite(n)):
-                        return None, None, None
-                    if not jac_ready:
-                        self.robot.jacobians_at(q)
-                        jac_ready = True
-                    la, lb = sp.names(k_pair)
-                    Ja = self.robot.point_jacobian_at(self.robot.frame_id(la), pa)
-                    Jb = self.robot.point_jacobian_at(self.robot.frame_id(lb), pb)
-                    g = (Ja - Jb).T @ n  # d distance / dq (dof,)
-                    if not np.linalg.norm(g) > 1e-9:  # the normal is one the joints cannot change
-                        continue
-                    row = (phi[j][:, None] * g[None, :]).ravel()
-                    rows.append(row)
-                    lo.append(self.self_margin + self.buffer - d + row @ mflat)
-        A = np.array(rows).reshape(-1, k * dof)
+                # the robot is placed at q here unless link_proximities placed it
+                placed = engine_links is None or bool(engine_links)
+                if self._self_rows(q, j, phi, eng, within, near_many, placed, mflat, rows, lo, jac_ready) is None:
+                    return None, None, None
+        return self._stack(rows, lo, k * dof, cand, u0, units, M, limit_times, memo)
+
+    def _self_rows(self, q: np.ndarray, j: int, phi: np.ndarray, eng: Any, within: float, near_many: Any,
+                   placed: bool, mflat: np.ndarray, rows: list, lo: list, jac_ready: bool = False) -> bool | None:
+        """Append the self-pair rows of witness ``j`` (configuration ``q``) to ``rows`` / ``lo``: the pairs the
+        compiled filter lists (``near_many[j]``; None: every pair) that are within ``within`` [m]; ``placed``:
+        the robot is already placed at ``q``.  None where a pair's normal is not finite."""
+        sp = eng.self_pairs
+        only = near_many[j] if near_many is not None else None  # the pairs worth measuring (None: all)
+        if only is not None and not only:
+            return True
+        if not placed:
+            self.robot.place(q)
+            self.robot.sphere_centres(eng.element_centre)
+        for k_pair, d, _, pa, pb, n in sp.near(within, only):
+            if not np.all(np.isfinite(n)):
+                return None
+            if not jac_ready:
+                self.robot.jacobians_at(q)
+                jac_ready = True
+            la, lb = sp.names(k_pair)
+            Ja = self.robot.point_jacobian_at(self.robot.frame_id(la), pa)
+            Jb = self.robot.point_jacobian_at(self.robot.frame_id(lb), pb)
+            g = (Ja - Jb).T @ n  # d distance / dq (dof,)
+            if not np.linalg.norm(g) > 1e-9:  # the normal is one the joints cannot change
+                continue
+            row = (phi[j][:, None] * g[None, :]).ravel()
+            rows.append(row)
+            lo.append(self.self_margin + self.buffer - d + row @ mflat)
+        return True
+
+    def _stack(self, rows: list, lo: list, nv: int, cand: Trajectory, u0: Trajectory, units: list[Trajectory],
+               M: np.ndarray, limit_times: np.ndarray, memo: dict | None):
+        """The clearance rows ``rows`` / ``lo`` with the joint-limit rows below them: ``(A, lo, hi)``."""
+        A = np.array(rows).reshape(-1, nv)
         lo_a = np.array(lo)
         hi_a = np.full(lo_a.size, np.inf)
         Al, ll, hl = self._limit_rows(cand, u0, units, M, limit_times, memo)
