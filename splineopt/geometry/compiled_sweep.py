@@ -17,6 +17,7 @@ prismatic joint and :func:`._sweep_driver.fk_kernel` gives pinocchio's joint and
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -35,8 +36,11 @@ USE_DRIVER = True
 #: (False: the Python loop does; the tests compare the two)
 KERNEL_OPENS = True
 
-#: samples per driver call when the check has a time budget (the clock is read between calls)
+#: samples per driver call when the check has a time budget (the clock is read between calls): at least
+#: BUDGET_STEPS, and once a call on the engine has measured the time per evaluation, as many as BUDGET_SHARE
+#: of the budget left buys at the largest such time measured (at most RECORD_ROWS)
 BUDGET_STEPS = 16
+BUDGET_SHARE = 0.25
 #: rows of the sample record of one call
 RECORD_ROWS = 256
 
@@ -267,7 +271,7 @@ class CompiledSweep:
                     piece_c=eng.piece_centre if obstacles else np.zeros((0, 3)),
                     rec=np.zeros((RECORD_ROWS, 3)), unc=np.zeros((64, 2)), kv=None,
                     st=np.zeros(drv.N_STATE + self.robot.dof), given=np.zeros(n_pairs, np.int64),
-                    given_d=np.zeros(n_pairs))
+                    given_d=np.zeros(n_pairs), cost=[0.0])
 
     def _robot_parts(self, drv: Any) -> dict[str, Any] | None:
         """The robot's part of :meth:`_drive_arrays` (packed buffers and their layout rows), or None."""
@@ -333,6 +337,11 @@ class CompiledSweep:
             st0[drv.CONFLICT_STEP] = self.conflict_step
             st0[drv.OWN_OPEN] = 1.0 if KERNEL_OPENS else 0.0
         st[:] = st0
+        timed = self.deadline < math.inf
+        cost = d["cost"]  # the largest time per evaluation [s] measured on this engine's driver (0: none yet)
+        if timed and cost[0] > 0.0:  # as many samples as a share of the budget left buys at that cost
+            left = (self.deadline - time.perf_counter()) * BUDGET_SHARE / cost[0]
+            st[drv.STEPS_LEFT] = float(min(max(int(left), BUDGET_STEPS), RECORD_ROWS))
         isl = island if island is not None else (0.0, 0.0, 0.0)
         st[drv.T:drv.SAMPLES + 1] = (t, t_prev, guess, isl[0], isl[1], isl[2], 0.0 if island is None else 1.0,
                                      0.0, math.nan, self.min_clear, self.min_time, self.min_self, self.samples)
@@ -354,6 +363,7 @@ class CompiledSweep:
         given[:] = 0  # nothing measured for the driver yet
         dof = self.robot.dof
         cc, keys = d["cc"], d["keys"]
+        t_call = time.perf_counter() if timed else 0.0
         while True:
             code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc, given, given_d, kv, cc)
             self._take_records(rec, int(st[drv.N_REC]), unc, int(st[drv.N_UNC]))
@@ -383,6 +393,8 @@ class CompiledSweep:
             else:
                 break
         v = st.tolist()
+        if timed and v[drv.EVALS] >= 4.0:
+            cost[0] = max(cost[0], (time.perf_counter() - t_call) / v[drv.EVALS])
         n = int(v[drv.SAMPLES]) - samples0
         self.samples += n
         self.evaluations += int(v[drv.EVALS])  # its samples and the bisection samples of conflict ends

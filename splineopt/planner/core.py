@@ -166,7 +166,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
             Wall-clock budget [s] (default :data:`DEFAULT_TIME_BUDGET`; ``math.inf`` for none).  Every phase
             watches it (the certified checks before every evaluation); when spent, the input trajectory
             is returned, not certified, with ``BUDGET_EXCEEDED``.  The call returns within the budget plus
-            the cost of the step under way (one QP, one modification, one sample of a check: about 1-10 ms).
+            the cost of the step under way (one QP, one modification, one run of a check's compiled driver:
+            about 1-10 ms, or about a quarter of the budget left at that run's start, see :func:`check`).
         """
         if isinstance(traj, Trajectory):
             traj.warm_up()  # the compiled speed bound, once per process: never inside the time budget
