@@ -194,16 +194,24 @@ class Planner(SceneKeeping, Detection, Linearisation):
         dof = traj.dof
         empty = np.zeros((0, dof))
 
-        def result(status: Status, tr: Trajectory, knots: list[int], M: np.ndarray, certified: bool,
+        def result(status: Status, tr: Trajectory, knots: list[int], M: np.ndarray | None, certified: bool,
                    clearance: float, iterations: int, reason: str | None, span=None,
                    report: CheckReport | None = None) -> AvoidResult:
+            """The answer; ``M`` None: the displacements of ``knots`` from ``traj`` to ``tr``."""
             timings["total"] = self._clock() - t_wall
             affected: tuple[int, ...] = ()
             if span is not None:
                 idx = np.flatnonzero((traj.times > span[0]) & (traj.times < span[1]))
                 if idx.size:
-                    changed = np.any(tr(traj.times[idx]) != traj(traj.times[idx]), axis=1)
+                    # the knots inside the changed span, evaluated once: which moved, and by how much
+                    diff = tr(traj.times[idx]) - traj(traj.times[idx])
+                    changed = np.any(diff != 0.0, axis=1)
                     affected = tuple(int(k) for k in idx[changed])
+                    at = {int(k): j for j, k in enumerate(idx.tolist())}
+                    if M is None and all(k in at for k in knots):
+                        M = diff[[at[k] for k in knots]].reshape(len(knots), traj.dof)
+            if M is None:
+                M = _displacements(traj, tr, knots)
             M = np.array(M, dtype=float)
             M.setflags(write=False)
             return AvoidResult(status, tr, tuple(knots), M, clearance, certified, iterations, dict(timings),
@@ -296,8 +304,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
                 self._certify_all(cur, t_now, tn, clearance)
                 if lineage is not None:  # a later prepare(cur) rebuilds only the changed spans
                     self.certificates.set_swept(cur, lineage[0], _hull([lineage[1]] + spans))
-                return result(Status.MODIFIED, cur, k_out, _displacements(traj, cur, k_out), True, clearance,
-                              iterations, None, span, report)
+                return result(Status.MODIFIED, cur, k_out, None, True, clearance, iterations, None, span, report)
             # the budget ran out between groups: the partial fix is not certified everywhere, so the best
             # certified state is the input
             return result(Status.BUDGET_EXCEEDED, traj, [], empty, False, report.min_clearance, iterations,
