@@ -364,7 +364,7 @@ def fill_kernel(ks, qs, S, half, parent, jkind, vidx, place, jaxis, cjoint, cloc
                 radius_rev, rho, moves, cols, slack, rev_add, centres, centre_radii):  # pragma: no cover
     """The swept spheres' intervals ``ks[i]`` (see :meth:`.hierarchy.SweptSpheres._fill`) at the configurations
     ``qs[i]`` and joint speed bounds ``S[i]`` (finite), half lengths ``half[i]`` [s]: the elements'
-    bounding-sphere centres into ``centres[ks[i]]`` (the placement of :func:`._sweep_driver.fk_kernel`) and
+    bounding-sphere centres into ``centres[ks[i]]`` (the placement of :func:`._placement.fk_kernel`) and
     the speed radii of the centres into ``centre_radii[ks[i]]``: :func:`._lever_kernels.radii_kernel` at the
     configuration-independent radii ``R`` (a robot without slides), plus ``rev_add``, as
     :meth:`.config_radii.ConfigRadii.radii` forms them from the joints ``jid`` with local axes ``axes``."""

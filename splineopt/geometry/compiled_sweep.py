@@ -10,7 +10,7 @@ distance of a pair that touches or overlaps.
 
 It applies where the per-sample compiled path does (:meth:`.compiled_sample.CompiledSample._loop_setup`), the
 trajectory's compiled reader covers the span (:meth:`splineopt.Trajectory.sampler`), the robot has no
-prismatic joint and :func:`._sweep_driver.fk_kernel` gives pinocchio's joint and element placements for it
+prismatic joint and :func:`._placement.fk_kernel` gives pinocchio's joint and element placements for it
 (checked once per robot at two configurations each, to 1e-12); it then takes a sweep's first sample too.
 """
 
@@ -57,7 +57,7 @@ def _driver() -> Any:
 
 
 def _fk_tables(robot: Any, drv: Any) -> dict[str, np.ndarray] | None:
-    """The joint tables of :func:`._sweep_driver.fk_kernel` for ``robot``, or None where a joint is not one
+    """The joint tables of :func:`._placement.fk_kernel` for ``robot``, or None where a joint is not one
     of its kinds or its placements differ from pinocchio's (at the neutral and one generic configuration)."""
     got = getattr(robot, "_fk_tables", None)
     if got is not None:
@@ -120,7 +120,7 @@ def _declared_motions(eng: Any, drv: Any) -> np.ndarray:
 
 def declared(scene: Any) -> bool:
     """Whether ``scene`` moves and each of its moving obstacles is a declared motion (the compiled code
-    places them: :func:`._sweep_driver.place_declared`)."""
+    places them: :func:`._placement.place_declared`)."""
     return bool(scene.moving) and all(o.motion is not None for o in scene.obstacles if o.moving)
 
 
@@ -150,7 +150,7 @@ def place_pieces(eng: Any, t: float, Hp: np.ndarray) -> None:
 
 
 def _element_poses_match(robot: Any, drv: Any, fk: dict[str, np.ndarray], lp: dict[str, Any]) -> bool:
-    """Whether the element poses the kernels form from :func:`._sweep_driver.fk_kernel` and the elements'
+    """Whether the element poses the kernels form from :func:`._placement.fk_kernel` and the elements'
     fixed placements in their joints (``lp``: the loop arrays) equal pinocchio's frame placements, to 1e-12,
     at two configurations (so that the driver may take a sweep's first sample too)."""
     from ._sample_loop import element_poses_kernel

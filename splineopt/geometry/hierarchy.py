@@ -301,7 +301,7 @@ def _grid_poses(obstacle: Any, taus: np.ndarray) -> np.ndarray:
 
 def _declared_grid(obstacle: Any, taus: np.ndarray) -> np.ndarray | None:
     """The poses (len(taus), 4, 4) of an obstacle moving by a declared motion (:class:`.motion.ConstantVelocity`)
-    at the times ``taus`` [s], in one compiled call (:func:`._sweep_driver.place_declared_many`, the
+    at the times ``taus`` [s], in one compiled call (:func:`._placement.place_declared_many`, the
     floating-point operations of the motion's own ``__call__``); None for a pose function, without the
     compiled code, or where a value is not finite (then :func:`_grid_poses` asks the obstacle, which raises)."""
     motion = getattr(obstacle, "motion", None)

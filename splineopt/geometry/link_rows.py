@@ -7,7 +7,7 @@ gradient in the joints, as :meth:`ProximityEngine.link_proximities` and :meth:`R
 them, on the robot / scene arrays of the sweep's compiled driver.
 
 It applies where the driver's obstacle sweep does (every pair two convex vertex sets, a robot of one-dof
-joints whose placements :func:`._sweep_driver.fk_kernel` gives); a witness where a pair touches or overlaps
+joints whose placements :func:`._placement.fk_kernel` gives); a witness where a pair touches or overlaps
 (the depth is coal's) or a value is not finite is answered by the engine, as before.
 """
 

@@ -90,7 +90,7 @@ class ConstantVelocity:
 
     def __call__(self, t: float) -> np.ndarray:
         """The pose (4, 4) at ``t`` [s]; the same floating-point operations as the compiled driver's
-        :func:`splineopt.geometry._sweep_driver.motion_pose`."""
+        :func:`splineopt.geometry._placement.motion_pose`."""
         tau = float(t) - self.t0
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._R0
         if self.angular_speed > 0.0:
