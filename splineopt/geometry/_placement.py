@@ -10,7 +10,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["JOINT_KINDS", "fk_kernel", "motion_pose", "place_declared", "place_declared_many", "warm_up"]
+__all__ = ["JOINT_KINDS", "MOTION_COLUMNS", "fk_kernel", "motion_pose", "place_declared", "place_declared_many",
+           "warm_up"]
 
 #: joint kinds of :func:`fk_kernel` (pinocchio's JointModel short names): revolute about x, y, z or an axis,
 #: prismatic along x, y, z or an axis; continuous joints (RUB*) read their angle as the revolute ones do
@@ -18,6 +19,11 @@ JOINT_KINDS = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointMo
                "JointModelRUBX": 0, "JointModelRUBY": 1, "JointModelRUBZ": 2,
                "JointModelRevoluteUnboundedUnaligned": 3,
                "JointModelPX": 4, "JointModelPY": 5, "JointModelPZ": 6, "JointModelPrismaticUnaligned": 7}
+
+#: the columns of a piece's row of the ``motion`` array: a flag (1: a declared motion), t0, R0 (row-major),
+#: p0, v, the unit rotation axis, the angular speed, and the piece's bounding-sphere centre in its frame
+MOTION_COLUMNS = 24
+
 
 @njit(cache=True)
 def _motion(kind, axis, x, M):  # pragma: no cover
@@ -178,7 +184,7 @@ def warm_up() -> None:
     place = np.stack([np.eye(4), np.eye(4)])
     fk_kernel(np.zeros(1), np.array([0, 0]), np.array([0, 2]), np.array([0, 0]), place, np.zeros((2, 3)), oMi, G)
     _centres(G, np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
-    mot = np.zeros((1, 24))
+    mot = np.zeros((1, MOTION_COLUMNS))
     mot[0, 0] = 1.0
     place_declared_many(np.zeros(1), mot, np.zeros((1, 1, 4, 4)), np.zeros((1, 1, 3)))
     place_declared(0.0, mot, np.zeros((1, 4, 4)), np.zeros((1, 3)))

@@ -39,17 +39,19 @@ from ..splines._bound_kernels import hermite_state_kernel
 from ._lever_kernels import prelude_kernel, state_flags
 from ._placement import (
     JOINT_KINDS,
+    MOTION_COLUMNS,
     _centres,
     fk_kernel,
     motion_pose,
     place_declared,
     place_declared_many,
 )
+from ._placement import warm_up as _placement_warm_up
 from ._sample_loop import obstacle_loop_kernel, self_loop_kernel
 
 __all__ = ["fk_kernel", "place_kernel", "drive_kernel", "motion_pose", "place_declared", "place_declared_many",
            "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD",
-           "NEED_DEPTH", "SAMPLED", "N_STATE", "JOINT_KINDS", "warm_up"]
+           "NEED_DEPTH", "SAMPLED", "N_STATE", "JOINT_KINDS", "MOTION_COLUMNS", "warm_up"]
 
 #: return codes of :func:`drive_kernel`: the span is covered; the Python loop goes on from the state; the
 #: obstacles' poses are needed at ``st[NEED_T]``; the step budget or the record buffer is spent; pair
@@ -78,9 +80,6 @@ SCENE_FLOATS, SCENE_INTS = 5, 1
 #: ``st[MOVING]``: no moving obstacle, some placed by their pose functions (:data:`NEED_POSE`), or all of the
 #: moving ones declared motions the driver places itself (:func:`motion_pose`)
 STILL, CALLED, DECLARED = 0.0, 1.0, 2.0
-#: the columns of a piece's row of the ``motion`` array: a flag (1: a declared motion), t0, R0 (row-major),
-#: p0, v, the unit rotation axis, the angular speed, and the piece's bounding-sphere centre in its frame
-MOTION_COLUMNS = 24
 
 #: the state vector ``st`` of :func:`drive_kernel` (float64): index of each entry
 STATE = ("t", "t_prev", "guess", "isl_lo", "isl_hi", "isl_c", "has_isl", "phase", "pose_t", "min_clear", "min_time",
@@ -528,11 +527,9 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) :func:`fk_kernel` and :func:`drive_kernel` with a sweep's argument types."""
-    oMi = np.zeros((2, 4, 4))
-    G = np.zeros((3, 4))
-    place = np.stack([np.eye(4), np.eye(4)])
-    fk_kernel(np.zeros(1), np.array([0, 0]), np.array([0, 2]), np.array([0, 0]), place, np.zeros((2, 3)), oMi, G)
+    """Compile (or load from the cache) the placements (:func:`._placement.warm_up`) and :func:`drive_kernel`
+    with a sweep's argument types."""
+    _placement_warm_up()
     st = np.zeros(N_STATE + 1)
     st[B] = -1.0  # t >= b at once: nothing is sampled
     lay = np.zeros((len(FLOATS) + len(INTS), 4), np.int64)
@@ -542,10 +539,6 @@ def warm_up() -> None:
     times, knots = np.zeros(2), np.zeros((2, 2, 1))
     times.flags.writeable = False  # as the trajectories hand them over
     knots.flags.writeable = False
-    mot = np.zeros((1, MOTION_COLUMNS))
-    mot[0, 0] = 1.0
-    place_declared_many(np.zeros(1), mot, np.zeros((1, 1, 4, 4)), np.zeros((1, 1, 3)))
-    place_declared(0.0, mot, np.zeros((1, 4, 4)), np.zeros((1, 3)))
     drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, times, knots, np.zeros((0, 3)), np.zeros((0, 4, 4)),
                  np.zeros((4, 3)), np.zeros((2, 2)), np.zeros(0, np.int64), np.zeros((0, 6)), np.zeros(0, np.int64),
                  np.zeros(0), np.zeros((0, 2)), np.zeros((1, 6)))

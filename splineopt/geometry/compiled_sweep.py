@@ -104,7 +104,7 @@ def _fk_tables(robot: Any, drv: Any) -> dict[str, np.ndarray] | None:
 
 
 def _declared_motions(eng: Any, drv: Any) -> np.ndarray:
-    """The driver's ``motion`` array of ``eng``'s pieces (see :data:`._sweep_driver.MOTION_COLUMNS`): a row
+    """The driver's ``motion`` array of ``eng``'s pieces (see :data:`._placement.MOTION_COLUMNS`): a row
     per piece, zero for pieces of static obstacles and of pose functions."""
     mot = np.zeros((eng.n_pieces, drv.MOTION_COLUMNS))
     k = 0
@@ -116,6 +116,22 @@ def _declared_motions(eng: Any, drv: Any) -> np.ndarray:
                 mot[k, 21:24] = eng._piece_local[k]
             k += 1
     return mot
+
+
+def centre_tables(robot: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tables of :func:`._placement._centres` from ``robot``'s sphere-centre map (not None): per element the
+    joint its centre rides on (-1: fixed) and the centre in that joint's frame, and the fixed offsets ``C0``
+    (n_elements, 3), zeros where the map has none."""
+    W, C0 = robot._centre_map
+    n_el = W.shape[0]
+    cjoint = np.full(n_el, -1, np.int64)
+    clocal = np.zeros((n_el, 3))
+    for e in range(n_el):
+        hits = np.flatnonzero(W[e, 0::4] == 1.0)
+        if hits.size:
+            cjoint[e] = int(hits[0])
+            clocal[e] = W[e, 4 * hits[0] + 1:4 * hits[0] + 4]
+    return cjoint, clocal, np.zeros((n_el, 3)) if C0 is None else np.ascontiguousarray(C0, dtype=float)
 
 
 def declared(scene: Any) -> bool:
@@ -279,20 +295,13 @@ class CompiledSweep:
         fk = _fk_tables(robot, drv)
         if fk is None or not _element_poses_match(robot, drv, fk, lp):
             return None
-        W, C0 = robot._centre_map
-        n_el = W.shape[0]
-        cjoint = np.full(n_el, -1, np.int64)
-        clocal = np.zeros((n_el, 3))
-        for e in range(n_el):
-            hits = np.flatnonzero(W[e, 0::4] == 1.0)
-            if hits.size:
-                cjoint[e] = int(hits[0])
-                clocal[e] = W[e, 4 * hits[0] + 1:4 * hits[0] + 4]
+        cjoint, clocal, C0 = centre_tables(robot)
+        n_el = cjoint.shape[0]
         floats = dict(
             lower=robot.lower, upper=robot.upper, axes=f["axes"], between=f["between"], radius_rev=f["radius_rev"],
             rho=f["rho"], anc_rev=f["anc_rev"], R=self.R, sp_rsum=f["sp_rsum"], local=lp["local"], epts=lp["epts"],
             einfl=lp["einfl"], place=fk["place"], jaxis=fk["jaxis"], clocal=clocal,
-            C0=np.zeros((n_el, 3)) if C0 is None else C0)
+            C0=C0)
         ints = dict(
             jblk=f["jblk"], cols=f["cols"], moves=f["moves"], ex_a=f["ex_a"], ex_b=f["ex_b"], sp_a=f["sp_a"],
             sp_b=f["sp_b"], ljblk=lp["jblk"], e_off=lp["e_off"], pa=lp.get("pa", np.zeros(0, np.int64)),

@@ -356,17 +356,9 @@ def _build_fill_tables(robot: Any) -> dict[str, Any] | None:
         return None
     from ._query_kernels import fill_kernel
 
-    W, C0 = robot._centre_map
-    n_el = W.shape[0]
-    cjoint = np.full(n_el, -1, np.int64)
-    clocal = np.zeros((n_el, 3))
-    for e in range(n_el):
-        hits = np.flatnonzero(W[e, 0::4] == 1.0)
-        if hits.size:
-            cjoint[e] = int(hits[0])
-            clocal[e] = W[e, 4 * hits[0] + 1:4 * hits[0] + 4]
-    args = (fk["parent"], fk["jkind"], fk["vidx"], fk["place"], fk["jaxis"], cjoint, clocal,
-            np.zeros((n_el, 3)) if C0 is None else np.ascontiguousarray(C0, dtype=float),
+    cjoint, clocal, C0 = compiled_sweep.centre_tables(robot)
+    n_el = cjoint.shape[0]
+    args = (fk["parent"], fk["jkind"], fk["vidx"], fk["place"], fk["jaxis"], cjoint, clocal, C0,
             np.array(cfg.joint_ids, dtype=np.int64), np.ascontiguousarray(cfg.axes, dtype=float),
             np.ascontiguousarray(robot.radii_base, dtype=float), np.ascontiguousarray(cfg.between, dtype=float),
             np.ascontiguousarray(cfg.radius_rev, dtype=float), np.ascontiguousarray(cfg.sphere_radii, dtype=float),
