@@ -529,10 +529,15 @@ def run_splineopt(b: Built) -> tuple[dict[str, Any], so.AvoidResult]:
     rec["prepare_ms_per_100_knots"] = 1e3 * rec["prepare_s"] * 100.0 / max(rec["knots"], 100)
     rec["prepare_ms_per_100_knots_linear"] = 1e3 * rec["prepare_s"] * 100.0 / rec["knots"]
     # a new obstacle object, as a sensor would give: nothing the cold run kept on its obstacle is reused
-    ev.add_obstacle(make_obstacle(spec))
+    obstacle = make_obstacle(spec)
+    t = time.perf_counter()
+    ev.add_obstacle(obstacle)  # the scene change: builds the new scene's distance engine and arrays
+    rec["add_obstacle_s"] = time.perf_counter() - t
     t = time.perf_counter()
     res_ev = ev.avoid(b.traj, t_now=spec.t_now)
     rec["event_latency_s"] = time.perf_counter() - t
+    # from the obstacle's arrival to the answer: the scene change and the event
+    rec["appear_to_answer_s"] = rec["add_obstacle_s"] + rec["event_latency_s"]
     rec["event_success"] = bool(res_ev.certified)
     rec["event_status"] = res_ev.status.name
     rec["event_first_check_s"] = res_ev.timings["check"]
@@ -814,6 +819,9 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
                 row.update({"event_median_ms": 1e3 * _pct(ev, 50), "event_p95_ms": 1e3 * _pct(ev, 95),
                             "event_max_ms": 1e3 * max(ev),
                             "event_success_rate": float(np.mean([g["event_success"] for g in got])),
+                            "add_obstacle_median_ms": 1e3 * _pct([g["add_obstacle_s"] for g in got], 50),
+                            "appear_to_answer_median_ms": 1e3 * _pct([g["appear_to_answer_s"] for g in got], 50),
+                            "appear_to_answer_p95_ms": 1e3 * _pct([g["appear_to_answer_s"] for g in got], 95),
                             "event_first_check_median_ms": 1e3 * _pct([g["event_first_check_s"] for g in got], 50),
                             "event_first_check_p95_ms": 1e3 * _pct([g["event_first_check_s"] for g in got], 95),
                             "prepare_median_ms": 1e3 * _pct([g["prepare_s"] for g in got], 50),
@@ -1050,7 +1058,10 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
             for shape, row in per["by_shape"].items()) + ".  ")
         lines.append(f"splineopt event (prepared planner, obstacle added, then avoid()): median "
                      f"{_f(s['event_median_ms'])} ms, p95 {_f(s['event_p95_ms'])} ms, max {_f(s['event_max_ms'])} ms, "
-                     f"success {100 * s['event_success_rate']:.0f} %; its first check (the sweep against the new "
+                     f"success {100 * s['event_success_rate']:.0f} %; add_obstacle() before it (the scene's set-up) "
+                     f"median {_f(s['add_obstacle_median_ms'])} ms, so from the obstacle's arrival to the answer "
+                     f"median {_f(s['appear_to_answer_median_ms'])} ms, p95 {_f(s['appear_to_answer_p95_ms'])} ms; "
+                     f"its first check (the sweep against the new "
                      f"obstacle) median {_f(s['event_first_check_median_ms'])} ms, p95 "
                      f"{_f(s['event_first_check_p95_ms'])} ms; prepare() median {_f(s['prepare_median_ms'])} ms, "
                      f"max {_f(s['prepare_max_ms'])} ms ({_f(s['knots_median'])} knots median; per 100 knots "

@@ -219,3 +219,47 @@ def test_the_compiled_probe_answers_as_the_plain_one(name):
 
 def cases_traj(robot):
     return so.plan([0.0, 1.0, 2.0], np.zeros((3, robot.dof)), engine="bspline")
+
+
+def test_add_obstacle_sets_up_the_new_scene_and_changes_no_answer(setup, monkeypatch):
+    """After prepare(), add_obstacle() builds the new scene's distance engine and compiled arrays (and those of
+    the new obstacle's sub-scene when others are there); the event then answers exactly as a planner whose
+    scene changes set nothing up."""
+    import splineopt.planner.scene_keeping as keeping
+
+    robot, traj = setup
+    far = _ball(robot, traj, T_HIT, "far", lift=1.0)
+
+    def event(set_up: bool):
+        planner = so.Planner(robot, [far], margin=MARGIN)
+        planner.prepare(traj, t_now=1.0)
+        if not set_up:
+            monkeypatch.setattr(keeping, "set_up", lambda *a: True)
+        hit = _ball(robot, traj, T_HIT, "hit")
+        planner.add_obstacle(hit)
+        monkeypatch.undo()
+        built = [sc._cache.get(robot) for sc in (planner.scene, planner._subscene([hit]))]
+        return planner, built, planner.avoid(traj, t_now=1.0)
+
+    planner, built, with_set_up = event(True)
+    assert all(eng is not None for eng in built)  # the scene's and the sub-scene's engines, built before avoid()
+    arrays = built[0]._sweep_arrays
+    assert arrays.get(("packed", "obstacles")) is not None and arrays.get("link_rows")
+    _, built_not, without = event(False)
+    assert all(eng is None for eng in built_not)
+    assert with_set_up.status is without.status is so.Status.MODIFIED and with_set_up.certified
+    assert with_set_up.modified_knots == without.modified_knots
+    ts = np.linspace(1.0, 10.0, 501)
+    assert np.array_equal(with_set_up.trajectory(ts), without.trajectory(ts))
+    assert with_set_up.min_clearance == without.min_clearance
+
+
+def test_scene_changes_before_any_trajectory_set_nothing_up(setup):
+    robot, traj = setup
+    planner = so.Planner(robot, [], margin=MARGIN)
+    planner.add_obstacle(_ball(robot, traj, T_HIT, "hit"))
+    assert planner.scene._cache.get(robot) is None
+    planner.avoid(traj, t_now=1.0)  # now the planner has seen a trajectory: the next change sets up
+    planner.move_obstacle("hit", np.eye(4))
+    planner.set_scene([_ball(robot, traj, T_HIT, "other")])
+    assert planner.scene._cache.get(robot) is not None

@@ -70,6 +70,7 @@ from .._validation import as_float
 from ..errors import CollisionBackendError, DomainError, InputError, ShapeError
 from .config_radii import warm
 from .hierarchy import SweptSpheres
+from .link_rows import link_rows, packed
 from .obstacles import Scene, as_scene
 from .protocol import PROTOCOL_MEMBERS, TrajectoryLike
 from .proximity import engine_for
@@ -77,7 +78,7 @@ from .reports import CheckReport, Conflict
 from .robot import Robot
 from .sweep import Sweep, Unprovable
 
-__all__ = ["check", "CheckReport", "Conflict"]
+__all__ = ["check", "set_up", "CheckReport", "Conflict"]
 
 logger = logging.getLogger(__name__)
 
@@ -288,6 +289,31 @@ def check(
         budget_exceeded=sweep.out_of_time,
         min_self_clearance=float(sweep.min_self),
     )
+
+
+def set_up(traj: TrajectoryLike, robot: Robot, scene: Scene) -> bool:
+    """Build what :func:`check` of ``traj`` against ``scene`` sets up before its first sample and keeps on the
+    scene: the distance engine of (robot, scene) and the compiled sweep's arrays of its obstacle pairs and
+    of the robot's self pairs, with those of the planner's compiled queries on them (its linearisation's
+    rows, its probe).  They depend on the robot and the scene only (``traj`` is the kind of trajectory the
+    sweeps will read), so a later check or planner call on the scene starts without that set-up; nothing
+    is measured or certified here.  Returns False where the distance engine could not be built (the
+    check then reports the failure)."""
+    warm()
+    warm_traj(traj)
+    sc = as_scene(scene)
+    try:
+        eng = engine_for(robot, sc)
+        if len(sc):
+            Sweep(traj, robot, sc, eng, 0.0, 1e-3, self_collision=False)  # its sample and loop arrays
+            packed(traj, robot, sc, eng, "obstacles")
+            link_rows(traj, robot, sc, eng)
+        if eng.self_pairs.n:
+            packed(traj, robot, sc, eng, "self")
+    except CollisionBackendError as exc:
+        logger.info("set_up(): %s", exc)
+        return False
+    return True
 
 
 def _spans(swept: SweptSpheres, ks: np.ndarray, proved: np.ndarray, a: float, b: float

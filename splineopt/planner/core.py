@@ -149,6 +149,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         self.certificates = Certificates()
         warm()  # the sweep's compiled loops, once per process: never inside a call's time budget
         self._subscenes: dict[tuple[int, ...], Any] = {}
+        self._seen: Any = None  # (a weak reference to) the last trajectory prepared or answered
         self.calls = 0
 
     # -- scene updates --------------------------------------------------------------------------------
@@ -182,6 +183,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             raise MethodError(f"method {self.method!r} does not apply to a {traj.engine!r} trajectory; use one of "
                               f"{', '.join(map(repr, METHODS[traj.engine]))} or None")
         t_now = as_float("t_now", t_now)
+        self._saw(traj)
         t0, tn = float(traj.times[0]), float(traj.times[-1])
         if not t0 <= t_now <= tn:
             raise DomainError(f"t_now must lie in the trajectory's domain [{t0!r}, {tn!r}] s, got {t_now!r}")

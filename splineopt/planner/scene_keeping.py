@@ -9,13 +9,14 @@ reads and extends them.
 
 from __future__ import annotations
 
+import weakref
 from typing import Any
 
 import numpy as np
 
 from .._validation import as_float
 from ..errors import DomainError, InputError
-from ..geometry.certify import check
+from ..geometry.certify import check, set_up
 from ..geometry.hierarchy import SweptSpheres
 from ..geometry.obstacles import as_scene
 from ..trajectory import Trajectory
@@ -29,9 +30,15 @@ class SceneKeeping:
 
     def set_scene(self, scene: Any) -> None:
         """Replace the scene (obstacles appeared or went away); certificates of obstacles kept from the old
-        scene stay valid."""
+        scene stay valid.
+
+        Also builds the new scene's distance engine and the compiled sweep's arrays for it
+        (:func:`splineopt.geometry.certify.set_up`; about 0.3 ms on the bundled arm), once the planner has
+        seen a trajectory (:meth:`prepare` or :meth:`avoid`), so the next :meth:`avoid` starts without
+        that set-up."""
         self.scene = as_scene(scene)
         self._subscenes.clear()
+        self._set_up([self.scene])
 
     def move_obstacle(self, name: str, pose: Any) -> None:
         """Give the static obstacle ``name`` a new pose (4, 4) before the next call (its certificates lapse
@@ -39,8 +46,26 @@ class SceneKeeping:
         self.scene.set_pose(name, pose)
 
     def add_obstacle(self, obstacle: Any) -> None:
-        """An obstacle appeared: add it to the scene (every certificate of the others stays)."""
-        self.set_scene(list(self.scene.obstacles) + list(as_scene(obstacle).obstacles))
+        """An obstacle appeared: add it to the scene (every certificate of the others stays).  As
+        :meth:`set_scene`, it sets up the new scene, and the sub-scene of the new obstacle alone that the next
+        :meth:`avoid` checks first."""
+        new = list(as_scene(obstacle).obstacles)
+        self.set_scene(list(self.scene.obstacles) + new)
+        if len(new) < len(self.scene):
+            self._set_up([self._subscene(new)])
+
+    def _set_up(self, scenes: list[Any]) -> None:
+        """:func:`splineopt.geometry.certify.set_up` of each scene, with the last trajectory the planner
+        prepared or returned (nothing before it has seen one)."""
+        traj = self._seen() if self._seen is not None else None
+        if traj is None:
+            return
+        for sc in scenes:
+            set_up(traj, self.robot, sc)
+
+    def _saw(self, traj: Trajectory) -> None:
+        """Keep (weakly) a trajectory of this planner's kind for :meth:`_set_up`."""
+        self._seen = weakref.ref(traj)
 
     def remove_obstacle(self, name: str) -> None:
         """The obstacle ``name`` went away."""
@@ -78,6 +103,7 @@ class SceneKeeping:
         tn = float(traj.times[-1])
         if not float(traj.times[0]) <= t_now <= tn:
             raise DomainError(f"t_now must lie in the trajectory's domain, got {t_now!r}")
+        self._saw(traj)
         corrections_s = 0.0
         for method in dict.fromkeys((self.method, band_method(traj) or self.method)):  # a band's method
             if method is None or method in traj.METHODS:  # a method of another engine: avoid() refuses it
