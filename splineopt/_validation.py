@@ -59,6 +59,9 @@ def as_float_array(name: str, value: Any, *, ndim: int | tuple[int, ...] | None 
 
 def as_float(name: str, value: Any, *, minimum: float | None = None, allow_equal: bool = True) -> float:
     """Return ``value`` as a finite float, optionally bounded below."""
+    if type(value) is float and -math.inf < value < math.inf and (
+            minimum is None or value > minimum or (allow_equal and value == minimum)):
+        return value  # the common case, decided as below without the checks of other types
     if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         try:
             arr = np.asarray(value, dtype=float)

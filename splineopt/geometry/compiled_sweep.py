@@ -413,14 +413,13 @@ class CompiledSweep:
             self.sp.queries += int(v[drv.QUERIES])
         self.min_clear, self.min_time, self.min_self = v[drv.MIN_CLEAR], v[drv.MIN_TIME], v[drv.MIN_SELF]
         if open_ or KERNEL_OPENS:  # the samples inside them; the conflicts the driver opened or closed
-            rows = oc.tolist()
-            for key, j in index.items():
-                opened, min_d, t_min, known, t_last, t_start = rows[j]
+            for key in [key for key in open_ if oc[index[key], 0] == 0.0]:  # closed
+                del open_[key]
+            keys_of = d["keys"]
+            for j in np.flatnonzero(oc[:, 0]).tolist():  # open: opened or extended
+                _, min_d, t_min, known, t_last, t_start = oc[j].tolist()
+                key = keys_of[j]
                 c = open_.get(key)
-                if opened == 0.0:
-                    if c is not None:
-                        del open_[key]
-                    continue
                 if c is None:
                     c = open_[key] = _Open(t_start, t_last, min_d, known != 0.0)
                 c.min_d, c.t_min, c.known, c.t_last, c.t_start = min_d, t_min, known != 0.0, t_last, t_start
@@ -445,12 +444,12 @@ class CompiledSweep:
     def _take_records(self, rec: np.ndarray, n_rec: int, unc: np.ndarray, n_unc: int) -> None:
         """Append one driver call's samples (time, clearance, outside the limits) and uncovered stretches."""
         if n_rec:
-            rows = rec[:n_rec].tolist()
-            self.sample_t.extend(r[0] for r in rows)
-            self.sample_d.extend(r[1] for r in rows)
-            for r in rows:
-                if r[2] and len(self.outside) < 100:
-                    self.outside.append(r[0])
+            self.sample_t.extend(rec[:n_rec, 0].tolist())
+            self.sample_d.extend(rec[:n_rec, 1].tolist())
+            if rec[:n_rec, 2].any():
+                for t in rec[:n_rec, 0][rec[:n_rec, 2] != 0.0].tolist():
+                    if len(self.outside) < 100:
+                        self.outside.append(t)
         for lo, hi in unc[:n_unc].tolist():
             self._add_uncovered(lo, hi)
 

@@ -76,7 +76,9 @@ class Linearisation:
             rows.extend(R)
             lo.extend((need - D[wj, li] + R @ mflat).tolist())
             if self.self_collision:
-                for j in range(ws.size):
+                # the witnesses with self pairs to measure (the compiled filter's empty lists have none)
+                todo = range(ws.size) if near_many is None else [j for j, x in enumerate(near_many) if x != []]
+                for j in todo:
                     if self._self_rows(Q[j], j, phi, eng, within, near_many, False, mflat, rows, lo) is None:
                         return None, None, None
             return self._stack(rows, lo, k * dof, cand, u0, units, M, limit_times, memo)
