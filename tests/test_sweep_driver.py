@@ -504,8 +504,13 @@ def test_compiled_probe_finds_the_violations_of_the_plain_probe(name):
         got = lr.probe(traj, robot, scene, eng, qs, ts, pl.margin, pl.self_margin if pl.self_collision else None)
         assert got is not None
         bad = pl._probe(traj, ts)
-        ref = [float(t) for t, q in zip(ts, traj(ts)) if pl._violated_at(q, float(t))]
-        assert bad == ref, (trial, len(bad), len(ref))
+        ref = [float(t) for t, q in zip(ts, traj(ts)) if pl._violated_at(q, float(t), own=False)]
+        assert bad == ref, (trial, len(bad), len(ref))  # the planner's probe asks the obstacles only
+        if pl.self_collision:  # the compiled probe of both kinds: the self margin too
+            both = [float(t) for t, q in zip(ts, traj(ts)) if pl._violated_at(q, float(t))]
+            said = [float(t) for t, v, q in zip(ts, got.tolist(), traj(ts))
+                    if v == 1 or (v == -1 and pl._violated_at(q, float(t)))]  # -1: the engine measures
+            assert said == both, trial
         hits += len(ref)
         clear += len(ts) - len(ref)
     assert hits > 20 and clear > 20, (hits, clear)

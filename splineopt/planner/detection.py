@@ -65,16 +65,17 @@ class Detection:
     def _check_kw(self) -> dict[str, Any]:
         return dict(self_collision=self.self_collision, self_margin=self.self_margin)
 
-    def _violated_at(self, q: np.ndarray, t: float) -> bool:
+    def _violated_at(self, q: np.ndarray, t: float, own: bool = True) -> bool:
         """Whether configuration ``q`` at time ``t`` [s] is closer than the margin to an obstacle, or (with
-        self-collision on) closer than ``self_margin`` between two checked links (plain, no certificate)."""
+        self-collision on, unless ``own`` is False) closer than ``self_margin`` between two checked links
+        (plain, no certificate)."""
         eng = engine_for(self.robot, self.scene)
         lb = eng.set_state(self._within(q), float(t))  # one placement for the obstacles and the self pairs
         # only the pairs whose sphere bound is below the margin can violate it: exact queries for those
         for e, p in zip(*np.nonzero(lb < self.margin)):
             if eng.exact(int(e), int(p))[0] < self.margin:
                 return True
-        if not self.self_collision:
+        if not (self.self_collision and own):
             return False
         sp = eng.self_pairs
         for k in np.flatnonzero(sp.lower_bounds() < self.self_margin).tolist():
@@ -83,19 +84,23 @@ class Detection:
         return False
 
     def _probe(self, traj: Trajectory, ts: np.ndarray, swept: Any = None) -> list[float]:
-        """The times among ``ts`` at which a margin is violated (plain samples, no certificate): every time in
-        one compiled call per pair kind where :func:`splineopt.geometry.link_rows.probe` applies; else, with
+        """The times among ``ts`` at which the obstacle margin is violated (plain samples, no certificate):
+        every time in one compiled call where :func:`splineopt.geometry.link_rows.probe` applies; else, with
         the swept spheres of ``traj`` (:class:`~splineopt.geometry.hierarchy.SweptSpheres`), the times in grid
-        intervals they prove clear of every margin are not sampled (none of them can violate one)."""
+        intervals they prove clear of the margin are not sampled (none of them can violate it).
+
+        The self pairs are not probed: a local change driven by the obstacles rarely brings two links
+        together (on the bundled suites the self probe never found a violation the obstacle probe missed),
+        and the certified re-check that follows a clear probe covers them."""
         ts = np.asarray(ts, dtype=float)
         qs = traj(ts)
         eng = engine_for(self.robot, self.scene)
         if ts.size:  # every time in one compiled call per pair kind (cheaper than the swept-sphere filter below)
             got = link_rows.probe(traj, self.robot, self.scene, eng, np.clip(qs, self.robot.lower, self.robot.upper),
-                                  ts, self.margin, self.self_margin if self.self_collision else None)
+                                  ts, self.margin, None)
             if got is not None:  # the engine measures where the compiled probe cannot tell
                 return [s for s, v, q in zip(ts.tolist(), got.tolist(), qs)
-                        if v == 1 or (v == -1 and self._violated_at(q, s))]
+                        if v == 1 or (v == -1 and self._violated_at(q, s, own=False))]
         if swept is not None and swept.built_on(traj) and ts.size:
             # a configuration outside the joint limits is probed clipped into them (_violated_at), which the
             # spheres of the trajectory itself do not bound: those times are always probed
@@ -105,28 +110,25 @@ class Detection:
         if not ts.size:
             return []
         # the sphere bounds of every pair in one compiled call per time (Sweep.violates), as _violated_at
-        sw = Sweep(traj, self.robot, self.scene, eng, self.margin, self.time_tol,
-                   self_collision=self.self_collision, self_margin=self.self_margin)
+        sw = Sweep(traj, self.robot, self.scene, eng, self.margin, self.time_tol, self_collision=False)
         bad = []
         for s, q in zip(ts.tolist(), qs):
             hit = sw.violates(self._within(q), s)
             if hit is None:
-                hit = self._violated_at(q, s)
+                hit = self._violated_at(q, s, own=False)
             if hit:
                 bad.append(s)
         return bad
 
     def _proved_clear(self, swept: Any, ts: np.ndarray) -> np.ndarray:
         """Which of the times ``ts`` [s] lie in a grid interval of ``swept`` whose bounds keep the obstacle
-        margin (and, with self-collision on, the self margin) -- a boolean mask."""
+        margin -- a boolean mask."""
         edges = swept.edges
         inside = (ts >= edges[0]) & (ts <= edges[-1])
         ks = np.clip(np.searchsorted(edges, ts, side="right") - 1, 0, edges.size - 2)
         uk, inv = np.unique(ks, return_inverse=True)
         eng = engine_for(self.robot, self.scene)
         clear = swept.obstacle_bounds(eng, uk) >= self.margin
-        if self.self_collision:
-            clear &= swept.self_bounds(eng.self_pairs, uk) >= self.self_margin
         return inside & clear[inv]
 
     def _within(self, q: np.ndarray) -> np.ndarray:
