@@ -639,3 +639,45 @@ def test_driver_opens_and_closes_conflicts_as_the_python_loop_does(name):
         conflicts += len(new.conflicts)
     assert conflicts > 0 and closed > 0, (conflicts, closed)
     assert handed <= closed // 4, (handed, closed)
+
+
+def test_moved_static_obstacle_beside_a_declared_motion_is_seen_by_every_later_sweep(monkeypatch):
+    """A scene of a declared constant-velocity box far away and a static box, checked by the driver, the
+    static box moved into the path (set_pose), checked again, moved back: every sweep on the reused scene
+    (the driver's piece poses are placed once per pose version and shared by its sweeps) answers as a fresh
+    scene at that pose."""
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(7)
+    traj, _ = _arm_case(rng, robot)
+    robot.place(np.asarray(traj(2.0), float))
+    hit = np.eye(4)
+    hit[:3, 3] = np.asarray(robot.data.oMf[robot.element_frames[-1]].translation)
+    far = np.eye(4)
+    far[:3, 3] = [3.0, 3.0, 3.0]
+
+    def drifting():
+        start = np.eye(4)
+        start[:3, 3] = [-3.0, 3.0, 3.0]
+        return so.Obstacle.box([0.04, 0.04, 0.04], pose=ConstantVelocity(start, [0.0, 0.0, 0.01]), name="drift")
+
+    runs = []
+    drive = compiled_sweep.CompiledSweep._drive
+    monkeypatch.setattr(compiled_sweep.CompiledSweep, "_drive",
+                        lambda self, *a, **k: runs.append(1) or drive(self, *a, **k))
+    still = so.Obstacle.box([0.08, 0.08, 0.08], pose=far, name="still")
+    scene = so.Scene([drifting(), still])
+    got = []
+    for H in (far, hit, hit, far):
+        still.set_pose(H)
+        for span in ((0.0, 4.0), (1.0, 3.0)):
+            a = so.check(traj, robot, scene, margin=0.01, t_span=span, self_collision=False)
+            b = so.check(traj, robot, so.Scene([drifting(), so.Obstacle.box([0.08, 0.08, 0.08], pose=H,
+                                                                            name="still")]),
+                         margin=0.01, t_span=span, self_collision=False)
+            assert a.certified == b.certified, (H[:3, 3], span)
+            assert ([(c.t_start, c.t_end, c.link, c.obstacle, c.min_distance) for c in a.conflicts]
+                    == [(c.t_start, c.t_end, c.link, c.obstacle, c.min_distance) for c in b.conflicts])
+            assert a.min_clearance == b.min_clearance
+            got.append(a.certified)
+    assert runs  # the driver swept them
+    assert got[0] and got[1] and not got[2] and not got[5] and got[6] and got[7]

@@ -248,6 +248,7 @@ class CompiledSweep:
             packed["oc"] = np.zeros((len(index), 6))
             packed["cc"] = np.zeros((max(64, 2 * len(index)), 6))
             packed["kv"] = np.zeros((len(index), 2))
+            packed["hp_at"] = [None]  # the obstacles' versions whose static poses ``Hp`` holds (all sweeps')
         return dict(packed, drv=drv, times=_frozen(reader.times), knots=_frozen(reader.knots), k_lo=reader.k_lo,
                     k_hi=reader.k_hi, safety=float(reader.safety))
 
@@ -355,15 +356,15 @@ class CompiledSweep:
         st[drv.T:drv.SAMPLES + 1] = (t, t_prev, guess, isl[0], isl[1], isl[2], 0.0 if island is None else 1.0,
                                      0.0, math.nan, self.min_clear, self.min_time, self.min_self, self.samples)
         st[drv.STRIDED] = 1.0 if strided else 0.0
-        Hp = d["Hp"]
+        Hp, hp_at = d["Hp"], d["hp_at"]
         if obstacles and not moving:
             eng._update_pieces(t)  # static poses: whoever moved an obstacle since, its pose now
-            if d.get("hp_versions") != eng._versions:
+            if hp_at[0] != eng._versions:
                 place_pieces(eng, t, Hp)
-                d["hp_versions"] = eng._versions
-        elif declared_ and d.get("hp_versions") != self.scene.versions():
+                hp_at[0] = eng._versions
+        elif declared_ and hp_at[0] != self.scene.versions():
             place_pieces(eng, t, Hp)  # the static pieces' poses; the driver places the declared motions
-            d["hp_versions"] = self.scene.versions()
+            hp_at[0] = self.scene.versions()
         F, I_, lay, times, knots, pc, rec, unc, pkey, kv = d["F"], d["I"], d["lay"], d["times"], d["knots"], \
             d["piece_c"], d["rec"], d["unc"], d["pkey"], d["kv"]
         kernel = drv.drive_kernel
