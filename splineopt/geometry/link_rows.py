@@ -194,9 +194,16 @@ def probe(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, ts: np.nd
     out = np.zeros(T, np.int64)
     for (p, m), (kind, _) in zip(packs, kinds):
         n_p = eng.n_pieces if kind == "obstacles" else 0
+        rows = link_rows(traj, robot, scene, eng) if n_p else None
         Hp = np.zeros((T, n_p, 4, 4))
         pc = np.zeros((T, n_p, 3))
-        if n_p:
+        if rows is not None and (not eng.scene.moving or compiled_sweep.declared(eng.scene)):
+            # the static poses placed once per pose version, the declared motions by the compiled placement
+            Hp[:], pc[:] = rows._static_poses(float(ts[0]))
+            if eng.scene.moving and not compiled_sweep._driver().place_declared_many(
+                    np.ascontiguousarray(ts, dtype=np.float64), p["motion"], Hp, pc):
+                compiled_sweep.place_at_times(eng, p, ts, Hp, pc)  # a pose not finite: the obstacle raises
+        elif n_p:
             compiled_sweep.place_at_times(eng, p, ts, Hp, pc)
         kernels.probe_kernel(Q, p["F"], p["I"], p["lay"], pc, Hp, float(m), out)
         verdict = np.where((verdict == 1) | (out == 1), 1, np.where((verdict == -1) | (out == -1), -1, 0))

@@ -214,7 +214,7 @@ class Trajectory:
             lo, hi = float(t.min()), float(t.max())
             if times[0] <= lo and hi <= times[-1]:
                 if t.size <= _CHUNK:
-                    return self._eval_pinned(t, nu)
+                    return self._eval_pinned(t, nu, (lo, hi))
         if np.ndim(t) == 0:
             tf = as_float("t", t)
             if not self.times[0] <= tf <= self.times[-1]:
@@ -242,13 +242,15 @@ class Trajectory:
         """Unchecked scalar evaluation on segment k (pins not applied)."""
         raise NotImplementedError
 
-    def _eval_batch(self, ts: np.ndarray, nu: int) -> np.ndarray:
-        """Unchecked batch evaluation of in-range times (pins not applied)."""
+    def _eval_batch(self, ts: np.ndarray, nu: int, bounds: tuple[float, float] | None = None) -> np.ndarray:
+        """Unchecked batch evaluation of in-range times (pins not applied); ``bounds``: their smallest and
+        largest [s] when the caller has them."""
         raise NotImplementedError
 
-    def _eval_pinned(self, ts: np.ndarray, nu: int) -> np.ndarray:
-        """Batch evaluation with the pinned knots answered by the trajectory each pin came from."""
-        out = self._eval_batch(ts, nu)
+    def _eval_pinned(self, ts: np.ndarray, nu: int, bounds: tuple[float, float] | None = None) -> np.ndarray:
+        """Batch evaluation with the pinned knots answered by the trajectory each pin came from (``bounds``: as
+        for :meth:`_eval_batch`)."""
+        out = self._eval_batch(ts, nu, bounds)
         if self._pins is not None:
             for k, source in self._pins.items():
                 hit = ts == self.times[k]

@@ -98,22 +98,25 @@ class HermiteTrajectory(Trajectory):
     #: answers (a few times spread over a long trajectory)
     EVAL_SPAN_PER_TIME, EVAL_SPAN_PAD = 4, 64
 
-    def _eval_batch(self, ts: np.ndarray, nu: int) -> np.ndarray:
+    def _eval_batch(self, ts: np.ndarray, nu: int, bounds: tuple[float, float] | None = None) -> np.ndarray:
         kern = _eval_kernel
         if kern is not None and ts.dtype == np.float64 and ts.ndim == 1 and ts.size:
-            out = self._eval_compiled(kern, ts, nu)
+            out = self._eval_compiled(kern, ts, nu, bounds)
             if out is not None:
                 return out
         return self._eval_numpy(ts, nu)
 
-    def _eval_compiled(self, kern: Any, ts: np.ndarray, nu: int) -> np.ndarray | None:
+    def _eval_compiled(self, kern: Any, ts: np.ndarray, nu: int,
+                       bounds: tuple[float, float] | None = None) -> np.ndarray | None:
         """:meth:`_eval_batch` by the compiled kernel on the base pieces (the same values: the same operations
         in the same order), the patched segments then as the numpy path gives them; None where the pieces
-        between the first and the last time are too many (see :attr:`EVAL_SPAN_PER_TIME`)."""
+        between the first and the last time are too many (see :attr:`EVAL_SPAN_PER_TIME`).  ``bounds``: the
+        smallest and largest of ``ts`` [s], when the caller has them."""
         times = self.times
         last = times.shape[0] - 2
-        ends = np.searchsorted(times, (ts.min(), ts.max()), side="right") - 1
-        k_lo, k_hi = min(max(int(ends[0]), 0), last), min(max(int(ends[1]), 0), last)
+        lo, hi = (float(ts.min()), float(ts.max())) if bounds is None else bounds
+        k_lo = min(max(int(times.searchsorted(lo, "right")) - 1, 0), last)
+        k_hi = min(max(int(times.searchsorted(hi, "right")) - 1, 0), last)
         if k_hi - k_lo > self.EVAL_SPAN_PER_TIME * ts.size + self.EVAL_SPAN_PAD:
             return None
         knots = self._coef.rows(k_lo, k_hi + 2)

@@ -58,7 +58,7 @@ class TrigTrajectory(Trajectory):
         c = self._scale
         return _trig.evaluate_one(self._m, self._coef.row(k), c * (t - self._ctx.t_mid[k]), nu) * (c**nu)
 
-    def _eval_batch(self, ts: np.ndarray, nu: int) -> np.ndarray:
+    def _eval_batch(self, ts: np.ndarray, nu: int, bounds: tuple[float, float] | None = None) -> np.ndarray:
         seg = np.searchsorted(self.times, ts, side="right") - 1
         np.clip(seg, 0, self.times.shape[0] - 2, out=seg)
         c = self._scale
