@@ -305,9 +305,16 @@ def set_up(traj: TrajectoryLike, robot: Robot, scene: Scene) -> bool:
     try:
         eng = engine_for(robot, sc)
         if len(sc):
-            Sweep(traj, robot, sc, eng, 0.0, 1e-3, self_collision=False)  # its sample and loop arrays
+            t0 = float(traj.times[0])
+            sw = Sweep(traj, robot, sc, eng, 0.0, 1e-3, self_collision=False)  # its sample and loop arrays
+            sw._read(t0, float(traj.times[-1]))
+            d = sw._drive_setup()
+            if d is not None:  # the driver's static piece poses
+                sw._place_static(d, t0)
             packed(traj, robot, sc, eng, "obstacles")
-            link_rows(traj, robot, sc, eng)
+            rows = link_rows(traj, robot, sc, eng)
+            if rows is not None:  # and those of the linearisation's rows
+                rows._static_poses(t0)
         if eng.self_pairs.n:
             packed(traj, robot, sc, eng, "self")
     except CollisionBackendError as exc:

@@ -356,15 +356,8 @@ class CompiledSweep:
         st[drv.T:drv.SAMPLES + 1] = (t, t_prev, guess, isl[0], isl[1], isl[2], 0.0 if island is None else 1.0,
                                      0.0, math.nan, self.min_clear, self.min_time, self.min_self, self.samples)
         st[drv.STRIDED] = 1.0 if strided else 0.0
-        Hp, hp_at = d["Hp"], d["hp_at"]
-        if obstacles and not moving:
-            eng._update_pieces(t)  # static poses: whoever moved an obstacle since, its pose now
-            if hp_at[0] != eng._versions:
-                place_pieces(eng, t, Hp)
-                hp_at[0] = eng._versions
-        elif declared_ and hp_at[0] != self.scene.versions():
-            place_pieces(eng, t, Hp)  # the static pieces' poses; the driver places the declared motions
-            hp_at[0] = self.scene.versions()
+        Hp = d["Hp"]
+        self._place_static(d, t)
         F, I_, lay, times, knots, pc, rec, unc, pkey, kv = d["F"], d["I"], d["lay"], d["times"], d["knots"], \
             d["piece_c"], d["rec"], d["unc"], d["pkey"], d["kv"]
         kernel = drv.drive_kernel
@@ -441,6 +434,22 @@ class CompiledSweep:
             self._pending = (v[drv.P_BEST], viol, v[drv.P_STEP], v[drv.P_UNPROVED] != 0.0)
             code = drv.HANDOVER
         return int(code), v[drv.T], v[drv.T_PREV], v[drv.GUESS], isl, v[drv.PHASE] == 1.0, bool(v[drv.STRIDED])
+
+    def _place_static(self, d: dict[str, Any], t: float) -> None:
+        """Put the static pieces' poses into the driver's ``Hp`` (of :meth:`_drive_setup`), placed once per pose
+        version for every sweep of the engine: in a scene without moving obstacles, or one whose moving
+        obstacles are all declared motions (the driver places those itself; any ``t`` [s] serves)."""
+        if not self.n_obs:
+            return
+        eng, Hp, hp_at = self.eng, d["Hp"], d["hp_at"]
+        if not self.scene.moving:
+            eng._update_pieces(t)  # static poses: whoever moved an obstacle since, its pose now
+            if hp_at[0] != eng._versions:
+                place_pieces(eng, t, Hp)
+                hp_at[0] = eng._versions
+        elif declared(self.scene) and hp_at[0] != self.scene.versions():
+            place_pieces(eng, t, Hp)  # the static pieces' poses; the driver places the declared motions
+            hp_at[0] = self.scene.versions()
 
     def _take_records(self, rec: np.ndarray, n_rec: int, unc: np.ndarray, n_unc: int) -> None:
         """Append one driver call's samples (time, clearance, outside the limits) and uncovered stretches."""
