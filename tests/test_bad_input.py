@@ -303,6 +303,8 @@ CASES = [
      so.MethodError, r"criterion must be one of"),
     ("avoid: window NaN", lambda f: so.avoid(traj4(), planar4(), scene_mid(), window=NAN), so.InputError,
      r"window must be"),
+    ("planner.prepare: 7-joint trajectory, 4-joint robot", lambda f: so.Planner(planar4(), scene_mid()).prepare(
+        traj7()), so.ShapeError, r"traj has 7 joints but the robot has 4"),
     ("planner: inf weight", lambda f: so.Planner(planar4(), scene_mid(), weights=[1.0, INF, 1.0, 1.0]),
      so.NonFiniteError, r"weights must be finite"),
     ("planner.move_obstacle: reflecting pose", lambda f: so.Planner(planar4(), scene_mid()).move_obstacle(

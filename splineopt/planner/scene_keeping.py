@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_float
-from ..errors import DomainError, InputError
+from ..errors import DomainError, InputError, ShapeError
 from ..geometry.certify import check, set_up
 from ..geometry.hierarchy import SweptSpheres
 from ..geometry.obstacles import as_scene
@@ -99,11 +99,12 @@ class SceneKeeping:
         t0 = self._clock()
         if not isinstance(traj, Trajectory):
             raise InputError(f"traj must be a splineopt.Trajectory, got {type(traj).__name__}")
+        if traj.dof != self.robot.dof:
+            raise ShapeError(f"traj has {traj.dof} joints but the robot has {self.robot.dof}")
         t_now = as_float("t_now", t_now)
         tn = float(traj.times[-1])
         if not float(traj.times[0]) <= t_now <= tn:
             raise DomainError(f"t_now must lie in the trajectory's domain, got {t_now!r}")
-        self._saw(traj)
         corrections_s = 0.0
         for method in dict.fromkeys((self.method, band_method(traj) or self.method)):  # a band's method
             if method is None or method in traj.METHODS:  # a method of another engine: avoid() refuses it
@@ -142,6 +143,7 @@ class SceneKeeping:
                 (done if rep.certified else not_done).append("self")
             else:
                 done.append("self")
+        self._saw(traj)
         return {"certified": done, "uncertified": not_done, "corrections_s": corrections_s, "swept_s": t_swept,
                 "compute_time": self._clock() - t0}
 
