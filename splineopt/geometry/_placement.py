@@ -87,26 +87,88 @@ def _se3(X, Y, out):  # pragma: no cover
 
 
 @njit(cache=True)
+def _joint_rotation(kind, axis, j, x):  # pragma: no cover
+    """The rotation (row-major, 9 values) of :func:`_motion`'s transform at ``x`` for a revolute ``kind``
+    (<= 3) about ``axis[j]``, with its operations."""
+    ca = math.cos(x)
+    sa = math.sin(x)
+    if kind == 0:
+        return 1.0, 0.0, 0.0, 0.0, ca, -sa, 0.0, sa, ca
+    if kind == 1:
+        return ca, 0.0, sa, 0.0, 1.0, 0.0, -sa, 0.0, ca
+    if kind == 2:
+        return ca, -sa, 0.0, sa, ca, 0.0, 0.0, 0.0, 1.0
+    u = 1.0 - ca
+    a0, a1, a2 = axis[j, 0], axis[j, 1], axis[j, 2]
+    return (ca + u * a0 * a0, u * a0 * a1 - sa * a2, u * a0 * a2 + sa * a1,
+            u * a1 * a0 + sa * a2, ca + u * a1 * a1, u * a1 * a2 - sa * a0,
+            u * a2 * a0 - sa * a1, u * a2 * a1 + sa * a0, ca + u * a2 * a2)
+
+
+@njit(cache=True)
 def fk_kernel(q, parent, kind, vidx, place, axis, oMi, G):  # pragma: no cover
     """Forward kinematics of a tree of one-dof joints into the static-regressor layout ``G`` (3, 4 (nj - 1)):
     per joint ``j >= 1`` the columns ``4 (j - 1) .. 4 j - 1`` hold the translation and the rotation of its world
-    placement ``oMi[j] = oMi[parent[j]] . place[j] . M_j(q[vidx[j]])`` (joint 0 is the world)."""
+    placement ``oMi[j] = oMi[parent[j]] . place[j] . M_j(q[vidx[j]])`` (joint 0 is the world).  The products
+    are :func:`_se3`'s of :func:`_motion`'s matrices, each entry's operations in the same order (the joint
+    transform's constant entries as constants), so the values are those of that composition bit for bit."""
     nj = parent.shape[0]
     for r in range(4):
         for c in range(4):
             oMi[0, r, c] = 1.0 if r == c else 0.0
-    M = np.empty((4, 4))
-    L = np.empty((4, 4))
     for j in range(1, nj):
-        _motion(kind[j], axis[j], q[vidx[j]], M)
-        _se3(place[j], M, L)
-        _se3(oMi[parent[j]], L, oMi[j])
+        x = q[vidx[j]]
+        k = kind[j]
+        # M_j = [m (3, 3) | t]
+        if k <= 3:
+            m00, m01, m02, m10, m11, m12, m20, m21, m22 = _joint_rotation(k, axis, j, x)
+            t0 = t1 = t2 = 0.0
+        else:
+            m00, m01, m02, m10, m11, m12, m20, m21, m22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+            t0 = t1 = t2 = 0.0
+            if k == 4:
+                t0 = x
+            elif k == 5:
+                t1 = x
+            elif k == 6:
+                t2 = x
+            else:
+                t0 = axis[j, 0] * x
+                t1 = axis[j, 1] * x
+                t2 = axis[j, 2] * x
+        # L = place[j] . M_j
+        l00 = place[j, 0, 0] * m00 + place[j, 0, 1] * m10 + place[j, 0, 2] * m20
+        l01 = place[j, 0, 0] * m01 + place[j, 0, 1] * m11 + place[j, 0, 2] * m21
+        l02 = place[j, 0, 0] * m02 + place[j, 0, 1] * m12 + place[j, 0, 2] * m22
+        l03 = place[j, 0, 3] + (place[j, 0, 0] * t0 + place[j, 0, 1] * t1 + place[j, 0, 2] * t2)
+        l10 = place[j, 1, 0] * m00 + place[j, 1, 1] * m10 + place[j, 1, 2] * m20
+        l11 = place[j, 1, 0] * m01 + place[j, 1, 1] * m11 + place[j, 1, 2] * m21
+        l12 = place[j, 1, 0] * m02 + place[j, 1, 1] * m12 + place[j, 1, 2] * m22
+        l13 = place[j, 1, 3] + (place[j, 1, 0] * t0 + place[j, 1, 1] * t1 + place[j, 1, 2] * t2)
+        l20 = place[j, 2, 0] * m00 + place[j, 2, 1] * m10 + place[j, 2, 2] * m20
+        l21 = place[j, 2, 0] * m01 + place[j, 2, 1] * m11 + place[j, 2, 2] * m21
+        l22 = place[j, 2, 0] * m02 + place[j, 2, 1] * m12 + place[j, 2, 2] * m22
+        l23 = place[j, 2, 3] + (place[j, 2, 0] * t0 + place[j, 2, 1] * t1 + place[j, 2, 2] * t2)
+        pj = parent[j]
         base = 4 * (j - 1)
         for r in range(3):
-            G[r, base] = oMi[j, r, 3]
-            G[r, base + 1] = oMi[j, r, 0]
-            G[r, base + 2] = oMi[j, r, 1]
-            G[r, base + 3] = oMi[j, r, 2]
+            p0, p1, p2, p3 = oMi[pj, r, 0], oMi[pj, r, 1], oMi[pj, r, 2], oMi[pj, r, 3]
+            y0 = p0 * l00 + p1 * l10 + p2 * l20
+            y1 = p0 * l01 + p1 * l11 + p2 * l21
+            y2 = p0 * l02 + p1 * l12 + p2 * l22
+            y3 = p3 + (p0 * l03 + p1 * l13 + p2 * l23)
+            oMi[j, r, 0] = y0
+            oMi[j, r, 1] = y1
+            oMi[j, r, 2] = y2
+            oMi[j, r, 3] = y3
+            G[r, base] = y3
+            G[r, base + 1] = y0
+            G[r, base + 2] = y1
+            G[r, base + 3] = y2
+        oMi[j, 3, 0] = 0.0
+        oMi[j, 3, 1] = 0.0
+        oMi[j, 3, 2] = 0.0
+        oMi[j, 3, 3] = 1.0
 
 
 @njit(cache=True)
