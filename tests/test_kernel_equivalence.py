@@ -88,3 +88,281 @@ def test_layout_views_equal_numpys_reshape_and_refuse_a_table_that_does_not_fit(
         SD._f2(F, lay, 2)
     with pytest.raises(ValueError):
         SD._f3(F, lay, 3)
+
+
+# the GJK of the plain form: every subset of the simplex enumerated by its mask (index arrays, a fresh
+# coordinate array per call), the support points through arrays -- the oracle of the unrolled one
+
+def _plain_gjk():
+    import math
+
+    from numba import njit
+
+    from splineopt.geometry import _gjk as K
+
+    @njit
+    def support(H, pts, dx, dy, dz, out, row):
+        lx = H[0, 0] * dx + H[1, 0] * dy + H[2, 0] * dz
+        ly = H[0, 1] * dx + H[1, 1] * dy + H[2, 1] * dz
+        lz = H[0, 2] * dx + H[1, 2] * dy + H[2, 2] * dz
+        best = -math.inf
+        bi = 0
+        for i in range(pts.shape[0]):
+            v = pts[i, 0] * lx + pts[i, 1] * ly + pts[i, 2] * lz
+            if v > best:
+                best = v
+                bi = i
+        x, y, z = pts[bi, 0], pts[bi, 1], pts[bi, 2]
+        out[row, 0] = H[0, 0] * x + H[0, 1] * y + H[0, 2] * z + H[0, 3]
+        out[row, 1] = H[1, 0] * x + H[1, 1] * y + H[1, 2] * z + H[1, 3]
+        out[row, 2] = H[2, 0] * x + H[2, 1] * y + H[2, 2] * z + H[2, 3]
+
+    @njit
+    def nearest(W, m, lam):
+        best = math.inf
+        best_mask = 0
+        ids = np.empty(4, np.int64)
+        lt = np.empty(4)
+        for mask in range(1, 1 << m):
+            s = 0
+            for i in range(m):
+                if mask & (1 << i):
+                    ids[s] = i
+                    s += 1
+            i0 = ids[0]
+            y0x, y0y, y0z = W[i0, 0], W[i0, 1], W[i0, 2]
+            if s == 1:
+                lt[0] = 1.0
+            elif s == 2:
+                i1 = ids[1]
+                ex, ey, ez = W[i1, 0] - y0x, W[i1, 1] - y0y, W[i1, 2] - y0z
+                den = ex * ex + ey * ey + ez * ez
+                if not den > 0.0:
+                    continue
+                mu = -(y0x * ex + y0y * ey + y0z * ez) / den
+                lt[0] = 1.0 - mu
+                lt[1] = mu
+            elif s == 3:
+                i1, i2 = ids[1], ids[2]
+                ax, ay, az = W[i1, 0] - y0x, W[i1, 1] - y0y, W[i1, 2] - y0z
+                bx, by, bz = W[i2, 0] - y0x, W[i2, 1] - y0y, W[i2, 2] - y0z
+                g00 = ax * ax + ay * ay + az * az
+                g01 = ax * bx + ay * by + az * bz
+                g11 = bx * bx + by * by + bz * bz
+                det = g00 * g11 - g01 * g01
+                if not det > 1e-12 * g00 * g11:
+                    continue
+                r0 = -(y0x * ax + y0y * ay + y0z * az)
+                r1 = -(y0x * bx + y0y * by + y0z * bz)
+                mu0 = (r0 * g11 - r1 * g01) / det
+                mu1 = (g00 * r1 - g01 * r0) / det
+                lt[0] = 1.0 - mu0 - mu1
+                lt[1] = mu0
+                lt[2] = mu1
+            else:
+                i1, i2, i3 = ids[1], ids[2], ids[3]
+                ax, ay, az = W[i1, 0] - y0x, W[i1, 1] - y0y, W[i1, 2] - y0z
+                bx, by, bz = W[i2, 0] - y0x, W[i2, 1] - y0y, W[i2, 2] - y0z
+                cx, cy, cz = W[i3, 0] - y0x, W[i3, 1] - y0y, W[i3, 2] - y0z
+                det = ax * (by * cz - bz * cy) - bx * (ay * cz - az * cy) + cx * (ay * bz - az * by)
+                scale = (math.sqrt(ax * ax + ay * ay + az * az) * math.sqrt(bx * bx + by * by + bz * bz)
+                         * math.sqrt(cx * cx + cy * cy + cz * cz))
+                if not abs(det) > 1e-12 * scale:
+                    continue
+                px, py, pz = -y0x, -y0y, -y0z
+                d0 = px * (by * cz - bz * cy) - bx * (py * cz - pz * cy) + cx * (py * bz - pz * by)
+                d1 = ax * (py * cz - pz * cy) - px * (ay * cz - az * cy) + cx * (ay * pz - az * py)
+                d2 = ax * (by * pz - bz * py) - bx * (ay * pz - az * py) + px * (ay * bz - az * by)
+                mu0, mu1, mu2 = d0 / det, d1 / det, d2 / det
+                lt[0] = 1.0 - mu0 - mu1 - mu2
+                lt[1] = mu0
+                lt[2] = mu1
+                lt[3] = mu2
+            ok = True
+            for r in range(s):
+                if not lt[r] >= 0.0:
+                    ok = False
+            if not ok:
+                continue
+            vx = vy = vz = 0.0
+            for r in range(s):
+                i = ids[r]
+                vx += lt[r] * W[i, 0]
+                vy += lt[r] * W[i, 1]
+                vz += lt[r] * W[i, 2]
+            nn = vx * vx + vy * vy + vz * vz
+            if nn < best:
+                best = nn
+                best_mask = mask
+                for i in range(4):
+                    lam[i] = 0.0
+                for r in range(s):
+                    lam[ids[r]] = lt[r]
+        return best_mask
+
+    @njit
+    def gjk(Ha, pa, Hb, pb, out, W, PA, PB):
+        sa = np.empty((1, 3))
+        sb = np.empty((1, 3))
+        lam = np.zeros(4)
+        support(Ha, pa, 1.0, 0.0, 0.0, sa, 0)
+        support(Hb, pb, -1.0, 0.0, 0.0, sb, 0)
+        vx, vy, vz = sa[0, 0] - sb[0, 0], sa[0, 1] - sb[0, 1], sa[0, 2] - sb[0, 2]
+        scale = K._scale(Ha, pa, Hb, pb)
+        if not scale < math.inf:
+            return -1.0
+        tiny = K.GJK_TINY * scale
+        m = 0
+        have = False
+        for _ in range(K.GJK_MAX_ITER):
+            vv = vx * vx + vy * vy + vz * vz
+            if not vv > tiny * tiny:
+                return -1.0
+            support(Ha, pa, -vx, -vy, -vz, sa, 0)
+            support(Hb, pb, vx, vy, vz, sb, 0)
+            wx, wy, wz = sa[0, 0] - sb[0, 0], sa[0, 1] - sb[0, 1], sa[0, 2] - sb[0, 2]
+            if have and vv - (vx * wx + vy * wy + vz * wz) <= K.GJK_REL * vv:
+                break
+            repeat = False
+            for i in range(m):
+                if W[i, 0] == wx and W[i, 1] == wy and W[i, 2] == wz:
+                    repeat = True
+            if repeat and have:
+                break
+            if not repeat:
+                W[m, 0], W[m, 1], W[m, 2] = wx, wy, wz
+                PA[m, 0], PA[m, 1], PA[m, 2] = sa[0, 0], sa[0, 1], sa[0, 2]
+                PB[m, 0], PB[m, 1], PB[m, 2] = sb[0, 0], sb[0, 1], sb[0, 2]
+                m += 1
+            mask = nearest(W, m, lam)
+            if mask == 0:
+                return -1.0
+            k = 0
+            for i in range(m):
+                if mask & (1 << i):
+                    if k != i:
+                        for c in range(3):
+                            W[k, c] = W[i, c]
+                            PA[k, c] = PA[i, c]
+                            PB[k, c] = PB[i, c]
+                    lam[k] = lam[i]
+                    k += 1
+            m = k
+            nx = ny = nz = 0.0
+            for i in range(m):
+                nx += lam[i] * W[i, 0]
+                ny += lam[i] * W[i, 1]
+                nz += lam[i] * W[i, 2]
+            if m == 4:
+                return -2.0
+            nn = nx * nx + ny * ny + nz * nz
+            if have and not nn < vv:
+                break
+            vx, vy, vz = nx, ny, nz
+            have = True
+        if not have:
+            return -1.0
+        ax = ay = az = bx = by = bz = 0.0
+        for i in range(m):
+            ax += lam[i] * PA[i, 0]
+            ay += lam[i] * PA[i, 1]
+            az += lam[i] * PA[i, 2]
+            bx += lam[i] * PB[i, 0]
+            by += lam[i] * PB[i, 1]
+            bz += lam[i] * PB[i, 2]
+        dx, dy, dz = ax - bx, ay - by, az - bz
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if not (d > tiny and d < math.inf):
+            return -1.0
+        out[0], out[1], out[2] = ax, ay, az
+        out[3], out[4], out[5] = bx, by, bz
+        return d
+
+    @njit
+    def signed(Ha, pa, Hb, pb, out):
+        W = np.empty((4, 3))
+        PA = np.empty((4, 3))
+        PB = np.empty((4, 3))
+        d = gjk(Ha, pa, Hb, pb, out, W, PA, PB)
+        if d > 0.0:
+            return d
+        if d == -2.0:
+            return K._epa(Ha, pa, Hb, pb, W, PA, PB, K._scale(Ha, pa, Hb, pb), out)
+        return math.nan
+
+    @njit
+    def distance(Ha, pa, Hb, pb, out):
+        W = np.empty((4, 3))
+        PA = np.empty((4, 3))
+        PB = np.empty((4, 3))
+        d = gjk(Ha, pa, Hb, pb, out, W, PA, PB)
+        return d if d > 0.0 else -1.0
+
+    return signed, distance
+
+
+def _rotation(rng):
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return Q * np.sign(np.linalg.det(Q))
+
+
+def _pairs(rng):
+    """Hull pairs of every kind GJK meets: random clouds apart and overlapping, axis-aligned boxes (ties of
+    support points, faces parallel), touching boxes, points, segments, flat sets, a non-finite vertex."""
+    box = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+    for i in range(600):
+        kind = i % 8
+        Ha, Hb = np.eye(4), np.eye(4)
+        if kind == 0:  # random clouds, random poses
+            pa = rng.normal(size=(rng.integers(1, 60), 3)) * rng.uniform(0.01, 1.0)
+            pb = rng.normal(size=(rng.integers(1, 60), 3)) * rng.uniform(0.01, 1.0)
+            Ha[:3, :3], Hb[:3, :3] = _rotation(rng), _rotation(rng)
+            Ha[:3, 3], Hb[:3, 3] = rng.normal(size=3), rng.normal(size=3) * 2.0
+        elif kind in (1, 2):  # axis-aligned boxes, apart on a grid or overlapping
+            pa, pb = box * rng.integers(1, 4, 3), box * rng.integers(1, 4, 3) * 0.5
+            Hb[:3, 3] = rng.integers(-6, 7, 3) * (1.0 if kind == 1 else 0.25)
+        elif kind == 3:  # touching boxes
+            pa, pb = box.copy(), box.copy()
+            Hb[:3, 3] = [2.0, rng.integers(-2, 3) * 0.5, 0.0]
+        elif kind == 4:  # points and segments
+            pa = rng.normal(size=(rng.integers(1, 3), 3))
+            pb = rng.normal(size=(rng.integers(1, 3), 3))
+            Hb[:3, 3] = rng.normal(size=3)
+        elif kind == 5:  # flat sets (a square and a triangle in planes)
+            pa = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
+            pb = np.array([[0.0, 0, 0], [1, 0, 0], [0, 0, 1]]) + rng.integers(-2, 3, 3) * 0.5
+        elif kind == 6:  # a box and a rotated cloud near it
+            pa = box.copy()
+            pb = rng.normal(size=(20, 3)) * 0.3
+            Hb[:3, :3] = _rotation(rng)
+            Hb[:3, 3] = rng.normal(size=3) * 1.5
+        else:  # a non-finite or huge vertex
+            pa = rng.normal(size=(10, 3))
+            pa[rng.integers(10), rng.integers(3)] = [np.nan, np.inf, 1e308][i % 3]
+            pb = rng.normal(size=(10, 3))
+            Hb[:3, 3] = [3.0, 0.0, 0.0]
+        yield Ha, np.ascontiguousarray(pa, dtype=float), Hb, np.ascontiguousarray(pb, dtype=float)
+
+
+def test_gjk_equals_the_plain_subset_enumeration_bit_for_bit():
+    """The compiled GJK (the subsets unrolled, their shared products formed once, work arrays reused)
+    returns the distances, depths and witness points of the plain enumeration bit for bit, on hulls apart,
+    touching, overlapping (EPA), degenerate and non-finite."""
+    from splineopt.geometry import _gjk as K
+
+    signed, distance = _plain_gjk()
+    rng = np.random.default_rng(17)
+    S = K.gjk_work()
+    n_sep = n_ovl = 0
+    for Ha, pa, Hb, pb in _pairs(rng):
+        d = K.gjk_signed(Ha, pa, Hb, pb, np.zeros(6))
+        n_sep += d > 0.0
+        n_ovl += d < 0.0
+        for fast, plain, kernel in ((K.gjk_signed, signed, K.gjk_signed_into),
+                                    (K.gjk_distance, distance, K.gjk_distance_into)):
+            o1, o2, o3 = np.zeros(6), np.zeros(6), np.zeros(6)
+            d1, d2 = fast(Ha, pa, Hb, pb, o1), plain(Ha, pa, Hb, pb, o2)
+            d3 = kernel(Ha, pa, Hb, pb, o3, S)  # the work array reused from call to call
+            assert np.array(d1).tobytes() == np.array(d2).tobytes() == np.array(d3).tobytes()
+            assert o1.tobytes() == o2.tobytes() == o3.tobytes()
+    assert n_sep > 100 and n_ovl > 50

@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["gjk_distance", "gjk_signed", "GJK_REL", "GJK_MAX_ITER", "EPA_ABS", "EPA_REL", "warm_up"]
+__all__ = ["gjk_distance", "gjk_signed", "gjk_distance_into", "gjk_signed_into", "gjk_work", "WORK_ROWS", "GJK_REL", "GJK_MAX_ITER", "EPA_ABS", "EPA_REL", "warm_up"]
 
 #: stop when |v|^2 - v.w <= GJK_REL |v|^2 (the distance is then within about GJK_REL of its lower bound)
 GJK_REL = 1e-12
@@ -38,9 +38,21 @@ GJK_MAX_ITER = 64
 GJK_TINY = 1e-12
 
 
+#: the rows of a GJK work array (:func:`gjk_work`, shape (WORK_ROWS, 4)): the simplex's points of A - B
+#: (rows 0-3, columns 0-2), their points of A (4-7) and of B (8-11), their barycentric coordinates (row 12)
+_PA, _PB, _LAM, WORK_ROWS = 4, 8, 12, 13
+
+
 @njit(cache=True)
-def _support(H, pts, dx, dy, dz, out, row):  # pragma: no cover
-    """The world point of ``pts`` (in the frame placed by ``H``) farthest along (dx, dy, dz), into out[row]."""
+def gjk_work():  # pragma: no cover
+    """A work array for :func:`gjk_signed_into` and :func:`gjk_distance_into` (reusable, any contents)."""
+    return np.empty((WORK_ROWS, 4))
+
+
+@njit(cache=True)
+def _support_point(H, pts, dx, dy, dz):  # pragma: no cover
+    """The world point of ``pts`` (in the frame placed by ``H``) farthest along (dx, dy, dz) (the first of
+    equal ones)."""
     lx = H[0, 0] * dx + H[1, 0] * dy + H[2, 0] * dz
     ly = H[0, 1] * dx + H[1, 1] * dy + H[2, 1] * dz
     lz = H[0, 2] * dx + H[1, 2] * dy + H[2, 2] * dz
@@ -52,110 +64,185 @@ def _support(H, pts, dx, dy, dz, out, row):  # pragma: no cover
             best = v
             bi = i
     x, y, z = pts[bi, 0], pts[bi, 1], pts[bi, 2]
-    out[row, 0] = H[0, 0] * x + H[0, 1] * y + H[0, 2] * z + H[0, 3]
-    out[row, 1] = H[1, 0] * x + H[1, 1] * y + H[1, 2] * z + H[1, 3]
-    out[row, 2] = H[2, 0] * x + H[2, 1] * y + H[2, 2] * z + H[2, 3]
+    return (H[0, 0] * x + H[0, 1] * y + H[0, 2] * z + H[0, 3],
+            H[1, 0] * x + H[1, 1] * y + H[1, 2] * z + H[1, 3],
+            H[2, 0] * x + H[2, 1] * y + H[2, 2] * z + H[2, 3])
+
+
+@njit(cache=True)
+def _vertex(W, i):  # pragma: no cover
+    """The subset {i}: its squared norm (its projection is the point)."""
+    x, y, z = 0.0 + 1.0 * W[i, 0], 0.0 + 1.0 * W[i, 1], 0.0 + 1.0 * W[i, 2]
+    return x * x + y * y + z * z
+
+
+@njit(cache=True)
+def _edge(W, i, j, ex, ey, ez, den, r):  # pragma: no cover
+    """The subset {i, j} (``e = W[j] - W[i]``, ``den = e.e``, ``r = -W[i].e``): (feasible, squared norm of the
+    projection, its coordinates of i and j)."""
+    if not den > 0.0:
+        return False, 0.0, 0.0, 0.0
+    mu = r / den
+    l0 = 1.0 - mu
+    if not (l0 >= 0.0 and mu >= 0.0):
+        return False, 0.0, 0.0, 0.0
+    vx = (0.0 + l0 * W[i, 0]) + mu * W[j, 0]
+    vy = (0.0 + l0 * W[i, 1]) + mu * W[j, 1]
+    vz = (0.0 + l0 * W[i, 2]) + mu * W[j, 2]
+    return True, vx * vx + vy * vy + vz * vz, l0, mu
+
+
+@njit(cache=True)
+def _triangle(W, i, j, k, g00, g01, g11, r0, r1):  # pragma: no cover
+    """The subset {i, j, k} (with ``a = W[j] - W[i]``, ``b = W[k] - W[i]``: ``g00 = a.a``, ``g01 = a.b``,
+    ``g11 = b.b``, ``r0 = -W[i].a``, ``r1 = -W[i].b``): (feasible, squared norm, coordinates of i, j, k)."""
+    det = g00 * g11 - g01 * g01
+    if not det > 1e-12 * g00 * g11:  # (nearly) collinear: a smaller subset answers
+        return False, 0.0, 0.0, 0.0, 0.0
+    mu0 = (r0 * g11 - r1 * g01) / det
+    mu1 = (g00 * r1 - g01 * r0) / det
+    l0 = 1.0 - mu0 - mu1
+    if not (l0 >= 0.0 and mu0 >= 0.0 and mu1 >= 0.0):
+        return False, 0.0, 0.0, 0.0, 0.0
+    vx = ((0.0 + l0 * W[i, 0]) + mu0 * W[j, 0]) + mu1 * W[k, 0]
+    vy = ((0.0 + l0 * W[i, 1]) + mu0 * W[j, 1]) + mu1 * W[k, 1]
+    vz = ((0.0 + l0 * W[i, 2]) + mu0 * W[j, 2]) + mu1 * W[k, 2]
+    return True, vx * vx + vy * vy + vz * vz, l0, mu0, mu1
+
+
+@njit(cache=True)
+def _tetrahedron(W, ax, ay, az, bx, by, bz, cx, cy, cz, naa, nbb, ncc):  # pragma: no cover
+    """The subset {0, 1, 2, 3} (``a, b, c = W[1..3] - W[0]``, ``naa = a.a`` ...): (feasible, squared norm,
+    coordinates)."""
+    y0x, y0y, y0z = W[0, 0], W[0, 1], W[0, 2]
+    # solve [a b c] mu = -y0 by Cramer's rule
+    det = ax * (by * cz - bz * cy) - bx * (ay * cz - az * cy) + cx * (ay * bz - az * by)
+    scale = math.sqrt(naa) * math.sqrt(nbb) * math.sqrt(ncc)
+    if not abs(det) > 1e-12 * scale:  # (nearly) flat: a smaller subset answers
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    px, py, pz = -y0x, -y0y, -y0z
+    d0 = px * (by * cz - bz * cy) - bx * (py * cz - pz * cy) + cx * (py * bz - pz * by)
+    d1 = ax * (py * cz - pz * cy) - px * (ay * cz - az * cy) + cx * (ay * pz - az * py)
+    d2 = ax * (by * pz - bz * py) - bx * (ay * pz - az * py) + px * (ay * bz - az * by)
+    mu0, mu1, mu2 = d0 / det, d1 / det, d2 / det
+    l0 = 1.0 - mu0 - mu1 - mu2
+    if not (l0 >= 0.0 and mu0 >= 0.0 and mu1 >= 0.0 and mu2 >= 0.0):
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    vx = (((0.0 + l0 * W[0, 0]) + mu0 * W[1, 0]) + mu1 * W[2, 0]) + mu2 * W[3, 0]
+    vy = (((0.0 + l0 * W[0, 1]) + mu0 * W[1, 1]) + mu1 * W[2, 1]) + mu2 * W[3, 1]
+    vz = (((0.0 + l0 * W[0, 2]) + mu0 * W[1, 2]) + mu1 * W[2, 2]) + mu2 * W[3, 2]
+    return True, vx * vx + vy * vy + vz * vz, l0, mu0, mu1, mu2
 
 
 @njit(cache=True)
 def _nearest(W, m, lam):  # pragma: no cover
-    """The subset mask of ``W[:m]`` whose projection of the origin is the simplex's nearest point; its
-    barycentric coordinates into ``lam`` (by position in W, 0 outside the subset).  Returns 0 if none."""
+    """The subset mask of ``W[:m]`` (m <= 4) whose projection of the origin is the simplex's nearest point;
+    its barycentric coordinates into ``lam[:4]`` (by position in W, 0 outside the subset).  Returns 0 if
+    none.
+
+    Every subset is tried, in the order of its mask (the first of equally near ones is kept), and kept where
+    its projection's coordinates are all >= 0; the projection onto a subset's affine hull is solved from the
+    differences to its first point (the normal equations; Cramer's rule for four points), and a subset whose
+    system is (nearly) singular is skipped (a smaller one answers).  The differences and their products are
+    formed once per pair and shared by the subsets holding it."""
+    if m < 1:
+        return 0
     best = math.inf
     best_mask = 0
-    ids = np.empty(4, np.int64)
-    lt = np.empty(4)
-    for mask in range(1, 1 << m):
-        s = 0
-        for i in range(m):
-            if mask & (1 << i):
-                ids[s] = i
-                s += 1
-        i0 = ids[0]
-        y0x, y0y, y0z = W[i0, 0], W[i0, 1], W[i0, 2]
-        if s == 1:
-            lt[0] = 1.0
-        elif s == 2:
-            i1 = ids[1]
-            ex, ey, ez = W[i1, 0] - y0x, W[i1, 1] - y0y, W[i1, 2] - y0z
-            den = ex * ex + ey * ey + ez * ez
-            if not den > 0.0:
-                continue
-            mu = -(y0x * ex + y0y * ey + y0z * ez) / den
-            lt[0] = 1.0 - mu
-            lt[1] = mu
-        elif s == 3:
-            i1, i2 = ids[1], ids[2]
-            ax, ay, az = W[i1, 0] - y0x, W[i1, 1] - y0y, W[i1, 2] - y0z
-            bx, by, bz = W[i2, 0] - y0x, W[i2, 1] - y0y, W[i2, 2] - y0z
-            g00 = ax * ax + ay * ay + az * az
-            g01 = ax * bx + ay * by + az * bz
-            g11 = bx * bx + by * by + bz * bz
-            det = g00 * g11 - g01 * g01
-            if not det > 1e-12 * g00 * g11:  # (nearly) collinear: a smaller subset answers
-                continue
-            r0 = -(y0x * ax + y0y * ay + y0z * az)
-            r1 = -(y0x * bx + y0y * by + y0z * bz)
-            mu0 = (r0 * g11 - r1 * g01) / det
-            mu1 = (g00 * r1 - g01 * r0) / det
-            lt[0] = 1.0 - mu0 - mu1
-            lt[1] = mu0
-            lt[2] = mu1
-        else:
-            i1, i2, i3 = ids[1], ids[2], ids[3]
-            ax, ay, az = W[i1, 0] - y0x, W[i1, 1] - y0y, W[i1, 2] - y0z
-            bx, by, bz = W[i2, 0] - y0x, W[i2, 1] - y0y, W[i2, 2] - y0z
-            cx, cy, cz = W[i3, 0] - y0x, W[i3, 1] - y0y, W[i3, 2] - y0z
-            # solve [a b c] mu = -y0 by Cramer's rule
-            det = ax * (by * cz - bz * cy) - bx * (ay * cz - az * cy) + cx * (ay * bz - az * by)
-            scale = (math.sqrt(ax * ax + ay * ay + az * az) * math.sqrt(bx * bx + by * by + bz * bz)
-                     * math.sqrt(cx * cx + cy * cy + cz * cz))
-            if not abs(det) > 1e-12 * scale:  # (nearly) flat: a smaller subset answers
-                continue
-            px, py, pz = -y0x, -y0y, -y0z
-            d0 = px * (by * cz - bz * cy) - bx * (py * cz - pz * cy) + cx * (py * bz - pz * by)
-            d1 = ax * (py * cz - pz * cy) - px * (ay * cz - az * cy) + cx * (ay * pz - az * py)
-            d2 = ax * (by * pz - bz * py) - bx * (ay * pz - az * py) + px * (ay * bz - az * by)
-            mu0, mu1, mu2 = d0 / det, d1 / det, d2 / det
-            lt[0] = 1.0 - mu0 - mu1 - mu2
-            lt[1] = mu0
-            lt[2] = mu1
-            lt[3] = mu2
-        ok = True
-        for r in range(s):
-            if not lt[r] >= 0.0:
-                ok = False
-        if not ok:
-            continue
-        vx = vy = vz = 0.0
-        for r in range(s):
-            i = ids[r]
-            vx += lt[r] * W[i, 0]
-            vy += lt[r] * W[i, 1]
-            vz += lt[r] * W[i, 2]
-        nn = vx * vx + vy * vy + vz * vz
+    b0 = b1 = b2 = b3 = 0.0
+    # mask 1: {0}
+    nn = _vertex(W, 0)
+    if nn < best:
+        best, best_mask, b0, b1, b2, b3 = nn, 1, 1.0, 0.0, 0.0, 0.0
+    if m >= 2:
+        w0x, w0y, w0z = W[0, 0], W[0, 1], W[0, 2]
+        w1x, w1y, w1z = W[1, 0], W[1, 1], W[1, 2]
+        e01x, e01y, e01z = w1x - w0x, w1y - w0y, w1z - w0z
+        n01 = e01x * e01x + e01y * e01y + e01z * e01z
+        r01 = -(w0x * e01x + w0y * e01y + w0z * e01z)
+        nn = _vertex(W, 1)  # mask 2
         if nn < best:
-            best = nn
-            best_mask = mask
-            for i in range(4):
-                lam[i] = 0.0
-            for r in range(s):
-                lam[ids[r]] = lt[r]
+            best, best_mask, b0, b1, b2, b3 = nn, 2, 0.0, 1.0, 0.0, 0.0
+        ok, nn, l0, l1 = _edge(W, 0, 1, e01x, e01y, e01z, n01, r01)  # mask 3
+        if ok and nn < best:
+            best, best_mask, b0, b1, b2, b3 = nn, 3, l0, l1, 0.0, 0.0
+        if m >= 3:
+            w2x, w2y, w2z = W[2, 0], W[2, 1], W[2, 2]
+            e02x, e02y, e02z = w2x - w0x, w2y - w0y, w2z - w0z
+            n02 = e02x * e02x + e02y * e02y + e02z * e02z
+            r02 = -(w0x * e02x + w0y * e02y + w0z * e02z)
+            e12x, e12y, e12z = w2x - w1x, w2y - w1y, w2z - w1z
+            n12 = e12x * e12x + e12y * e12y + e12z * e12z
+            r12 = -(w1x * e12x + w1y * e12y + w1z * e12z)
+            nn = _vertex(W, 2)  # mask 4
+            if nn < best:
+                best, best_mask, b0, b1, b2, b3 = nn, 4, 0.0, 0.0, 1.0, 0.0
+            ok, nn, l0, l1 = _edge(W, 0, 2, e02x, e02y, e02z, n02, r02)  # mask 5
+            if ok and nn < best:
+                best, best_mask, b0, b1, b2, b3 = nn, 5, l0, 0.0, l1, 0.0
+            ok, nn, l0, l1 = _edge(W, 1, 2, e12x, e12y, e12z, n12, r12)  # mask 6
+            if ok and nn < best:
+                best, best_mask, b0, b1, b2, b3 = nn, 6, 0.0, l0, l1, 0.0
+            g = e01x * e02x + e01y * e02y + e01z * e02z
+            ok, nn, l0, l1, l2 = _triangle(W, 0, 1, 2, n01, g, n02, r01, r02)  # mask 7
+            if ok and nn < best:
+                best, best_mask, b0, b1, b2, b3 = nn, 7, l0, l1, l2, 0.0
+            if m >= 4:
+                w3x, w3y, w3z = W[3, 0], W[3, 1], W[3, 2]
+                e03x, e03y, e03z = w3x - w0x, w3y - w0y, w3z - w0z
+                n03 = e03x * e03x + e03y * e03y + e03z * e03z
+                r03 = -(w0x * e03x + w0y * e03y + w0z * e03z)
+                e13x, e13y, e13z = w3x - w1x, w3y - w1y, w3z - w1z
+                n13 = e13x * e13x + e13y * e13y + e13z * e13z
+                r13 = -(w1x * e13x + w1y * e13y + w1z * e13z)
+                e23x, e23y, e23z = w3x - w2x, w3y - w2y, w3z - w2z
+                n23 = e23x * e23x + e23y * e23y + e23z * e23z
+                r23 = -(w2x * e23x + w2y * e23y + w2z * e23z)
+                nn = _vertex(W, 3)  # mask 8
+                if nn < best:
+                    best, best_mask, b0, b1, b2, b3 = nn, 8, 0.0, 0.0, 0.0, 1.0
+                ok, nn, l0, l1 = _edge(W, 0, 3, e03x, e03y, e03z, n03, r03)  # mask 9
+                if ok and nn < best:
+                    best, best_mask, b0, b1, b2, b3 = nn, 9, l0, 0.0, 0.0, l1
+                ok, nn, l0, l1 = _edge(W, 1, 3, e13x, e13y, e13z, n13, r13)  # mask 10
+                if ok and nn < best:
+                    best, best_mask, b0, b1, b2, b3 = nn, 10, 0.0, l0, 0.0, l1
+                g = e01x * e03x + e01y * e03y + e01z * e03z
+                ok, nn, l0, l1, l2 = _triangle(W, 0, 1, 3, n01, g, n03, r01, r03)  # mask 11
+                if ok and nn < best:
+                    best, best_mask, b0, b1, b2, b3 = nn, 11, l0, l1, 0.0, l2
+                ok, nn, l0, l1 = _edge(W, 2, 3, e23x, e23y, e23z, n23, r23)  # mask 12
+                if ok and nn < best:
+                    best, best_mask, b0, b1, b2, b3 = nn, 12, 0.0, 0.0, l0, l1
+                g = e02x * e03x + e02y * e03y + e02z * e03z
+                ok, nn, l0, l1, l2 = _triangle(W, 0, 2, 3, n02, g, n03, r02, r03)  # mask 13
+                if ok and nn < best:
+                    best, best_mask, b0, b1, b2, b3 = nn, 13, l0, 0.0, l1, l2
+                g = e12x * e13x + e12y * e13y + e12z * e13z
+                ok, nn, l0, l1, l2 = _triangle(W, 1, 2, 3, n12, g, n13, r12, r13)  # mask 14
+                if ok and nn < best:
+                    best, best_mask, b0, b1, b2, b3 = nn, 14, 0.0, l0, l1, l2
+                ok, nn, l0, l1, l2, l3 = _tetrahedron(W, e01x, e01y, e01z, e02x, e02y, e02z, e03x, e03y, e03z,
+                                                      n01, n02, n03)  # mask 15
+                if ok and nn < best:
+                    best, best_mask, b0, b1, b2, b3 = nn, 15, l0, l1, l2, l3
+    lam[0] = b0
+    lam[1] = b1
+    lam[2] = b2
+    lam[3] = b3
     return best_mask
 
 
 @njit(cache=True)
-def _gjk(Ha, pa, Hb, pb, out, W, PA, PB):  # pragma: no cover
+def _gjk(Ha, pa, Hb, pb, out, S):  # pragma: no cover
     """GJK on conv(Ha . pa) - conv(Hb . pb): the distance (> 0) with the witness points in ``out``; -2.0 when
-    the origin lies inside a tetrahedron of support points (left in ``W`` with their points of A and B in
-    ``PA``, ``PB``: the hulls overlap); -1.0 when the hulls touch, a simplex degenerates or a value is not
-    finite."""
-    sa = np.empty((1, 3))
-    sb = np.empty((1, 3))
-    lam = np.zeros(4)
-    _support(Ha, pa, 1.0, 0.0, 0.0, sa, 0)
-    _support(Hb, pb, -1.0, 0.0, 0.0, sb, 0)
-    vx, vy, vz = sa[0, 0] - sb[0, 0], sa[0, 1] - sb[0, 1], sa[0, 2] - sb[0, 2]
+    the origin lies inside a tetrahedron of support points (left in rows 0-3 of the work array ``S`` (see
+    :data:`WORK_ROWS`) with their points of A and B in rows 4-7 and 8-11: the hulls overlap); -1.0 when the
+    hulls touch, a simplex degenerates or a value is not finite."""
+    lam = S[_LAM]
+    ax0, ay0, az0 = _support_point(Ha, pa, 1.0, 0.0, 0.0)
+    bx0, by0, bz0 = _support_point(Hb, pb, -1.0, 0.0, 0.0)
+    vx, vy, vz = ax0 - bx0, ay0 - by0, az0 - bz0
     scale = _scale(Ha, pa, Hb, pb)
     if not scale < math.inf:  # NaN or infinite data
         return -1.0
@@ -166,23 +253,23 @@ def _gjk(Ha, pa, Hb, pb, out, W, PA, PB):  # pragma: no cover
         vv = vx * vx + vy * vy + vz * vz
         if not vv > tiny * tiny:
             return -1.0
-        _support(Ha, pa, -vx, -vy, -vz, sa, 0)
-        _support(Hb, pb, vx, vy, vz, sb, 0)
-        wx, wy, wz = sa[0, 0] - sb[0, 0], sa[0, 1] - sb[0, 1], sa[0, 2] - sb[0, 2]
+        sax, say, saz = _support_point(Ha, pa, -vx, -vy, -vz)
+        sbx, sby, sbz = _support_point(Hb, pb, vx, vy, vz)
+        wx, wy, wz = sax - sbx, say - sby, saz - sbz
         if have and vv - (vx * wx + vy * wy + vz * wz) <= GJK_REL * vv:
             break
         repeat = False
         for i in range(m):
-            if W[i, 0] == wx and W[i, 1] == wy and W[i, 2] == wz:
+            if S[i, 0] == wx and S[i, 1] == wy and S[i, 2] == wz:
                 repeat = True
         if repeat and have:
             break
         if not repeat:
-            W[m, 0], W[m, 1], W[m, 2] = wx, wy, wz
-            PA[m, 0], PA[m, 1], PA[m, 2] = sa[0, 0], sa[0, 1], sa[0, 2]
-            PB[m, 0], PB[m, 1], PB[m, 2] = sb[0, 0], sb[0, 1], sb[0, 2]
+            S[m, 0], S[m, 1], S[m, 2] = wx, wy, wz
+            S[_PA + m, 0], S[_PA + m, 1], S[_PA + m, 2] = sax, say, saz
+            S[_PB + m, 0], S[_PB + m, 1], S[_PB + m, 2] = sbx, sby, sbz
             m += 1
-        mask = _nearest(W, m, lam)
+        mask = _nearest(S, m, lam)
         if mask == 0:
             return -1.0
         # keep the subset (compacted in place, in order)
@@ -191,17 +278,17 @@ def _gjk(Ha, pa, Hb, pb, out, W, PA, PB):  # pragma: no cover
             if mask & (1 << i):
                 if k != i:
                     for c in range(3):
-                        W[k, c] = W[i, c]
-                        PA[k, c] = PA[i, c]
-                        PB[k, c] = PB[i, c]
+                        S[k, c] = S[i, c]
+                        S[_PA + k, c] = S[_PA + i, c]
+                        S[_PB + k, c] = S[_PB + i, c]
                 lam[k] = lam[i]
                 k += 1
         m = k
         nx = ny = nz = 0.0
         for i in range(m):
-            nx += lam[i] * W[i, 0]
-            ny += lam[i] * W[i, 1]
-            nz += lam[i] * W[i, 2]
+            nx += lam[i] * S[i, 0]
+            ny += lam[i] * S[i, 1]
+            nz += lam[i] * S[i, 2]
         if m == 4:  # the origin inside the tetrahedron: overlap
             return -2.0
         nn = nx * nx + ny * ny + nz * nz
@@ -213,12 +300,12 @@ def _gjk(Ha, pa, Hb, pb, out, W, PA, PB):  # pragma: no cover
         return -1.0
     ax = ay = az = bx = by = bz = 0.0
     for i in range(m):
-        ax += lam[i] * PA[i, 0]
-        ay += lam[i] * PA[i, 1]
-        az += lam[i] * PA[i, 2]
-        bx += lam[i] * PB[i, 0]
-        by += lam[i] * PB[i, 1]
-        bz += lam[i] * PB[i, 2]
+        ax += lam[i] * S[_PA + i, 0]
+        ay += lam[i] * S[_PA + i, 1]
+        az += lam[i] * S[_PA + i, 2]
+        bx += lam[i] * S[_PB + i, 0]
+        by += lam[i] * S[_PB + i, 1]
+        bz += lam[i] * S[_PB + i, 2]
     dx, dy, dz = ax - bx, ay - by, az - bz
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
     if not (d > tiny and d < math.inf):
@@ -240,15 +327,29 @@ def _scale(Ha, pa, Hb, pb):  # pragma: no cover
 
 
 @njit(cache=True)
+def gjk_distance_into(Ha, pa, Hb, pb, out, S):  # pragma: no cover
+    """:func:`gjk_distance` with the work array ``S`` (:func:`gjk_work`) given."""
+    d = _gjk(Ha, pa, Hb, pb, out, S)
+    return d if d > 0.0 else -1.0
+
+
+@njit(cache=True)
 def gjk_distance(Ha, pa, Hb, pb, out):  # pragma: no cover
     """Distance of conv(Ha . pa) and conv(Hb . pb) (vertex sets (n, 3) in their frames, world poses (4, 4)):
     returns it with the witness points in ``out[0:3]`` (on A) and ``out[3:6]`` (on B), or -1.0 when the hulls
     touch or overlap (or a value is not finite): then nothing is measured."""
-    W = np.empty((4, 3))
-    PA = np.empty((4, 3))
-    PB = np.empty((4, 3))
-    d = _gjk(Ha, pa, Hb, pb, out, W, PA, PB)
-    return d if d > 0.0 else -1.0
+    return gjk_distance_into(Ha, pa, Hb, pb, out, gjk_work())
+
+
+@njit(cache=True)
+def gjk_signed_into(Ha, pa, Hb, pb, out, S):  # pragma: no cover
+    """:func:`gjk_signed` with the work array ``S`` (:func:`gjk_work`) given."""
+    d = _gjk(Ha, pa, Hb, pb, out, S)
+    if d > 0.0:
+        return d
+    if d == -2.0:
+        return _epa(Ha, pa, Hb, pb, S[0:4], S[_PA:_PA + 4], S[_PB:_PB + 4], _scale(Ha, pa, Hb, pb), out)
+    return math.nan
 
 
 @njit(cache=True)
@@ -258,15 +359,7 @@ def gjk_signed(Ha, pa, Hb, pb, out):  # pragma: no cover
     ``out[0:3]`` (on A) and ``out[3:6]`` (on B) -- for an overlap the deepest points, A's minus B's being
     the translation of A's depth against the direction that separates it; NaN where the hulls touch, a value
     is not finite, or EPA does not converge (the caller asks coal)."""
-    W = np.empty((4, 3))
-    PA = np.empty((4, 3))
-    PB = np.empty((4, 3))
-    d = _gjk(Ha, pa, Hb, pb, out, W, PA, PB)
-    if d > 0.0:
-        return d
-    if d == -2.0:
-        return _epa(Ha, pa, Hb, pb, W, PA, PB, _scale(Ha, pa, Hb, pb), out)
-    return math.nan
+    return gjk_signed_into(Ha, pa, Hb, pb, out, gjk_work())
 
 
 #: EPA stops when the support value along the nearest face's normal exceeds that face's distance by at most
@@ -321,8 +414,6 @@ def _epa(Ha, pa, Hb, pb, W, PA, PB, scale, out):  # pragma: no cover
         nf += 1
     n_v = 4
     edges = np.empty((3 * EPA_MAX_FACES, 2), np.int64)
-    sa = np.empty((1, 3))
-    sb = np.empty((1, 3))
     for _ in range(EPA_MAX_ITER):
         best = -1
         for f in range(nf):
@@ -331,9 +422,9 @@ def _epa(Ha, pa, Hb, pb, W, PA, PB, scale, out):  # pragma: no cover
         if best < 0 or not D[best] > tiny:  # the origin on (or outside) the polytope's boundary
             return math.nan
         nx, ny, nz = N[best, 0], N[best, 1], N[best, 2]
-        _support(Ha, pa, nx, ny, nz, sa, 0)
-        _support(Hb, pb, -nx, -ny, -nz, sb, 0)
-        wx, wy, wz = sa[0, 0] - sb[0, 0], sa[0, 1] - sb[0, 1], sa[0, 2] - sb[0, 2]
+        sax, say, saz = _support_point(Ha, pa, nx, ny, nz)
+        sbx, sby, sbz = _support_point(Hb, pb, -nx, -ny, -nz)
+        wx, wy, wz = sax - sbx, say - sby, saz - sbz
         h = nx * wx + ny * wy + nz * wz
         if not h < math.inf:
             return math.nan
@@ -342,8 +433,8 @@ def _epa(Ha, pa, Hb, pb, W, PA, PB, scale, out):  # pragma: no cover
         if n_v >= nv:
             return math.nan
         V[n_v, 0], V[n_v, 1], V[n_v, 2] = wx, wy, wz
-        VA[n_v, 0], VA[n_v, 1], VA[n_v, 2] = sa[0, 0], sa[0, 1], sa[0, 2]
-        VB[n_v, 0], VB[n_v, 1], VB[n_v, 2] = sb[0, 0], sb[0, 1], sb[0, 2]
+        VA[n_v, 0], VA[n_v, 1], VA[n_v, 2] = sax, say, saz
+        VB[n_v, 0], VB[n_v, 1], VB[n_v, 2] = sbx, sby, sbz
         # remove the faces the new point sees; their edges that only one of them holds are the horizon
         ne = 0
         for f in range(nf):
@@ -403,10 +494,12 @@ def _epa_answer(V, VA, VB, F, f, N, D, out):  # pragma: no cover
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) the kernel on a tiny input."""
+    """Compile (or load from the cache) the kernels on a tiny input."""
     pts = np.zeros((1, 3))
     H = np.eye(4)
     H2 = np.eye(4)
     H2[0, 3] = 1.0
     gjk_distance(H, pts, H2, pts.copy(), np.zeros(6))
     gjk_signed(H, pts, H2, pts.copy(), np.zeros(6))
+    gjk_distance_into(H, pts, H2, pts.copy(), np.zeros(6), gjk_work())
+    gjk_signed_into(H, pts, H2, pts.copy(), np.zeros(6), gjk_work())
