@@ -15,9 +15,9 @@ import numpy as np
 from numba import njit
 
 from . import _gjk
-from ._gjk import gjk_signed
+from ._gjk import gjk_signed_into, gjk_work
 
-__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel", "pair_kernel", "state_flags"]
+__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel", "pair_kernel", "pair_into", "state_flags"]
 
 
 @njit(cache=True)
@@ -55,29 +55,41 @@ def radii_kernel(centres, O, A, R, s, h, between, radius_rev, rho, moves, cols, 
 
 
 @njit(cache=True)
-def normal_kernel(n, centre, O, A, drift_e, h, omega, sc, R_cols, moves_e, rho):  # pragma: no cover
+def _normal_speed(n0, n1, n2, cx, cy, cz, O, A, drift_e, h, omega, sc, R_e, cols, moves_e, rho):  # pragma: no cover
+    """:func:`normal_kernel` along (n0, n1, n2) for the element of centre (cx, cy, cz), the caps of the
+    columns' levers ``R_e[cols[c]]``."""
     nr = O.shape[0]
     total = 0.0
     for c in range(nr):
         if not moves_e[c]:
             continue
         ax, ay, az = A[c, 0], A[c, 1], A[c, 2]
-        wx = n[1] * az - n[2] * ay
-        wy = n[2] * ax - n[0] * az
-        wz = n[0] * ay - n[1] * ax
-        rx = centre[0] - O[c, 0]
-        ry = centre[1] - O[c, 1]
-        rz = centre[2] - O[c, 2]
+        wx = n1 * az - n2 * ay
+        wy = n2 * ax - n0 * az
+        wz = n0 * ay - n1 * ax
+        rx = cx - O[c, 0]
+        ry = cy - O[c, 1]
+        rz = cz - O[c, 2]
         wn = math.sqrt(wx * wx + wy * wy + wz * wz)
         D = math.sqrt(rx * rx + ry * ry + rz * rz)
         dr = drift_e[c]
         om = omega[c]
         lever = (abs(rx * wx + ry * wy + rz * wz) + rho * min(1.0, wn + om * h)
                  + h * (om + sc[c]) * (D + dr) + dr + h * D * om)
-        if R_cols[c] < lever:
-            lever = R_cols[c]
+        Rc = R_e[cols[c]]
+        if Rc < lever:
+            lever = Rc
         total += sc[c] * lever
     return total
+
+
+@njit(cache=True)
+def normal_kernel(n, centre, O, A, drift_e, h, omega, sc, R_cols, moves_e, rho):  # pragma: no cover
+    """The speed bound of an element's points along the unit direction ``n`` from the revolute columns
+    (:meth:`ConfigRadii.normal_speed`): per moving column ``c`` the lever along ``n`` capped by ``R_cols[c]``,
+    times ``sc[c]``, summed."""
+    return _normal_speed(n[0], n[1], n[2], centre[0], centre[1], centre[2], O, A, drift_e, h, omega, sc, R_cols,
+                         np.arange(O.shape[0]), moves_e, rho)
 
 
 @njit(cache=True)
@@ -162,45 +174,50 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
     points to ``j``'s origin over the step: from ``x' = sum_j q'_j a_j x (x - o_j)``, ``|a_j'| <= Omega_j``
     and ``|x' - o_j'| <= Omega_j D_j + s_j r_j + sum_k s_k r_k``).  All three are inflated by a relative
     1e-9 for rounding."""
+    return _certify(pr[0], pr[1], pr[2], po[0], po[1], po[2], d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A,
+                    drift, h, omega, sc, R, cols, moves, rho, prism, s, Vp, second, qd, acc, between, out)
+
+
+@njit(cache=True)
+def _certify(pr0, pr1, pr2, po0, po1, po2, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc,
+             R, cols, moves, rho, prism, s, Vp, second, qd, acc, between, out):  # pragma: no cover
+    """:func:`certify_kernel` with the witness points as scalars."""
     full = Vp
     for k in range(s.shape[0]):
         full += R[e, k] * s[k]
-    v0 = pr[0] - po[0]
-    v1 = pr[1] - po[1]
-    v2 = pr[2] - po[2]
+    v0 = pr0 - po0
+    v1 = pr1 - po1
+    v2 = pr2 - po2
     nv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     if not nv > 0.0:
         out[0] = 0.0
         out[1] = full
         return 0 if nv == 0.0 else -1
-    n = np.empty(3)
-    n[0] = v0 / nv
-    n[1] = v1 / nv
-    n[2] = v2 / nv
+    n0 = v0 / nv
+    n1 = v1 / nv
+    n2 = v2 / nv
     # the element's lowest point along n, the piece's highest
-    m0 = He[0, 0] * n[0] + He[1, 0] * n[1] + He[2, 0] * n[2]
-    m1 = He[0, 1] * n[0] + He[1, 1] * n[1] + He[2, 1] * n[2]
-    m2 = He[0, 2] * n[0] + He[1, 2] * n[1] + He[2, 2] * n[2]
+    m0 = He[0, 0] * n0 + He[1, 0] * n1 + He[2, 0] * n2
+    m1 = He[0, 1] * n0 + He[1, 1] * n1 + He[2, 1] * n2
+    m2 = He[0, 2] * n0 + He[1, 2] * n1 + He[2, 2] * n2
     lo = math.inf
     for i in range(epts.shape[0]):
         x = epts[i, 0] * m0 + epts[i, 1] * m1 + epts[i, 2] * m2
         if not x >= lo:  # NaN propagates
             lo = x
-    u0 = Hp[0, 0] * n[0] + Hp[1, 0] * n[1] + Hp[2, 0] * n[2]
-    u1 = Hp[0, 1] * n[0] + Hp[1, 1] * n[1] + Hp[2, 1] * n[2]
-    u2 = Hp[0, 2] * n[0] + Hp[1, 2] * n[1] + Hp[2, 2] * n[2]
+    u0 = Hp[0, 0] * n0 + Hp[1, 0] * n1 + Hp[2, 0] * n2
+    u1 = Hp[0, 1] * n0 + Hp[1, 1] * n1 + Hp[2, 1] * n2
+    u2 = Hp[0, 2] * n0 + Hp[1, 2] * n1 + Hp[2, 2] * n2
     hi = -math.inf
     for i in range(ppts.shape[0]):
         y = ppts[i, 0] * u0 + ppts[i, 1] * u1 + ppts[i, 2] * u2
         if not y <= hi:
             hi = y
-    e_low = (n[0] * He[0, 3] + n[1] * He[1, 3] + n[2] * He[2, 3]) + lo - einfl
-    p_high = (n[0] * Hp[0, 3] + n[1] * Hp[1, 3] + n[2] * Hp[2, 3]) + hi + pinfl
+    e_low = (n0 * He[0, 3] + n1 * He[1, 3] + n2 * He[2, 3]) + lo - einfl
+    p_high = (n0 * Hp[0, 3] + n1 * Hp[1, 3] + n2 * Hp[2, 3]) + hi + pinfl
     gap = e_low - p_high
-    Rc = np.empty(cols.shape[0])
-    for c in range(cols.shape[0]):
-        Rc[c] = R[e, cols[c]]
-    speed = normal_kernel(n, centres[e], O, A, drift[e], h, omega, sc, Rc, moves[e], rho[e]) + Vp
+    speed = _normal_speed(n0, n1, n2, centres[e, 0], centres[e, 1], centres[e, 2], O, A, drift[e], h, omega, sc, R[e],
+                          cols, moves[e], rho[e]) + Vp
     for i in range(prism.shape[0]):
         speed += s[prism[i]] * R[e, prism[i]]
     out[0] = d if d <= gap else gap
@@ -220,9 +237,9 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
         beta = 0.0
         for c in range(nr):
             if moves[e, c]:
-                w0 = n[1] * A[c, 2] - n[2] * A[c, 1]
-                w1 = n[2] * A[c, 0] - n[0] * A[c, 2]
-                w2 = n[0] * A[c, 1] - n[1] * A[c, 0]
+                w0 = n1 * A[c, 2] - n2 * A[c, 1]
+                w1 = n2 * A[c, 0] - n0 * A[c, 2]
+                w2 = n0 * A[c, 1] - n1 * A[c, 0]
                 qc = qd[cols[c]]
                 u0 += qc * w0
                 u1 += qc * w1
@@ -277,8 +294,16 @@ def pair_kernel(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, om
     overlap) minus both inflations -- a convex set inflated by a ball: the signed distance to it is the
     signed distance to the set minus the radius -- and nothing is certified; or 2 when the shapes touch or
     EPA does not conclude (nothing measured: the caller asks coal)."""
-    w = np.empty(6)
-    dh = gjk_signed(He, epts, Hp, ppts, w)
+    return pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho,
+                     prism, s, Vp, second, qd, acc, between, out, gjk_work(), np.empty(6))
+
+
+@njit(cache=True)
+def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s,
+              Vp, second, qd, acc, between, out, S, w):  # pragma: no cover
+    """:func:`pair_kernel` with the work arrays given: ``S`` of the GJK (:func:`._gjk.gjk_work`), ``w`` (6)
+    for its witness points."""
+    dh = gjk_signed_into(He, epts, Hp, ppts, w, S)
     if dh < 0.0:
         d = dh - einfl - pinfl
         if not d > -math.inf:
@@ -296,12 +321,9 @@ def pair_kernel(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, om
     n0 = (w[0] - w[3]) / dh
     n1 = (w[1] - w[4]) / dh
     n2 = (w[2] - w[5]) / dh
-    pr = np.empty(3)
-    po = np.empty(3)
-    pr[0], pr[1], pr[2] = w[0] - einfl * n0, w[1] - einfl * n1, w[2] - einfl * n2
-    po[0], po[1], po[2] = w[3] + pinfl * n0, w[4] + pinfl * n1, w[5] + pinfl * n2
-    flag = certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R,
-                          cols, moves, rho, prism, s, Vp, second, qd, acc, between, out)
+    flag = _certify(w[0] - einfl * n0, w[1] - einfl * n1, w[2] - einfl * n2, w[3] + pinfl * n0, w[4] + pinfl * n1,
+                    w[5] + pinfl * n2, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R,
+                    cols, moves, rho, prism, s, Vp, second, qd, acc, between, out)
     out[5] = d
     return flag
 
@@ -328,7 +350,7 @@ def state_flags(state, lower, upper):  # pragma: no cover
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) both kernels on tiny inputs."""
+    """Compile (or load from the cache) the kernels on tiny inputs."""
     z3 = np.zeros((1, 3))
     z = np.zeros((1, 1))
     radii_kernel(z3, z3, z3, z, np.zeros(1), 0.0, np.zeros((1, 1, 1)), z, np.zeros(1), np.ones((1, 1), np.bool_),
@@ -348,6 +370,9 @@ def warm_up() -> None:
     pair_kernel(eye, z3.copy(), 0.0, far, z3.copy(), 0.0, z3.copy(), 0, z3.copy(), z3.copy(), z, 0.0, np.zeros(1),
                 np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), 0.0, True,
                 np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(6))
+    pair_into(eye, z3.copy(), 0.0, far, z3.copy(), 0.0, z3.copy(), 0, z3.copy(), z3.copy(), z, 0.0, np.zeros(1),
+              np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), 0.0, True,
+              np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(6), _gjk.gjk_work(), np.zeros(6))
     prelude_kernel(np.zeros((3, 4)), i1, z3, z3.copy(), z3.copy(), z, np.zeros(1), i1, i1, np.zeros(1),
                    np.zeros((1, 1), np.bool_), np.zeros((1, 1), np.bool_), z, np.zeros(1), 0.0, np.zeros((1, 1, 1)),
                    z, np.zeros(1), np.ones((1, 1), np.bool_), i1, z, 0.0, np.zeros((1, 3)), np.zeros((1, 3)),

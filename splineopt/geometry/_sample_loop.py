@@ -6,7 +6,7 @@
 It visits the pairs in the order of their bounding-sphere bound and takes the same decisions as the Python
 loop: a pair is measured when its bound could be the sample's smallest distance or could cover less than the
 current step; a measured pair below the margin is a violation (the step shrinks to what the violation
-persists); a clear one is certified by :func:`._lever_kernels.pair_kernel` (GJK, the separating-plane bound,
+persists); a clear one is certified by :func:`._lever_kernels.pair_into` (GJK, the separating-plane bound,
 the first- and second-order covers).  Element poses come from the placement's static regressor (joint
 placements) and each element frame's fixed placement in its joint.  A pair whose inflated shapes touch or
 overlap stops the loop (code 0): the caller redoes the sample on the Python path, where coal measures depth.
@@ -19,10 +19,11 @@ import math
 import numpy as np
 from numba import njit
 
-from ._gjk import gjk_distance
-from ._lever_kernels import pair_kernel
+from ._gjk import gjk_distance_into, gjk_work
+from ._lever_kernels import pair_into
 
-__all__ = ["obstacle_loop_kernel", "self_loop_kernel", "element_poses_kernel", "warm_up"]
+__all__ = ["obstacle_loop_kernel", "self_loop_kernel", "obstacle_loop", "self_loop", "loop_work",
+           "element_poses_kernel", "warm_up"]
 
 
 @njit(cache=True)
@@ -109,6 +110,36 @@ def _finish(lb, L, m, tol, state, covers, best, tau, measured, res):  # pragma: 
 
 
 @njit(cache=True)
+def loop_work(n_pairs):  # pragma: no cover
+    """The work arrays of :func:`obstacle_loop` and :func:`self_loop` for ``n_pairs`` pairs (reusable, any
+    contents): the GJK's (:func:`._gjk.gjk_work`), two poses (2, 4, 4), floats (n_pairs + 12) and the
+    pairs' order (n_pairs)."""
+    return gjk_work(), np.empty((2, 4, 4)), np.empty(n_pairs + 12), np.empty(n_pairs, np.int64)
+
+
+@njit(cache=True)
+def _sort_order(lb, order):  # pragma: no cover
+    """``order[:n]`` = the indices of ``lb`` sorted by value, stably (equal values in index order, NaN last):
+    numpy's ``argsort(lb, kind="mergesort")``, by insertion for a few pairs."""
+    n = lb.shape[0]
+    if n > 32:
+        order[:n] = np.argsort(lb, kind="mergesort")
+        return
+    for i in range(n):
+        x = lb[i]
+        j = i
+        if x == x:
+            while j > 0:
+                y = lb[order[j - 1]]
+                if x < y or y != y:  # (a NaN before it: x goes first)
+                    order[j] = order[j - 1]
+                    j -= 1
+                else:
+                    break
+        order[j] = i
+
+
+@njit(cache=True)
 def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, Hp, ppts, p_off, pinfl, centres, O, A,
                          drift, omega, sc, R, cols, moves, rho, prism, s, V, second, qd, acc, between,
                          given, given_d, dist, state, res):  # pragma: no cover
@@ -122,15 +153,29 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
     3 when pair ``res[4]``'s inflated shapes touch or overlap (measure it, give it, call again); 0 when a
     given pair is clear (the Python loop certifies it from coal's witness points); -1 when a bound is not
     finite (the proof fails)."""
+    S, H, fw, order = loop_work(lb.shape[0])
+    return obstacle_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, Hp, ppts, p_off, pinfl, centres, O, A,
+                         drift, omega, sc, R, cols, moves, rho, prism, s, V, second, qd, acc, between, given, given_d,
+                         dist, state, res, S, H, fw, order)
+
+
+@njit(cache=True)
+def obstacle_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, Hp, ppts, p_off, pinfl, centres, O, A, drift,
+                  omega, sc, R, cols, moves, rho, prism, s, V, second, qd, acc, between, given, given_d, dist, state,
+                  res, S, H, fw, order):  # pragma: no cover
+    """:func:`obstacle_loop_kernel` with the work arrays of :func:`loop_work` given."""
     n_pairs = lb.shape[0]
     n_p = Hp.shape[0]
     for k in range(n_pairs):
         dist[k] = math.nan
         state[k] = 0
-    order = np.argsort(lb, kind="mergesort")
-    covers = np.full(n_pairs, math.nan)
-    He = np.empty((4, 4))
-    out = np.empty(6)
+    _sort_order(lb, order)
+    covers = fw[:n_pairs]
+    for k in range(n_pairs):
+        covers[k] = math.nan
+    w = fw[n_pairs:n_pairs + 6]
+    out = fw[n_pairs + 6:n_pairs + 12]
+    He = H[0]
     tau = h
     best = math.inf
     measured = 0
@@ -152,9 +197,9 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
         e = k // n_p
         p = k - e * n_p
         _element_pose(G, jblk, local, e, He)
-        flag = pair_kernel(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
-                           centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p], second, qd, acc,
-                           between, out)
+        flag = pair_into(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
+                         centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p], second, qd, acc,
+                         between, out, S, w)
         if flag == 2:
             res[4] = k
             return 3
@@ -207,15 +252,26 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
     return codes), with the self margin ``m``, a clear pair certified by the separating-plane bound of
     :meth:`SelfPairs.certified_lower` along the GJK witness direction (both elements placed), covering
     ``(bound - m) / L[k]`` with ``L[k]`` the pair's relative speed bound."""
+    S, H, fw, order = loop_work(lb.shape[0])
+    return self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, given, given_d, dist, state, res,
+                     S, H, fw, order)
+
+
+@njit(cache=True)
+def self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, given, given_d, dist, state, res, S, H,
+              fw, order):  # pragma: no cover
+    """:func:`self_loop_kernel` with the work arrays of :func:`loop_work` given."""
     n_pairs = lb.shape[0]
     for k in range(n_pairs):
         dist[k] = math.nan
         state[k] = 0
-    order = np.argsort(lb, kind="mergesort")
-    covers = np.full(n_pairs, math.nan)
-    Ha = np.empty((4, 4))
-    Hb = np.empty((4, 4))
-    w = np.empty(6)
+    _sort_order(lb, order)
+    covers = fw[:n_pairs]
+    for k in range(n_pairs):
+        covers[k] = math.nan
+    w = fw[n_pairs:n_pairs + 6]
+    Ha = H[0]
+    Hb = H[1]
     tau = h
     best = math.inf
     measured = 0
@@ -240,7 +296,7 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
         _element_pose(G, jblk, local, b, Hb)
         xa = epts[e_off[a]:e_off[a + 1]]
         xb = epts[e_off[b]:e_off[b + 1]]
-        dh = gjk_distance(Ha, xa, Hb, xb, w)
+        dh = gjk_distance_into(Ha, xa, Hb, xb, w, S)
         d = dh - einfl[a] - einfl[b]
         if not (dh > 0.0 and d > 0.0):
             res[4] = k
@@ -288,8 +344,16 @@ def warm_up() -> None:
                          z, np.zeros(1), np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0],
                          np.zeros(1), np.zeros(1), True, np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)),
                          np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.zeros(1, np.int64), np.zeros(5))
+    obstacle_loop(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, i1, local, z3.copy(), np.array([0, 1]), np.zeros(1),
+                  Hp, z3.copy(), np.array([0, 1]), np.zeros(1), z3.copy(), z3.copy(), z3.copy(), z, np.zeros(1),
+                  np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), np.zeros(1), True,
+                  np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(1, np.int64), np.zeros(1), np.zeros(1),
+                  np.zeros(1, np.int64), np.zeros(5), *loop_work(1))
     two = np.zeros((2, 3))
     two[1, 0] = 1.0
     self_loop_kernel(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, np.array([-1, -1]), np.stack([eye, eye]), two,
                      np.array([0, 1, 2]), np.zeros(2), np.array([0]), np.array([1]), np.zeros(1, np.int64),
                      np.zeros(1), np.zeros(1), np.zeros(1, np.int64), np.zeros(5))
+    self_loop(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, np.array([-1, -1]), np.stack([eye, eye]), two,
+              np.array([0, 1, 2]), np.zeros(2), np.array([0]), np.array([1]), np.zeros(1, np.int64), np.zeros(1),
+              np.zeros(1), np.zeros(1, np.int64), np.zeros(5), *loop_work(1))

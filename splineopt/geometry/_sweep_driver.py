@@ -51,7 +51,7 @@ from ._placement import (
     place_declared_many,
 )
 from ._placement import warm_up as _placement_warm_up
-from ._sample_loop import obstacle_loop_kernel, self_loop_kernel
+from ._sample_loop import loop_work, obstacle_loop, self_loop
 
 __all__ = ["fk_kernel", "place_kernel", "drive_kernel", "motion_pose", "place_declared", "place_declared_many",
            "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD",
@@ -173,11 +173,12 @@ def place_kernel(q, F, I, lay, oMi, G, centres):  # pragma: no cover
 
 @njit(cache=True)
 def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
-            lb, L, dist, state, res, given, given_d, sc):  # pragma: no cover
+            lb, L, dist, state, res, given, given_d, sc, S, H, fw, order):  # pragma: no cover
     """One sample at ``t`` with step ``h`` and the speed bound on [sa, sb]: ``(ok, best, violated, tau, unproved,
     outside, self_best, measured, need)``; ``ok`` False where the Python path must take it (see the module
     docstring) or where pair ``need`` (>= 0) touches or overlaps and is not in ``given``.  The configuration is
-    left in ``rdr[0]``."""
+    left in ``rdr[0]``.  ``S``, ``H``, ``fw``, ``order``: the pair loop's work arrays
+    (:func:`._sample_loop.loop_work`)."""
     if hermite_state_kernel(times, knots, int(st[K_LO]), int(st[K_HI]), t, sa, sb, t - h, t + h, st[SAFETY],
                             rdr) != 1:
         return False, 0.0, False, 0.0, False, False, 0.0, 0, -1
@@ -206,15 +207,15 @@ def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi,
     m = st[M]
     tol = st[TOL]
     if st[KIND] == 0.0:
-        code = obstacle_loop_kernel(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
-                                    _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), Hp, _f2(F, lay, _PPTS),
-                                    _f1(I, lay, _POFF), _f1(F, lay, _PINFL), centres, O, A, drift, omega, sc, out,
-                                    cols, moves, rho, _f1(I, lay, _PRISM), s, V, second, qd, acc, between, given,
-                                    given_d, dist, state, res)
+        code = obstacle_loop(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
+                             _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), Hp, _f2(F, lay, _PPTS), _f1(I, lay, _POFF),
+                             _f1(F, lay, _PINFL), centres, O, A, drift, omega, sc, out, cols, moves, rho,
+                             _f1(I, lay, _PRISM), s, V, second, qd, acc, between, given, given_d, dist, state, res, S,
+                             H, fw, order)
     else:
-        code = self_loop_kernel(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
-                                _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), _f1(I, lay, _PA), _f1(I, lay, _PB), given,
-                                given_d, dist, state, res)
+        code = self_loop(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
+                         _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), _f1(I, lay, _PA), _f1(I, lay, _PB), given, given_d,
+                         dist, state, res, S, H, fw, order)
     if code == 3:  # a pair touches or overlaps: its depth is coal's (asked of the caller)
         return False, 0.0, False, 0.0, False, False, 0.0, 0, int(res[4])
     if code != 1:
@@ -295,7 +296,8 @@ def _placed(st, t, declared, mot, Hp, piece_c):  # pragma: no cover
 
 @njit(cache=True)
 def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb,
-                  L, dist, state, res, given, given_d, sc, pkey, moving, declared, mot):  # pragma: no cover
+                  L, dist, state, res, given, given_d, sc, S, H, fw, order, pkey, moving, declared,
+                  mot):  # pragma: no cover
     """Whether a pair of conflict key ``j`` is below the margin at ``t`` [s] (an exact sample without a step,
     as :meth:`.sweep.Sweep._pair_violates` decides it): 1 or 0, counted as an evaluation; -1 where the Python
     loop must decide (an obstacle placed by its pose function, a pair that touches or overlaps, a
@@ -305,7 +307,7 @@ def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, c
     _forget_given(st, t, given)
     ok, _, _, _, _, _, _, measured, _ = _sample(
         t, 0.0, t, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb, L,
-        dist, state, res, given, given_d, sc)
+        dist, state, res, given, given_d, sc, S, H, fw, order)
     if not ok:
         return -1
     st[EVALS] += 1.0
@@ -318,13 +320,15 @@ def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, c
 
 @njit(cache=True)
 def _refine_key(j, lo, hi, start, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
-                omega, lb, L, dist, state, res, given, given_d, sc, pkey, moving, declared, mot):  # pragma: no cover
+                omega, lb, L, dist, state, res, given, given_d, sc, S, H, fw, order, pkey, moving, declared,
+                mot):  # pragma: no cover
     """The margin crossing of key ``j`` in [lo, hi] bisected to ``st[TOL]`` (:meth:`.sweep.Sweep._refine`): the
     outer end (clear side), or NaN where a bisection sample must be the Python loop's."""
     while hi - lo > st[TOL]:
         mid = 0.5 * (lo + hi)
         v = _key_violates(j, mid, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
-                          omega, lb, L, dist, state, res, given, given_d, sc, pkey, moving, declared, mot)
+                          omega, lb, L, dist, state, res, given, given_d, sc, S, H, fw, order, pkey, moving, declared,
+                          mot)
         if v < 0:
             return math.nan
         if (v == 1) == start:
@@ -368,6 +372,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
     state = np.empty(n_pairs, np.int64)
     res = np.zeros(5)
     sc = np.empty(_f1(I, lay, _COLS).shape[0])
+    S, H, fw, order = loop_work(n_pairs)
     n_keys = oc.shape[0]
     kd = np.empty(n_keys)
     kk = np.empty(n_keys, np.bool_)
@@ -414,7 +419,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                     _forget_given(st, tc, given)
                     ok, best, viol, tau, _, outside, self_best, measured, need = _sample(
                         tc, g, t, t + 2.0 * g, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A,
-                        out, drift, omega, lb, L, dist, state, res, given, given_d, sc)
+                        out, drift, omega, lb, L, dist, state, res, given, given_d, sc, S, H, fw, order)
                     if not ok:
                         code = _ask_depth(st, need, tc, rdr)
                         break
@@ -443,7 +448,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
         _forget_given(st, t, given)
         ok, best, viol, step, unproved, outside, self_best, measured, need = _sample(
             t, h, t, t + h, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
-            lb, L, dist, state, res, given, given_d, sc)
+            lb, L, dist, state, res, given, given_d, sc, S, H, fw, order)
         if not ok:
             code = _ask_depth(st, need, t, rdr)
             break
@@ -486,15 +491,16 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                             else:
                                 ends[j] = _refine_key(j, t_prev, t, True, st, F, I, lay, times, knots, piece_c, Hp,
                                                       rdr, G, oMi, centres, O, A, out, drift, omega, lb, L, dist,
-                                                      state, res, given, given_d, sc, pkey, moving, declared, mot)
+                                                      state, res, given, given_d, sc, S, H, fw, order, pkey, moving,
+                                                      declared, mot)
                         elif not kd[j] < math.inf and oc[j, OPEN] != 0.0:  # closes: its end
                             if prev_strided:
                                 ends[j] = t
                             else:
                                 ends[j] = _refine_key(j, oc[j, O_TLAST], t, False, st, F, I, lay, times, knots,
                                                       piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb,
-                                                      L, dist, state, res, given, given_d, sc, pkey, moving,
-                                                      declared, mot)
+                                                      L, dist, state, res, given, given_d, sc, S, H, fw, order, pkey,
+                                                      moving, declared, mot)
                         else:
                             continue
                         if ends[j] != ends[j]:
