@@ -366,3 +366,19 @@ def test_gjk_equals_the_plain_subset_enumeration_bit_for_bit():
             assert np.array(d1).tobytes() == np.array(d2).tobytes() == np.array(d3).tobytes()
             assert o1.tobytes() == o2.tobytes() == o3.tobytes()
     assert n_sep > 100 and n_ovl > 50
+
+
+def test_pair_order_is_the_stable_argsort_with_nan_last():
+    """The pair loops' order of the bounding-sphere bounds (insertion for up to 32 pairs, argsort beyond) is
+    numpy's stable argsort: ties in index order, NaN last."""
+    from splineopt.geometry._sample_loop import _sort_order
+
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 2, 5, 8, 16, 32, 33, 80):
+        for _ in range(20):
+            lb = rng.integers(-3, 4, n).astype(float)  # many ties
+            lb[rng.random(n) < 0.15] = np.nan
+            lb[rng.random(n) < 0.1] = -0.0
+            order = np.full(n, -1, np.int64)
+            _sort_order(lb, order)
+            assert np.array_equal(order, np.argsort(lb, kind="mergesort"))

@@ -17,10 +17,10 @@ from numba import njit
 from . import _gjk
 from ._gjk import gjk_signed_into, gjk_work
 
-__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel", "pair_kernel", "pair_into", "state_flags"]
+__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel", "pair_kernel", "state_flags"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def radii_kernel(centres, O, A, R, s, h, between, radius_rev, rho, moves, cols, slack, out, drift):  # pragma: no cover
     n_el, dof = R.shape
     nr = O.shape[0]
@@ -54,7 +54,7 @@ def radii_kernel(centres, O, A, R, s, h, between, radius_rev, rho, moves, cols, 
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _normal_speed(n0, n1, n2, cx, cy, cz, O, A, drift_e, h, omega, sc, R_e, cols, moves_e, rho):  # pragma: no cover
     """:func:`normal_kernel` along (n0, n1, n2) for the element of centre (cx, cy, cz), the caps of the
     columns' levers ``R_e[cols[c]]``."""
@@ -92,7 +92,7 @@ def normal_kernel(n, centre, O, A, drift_e, h, omega, sc, R_cols, moves_e, rho):
                          np.arange(O.shape[0]), moves_e, rho)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def prelude_kernel(G, jblk, axes, centres, piece_c, rsum, V, sp_a, sp_b, sp_rsum, ex_a, ex_b, R, s, h, between,
                    radius_rev, rho, moves, cols, anc_rev, slack, O, A, out, drift, omega, lb, L):  # pragma: no cover
     """One sweep sample's bounds from the static regressor ``G`` (3, 4 njoints) of the placement: the joint
@@ -174,20 +174,18 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
     points to ``j``'s origin over the step: from ``x' = sum_j q'_j a_j x (x - o_j)``, ``|a_j'| <= Omega_j``
     and ``|x' - o_j'| <= Omega_j D_j + s_j r_j + sum_k s_k r_k``).  All three are inflated by a relative
     1e-9 for rounding."""
-    return _certify(pr[0], pr[1], pr[2], po[0], po[1], po[2], d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A,
+    return _certify(pr[0] - po[0], pr[1] - po[1], pr[2] - po[2], d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A,
                     drift, h, omega, sc, R, cols, moves, rho, prism, s, Vp, second, qd, acc, between, out)
 
 
-@njit(cache=True)
-def _certify(pr0, pr1, pr2, po0, po1, po2, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc,
-             R, cols, moves, rho, prism, s, Vp, second, qd, acc, between, out):  # pragma: no cover
-    """:func:`certify_kernel` with the witness points as scalars."""
+@njit(cache=True, inline="always")
+def _certify(v0, v1, v2, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves,
+             rho, prism, s, Vp, second, qd, acc, between, out):  # pragma: no cover
+    """:func:`certify_kernel` from ``v = pr - po`` (inlined into its callers: a call would pay a reference
+    count increment and decrement per array argument, more than the work of the function)."""
     full = Vp
     for k in range(s.shape[0]):
         full += R[e, k] * s[k]
-    v0 = pr0 - po0
-    v1 = pr1 - po1
-    v2 = pr2 - po2
     nv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     if not nv > 0.0:
         out[0] = 0.0
@@ -298,7 +296,7 @@ def pair_kernel(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, om
                      prism, s, Vp, second, qd, acc, between, out, gjk_work(), np.empty(6))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s,
               Vp, second, qd, acc, between, out, S, w):  # pragma: no cover
     """:func:`pair_kernel` with the work arrays given: ``S`` of the GJK (:func:`._gjk.gjk_work`), ``w`` (6)
@@ -321,9 +319,12 @@ def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omeg
     n0 = (w[0] - w[3]) / dh
     n1 = (w[1] - w[4]) / dh
     n2 = (w[2] - w[5]) / dh
-    flag = _certify(w[0] - einfl * n0, w[1] - einfl * n1, w[2] - einfl * n2, w[3] + pinfl * n0, w[4] + pinfl * n1,
-                    w[5] + pinfl * n2, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R,
-                    cols, moves, rho, prism, s, Vp, second, qd, acc, between, out)
+    # the witness points moved out by the inflations, pr on the element and po on the piece
+    v0 = (w[0] - einfl * n0) - (w[3] + pinfl * n0)
+    v1 = (w[1] - einfl * n1) - (w[4] + pinfl * n1)
+    v2 = (w[2] - einfl * n2) - (w[5] + pinfl * n2)
+    flag = _certify(v0, v1, v2, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols,
+                    moves, rho, prism, s, Vp, second, qd, acc, between, out)
     out[5] = d
     return flag
 
@@ -370,9 +371,6 @@ def warm_up() -> None:
     pair_kernel(eye, z3.copy(), 0.0, far, z3.copy(), 0.0, z3.copy(), 0, z3.copy(), z3.copy(), z, 0.0, np.zeros(1),
                 np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), 0.0, True,
                 np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(6))
-    pair_into(eye, z3.copy(), 0.0, far, z3.copy(), 0.0, z3.copy(), 0, z3.copy(), z3.copy(), z, 0.0, np.zeros(1),
-              np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), 0.0, True,
-              np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(6), _gjk.gjk_work(), np.zeros(6))
     prelude_kernel(np.zeros((3, 4)), i1, z3, z3.copy(), z3.copy(), z, np.zeros(1), i1, i1, np.zeros(1),
                    np.zeros((1, 1), np.bool_), np.zeros((1, 1), np.bool_), z, np.zeros(1), 0.0, np.zeros((1, 1, 1)),
                    z, np.zeros(1), np.ones((1, 1), np.bool_), i1, z, 0.0, np.zeros((1, 3)), np.zeros((1, 3)),

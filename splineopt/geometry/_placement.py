@@ -86,7 +86,7 @@ def _se3(X, Y, out):  # pragma: no cover
     out[3, 3] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _joint_rotation(kind, axis, j, x):  # pragma: no cover
     """The rotation (row-major, 9 values) of :func:`_motion`'s transform at ``x`` for a revolute ``kind``
     (<= 3) about ``axis[j]``, with its operations."""
@@ -105,7 +105,7 @@ def _joint_rotation(kind, axis, j, x):  # pragma: no cover
             u * a2 * a0 - sa * a1, u * a2 * a1 + sa * a0, ca + u * a2 * a2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fk_kernel(q, parent, kind, vidx, place, axis, oMi, G):  # pragma: no cover
     """Forward kinematics of a tree of one-dof joints into the static-regressor layout ``G`` (3, 4 (nj - 1)):
     per joint ``j >= 1`` the columns ``4 (j - 1) .. 4 j - 1`` hold the translation and the rotation of its world
@@ -171,7 +171,7 @@ def fk_kernel(q, parent, kind, vidx, place, axis, oMi, G):  # pragma: no cover
         oMi[j, 3, 3] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _centres(G, cjoint, clocal, C0, out):  # pragma: no cover
     """The elements' bounding-sphere centres (n_el, 3): ``p_j + R_j c`` of their joint, ``C0`` if fixed."""
     for e in range(out.shape[0]):

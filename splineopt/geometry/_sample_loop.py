@@ -22,11 +22,10 @@ from numba import njit
 from ._gjk import gjk_distance_into, gjk_work
 from ._lever_kernels import pair_into
 
-__all__ = ["obstacle_loop_kernel", "self_loop_kernel", "obstacle_loop", "self_loop", "loop_work",
-           "element_poses_kernel", "warm_up"]
+__all__ = ["obstacle_loop_kernel", "self_loop_kernel", "loop_work", "element_poses_kernel", "warm_up"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _element_pose(G, jblk, local, e, He):  # pragma: no cover
     """He (4, 4) = (joint placement from G) . local[e]; ``jblk[e] < 0``: the element is fixed to the base."""
     b = jblk[e]
@@ -88,7 +87,7 @@ def _violation(k, d, known, m, Lk, tau, state):  # pragma: no cover
     return tau
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _finish(lb, L, m, tol, state, covers, best, tau, measured, res):  # pragma: no cover
     """``res = (best, tau, unproved, measured)`` of a loop: unproved when the step is below ``tol`` and some
     pair not in violation covers less than ``tol`` (its certified cover, else its sphere bound's)."""
@@ -112,12 +111,12 @@ def _finish(lb, L, m, tol, state, covers, best, tau, measured, res):  # pragma: 
 @njit(cache=True)
 def loop_work(n_pairs):  # pragma: no cover
     """The work arrays of :func:`obstacle_loop` and :func:`self_loop` for ``n_pairs`` pairs (reusable, any
-    contents): the GJK's (:func:`._gjk.gjk_work`), two poses (2, 4, 4), floats (n_pairs + 12) and the
-    pairs' order (n_pairs)."""
+    contents), as one tuple: the GJK's (:func:`._gjk.gjk_work`), two poses (2, 4, 4), floats (n_pairs + 12)
+    and the pairs' order (n_pairs)."""
     return gjk_work(), np.empty((2, 4, 4)), np.empty(n_pairs + 12), np.empty(n_pairs, np.int64)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sort_order(lb, order):  # pragma: no cover
     """``order[:n]`` = the indices of ``lb`` sorted by value, stably (equal values in index order, NaN last):
     numpy's ``argsort(lb, kind="mergesort")``, by insertion for a few pairs."""
@@ -153,17 +152,23 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
     3 when pair ``res[4]``'s inflated shapes touch or overlap (measure it, give it, call again); 0 when a
     given pair is clear (the Python loop certifies it from coal's witness points); -1 when a bound is not
     finite (the proof fails)."""
-    S, H, fw, order = loop_work(lb.shape[0])
-    return obstacle_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, Hp, ppts, p_off, pinfl, centres, O, A,
-                         drift, omega, sc, R, cols, moves, rho, prism, s, V, second, qd, acc, between, given, given_d,
-                         dist, state, res, S, H, fw, order)
+    return obstacle_loop(lb, L, m, h, tol, G, (jblk, local, epts, e_off, einfl), (Hp, ppts, p_off, pinfl, V), centres,
+                         O, A, drift, omega, sc, R, (cols, moves, rho, prism, between), s, (second, qd, acc), given,
+                         given_d, dist, state, res, loop_work(lb.shape[0]))
 
 
-@njit(cache=True)
-def obstacle_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, Hp, ppts, p_off, pinfl, centres, O, A, drift,
-                  omega, sc, R, cols, moves, rho, prism, s, V, second, qd, acc, between, given, given_d, dist, state,
-                  res, S, H, fw, order):  # pragma: no cover
-    """:func:`obstacle_loop_kernel` with the work arrays of :func:`loop_work` given."""
+@njit(cache=True, inline="always")
+def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omega, sc, R, levers, s, motion, given,
+                  given_d, dist, state, res, work):  # pragma: no cover
+    """:func:`obstacle_loop_kernel` with its arrays grouped -- ``elems = (jblk, local, epts, e_off, einfl)``,
+    ``pieces = (Hp, ppts, p_off, pinfl, V)``, ``levers = (cols, moves, rho, prism, between)``, ``motion =
+    (second, qd, acc)`` -- and the work arrays of :func:`loop_work` given (inlined into its callers: a call
+    would pay a reference count increment and decrement per array argument)."""
+    jblk, local, epts, e_off, einfl = elems
+    Hp, ppts, p_off, pinfl, V = pieces
+    cols, moves, rho, prism, between = levers
+    second, qd, acc = motion
+    S, H, fw, order = work
     n_pairs = lb.shape[0]
     n_p = Hp.shape[0]
     for k in range(n_pairs):
@@ -252,15 +257,15 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
     return codes), with the self margin ``m``, a clear pair certified by the separating-plane bound of
     :meth:`SelfPairs.certified_lower` along the GJK witness direction (both elements placed), covering
     ``(bound - m) / L[k]`` with ``L[k]`` the pair's relative speed bound."""
-    S, H, fw, order = loop_work(lb.shape[0])
     return self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, given, given_d, dist, state, res,
-                     S, H, fw, order)
+                     loop_work(lb.shape[0]))
 
 
-@njit(cache=True)
-def self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, given, given_d, dist, state, res, S, H,
-              fw, order):  # pragma: no cover
-    """:func:`self_loop_kernel` with the work arrays of :func:`loop_work` given."""
+@njit(cache=True, inline="always")
+def self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, given, given_d, dist, state, res,
+              work):  # pragma: no cover
+    """:func:`self_loop_kernel` with the work arrays of :func:`loop_work` given (inlined into its callers)."""
+    S, H, fw, order = work
     n_pairs = lb.shape[0]
     for k in range(n_pairs):
         dist[k] = math.nan
@@ -337,6 +342,7 @@ def warm_up() -> None:
     G = np.zeros((3, 4))
     local = eye.reshape(1, 4, 4).copy()
     element_poses_kernel(G, i1, local, np.zeros((1, 4, 4)))
+    loop_work(1)
     Hp = eye.reshape(1, 4, 4).copy()
     Hp[0, 0, 3] = 1.0
     obstacle_loop_kernel(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, i1, local, z3.copy(), np.array([0, 1]),
@@ -344,16 +350,9 @@ def warm_up() -> None:
                          z, np.zeros(1), np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0],
                          np.zeros(1), np.zeros(1), True, np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)),
                          np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.zeros(1, np.int64), np.zeros(5))
-    obstacle_loop(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, i1, local, z3.copy(), np.array([0, 1]), np.zeros(1),
-                  Hp, z3.copy(), np.array([0, 1]), np.zeros(1), z3.copy(), z3.copy(), z3.copy(), z, np.zeros(1),
-                  np.zeros(1), z, i1, np.ones((1, 1), np.bool_), np.zeros(1), i1[:0], np.zeros(1), np.zeros(1), True,
-                  np.zeros(1), np.zeros(1), np.zeros((1, 1, 1)), np.zeros(1, np.int64), np.zeros(1), np.zeros(1),
-                  np.zeros(1, np.int64), np.zeros(5), *loop_work(1))
     two = np.zeros((2, 3))
     two[1, 0] = 1.0
     self_loop_kernel(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, np.array([-1, -1]), np.stack([eye, eye]), two,
                      np.array([0, 1, 2]), np.zeros(2), np.array([0]), np.array([1]), np.zeros(1, np.int64),
                      np.zeros(1), np.zeros(1), np.zeros(1, np.int64), np.zeros(5))
-    self_loop(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, np.array([-1, -1]), np.stack([eye, eye]), two,
-              np.array([0, 1, 2]), np.zeros(2), np.array([0]), np.array([1]), np.zeros(1, np.int64), np.zeros(1),
-              np.zeros(1), np.zeros(1, np.int64), np.zeros(5), *loop_work(1))
+

@@ -162,7 +162,7 @@ def _f3(F, lay, i):  # pragma: no cover
     return _c_view(x, (n0, n1, n2))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def place_kernel(q, F, I, lay, oMi, G, centres):  # pragma: no cover
     """Place the robot of the packed arrays at ``q``: the joint placements into ``oMi`` / ``G`` (:func:`fk_kernel`)
     and the elements' bounding-sphere centres into ``centres``."""
@@ -173,12 +173,11 @@ def place_kernel(q, F, I, lay, oMi, G, centres):  # pragma: no cover
 
 @njit(cache=True)
 def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
-            lb, L, dist, state, res, given, given_d, sc, S, H, fw, order):  # pragma: no cover
+            lb, L, dist, state, res, given, given_d, sc, work):  # pragma: no cover
     """One sample at ``t`` with step ``h`` and the speed bound on [sa, sb]: ``(ok, best, violated, tau, unproved,
     outside, self_best, measured, need)``; ``ok`` False where the Python path must take it (see the module
     docstring) or where pair ``need`` (>= 0) touches or overlaps and is not in ``given``.  The configuration is
-    left in ``rdr[0]``.  ``S``, ``H``, ``fw``, ``order``: the pair loop's work arrays
-    (:func:`._sample_loop.loop_work`)."""
+    left in ``rdr[0]``.  ``work``: the pair loop's work arrays (:func:`._sample_loop.loop_work`)."""
     if hermite_state_kernel(times, knots, int(st[K_LO]), int(st[K_HI]), t, sa, sb, t - h, t + h, st[SAFETY],
                             rdr) != 1:
         return False, 0.0, False, 0.0, False, False, 0.0, 0, -1
@@ -207,15 +206,15 @@ def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi,
     m = st[M]
     tol = st[TOL]
     if st[KIND] == 0.0:
-        code = obstacle_loop(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
-                             _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), Hp, _f2(F, lay, _PPTS), _f1(I, lay, _POFF),
-                             _f1(F, lay, _PINFL), centres, O, A, drift, omega, sc, out, cols, moves, rho,
-                             _f1(I, lay, _PRISM), s, V, second, qd, acc, between, given, given_d, dist, state, res, S,
-                             H, fw, order)
+        elems = (_f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS), _f1(I, lay, _EOFF), _f1(F, lay, _EINFL))
+        pieces = (Hp, _f2(F, lay, _PPTS), _f1(I, lay, _POFF), _f1(F, lay, _PINFL), V)
+        levers = (cols, moves, rho, _f1(I, lay, _PRISM), between)
+        code = obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omega, sc, out, levers, s,
+                             (second, qd, acc), given, given_d, dist, state, res, work)
     else:
         code = self_loop(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
                          _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), _f1(I, lay, _PA), _f1(I, lay, _PB), given, given_d,
-                         dist, state, res, S, H, fw, order)
+                         dist, state, res, work)
     if code == 3:  # a pair touches or overlaps: its depth is coal's (asked of the caller)
         return False, 0.0, False, 0.0, False, False, 0.0, 0, int(res[4])
     if code != 1:
@@ -296,7 +295,7 @@ def _placed(st, t, declared, mot, Hp, piece_c):  # pragma: no cover
 
 @njit(cache=True)
 def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb,
-                  L, dist, state, res, given, given_d, sc, S, H, fw, order, pkey, moving, declared,
+                  L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,
                   mot):  # pragma: no cover
     """Whether a pair of conflict key ``j`` is below the margin at ``t`` [s] (an exact sample without a step,
     as :meth:`.sweep.Sweep._pair_violates` decides it): 1 or 0, counted as an evaluation; -1 where the Python
@@ -307,7 +306,7 @@ def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, c
     _forget_given(st, t, given)
     ok, _, _, _, _, _, _, measured, _ = _sample(
         t, 0.0, t, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb, L,
-        dist, state, res, given, given_d, sc, S, H, fw, order)
+        dist, state, res, given, given_d, sc, work)
     if not ok:
         return -1
     st[EVALS] += 1.0
@@ -320,14 +319,14 @@ def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, c
 
 @njit(cache=True)
 def _refine_key(j, lo, hi, start, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
-                omega, lb, L, dist, state, res, given, given_d, sc, S, H, fw, order, pkey, moving, declared,
+                omega, lb, L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,
                 mot):  # pragma: no cover
     """The margin crossing of key ``j`` in [lo, hi] bisected to ``st[TOL]`` (:meth:`.sweep.Sweep._refine`): the
     outer end (clear side), or NaN where a bisection sample must be the Python loop's."""
     while hi - lo > st[TOL]:
         mid = 0.5 * (lo + hi)
         v = _key_violates(j, mid, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
-                          omega, lb, L, dist, state, res, given, given_d, sc, S, H, fw, order, pkey, moving, declared,
+                          omega, lb, L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,
                           mot)
         if v < 0:
             return math.nan
@@ -372,7 +371,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
     state = np.empty(n_pairs, np.int64)
     res = np.zeros(5)
     sc = np.empty(_f1(I, lay, _COLS).shape[0])
-    S, H, fw, order = loop_work(n_pairs)
+    work = loop_work(n_pairs)
     n_keys = oc.shape[0]
     kd = np.empty(n_keys)
     kk = np.empty(n_keys, np.bool_)
@@ -419,7 +418,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                     _forget_given(st, tc, given)
                     ok, best, viol, tau, _, outside, self_best, measured, need = _sample(
                         tc, g, t, t + 2.0 * g, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A,
-                        out, drift, omega, lb, L, dist, state, res, given, given_d, sc, S, H, fw, order)
+                        out, drift, omega, lb, L, dist, state, res, given, given_d, sc, work)
                     if not ok:
                         code = _ask_depth(st, need, tc, rdr)
                         break
@@ -448,7 +447,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
         _forget_given(st, t, given)
         ok, best, viol, step, unproved, outside, self_best, measured, need = _sample(
             t, h, t, t + h, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
-            lb, L, dist, state, res, given, given_d, sc, S, H, fw, order)
+            lb, L, dist, state, res, given, given_d, sc, work)
         if not ok:
             code = _ask_depth(st, need, t, rdr)
             break
@@ -491,7 +490,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                             else:
                                 ends[j] = _refine_key(j, t_prev, t, True, st, F, I, lay, times, knots, piece_c, Hp,
                                                       rdr, G, oMi, centres, O, A, out, drift, omega, lb, L, dist,
-                                                      state, res, given, given_d, sc, S, H, fw, order, pkey, moving,
+                                                      state, res, given, given_d, sc, work, pkey, moving,
                                                       declared, mot)
                         elif not kd[j] < math.inf and oc[j, OPEN] != 0.0:  # closes: its end
                             if prev_strided:
@@ -499,7 +498,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                             else:
                                 ends[j] = _refine_key(j, oc[j, O_TLAST], t, False, st, F, I, lay, times, knots,
                                                       piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb,
-                                                      L, dist, state, res, given, given_d, sc, S, H, fw, order, pkey,
+                                                      L, dist, state, res, given, given_d, sc, work, pkey,
                                                       moving, declared, mot)
                         else:
                             continue
