@@ -33,7 +33,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
+from numba.core.imputils import impl_ret_borrowed
 
 from ..splines._bound_kernels import hermite_state_kernel
 from ._lever_kernels import prelude_kernel, state_flags
@@ -47,7 +51,7 @@ from ._placement import (
     place_declared_many,
 )
 from ._placement import warm_up as _placement_warm_up
-from ._sample_loop import obstacle_loop_kernel, self_loop_kernel
+from ._sample_loop import loop_work, obstacle_loop, self_loop
 
 __all__ = ["fk_kernel", "place_kernel", "drive_kernel", "motion_pose", "place_declared", "place_declared_many",
            "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD",
@@ -102,25 +106,63 @@ C_KEY, C_START, C_END, C_MIN, C_TMIN, C_KNOWN = range(6)
 N_STATE = len(STATE)
 
 
+@intrinsic
+def _c_view(typingctx, a, shape):
+    """The C-contiguous view of shape ``shape`` (a tuple of integers) of the contiguous 1-D array ``a``, whose
+    size the caller has checked to be the shape's product (a reshape without numba's call into its C helper,
+    which costs about 50 ns)."""
+    if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" and isinstance(shape, types.UniTuple)
+            and isinstance(shape.dtype, types.Integer)):
+        return None
+    retty = a.copy(ndim=len(shape), layout="C")
+
+    def codegen(context, builder, sig, args):
+        aryty, shapety = sig.args
+        ary = make_array(aryty)(context, builder, args[0])
+        out = make_array(sig.return_type)(context, builder)
+        dims = [context.cast(builder, d, shapety.dtype, types.intp) for d in cgutils.unpack_tuple(builder, args[1])]
+        stride = ary.itemsize
+        strides = []
+        for d in reversed(dims):
+            strides.insert(0, stride)
+            stride = builder.mul(stride, d)
+        populate_array(out, data=ary.data, shape=dims, strides=strides, itemsize=ary.itemsize, meminfo=ary.meminfo,
+                       parent=ary.parent)
+        return impl_ret_borrowed(context, builder, sig.return_type, out._getvalue())
+
+    return retty(a, shape), codegen
+
+
 @njit(cache=True)
 def _f1(F, lay, i):  # pragma: no cover
+    """Array ``i`` of the layout table ``lay`` (1-D) in the buffer ``F``."""
     o = lay[i, 0]
     return F[o:o + lay[i, 1]]
 
 
 @njit(cache=True)
 def _f2(F, lay, i):  # pragma: no cover
+    """Array ``i`` of the layout table ``lay`` (2-D, C order) in the buffer ``F``."""
     o = lay[i, 0]
-    return F[o:o + lay[i, 1] * lay[i, 2]].reshape((lay[i, 1], lay[i, 2]))
+    n0, n1 = lay[i, 1], lay[i, 2]
+    x = F[o:o + n0 * n1]
+    if x.shape[0] != n0 * n1 or n0 < 0 or n1 < 0:
+        raise ValueError("the layout table does not fit the buffer")
+    return _c_view(x, (n0, n1))
 
 
 @njit(cache=True)
 def _f3(F, lay, i):  # pragma: no cover
+    """Array ``i`` of the layout table ``lay`` (3-D, C order) in the buffer ``F``."""
     o = lay[i, 0]
-    return F[o:o + lay[i, 1] * lay[i, 2] * lay[i, 3]].reshape((lay[i, 1], lay[i, 2], lay[i, 3]))
+    n0, n1, n2 = lay[i, 1], lay[i, 2], lay[i, 3]
+    x = F[o:o + n0 * n1 * n2]
+    if x.shape[0] != n0 * n1 * n2 or n0 < 0 or n1 < 0 or n2 < 0:
+        raise ValueError("the layout table does not fit the buffer")
+    return _c_view(x, (n0, n1, n2))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def place_kernel(q, F, I, lay, oMi, G, centres):  # pragma: no cover
     """Place the robot of the packed arrays at ``q``: the joint placements into ``oMi`` / ``G`` (:func:`fk_kernel`)
     and the elements' bounding-sphere centres into ``centres``."""
@@ -131,11 +173,11 @@ def place_kernel(q, F, I, lay, oMi, G, centres):  # pragma: no cover
 
 @njit(cache=True)
 def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
-            lb, L, dist, state, res, given, given_d, sc):  # pragma: no cover
+            lb, L, dist, state, res, given, given_d, sc, work):  # pragma: no cover
     """One sample at ``t`` with step ``h`` and the speed bound on [sa, sb]: ``(ok, best, violated, tau, unproved,
     outside, self_best, measured, need)``; ``ok`` False where the Python path must take it (see the module
     docstring) or where pair ``need`` (>= 0) touches or overlaps and is not in ``given``.  The configuration is
-    left in ``rdr[0]``."""
+    left in ``rdr[0]``.  ``work``: the pair loop's work arrays (:func:`._sample_loop.loop_work`)."""
     if hermite_state_kernel(times, knots, int(st[K_LO]), int(st[K_HI]), t, sa, sb, t - h, t + h, st[SAFETY],
                             rdr) != 1:
         return False, 0.0, False, 0.0, False, False, 0.0, 0, -1
@@ -164,15 +206,15 @@ def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi,
     m = st[M]
     tol = st[TOL]
     if st[KIND] == 0.0:
-        code = obstacle_loop_kernel(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
-                                    _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), Hp, _f2(F, lay, _PPTS),
-                                    _f1(I, lay, _POFF), _f1(F, lay, _PINFL), centres, O, A, drift, omega, sc, out,
-                                    cols, moves, rho, _f1(I, lay, _PRISM), s, V, second, qd, acc, between, given,
-                                    given_d, dist, state, res)
+        elems = (_f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS), _f1(I, lay, _EOFF), _f1(F, lay, _EINFL))
+        pieces = (Hp, _f2(F, lay, _PPTS), _f1(I, lay, _POFF), _f1(F, lay, _PINFL), V)
+        levers = (cols, moves, rho, _f1(I, lay, _PRISM), between)
+        code = obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omega, sc, out, levers, s,
+                             (second, qd, acc), given, given_d, dist, state, res, work)
     else:
-        code = self_loop_kernel(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
-                                _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), _f1(I, lay, _PA), _f1(I, lay, _PB), given,
-                                given_d, dist, state, res)
+        code = self_loop(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
+                         _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), _f1(I, lay, _PA), _f1(I, lay, _PB), given, given_d,
+                         dist, state, res, work)
     if code == 3:  # a pair touches or overlaps: its depth is coal's (asked of the caller)
         return False, 0.0, False, 0.0, False, False, 0.0, 0, int(res[4])
     if code != 1:
@@ -253,7 +295,8 @@ def _placed(st, t, declared, mot, Hp, piece_c):  # pragma: no cover
 
 @njit(cache=True)
 def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb,
-                  L, dist, state, res, given, given_d, sc, pkey, moving, declared, mot):  # pragma: no cover
+                  L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,
+                  mot):  # pragma: no cover
     """Whether a pair of conflict key ``j`` is below the margin at ``t`` [s] (an exact sample without a step,
     as :meth:`.sweep.Sweep._pair_violates` decides it): 1 or 0, counted as an evaluation; -1 where the Python
     loop must decide (an obstacle placed by its pose function, a pair that touches or overlaps, a
@@ -263,7 +306,7 @@ def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, c
     _forget_given(st, t, given)
     ok, _, _, _, _, _, _, measured, _ = _sample(
         t, 0.0, t, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb, L,
-        dist, state, res, given, given_d, sc)
+        dist, state, res, given, given_d, sc, work)
     if not ok:
         return -1
     st[EVALS] += 1.0
@@ -276,13 +319,15 @@ def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, c
 
 @njit(cache=True)
 def _refine_key(j, lo, hi, start, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
-                omega, lb, L, dist, state, res, given, given_d, sc, pkey, moving, declared, mot):  # pragma: no cover
+                omega, lb, L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,
+                mot):  # pragma: no cover
     """The margin crossing of key ``j`` in [lo, hi] bisected to ``st[TOL]`` (:meth:`.sweep.Sweep._refine`): the
     outer end (clear side), or NaN where a bisection sample must be the Python loop's."""
     while hi - lo > st[TOL]:
         mid = 0.5 * (lo + hi)
         v = _key_violates(j, mid, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
-                          omega, lb, L, dist, state, res, given, given_d, sc, pkey, moving, declared, mot)
+                          omega, lb, L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,
+                          mot)
         if v < 0:
             return math.nan
         if (v == 1) == start:
@@ -326,6 +371,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
     state = np.empty(n_pairs, np.int64)
     res = np.zeros(5)
     sc = np.empty(_f1(I, lay, _COLS).shape[0])
+    work = loop_work(n_pairs)
     n_keys = oc.shape[0]
     kd = np.empty(n_keys)
     kk = np.empty(n_keys, np.bool_)
@@ -372,7 +418,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                     _forget_given(st, tc, given)
                     ok, best, viol, tau, _, outside, self_best, measured, need = _sample(
                         tc, g, t, t + 2.0 * g, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A,
-                        out, drift, omega, lb, L, dist, state, res, given, given_d, sc)
+                        out, drift, omega, lb, L, dist, state, res, given, given_d, sc, work)
                     if not ok:
                         code = _ask_depth(st, need, tc, rdr)
                         break
@@ -401,7 +447,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
         _forget_given(st, t, given)
         ok, best, viol, step, unproved, outside, self_best, measured, need = _sample(
             t, h, t, t + h, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
-            lb, L, dist, state, res, given, given_d, sc)
+            lb, L, dist, state, res, given, given_d, sc, work)
         if not ok:
             code = _ask_depth(st, need, t, rdr)
             break
@@ -444,15 +490,16 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                             else:
                                 ends[j] = _refine_key(j, t_prev, t, True, st, F, I, lay, times, knots, piece_c, Hp,
                                                       rdr, G, oMi, centres, O, A, out, drift, omega, lb, L, dist,
-                                                      state, res, given, given_d, sc, pkey, moving, declared, mot)
+                                                      state, res, given, given_d, sc, work, pkey, moving,
+                                                      declared, mot)
                         elif not kd[j] < math.inf and oc[j, OPEN] != 0.0:  # closes: its end
                             if prev_strided:
                                 ends[j] = t
                             else:
                                 ends[j] = _refine_key(j, oc[j, O_TLAST], t, False, st, F, I, lay, times, knots,
                                                       piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb,
-                                                      L, dist, state, res, given, given_d, sc, pkey, moving,
-                                                      declared, mot)
+                                                      L, dist, state, res, given, given_d, sc, work, pkey,
+                                                      moving, declared, mot)
                         else:
                             continue
                         if ends[j] != ends[j]:
