@@ -84,6 +84,8 @@ def test_layout_views_equal_numpys_reshape_and_refuse_a_table_that_does_not_fit(
     assert SD._f2(F, lay, 4).shape == (0, 5)
     I = np.arange(12, dtype=np.int64)
     assert np.array_equal(SD._f2(I, np.array([[1, 2, 5, 0]], np.int64), 0), I[1:11].reshape(2, 5))
+    # the reshape the views fall back to without numba's array internals: the same views
+    assert np.array_equal(SD._reshaped(F[3:23], (4, 5)), a) and np.array_equal(SD._reshaped(F[2:38], (2, 3, 6)), b)
     with pytest.raises(ValueError):
         SD._f2(F, lay, 2)
     with pytest.raises(ValueError):

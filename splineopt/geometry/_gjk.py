@@ -28,7 +28,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["gjk_distance", "gjk_signed", "gjk_distance_into", "gjk_signed_into", "gjk_work", "WORK_ROWS", "GJK_REL", "GJK_MAX_ITER", "EPA_ABS", "EPA_REL", "warm_up"]
+__all__ = ["gjk_distance", "gjk_signed", "gjk_distance_into", "gjk_signed_into", "gjk_work", "WORK_ROWS", "GJK_REL",
+           "GJK_MAX_ITER", "EPA_ABS", "EPA_REL", "warm_up"]
 
 #: stop when |v|^2 - v.w <= GJK_REL |v|^2 (the distance is then within about GJK_REL of its lower bound)
 GJK_REL = 1e-12

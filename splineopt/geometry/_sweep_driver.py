@@ -34,10 +34,14 @@ import math
 
 import numpy as np
 from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
-from numba.np.arrayobj import make_array, populate_array
-from numba.core.imputils import impl_ret_borrowed
+
+try:  # numba's array-construction internals (stable since 0.50; a numba without them takes reshape)
+    from numba.core import cgutils
+    from numba.core.imputils import impl_ret_borrowed
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array, populate_array
+except ImportError:  # pragma: no cover
+    intrinsic = None
 
 from ..splines._bound_kernels import hermite_state_kernel
 from ._lever_kernels import prelude_kernel, state_flags
@@ -106,31 +110,40 @@ C_KEY, C_START, C_END, C_MIN, C_TMIN, C_KNOWN = range(6)
 N_STATE = len(STATE)
 
 
-@intrinsic
-def _c_view(typingctx, a, shape):
-    """The C-contiguous view of shape ``shape`` (a tuple of integers) of the contiguous 1-D array ``a``, whose
-    size the caller has checked to be the shape's product (a reshape without numba's call into its C helper,
-    which costs about 50 ns)."""
-    if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" and isinstance(shape, types.UniTuple)
-            and isinstance(shape.dtype, types.Integer)):
-        return None
-    retty = a.copy(ndim=len(shape), layout="C")
+@njit(cache=True, inline="always")
+def _reshaped(a, shape):  # pragma: no cover
+    """The C-contiguous view of shape ``shape`` of the contiguous 1-D array ``a`` by numba's reshape."""
+    return a.reshape(shape)
 
-    def codegen(context, builder, sig, args):
-        aryty, shapety = sig.args
-        ary = make_array(aryty)(context, builder, args[0])
-        out = make_array(sig.return_type)(context, builder)
-        dims = [context.cast(builder, d, shapety.dtype, types.intp) for d in cgutils.unpack_tuple(builder, args[1])]
-        stride = ary.itemsize
-        strides = []
-        for d in reversed(dims):
-            strides.insert(0, stride)
-            stride = builder.mul(stride, d)
-        populate_array(out, data=ary.data, shape=dims, strides=strides, itemsize=ary.itemsize, meminfo=ary.meminfo,
-                       parent=ary.parent)
-        return impl_ret_borrowed(context, builder, sig.return_type, out._getvalue())
 
-    return retty(a, shape), codegen
+if intrinsic is not None:
+    @intrinsic
+    def _c_view(typingctx, a, shape):
+        """The C-contiguous view of shape ``shape`` (a tuple of integers) of the contiguous 1-D array ``a``, whose
+        size the caller has checked to be the shape's product (a reshape without numba's call into its C helper,
+        which costs about 50 ns)."""
+        if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" and isinstance(shape, types.UniTuple)
+                and isinstance(shape.dtype, types.Integer)):
+            return None
+        retty = a.copy(ndim=len(shape), layout="C")
+
+        def codegen(context, builder, sig, args):
+            aryty, shapety = sig.args
+            ary = make_array(aryty)(context, builder, args[0])
+            out = make_array(sig.return_type)(context, builder)
+            dims = [context.cast(builder, d, shapety.dtype, types.intp) for d in cgutils.unpack_tuple(builder, args[1])]
+            stride = ary.itemsize
+            strides = []
+            for d in reversed(dims):
+                strides.insert(0, stride)
+                stride = builder.mul(stride, d)
+            populate_array(out, data=ary.data, shape=dims, strides=strides, itemsize=ary.itemsize, meminfo=ary.meminfo,
+                           parent=ary.parent)
+            return impl_ret_borrowed(context, builder, sig.return_type, out._getvalue())
+
+        return retty(a, shape), codegen
+else:  # pragma: no cover
+    _c_view = _reshaped
 
 
 @njit(cache=True)
