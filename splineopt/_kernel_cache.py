@@ -6,7 +6,7 @@ the layout constants of ``geometry/_sweep_driver.py`` are constants of ``geometr
 checkout that changed one kernel module but not another would then run stale machine code.  :func:`guard`
 prevents that: before the first kernel of a process is loaded it compares a hash of every kernel module's
 source (and numba's version) with the one stored next to their cache files, and where it differs removes
-those modules' cache files, so that numba compiles them anew (15-25 s once).
+those modules' cache files, so that numba compiles them anew (about 75 s once on 2 cores).
 """
 
 from __future__ import annotations

@@ -35,7 +35,7 @@ _kernels: Any = None
 
 def warm() -> bool:
     """Load the compiled loops now (the first call in a process: numba's start-up and its disk cache, about
-    1.5 s; the first call after an install also compiles them, 15-25 s); later calls return at once.  The
+    1.5 s; the first call after an install also compiles them, about 75 s on 2 cores); later calls return at once.  The
     check and the planner call it before their clocks start, so it never counts against a time budget.
     Returns whether the compiled loops are in use."""
     return _compiled() is not None
