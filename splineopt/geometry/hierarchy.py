@@ -202,8 +202,11 @@ class SweptSpheres:
             # each interval is bounded from the pose at the middle of its cell of the absolute grid of step
             # OBSTACLE_STEP (so later checks of the same obstacle ask for the same times: see _grid_poses),
             # that time kept within the intervals asked for (a pose function may be defined on them only)
-            cell = np.floor(mid / OBSTACLE_STEP)
-            used, at = np.unique(cell, return_inverse=True)
+            cell = np.floor(mid / OBSTACLE_STEP)  # non-decreasing: the intervals come in time order
+            first = np.empty(K, dtype=bool)
+            first[:1] = True
+            np.not_equal(cell[1:], cell[:-1], out=first[1:])
+            used, at = cell[first], np.cumsum(first) - 1  # np.unique(cell, return_inverse=True) of sorted cells
             taus = np.clip((used + 0.5) * OBSTACLE_STEP, float(mid[0] - half[0]), float(mid[-1] + half[-1]))
             Hs = _declared_grid(o, taus)  # (u, 4, 4)
             if Hs is None:

@@ -326,8 +326,8 @@ class Trajectory:
         t_start, t_end = as_float("t_start", t_start), as_float("t_end", t_end)
         r = self.reach(method, window)
         n = self.n_segments
-        lo = int(np.searchsorted(self.times, t_start, side="right")) - 1  # t_lo <= t_start
-        hi = int(np.searchsorted(self.times, t_end, side="left"))  # t_hi >= t_end
+        lo = int(self.times.searchsorted(t_start, side="right")) - 1  # t_lo <= t_start
+        hi = int(self.times.searchsorted(t_end, side="left"))  # t_hi >= t_end
         return np.arange(max(lo - r + 1, 0), min(hi + r - 1, n) + 1)
 
     # -- modification ----------------------------------------------------------------------------------
