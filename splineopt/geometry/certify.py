@@ -332,12 +332,15 @@ def _spans(swept: SweptSpheres, ks: np.ndarray, proved: np.ndarray, a: float, b:
     todo: list[tuple[float, float]] = []
     if a < lo:
         todo.append((a, min(b, lo)))
-    bad = ks[~proved]
-    if bad.size:  # runs of consecutive intervals, each one stretch (their edges are shared)
-        cut = np.flatnonzero(np.diff(bad) != 1)
-        first = np.concatenate([bad[:1], bad[cut + 1]]).tolist()
-        last = np.concatenate([bad[cut], bad[-1:]]).tolist()
-        todo += [(max(float(edges[u]), a), min(float(edges[v + 1]), b)) for u, v in zip(first, last)]
+    bad = ks[~proved].tolist()
+    if bad:  # runs of consecutive intervals, each one stretch (their edges are shared)
+        runs = [[bad[0], bad[0]]]
+        for k in bad[1:]:
+            if k == runs[-1][1] + 1:
+                runs[-1][1] = k
+            else:
+                runs.append([k, k])
+        todo += [(max(float(edges[u]), a), min(float(edges[v + 1]), b)) for u, v in runs]
     if b > hi:
         todo.append((max(a, hi), b))
     out: list[tuple[float, float]] = []

@@ -9,6 +9,7 @@ reads and extends them.
 
 from __future__ import annotations
 
+import operator
 import weakref
 from typing import Any
 
@@ -173,7 +174,7 @@ class SceneKeeping:
         """A Scene of some of the scene's obstacles (kept, so that its distance engines are reused); the
         planner's scene itself when they are all of its obstacles, in its order (one engine serves both)."""
         own = self.scene.obstacles
-        if len(obstacles) == len(own) and all(a is b for a, b in zip(obstacles, own)):
+        if len(obstacles) == len(own) and all(map(operator.is_, obstacles, own)):
             return self.scene
         key = tuple(id(o) for o in obstacles)
         sub = self._subscenes.get(key)
