@@ -723,3 +723,20 @@ def test_a_larger_knot_set_starts_from_the_violations_the_smaller_one_found(monk
     assert len(calls[1][0]) > len(calls[0][0]) and calls[1][1]  # more knots, started from learned times
     lo, hi = b.spec.t_now, float(b.traj.times[-1])
     assert all(lo <= t <= hi for t in calls[1][1])
+
+
+def test_the_planners_linspace_is_numpys_bit_for_bit():
+    """splineopt.planner.linearise.linspace (the grids of the SQP and the limit checks) against np.linspace:
+    scalar and array ends, zero and denormal steps, one to 60 points."""
+    from splineopt.planner.linearise import linspace
+
+    rng = np.random.default_rng(5)
+    for _ in range(3000):
+        a = rng.uniform(-10, 10)
+        b = a + rng.choice([0.0, rng.uniform(0, 10), 1e-300, 5e-324])
+        n = int(rng.integers(1, 60))
+        assert np.array_equal(linspace(a, b, n), np.linspace(a, b, n))
+        s = np.sort(rng.uniform(0, 10, int(rng.integers(1, 8)) + 1))
+        if rng.random() < 0.3:
+            s[1] = s[0]
+        assert np.array_equal(linspace(s[:-1], s[1:], n), np.linspace(s[:-1], s[1:], n))

@@ -43,7 +43,7 @@ from ..trajectory import CRITERIA, METHODS, Trajectory
 from .bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES, band_method, bump_basis
 from .certificates import Certificates
 from .detection import Detection, _remaining
-from .linearise import Linearisation
+from .linearise import Linearisation, linspace
 from .qp import ActiveSetBackend, QPBackend
 from .results import Attempt, AvoidResult, Limits, check_limits
 from .scene_keeping import SceneKeeping
@@ -439,10 +439,10 @@ class Planner(SceneKeeping, Detection, Linearisation):
         lo_t, hi_t = max(span[0], t_now), span[1]
         a, b = interval
         pad = 0.25 * (b - a) + self.time_tol
-        witnesses = list(np.linspace(max(a - pad, lo_t), min(b + pad, hi_t), self.witness_samples))
+        witnesses = linspace(max(a - pad, lo_t), min(b + pad, hi_t), self.witness_samples).tolist()
         witnesses.extend(t for t in learned if lo_t <= t <= hi_t)
-        limit_times = np.linspace(lo_t, hi_t, 4 * k + 13)
-        probe_times = np.linspace(lo_t, hi_t, 4 * self.witness_samples + 1)
+        limit_times = linspace(lo_t, hi_t, 4 * k + 13)
+        probe_times = linspace(lo_t, hi_t, 4 * self.witness_samples + 1)
         # objective: the mean squared change of the trajectory over the changed span, weighted per joint,
         # Σ_j w_j mean_s (Σ_r φ_r(s) M_rj)² = vec(M)ᵀ (G ⊗ diag(w)) vec(M); a small ridge keeps it definite
         memo: dict = {}  # the unit responses at the witnesses and limit times, for every step of this SQP

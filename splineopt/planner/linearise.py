@@ -16,7 +16,7 @@ from ..geometry.link_rows import link_rows, self_near_many
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
 
-__all__ = ["Linearisation", "LIMIT_SAFETY", "SELF_ACTIVATION"]
+__all__ = ["Linearisation", "LIMIT_SAFETY", "SELF_ACTIVATION", "linspace"]
 
 #: link pairs within ``self_margin`` + this [m] (at most the planner's ``activation``) get a QP row: the
 #: robot's own links are near each other all the time, and the certified re-check adds the witnesses of any
@@ -27,6 +27,35 @@ SELF_ACTIVATION = 0.02
 #: the QP keeps this far inside every limit (rad, rad/s, rad/s²) so that OSQP's tolerance (eps 1e-6 on
 #: unit-scaled rows) cannot put a sample over it
 LIMIT_SAFETY = 1e-5
+
+
+_ARANGE: dict[int, np.ndarray] = {}
+
+
+def linspace(start: Any, stop: Any, num: int) -> np.ndarray:
+    """``np.linspace(start, stop, num)`` for float scalars or 1-D float arrays of ends, with numpy's arithmetic
+    (the same values, bit for bit) and less of its overhead."""
+    if num < 2:
+        return np.linspace(start, stop, num)
+    y = _ARANGE.get(num)
+    if y is None:
+        y = _ARANGE[num] = np.arange(float(num))
+    div = num - 1
+    if np.ndim(start) == 0 and np.ndim(stop) == 0:
+        delta = float(stop) - float(start)
+        step = delta / div
+        out = (y / div) * delta if step == 0 else y * step
+        out = out + float(start)
+        out[-1] = stop
+        return out
+    start, stop = np.asarray(start, dtype=float), np.asarray(stop, dtype=float)
+    delta = stop - start
+    step = delta / div
+    col = y.reshape(-1, 1)
+    out = (col / div) * delta if bool((step == 0).any()) else col * step
+    out += start
+    out[-1, ...] = stop
+    return out
 
 
 class Linearisation:
@@ -210,11 +239,11 @@ class Linearisation:
                 continue
             for u, v in zip(edges[:-1], edges[1:]):
                 if np.any(traj.speed_bound(u, v, nu) > lim):
-                    grid = np.linspace(u, v, 33)
+                    grid = linspace(u, v, 33)
                     excess = (np.abs(traj(grid, nu)) - lim).max(axis=1)
                     extra.append(float(grid[int(np.argmax(excess))]))
         if self.limits.position:
-            dense = np.unique(np.concatenate([ts, np.linspace(edges[:-1], edges[1:], 9).ravel()]))
+            dense = np.unique(np.concatenate([ts, linspace(edges[:-1], edges[1:], 9).ravel()]))
             q = traj(dense)
             bad = np.any((q < self.robot.lower) | (q > self.robot.upper), axis=1)
             extra += [float(x) for x in dense[bad][:8]]
