@@ -454,11 +454,12 @@ class CompiledSweep:
     def _take_records(self, rec: np.ndarray, n_rec: int, unc: np.ndarray, n_unc: int) -> None:
         """Append one driver call's samples (time, clearance, outside the limits) and uncovered stretches."""
         if n_rec:
-            self.sample_t.extend(rec[:n_rec, 0].tolist())
-            self.sample_d.extend(rec[:n_rec, 1].tolist())
-            if rec[:n_rec, 2].any():
-                for t in rec[:n_rec, 0][rec[:n_rec, 2] != 0.0].tolist():
-                    if len(self.outside) < 100:
+            ts, ds, outside = rec[:n_rec].T.tolist()
+            self.sample_t.extend(ts)
+            self.sample_d.extend(ds)
+            if any(outside):
+                for t, o in zip(ts, outside):
+                    if o and len(self.outside) < 100:
                         self.outside.append(t)
         for lo, hi in unc[:n_unc].tolist():
             self._add_uncovered(lo, hi)
