@@ -90,7 +90,8 @@ def _fake_osqp(monkeypatch, *, status=None, x=None, solve_raises=None, setup_rai
             info = types.SimpleNamespace(**{**vars(real.info), "status": status or real.info.status})
             return types.SimpleNamespace(**{**vars(real), "x": xr if x is None else x(xr), "info": info})
 
-    monkeypatch.setattr(qp_mod, "osqp", types.SimpleNamespace(OSQP=FaultyOSQP))
+    # the backend asks the module for its default algebra too (once per process: maybe in this test)
+    monkeypatch.setattr(qp_mod, "osqp", types.SimpleNamespace(OSQP=FaultyOSQP, default_algebra=osqp.default_algebra))
     return calls
 
 
