@@ -141,15 +141,16 @@ def check(
         by at least ``time_tol``; at most one centred sample precedes each).
     time_budget : float, optional
         Wall-clock budget [s].  The sweep looks at the clock before every evaluation -- the compiled driver
-        (:mod:`splineopt.geometry.compiled_sweep`) between its runs: ``BUDGET_STEPS`` = 16 samples, and once
-        the engine has measured its time per evaluation, as many as a quarter of the budget left buys at the
-        largest such time (at most 256) -- and stops when the budget is spent (``complete=False``,
+        (:mod:`splineopt.geometry.compiled_sweep`) between its runs: as many samples as a quarter of the
+        budget left buys at the largest time per evaluation the engine has measured (before it has one, at 1 ms
+        per evaluation; at least 16, at most 256) -- and stops when the budget is spent (``complete=False``,
         ``budget_exceeded=True``, not certified), so the call returns within the budget plus the cost of one
         evaluation (one FK and the distance queries of one sample, about 0.01–1 ms) or of one run of the
-        driver (16 compiled samples, about 0.2 ms, or about a quarter of the budget left at the run's start,
-        and the bisection of the conflict ends it meets: at most about log2(step / time_tol) exact samples per
-        end) plus the set-up.  The first call in a process also loads the sweep's compiled loops
-        (:func:`splineopt.geometry.config_radii.warm`, about 1.5 s; 15-25 s the first time after an install,
+        driver (16 compiled samples, about 0.1 ms, or about a quarter of the budget left at the run's start --
+        more where an evaluation takes longer than the 1 ms assumed before one is measured -- and the
+        bisection of the conflict ends it meets: at most about log2(step / time_tol) exact samples per end)
+        plus the set-up.  The first call in a process also loads the sweep's compiled loops
+        (:func:`splineopt.geometry.config_radii.warm`, about 1.5 s; about 75 s the first time after an install,
         when numba compiles them) before the clock starts.
     hierarchy : bool
         Prove whole intervals first by swept bounding spheres (:meth:`splineopt.geometry.sweep.Sweep.cover`),

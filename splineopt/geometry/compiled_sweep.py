@@ -37,10 +37,12 @@ USE_DRIVER = True
 KERNEL_OPENS = True
 
 #: samples per driver call when the check has a time budget (the clock is read between calls): at least
-#: BUDGET_STEPS, and once a call on the engine has measured the time per evaluation, as many as BUDGET_SHARE
-#: of the budget left buys at the largest such time measured (at most RECORD_ROWS)
+#: BUDGET_STEPS, and as many as BUDGET_SHARE of the budget left buys at the largest time per evaluation
+#: measured on the engine -- before a call has measured one, at PRIOR_COST [s] (about a hundred times what an
+#: evaluation takes on the bundled arms) -- at most RECORD_ROWS
 BUDGET_STEPS = 16
 BUDGET_SHARE = 0.25
+PRIOR_COST = 1e-3
 #: rows of the sample record of one call
 RECORD_ROWS = 256
 
@@ -349,8 +351,8 @@ class CompiledSweep:
         st[:] = st0
         timed = self.deadline < math.inf
         cost = d["cost"]  # the largest time per evaluation [s] measured on this engine's driver (0: none yet)
-        if timed and cost[0] > 0.0:  # as many samples as a share of the budget left buys at that cost
-            left = (self.deadline - time.perf_counter()) * BUDGET_SHARE / cost[0]
+        if timed:  # as many samples as a share of the budget left buys at that cost (or the prior one)
+            left = (self.deadline - time.perf_counter()) * BUDGET_SHARE / (cost[0] if cost[0] > 0.0 else PRIOR_COST)
             st[drv.STEPS_LEFT] = float(min(max(int(left), BUDGET_STEPS), RECORD_ROWS))
         isl = island if island is not None else (0.0, 0.0, 0.0)
         st[drv.T:drv.SAMPLES + 1] = (t, t_prev, guess, isl[0], isl[1], isl[2], 0.0 if island is None else 1.0,
