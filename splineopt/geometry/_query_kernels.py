@@ -35,12 +35,10 @@ from ._sweep_driver import (
     FLOATS,
     INTS,
     _centres,
-    _f1,
-    _f2,
-    _f3,
     fk_kernel,
     place_kernel,
 )
+from ._views import _f1, _f2, _f3
 
 __all__ = ["fill_kernel", "link_rows_kernel", "probe_kernel", "self_near_kernel", "link_rows_many", "self_near_many",
            "sphere_bounds_kernel", "NEAR_TOL", "warm_up"]

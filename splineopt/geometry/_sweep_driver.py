@@ -33,15 +33,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, types
-
-try:  # numba's array-construction internals (stable since 0.50; a numba without them takes reshape)
-    from numba.core import cgutils
-    from numba.core.imputils import impl_ret_borrowed
-    from numba.extending import intrinsic
-    from numba.np.arrayobj import make_array, populate_array
-except ImportError:  # pragma: no cover
-    intrinsic = None
+from numba import njit
 
 from ..splines._bound_kernels import hermite_state_kernel
 from ._lever_kernels import prelude_kernel, state_flags
@@ -56,6 +48,7 @@ from ._placement import (
 )
 from ._placement import warm_up as _placement_warm_up
 from ._sample_loop import loop_work, obstacle_loop, self_loop
+from ._views import _c_view, _f1, _f2, _f3, _reshaped  # noqa: F401 (re-exported: the views of its buffers)
 
 __all__ = ["fk_kernel", "place_kernel", "drive_kernel", "motion_pose", "place_declared", "place_declared_many",
            "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD",
@@ -108,71 +101,6 @@ OPEN, O_MIN, O_TMIN, O_KNOWN, O_TLAST, O_START = range(6)
 C_KEY, C_START, C_END, C_MIN, C_TMIN, C_KNOWN = range(6)
 #: ``st`` holds the state entries, then the configuration of a :data:`NEED_DEPTH` sample (dof entries)
 N_STATE = len(STATE)
-
-
-@njit(cache=True, inline="always")
-def _reshaped(a, shape):  # pragma: no cover
-    """The C-contiguous view of shape ``shape`` of the contiguous 1-D array ``a`` by numba's reshape."""
-    return a.reshape(shape)
-
-
-if intrinsic is not None:
-    @intrinsic
-    def _c_view(typingctx, a, shape):
-        """The C-contiguous view of shape ``shape`` (a tuple of integers) of the contiguous 1-D array ``a``, whose
-        size the caller has checked to be the shape's product (a reshape without numba's call into its C helper,
-        which costs about 50 ns)."""
-        if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" and isinstance(shape, types.UniTuple)
-                and isinstance(shape.dtype, types.Integer)):
-            return None
-        retty = a.copy(ndim=len(shape), layout="C")
-
-        def codegen(context, builder, sig, args):
-            aryty, shapety = sig.args
-            ary = make_array(aryty)(context, builder, args[0])
-            out = make_array(sig.return_type)(context, builder)
-            dims = [context.cast(builder, d, shapety.dtype, types.intp) for d in cgutils.unpack_tuple(builder, args[1])]
-            stride = ary.itemsize
-            strides = []
-            for d in reversed(dims):
-                strides.insert(0, stride)
-                stride = builder.mul(stride, d)
-            populate_array(out, data=ary.data, shape=dims, strides=strides, itemsize=ary.itemsize, meminfo=ary.meminfo,
-                           parent=ary.parent)
-            return impl_ret_borrowed(context, builder, sig.return_type, out._getvalue())
-
-        return retty(a, shape), codegen
-else:  # pragma: no cover
-    _c_view = _reshaped
-
-
-@njit(cache=True)
-def _f1(F, lay, i):  # pragma: no cover
-    """Array ``i`` of the layout table ``lay`` (1-D) in the buffer ``F``."""
-    o = lay[i, 0]
-    return F[o:o + lay[i, 1]]
-
-
-@njit(cache=True)
-def _f2(F, lay, i):  # pragma: no cover
-    """Array ``i`` of the layout table ``lay`` (2-D, C order) in the buffer ``F``."""
-    o = lay[i, 0]
-    n0, n1 = lay[i, 1], lay[i, 2]
-    x = F[o:o + n0 * n1]
-    if x.shape[0] != n0 * n1 or n0 < 0 or n1 < 0:
-        raise ValueError("the layout table does not fit the buffer")
-    return _c_view(x, (n0, n1))
-
-
-@njit(cache=True)
-def _f3(F, lay, i):  # pragma: no cover
-    """Array ``i`` of the layout table ``lay`` (3-D, C order) in the buffer ``F``."""
-    o = lay[i, 0]
-    n0, n1, n2 = lay[i, 1], lay[i, 2], lay[i, 3]
-    x = F[o:o + n0 * n1 * n2]
-    if x.shape[0] != n0 * n1 * n2 or n0 < 0 or n1 < 0 or n2 < 0:
-        raise ValueError("the layout table does not fit the buffer")
-    return _c_view(x, (n0, n1, n2))
 
 
 @njit(cache=True, inline="always")
