@@ -312,8 +312,7 @@ def set_up(traj: TrajectoryLike, robot: Robot, scene: Scene) -> bool:
             d = sw._drive_setup()
             if d is not None:  # the driver's static piece poses
                 sw._place_static(d, t0)
-            packed(traj, robot, sc, eng, "obstacles")
-            rows = link_rows(traj, robot, sc, eng)
+            rows = link_rows(traj, robot, sc, eng)  # (on the obstacle pairs' packed arrays, which it builds)
             if rows is not None:  # and those of the linearisation's rows
                 rows._static_poses(t0)
         if eng.self_pairs.n:
