@@ -60,9 +60,10 @@ def test_prepare_sets_up_the_qp_workspaces_the_event_solves_in(setup):
     after it then updates them (no set-up inside the timed call) and moves the knots a planner without them
     moves."""
     from splineopt.planner.bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES
+    from splineopt.planner.qp import OSQPBackend
 
     robot, traj = setup
-    planner = so.Planner(robot, [], margin=MARGIN)
+    planner = so.Planner(robot, [], margin=MARGIN, qp=OSQPBackend())
     planner.prepare(traj, t_now=1.0)
     sizes = {traj.dof * k for k in range(1, planner.max_knots + 1)}
     assert np.diff(traj.times).min() * (BAND_MIN_KNOTS - 1) > 2 * BAND_PAD  # sparse: no band workspace
@@ -74,13 +75,29 @@ def test_prepare_sets_up_the_qp_workspaces_the_event_solves_in(setup):
     assert planner._qp.setups == len(sizes)  # every QP of the event fitted a reserved workspace
     ts = np.linspace(0.0, 10.0, 101)  # knots every 0.1 s: bands
     dense = so.plan(ts, traj(ts), engine="bspline")
-    banded = so.Planner(robot, [], margin=MARGIN)
+    banded = so.Planner(robot, [], margin=MARGIN, qp=OSQPBackend())
     banded.prepare(dense, t_now=1.0)
     assert set(banded._qp._spaces) == sizes | {dense.dof * nb for nb in BAND_PROFILES}
     cold = so.Planner(robot, [hit], margin=MARGIN).avoid(traj, t_now=1.0)
     # the same knots moved (by displacements a few per cent apart: OSQP's tolerance, from other starts)
     assert cold.status is so.Status.MODIFIED and cold.affected_knots == warm.affected_knots
     assert warm.certified and cold.certified
+
+def test_the_default_solver_reserves_nothing_and_falls_back_on_first_use(setup):
+    """The default active-set backend sets up no OSQP workspace in prepare(); a problem it hands to OSQP
+    sets one up then (and is solved)."""
+    from splineopt.planner.qp import ActiveSetBackend
+
+    robot, traj = setup
+    planner = so.Planner(robot, [], margin=MARGIN)
+    assert isinstance(planner._qp, ActiveSetBackend)
+    planner.prepare(traj, t_now=1.0)
+    assert planner._qp.setups == 0 and not planner._qp._spaces
+    P, q = np.eye(3) * [1.0, 0.0, 0.0], np.array([0.0, -1.0, 0.0])  # semidefinite: the kernel hands it on
+    A = np.eye(3)
+    status, x = planner._qp.solve(P, q, A, -np.ones(3), np.ones(3))
+    assert planner._qp.setups == 1 and x is not None and abs(x[1] - 1.0) < 1e-4
+
 
 def test_a_moved_obstacle_is_checked_anew(setup):
     robot, traj = setup

@@ -333,3 +333,86 @@ def test_planner_prepare_prepares_the_configured_patch_method():
     other = so.plan(st.trajectory.times, st.trajectory.positions, engine="cubic")
     assert so.Planner(st.robot, [], margin=0.02, method="optimal").prepare(other)["corrections_s"] == 0.0
     assert not other._ctx.tables
+
+
+@pytest.mark.parametrize("criterion,window", [("S", 1), ("S", 2), ("S", 3), ("minmax", 2), ("minmax", 1),
+                                              ("L2", 2)])
+def test_corrections_solved_together_equal_the_per_knot_path(criterion, window):
+    """optimal_corrections (the batch prepare() solves the knots outside the tables with) gives every
+    interior knot, at every row limit, the Correction of optimal_correction: rows, touched knots, span and
+    note exactly, weights and effects to 1e-12, and the same MethodError where there is no admissible row;
+    the S / minmax optima are checked against HiGHS' objective too."""
+    rng = np.random.default_rng(seed_of("together", criterion, window))
+    checked = 0
+    for trial in range(3):
+        n = int(rng.integers(6, 18))
+        t = np.arange(n + 1.0) * 0.6 if trial == 0 else random_times(rng, n, lo=0.2, hi=2.0)
+        tk = extended_knots(t)
+        items = [(i, r) for i in range(1, n) for r in [0, *range(i - window, i + 4)] if r >= 0]
+        got = corr.optimal_corrections(tk, n, items, criterion, window)
+        for (i, r), cw in zip(items, got):
+            try:
+                ref = corr.optimal_correction(tk, n, i, criterion, window, r, "osqp")
+            except MethodError as exc:
+                assert isinstance(cw, MethodError) and str(cw) == str(exc)
+                continue
+            np.testing.assert_array_equal(cw.indices, ref.indices)
+            np.testing.assert_array_equal(cw.effect_knots, ref.effect_knots)
+            np.testing.assert_allclose(cw.weights, ref.weights, rtol=RTOL, atol=RTOL)
+            np.testing.assert_allclose(cw.effects, ref.effects, rtol=RTOL, atol=RTOL)
+            assert (cw.span, cw.note, cw.knot, cw.criterion) == (ref.span, ref.note, ref.knot, ref.criterion)
+            if criterion != "L2" and cw.indices.size > 1:
+                best = _highs_objective(tk, cw)
+                assert _objective(tk, cw) <= best + 1e-9 * (1.0 + best)
+            checked += 1
+    assert checked > 60
+
+
+def test_optimal_s_equals_the_full_enumeration():
+    """optimal_s (the likely vertex first, certified) gives the full enumeration's certified optimum, on
+    random local problems where the guess is wrong too."""
+    from splineopt.modify.bspline_batch import certify_s, optimal_s, solve_s
+
+    rng = np.random.default_rng(5)
+    for q, p in [(6, 5), (5, 4), (4, 3), (7, 5), (5, 5), (3, 2)]:
+        AK = rng.normal(size=(200, q, p))
+        a = rng.normal(size=(200, p))
+        d, cert = optimal_s(AK, a)
+        de, ze, oke = solve_s(AK, a)
+        de = np.where(oke[:, None], de, 1.0)
+        ce = oke & certify_s(AK, a, ze, de)
+        np.testing.assert_array_equal(cert, ce)
+        obj = np.abs(np.einsum("bqp,bp->bq", AK, d)).sum(axis=1)
+        obje = np.abs(np.einsum("bqp,bp->bq", AK, de)).sum(axis=1)
+        np.testing.assert_allclose(obj[cert], obje[cert], rtol=1e-12)
+        np.testing.assert_allclose(np.einsum("bp,bp->b", a, d)[cert], 1.0, rtol=1e-12)
+        assert cert.sum() > 150
+
+
+def test_batched_knot_data_equal_the_scalar_formulas():
+    """knot_hermite with a knot_frame, and knot_basis, give bit for bit the numbers of the scalar path
+    (bspline_knot_hermite) and of the where/nan_to_num formulas, on random knots and at the end knots."""
+    from splineopt.modify.bspline_batch import knot_frame, knot_hermite
+    from splineopt.splines.algebraic import bspline_knot_hermite, knot_basis
+
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        n = int(rng.integers(2, 25))
+        tk = extended_knots(random_times(rng, n, lo=1e-3, hi=3.0))
+        k = np.arange(n + 1)
+        a, b, c, e, f = tk[k + 1], tk[k + 2], tk[k + 3], tk[k + 4], tk[k + 5]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            n0 = np.nan_to_num(np.where(e > c, (e - c) ** 2 / ((e - b) * (e - a)), 0.0))
+            n2 = np.nan_to_num(np.where(c > b, (c - b) ** 2 / ((f - b) * (e - b)), 0.0))
+            wl = np.where(e > b, (e - c) / (e - b), 1.0)
+        for x, y in zip(knot_basis(a, b, c, e, f), (n0, 1.0 - n0 - n2, n2, wl, 1.0 - wl)):
+            np.testing.assert_array_equal(x, y)
+        frame = knot_frame(tk)
+        K = int(rng.integers(1, n + 2))
+        k_lo = rng.integers(0, n + 2 - K, size=6)
+        dd = rng.normal(size=(6, K + 2))
+        got = knot_hermite(tk, k_lo, dd, frame)
+        np.testing.assert_array_equal(got, knot_hermite(tk, k_lo, dd))
+        for j in range(6):
+            y, v = bspline_knot_hermite(tk, dd[j][:, None], int(k_lo[j]), int(k_lo[j]) + K - 1)
+            np.testing.assert_array_equal(got[j], np.stack([y[:, 0], v[:, 0]], axis=1))

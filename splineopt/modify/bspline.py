@@ -15,8 +15,9 @@ import numpy as np
 from ..errors import MethodError
 from ..splines.algebraic import bspline_knot_hermite
 from ..splines.lineage import Lineage, Pieces
-from .bspline_batch import WeightTable, weight_table
+from .bspline_batch import WeightTable, interior_knot_values, knot_frame, knot_hermite, weight_table
 from .bspline_common import Correction
+from .bspline_optimal import optimal_corrections
 from .bspline_weights import correction_weights
 
 __all__ = ["correct", "correction_for", "prepare"]
@@ -140,8 +141,7 @@ def _correction_at(ctx: Lineage, k: int, method: str, criterion: str, window: in
     prep = _prepared(ctx, k, method, criterion, window, min_row)
     if prep is not None:
         return _correction_from(ctx, prep, k)
-    key = ("bspline", k, method, criterion if method == "optimal" else None,
-           window if method == "optimal" else None, min_row)
+    key = _correction_key(k, method, criterion, window, min_row)
     cache = ctx.cache
     cw = cache.get(key)
     if cw is None:
@@ -189,41 +189,98 @@ def _update_at(ctx: Lineage, k: int, method: str, criterion: str, window: int, m
                                 cw.effect_knots, cw.effects)
             prep.updates[k] = up
         return up
-    optimal = method == "optimal"
-    key = ("bspline-update", k, method, criterion if optimal else None, window if optimal else None, min_row)
+    key = _update_key(k, method, criterion, window, min_row)
     cache = ctx.cache
     up = cache.get(key)
     if up is None:
         cw = _correction_at(ctx, k, method, criterion, window, min_row, t_now)
-        r_lo, r_hi = int(cw.indices[0]), int(cw.indices[-1]) + 1
-        w = np.zeros(r_hi - r_lo)
-        w[cw.indices - r_lo] = cw.weights
-        n = (ctx.times.shape[0] - 1)
-        k_lo, k_hi = max(r_lo - 2, 0), min(r_hi - 1, n)  # row r enters the value and slope at knots r-2..r
-        dd = np.zeros((k_hi - k_lo + 3, 1))
-        dd[r_lo - k_lo : r_hi - k_lo, 0] = w
-        dy, dv = bspline_knot_hermite(ctx.tk, dd, k_lo, k_hi)
-        dknot = np.stack([dy[:, 0], dv[:, 0]], axis=1)
-        w.setflags(write=False)
-        dknot.setflags(write=False)
-        up = _BsplineUpdate(r_lo, w, k_lo, dknot, cw.span, cw.effect_knots, cw.effects)
+        r_lo, w, k_lo, dd = _rows_of(ctx, cw)
+        dy, dv = bspline_knot_hermite(ctx.tk, dd[:, None], k_lo, k_lo + dd.shape[0] - 3)
+        up = _update(cw, r_lo, w, k_lo, np.stack([dy[:, 0], dv[:, 0]], axis=1))
         cache.put(key, up)
     return up
 
 
+def _correction_key(k: int, method: str, criterion: str, window: int, min_row: int) -> tuple:
+    """The lineage cache's key of knot k's Correction (criterion and window matter to "optimal" only)."""
+    optimal = method == "optimal"
+    return ("bspline", k, method, criterion if optimal else None, window if optimal else None, min_row)
+
+
+def _update_key(k: int, method: str, criterion: str, window: int, min_row: int) -> tuple:
+    """The lineage cache's key of knot k's :class:`_BsplineUpdate`."""
+    return ("bspline-update", *_correction_key(k, method, criterion, window, min_row)[1:])
+
+
+def _rows_of(ctx: Lineage, cw: Correction) -> tuple[int, np.ndarray, int, np.ndarray]:
+    """A correction as dense rows: ``(r_lo, w, k_lo, dd)``, the weights of rows r_lo.. and the control-row
+    change ``dd`` of rows k_lo .. k_hi + 2 (row r enters the value and slope at knots r-2..r)."""
+    r_lo, r_hi = int(cw.indices[0]), int(cw.indices[-1]) + 1
+    w = np.zeros(r_hi - r_lo)
+    w[cw.indices - r_lo] = cw.weights
+    k_lo, k_hi = max(r_lo - 2, 0), min(r_hi - 1, ctx.times.shape[0] - 1)
+    dd = np.zeros(k_hi - k_lo + 3)
+    dd[r_lo - k_lo : r_hi - k_lo] = w
+    return r_lo, w, k_lo, dd
+
+
+def _update(cw: Correction, r_lo: int, w: np.ndarray, k_lo: int, dknot: np.ndarray) -> _BsplineUpdate:
+    w.setflags(write=False)
+    dknot.setflags(write=False)
+    return _BsplineUpdate(r_lo, w, k_lo, dknot, cw.span, cw.effect_knots, cw.effects)
+
+
+def _updates_together(ctx: Lineage, todo: list[tuple[int, int]], method: str, criterion: str,
+                      window: int, frame: np.ndarray) -> None:
+    """The updates (:func:`_update_at`) of the ``(knot, row limit)`` pairs whose correction is cached and
+    update is not, into the cache; their knot data from one batched call (:func:`.bspline_batch.knot_hermite`,
+    the formulas of :func:`~splineopt.splines.algebraic.bspline_knot_hermite`), each correction's rows padded
+    with zero rows to a common length (a knot whose three rows are zero gets exactly zero change)."""
+    cache = ctx.cache
+    n = ctx.times.shape[0] - 1
+    entries = []
+    for k, min_row in todo:
+        key = _update_key(k, method, criterion, window, min_row)
+        if cache.get(key) is not None or _prepared(ctx, k, method, criterion, window, min_row) is not None:
+            continue
+        cw = cache.get(_correction_key(k, method, criterion, window, min_row))
+        if cw is not None:
+            entries.append((key, cw, *_rows_of(ctx, cw)))
+    if not entries:
+        return
+    L = max(e[5].shape[0] for e in entries)  # rows s0 .. s0 + L - 1 give knots s0 .. s0 + L - 3 (L - 3 <= n)
+    starts = np.zeros(len(entries), dtype=int)
+    dd = np.zeros((len(entries), L))
+    for b, (_, _, _, _, k_lo, d) in enumerate(entries):
+        s0 = min(k_lo, n - (L - 3))  # first knot of the padded range (stays within 0..n)
+        starts[b] = s0
+        dd[b, k_lo - s0 : k_lo - s0 + d.shape[0]] = d
+    dknot = knot_hermite(ctx.tk, starts, dd, frame)
+    for b, (key, cw, r_lo, w, k_lo, d) in enumerate(entries):
+        j = k_lo - starts[b]
+        cache.put(key, _update(cw, r_lo, w, k_lo, dknot[b, j : j + d.shape[0] - 2].copy()))
+
+
 def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int = 0) -> None:
     """Compute the corrections of knots ``k_first .. n`` for every row limit a later ``t_now`` may impose:
-    the tables of :func:`.bspline_batch.weight_table` (every generic knot, vectorised) and, per knot, the
-    few the tables leave out (the ends, uncertified vertices), into the cache.  Knots whose method raises
-    :class:`MethodError` (five-point off uniform knots, say) are skipped: modifying them raises as before.
-    O(n) time; tables already in the lineage are kept."""
+    the tables of :func:`.bspline_batch.weight_table` (every generic knot, vectorised) and the few the tables
+    leave out (the ends, the knots near them, uncertified vertices), into the cache; the optimal corrections
+    of those few are solved together (:func:`.bspline_optimal.optimal_corrections`).  Knots whose method
+    raises :class:`MethodError` (five-point off uniform knots, say) are skipped: modifying them raises as
+    before.  O(n) time; tables already in the lineage are kept."""
     n = ctx.times.shape[0] - 1
     offsets = range(window + 2) if method == "optimal" else range(1)
+    todo: list[tuple[int, int]] = []  # (knot, row limit) of the per-knot corrections
+    shrunk: list[tuple[PreparedWeights, int]] = []  # shrunk windows that are those without t_now
+    values = frame = None  # the knot data the tables and the per-knot batch share, on first need
     for off in offsets:
         key = _table_key(method, criterion, window, off)
         prep = ctx.tables.get(key)
         if prep is None or prep.table.k_first > k_first:
-            table = weight_table(ctx.tk, method, criterion, window, off, k_first=k_first)
+            if values is None:
+                values, frame = interior_knot_values(ctx.tk), knot_frame(ctx.tk)
+            table = weight_table(ctx.tk, method, criterion, window, off, k_first=k_first, values=values,
+                                 frame=frame)
             prep = ctx.tables[key] = PreparedWeights(table, method, criterion, window, off)
         for k in np.flatnonzero(~prep.has[k_first:]) + k_first:
             k = int(k)
@@ -233,16 +290,54 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
                 min_row = k + 1 - window + off
                 if k == 0 or k == n or min_row <= 0 or _offset(n, k, method, window, min_row) != off:
                     continue
-            try:
-                if off and min_row <= max(k + 1 - window, 2):
-                    # rows below row 2 are inadmissible anyway: the correction (and its note) without t_now
-                    prep.updates[k] = _update_at(ctx, k, method, criterion, window, 0, None)
-                    prep.corrections[k] = _correction_at(ctx, k, method, criterion, window, 0, None)
-                    prep.has[k] = True
-                    continue
-                _update_at(ctx, k, method, criterion, window, min_row, None)
-            except MethodError:
-                pass
+            if off and min_row <= max(k + 1 - window, 2):
+                # rows below row 2 are inadmissible anyway: the correction (and its note) without t_now
+                shrunk.append((prep, k))
+                todo.append((k, 0))
+            else:
+                todo.append((k, min_row))
+    if not todo and not shrunk:
+        return
+    todo = list(dict.fromkeys(todo))
+    if values is None:
+        values, frame = interior_knot_values(ctx.tk), knot_frame(ctx.tk)
+    if method == "optimal":
+        _solve_together(ctx, todo, criterion, window, values)
+    for k, min_row in todo:  # the rest one by one (end knots, fixed methods: closed forms)
+        try:
+            _correction_at(ctx, k, method, criterion, window, min_row, None)
+        except MethodError:
+            pass
+    _updates_together(ctx, todo, method, criterion, window, frame)
+    for prep, k in shrunk:
+        try:
+            prep.updates[k] = _update_at(ctx, k, method, criterion, window, 0, None)
+            prep.corrections[k] = _correction_at(ctx, k, method, criterion, window, 0, None)
+        except MethodError:
+            continue
+        prep.has[k] = True
+
+
+def _solve_together(ctx: Lineage, todo: list[tuple[int, int]], criterion: str, window: int,
+                    values: np.ndarray | None) -> None:
+    """The optimal corrections of the interior ``(knot, row limit)`` pairs not yet cached, solved together,
+    into the cache (the keys :func:`_correction_at` reads); a pair whose correction raises is left to the
+    per-knot path (which raises it again)."""
+    cache = ctx.cache
+    n = ctx.times.shape[0] - 1
+    items = [(k, r) for k, r in todo if 0 < k < n
+             and cache.get(_correction_key(k, "optimal", criterion, window, r)) is None]
+    if len(items) < 2:
+        return
+    lo, hi = max(min(k for k, _ in items) - window - 3, 0), min(max(k for k, _ in items) + window + 3, n)
+    local = ctx.tk[lo + 3 : hi + 4]
+    if not (np.all(np.isfinite(local)) and np.all(np.diff(local) > 0)):
+        return  # the per-knot path reports the knots
+    for (k, r), cw in zip(items, optimal_corrections(ctx.tk, n, items, criterion, window,
+                                                                     values=values)):
+        if isinstance(cw, Correction):
+            ctx.computed += 1
+            cache.put(_correction_key(k, "optimal", criterion, window, r), cw)
 
 
 def correct(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterion: str, window: int,

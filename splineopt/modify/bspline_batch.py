@@ -35,8 +35,9 @@ import numpy as np
 from ..splines.algebraic import knot_basis
 from .bspline_common import INTERPOLATION_TOL, UNIFORM_RTOL, ZERO_WEIGHT_RTOL
 
-__all__ = ["WeightTable", "weight_table", "knot_values", "solve_s", "solve_minmax", "solve_l2",
-           "certify_s", "certify_minmax"]
+__all__ = ["WeightTable", "weight_table", "knot_values", "interior_knot_values", "knot_hermite", "knot_frame",
+           "local_matrix", "normalised", "optimal_s", "solve_s", "solve_minmax", "solve_l2", "certify_s",
+           "certify_minmax"]
 
 #: Slack on the dual certificate (the value of :data:`.bspline_optimal.DUAL_TOL`, repeated to keep this
 #: module free of the solver imports).
@@ -48,6 +49,9 @@ BLOCK = 4096
 #: ... and fewer for wide windows: about this many floats of systems per block (16 MB; the minmax reference
 #: systems of one knot are q x p x p floats).
 BLOCK_FLOATS = 2_000_000
+#: :func:`optimal_s` tries its one likely vertex first from this many candidate vertices on (fewer: the
+#: enumeration costs about what the guess and its certificate do)
+GUESS_MIN_CANDIDATES = 7
 #: :func:`solve_s` enumerates the p x p candidate systems directly up to about this many flops per knot
 #: (windows up to 2: measured faster), else goes through the null space (measured faster from window 3).
 DIRECT_FLOPS = 5_000
@@ -120,6 +124,14 @@ def knot_values(tk: np.ndarray, ks: np.ndarray) -> np.ndarray:
     return np.stack(b[:3], axis=1)
 
 
+def interior_knot_values(tk: np.ndarray) -> np.ndarray:
+    """:func:`knot_values` of every interior knot, in rows 1..n-1 of an (n+1, 3) array (rows 0 and n zero)."""
+    n = tk.shape[0] - 7
+    V = np.zeros((n + 1, 3))
+    V[1:n] = knot_values(tk, np.arange(1, n))
+    return V
+
+
 def _solve(M: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Batched ``M x = rhs`` (…, p, p) x (…, p): the solutions and a mask of the trustworthy ones (finite,
     small residual: the test of :func:`.bspline_optimal._try_solve`).  A singular matrix in the batch only
@@ -178,6 +190,41 @@ def solve_s(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
     rhs[:, -1] = 1.0
     d, ok = _solve(M, rhs)
     return d, zero, ok & np.isfinite(obj[rows, best])
+
+
+def optimal_s(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """min Σ|AK δ| s.t. a·δ = 1 for a batch AK (B, q, p), a (B, p), each answer certified by
+    :func:`certify_s`: δ (B, p) (ones where not certified) and the mask of the certified ones.
+
+    The vertex whose two non-zero effects are the outermost knots (zero set = AK rows 1..p-1) is tried first
+    and kept where the certificate proves it optimal (measured: the optimum at about 96 % of the knots of
+    random knot vectors, window 2 and its shrunk windows); the others go through the full enumeration of
+    :func:`solve_s`; with at most :data:`GUESS_MIN_CANDIDATES` - 1 candidates (the windows the ends shrink)
+    the enumeration is as cheap and goes first.  A certified vertex is an optimum whichever way it was found;
+    an optimum shared by several vertices (degenerate knots) may be given by another of them than the
+    enumeration's first."""
+    B, q, p = AK.shape
+    d = np.ones((B, p))
+    cert = np.zeros(B, dtype=bool)
+    todo = np.arange(B)
+    if q >= p >= 2 and B and math.comb(q, p - 1) >= GUESS_MIN_CANDIDATES:
+        zero = np.broadcast_to(np.arange(1, p), (B, p - 1))
+        M = np.empty((B, p, p))
+        M[:, : p - 1, :] = AK[:, 1:p, :]
+        M[:, p - 1, :] = a
+        rhs = np.zeros((B, p))
+        rhs[:, -1] = 1.0
+        dg, okg = _solve(M, rhs)
+        d = np.where(okg[:, None], dg, 1.0)
+        cert = okg & certify_s(AK, a, zero, d)
+        todo = np.flatnonzero(~cert)
+    if todo.size:
+        AKt, at = AK[todo], a[todo]
+        de, ze, oke = solve_s(AKt, at)
+        de = np.where(oke[:, None], de, 1.0)
+        d[todo] = de
+        cert[todo] = oke & certify_s(AKt, at, ze, de)
+    return d, cert
 
 
 def _solve_s_candidates(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -275,31 +322,66 @@ def certify_minmax(AK: np.ndarray, a: np.ndarray, act: np.ndarray, sign: np.ndar
     return ok & (wmin >= -DUAL_TOL)
 
 
-def _local_matrix(V: np.ndarray, j0: np.ndarray, K: int, p: int) -> np.ndarray:
-    """A[b, jj, col] = N_{lo+col}(t_{j0+jj}) for the p rows lo = j0 + 2 .. and the K knots j0 .., from the
-    knot values ``V[j] = (N_j, N_{j+1}, N_{j+2})(t_j)``."""
-    A = np.zeros((j0.shape[0], K, p))
-    for jj in range(K):
-        vj = V[j0 + jj]
-        for m in range(3):
-            col = jj - 2 + m
-            if 0 <= col < p:
-                A[:, jj, col] = vj[:, m]
-    return A
+def local_matrix(V: np.ndarray, k0: np.ndarray, lo: np.ndarray, K: int, p: int) -> np.ndarray:
+    """A (B, K, p): ``A[b, jj, col] = N_{lo_b+col}(t_{k0_b+jj})`` for the p rows ``lo_b ..`` and the K
+    interior knots ``k0_b ..``, from the knot values ``V[j] = (N_j, N_{j+1}, N_{j+2})(t_j)`` (zero where the
+    row is not one of the knot's three)."""
+    j = k0[:, None] + np.arange(K)
+    off = (lo[:, None] + np.arange(p))[:, None, :] - j[:, :, None]
+    return np.where((off >= 0) & (off <= 2), V[j[:, :, None], np.clip(off, 0, 2)], 0.0)
 
 
-def _knot_hermite(tk: np.ndarray, k_lo: np.ndarray, dd: np.ndarray) -> np.ndarray:
+def normalised(A: np.ndarray, a: np.ndarray, d: np.ndarray, good: np.ndarray, ii: int | np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`.bspline_common._finish` batched for row changes ``d`` (B, p) of the local problems ``A``
+    (B, K, p), ``a = A[b, ii_b]`` (``ii`` one index or one per problem): zero weights dropped (allowed only
+    as a run at either end, which keeps the rows contiguous: ``good`` is cleared otherwise), normalised to
+    e_i = 1, effects.  Returns ``(d, e, good,
+    first, last)``: the weights, the effects (e_i set to 1 exactly), the mask of the knots settled, and the
+    first and last non-zero weight."""
+    p = d.shape[1]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        d = np.where(good[:, None], d, 1.0)
+        amax = np.max(np.abs(d), axis=1)
+        nz = np.abs(d) > ZERO_WEIGHT_RTOL * amax[:, None]
+        first = np.argmax(nz, axis=1)
+        last = p - 1 - np.argmax(nz[:, ::-1], axis=1)
+        inside = (np.arange(p) >= first[:, None]) & (np.arange(p) <= last[:, None])
+        good = good & np.all(nz == inside, axis=1)
+        d = np.where(nz, d, 0.0)
+        d = d / np.einsum("bp,bp->b", a, d)[:, None]
+        e = np.einsum("bkp,bp->bk", A, d)
+        at = (np.arange(e.shape[0]), ii)
+        good &= np.all(np.isfinite(e), axis=1) & (np.abs(e[at] - 1.0) <= INTERPOLATION_TOL)
+    e[at] = 1.0
+    return d, e, good, first, last
+
+
+def knot_frame(tk: np.ndarray) -> np.ndarray:
+    """What :func:`knot_hermite` reads of the knots, for every knot ``k = 0..n`` at once, shape (7, n+1): the
+    values and derivative weights of :func:`splineopt.splines.algebraic.knot_basis` at t_k and the
+    denominators ``tk[k+4] - tk[k+1]``, ``tk[k+5] - tk[k+2]`` [s] of the derivative's control points."""
+    k = np.arange(tk.shape[0] - 6)
+    n0, n1, n2, wl, wr = knot_basis(tk[k + 1], tk[k + 2], tk[k + 3], tk[k + 4], tk[k + 5])
+    return np.stack([n0, n1, n2, wl, wr, tk[k + 4] - tk[k + 1], tk[k + 5] - tk[k + 2]])
+
+
+def knot_hermite(tk: np.ndarray, k_lo: np.ndarray, dd: np.ndarray, frame: np.ndarray | None = None) -> np.ndarray:
     """The knot-data change (value, velocity) at knots ``k_lo .. k_lo + K - 1`` of control-row changes
     ``dd`` (B, K + 2) on rows ``k_lo .. k_lo + K + 1``: :func:`splineopt.splines.algebraic.bspline_knot_hermite`
-    per knot (same formulas), batched; shape (B, K, 2)."""
+    per knot (same formulas), batched; shape (B, K, 2).  ``frame`` is :func:`knot_frame` of ``tk`` if the
+    caller has it (the same numbers, gathered instead of computed)."""
     B, K2 = dd.shape
     K = K2 - 2
     k = k_lo[:, None] + np.arange(K)
-    n0, n1, n2, wl, wr = knot_basis(tk[k + 1], tk[k + 2], tk[k + 3], tk[k + 4], tk[k + 5])
+    if frame is None:
+        n0, n1, n2, wl, wr = knot_basis(tk[k + 1], tk[k + 2], tk[k + 3], tk[k + 4], tk[k + 5])
+        den1 = tk[k + 4] - tk[k + 1]
+        den2 = tk[k + 5] - tk[k + 2]
+    else:
+        n0, n1, n2, wl, wr, den1, den2 = frame[:, k]
     d0, d1, d2 = dd[:, :K], dd[:, 1 : K + 1], dd[:, 2:]
     y = n0 * d0 + n1 * d1 + n2 * d2
-    den1 = tk[k + 4] - tk[k + 1]
-    den2 = tk[k + 5] - tk[k + 2]
     p1 = np.divide(3.0 * (d1 - d0), den1, out=np.zeros_like(y), where=den1 > 0)
     p2 = np.divide(3.0 * (d2 - d1), den2, out=np.zeros_like(y), where=den2 > 0)
     v = wl * p1 + wr * p2
@@ -326,13 +408,15 @@ def generic_knots(n: int, method: str, window: int, offset: int = 0) -> np.ndarr
 
 
 def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offset: int = 0, *,
-                 k_first: int = 0) -> WeightTable:
+                 k_first: int = 0, values: np.ndarray | None = None,
+                 frame: np.ndarray | None = None) -> WeightTable:
     """The corrections of every generic knot ``>= k_first`` (see the module docstring) at once; O(n) time
     and memory.
 
     ``offset`` (optimal only) raises the first admissible row by that many rows (the window shrunk on the
     left by ``t_now``: ``min_row = i + 1 - window + offset``).  ``tk`` is the validated extended knot
-    vector [s].
+    vector [s]; ``values`` and ``frame`` are :func:`interior_knot_values` and :func:`knot_frame` of it, if the
+    caller has them (tables of one knot vector share them).
     """
     n = tk.shape[0] - 7
     first, last = _rows_of(method, window, offset)
@@ -350,16 +434,14 @@ def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offse
     ks_all = generic_knots(n, method, window, offset)
     ks_all = ks_all[ks_all >= k_first]
     if ks_all.size and p >= 1:
-        V = np.zeros((N, 3))
-        inner = np.arange(1, n)
-        V[inner] = knot_values(tk, inner)
+        V = interior_knot_values(tk) if values is None else values
         block = max(1, min(BLOCK, BLOCK_FLOATS // ((p + 2) ** 3)))
         for s in range(0, ks_all.size, block):
             ks = ks_all[s : s + block]
             lo = ks + first
             j0 = lo - 2
             ii = -first + 2  # index of knot i among the touched knots j0 ..
-            A = _local_matrix(V, j0, K, p)
+            A = local_matrix(V, j0, lo, K, p)
             a = A[:, ii, :]
             AK = np.delete(A, ii, axis=1)
             good = np.ones(ks.shape[0], dtype=bool)
@@ -382,28 +464,12 @@ def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offse
             elif criterion == "L2":
                 d, good = solve_l2(AK, a)
             elif criterion == "S":
-                d, zero, good = solve_s(AK, a)
-                d = np.where(good[:, None], d, 1.0)
-                good &= certify_s(AK, a, zero, d)
+                d, good = optimal_s(AK, a)
             else:
                 d, act, sign, good = solve_minmax(AK, a)
                 d = np.where(good[:, None], d, 1.0)
                 good &= certify_minmax(AK, a, act, sign)
-            # _finish: zero weights dropped (only a run at either end: the rows stay contiguous), normalise
-            # to e_i = 1, effects
-            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                d = np.where(good[:, None], d, 1.0)
-                amax = np.max(np.abs(d), axis=1)
-                nz = np.abs(d) > ZERO_WEIGHT_RTOL * amax[:, None]
-                f = np.argmax(nz, axis=1)
-                last = p - 1 - np.argmax(nz[:, ::-1], axis=1)
-                inside = (np.arange(p) >= f[:, None]) & (np.arange(p) <= last[:, None])
-                good &= np.all(nz == inside, axis=1)
-                d = np.where(nz, d, 0.0)
-                d = d / np.einsum("bp,bp->b", a, d)[:, None]
-                e = np.einsum("bkp,bp->bk", A, d)
-                good &= np.all(np.isfinite(e), axis=1) & (np.abs(e[:, ii] - 1.0) <= INTERPOLATION_TOL)
-            e[:, ii] = 1.0
+            d, e, good, f, last = normalised(A, a, d, good, ii)
             dd = np.zeros((ks.shape[0], K + 2))
             dd[:, 2 : p + 2] = d
             ok[ks] = good
@@ -413,7 +479,7 @@ def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offse
             cut_lo[ks] = f
             cut_hi[ks] = p - 1 - last
             eff[ks] = e
-            dknot[ks] = _knot_hermite(tk, j0, dd)
+            dknot[ks] = knot_hermite(tk, j0, dd, frame)
     for arr in (ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi):
         arr.setflags(write=False)
     return WeightTable(ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi, k_first)

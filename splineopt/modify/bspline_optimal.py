@@ -20,9 +20,9 @@ import numpy as np
 
 from ..errors import MethodError, SolverError
 from . import bspline_batch
-from .bspline_common import Correction, _finish, _local_collocation
+from .bspline_common import Correction, _finish, _freeze, _local_collocation
 
-__all__ = ["optimal_correction"]
+__all__ = ["optimal_correction", "optimal_corrections"]
 
 logger = logging.getLogger(__name__)
 
@@ -300,25 +300,27 @@ def _least_squares(AK: np.ndarray, a: np.ndarray) -> np.ndarray:
     return x[:p]
 
 
+def _enumerated(AK: np.ndarray, a: np.ndarray, criterion: str) -> tuple[np.ndarray, np.ndarray]:
+    """The S / minmax LP's optimal vertex by enumeration (:mod:`.bspline_batch`) for a batch AK (B, q, p),
+    a (B, p): δ (B, p) and the mask of the certified ones."""
+    if criterion == "S":
+        return bspline_batch.optimal_s(AK, a)
+    d, act, sign, ok = bspline_batch.solve_minmax(AK, a)
+    return d, ok & bspline_batch.certify_minmax(AK, a, act, sign)
+
+
 def _closed_form(AK: np.ndarray, a: np.ndarray, criterion: str) -> np.ndarray | None:
     """The certified optimal vertex of the S / minmax LP by enumeration (:mod:`.bspline_batch`), or None
     (enumeration off or too large, no candidate certified)."""
-    q, p = AK.shape
-    if not CLOSED_FORM or math.comb(q, p - 1 if criterion == "S" else p) > CLOSED_FORM_MAX_CANDIDATES:
+    if not _enumerable(AK.shape[0], AK.shape[1], criterion):
         return None
-    AK1, a1 = AK[None], a[None]
-    if criterion == "S":
-        d, zero, ok = bspline_batch.solve_s(AK1, a1)
-        ok = ok & bspline_batch.certify_s(AK1, a1, zero, np.where(ok[:, None], d, 1.0))
-    else:
-        d, act, sign, ok = bspline_batch.solve_minmax(AK1, a1)
-        ok = ok & bspline_batch.certify_minmax(AK1, a1, act, sign)
+    d, ok = _enumerated(AK[None], a[None], criterion)
     return d[0] if bool(ok[0]) else None
 
 
-def optimal_correction(tk: np.ndarray, n: int, i: int, criterion: str, window: int, min_row: int,
-                       solver: str) -> Correction:
-    """The optimal correction of knot ``i`` (validated arguments; see :func:`.bspline_weights.correction_weights`)."""
+def _window(tk: np.ndarray, n: int, i: int, window: int, min_row: int) -> tuple[np.ndarray, list[str]]:
+    """The admissible rows of knot ``i``'s optimal correction and the notes on how the window was shrunk;
+    raises MethodError when no admissible row reaches t_i."""
     centre = i + 1  # paper d_i
     lo_want, hi_want = centre - window, centre + window
     lo, hi = max(lo_want, 2, min_row), min(hi_want, n)
@@ -341,42 +343,131 @@ def optimal_correction(tk: np.ndarray, n: int, i: int, criterion: str, window: i
             f"(rows 2..{n}, >= min_row, within the window {lo_want}..{hi_want}) has a basis function that is "
             f"non-zero at t_{i}"
         )
-    rows = np.arange(lo, hi + 1)
-    knots, A = _local_collocation(tk, n, rows)
-    ii = int(np.searchsorted(knots, i))
-    a = A[ii]
-    AK = np.delete(A, ii, axis=0)
-    p, q = rows.shape[0], AK.shape[0]
-    base = f"optimal ({criterion}) over rows {lo}..{hi} (d_{lo - 1}..d_{hi - 1})"
+    return np.arange(lo, hi + 1), notes
+
+
+def _note(criterion: str, rows: np.ndarray, notes: list[str]) -> str:
+    lo, hi = int(rows[0]), int(rows[-1])
+    return "; ".join([f"optimal ({criterion}) over rows {lo}..{hi} (d_{lo - 1}..d_{hi - 1})", *notes])
+
+
+def _enumerable(q: int, p: int, criterion: str) -> bool:
+    """The S / minmax LP of this shape (q other knots, p rows) goes to the vertex enumeration first."""
+    return (criterion != "L2" and p > 1 and q > p - 1 and CLOSED_FORM
+            and math.comb(q, p - 1 if criterion == "S" else p) <= CLOSED_FORM_MAX_CANDIDATES)
+
+
+def _delta(AK: np.ndarray, a: np.ndarray, i: int, criterion: str, solver: str, notes: list[str],
+           enumerate_first: bool = True) -> np.ndarray:
+    """The optimal row changes (before :func:`._finish`) of one knot's local problem; appends to ``notes``."""
+    p, q = a.shape[0], AK.shape[0]
     if p == 1:
-        delta = np.array([1.0 / a[0]])
-    elif q <= p - 1:  # every other effect can be cancelled: the unique zero-effect correction is optimal
+        return np.array([1.0 / a[0]])
+    if q <= p - 1:  # every other effect can be cancelled: the unique zero-effect correction is optimal
         B = np.vstack((AK, a))
         rhs = np.zeros(q + 1)
         rhs[-1] = 1.0
-        delta = np.linalg.lstsq(B, rhs, rcond=None)[0]
-    elif criterion == "L2":
-        delta = _least_squares(AK, a)
-    elif (delta := _closed_form(AK, a, criterion)) is not None:
-        pass
-    else:
-        eye = np.eye(q)
-        what = f"{criterion}-optimal correction of knot {i}"
-        if criterion == "S":  # x = [d (p), s (q)]: min sum s, AK d - s <= 0, -AK d - s <= 0, a.d = 1
-            c = np.concatenate((np.zeros(p), np.ones(q)))
-            G = np.block([[AK, -eye], [-AK, -eye]])
-            Aeq = np.concatenate((a, np.zeros(q)))[None, :]
-        else:  # x = [d (p), z]: min z, AK d - z <= 0, -AK d - z <= 0, a.d = 1
-            c = np.concatenate((np.zeros(p), [1.0]))
-            ones = np.ones((q, 1))
-            G = np.block([[AK, -ones], [-AK, -ones]])
-            Aeq = np.concatenate((a, [0.0]))[None, :]
-        x = _solve_lp(c, G, np.zeros(2 * q), Aeq, np.ones(1), solver, what)
-        d_hat = _project(a, x[:p])
-        polish = _polish_sum if criterion == "S" else _polish_max
-        delta, ok = polish(AK, a, d_hat)
-        if not ok:
-            logger.warning("%s: polishing to an exact vertex failed; using the solver's answer", what)
-            notes.append("polish to an exact vertex failed: solver's answer projected onto e_i = 1")
-    note = "; ".join([base, *notes])
-    return _finish(tk, n, i, "optimal", criterion, rows, delta, note, (knots, A))
+        return np.linalg.lstsq(B, rhs, rcond=None)[0]
+    if criterion == "L2":
+        return _least_squares(AK, a)
+    if enumerate_first and (delta := _closed_form(AK, a, criterion)) is not None:
+        return delta
+    eye = np.eye(q)
+    what = f"{criterion}-optimal correction of knot {i}"
+    if criterion == "S":  # x = [d (p), s (q)]: min sum s, AK d - s <= 0, -AK d - s <= 0, a.d = 1
+        c = np.concatenate((np.zeros(p), np.ones(q)))
+        G = np.block([[AK, -eye], [-AK, -eye]])
+        Aeq = np.concatenate((a, np.zeros(q)))[None, :]
+    else:  # x = [d (p), z]: min z, AK d - z <= 0, -AK d - z <= 0, a.d = 1
+        c = np.concatenate((np.zeros(p), [1.0]))
+        ones = np.ones((q, 1))
+        G = np.block([[AK, -ones], [-AK, -ones]])
+        Aeq = np.concatenate((a, [0.0]))[None, :]
+    x = _solve_lp(c, G, np.zeros(2 * q), Aeq, np.ones(1), solver, what)
+    d_hat = _project(a, x[:p])
+    polish = _polish_sum if criterion == "S" else _polish_max
+    delta, ok = polish(AK, a, d_hat)
+    if not ok:
+        logger.warning("%s: polishing to an exact vertex failed; using the solver's answer", what)
+        notes.append("polish to an exact vertex failed: solver's answer projected onto e_i = 1")
+    return delta
+
+
+def _local_problem(tk: np.ndarray, n: int, i: int, rows: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The knots the rows reach, their collocation matrix A, its row a at knot i and the others AK."""
+    knots, A = _local_collocation(tk, n, rows)
+    ii = int(np.searchsorted(knots, i))
+    return knots, A, A[ii], np.delete(A, ii, axis=0)
+
+
+def optimal_correction(tk: np.ndarray, n: int, i: int, criterion: str, window: int, min_row: int,
+                       solver: str) -> Correction:
+    """The optimal correction of knot ``i`` (validated arguments; see :func:`.bspline_weights.correction_weights`)."""
+    rows, notes = _window(tk, n, i, window, min_row)
+    knots, A, a, AK = _local_problem(tk, n, i, rows)
+    delta = _delta(AK, a, i, criterion, solver, notes)
+    return _finish(tk, n, i, "optimal", criterion, rows, delta, _note(criterion, rows, notes), (knots, A))
+
+
+def optimal_corrections(tk: np.ndarray, n: int, items: list[tuple[int, int]], criterion: str, window: int,
+                        solver: str = "osqp", values: np.ndarray | None = None) -> list[Correction | MethodError]:
+    """:func:`optimal_correction` of many interior knots ``items = [(i, min_row), ...]`` (validated
+    arguments, strictly increasing knots), vectorised over the knots whose local problems have one shape
+    (rows, touched knots and the knot's place among them): their collocation matrices from the interior knot
+    values (the floating-point operations of :func:`._local_collocation`), the certified vertex enumeration
+    or least squares, and the normalisation of :func:`._finish`, one batched call each.  A knot the batch
+    does not settle (no certified vertex, a zero weight, a cancelled window) goes through the steps of
+    :func:`optimal_correction`.  Returns, per item, its Correction or the MethodError
+    :func:`optimal_correction` raises.  ``values`` is :func:`.bspline_batch.interior_knot_values` of ``tk``
+    if the caller has it."""
+    V = bspline_batch.interior_knot_values(tk) if values is None else values
+    out: list[Correction | MethodError | None] = [None] * len(items)
+    windows: list = [None] * len(items)
+    groups: dict[tuple[int, int, int, int], list[int]] = {}
+    for j, (i, min_row) in enumerate(items):
+        try:
+            rows, notes = _window(tk, n, i, window, min_row)
+        except MethodError as exc:
+            out[j] = exc
+            continue
+        windows[j] = (rows, notes)
+        lo, hi = int(rows[0]), int(rows[-1])
+        k0 = max(1, lo - 2)  # admissible rows (2..n) vanish at the end knots: only interior knots are touched
+        groups.setdefault((hi - lo + 1, min(n - 1, hi) - k0 + 1), []).append(j)
+    for (p, K), js in groups.items():
+        lo = np.array([int(windows[j][0][0]) for j in js])
+        k0 = np.maximum(lo - 2, 1)
+        ii = np.array([items[j][0] for j in js]) - k0
+        A = bspline_batch.local_matrix(V, k0, lo, K, p)
+        at = np.arange(len(js))
+        a = A[at, ii]
+        AK = A[np.arange(K)[None, :] != ii[:, None]].reshape(len(js), K - 1, p)
+        if p == 1:
+            d, good = 1.0 / a, np.ones(len(js), dtype=bool)
+        elif K - 1 <= p - 1:  # every other effect can be cancelled: one by one (least squares)
+            d, good = np.ones((len(js), p)), np.zeros(len(js), dtype=bool)
+        elif criterion == "L2":
+            d, good = bspline_batch.solve_l2(AK, a)
+        elif _enumerable(K - 1, p, criterion):
+            d, good = _enumerated(AK, a, criterion)
+        else:
+            d, good = np.ones((len(js), p)), np.zeros(len(js), dtype=bool)
+        tried = criterion != "L2" and _enumerable(K - 1, p, criterion)
+        w, e, settled, first, last = bspline_batch.normalised(A, a, d, good, ii)
+        settled &= (first == 0) & (last == p - 1)
+        for b, j in enumerate(js):
+            i = items[j][0]
+            rows, notes = windows[j]
+            knots = np.arange(k0[b], k0[b] + K)
+            if settled[b]:
+                out[j] = Correction(knot=i, method="optimal", criterion=criterion, indices=_freeze(rows),
+                                    weights=_freeze(w[b]), effect_knots=_freeze(knots), effects=_freeze(e[b]),
+                                    span=(float(tk[rows[0]]), float(tk[rows[-1] + 4])),
+                                    note=_note(criterion, rows, notes), n_knots=n + 1)
+                continue
+            delta = d[b] if good[b] else _delta(AK[b], a[b], i, criterion, solver, notes,
+                                                 enumerate_first=not tried)
+            out[j] = _finish(tk, n, i, "optimal", criterion, rows, delta, _note(criterion, rows, notes),
+                             (knots, A[b]))
+    return out  # type: ignore[return-value]

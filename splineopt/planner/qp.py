@@ -156,6 +156,13 @@ class ActiveSetBackend(OSQPBackend):
         self.fallbacks = 0  # problems handed to OSQP
         self._kernel = _active_set_kernel()  # compiled (or loaded from numba's cache) here, not in a solve
 
+    def reserve(self, sizes: Any) -> None:
+        """Nothing ahead of time while the active-set kernel answers (OSQP, its fallback, took none of the
+        benchmark suites' event QPs: a fallback sets its workspace up on first use, about 0.5 ms); without
+        numba OSQP answers every problem and its workspaces are set up as :meth:`OSQPBackend.reserve` does."""
+        if self._kernel is None:
+            super().reserve(sizes)
+
     def solve(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray,
               hi: np.ndarray) -> tuple[str, np.ndarray | None]:
         if self._kernel is None:  # numba is not installed: OSQP answers

@@ -154,14 +154,15 @@ def knot_basis(a: np.ndarray, b: np.ndarray, c: np.ndarray, e: np.ndarray, f: np
     N_k = (e-c)^2/((e-b)(e-a)), N_{k+2} = (c-b)^2/((f-b)(e-b)), N_{k+1} the rest of one) and the weights of the
     derivative's rows k+1, k+2 ((e-c)/(e-b) and its complement); a zero-length interval gives 0 (or weight 1).
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n0 = np.where(e > c, (e - c) ** 2 / ((e - b) * (e - a)), 0.0)
-        n2 = np.where(c > b, (c - b) ** 2 / ((f - b) * (e - b)), 0.0)
-        wl = np.where(e > b, (e - c) / (e - b), 1.0)
-        wr = 1.0 - wl
-    n0 = np.nan_to_num(n0)
-    n2 = np.nan_to_num(n2)
-    return n0, 1.0 - n0 - n2, n2, wl, wr
+    shape = np.broadcast_shapes(np.shape(a), np.shape(b), np.shape(c), np.shape(e), np.shape(f))
+    eb = e - b
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        n0 = np.divide((e - c) ** 2, eb * (e - a), out=np.zeros(shape), where=e > c)
+        n2 = np.divide((c - b) ** 2, (f - b) * eb, out=np.zeros(shape), where=c > b)
+        wl = np.divide(e - c, eb, out=np.ones(shape), where=e > b)
+    if not (np.isfinite(n0).all() and np.isfinite(n2).all()):  # intervals below ~1e-154 s overflow
+        n0, n2 = np.nan_to_num(n0), np.nan_to_num(n2)
+    return n0, 1.0 - n0 - n2, n2, wl, 1.0 - wl
 
 
 def bspline_knot_hermite(tk: np.ndarray, d: np.ndarray, k_lo: int, k_hi: int) -> tuple[np.ndarray, np.ndarray]:
