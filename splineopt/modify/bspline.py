@@ -278,7 +278,7 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
         prep = ctx.tables.get(key)
         if prep is None or prep.table.k_first > k_first:
             if values is None:
-                values, frame = interior_knot_values(ctx.tk), knot_frame(ctx.tk)
+                values, frame = _knot_data(ctx)
             table = weight_table(ctx.tk, method, criterion, window, off, k_first=k_first, values=values,
                                  frame=frame)
             prep = ctx.tables[key] = PreparedWeights(table, method, criterion, window, off)
@@ -300,7 +300,7 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
         return
     todo = list(dict.fromkeys(todo))
     if values is None:
-        values, frame = interior_knot_values(ctx.tk), knot_frame(ctx.tk)
+        values, frame = _knot_data(ctx)
     if method == "optimal":
         _solve_together(ctx, todo, criterion, window, values)
     for k, min_row in todo:  # the rest one by one (end knots, fixed methods: closed forms)
@@ -316,6 +316,15 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
         except MethodError:
             continue
         prep.has[k] = True
+
+
+def _knot_data(ctx: Lineage) -> tuple[np.ndarray, np.ndarray]:
+    """The lineage's interior knot values and knot frame (:func:`.bspline_batch.interior_knot_values`,
+    :func:`.bspline_batch.knot_frame`), computed once and kept with its tables (they depend on the knots)."""
+    data = ctx.tables.get("bspline-knot-data")
+    if data is None:
+        data = ctx.tables["bspline-knot-data"] = (interior_knot_values(ctx.tk), knot_frame(ctx.tk))
+    return data
 
 
 def _solve_together(ctx: Lineage, todo: list[tuple[int, int]], criterion: str, window: int,
