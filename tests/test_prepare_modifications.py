@@ -416,3 +416,30 @@ def test_batched_knot_data_equal_the_scalar_formulas():
         for j in range(6):
             y, v = bspline_knot_hermite(tk, dd[j][:, None], int(k_lo[j]), int(k_lo[j]) + K - 1)
             np.testing.assert_array_equal(got[j], np.stack([y[:, 0], v[:, 0]], axis=1))
+
+
+def test_square_s_closed_form_equals_the_enumeration():
+    """_square_s (the S optimum of square local problems of several sizes, padded into one batch) gives each
+    problem the certified optimum of the enumeration (optimal_s) on the problem alone: the same vertex,
+    weights to 1e-12, zeros on the padding, 1 / a for one row."""
+    from splineopt.modify.bspline_batch import optimal_s
+
+    rng = np.random.default_rng(21)
+    ps = rng.integers(1, 6, size=300)
+    P = int(ps.max())
+    AK = np.zeros((ps.size, P, P))
+    a = np.zeros((ps.size, P))
+    for b, p in enumerate(ps):
+        AK[b, :p, :p] = rng.normal(size=(p, p))
+        a[b, :p] = rng.normal(size=p)
+    d, good = corr._square_s(AK, a, ps)
+    assert good.mean() > 0.95
+    for b, p in enumerate(ps):
+        assert np.all(d[b, p:] == 0.0)
+        if p == 1:
+            assert d[b, 0] == 1.0 / a[b, 0]
+            continue
+        ref, ok = optimal_s(AK[None, b, :p, :p], a[None, b, :p])
+        assert bool(ok[0]) == bool(good[b])
+        if good[b]:
+            np.testing.assert_allclose(d[b, :p], ref[0], rtol=1e-10, atol=1e-12)

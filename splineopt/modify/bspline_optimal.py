@@ -414,17 +414,18 @@ def optimal_corrections(tk: np.ndarray, n: int, items: list[tuple[int, int]], cr
                         solver: str = "osqp", values: np.ndarray | None = None) -> list[Correction | MethodError]:
     """:func:`optimal_correction` of many interior knots ``items = [(i, min_row), ...]`` (validated
     arguments, strictly increasing knots), vectorised over the knots whose local problems have one shape
-    (rows, touched knots and the knot's place among them): their collocation matrices from the interior knot
-    values (the floating-point operations of :func:`._local_collocation`), the certified vertex enumeration
-    or least squares, and the normalisation of :func:`._finish`, one batched call each.  A knot the batch
-    does not settle (no certified vertex, a zero weight, a cancelled window) goes through the steps of
+    (rows and touched knots): their collocation matrices from the interior knot values (the floating-point
+    operations of :func:`._local_collocation`), the certified vertex enumeration or least squares, and the
+    normalisation of :func:`._finish`, one batched call each.  The S problems with as many other touched knots
+    as rows (the windows the ends shrink) go together whatever their size (:func:`_square_s`).  A knot the
+    batch does not settle (no certified vertex, a zero weight, a cancelled window) goes through the steps of
     :func:`optimal_correction`.  Returns, per item, its Correction or the MethodError
     :func:`optimal_correction` raises.  ``values`` is :func:`.bspline_batch.interior_knot_values` of ``tk``
     if the caller has it."""
     V = bspline_batch.interior_knot_values(tk) if values is None else values
     out: list[Correction | MethodError | None] = [None] * len(items)
     windows: list = [None] * len(items)
-    groups: dict[tuple[int, int, int, int], list[int]] = {}
+    groups: dict[tuple, list[int]] = {}
     for j, (i, min_row) in enumerate(items):
         try:
             rows, notes = _window(tk, n, i, window, min_row)
@@ -434,40 +435,90 @@ def optimal_corrections(tk: np.ndarray, n: int, items: list[tuple[int, int]], cr
         windows[j] = (rows, notes)
         lo, hi = int(rows[0]), int(rows[-1])
         k0 = max(1, lo - 2)  # admissible rows (2..n) vanish at the end knots: only interior knots are touched
-        groups.setdefault((hi - lo + 1, min(n - 1, hi) - k0 + 1), []).append(j)
-    for (p, K), js in groups.items():
+        p, K = hi - lo + 1, min(n - 1, hi) - k0 + 1
+        square = criterion == "S" and K - 1 == p and _enumerable(p, p, criterion)
+        groups.setdefault(("square",) if square else (p, K), []).append(j)
+    for key, js in groups.items():
+        B = len(js)
         lo = np.array([int(windows[j][0][0]) for j in js])
+        hi = np.array([int(windows[j][0][-1]) for j in js])
         k0 = np.maximum(lo - 2, 1)
+        ps, Ks = hi - lo + 1, np.minimum(n - 1, hi) - k0 + 1
+        p, K = int(ps.max()), int(Ks.max())
         ii = np.array([items[j][0] for j in js]) - k0
-        A = bspline_batch.local_matrix(V, k0, lo, K, p)
-        at = np.arange(len(js))
+        at = np.arange(B)
+        if key[0] == "square":  # padded to the largest: zero rows and columns outside each problem
+            Vp = np.concatenate([V, np.zeros((K, 3))])
+            A = bspline_batch.local_matrix(Vp, k0, lo, K, p)
+            outside = (np.arange(K)[None, :, None] >= Ks[:, None, None]) | (np.arange(p)[None, None, :]
+                                                                              >= ps[:, None, None])
+            A[outside] = 0.0
+        else:
+            A = bspline_batch.local_matrix(V, k0, lo, K, p)
         a = A[at, ii]
-        AK = A[np.arange(K)[None, :] != ii[:, None]].reshape(len(js), K - 1, p)
-        if p == 1:
-            d, good = 1.0 / a, np.ones(len(js), dtype=bool)
+        AK = A[np.arange(K)[None, :] != ii[:, None]].reshape(B, K - 1, p)
+        tried = criterion != "L2" and _enumerable(K - 1, p, criterion)
+        if key[0] == "square":
+            d, good = _square_s(AK, a, ps)
+            tried = False  # the per-knot path enumerates what the closed form left
+        elif p == 1:
+            d, good = 1.0 / a, np.ones(B, dtype=bool)
         elif K - 1 <= p - 1:  # every other effect can be cancelled: one by one (least squares)
-            d, good = np.ones((len(js), p)), np.zeros(len(js), dtype=bool)
+            d, good = np.ones((B, p)), np.zeros(B, dtype=bool)
         elif criterion == "L2":
             d, good = bspline_batch.solve_l2(AK, a)
-        elif _enumerable(K - 1, p, criterion):
+        elif tried:
             d, good = _enumerated(AK, a, criterion)
         else:
-            d, good = np.ones((len(js), p)), np.zeros(len(js), dtype=bool)
-        tried = criterion != "L2" and _enumerable(K - 1, p, criterion)
+            d, good = np.ones((B, p)), np.zeros(B, dtype=bool)
         w, e, settled, first, last = bspline_batch.normalised(A, a, d, good, ii)
-        settled &= (first == 0) & (last == p - 1)
+        settled &= (first == 0) & (last == ps - 1)
         for b, j in enumerate(js):
             i = items[j][0]
             rows, notes = windows[j]
-            knots = np.arange(k0[b], k0[b] + K)
+            pb, Kb = int(ps[b]), int(Ks[b])
+            knots = np.arange(k0[b], k0[b] + Kb)
             if settled[b]:
                 out[j] = Correction(knot=i, method="optimal", criterion=criterion, indices=_freeze(rows),
-                                    weights=_freeze(w[b]), effect_knots=_freeze(knots), effects=_freeze(e[b]),
-                                    span=(float(tk[rows[0]]), float(tk[rows[-1] + 4])),
+                                    weights=_freeze(w[b, :pb]), effect_knots=_freeze(knots),
+                                    effects=_freeze(e[b, :Kb]), span=(float(tk[rows[0]]), float(tk[rows[-1] + 4])),
                                     note=_note(criterion, rows, notes), n_knots=n + 1)
                 continue
-            delta = d[b] if good[b] else _delta(AK[b], a[b], i, criterion, solver, notes,
-                                                 enumerate_first=not tried)
-            out[j] = _finish(tk, n, i, "optimal", criterion, rows, delta, _note(criterion, rows, notes),
-                             (knots, A[b]))
+            Ab = A[b, :Kb, :pb]
+            ab, AKb = Ab[ii[b]], np.delete(Ab, ii[b], axis=0)
+            delta = d[b, :pb] if good[b] else _delta(AKb, ab, i, criterion, solver, notes, enumerate_first=not tried)
+            out[j] = _finish(tk, n, i, "optimal", criterion, rows, delta, _note(criterion, rows, notes), (knots, Ab))
     return out  # type: ignore[return-value]
+
+
+def _square_s(AK: np.ndarray, a: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The S-optimal row changes of local problems with as many other knots as rows (AK square), padded to
+    one size: AK (B, P, P), a (B, P), each problem in its leading ``ps[b]`` rows and columns (zeros
+    elsewhere).  Returns δ (B, P) (zeros outside each problem) and the mask of the certified ones.
+
+    With AK square the attainable effects e = AK δ (a·δ = 1) are the hyperplane c·e = 1, ``c = AK⁻ᵀ a``;
+    Σ|e| >= 1 / max|c_k| there (Hölder), with equality at e = e_k / c_k for the largest |c_k| (of equal ones
+    the last, which the enumeration of :func:`.bspline_batch.solve_s` meets first).  The padding
+    is an identity block (its effects are its row changes: zero at the optimum), so every problem solves in
+    one batched call; each answer passes :func:`.bspline_batch.certify_s`.  A one-row problem is 1 / a."""
+    B, P, _ = AK.shape
+    pad = np.arange(P)[None, :] >= ps[:, None]
+    M = AK.copy()
+    M[:, np.arange(P), np.arange(P)] += pad  # identity on the padded block
+    c, okc = bspline_batch._solve(np.swapaxes(M, 1, 2), a)
+    mag = np.where(pad | ~okc[:, None], -1.0, np.abs(np.where(okc[:, None], c, 0.0)))
+    k = P - 1 - np.argmax(mag[:, ::-1], axis=1)
+    at = np.arange(B)
+    e = np.zeros((B, P))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        e[at, k] = 1.0 / c[at, k]
+    d, okd = bspline_batch._solve(M, e)
+    good = okc & okd & (mag[at, k] > 0.0)
+    one = ps == 1
+    d[one] = 0.0
+    d[one, 0] = 1.0 / a[one, 0]
+    good |= one
+    d = np.where(good[:, None], d, 1.0)
+    zero = np.sort(np.where(np.arange(P)[None, :] == k[:, None], P, np.arange(P)[None, :]), axis=1)[:, : P - 1]
+    good &= one | bspline_batch.certify_s(M, a, zero, d)
+    return d, good
