@@ -443,3 +443,52 @@ def test_square_s_closed_form_equals_the_enumeration():
         assert bool(ok[0]) == bool(good[b])
         if good[b]:
             np.testing.assert_allclose(d[b, :p], ref[0], rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("window", [1, 2, 3])
+def test_tables_built_together_equal_the_tables_one_by_one(window):
+    """weight_tables (every row offset's S table, their vertices in one padded batch) gives each offset the
+    table weight_table builds alone (itself checked against the LP oracle above): the same knots settled,
+    rows, cuts, weights, effects and knot data to 1e-12."""
+    from splineopt.modify.bspline_batch import weight_tables
+
+    rng = np.random.default_rng(seed_of("tables", window))
+    for trial in range(4):
+        n = int(rng.integers(10, 60))
+        t = np.arange(n + 1.0) * 0.5 if trial == 0 else random_times(rng, n, lo=0.2, hi=2.0)
+        tk = extended_knots(t)
+        offsets = tuple(range(window + 2))
+        k_first = int(rng.integers(0, 4))
+        for off, tab in zip(offsets, weight_tables(tk, "optimal", "S", window, offsets, k_first=k_first)):
+            ref = weight_table(tk, "optimal", "S", window, off, k_first=k_first)
+            np.testing.assert_array_equal(tab.ok, ref.ok)
+            assert tab.ok.sum() > 0
+            for name in ("r_lo", "k_lo", "cut_lo", "cut_hi"):
+                np.testing.assert_array_equal(getattr(tab, name)[tab.ok], getattr(ref, name)[ref.ok])
+            for name in ("w", "effects", "dknot"):
+                np.testing.assert_allclose(getattr(tab, name)[tab.ok], getattr(ref, name)[ref.ok], rtol=RTOL,
+                                           atol=RTOL)
+
+
+def test_optimal_s_padded_equals_optimal_s_on_each_problem():
+    """optimal_s_padded (problems of several sizes in one batch, the likely vertex first) gives each random
+    problem what optimal_s gives it alone: the same certified mask, weights to 1e-10, zeros on the padding
+    -- the guess fails on many of them, so the per-size fallback is exercised too."""
+    from splineopt.modify.bspline_batch import optimal_s, optimal_s_padded
+
+    rng = np.random.default_rng(13)
+    ps = rng.integers(2, 6, size=300)
+    P = int(ps.max())
+    AK = np.zeros((ps.size, P + 1, P))
+    a = np.zeros((ps.size, P))
+    for b, p in enumerate(ps):
+        AK[b, : p + 1, :p] = rng.normal(size=(p + 1, p))
+        a[b, :p] = rng.normal(size=p)
+    d, cert = optimal_s_padded(AK, a, ps)
+    for b, p in enumerate(ps):
+        ref, ok = optimal_s(AK[None, b, : p + 1, :p], a[None, b, :p])
+        assert bool(cert[b]) == bool(ok[0])
+        assert np.all(d[b, p:] == 0.0)
+        if cert[b]:
+            np.testing.assert_allclose(d[b, :p], ref[0], rtol=1e-10, atol=1e-12)
+    assert cert.mean() > 0.9

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import MethodError
 from ..splines.algebraic import bspline_knot_hermite
 from ..splines.lineage import Lineage, Pieces
-from .bspline_batch import WeightTable, interior_knot_values, knot_frame, knot_hermite, weight_table
+from .bspline_batch import WeightTable, interior_knot_values, knot_frame, knot_hermite, weight_tables
 from .bspline_common import Correction
 from .bspline_optimal import optimal_corrections
 from .bspline_weights import correction_weights
@@ -273,15 +273,17 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
     todo: list[tuple[int, int]] = []  # (knot, row limit) of the per-knot corrections
     shrunk: list[tuple[PreparedWeights, int]] = []  # shrunk windows that are those without t_now
     values = frame = None  # the knot data the tables and the per-knot batch share, on first need
+    missing = [off for off in offsets
+               if (got := ctx.tables.get(_table_key(method, criterion, window, off))) is None
+               or got.table.k_first > k_first]
+    if missing:  # the tables still to build, together (one batch of vertices for the S-optimal ones)
+        values, frame = _knot_data(ctx)
+        for off, table in zip(missing, weight_tables(ctx.tk, method, criterion, window, tuple(missing),
+                                                     k_first=k_first, values=values, frame=frame)):
+            ctx.tables[_table_key(method, criterion, window, off)] = PreparedWeights(table, method, criterion,
+                                                                                     window, off)
     for off in offsets:
-        key = _table_key(method, criterion, window, off)
-        prep = ctx.tables.get(key)
-        if prep is None or prep.table.k_first > k_first:
-            if values is None:
-                values, frame = _knot_data(ctx)
-            table = weight_table(ctx.tk, method, criterion, window, off, k_first=k_first, values=values,
-                                 frame=frame)
-            prep = ctx.tables[key] = PreparedWeights(table, method, criterion, window, off)
+        prep = ctx.tables[_table_key(method, criterion, window, off)]
         for k in np.flatnonzero(~prep.has[k_first:]) + k_first:
             k = int(k)
             if off == 0:

@@ -35,9 +35,9 @@ import numpy as np
 from ..splines.algebraic import knot_basis
 from .bspline_common import INTERPOLATION_TOL, UNIFORM_RTOL, ZERO_WEIGHT_RTOL
 
-__all__ = ["WeightTable", "weight_table", "knot_values", "interior_knot_values", "knot_hermite", "knot_frame",
-           "local_matrix", "normalised", "optimal_s", "solve_s", "solve_minmax", "solve_l2", "certify_s",
-           "certify_minmax"]
+__all__ = ["WeightTable", "weight_table", "weight_tables", "knot_values", "interior_knot_values", "knot_hermite",
+           "knot_frame", "local_matrix", "normalised", "optimal_s", "optimal_s_padded", "solve_s", "solve_minmax",
+           "solve_l2", "certify_s", "certify_minmax"]
 
 #: Slack on the dual certificate (the value of :data:`.bspline_optimal.DUAL_TOL`, repeated to keep this
 #: module free of the solver imports).
@@ -224,6 +224,38 @@ def optimal_s(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         de = np.where(oke[:, None], de, 1.0)
         d[todo] = de
         cert[todo] = oke & certify_s(AKt, at, ze, de)
+    return d, cert
+
+
+def optimal_s_padded(AK: np.ndarray, a: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`optimal_s` of problems of several sizes with one more other knot than rows, padded into one
+    batch: AK (B, P + 1, P), a (B, P), problem b in the leading ``ps[b] + 1`` rows and ``ps[b]`` columns
+    (zeros elsewhere).  Returns δ (B, P) (zeros outside each problem) and the mask of the certified ones.
+
+    The padding becomes an identity block (its effects are its own row changes, zero at any optimum, so the
+    padded problem has the same optimum); the likely vertex of :func:`optimal_s` (the outermost real knots'
+    effects non-zero, the padding's zero) is tried on all at once and certified by :func:`certify_s`; the
+    rest go through :func:`optimal_s` one size at a time, on the problems alone."""
+    B, Q, P = AK.shape
+    cols = np.arange(P)[None, :]
+    pad = cols >= ps[:, None]
+    M = AK.copy()
+    bb, cc = np.nonzero(pad)
+    M[bb, cc + 1, cc] = 1.0  # padded column c pairs with row c + 1 (the real rows are 0 .. p_b)
+    r = np.arange(Q)[None, :]
+    zero = np.nonzero(((r >= 1) & (r <= ps[:, None] - 1)) | (r >= ps[:, None] + 1))[1].reshape(B, P - 1)
+    S = np.empty((B, P, P))
+    S[:, : P - 1, :] = M[np.arange(B)[:, None], zero]
+    S[:, P - 1, :] = a
+    rhs = np.zeros((B, P))
+    rhs[:, -1] = 1.0
+    d, ok = _solve(S, rhs)
+    d = np.where(ok[:, None], d, 1.0)
+    cert = ok & certify_s(M, a, zero, d)
+    d = np.where(pad, 0.0, d)
+    for p in np.unique(ps[~cert]).tolist():
+        sel = np.flatnonzero(~cert & (ps == p))
+        d[sel, :p], cert[sel] = optimal_s(AK[sel, : p + 1, :p], a[sel, :p])
     return d, cert
 
 
@@ -418,11 +450,62 @@ def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offse
     vector [s]; ``values`` and ``frame`` are :func:`interior_knot_values` and :func:`knot_frame` of it, if the
     caller has them (tables of one knot vector share them).
     """
+    return weight_tables(tk, method, criterion, window, (offset,), k_first=k_first, values=values,
+                         frame=frame)[0]
+
+
+def weight_tables(tk: np.ndarray, method: str, criterion: str, window: int, offsets: tuple[int, ...], *,
+                  k_first: int = 0, values: np.ndarray | None = None,
+                  frame: np.ndarray | None = None) -> list[WeightTable]:
+    """:func:`weight_table` of each row offset in ``offsets``; the S-optimal vertices of all of them are found
+    in one batch (:func:`optimal_s_padded`) where their knots fit one block."""
     n = tk.shape[0] - 7
-    first, last = _rows_of(method, window, offset)
-    p = last - first + 1
-    K = p + 2
-    N = n + 1
+    V = values
+    jobs = []
+    for offset in offsets:
+        first, last = _rows_of(method, window, offset)
+        p = last - first + 1
+        K = p + 2
+        ks_all = generic_knots(n, method, window, offset)
+        ks_all = ks_all[ks_all >= k_first]
+        blocks = []
+        if ks_all.size and p >= 1:
+            V = interior_knot_values(tk) if V is None else V
+            block = max(1, min(BLOCK, BLOCK_FLOATS // ((p + 2) ** 3)))
+            for s in range(0, ks_all.size, block):
+                ks = ks_all[s : s + block]
+                lo = ks + first
+                ii = -first + 2  # index of knot i among the touched knots lo - 2 ..
+                A = local_matrix(V, lo - 2, lo, K, p)
+                blocks.append([ks, lo, ii, A, A[:, ii, :], np.delete(A, ii, axis=1), None, None])
+        jobs.append((p, K, blocks))
+    together = [(p, blk) for p, _, blocks in jobs for blk in blocks]
+    if (method == "optimal" and criterion == "S" and len(together) > 1 and all(p >= 2 for p, _ in together)
+            and sum(blk[0].size for _, blk in together) <= BLOCK):
+        P = max(p for p, _ in together)
+        AK = np.zeros((sum(blk[0].size for _, blk in together), P + 1, P))
+        a = np.zeros(AK.shape[::2])
+        ps = np.concatenate([np.full(blk[0].size, p) for p, blk in together])
+        at = 0
+        for p, blk in together:
+            m = blk[0].size
+            AK[at : at + m, : p + 1, :p] = blk[5]
+            a[at : at + m, :p] = blk[4]
+            at += m
+        d, good = optimal_s_padded(AK, a, ps)
+        at = 0
+        for p, blk in together:
+            m = blk[0].size
+            blk[6], blk[7] = d[at : at + m, :p], good[at : at + m]
+            at += m
+    return [_table(tk, V, method, criterion, p, K, blocks, k_first, frame) for p, K, blocks in jobs]
+
+
+def _table(tk: np.ndarray, V: np.ndarray | None, method: str, criterion: str, p: int, K: int, blocks: list,
+           k_first: int, frame: np.ndarray | None) -> WeightTable:
+    """One :class:`WeightTable` from its blocks of local problems (row changes already found where the block
+    has them)."""
+    N = tk.shape[0] - 6
     ok = np.zeros(N, dtype=bool)
     r_lo = np.zeros(N, dtype=int)
     W = np.zeros((N, p))
@@ -431,19 +514,9 @@ def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offse
     dknot = np.zeros((N, K, 2))
     cut_lo = np.zeros(N, dtype=int)
     cut_hi = np.zeros(N, dtype=int)
-    ks_all = generic_knots(n, method, window, offset)
-    ks_all = ks_all[ks_all >= k_first]
-    if ks_all.size and p >= 1:
-        V = interior_knot_values(tk) if values is None else values
-        block = max(1, min(BLOCK, BLOCK_FLOATS // ((p + 2) ** 3)))
-        for s in range(0, ks_all.size, block):
-            ks = ks_all[s : s + block]
-            lo = ks + first
-            j0 = lo - 2
-            ii = -first + 2  # index of knot i among the touched knots j0 ..
-            A = local_matrix(V, j0, lo, K, p)
-            a = A[:, ii, :]
-            AK = np.delete(A, ii, axis=1)
+    for ks, lo, ii, A, a, AK, d, good in blocks:
+        j0 = lo - 2
+        if d is None:
             good = np.ones(ks.shape[0], dtype=bool)
             if method == "one-point":
                 d = 1.0 / V[ks, 1:2]
@@ -469,17 +542,17 @@ def weight_table(tk: np.ndarray, method: str, criterion: str, window: int, offse
                 d, act, sign, good = solve_minmax(AK, a)
                 d = np.where(good[:, None], d, 1.0)
                 good &= certify_minmax(AK, a, act, sign)
-            d, e, good, f, last = normalised(A, a, d, good, ii)
-            dd = np.zeros((ks.shape[0], K + 2))
-            dd[:, 2 : p + 2] = d
-            ok[ks] = good
-            r_lo[ks] = lo
-            W[ks] = d
-            k_lo[ks] = j0
-            cut_lo[ks] = f
-            cut_hi[ks] = p - 1 - last
-            eff[ks] = e
-            dknot[ks] = knot_hermite(tk, j0, dd, frame)
+        d, e, good, f, last = normalised(A, a, d, good, ii)
+        dd = np.zeros((ks.shape[0], K + 2))
+        dd[:, 2 : p + 2] = d
+        ok[ks] = good
+        r_lo[ks] = lo
+        W[ks] = d
+        k_lo[ks] = j0
+        cut_lo[ks] = f
+        cut_hi[ks] = p - 1 - last
+        eff[ks] = e
+        dknot[ks] = knot_hermite(tk, j0, dd, frame)
     for arr in (ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi):
         arr.setflags(write=False)
     return WeightTable(ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi, k_first)
