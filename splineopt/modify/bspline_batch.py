@@ -477,7 +477,7 @@ def weight_tables(tk: np.ndarray, method: str, criterion: str, window: int, offs
                 lo = ks + first
                 ii = -first + 2  # index of knot i among the touched knots lo - 2 ..
                 A = local_matrix(V, lo - 2, lo, K, p)
-                blocks.append([ks, lo, ii, A, A[:, ii, :], np.delete(A, ii, axis=1), None, None])
+                blocks.append([ks, lo, ii, A, A[:, ii, :], np.delete(A, ii, axis=1), None, None, None])
         jobs.append((p, K, blocks))
     together = [(p, blk) for p, _, blocks in jobs for blk in blocks]
     if (method == "optimal" and criterion == "S" and len(together) > 1 and all(p >= 2 for p, _ in together)
@@ -493,10 +493,32 @@ def weight_tables(tk: np.ndarray, method: str, criterion: str, window: int, offs
             a[at : at + m, :p] = blk[4]
             at += m
         d, good = optimal_s_padded(AK, a, ps)
+        # normalised and knot data of every block at once too: the local matrices padded with zeros (a
+        # padded weight is zero: a cut at the end), each correction's rows placed within the knots 0..n
+        A = np.zeros((ps.size, P + 2, P))
+        ii = np.concatenate([np.full(blk[0].size, blk[2]) for _, blk in together])
+        j0 = np.concatenate([blk[1] - 2 for _, blk in together])
+        at = 0
+        for p, blk in together:
+            A[at : at + blk[0].size, : p + 2, :p] = blk[3]
+            at += blk[0].size
+        w, e, good, first, last = normalised(A, a, d, good, ii)
+        starts = np.minimum(j0, n - (P + 1))
+        dd = np.zeros((ps.size, P + 4))
+        at = 0
+        for p, blk in together:
+            sl = slice(at, at + blk[0].size)
+            dd[np.arange(sl.start, sl.stop)[:, None], (j0 - starts)[sl, None] + 2 + np.arange(p)] = w[sl, :p]
+            at = sl.stop
+        dk = knot_hermite(tk, starts, dd, frame)
         at = 0
         for p, blk in together:
             m = blk[0].size
-            blk[6], blk[7] = d[at : at + m, :p], good[at : at + m]
+            sl = slice(at, at + m)
+            off = (j0 - starts)[sl]
+            kn = dk[np.arange(at, at + m)[:, None], off[:, None] + np.arange(p + 2)[None, :]]
+            blk[6], blk[7] = d[sl, :p], good[sl]
+            blk[8] = (w[sl, :p], e[sl, : p + 2], good[sl], first[sl], last[sl], kn)
             at += m
     return [_table(tk, V, method, criterion, p, K, blocks, k_first, frame) for p, K, blocks in jobs]
 
@@ -514,8 +536,13 @@ def _table(tk: np.ndarray, V: np.ndarray | None, method: str, criterion: str, p:
     dknot = np.zeros((N, K, 2))
     cut_lo = np.zeros(N, dtype=int)
     cut_hi = np.zeros(N, dtype=int)
-    for ks, lo, ii, A, a, AK, d, good in blocks:
+    for ks, lo, ii, A, a, AK, d, good, done in blocks:
         j0 = lo - 2
+        if done is not None:  # normalised and knot data already (weight_tables)
+            d, e, good, f, last, kn = done
+            ok[ks], r_lo[ks], W[ks], k_lo[ks], cut_lo[ks], cut_hi[ks] = good, lo, d, j0, f, p - 1 - last
+            eff[ks], dknot[ks] = e, kn
+            continue
         if d is None:
             good = np.ones(ks.shape[0], dtype=bool)
             if method == "one-point":
