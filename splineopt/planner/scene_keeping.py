@@ -84,7 +84,8 @@ class SceneKeeping:
         method, criterion and window, and for the band corrections' method
         (:meth:`Trajectory.prepare_modifications`; O(n), kept in the trajectory's lineage, so the
         trajectories :meth:`avoid` returns use them too), sets up the QP solver's workspaces for the sizes of
-        the knot sets and bands :meth:`avoid` tries (when the solver has ``reserve``), and builds and keeps the
+        the knot sets and bands :meth:`avoid` tries (when the solver has ``reserve``; the default backend keeps
+        none while its compiled solver answers), and builds and keeps the
         swept bounding spheres of ``traj`` on a grid of [t_now, t_n]
         (:class:`splineopt.geometry.hierarchy.SweptSpheres`): the checks
         of a later :meth:`avoid` prove the intervals far from a new obstacle with them, without samples, and
