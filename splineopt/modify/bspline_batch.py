@@ -208,15 +208,7 @@ def optimal_s(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     cert = np.zeros(B, dtype=bool)
     todo = np.arange(B)
     if q >= p >= 2 and B and math.comb(q, p - 1) >= GUESS_MIN_CANDIDATES:
-        zero = np.broadcast_to(np.arange(1, p), (B, p - 1))
-        M = np.empty((B, p, p))
-        M[:, : p - 1, :] = AK[:, 1:p, :]
-        M[:, p - 1, :] = a
-        rhs = np.zeros((B, p))
-        rhs[:, -1] = 1.0
-        dg, okg = _solve(M, rhs)
-        d = np.where(okg[:, None], dg, 1.0)
-        cert = okg & certify_s(AK, a, zero, d)
+        d, cert = _try_vertex(AK, a, np.broadcast_to(np.arange(1, p), (B, p - 1)))
         todo = np.flatnonzero(~cert)
     if todo.size:
         AKt, at = AK[todo], a[todo]
@@ -225,6 +217,21 @@ def optimal_s(AK: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         d[todo] = de
         cert[todo] = oke & certify_s(AKt, at, ze, de)
     return d, cert
+
+
+def _try_vertex(AK: np.ndarray, a: np.ndarray, zero: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The vertex of min Σ|AK δ| s.t. a·δ = 1 whose zero effects are the rows ``zero`` (B, p − 1) of AK
+    (B, q, p), for a batch: δ (B, p) (ones where its system is not trustworthy) and the mask of the vertices
+    :func:`certify_s` proves optimal."""
+    B, _, p = AK.shape
+    S = np.empty((B, p, p))
+    S[:, : p - 1, :] = AK[np.arange(B)[:, None], zero]
+    S[:, p - 1, :] = a
+    rhs = np.zeros((B, p))
+    rhs[:, -1] = 1.0
+    d, ok = _solve(S, rhs)
+    d = np.where(ok[:, None], d, 1.0)
+    return d, ok & certify_s(AK, a, zero, d)
 
 
 def optimal_s_padded(AK: np.ndarray, a: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -244,14 +251,7 @@ def optimal_s_padded(AK: np.ndarray, a: np.ndarray, ps: np.ndarray) -> tuple[np.
     M[bb, cc + 1, cc] = 1.0  # padded column c pairs with row c + 1 (the real rows are 0 .. p_b)
     r = np.arange(Q)[None, :]
     zero = np.nonzero(((r >= 1) & (r <= ps[:, None] - 1)) | (r >= ps[:, None] + 1))[1].reshape(B, P - 1)
-    S = np.empty((B, P, P))
-    S[:, : P - 1, :] = M[np.arange(B)[:, None], zero]
-    S[:, P - 1, :] = a
-    rhs = np.zeros((B, P))
-    rhs[:, -1] = 1.0
-    d, ok = _solve(S, rhs)
-    d = np.where(ok[:, None], d, 1.0)
-    cert = ok & certify_s(M, a, zero, d)
+    d, cert = _try_vertex(M, a, zero)
     d = np.where(pad, 0.0, d)
     for p in np.unique(ps[~cert]).tolist():
         sel = np.flatnonzero(~cert & (ps == p))
