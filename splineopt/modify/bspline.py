@@ -263,7 +263,7 @@ def _updates_together(ctx: Lineage, todo: list[tuple[int, int]], method: str, cr
 
 def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int = 0) -> None:
     """Compute the corrections of knots ``k_first .. n`` for every row limit a later ``t_now`` may impose:
-    the tables of :func:`.bspline_batch.weight_table` (every generic knot, vectorised) and the few the tables
+    the tables of :func:`.bspline_batch.weight_tables` (every generic knot, vectorised) and the few the tables
     leave out (the ends, the knots near them, uncertified vertices), into the cache; the optimal corrections
     of those few are solved together (:func:`.bspline_optimal.optimal_corrections`).  Knots whose method
     raises :class:`MethodError` (five-point off uniform knots, say) are skipped: modifying them raises as
@@ -272,12 +272,11 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
     offsets = range(window + 2) if method == "optimal" else range(1)
     todo: list[tuple[int, int]] = []  # (knot, row limit) of the per-knot corrections
     shrunk: list[tuple[PreparedWeights, int]] = []  # shrunk windows that are those without t_now
-    values = frame = None  # the knot data the tables and the per-knot batch share, on first need
     missing = [off for off in offsets
                if (got := ctx.tables.get(_table_key(method, criterion, window, off))) is None
                or got.table.k_first > k_first]
     if missing:  # the tables still to build, together (one batch of vertices for the S-optimal ones)
-        values, frame = _knot_data(ctx)
+        values, frame = _knot_data(ctx)  # shared with the per-knot batches below
         for off, table in zip(missing, weight_tables(ctx.tk, method, criterion, window, tuple(missing),
                                                      k_first=k_first, values=values, frame=frame)):
             ctx.tables[_table_key(method, criterion, window, off)] = PreparedWeights(table, method, criterion,
@@ -298,11 +297,10 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
                 todo.append((k, 0))
             else:
                 todo.append((k, min_row))
-    if not todo and not shrunk:
+    if not todo:  # (every shrunk window is in todo too)
         return
     todo = list(dict.fromkeys(todo))
-    if values is None:
-        values, frame = _knot_data(ctx)
+    values, frame = _knot_data(ctx)
     if method == "optimal":
         _solve_together(ctx, todo, criterion, window, values)
     for k, min_row in todo:  # the rest one by one (end knots, fixed methods: closed forms)
@@ -330,7 +328,7 @@ def _knot_data(ctx: Lineage) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _solve_together(ctx: Lineage, todo: list[tuple[int, int]], criterion: str, window: int,
-                    values: np.ndarray | None) -> None:
+                    values: np.ndarray) -> None:
     """The optimal corrections of the interior ``(knot, row limit)`` pairs not yet cached, solved together,
     into the cache (the keys :func:`_correction_at` reads); a pair whose correction raises is left to the
     per-knot path (which raises it again)."""

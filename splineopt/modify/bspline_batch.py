@@ -477,56 +477,43 @@ def weight_tables(tk: np.ndarray, method: str, criterion: str, window: int, offs
                 lo = ks + first
                 ii = -first + 2  # index of knot i among the touched knots lo - 2 ..
                 A = local_matrix(V, lo - 2, lo, K, p)
-                blocks.append([ks, lo, ii, A, A[:, ii, :], np.delete(A, ii, axis=1), None, None, None])
+                blocks.append([ks, lo, ii, A, A[:, ii, :], np.delete(A, ii, axis=1), None])
         jobs.append((p, K, blocks))
     together = [(p, blk) for p, _, blocks in jobs for blk in blocks]
     if (method == "optimal" and criterion == "S" and len(together) > 1 and all(p >= 2 for p, _ in together)
             and sum(blk[0].size for _, blk in together) <= BLOCK):
         P = max(p for p, _ in together)
-        AK = np.zeros((sum(blk[0].size for _, blk in together), P + 1, P))
-        a = np.zeros(AK.shape[::2])
-        ps = np.concatenate([np.full(blk[0].size, p) for p, blk in together])
-        at = 0
-        for p, blk in together:
-            m = blk[0].size
-            AK[at : at + m, : p + 1, :p] = blk[5]
-            a[at : at + m, :p] = blk[4]
-            at += m
-        d, good = optimal_s_padded(AK, a, ps)
-        # normalised and knot data of every block at once too: the local matrices padded with zeros (a
-        # padded weight is zero: a cut at the end), each correction's rows placed within the knots 0..n
-        A = np.zeros((ps.size, P + 2, P))
-        ii = np.concatenate([np.full(blk[0].size, blk[2]) for _, blk in together])
+        sizes = [blk[0].size for _, blk in together]
+        slices = [slice(a, a + m) for a, m in zip(np.cumsum([0, *sizes[:-1]]).tolist(), sizes)]
+        B = sum(sizes)
+        # the local matrices padded with zeros to P rows (a padded weight is zero: a cut at the end)
+        A = np.zeros((B, P + 2, P))
+        AK = np.zeros((B, P + 1, P))
+        a = np.zeros((B, P))
+        for (p, blk), sl in zip(together, slices):
+            A[sl, : p + 2, :p], AK[sl, : p + 1, :p], a[sl, :p] = blk[3], blk[5], blk[4]
+        ps = np.concatenate([np.full(m, p) for (p, _), m in zip(together, sizes)])
+        ii = np.concatenate([np.full(m, blk[2]) for (_, blk), m in zip(together, sizes)])
         j0 = np.concatenate([blk[1] - 2 for _, blk in together])
-        at = 0
-        for p, blk in together:
-            A[at : at + blk[0].size, : p + 2, :p] = blk[3]
-            at += blk[0].size
+        d, good = optimal_s_padded(AK, a, ps)
         w, e, good, first, last = normalised(A, a, d, good, ii)
+        # the knot data of every correction in one call, its rows placed within the knots 0..n
         starts = np.minimum(j0, n - (P + 1))
-        dd = np.zeros((ps.size, P + 4))
-        at = 0
-        for p, blk in together:
-            sl = slice(at, at + blk[0].size)
-            dd[np.arange(sl.start, sl.stop)[:, None], (j0 - starts)[sl, None] + 2 + np.arange(p)] = w[sl, :p]
-            at = sl.stop
+        off = j0 - starts
+        dd = np.zeros((B, P + 4))
+        for (p, _), sl in zip(together, slices):
+            dd[np.arange(sl.start, sl.stop)[:, None], off[sl, None] + 2 + np.arange(p)] = w[sl, :p]
         dk = knot_hermite(tk, starts, dd, frame)
-        at = 0
-        for p, blk in together:
-            m = blk[0].size
-            sl = slice(at, at + m)
-            off = (j0 - starts)[sl]
-            kn = dk[np.arange(at, at + m)[:, None], off[:, None] + np.arange(p + 2)[None, :]]
-            blk[6], blk[7] = d[sl, :p], good[sl]
-            blk[8] = (w[sl, :p], e[sl, : p + 2], good[sl], first[sl], last[sl], kn)
-            at += m
+        for (p, blk), sl in zip(together, slices):
+            kn = dk[np.arange(sl.start, sl.stop)[:, None], off[sl, None] + np.arange(p + 2)[None, :]]
+            blk[6] = (w[sl, :p], e[sl, : p + 2], good[sl], first[sl], last[sl], kn)
     return [_table(tk, V, method, criterion, p, K, blocks, k_first, frame) for p, K, blocks in jobs]
 
 
 def _table(tk: np.ndarray, V: np.ndarray | None, method: str, criterion: str, p: int, K: int, blocks: list,
            k_first: int, frame: np.ndarray | None) -> WeightTable:
-    """One :class:`WeightTable` from its blocks of local problems (row changes already found where the block
-    has them)."""
+    """One :class:`WeightTable` from its blocks of local problems (normalised weights and knot data already
+    found where the block has them: :func:`weight_tables`)."""
     N = tk.shape[0] - 6
     ok = np.zeros(N, dtype=bool)
     r_lo = np.zeros(N, dtype=int)
@@ -536,14 +523,9 @@ def _table(tk: np.ndarray, V: np.ndarray | None, method: str, criterion: str, p:
     dknot = np.zeros((N, K, 2))
     cut_lo = np.zeros(N, dtype=int)
     cut_hi = np.zeros(N, dtype=int)
-    for ks, lo, ii, A, a, AK, d, good, done in blocks:
+    for ks, lo, ii, A, a, AK, done in blocks:
         j0 = lo - 2
-        if done is not None:  # normalised and knot data already (weight_tables)
-            d, e, good, f, last, kn = done
-            ok[ks], r_lo[ks], W[ks], k_lo[ks], cut_lo[ks], cut_hi[ks] = good, lo, d, j0, f, p - 1 - last
-            eff[ks], dknot[ks] = e, kn
-            continue
-        if d is None:
+        if done is None:  # (weight_tables gives the S-optimal blocks normalised, with their knot data)
             good = np.ones(ks.shape[0], dtype=bool)
             if method == "one-point":
                 d = 1.0 / V[ks, 1:2]
@@ -569,17 +551,13 @@ def _table(tk: np.ndarray, V: np.ndarray | None, method: str, criterion: str, p:
                 d, act, sign, good = solve_minmax(AK, a)
                 d = np.where(good[:, None], d, 1.0)
                 good &= certify_minmax(AK, a, act, sign)
-        d, e, good, f, last = normalised(A, a, d, good, ii)
-        dd = np.zeros((ks.shape[0], K + 2))
-        dd[:, 2 : p + 2] = d
-        ok[ks] = good
-        r_lo[ks] = lo
-        W[ks] = d
-        k_lo[ks] = j0
-        cut_lo[ks] = f
-        cut_hi[ks] = p - 1 - last
-        eff[ks] = e
-        dknot[ks] = knot_hermite(tk, j0, dd, frame)
+            d, e, good, f, last = normalised(A, a, d, good, ii)
+            dd = np.zeros((ks.shape[0], K + 2))
+            dd[:, 2 : p + 2] = d
+            done = (d, e, good, f, last, knot_hermite(tk, j0, dd, frame))
+        d, e, good, f, last, kn = done
+        ok[ks], r_lo[ks], W[ks], k_lo[ks], cut_lo[ks], cut_hi[ks] = good, lo, d, j0, f, p - 1 - last
+        eff[ks], dknot[ks] = e, kn
     for arr in (ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi):
         arr.setflags(write=False)
     return WeightTable(ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi, k_first)

@@ -447,7 +447,8 @@ def optimal_corrections(tk: np.ndarray, n: int, items: list[tuple[int, int]], cr
         p, K = int(ps.max()), int(Ks.max())
         ii = np.array([items[j][0] for j in js]) - k0
         at = np.arange(B)
-        if key[0] == "square":  # padded to the largest: zero rows and columns outside each problem
+        square = key[0] == "square"
+        if square:  # padded to the largest: zero rows and columns outside each problem
             Vp = np.concatenate([V, np.zeros((K, 3))])
             A = bspline_batch.local_matrix(Vp, k0, lo, K, p)
             outside = (np.arange(K)[None, :, None] >= Ks[:, None, None]) | (np.arange(p)[None, None, :]
@@ -457,10 +458,10 @@ def optimal_corrections(tk: np.ndarray, n: int, items: list[tuple[int, int]], cr
             A = bspline_batch.local_matrix(V, k0, lo, K, p)
         a = A[at, ii]
         AK = A[np.arange(K)[None, :] != ii[:, None]].reshape(B, K - 1, p)
-        tried = criterion != "L2" and _enumerable(K - 1, p, criterion)
-        if key[0] == "square":
+        # whether the batch enumerated the vertices (else the per-knot path enumerates what the batch left)
+        tried = not square and criterion != "L2" and _enumerable(K - 1, p, criterion)
+        if square:
             d, good = _square_s(AK, a, ps)
-            tried = False  # the per-knot path enumerates what the closed form left
         elif p == 1:
             d, good = 1.0 / a, np.ones(B, dtype=bool)
         elif K - 1 <= p - 1:  # every other effect can be cancelled: one by one (least squares)
