@@ -474,13 +474,25 @@ def test_a_check_that_stops_early_never_leads_to_modified(scene, monkeypatch):
         return real(self, e, p)
 
     monkeypatch.setattr(proximity_mod.ProximityEngine, "exact", exact_then_fail)
-    span = (scene.spec.t_now, 10.0)
-    full = so.check(scene.trajectory, scene.robot, scene.scene, margin=MARGIN, t_span=span)
+    # the queries of avoid()'s own first check, unfaulted (a plain check of the span counts others)
+    first = detection_mod.Detection._first_check
+    seen: list = []
+
+    def counted(self, *args, **kwargs):
+        n0 = calls["n"]
+        report = first(self, *args, **kwargs)
+        seen.append((calls["n"] - n0, report))
+        return report
+
+    monkeypatch.setattr(detection_mod.Detection, "_first_check", counted)
+    avoid(scene.trajectory, scene.robot, scene.scene, margin=MARGIN, t_now=scene.spec.t_now)
+    n_first, full = seen[0]
     assert full.complete and full.conflicts
-    calls["n"], calls["limit"] = 0, int(0.8 * calls["n"])  # fail after the conflict, before the end
-    rep = so.check(scene.trajectory, scene.robot, scene.scene, margin=MARGIN, t_span=span)
-    assert not rep.complete and not rep.certified and rep.conflicts
-    calls["n"] = 0
+    calls["n"], calls["limit"] = 0, int(0.8 * n_first)  # fail after the conflict, before the first check's end
+    seen.clear()
     res = _run(scene)
+    rep = seen[0][1]
+    assert calls["n"] > calls["limit"], "the failure was not injected"
+    assert not rep.complete and not rep.certified and rep.conflicts
     assert res.status is so.Status.CHECK_FAILED and not res.certified
     assert "injected failure" in res.reason

@@ -404,7 +404,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         zero = np.zeros((len(knots), dof))
         kw = dict(method=self.method if method is None else method, criterion=self.criterion,
                   window=self.window, t_now=t_now if t_now > base.times[0] else None)
-        u0 = base.modify(knots, zero, **kw)
+        u0 = base  # base.modify(knots, 0) is base: every correction is linear in the displacements
         units = []
         for r in range(len(knots) if Phi is None else Phi.shape[1]):
             if Phi is None:
@@ -433,8 +433,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
                   window=self.window, t_now=t_now if t_now > base.times[0] else None)
         u0, units = self._influence(base, knots, t_now, Phi, method)
         timings["modify"] += self._clock() - tm
-        span = u0.changed_span
-        for U in units:
+        span = units[0].changed_span
+        for U in units[1:]:
             span = (min(span[0], U.changed_span[0]), max(span[1], U.changed_span[1]))
         lo_t, hi_t = max(span[0], t_now), span[1]
         a, b = interval
@@ -496,7 +496,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             # the probe and the re-check of a candidate take no swept spheres: grown by the displacement
             # bound over the changed span, which is where the obstacle is, they prove little there, and
             # their set-up costs more than the samples they save (arm events: median 8.1 -> 7.2 ms)
-            bad = self._probe(cand, probe_times)
+            bad = self._probe(cand, probe_times) if it > 1 else []
             timings["recheck"] += self._clock() - tc
             if bad:
                 witnesses.extend(bad)

@@ -64,13 +64,15 @@ class Linearisation:
     @staticmethod
     def _unit_phi(u0: Trajectory, units: list[Trajectory], ts: np.ndarray, nu: int, memo: dict | None
                   ) -> tuple[np.ndarray, np.ndarray]:
-        """``(base, phi)``: joint 0 of ``u0`` at ``ts`` and the change of each unit response over it (T, k), for
-        the derivative ``nu``; kept in ``memo`` (the responses of one SQP do not change between its steps)."""
+        """``(base, phi)``: ``u0`` at ``ts`` (T, dof) and the change of joint 0 of each unit response over it
+        (T, k), for the derivative ``nu``; kept in ``memo`` (the responses of one SQP do not change between its
+        steps)."""
         key = (nu, ts.tobytes())
         got = memo.get(key) if memo is not None else None
         if got is None:
-            base = u0(ts, nu)[:, 0]
-            got = (base, np.stack([U(ts, nu)[:, 0] - base for U in units], axis=1))
+            base = u0(ts, nu)
+            b0 = base[:, 0]
+            got = (base, np.stack([U(ts, nu)[:, 0] - b0 for U in units], axis=1))
             if memo is not None:
                 memo[key] = got
         return got
@@ -84,8 +86,8 @@ class Linearisation:
         rows: list[np.ndarray] = []
         lo: list[float] = []
         ws = np.asarray(witnesses, dtype=float)
-        phi = self._unit_phi(u0, units, ws, 0, memo)[1]  # (W, k)
-        qs = cand(ws)
+        at_u0, phi = self._unit_phi(u0, units, ws, 0, memo)  # (W, dof), (W, k)
+        qs = at_u0 if cand is u0 else cand(ws)
         mflat = M.ravel()
         need = self.margin + self.buffer
         eng = engine_for(self.robot, self.scene)
@@ -203,8 +205,8 @@ class Linearisation:
             finite = np.isfinite(lo_j) | np.isfinite(hi_j)
             if not finite.any():
                 continue
-            phi = self._unit_phi(u0, units, np.asarray(ts, dtype=float), nu, memo)[1]  # (T, k)
-            val = cand(ts, nu)  # (T, dof)
+            at_u0, phi = self._unit_phi(u0, units, np.asarray(ts, dtype=float), nu, memo)  # (T, dof), (T, k)
+            val = at_u0 if cand is u0 else cand(ts, nu)  # (T, dof)
             reach = (self.trust_region * np.abs(phi).sum(axis=1))[:, None]  # most a row can change in the region
             # only rows that can become active within the trust region
             near_all = (val - reach <= lo_j) | (val + reach >= hi_j)
@@ -243,8 +245,9 @@ class Linearisation:
                     excess = (np.abs(traj(grid, nu)) - lim).max(axis=1)
                     extra.append(float(grid[int(np.argmax(excess))]))
         if self.limits.position:
-            dense = np.unique(np.concatenate([ts, linspace(edges[:-1], edges[1:], 9).ravel()]))
+            dense = np.concatenate([ts, linspace(edges[:-1], edges[1:], 9).ravel()])
             q = traj(dense)
-            bad = np.any((q < self.robot.lower) | (q > self.robot.upper), axis=1)
-            extra += [float(x) for x in dense[bad][:8]]
+            bad = (q < self.robot.lower) | (q > self.robot.upper)
+            if bad.any():  # the first eight times outside, in time order
+                extra += [float(x) for x in np.unique(dense[bad.any(axis=1)])[:8]]
         return not extra, extra
