@@ -579,3 +579,32 @@ def test_property_modification_is_local_exact_and_smooth(case):
     assert _hit_error(traj, new, knots, m) <= HIT_RTOL * scale, (_hit_error(traj, new, knots, m), scale)
     c_all, _ = _continuity_orders(engine, method)
     assert np.all(knot_jumps(new, c_all) <= JUMP_RTOL), knot_jumps(new, c_all)
+
+
+@pytest.mark.parametrize("engine", so.ENGINES if hasattr(so, "ENGINES") else ("bspline", "cubic", "trig3", "trig4"))
+def test_zero_displacements_give_the_trajectory_itself_where_the_engine_says_so(engine):
+    """``MODIFY_ADDS`` (the planner takes the trajectory itself for U_0 = modify(knots, 0) where it is set):
+    every method, knot set and t_now of such an engine gives the trajectory back value for value (positions,
+    velocities, accelerations); the others do not (the trig engines re-solve their pieces, equal to rounding;
+    the cubic engine's patches replace pieces by another curve through the same knots)."""
+    from splineopt.trajectory import METHODS
+
+    rng = np.random.default_rng(11)
+    ts = np.cumsum(np.r_[0.0, rng.uniform(0.4, 1.2, 12)])
+    tr = so.plan(ts, rng.normal(size=(13, 3)), engine=engine)
+    s = np.linspace(ts[0], ts[-1], 1501)
+    worst, tried = 0.0, 0
+    for method in METHODS[engine]:
+        for knots in ([5], [4, 6], [3, 4, 5], [2], [11]):
+            for t_now in (None, float(ts[1]) + 0.1):
+                try:
+                    u = tr.modify(knots, np.zeros((len(knots), 3)), method=method, t_now=t_now)
+                except so.MethodError:  # this knot set cannot keep t_now with this method
+                    continue
+                tried += 1
+                worst = max(worst, max(float(np.abs(u(s, nu) - tr(s, nu)).max()) for nu in range(3)))
+    assert tried >= 8
+    if type(tr).MODIFY_ADDS:
+        assert worst == 0.0
+    else:
+        assert worst > (1e-3 if engine == "cubic" else 0.0)

@@ -396,7 +396,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
 
     def _influence(self, base: Trajectory, knots: list[int], t_now: float, Phi: np.ndarray | None = None,
                    method: str | None = None) -> tuple[Trajectory, list[Trajectory]]:
-        """U_0 = base.modify(knots, 0) and the unit trajectories U_r: knot r moved by one radian in every
+        """U_0 = base.modify(knots, 0) (``base`` itself where the engine's change is additive,
+        :attr:`Trajectory.MODIFY_ADDS`) and the unit trajectories U_r: knot r moved by one radian in every
         joint, or with a profile basis ``Phi`` (len(knots), nb) the knots moved by column r.  The change is
         affine, q(s) = U_0(s) + Σ_r (U_r(s) − U_0(s)) M_r with M the knot displacements or the profile
         coefficients."""
@@ -404,7 +405,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
         zero = np.zeros((len(knots), dof))
         kw = dict(method=self.method if method is None else method, criterion=self.criterion,
                   window=self.window, t_now=t_now if t_now > base.times[0] else None)
-        u0 = base  # base.modify(knots, 0) is base: every correction is linear in the displacements
+        # zero displacements give the base itself where the engine's change is additive (not a patch)
+        u0 = base if type(base).MODIFY_ADDS else base.modify(knots, zero, **kw)
         units = []
         for r in range(len(knots) if Phi is None else Phi.shape[1]):
             if Phi is None:
@@ -434,7 +436,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         u0, units = self._influence(base, knots, t_now, Phi, method)
         timings["modify"] += self._clock() - tm
         span = units[0].changed_span
-        for U in units[1:]:
+        for U in units[1:] + ([u0] if u0 is not base else []):
             span = (min(span[0], U.changed_span[0]), max(span[1], U.changed_span[1]))
         lo_t, hi_t = max(span[0], t_now), span[1]
         a, b = interval

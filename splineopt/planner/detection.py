@@ -25,7 +25,7 @@ __all__ = ["Detection", "CONFLICT_STRIDE"]
 
 #: the first check of an avoid() call walks through conflicts in steps of at least this many detect_tol
 #: (their ends are then located to that stride; the planner pads the intervals anyway)
-CONFLICT_STRIDE = 4.0
+CONFLICT_STRIDE = 8.0
 
 
 class Detection:

@@ -71,6 +71,10 @@ class Trajectory:
     METHODS: ClassVar[tuple[str, ...]] = ()
     #: the fewest knots the engine accepts
     MIN_KNOTS: ClassVar[int] = 2
+    #: whether :meth:`modify` adds to the trajectory a change linear in the displacements with every method,
+    #: so that zero displacements give the trajectory itself, value for value (False: a method may replace
+    #: pieces by another curve through the same knots, as the cubic engine's patches do)
+    MODIFY_ADDS: ClassVar[bool] = False
 
     __slots__ = ("times", "engine", "dof", "changed_span", "_ctx", "_coef", "_patches", "_p", "_positions",
                  "_plan_positions", "_v0", "_vn", "_history", "_pins", "__weakref__")

@@ -32,6 +32,7 @@ class BSplineTrajectory(HermiteTrajectory):
 
     METHODS = BSPLINE_METHODS
     MIN_KNOTS = MIN_KNOTS
+    MODIFY_ADDS = True  # every method moves control points by weights times the displacements
 
     # (base, log): base control points (a PVec, or None before they are first solved) and a linked log
     # (older, (r_lo, delta)) of the changes made since
