@@ -681,3 +681,27 @@ def test_moved_static_obstacle_beside_a_declared_motion_is_seen_by_every_later_s
             got.append(a.certified)
     assert runs  # the driver swept them
     assert got[0] and got[1] and not got[2] and not got[5] and got[6] and got[7]
+
+
+def test_a_conflict_stride_locates_both_conflict_ends_to_it():
+    """With ``conflict_step`` coarser than ``time_tol`` each conflict of a pair encloses the same pair's
+    conflicts of the fine check (time_tol alone) that it overlaps, and its ends lie within one stride (plus
+    time_tol) of theirs: the start bisected to the stride, the end at the first clear sample after a stride."""
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(77)
+    stride, tol, compared = 0.04, 1e-3, 0
+    for trial in range(8):
+        traj, make = _arm_case(rng, robot, shape="box")
+        kw = dict(margin=0.03, self_collision=False, time_tol=tol)
+        fine = so.check(traj, robot, make(), **kw)
+        coarse = so.check(traj, robot, make(), conflict_step=stride, **kw)
+        assert coarse.certified == fine.certified
+        for c in coarse.conflicts:
+            same = [f for f in fine.conflicts if (f.link, f.obstacle) == (c.link, c.obstacle)
+                    and f.t_start <= c.t_end and c.t_start <= f.t_end]
+            assert same, (trial, c)
+            lo, hi = min(f.t_start for f in same), max(f.t_end for f in same)
+            assert c.t_start <= lo + tol and c.t_end >= hi - tol, (trial, c, lo, hi)
+            assert lo - c.t_start <= stride + tol and c.t_end - hi <= stride + tol, (trial, c, lo, hi)
+            compared += 1
+    assert compared >= 3, compared

@@ -262,9 +262,11 @@ def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, c
 def _refine_key(j, lo, hi, start, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
                 omega, lb, L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,
                 mot):  # pragma: no cover
-    """The margin crossing of key ``j`` in [lo, hi] bisected to ``st[TOL]`` (:meth:`.sweep.Sweep._refine`): the
-    outer end (clear side), or NaN where a bisection sample must be the Python loop's."""
-    while hi - lo > st[TOL]:
+    """The margin crossing of key ``j`` in [lo, hi] bisected to ``st[TOL]``, or to ``st[CONFLICT_STEP]`` where
+    that is coarser (:meth:`.sweep.Sweep._refine`): the outer end (clear side), or NaN where a bisection sample
+    must be the Python loop's."""
+    resolution = st[TOL] if st[TOL] > st[CONFLICT_STEP] else st[CONFLICT_STEP]
+    while hi - lo > resolution:
         mid = 0.5 * (lo + hi)
         v = _key_violates(j, mid, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
                           omega, lb, L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,
@@ -378,10 +380,12 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
             continue
         # the forward sample at t < b
         h = guess if guess < b - t else b - t
+        cut = False  # the proposal shortened to reach the island (the Python loop's rule for the next guess)
         if has_isl:
             gap = ilo - t if ilo - t > tol else tol
             if gap < h:
                 h = gap
+                cut = True
         if moving and not _placed(st, t, declared, mot, Hp, piece_c):
             code = NEED_POSE
             break
@@ -507,7 +511,9 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
         t_prev = t
         t = t_next
         g15 = 1.5 * step
-        guess = g15 if g15 > tol else tol
+        g15 = g15 if g15 > tol else tol
+        if not (cut and step >= h and guess > g15):
+            guess = g15
         phase = 0
     st[N_REC] = n_rec
     st[N_UNC] = n_unc

@@ -42,15 +42,11 @@ class Sweep(CompiledSample, CompiledSweep):
         self.n_obs = eng.n_elements * eng.n_pieces if obstacles else 0
         self.n_self = self.sp.n if self.sp is not None else 0
         self.self_m = self_margin
-        self.margins = [margin] * self.n_obs + [self_margin] * self.n_self
-        self.margin_vec = np.array(self.margins)
         self.m, self.tol = margin, tol
         self.conflict_step = conflict_step
         self.deadline = deadline
         self.out_of_time = False
         self.R = robot.radii_base
-        # the prismatic strokes enter the radii: (velocity index, D) with R(stroke) = R0 + sum stroke_v D
-        self.slides = [(int(v), robot.radii_slide[k]) for k, v in enumerate(robot.slide_joints)]
         # the bounding-sphere centre of element e lies within its sphere radius of every point of the
         # element's bounding set, so a revolute joint moving e adds that radius to the centre's speed radius
         self.sphere_rev = robot.element_radius_rev
@@ -58,8 +54,13 @@ class Sweep(CompiledSample, CompiledSweep):
         self.V = eng.piece_speed
         self.elink = robot.element_link
         self.pobs = eng.piece_obstacle
-        self.elink_list = [int(x) for x in robot.element_link]
-        self.pobs_list = [int(x) for x in eng.piece_obstacle]
+        # the prismatic strokes enter the radii: (velocity index, D) with R(stroke) = R0 + sum stroke_v D;
+        # the element links and piece obstacles as lists (the same for every sweep of the engine)
+        lists = eng.__dict__.get("_sweep_lists")
+        if lists is None or lists[0] is not robot:
+            lists = eng._sweep_lists = (robot, [(int(v), robot.radii_slide[k]) for k, v in enumerate(robot.slide_joints)],
+                                        [int(x) for x in robot.element_link], [int(x) for x in eng.piece_obstacle])
+        _, self.slides, self.elink_list, self.pobs_list = lists
         self.conflicts: list[Conflict] = []
         self._last_of: dict[tuple[int, int], Conflict] = {}
         self.uncovered: list[tuple[float, float]] = []
@@ -75,9 +76,28 @@ class Sweep(CompiledSample, CompiledSweep):
         self._motion_at: Any = None
         self._reader: Any = None
         self._pending: Any = None  # a forward sample the compiled driver took and handed over (compiled_sweep)
-        self._zero_speed = np.zeros(robot.dof)
         self._fast = self._fast_setup()
         self._loop = self._loop_setup()
+
+    @property
+    def margins(self) -> list[float]:
+        """The margin of every pair [m] (obstacle pairs first, then the self pairs)."""
+        got = self.__dict__.get("_margins")
+        if got is None:
+            got = self._margins = [self.m] * self.n_obs + [self.self_m] * self.n_self
+        return got
+
+    @property
+    def margin_vec(self) -> np.ndarray:
+        """:attr:`margins` as an array."""
+        got = self.__dict__.get("_margin_vec")
+        if got is None:
+            got = self._margin_vec = np.array(self.margins)
+        return got
+
+    @property
+    def _zero_speed(self) -> np.ndarray:
+        return np.zeros(self.robot.dof)
 
     # --------------------------------------------------------------------------------------------
     def _q(self, t: float) -> np.ndarray:
@@ -443,8 +463,11 @@ class Sweep(CompiledSample, CompiledSweep):
                         island = (tc - tau, min(tc + tau, b), tc)
                     guess = max(tau, tol)
             h = 0.0 if last else min(guess, b - t)
+            cut = False  # the proposal shortened to reach the island
             if island is not None and not last:
-                h = min(h, max(island[0] - t, tol))
+                gap = max(island[0] - t, tol)
+                if gap < h:
+                    h, cut = gap, True
             if self._pending is not None:  # the driver took this sample and handed it over
                 best, viol, step, unproved = self._pending
                 self._pending = None
@@ -493,13 +516,18 @@ class Sweep(CompiledSample, CompiledSweep):
             if not t_next > t:
                 raise Unprovable(f"the sweep cannot advance from t = {t!r} s by {step!r} s in floating point")
             t_prev, t = t, t_next
-            guess = max(1.5 * step, tol)
+            # a proposal shortened to reach an island tells nothing of the scale of the steps: where the sample
+            # covered it, the guess stays (from the island's side the walk goes on at that scale)
+            grown = max(1.5 * step, tol)
+            guess = max(grown, guess) if cut and step >= h else grown
             handed = False
 
     def _refine(self, key: tuple[int, int], lo: float, hi: float, *, start: bool) -> float:
-        """Bisect the margin crossing of ``key`` in [lo, hi]; return the outer end (clear side).  When the
-        budget is spent the bracket stays as it is (its outer end encloses the violation)."""
-        while hi - lo > self.tol and time.perf_counter() <= self.deadline:
+        """Bisect the margin crossing of ``key`` in [lo, hi] to ``time_tol`` (to the conflict stride where that
+        is coarser); return the outer end (clear side).  When the budget is spent the bracket stays as it is
+        (its outer end encloses the violation)."""
+        resolution = max(self.tol, self.conflict_step)
+        while hi - lo > resolution and time.perf_counter() <= self.deadline:
             mid = 0.5 * (lo + hi)
             bad, _, _ = self._pair_violates(key, mid)
             if bad == start:
