@@ -58,8 +58,9 @@ class Sweep(CompiledSample, CompiledSweep):
         # the element links and piece obstacles as lists (the same for every sweep of the engine)
         lists = eng.__dict__.get("_sweep_lists")
         if lists is None or lists[0] is not robot:
-            lists = eng._sweep_lists = (robot, [(int(v), robot.radii_slide[k]) for k, v in enumerate(robot.slide_joints)],
-                                        [int(x) for x in robot.element_link], [int(x) for x in eng.piece_obstacle])
+            slides = [(int(v), robot.radii_slide[k]) for k, v in enumerate(robot.slide_joints)]
+            lists = eng._sweep_lists = (robot, slides, [int(x) for x in robot.element_link],
+                                        [int(x) for x in eng.piece_obstacle])
         _, self.slides, self.elink_list, self.pobs_list = lists
         self.conflicts: list[Conflict] = []
         self._last_of: dict[tuple[int, int], Conflict] = {}
