@@ -181,12 +181,18 @@ def _update_at(ctx: Lineage, k: int, method: str, criterion: str, window: int, m
     if prep is not None:
         up = prep.updates[k]
         if up is None:
-            cw = _correction_from(ctx, prep, k)
             tab = prep.table
             r0, r1, k0, k1 = tab.rows(k)
             a = int(tab.cut_lo[k])
-            up = _BsplineUpdate(r0, tab.w[k, a : a + r1 - r0], k0, tab.dknot[k, a : a + k1 - k0], cw.span,
-                                cw.effect_knots, cw.effects)
+            cw = prep.corrections[k]
+            if cw is None:  # the update needs only the correction's span and effects: the table's, as there
+                effect_knots = np.arange(k0, k1)
+                effect_knots.setflags(write=False)
+                span, effects = (float(ctx.tk[r0]), float(ctx.tk[r1 + 3])), tab.effects[k, a : a + k1 - k0]
+            else:
+                span, effect_knots, effects = cw.span, cw.effect_knots, cw.effects
+            up = _BsplineUpdate(r0, tab.w[k, a : a + r1 - r0], k0, tab.dknot[k, a : a + k1 - k0], span,
+                                effect_knots, effects)
             prep.updates[k] = up
         return up
     key = _update_key(k, method, criterion, window, min_row)
