@@ -47,15 +47,21 @@ PRIOR_COST = 1e-3
 RECORD_ROWS = 256
 
 
+_DRIVER: Any = None  # the driver module once imported
+
+
 def _driver() -> Any:
     """The driver module, or None (numba missing, compiled loops off)."""
+    global _DRIVER
     if config_radii._compiled() is None:
         return None
-    try:
-        from . import _sweep_driver
-    except ImportError:  # pragma: no cover - numba missing (the compiled loops above would be off too)
-        return None
-    return _sweep_driver
+    if _DRIVER is None:
+        try:
+            from . import _sweep_driver
+        except ImportError:  # pragma: no cover - numba missing (the compiled loops above would be off too)
+            return None
+        _DRIVER = _sweep_driver
+    return _DRIVER
 
 
 def _fk_tables(robot: Any, drv: Any) -> dict[str, np.ndarray] | None:

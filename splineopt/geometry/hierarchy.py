@@ -269,16 +269,22 @@ USE_COMPILED_BOUNDS = True
 def _bounds_kernel() -> Any:
     """The compiled interval bound (:func:`._query_kernels.sphere_bounds_kernel`), or None (numba missing, or
     turned off by :data:`USE_COMPILED_BOUNDS`)."""
+    global _BOUNDS_KERNEL
     if not USE_COMPILED_BOUNDS:
         return None
-    try:
-        from .._kernel_cache import guard
+    if _BOUNDS_KERNEL is None:
+        try:
+            from .._kernel_cache import guard
 
-        guard()
-        from ._query_kernels import sphere_bounds_kernel
-    except ImportError:
-        return None
-    return sphere_bounds_kernel
+            guard()
+            from ._query_kernels import sphere_bounds_kernel
+        except ImportError:
+            return None
+        _BOUNDS_KERNEL = sphere_bounds_kernel
+    return _BOUNDS_KERNEL
+
+
+_BOUNDS_KERNEL: Any = None  # the compiled interval bound once imported
 
 
 #: the most grid poses kept per moving obstacle (then they are forgotten and asked again)

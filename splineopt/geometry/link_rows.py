@@ -131,11 +131,17 @@ def _answer(code: int, d: list[float], g: np.ndarray, within: float, copy: bool 
     return rows, ([li for li, x in enumerate(d) if x == -math.inf] if code == 2 else [])
 
 
+_QUERY_KERNELS: Any = None  # the compiled queries' module once imported
+
+
 def _query_kernels() -> Any:
     """The compiled queries (loaded with the sweep's compiled loops, whose driver arrays they read)."""
-    from . import _query_kernels as k
+    global _QUERY_KERNELS
+    if _QUERY_KERNELS is None:
+        from . import _query_kernels as k
 
-    return k
+        _QUERY_KERNELS = k
+    return _QUERY_KERNELS
 
 
 def packed(traj: Any, robot: Any, scene: Any, eng: Any, kind: str) -> dict[str, Any] | None:
