@@ -337,10 +337,10 @@ class CompiledSweep:
             for key, c in open_.items():
                 oc[index[key]] = (1.0, c.min_d, c.t_min, 1.0 if c.known else 0.0, c.t_last, c.t_start)
         obstacles = self.n_obs > 0
-        moving = obstacles and bool(self.scene.moving)
-        declared_ = obstacles and declared(self.scene)
         st0 = d.get("st0")
         if st0 is None:  # what stays the same over the sweep's run
+            moving = obstacles and bool(self.scene.moving)
+            declared_ = d["declared"] = obstacles and declared(self.scene)
             st0 = d["st0"] = np.zeros(drv.N_STATE + self.robot.dof)
             st0[drv.A], st0[drv.B], st0[drv.MAX_SAMPLES] = a, b, max_samples
             st0[drv.M] = self.m if obstacles else self.self_m
@@ -392,7 +392,7 @@ class CompiledSweep:
             elif code == drv.NEED_DEPTH:
                 # a pair touches or overlaps: coal measures it (with its depth) at the sample's placement
                 k = int(st[drv.NEED_K])
-                if declared_:  # the driver placed the declared motions, not the engine's fcl objects
+                if d["declared"]:  # the driver placed the declared motions, not the engine's fcl objects
                     eng._update_pieces(float(st[drv.NEED_T]))
                 self.robot.place(st[drv.N_STATE:drv.N_STATE + dof].copy())
                 self.robot.sphere_centres(eng.element_centre)

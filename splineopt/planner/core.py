@@ -450,7 +450,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         memo: dict = {}  # the unit responses at the witnesses and limit times, for every step of this SQP
         phi_l = self._unit_phi(u0, units, limit_times, 0, memo)[1]
         G = phi_l.T @ phi_l / limit_times.size
-        G += 1e-9 * max(np.trace(G), 1e-12) * np.eye(k)
+        G.flat[:: k + 1] += 1e-9 * max(np.trace(G), 1e-12)
         # P = 2 (G ⊗ diag(w)): the Kronecker product's entries G_ab w_i on the diagonal of each block
         P = 2.0 * (G[:, None, :, None] * np.diag(self.weights)[None, :, None, :]).reshape(k * dof, k * dof)
         M = np.zeros((k, dof))
@@ -469,7 +469,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
                                 "a pair is in collision with unknown depth and no usable normal", it)
             nv = k * dof
             # trust region as box rows on x around the current M
-            A = np.vstack([A, np.eye(nv)])
+            A = np.vstack([A, _eye(nv)])
             lo = np.concatenate([lo, M.ravel() - rho])
             hi = np.concatenate([hi, M.ravel() + rho])
             tq = self._clock()
@@ -578,6 +578,18 @@ _WIDEST = 12
 
 #: every modification method of every engine (the trajectory's engine decides which apply)
 _ALL_METHODS = tuple(dict.fromkeys(m for ms in METHODS.values() for m in ms))
+
+
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _eye(n: int) -> np.ndarray:
+    """The identity of size ``n`` (read-only, kept)."""
+    got = _EYES.get(n)
+    if got is None:
+        got = _EYES[n] = np.eye(n)
+        got.setflags(write=False)
+    return got
 
 
 def _positive_int(name: str, value: Any) -> int:
