@@ -740,3 +740,24 @@ def test_the_planners_linspace_is_numpys_bit_for_bit():
         if rng.random() < 0.3:
             s[1] = s[0]
         assert np.array_equal(linspace(s[:-1], s[1:], n), np.linspace(s[:-1], s[1:], n))
+
+
+def test_unit_responses_evaluated_together_are_those_evaluated_apart():
+    """The SQP's unit responses at the witnesses and the limit times come from one evaluation per trajectory
+    (Linearisation._unit_phi_many): bit for bit those of one evaluation per group of times."""
+    st = demo_avoid.setup("arm7")
+    traj = st.trajectory
+    pl = Planner(st.robot, st.scene, margin=0.02)
+    knots = [3, 4]
+    u0 = traj.modify(knots, np.zeros((2, traj.dof)))
+    units = [traj.modify(knots, np.eye(2)[r][:, None] * np.ones((2, traj.dof))) for r in range(2)]
+    lo, hi = float(traj.times[2]), float(traj.times[6])
+    groups = [np.linspace(lo, hi, 9), np.linspace(lo, hi, 21)[::-1].copy(), np.array([0.5 * (lo + hi)])]
+    together: dict = {}
+    pl._unit_phi_many(u0, units, groups, together)
+    for ts in groups:
+        base, phi = together[(0, ts.tobytes())]
+        apart_base, apart_phi = pl._unit_phi(u0, units, ts, 0, None)
+        np.testing.assert_array_equal(base, apart_base)
+        np.testing.assert_array_equal(phi, apart_phi)
+        assert phi.shape == (ts.size, 2) and np.abs(phi).max() > 0.0

@@ -448,6 +448,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         # objective: the mean squared change of the trajectory over the changed span, weighted per joint,
         # Σ_j w_j mean_s (Σ_r φ_r(s) M_rj)² = vec(M)ᵀ (G ⊗ diag(w)) vec(M); a small ridge keeps it definite
         memo: dict = {}  # the unit responses at the witnesses and limit times, for every step of this SQP
+        self._unit_phi_many(u0, units, [np.asarray(witnesses, dtype=float), limit_times], memo)
         phi_l = self._unit_phi(u0, units, limit_times, 0, memo)[1]
         G = phi_l.T @ phi_l / limit_times.size
         G.flat[:: k + 1] += 1e-9 * max(np.trace(G), 1e-12)

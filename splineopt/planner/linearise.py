@@ -77,6 +77,21 @@ class Linearisation:
                 memo[key] = got
         return got
 
+    @staticmethod
+    def _unit_phi_many(u0: Trajectory, units: list[Trajectory], groups: list[np.ndarray], memo: dict) -> None:
+        """:meth:`_unit_phi` (positions) of every group of times into ``memo``, each trajectory evaluated once
+        at all of them (the same values as group by group: every time is evaluated on its own)."""
+        todo = [ts for ts in groups if (0, ts.tobytes()) not in memo]
+        if not todo:
+            return
+        cuts = np.cumsum([ts.size for ts in todo])[:-1]
+        every = np.concatenate(todo)
+        base = np.split(u0(every, 0), cuts)
+        unit = [np.split(U(every, 0)[:, 0], cuts) for U in units]
+        for j, ts in enumerate(todo):
+            b0 = base[j][:, 0]
+            memo.setdefault((0, ts.tobytes()), (base[j], np.stack([u[j] - b0 for u in unit], axis=1)))
+
     def _constraints(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
                      witnesses: list[float], limit_times: np.ndarray, memo: dict | None = None):
         """Rows of the linearised problem in x = vec(M_new) (k*dof): clearance at the witnesses, joint
