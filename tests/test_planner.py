@@ -761,3 +761,45 @@ def test_unit_responses_evaluated_together_are_those_evaluated_apart():
         np.testing.assert_array_equal(base, apart_base)
         np.testing.assert_array_equal(phi, apart_phi)
         assert phi.shape == (ts.size, 2) and np.abs(phi).max() > 0.0
+
+
+def test_the_position_hull_shortcut_is_conservative_and_changes_no_answer(monkeypatch):
+    """_limits_ok skips its position samples where the Bezier hull of every piece lies inside the limits: on
+    random trajectories and limits the hull is never 'inside' where a dense sample is outside, and the answers
+    (ok, the times outside) are those of the samples alone."""
+    from splineopt.planner.linearise import Linearisation
+
+    st = demo_avoid.setup("arm7")
+    pl = Planner(st.robot, st.scene, margin=0.02)
+    rng = np.random.default_rng(5)
+    lower0, upper0 = st.robot.lower.copy(), st.robot.upper.copy()
+    inside = outside = 0
+    try:
+        for trial in range(60):
+            n = int(rng.integers(5, 12))
+            traj = so.plan(np.cumsum(np.r_[0.0, rng.uniform(0.3, 1.0, n - 1)]),
+                           rng.uniform(-1.0, 1.0, size=(n, st.robot.dof)))
+            traj.warm_up()  # the compiled reader the shortcut reads the pieces with
+            span = float(traj.times[-1])
+            lo_t, hi_t = sorted(rng.uniform(0.0, span, 2))
+            q = traj(np.linspace(lo_t, hi_t, 4001))
+            # limits just around the trajectory's range (some inside it, some just outside)
+            low, high = (-0.05, 0.3) if trial % 2 else (0.2, 1.5)  # the hull can reach well beyond the curve
+            st.robot.lower[:] = q.min(axis=0) - rng.uniform(low, high, st.robot.dof)
+            st.robot.upper[:] = q.max(axis=0) + rng.uniform(low, high, st.robot.dof)
+            ts = np.linspace(lo_t, hi_t, 17)
+            hull = pl._hull_inside(traj, lo_t, hi_t)
+            dense_ok = bool(np.all((q >= st.robot.lower) & (q <= st.robot.upper)))
+            if hull:
+                assert dense_ok, trial
+                inside += 1
+            else:
+                outside += 1
+            got = pl._limits_ok(traj, ts)
+            monkeypatch.setattr(Linearisation, "_hull_inside", lambda self, *a: False)
+            want = pl._limits_ok(traj, ts)
+            monkeypatch.undo()
+            assert got == want, trial
+    finally:
+        st.robot.lower[:], st.robot.upper[:] = lower0, upper0
+    assert inside >= 5 and outside >= 5, (inside, outside)
