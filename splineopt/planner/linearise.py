@@ -259,38 +259,10 @@ class Linearisation:
                     grid = linspace(u, v, 33)
                     excess = (np.abs(traj(grid, nu)) - lim).max(axis=1)
                     extra.append(float(grid[int(np.argmax(excess))]))
-        if self.limits.position and not self._hull_inside(traj, lo_t, hi_t):
+        if self.limits.position:
             dense = np.concatenate([ts, linspace(edges[:-1], edges[1:], 9).ravel()])
             q = traj(dense)
             bad = (q < self.robot.lower) | (q > self.robot.upper)
             if bad.any():  # the first eight times outside, in time order
                 extra += [float(x) for x in np.unique(dense[bad.any(axis=1)])[:8]]
         return not extra, extra
-
-    #: the hull of a piece counts as inside the position limits only this far inside them (relative to the
-    #: limits' scale), so that no sample of the piece, evaluated in floating point, can be outside
-    HULL_MARGIN = 1e-9
-
-    def _hull_inside(self, traj: Trajectory, lo_t: float, hi_t: float) -> bool:
-        """Whether every cubic piece over [lo_t, hi_t] [s] lies inside the joint position limits by its Bezier
-        control points (the convex hull of the piece, so the limits hold between the samples too): then no
-        sample of :meth:`_limits_ok` is outside them.  False where it cannot tell (no compiled reader of the
-        pieces, a patch or a pinned knot among them) or a hull reaches a limit."""
-        reader = traj.sampler(lo_t, hi_t) if hasattr(traj, "sampler") else None
-        if reader is None:
-            return False
-        t = reader.times
-        last = t.size - 2
-        # the pieces k0..k1 that meet [lo_t, hi_t] (the reader holds a few more each side)
-        k0 = min(max(int(t.searchsorted(lo_t, "right")) - 1, reader.k_lo), last)
-        k1 = min(max(int(t.searchsorted(hi_t, "left")) - 1, k0), reader.k_hi)
-        kd = reader.knots[k0 - reader.k_lo : k1 - reader.k_lo + 2]  # (pieces + 1, 2, dof): value, velocity
-        h = np.diff(t[k0 : k1 + 2])[:, None]
-        y0, y1 = kd[:-1, 0], kd[1:, 0]
-        b1 = y0 + h * kd[:-1, 1] / 3.0
-        b2 = y1 - h * kd[1:, 1] / 3.0
-        top = np.maximum(np.maximum(y0, y1), np.maximum(b1, b2))
-        bottom = np.minimum(np.minimum(y0, y1), np.minimum(b1, b2))
-        lower, upper = self.robot.lower, self.robot.upper
-        room = self.HULL_MARGIN * (1.0 + np.maximum(np.abs(lower), np.abs(upper)))
-        return bool(np.all(top <= upper - room) and np.all(bottom >= lower + room))
