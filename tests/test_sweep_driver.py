@@ -686,7 +686,7 @@ def test_moved_static_obstacle_beside_a_declared_motion_is_seen_by_every_later_s
 def test_a_conflict_stride_locates_both_conflict_ends_to_it():
     """With ``conflict_step`` coarser than ``time_tol`` each conflict of a pair encloses the same pair's
     conflicts of the fine check (time_tol alone) that it overlaps, and its ends lie within one stride (plus
-    time_tol) of theirs: the start bisected to the stride, the end at the first clear sample after a stride."""
+    time_tol) of theirs: the start bisected to time_tol, the end at the first clear sample after a stride."""
     robot = models.robot("arm7")
     rng = np.random.default_rng(77)
     stride, tol, compared = 0.04, 1e-3, 0

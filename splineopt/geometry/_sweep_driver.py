@@ -262,11 +262,9 @@ def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, c
 def _refine_key(j, lo, hi, start, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
                 omega, lb, L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,
                 mot):  # pragma: no cover
-    """The margin crossing of key ``j`` in [lo, hi] bisected to ``st[TOL]``, or to ``st[CONFLICT_STEP]`` where
-    that is coarser (:meth:`.sweep.Sweep._refine`): the outer end (clear side), or NaN where a bisection sample
-    must be the Python loop's."""
-    resolution = st[TOL] if st[TOL] > st[CONFLICT_STEP] else st[CONFLICT_STEP]
-    while hi - lo > resolution:
+    """The margin crossing of key ``j`` in [lo, hi] bisected to ``st[TOL]`` (:meth:`.sweep.Sweep._refine`): the
+    outer end (clear side), or NaN where a bisection sample must be the Python loop's."""
+    while hi - lo > st[TOL]:
         mid = 0.5 * (lo + hi)
         v = _key_violates(j, mid, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift,
                           omega, lb, L, dist, state, res, given, given_d, sc, work, pkey, moving, declared,

@@ -27,8 +27,7 @@ the sweep advances by ``time_tol`` without proof for the pairs that are clear; s
 ``CheckReport.uncovered`` and make the report not certified.  In every case each time at which the
 clearance is below the margin lies in a conflict or in an uncovered stretch.  A violating pair stays in violation for at
 least ``(margin - d) / L_eo``, which sets the step inside a conflict.  Conflict ends are refined by
-bisection to ``time_tol`` (to ``conflict_step`` where that is coarser; the reported interval encloses the
-sampled violations).  A pair in collision with
+bisection to ``time_tol`` (the reported interval encloses the sampled violations).  A pair in collision with
 unknown depth (a BVH mesh, see :mod:`splineopt.geometry.proximity`) always counts as a violation.
 
 Distances used for the proof are certified lower bounds: the bounding-sphere bound, closed-form
@@ -167,7 +166,7 @@ def check(
         Required clearance between the robot's own links [m], >= 0 (``margin`` is for obstacles).
     conflict_step : float, optional
         Smallest step [s] of the sweep inside a conflict (default ``time_tol``).  A larger one walks
-        through conflicts faster; a conflict's ends are then located to ``conflict_step`` instead of
+        through conflicts faster; a conflict's end is then located to ``conflict_step`` instead of
         ``time_tol`` (the interval still encloses every sampled violation).  The certificate is unchanged: a
         conflict is never certified.
     swept : SweptSpheres, optional

@@ -524,11 +524,9 @@ class Sweep(CompiledSample, CompiledSweep):
             handed = False
 
     def _refine(self, key: tuple[int, int], lo: float, hi: float, *, start: bool) -> float:
-        """Bisect the margin crossing of ``key`` in [lo, hi] to ``time_tol`` (to the conflict stride where that
-        is coarser); return the outer end (clear side).  When the budget is spent the bracket stays as it is
-        (its outer end encloses the violation)."""
-        resolution = max(self.tol, self.conflict_step)
-        while hi - lo > resolution and time.perf_counter() <= self.deadline:
+        """Bisect the margin crossing of ``key`` in [lo, hi] to ``time_tol``; return the outer end (clear
+        side).  When the budget is spent the bracket stays as it is (its outer end encloses the violation)."""
+        while hi - lo > self.tol and time.perf_counter() <= self.deadline:
             mid = 0.5 * (lo + hi)
             bad, _, _ = self._pair_violates(key, mid)
             if bad == start:
