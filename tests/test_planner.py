@@ -761,3 +761,21 @@ def test_unit_responses_evaluated_together_are_those_evaluated_apart():
         np.testing.assert_array_equal(base, apart_base)
         np.testing.assert_array_equal(phi, apart_phi)
         assert phi.shape == (ts.size, 2) and np.abs(phi).max() > 0.0
+
+
+def test_the_conflict_stride_follows_the_knot_spacing():
+    """The planner's checks walk conflicts at CONFLICT_STRIDE detect_tol, up to CONFLICT_STRIDE_MAX of them
+    where half the mean knot interval is longer; none (the plain check) where detect_tol is time_tol."""
+    from splineopt.planner import detection
+
+    st = demo_avoid.setup("arm7")
+    pl = Planner(st.robot, st.scene, margin=0.02)
+    tol = pl.detect_tol
+    sparse = so.plan(np.linspace(0.0, 10.0, 11), np.zeros((11, st.robot.dof)))
+    dense = so.plan(np.linspace(0.0, 10.0, 501), np.zeros((501, st.robot.dof)))
+    middle = so.plan(np.linspace(0.0, 10.0, 101), np.zeros((101, st.robot.dof)))
+    assert pl._stride(sparse) == pytest.approx(detection.CONFLICT_STRIDE_MAX * tol)
+    assert pl._stride(dense) == pytest.approx(detection.CONFLICT_STRIDE * tol)
+    assert pl._stride(middle) == pytest.approx(0.05)  # half of 0.1 s, between the two
+    plain = Planner(st.robot, st.scene, margin=0.02, detect_tol=pl.time_tol)
+    assert plain._stride(sparse) is None

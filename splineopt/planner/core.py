@@ -277,7 +277,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
                     tc = self._clock()
                     pre = check(cur, self.robot, self.scene, margin=self.margin, t_span=(max(a, t_now), min(b, tn)),
                                 time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock),
-                                swept=swept_for(cur), conflict_step=self._stride, **self._check_kw)
+                                swept=swept_for(cur), conflict_step=self._stride(cur), **self._check_kw)
                     timings["recheck"] += self._clock() - tc
                     if pre.certified:
                         continue
@@ -518,7 +518,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             rep = check(cand, self.robot, self.scene, margin=self.margin,
                         t_span=(max(min(cand.changed_span[0], a), t_now), max(cand.changed_span[1], b)),
                         time_tol=self.time_tol, time_budget=_remaining(deadline, self._clock),
-                        conflict_step=self._stride, **self._check_kw)
+                        conflict_step=self._stride(cand), **self._check_kw)
             timings["recheck"] += self._clock() - tc
             if rep.budget_exceeded:
                 return Attempt(cand, knots, M, None, False, "time_budget spent", it)

@@ -21,11 +21,13 @@ from ..geometry.reports import CheckReport
 from ..geometry.sweep import Sweep
 from ..trajectory import Trajectory
 
-__all__ = ["Detection", "CONFLICT_STRIDE"]
+__all__ = ["Detection", "CONFLICT_STRIDE", "CONFLICT_STRIDE_MAX"]
 
-#: the first check of an avoid() call walks through conflicts in steps of at least this many detect_tol
-#: (their ends are then located to that stride; the planner pads the intervals anyway)
-CONFLICT_STRIDE = 8.0
+#: the checks of an avoid() call walk through conflicts in steps of at least this many detect_tol (their ends
+#: are then located to that stride; the planner pads the intervals anyway) -- up to CONFLICT_STRIDE_MAX of them
+#: where half the trajectory's mean knot interval is longer (a fix moves knots: an end located far better than
+#: the knots are apart changes nothing)
+CONFLICT_STRIDE, CONFLICT_STRIDE_MAX = 4.0, 8.0
 
 
 class Detection:
@@ -42,7 +44,7 @@ class Detection:
         scene = self._subscene(need)
         coarse = max(self.detect_tol, self.time_tol)
         report = check(traj, self.robot, scene, t_span=(t_now, tn), time_tol=coarse, swept=swept,
-                       conflict_step=self._stride, time_budget=_remaining(deadline, self._clock), **kw)
+                       conflict_step=self._stride(traj), time_budget=_remaining(deadline, self._clock), **kw)
         if coarse == self.time_tol or not report.uncovered or not report.complete:
             return report
         # a stretch next to a conflict is fixed with it; the others may be clear at the finer resolution
@@ -54,12 +56,15 @@ class Detection:
                        time_budget=_remaining(deadline, self._clock), **kw) for u, v in alone]
         return _combined(report, alone, parts)
 
-    @property
-    def _stride(self) -> float | None:
-        """The conflict stride of the planner's checks [s] (a conflict is never certified, so its inside
-        is walked at this step; None: the plain check)."""
+    def _stride(self, traj: Trajectory) -> float | None:
+        """The conflict stride of the planner's checks of ``traj`` [s] (a conflict is never certified, so its
+        inside is walked at this step; None: the plain check): CONFLICT_STRIDE detect_tol, up to
+        CONFLICT_STRIDE_MAX of them where half the mean knot interval is longer."""
         coarse = max(self.detect_tol, self.time_tol)
-        return CONFLICT_STRIDE * coarse if coarse > self.time_tol else None
+        if not coarse > self.time_tol:
+            return None
+        half_gap = 0.5 * (float(traj.times[-1]) - float(traj.times[0])) / max(traj.n_segments, 1)
+        return min(CONFLICT_STRIDE_MAX, max(CONFLICT_STRIDE, half_gap / coarse)) * coarse
 
     @property
     def _check_kw(self) -> dict[str, Any]:
