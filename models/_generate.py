@@ -19,7 +19,8 @@
   hand-sized capsules overlap near joint 6's limits where the Panda's own hulls stay apart (the Panda's SRDF
   disables the same five pairs, as "Never" and "Default").  Every other pair stays checked: arm7 then
   self-collides in about 2 % of random configurations, all folded poses of the base and the distal links.
-  Also a group "arm" of every joint and a group state "home".  Regenerate them alone with ``python models/_generate.py --srdf``.
+  Also a group "arm" of every joint and a group state "home".  Regenerate them alone with
+  ``python models/_generate.py --srdf``.
 * ``meshes/box.stl``: a 1 m unit cube centred at the origin (12 faces).
 * ``meshes/torus.obj``: a non-convex torus, major radius 0.3 m, minor radius 0.08 m, 1000 faces.
 """

@@ -43,7 +43,7 @@ from ..trajectory import CRITERIA, METHODS, Trajectory
 from .bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES, band_method, bump_basis
 from .certificates import Certificates
 from .detection import Detection, _remaining
-from .linearise import Linearisation, linspace
+from .linearise import Linearisation, eye, linspace
 from .qp import ActiveSetBackend, QPBackend
 from .results import Attempt, AvoidResult, Limits, check_limits
 from .scene_keeping import SceneKeeping
@@ -470,7 +470,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
                                 "a pair is in collision with unknown depth and no usable normal", it)
             nv = k * dof
             # trust region as box rows on x around the current M
-            A = np.vstack([A, _eye(nv)])
+            A = np.vstack([A, eye(nv)])
             lo = np.concatenate([lo, M.ravel() - rho])
             hi = np.concatenate([hi, M.ravel() + rho])
             tq = self._clock()
@@ -579,18 +579,6 @@ _WIDEST = 12
 
 #: every modification method of every engine (the trajectory's engine decides which apply)
 _ALL_METHODS = tuple(dict.fromkeys(m for ms in METHODS.values() for m in ms))
-
-
-_EYES: dict[int, np.ndarray] = {}
-
-
-def _eye(n: int) -> np.ndarray:
-    """The identity of size ``n`` (read-only, kept)."""
-    got = _EYES.get(n)
-    if got is None:
-        got = _EYES[n] = np.eye(n)
-        got.setflags(write=False)
-    return got
 
 
 def _positive_int(name: str, value: Any) -> int:

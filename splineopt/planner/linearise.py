@@ -16,7 +16,7 @@ from ..geometry.link_rows import link_rows, self_near_many
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
 
-__all__ = ["Linearisation", "LIMIT_SAFETY", "SELF_ACTIVATION", "linspace"]
+__all__ = ["Linearisation", "LIMIT_SAFETY", "SELF_ACTIVATION", "linspace", "eye"]
 
 #: link pairs within ``self_margin`` + this [m] (at most the planner's ``activation``) get a QP row: the
 #: robot's own links are near each other all the time, and the certified re-check adds the witnesses of any
@@ -56,6 +56,18 @@ def linspace(start: Any, stop: Any, num: int) -> np.ndarray:
     out += start
     out[-1, ...] = stop
     return out
+
+
+_EYES: dict[int, np.ndarray] = {}
+
+
+def eye(n: int) -> np.ndarray:
+    """The identity of size ``n`` (read-only, kept per size)."""
+    got = _EYES.get(n)
+    if got is None:
+        got = _EYES[n] = np.eye(n)
+        got.setflags(write=False)
+    return got
 
 
 class Linearisation:
