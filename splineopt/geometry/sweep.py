@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -80,23 +81,18 @@ class Sweep(CompiledSample, CompiledSweep):
         self._fast = self._fast_setup()
         self._loop = self._loop_setup()
 
-    @property
+    # what only the sample-by-sample path reads, made at its first use
+    @cached_property
     def margins(self) -> list[float]:
         """The margin of every pair [m] (obstacle pairs first, then the self pairs)."""
-        got = self.__dict__.get("_margins")
-        if got is None:
-            got = self._margins = [self.m] * self.n_obs + [self.self_m] * self.n_self
-        return got
+        return [self.m] * self.n_obs + [self.self_m] * self.n_self
 
-    @property
+    @cached_property
     def margin_vec(self) -> np.ndarray:
         """:attr:`margins` as an array."""
-        got = self.__dict__.get("_margin_vec")
-        if got is None:
-            got = self._margin_vec = np.array(self.margins)
-        return got
+        return np.array(self.margins)
 
-    @property
+    @cached_property
     def _zero_speed(self) -> np.ndarray:
         return np.zeros(self.robot.dof)
 

@@ -107,20 +107,26 @@ def _prepared(ctx: Lineage, k: int, method: str, criterion: str, window: int,
     return prep if prep is not None and prep.has[k] else None
 
 
+def _table_parts(ctx: Lineage, tab: WeightTable, k: int) -> tuple[int, np.ndarray, int, np.ndarray,
+                                                                    tuple[float, float], np.ndarray, np.ndarray]:
+    """Knot k's correction as its table holds it, in the order of :class:`_BsplineUpdate`: ``(r0, weights, k0,
+    knot-data change, span, effect knots, effects)`` (rows r0.., knots k0..; the effect knots read-only)."""
+    r0, r1, k0, k1 = tab.rows(k)
+    a = int(tab.cut_lo[k])
+    knots = np.arange(k0, k1)
+    knots.setflags(write=False)
+    return (r0, tab.w[k, a : a + r1 - r0], k0, tab.dknot[k, a : a + k1 - k0],
+            (float(ctx.tk[r0]), float(ctx.tk[r1 + 3])), knots, tab.effects[k, a : a + k1 - k0])
+
+
 def _correction_from(ctx: Lineage, prep: PreparedWeights, k: int) -> Correction:
     cw = prep.corrections[k]
     if cw is None:
-        tab = prep.table
-        r0, r1, k0, k1 = tab.rows(k)
-        a = int(tab.cut_lo[k])
-        rows = np.arange(r0, r1)
-        knots = np.arange(k0, k1)
+        r0, w, _, _, span, knots, effects = _table_parts(ctx, prep.table, k)
+        rows = np.arange(r0, r0 + w.shape[0])
         rows.setflags(write=False)
-        knots.setflags(write=False)
-        tk = ctx.tk
         cw = Correction(knot=k, method=prep.method, criterion=prep.criterion if prep.method == "optimal" else None,
-                        indices=rows, weights=tab.w[k, a : a + r1 - r0], effect_knots=knots,
-                        effects=tab.effects[k, a : a + k1 - k0], span=(float(tk[r0]), float(tk[r1 + 3])),
+                        indices=rows, weights=w, effect_knots=knots, effects=effects, span=span,
                         note=_note(prep.method, prep.criterion, k, prep.window, prep.offset),
                         n_knots=ctx.times.shape[0])
         prep.corrections[k] = cw
@@ -180,20 +186,8 @@ def _update_at(ctx: Lineage, k: int, method: str, criterion: str, window: int, m
     prep = _prepared(ctx, k, method, criterion, window, min_row)
     if prep is not None:
         up = prep.updates[k]
-        if up is None:
-            tab = prep.table
-            r0, r1, k0, k1 = tab.rows(k)
-            a = int(tab.cut_lo[k])
-            cw = prep.corrections[k]
-            if cw is None:  # the update needs only the correction's span and effects: the table's, as there
-                effect_knots = np.arange(k0, k1)
-                effect_knots.setflags(write=False)
-                span, effects = (float(ctx.tk[r0]), float(ctx.tk[r1 + 3])), tab.effects[k, a : a + k1 - k0]
-            else:
-                span, effect_knots, effects = cw.span, cw.effect_knots, cw.effects
-            up = _BsplineUpdate(r0, tab.w[k, a : a + r1 - r0], k0, tab.dknot[k, a : a + k1 - k0], span,
-                                effect_knots, effects)
-            prep.updates[k] = up
+        if up is None:  # from the table (the update needs no Correction object)
+            up = prep.updates[k] = _BsplineUpdate(*_table_parts(ctx, prep.table, k))
         return up
     key = _update_key(k, method, criterion, window, min_row)
     cache = ctx.cache

@@ -74,35 +74,38 @@ class Linearisation:
     """The QP rows of the planner (see the module docstring)."""
 
     @staticmethod
-    def _unit_phi(u0: Trajectory, units: list[Trajectory], ts: np.ndarray, nu: int, memo: dict | None
+    def _responses(u0: Trajectory, units: list[Trajectory], groups: list[np.ndarray], nu: int
+                   ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``(base, phi)`` per group of times: ``u0`` at them (T, dof) and the change of joint 0 of each unit
+        response over it (T, k), for the derivative ``nu``; each trajectory evaluated once at all the groups
+        (the same values as group by group: every time is evaluated on its own)."""
+        cuts = np.cumsum([ts.size for ts in groups])[:-1]
+        every = np.concatenate(groups) if len(groups) > 1 else groups[0]
+        base = np.split(u0(every, nu), cuts)
+        unit = [np.split(U(every, nu)[:, 0], cuts) for U in units]
+        return [(b, np.stack([u[j] - b[:, 0] for u in unit], axis=1)) for j, b in enumerate(base)]
+
+    @classmethod
+    def _unit_phi(cls, u0: Trajectory, units: list[Trajectory], ts: np.ndarray, nu: int, memo: dict | None
                   ) -> tuple[np.ndarray, np.ndarray]:
-        """``(base, phi)``: ``u0`` at ``ts`` (T, dof) and the change of joint 0 of each unit response over it
-        (T, k), for the derivative ``nu``; kept in ``memo`` (the responses of one SQP do not change between its
+        """:meth:`_responses` at ``ts``, kept in ``memo`` (the responses of one SQP do not change between its
         steps)."""
         key = (nu, ts.tobytes())
         got = memo.get(key) if memo is not None else None
         if got is None:
-            base = u0(ts, nu)
-            b0 = base[:, 0]
-            got = (base, np.stack([U(ts, nu)[:, 0] - b0 for U in units], axis=1))
+            got = cls._responses(u0, units, [ts], nu)[0]
             if memo is not None:
                 memo[key] = got
         return got
 
-    @staticmethod
-    def _unit_phi_many(u0: Trajectory, units: list[Trajectory], groups: list[np.ndarray], memo: dict) -> None:
-        """:meth:`_unit_phi` (positions) of every group of times into ``memo``, each trajectory evaluated once
-        at all of them (the same values as group by group: every time is evaluated on its own)."""
-        todo = [ts for ts in groups if (0, ts.tobytes()) not in memo]
-        if not todo:
-            return
-        cuts = np.cumsum([ts.size for ts in todo])[:-1]
-        every = np.concatenate(todo)
-        base = np.split(u0(every, 0), cuts)
-        unit = [np.split(U(every, 0)[:, 0], cuts) for U in units]
-        for j, ts in enumerate(todo):
-            b0 = base[j][:, 0]
-            memo.setdefault((0, ts.tobytes()), (base[j], np.stack([u[j] - b0 for u in unit], axis=1)))
+    @classmethod
+    def _unit_phi_many(cls, u0: Trajectory, units: list[Trajectory], groups: list[np.ndarray], memo: dict) -> None:
+        """:meth:`_unit_phi` (positions) of every group of times not yet in ``memo``, in one evaluation per
+        trajectory."""
+        todo = list({ts.tobytes(): ts for ts in groups if (0, ts.tobytes()) not in memo}.values())
+        if todo:
+            for ts, got in zip(todo, cls._responses(u0, units, todo, 0)):
+                memo[(0, ts.tobytes())] = got
 
     def _constraints(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
                      witnesses: list[float], limit_times: np.ndarray, memo: dict | None = None):
