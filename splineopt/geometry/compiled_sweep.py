@@ -418,7 +418,7 @@ class CompiledSweep:
             for key in [key for key in open_ if oc[index[key], 0] == 0.0]:  # closed
                 del open_[key]
             keys_of = d["keys"]
-            for j in np.flatnonzero(oc[:, 0]).tolist():  # open: opened or extended
+            for j in oc[:, 0].nonzero()[0].tolist():  # open: opened or extended
                 _, min_d, t_min, known, t_last, t_start = oc[j].tolist()
                 key = keys_of[j]
                 c = open_.get(key)

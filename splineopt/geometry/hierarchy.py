@@ -145,7 +145,7 @@ class SweptSpheres:
             out.displacement[:] = np.inf
             return out
         lo, hi = float(span[0]), float(span[1])
-        ks = np.flatnonzero((self.edges[1:] >= lo) & (self.edges[:-1] <= hi))
+        ks = ((self.edges[1:] >= lo) & (self.edges[:-1] <= hi)).nonzero()[0]
         if ks.size == 0:
             return out
         e_idx = np.unique(np.concatenate([ks, ks + 1]))
@@ -180,7 +180,7 @@ class SweptSpheres:
     # ------------------------------------------------------------------------------------------------
     def intervals(self, lo: float, hi: float) -> np.ndarray:
         """Indices of the grid intervals that meet [lo, hi] [s]."""
-        return np.flatnonzero((self.edges[1:] >= lo) & (self.edges[:-1] <= hi))
+        return ((self.edges[1:] >= lo) & (self.edges[:-1] <= hi)).nonzero()[0]
 
     def obstacle_bounds(self, eng: Any, ks: np.ndarray) -> np.ndarray:
         """Lower bounds (len(ks),) [m] of the distance between the robot and every piece of ``eng``'s scene
@@ -194,7 +194,7 @@ class SweptSpheres:
         grow = np.zeros((K, eng.n_pieces))
         local = eng._piece_local
         for i, o in enumerate(scene.obstacles):
-            pieces = np.flatnonzero(eng.piece_obstacle == i)
+            pieces = (eng.piece_obstacle == i).nonzero()[0]
             if not o.moving:
                 H = o.current_pose
                 P[:, pieces] = (local[pieces] @ H[:3, :3].T + H[:3, 3])[None]

@@ -90,8 +90,10 @@ class LinkRows:
         t0 = float(ts[0]) if T else 0.0
         if not scene.moving:
             Hp, pc = self._static_poses(t0)
-            HP = np.ascontiguousarray(np.broadcast_to(Hp, (T, n_p, 4, 4)))
-            PC = np.ascontiguousarray(np.broadcast_to(pc, (T, n_p, 3)))
+            HP = np.empty((T, n_p, 4, 4))
+            HP[:] = Hp
+            PC = np.empty((T, n_p, 3))
+            PC[:] = pc
         else:
             HP = np.zeros((T, n_p, 4, 4))
             PC = np.zeros((T, n_p, 3))
@@ -238,4 +240,4 @@ def self_near_many(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, 
     near = np.zeros((Q.shape[0], eng.self_pairs.n), np.int64)
     counts = np.zeros(Q.shape[0], np.int64)
     _query_kernels().self_near_many(Q, p["F"], p["I"], p["lay"], float(within), near, counts)
-    return [None if c < 0 else (np.flatnonzero(row).tolist() if c else []) for c, row in zip(counts.tolist(), near)]
+    return [None if c < 0 else (row.nonzero()[0].tolist() if c else []) for c, row in zip(counts.tolist(), near)]

@@ -402,7 +402,7 @@ def _effects(knots: list[int], ups: list[_BsplineUpdate]) -> np.ndarray:
 
 
 #: knot sets at least this large (a band of a dense trajectory) are superposed through a kept dense map
-_SUPERPOSE_MIN = 4
+_SUPERPOSE_MIN = 2
 
 
 @dataclass(frozen=True)

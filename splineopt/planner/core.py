@@ -203,11 +203,11 @@ class Planner(SceneKeeping, Detection, Linearisation):
             timings["total"] = self._clock() - t_wall
             affected: tuple[int, ...] = ()
             if span is not None:
-                idx = np.flatnonzero((traj.times > span[0]) & (traj.times < span[1]))
+                idx = ((traj.times > span[0]) & (traj.times < span[1])).nonzero()[0]
                 if idx.size:
                     # the knots inside the changed span, evaluated once: which moved, and by how much
                     diff = tr(traj.times[idx]) - traj(traj.times[idx])
-                    changed = np.any(diff != 0.0, axis=1)
+                    changed = (diff != 0.0).any(axis=1)
                     affected = tuple(int(k) for k in idx[changed])
                     at = {int(k): j for j, k in enumerate(idx.tolist())}
                     if M is None and all(k in at for k in knots):
@@ -451,7 +451,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         self._unit_phi_many(u0, units, [np.asarray(witnesses, dtype=float), limit_times], memo)
         phi_l = self._unit_phi(u0, units, limit_times, 0, memo)[1]
         G = phi_l.T @ phi_l / limit_times.size
-        G.flat[:: k + 1] += 1e-9 * max(np.trace(G), 1e-12)
+        G.flat[:: k + 1] += 1e-9 * max(G.trace(), 1e-12)
         # P = 2 (G ⊗ diag(w)): the Kronecker product's entries G_ab w_i on the diagonal of each block
         P = 2.0 * (G[:, None, :, None] * np.diag(self.weights)[None, :, None, :]).reshape(k * dof, k * dof)
         M = np.zeros((k, dof))
@@ -470,7 +470,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
                                 "a pair is in collision with unknown depth and no usable normal", it)
             nv = k * dof
             # trust region as box rows on x around the current M
-            A = np.vstack([A, eye(nv)])
+            A = np.concatenate([A, eye(nv)])
             lo = np.concatenate([lo, M.ravel() - rho])
             hi = np.concatenate([hi, M.ravel() + rho])
             tq = self._clock()

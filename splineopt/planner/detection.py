@@ -101,7 +101,7 @@ class Detection:
         qs = traj(ts)
         eng = engine_for(self.robot, self.scene)
         if ts.size:  # every time in one compiled call per pair kind (cheaper than the swept-sphere filter below)
-            got = link_rows.probe(traj, self.robot, self.scene, eng, np.clip(qs, self.robot.lower, self.robot.upper),
+            got = link_rows.probe(traj, self.robot, self.scene, eng, self._within(qs),
                                   ts, self.margin, None)
             if got is not None:  # the engine measures where the compiled probe cannot tell
                 return [s for s, v, q in zip(ts.tolist(), got.tolist(), qs)
@@ -138,7 +138,7 @@ class Detection:
 
     def _within(self, q: np.ndarray) -> np.ndarray:
         """q clipped into the joint limits (a trajectory may graze them between knots by rounding)."""
-        return np.clip(q, self.robot.lower, self.robot.upper)
+        return np.minimum(np.maximum(q, self.robot.lower), self.robot.upper)
 
     @staticmethod
     def _outside_min(report: CheckReport, spans: list[tuple[float, float]]) -> float:

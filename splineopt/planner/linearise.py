@@ -41,7 +41,7 @@ def linspace(start: Any, stop: Any, num: int) -> np.ndarray:
     if y is None:
         y = _ARANGE[num] = np.arange(float(num))
     div = num - 1
-    if np.ndim(start) == 0 and np.ndim(stop) == 0:
+    if (type(start) is float or np.ndim(start) == 0) and (type(stop) is float or np.ndim(stop) == 0):
         delta = float(stop) - float(start)
         step = delta / div
         out = (y / div) * delta if step == 0 else y * step
@@ -79,11 +79,18 @@ class Linearisation:
         """``(base, phi)`` per group of times: ``u0`` at them (T, dof) and the change of joint 0 of each unit
         response over it (T, k), for the derivative ``nu``; each trajectory evaluated once at all the groups
         (the same values as group by group: every time is evaluated on its own)."""
-        cuts = np.cumsum([ts.size for ts in groups])[:-1]
         every = np.concatenate(groups) if len(groups) > 1 else groups[0]
-        base = np.split(u0(every, nu), cuts)
-        unit = [np.split(U(every, nu)[:, 0], cuts) for U in units]
-        return [(b, np.stack([u[j] - b[:, 0] for u in unit], axis=1)) for j, b in enumerate(base)]
+        at = u0(every, nu)  # (T, dof)
+        # the change of joint 0 of every unit response at every time (T, k)
+        phi = np.empty((every.size, len(units)))
+        for r, U in enumerate(units):
+            np.subtract(U(every, nu)[:, 0], at[:, 0], out=phi[:, r])
+        out, lo = [], 0
+        for ts in groups:
+            hi = lo + ts.size
+            out.append((at[lo:hi], phi[lo:hi]))
+            lo = hi
+        return out
 
     @classmethod
     def _unit_phi(cls, u0: Trajectory, units: list[Trajectory], ts: np.ndarray, nu: int, memo: dict | None
@@ -128,7 +135,7 @@ class Linearisation:
         Q = self._within(qs)
         arrays = fast.rows_arrays(Q, ws, reach) if fast is not None else None
         near_many = self_near_many(cand, self.robot, self.scene, eng, Q, within) if self.self_collision else None
-        if arrays is not None and bool(np.all(arrays[0] == 1)):
+        if arrays is not None and bool((arrays[0] == 1).all()):
             # every link of every witness answered by the compiled rows: their rows in one product (witness by
             # witness, link by link), then the self rows
             _, D, GR = arrays
@@ -216,7 +223,7 @@ class Linearisation:
         lo_a = np.array(lo)
         hi_a = np.full(lo_a.size, np.inf)
         Al, ll, hl = self._limit_rows(cand, u0, units, M, limit_times, memo)
-        return np.vstack([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
+        return np.concatenate([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
 
     def _limit_rows(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
                     ts: np.ndarray, memo: dict | None = None):
@@ -240,7 +247,7 @@ class Linearisation:
             reach = (self.trust_region * np.abs(phi).sum(axis=1))[:, None]  # most a row can change in the region
             # only rows that can become active within the trust region
             near_all = (val - reach <= lo_j) | (val + reach >= hi_j)
-            for j in np.flatnonzero(finite & near_all.any(axis=0)).tolist():
+            for j in (finite & near_all.any(axis=0)).nonzero()[0].tolist():
                 near = near_all[:, j]
                 R = np.zeros((int(near.sum()), k * dof))
                 R[:, j::dof] = phi[near]
@@ -250,7 +257,7 @@ class Linearisation:
                 highs.append(hi_j[j] - LIMIT_SAFETY - base)
         if not blocks:
             return np.zeros((0, k * dof)), np.zeros(0), np.zeros(0)
-        return np.vstack(blocks), np.concatenate(lows), np.concatenate(highs)
+        return np.concatenate(blocks), np.concatenate(lows), np.concatenate(highs)
 
     def _limits_ok(self, traj: Trajectory, ts: np.ndarray) -> tuple[bool, list[float]]:
         """Whether ``traj`` keeps the limits on the span of ``ts`` [s], and the times to add to the limit
@@ -267,10 +274,10 @@ class Linearisation:
         for nu, lim in ((1, self.limits.velocity), (2, self.limits.acceleration)):
             if lim is None:
                 continue
-            if not np.any(traj.speed_bound(lo_t, hi_t, nu) > lim):  # the whole span within the limit
+            if not (traj.speed_bound(lo_t, hi_t, nu) > lim).any():  # the whole span within the limit
                 continue
             for u, v in zip(edges[:-1], edges[1:]):
-                if np.any(traj.speed_bound(u, v, nu) > lim):
+                if (traj.speed_bound(u, v, nu) > lim).any():
                     grid = linspace(u, v, 33)
                     excess = (np.abs(traj(grid, nu)) - lim).max(axis=1)
                     extra.append(float(grid[int(np.argmax(excess))]))

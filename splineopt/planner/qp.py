@@ -83,7 +83,7 @@ class OSQPBackend:
         usable = status in ("solved", "solved inaccurate", "maximum iterations reached")
         if not usable or x is None:
             return status, None
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             return f"{status} with a non-finite solution", None
         return status, np.array(x)
 
@@ -126,14 +126,14 @@ def _scaled(P: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     """Every row of ``lo ≤ Ax ≤ hi`` scaled to unit norm (both solvers converge faster and judge their
     tolerances alike on well-scaled rows); a zero row is dropped where it holds.  Returns ``(words, A, lo,
     hi)`` with ``words`` non-empty where the problem is already decided (infeasible) or unusable."""
-    norms = np.linalg.norm(A, axis=1)
+    norms = np.sqrt(np.add.reduce(A * A, axis=1))  # np.linalg.norm(A, axis=1), its operations
     zero = norms <= 1e-12
-    if np.any(zero & ((lo > 1e-12) | (hi < -1e-12))):
+    if (zero & ((lo > 1e-12) | (hi < -1e-12))).any():
         return "primal infeasible (a constraint no variable can change)", A, lo, hi
     keep = ~zero
     A, lo, hi = A[keep] / norms[keep, None], lo[keep] / norms[keep], hi[keep] / norms[keep]
-    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(A)) and np.all(~np.isnan(lo))
-            and np.all(~np.isnan(hi))):
+    if not (np.isfinite(P).all() and np.isfinite(A).all() and not np.isnan(lo).any()
+            and not np.isnan(hi).any()):
         return "non-finite problem data", A, lo, hi
     return "", A, lo, hi
 
@@ -175,7 +175,7 @@ class ActiveSetBackend(OSQPBackend):
             return super().solve(P, q, A, lo, hi)
         x = np.zeros(nv)
         code, _ = qp_kernel(P, q, A, lo, hi, self.TOL, x)
-        if code == self._kernel.SOLVED and np.all(np.isfinite(x)):
+        if code == self._kernel.SOLVED and np.isfinite(x).all():
             return "solved", x
         if code == self._kernel.INFEASIBLE:
             return "primal infeasible", None

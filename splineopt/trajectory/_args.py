@@ -56,7 +56,7 @@ def check_displacements(dof: int, knots: list[int], m: Any) -> np.ndarray:
             and math.isfinite(m.dot(m))):
         return m.reshape(1, -1).copy()
     if (type(m) is np.ndarray and m.dtype.char == "d" and m.shape == (len(knots), dof)
-            and math.isfinite(float(np.einsum("ij,ij->", m, m)))):
+            and math.isfinite(float(np.dot(m.ravel(), m.ravel())))):
         return m.copy()
     arr = as_float_array("m", m, ndim=(0, 1, 2))
     if arr.ndim == 0 and dof == 1:

@@ -192,8 +192,9 @@ class Trajectory:
     # -- evaluation ------------------------------------------------------------------------------------
     def segment_of(self, t: float) -> int:
         """Index k of the knot interval [t_k, t_{k+1}] used to evaluate time ``t`` [s]."""
-        k = int(np.searchsorted(self.times, t, side="right")) - 1
-        return min(max(k, 0), self.times.shape[0] - 2)
+        tl = self._ctx.tlist
+        k = bisect_right(tl, float(t)) - 1
+        return min(max(k, 0), len(tl) - 2)
 
     def __call__(self, t: Any, nu: int = 0) -> np.ndarray:
         if type(nu) is not int or not 0 <= nu <= 3:
@@ -371,9 +372,10 @@ class Trajectory:
         window, t_now = _args.check_common(self.times, criterion, window, t_now)
         _args.check_not_past(self.times, knots, t_now)
         if len(knots) > 1:
-            order = np.argsort(knots)
-            knots = [knots[j] for j in order]
-            disp = disp[order]
+            order = sorted(range(len(knots)), key=knots.__getitem__)
+            if order != list(range(len(knots))):
+                knots = [knots[j] for j in order]
+                disp = disp[order]
         new, span = self._modified(knots, disp, method, criterion, window, t_now)
         disp.setflags(write=False)
         new.changed_span = span
