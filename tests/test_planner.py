@@ -749,18 +749,74 @@ def test_unit_responses_evaluated_together_are_those_evaluated_apart():
     traj = st.trajectory
     pl = Planner(st.robot, st.scene, margin=0.02)
     knots = [3, 4]
-    u0 = traj.modify(knots, np.zeros((2, traj.dof)))
-    units = [traj.modify(knots, np.eye(2)[r][:, None] * np.ones((2, traj.dof))) for r in range(2)]
     lo, hi = float(traj.times[2]), float(traj.times[6])
     groups = [np.linspace(lo, hi, 9), np.linspace(lo, hi, 21)[::-1].copy(), np.array([0.5 * (lo + hi)])]
-    together: dict = {}
-    pl._unit_phi_many(u0, units, groups, together)
-    for ts in groups:
-        base, phi = together[(0, ts.tobytes())]
-        apart_base, apart_phi = pl._unit_phi(u0, units, ts, 0, None)
-        np.testing.assert_array_equal(base, apart_base)
-        np.testing.assert_array_equal(phi, apart_phi)
-        assert phi.shape == (ts.size, 2) and np.abs(phi).max() > 0.0
+    infl = pl._influence(traj, knots, 0.0)
+    for use_change in (True, False):  # the engine's unit change, and the unit trajectories
+        if not use_change:
+            infl._change = None
+        together: dict = {}
+        pl._unit_phi_many(infl, groups, together)
+        for ts in groups:
+            base, phi = together[(0, ts.tobytes())]
+            apart_base, apart_phi = pl._unit_phi(infl, ts, 0, None)
+            np.testing.assert_array_equal(base, apart_base)
+            np.testing.assert_array_equal(phi, apart_phi)
+            assert phi.shape == (ts.size, 2) and np.abs(phi).max() > 0.0
+
+
+@pytest.mark.parametrize("engine", ["bspline", "cubic", "trig3"])
+def test_the_unit_responses_are_those_of_the_modified_trajectories(engine):
+    """The planner's unit responses φ_r (Planner._influence) against the modified trajectories themselves:
+    base.modify(knots, M) − base.modify(knots, 0) equals Σ_r φ_r M_r (every joint alike) to rounding, for
+    positions, velocities and accelerations, one to three knots, with and without t_now and a displacement
+    profile; the B-spline engine answers from its unit change (no unit trajectory made), the others from
+    their unit trajectories."""
+    from splineopt.planner.bands import bump_basis
+
+    rng = np.random.default_rng(5)
+    ts_k = np.cumsum(np.r_[0.0, rng.uniform(0.3, 0.9, 16)])
+    st = demo_avoid.setup("planar4")
+    traj = so.plan(ts_k, rng.normal(size=(17, st.robot.dof)), engine=engine)
+    pl = Planner(st.robot, so.Scene([]), margin=0.02)
+    import splineopt.trajectory.hermite as hermite
+
+    checked = 0
+    traj.warm_up()  # the compiled evaluation of the unit change, and (below) its numpy path
+    compiled = hermite._eval_kernel
+    for knots, t_now, nb in (([7], 0.0, None), ([5, 6], 0.0, None), ([8, 9, 10], float(ts_k[5]) + 0.05, None),
+                             ([4, 5, 6, 7, 8], 0.0, 3), ([11], float(ts_k[8]) + 0.1, None)):
+        Phi = None if nb is None else bump_basis(traj.times[knots], nb)
+        method = "optimal" if engine == "bspline" else None
+        pl.method = method
+        try:
+            infl = pl._influence(traj, knots, t_now, Phi)
+        except so.MethodError:
+            continue
+        if engine == "bspline":
+            assert infl._change is not None and infl._units is None
+        kw = dict(method=method, criterion=pl.criterion, window=pl.window, t_now=t_now if t_now > 0 else None)
+        M = rng.normal(0.0, 0.3, (infl.k, traj.dof))
+        moved = traj.modify(knots, M if Phi is None else Phi @ M, **kw)
+        zero = traj.modify(knots, np.zeros((len(knots), traj.dof)), **kw)
+        s = np.linspace(max(infl.span[0], t_now) - 0.3, infl.span[1] + 0.3, 301)  # and a little outside
+        s = s[(s >= traj.times[0]) & (s <= traj.times[-1])]
+        for nu in (0, 1, 2):
+            want = moved(s, nu) - zero(s, nu)
+            scale = max(1.0, float(np.abs(want).max()))
+            for kern in (compiled, None):
+                hermite._eval_kernel = kern
+                try:
+                    at, phi = infl.responses([s], nu)[0]
+                finally:
+                    hermite._eval_kernel = compiled
+                np.testing.assert_allclose(at, zero(s, nu), rtol=0, atol=1e-12)
+                assert np.abs(phi @ M - want).max() <= 1e-12 * scale
+        if engine == "bspline":
+            assert infl._units is None  # answered by the unit change alone
+        assert moved.changed_span[0] >= infl.span[0] - 1e-12 and moved.changed_span[1] <= infl.span[1] + 1e-12
+        checked += 1
+    assert checked >= 4
 
 
 def test_the_conflict_stride_follows_the_knot_spacing():

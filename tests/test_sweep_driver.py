@@ -455,17 +455,18 @@ def test_batched_link_rows_and_self_filters_equal_the_one_by_one_calls(name):
         # the planner's linearisation with and without the batch calls
         pl = Planner(robot, scene, margin=0.02)
         knots = [2, 3]
-        u0, units = pl._influence(traj, knots, 0.0)
+        infl = pl._influence(traj, knots, 0.0)
+        u0 = infl.u0
         M = np.zeros((2, robot.dof))
         lt = np.linspace(0.5, 3.5, 9)
         for M in (np.zeros((2, robot.dof)), rng.normal(0.0, 0.05, (2, robot.dof))):
-            A1, lo1, hi1 = pl._constraints(u0, u0, units, M, list(ts), lt)
+            A1, lo1, hi1 = pl._constraints(u0, infl, M, list(ts), lt)
             old_many = lin.self_near_many
             try:  # the one-by-one calls (the batch calls answering None)
                 fast.rows_many = lambda *a: None
                 fast.rows_arrays = lambda *a: None
                 lin.self_near_many = lambda *a: None
-                A2, lo2, hi2 = pl._constraints(u0, u0, units, M, list(ts), lt)
+                A2, lo2, hi2 = pl._constraints(u0, infl, M, list(ts), lt)
             finally:
                 del fast.rows_many, fast.rows_arrays
                 lin.self_near_many = old_many

@@ -20,7 +20,7 @@ from .bspline_common import Correction
 from .bspline_optimal import optimal_corrections
 from .bspline_weights import correction_weights
 
-__all__ = ["correct", "correction_for", "prepare"]
+__all__ = ["correct", "correction_for", "prepare", "unit_changes"]
 
 
 def _min_row(ctx: Lineage, t_now: float | None) -> int:
@@ -401,7 +401,8 @@ def _effects(knots: list[int], ups: list[_BsplineUpdate]) -> np.ndarray:
     return E
 
 
-#: knot sets at least this large (a band of a dense trajectory) are superposed through a kept dense map
+#: knot sets at least this large are superposed through a kept dense map (every set of several knots: a
+#: planner moves one set many times, and the map spares each move the joint system's set-up and condition check)
 _SUPERPOSE_MIN = 2
 
 
@@ -420,11 +421,21 @@ class _Superposed:
 
 def _correct_superposed(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterion: str, window: int,
                         t_now: float | None) -> tuple[Pieces, tuple[int, np.ndarray], tuple[float, float]]:
-    """:func:`correct` for a larger knot set: its dense maps built once and kept in the lineage's
-    :attr:`~splineopt.splines.lineage.Lineage.bands` (a planner moves one band many times: its unit responses
-    and every candidate), then three small products.  A fixed method's corrections are first prepared in one
-    vectorised pass (:func:`prepare`) from the set's first knot on."""
-    ctx = p.ctx
+    """:func:`correct` for several knots: their dense maps (:func:`_superposed`), then three small products."""
+    sup = _superposed(p.ctx, knots, method, criterion, window, t_now)
+    amp = np.linalg.solve(sup.E, disp)
+    dctrl = sup.W @ amp
+    dknot = (sup.D.reshape(-1, len(knots)) @ amp).reshape(sup.D.shape[0], 2, -1)
+    coef = p.coef.set_range(sup.k_lo, p.coef.rows(sup.k_lo, sup.k_lo + sup.D.shape[0]) + dknot)
+    return Pieces(p.ctx, coef, p.patches, p.m, p.scale), (sup.r_lo, dctrl), sup.span
+
+
+def _superposed(ctx: Lineage, knots: list[int], method: str, criterion: str, window: int,
+                t_now: float | None) -> _Superposed:
+    """The dense maps of the knot set ``knots`` (sorted, distinct), built once and kept in the lineage's
+    :attr:`~splineopt.splines.lineage.Lineage.bands` (a planner moves one knot set many times: its unit
+    responses and every candidate).  A fixed method's corrections are first prepared in one vectorised pass
+    (:func:`prepare`) from the set's first knot on."""
     key = ("bspline-superposed", tuple(knots), method, criterion, window, t_now)
     sup = ctx.bands.get(key)
     if sup is None:
@@ -448,8 +459,24 @@ def _correct_superposed(p: Pieces, knots: list[int], disp: np.ndarray, method: s
             a.setflags(write=False)
         span = (min(up.span[0] for up in ups), max(up.span[1] for up in ups))
         sup = ctx.bands.put(key, _Superposed(E, W, D, r_lo, k_lo, span))
-    amp = np.linalg.solve(sup.E, disp)
-    dctrl = sup.W @ amp
-    dknot = (sup.D.reshape(-1, len(knots)) @ amp).reshape(sup.D.shape[0], 2, -1)
-    coef = p.coef.set_range(sup.k_lo, p.coef.rows(sup.k_lo, sup.k_lo + sup.D.shape[0]) + dknot)
-    return Pieces(p.ctx, coef, p.patches, p.m, p.scale), (sup.r_lo, dctrl), sup.span
+    return sup
+
+
+def unit_changes(ctx: Lineage, knots: list[int], method: str, criterion: str, window: int,
+                 t_now: float | None) -> tuple[int, np.ndarray, tuple[float, float]]:
+    """What :func:`correct` adds to the Hermite knot data when requested knot r of the sorted distinct
+    ``knots`` moves by one radian in every joint and the others stay: ``(k_lo, C, span)`` with ``C`` (rows,
+    2, len(knots)) the change of (y_k, v_k) at knots k_lo.. for each r (the same in every joint), and the
+    open interval that changes.  A change by ``disp`` (len(knots), dof) adds ``C @ disp`` there."""
+    if len(knots) == 1:
+        up = _bspline_update(ctx, knots[0], method, criterion, window, t_now)
+        return up.k_lo, up.dknot[:, :, None], up.span
+    sup = _superposed(ctx, knots, method, criterion, window, t_now)
+    K = len(knots)
+    key = ("bspline-unit", tuple(knots), method, criterion, window, t_now)
+    C = ctx.bands.get(key)
+    if C is None:  # the amplitudes of a unit request r are column r of E^-1
+        C = (sup.D.reshape(-1, K) @ np.linalg.solve(sup.E, np.eye(K))).reshape(sup.D.shape[0], 2, K)
+        C.setflags(write=False)
+        ctx.bands.put(key, C)
+    return sup.k_lo, C, sup.span

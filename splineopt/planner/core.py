@@ -394,29 +394,6 @@ class Planner(SceneKeeping, Detection, Linearisation):
         n = base.n_segments
         return [k for k in range(1, n) if a - pad <= t[k] <= b + pad and t[max(k - reach, 0)] >= t_now]
 
-    def _influence(self, base: Trajectory, knots: list[int], t_now: float, Phi: np.ndarray | None = None,
-                   method: str | None = None) -> tuple[Trajectory, list[Trajectory]]:
-        """U_0 = base.modify(knots, 0) (``base`` itself where the engine's change is additive,
-        :attr:`Trajectory.MODIFY_ADDS`) and the unit trajectories U_r: knot r moved by one radian in every
-        joint, or with a profile basis ``Phi`` (len(knots), nb) the knots moved by column r.  The change is
-        affine, q(s) = U_0(s) + Σ_r (U_r(s) − U_0(s)) M_r with M the knot displacements or the profile
-        coefficients."""
-        dof = base.dof
-        zero = np.zeros((len(knots), dof))
-        kw = dict(method=self.method if method is None else method, criterion=self.criterion,
-                  window=self.window, t_now=t_now if t_now > base.times[0] else None)
-        # zero displacements give the base itself where the engine's change is additive (not a patch)
-        u0 = base if type(base).MODIFY_ADDS else base.modify(knots, zero, **kw)
-        units = []
-        for r in range(len(knots) if Phi is None else Phi.shape[1]):
-            if Phi is None:
-                e = zero.copy()
-                e[r] = 1.0
-            else:
-                e = np.repeat(Phi[:, r : r + 1], dof, axis=1)
-            units.append(base.modify(knots, e, **kw))
-        return u0, units
-
     def _sqp(self, base: Trajectory, knots: list[int], interval: tuple[float, float], t_now: float,
              timings: dict, deadline: float, Phi: np.ndarray | None = None, method: str | None = None,
              learned: list[float] | None = None) -> Attempt:
@@ -433,12 +410,10 @@ class Planner(SceneKeeping, Detection, Linearisation):
         tm = self._clock()
         kw = dict(method=self.method if method is None else method, criterion=self.criterion,
                   window=self.window, t_now=t_now if t_now > base.times[0] else None)
-        u0, units = self._influence(base, knots, t_now, Phi, method)
+        infl = self._influence(base, knots, t_now, Phi, method)
+        u0 = infl.u0
         timings["modify"] += self._clock() - tm
-        span = units[0].changed_span
-        for U in units[1:] + ([u0] if u0 is not base else []):
-            span = (min(span[0], U.changed_span[0]), max(span[1], U.changed_span[1]))
-        lo_t, hi_t = max(span[0], t_now), span[1]
+        lo_t, hi_t = max(infl.span[0], t_now), infl.span[1]
         a, b = interval
         pad = 0.25 * (b - a) + self.time_tol
         witnesses = linspace(max(a - pad, lo_t), min(b + pad, hi_t), self.witness_samples).tolist()
@@ -448,8 +423,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
         # objective: the mean squared change of the trajectory over the changed span, weighted per joint,
         # Σ_j w_j mean_s (Σ_r φ_r(s) M_rj)² = vec(M)ᵀ (G ⊗ diag(w)) vec(M); a small ridge keeps it definite
         memo: dict = {}  # the unit responses at the witnesses and limit times, for every step of this SQP
-        self._unit_phi_many(u0, units, [np.asarray(witnesses, dtype=float), limit_times], memo)
-        phi_l = self._unit_phi(u0, units, limit_times, 0, memo)[1]
+        self._unit_phi_many(infl, [np.asarray(witnesses, dtype=float), limit_times], memo)
+        phi_l = self._unit_phi(infl, limit_times, 0, memo)[1]
         G = phi_l.T @ phi_l / limit_times.size
         G.flat[:: k + 1] += 1e-9 * max(G.trace(), 1e-12)
         # P = 2 (G ⊗ diag(w)): the Kronecker product's entries G_ab w_i on the diagonal of each block
@@ -463,7 +438,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             if self._clock() > deadline:
                 return Attempt(cand, knots, M, None, False, "time_budget spent", it - 1)
             tl = self._clock()
-            A, lo, hi = self._constraints(cand, u0, units, M, witnesses, limit_times, memo)
+            A, lo, hi = self._constraints(cand, infl, M, witnesses, limit_times, memo)
             timings["linearise"] += self._clock() - tl
             if A is None:
                 return Attempt(cand, knots, M, None, False,

@@ -1,9 +1,11 @@
-"""Linearisation of the avoidance problem: the rows of the QP in the knot displacements (or profile
-coefficients) -- clearance to the obstacles and between the robot's links at witness samples, joint
-position, velocity and acceleration limits at limit samples.
+"""Linearisation of the avoidance problem: the influence of a knot set (:class:`Influence`, the change affine
+in the displacements) and the rows of the QP in the knot displacements (or profile coefficients) --
+clearance to the obstacles and between the robot's links at witness samples, joint position, velocity and
+acceleration limits at limit samples.
 
 :class:`Linearisation` is a mix-in of :class:`splineopt.planner.Planner`; it reads the planner's ``robot``,
-``scene``, ``margin``, ``buffer``, ``activation``, ``self_collision``, ``self_margin`` and ``limits``.
+``scene``, ``margin``, ``buffer``, ``activation``, ``self_collision``, ``self_margin``, ``limits``,
+``method``, ``criterion`` and ``window``.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from ..geometry.link_rows import link_rows, self_near_many
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
 
-__all__ = ["Linearisation", "LIMIT_SAFETY", "SELF_ACTIVATION", "linspace", "eye"]
+__all__ = ["Influence", "Linearisation", "LIMIT_SAFETY", "SELF_ACTIVATION", "linspace", "eye"]
 
 #: link pairs within ``self_margin`` + this [m] (at most the planner's ``activation``) get a QP row: the
 #: robot's own links are near each other all the time, and the certified re-check adds the witnesses of any
@@ -70,21 +72,44 @@ def eye(n: int) -> np.ndarray:
     return got
 
 
-class Linearisation:
-    """The QP rows of the planner (see the module docstring)."""
+class Influence:
+    """The change of a trajectory ``base`` by a local modification of some knots, affine in the knot
+    displacements M (k, dof) -- or in the coefficients of a displacement profile: q(s) = u0(s) + Σ_r φ_r(s)
+    M_r, the same φ_r in every joint.  φ_r comes from the engine's unit change (its knot data evaluated once:
+    :meth:`Trajectory._unit_change`) where it has one, else from the unit trajectories U_r (φ_r = U_r − u0,
+    made by ``make_units`` when first needed).
 
-    @staticmethod
-    def _responses(u0: Trajectory, units: list[Trajectory], groups: list[np.ndarray], nu: int
-                   ) -> list[tuple[np.ndarray, np.ndarray]]:
-        """``(base, phi)`` per group of times: ``u0`` at them (T, dof) and the change of joint 0 of each unit
-        response over it (T, k), for the derivative ``nu``; each trajectory evaluated once at all the groups
-        (the same values as group by group: every time is evaluated on its own)."""
+    Attributes: ``u0`` (the trajectory at M = 0), ``k`` (the number of φ_r), ``span`` (the open interval
+    [s] the modification changes)."""
+
+    __slots__ = ("u0", "k", "span", "_base", "_change", "_make_units", "_units")
+
+    def __init__(self, base: Trajectory, u0: Trajectory, k: int, span: tuple[float, float],
+                 change: tuple[int, np.ndarray] | None = None, make_units: Any = None,
+                 units: list[Trajectory] | None = None) -> None:
+        self.u0, self.k, self.span = u0, k, span
+        self._base, self._change, self._make_units, self._units = base, change, make_units, units
+
+    @property
+    def units(self) -> list[Trajectory]:
+        """The unit trajectories U_r (made on first use where the engine's unit change answers)."""
+        if self._units is None:
+            self._units = self._make_units()
+        return self._units
+
+    def responses(self, groups: list[np.ndarray], nu: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``(base, phi)`` per group of times: ``u0`` at them (T, dof) and φ (T, k), for the derivative
+        ``nu``; ``u0`` and the unit change evaluated once at all the groups (the same values as group by
+        group: every time is evaluated on its own)."""
         every = np.concatenate(groups) if len(groups) > 1 else groups[0]
-        at = u0(every, nu)  # (T, dof)
-        # the change of joint 0 of every unit response at every time (T, k)
-        phi = np.empty((every.size, len(units)))
-        for r, U in enumerate(units):
-            np.subtract(U(every, nu)[:, 0], at[:, 0], out=phi[:, r])
+        at = self.u0(every, nu)  # (T, dof)
+        phi = None
+        if self._change is not None:
+            phi = self._base._change_values(*self._change, every, nu)
+        if phi is None:  # the change of joint 0 of every unit trajectory (T, k)
+            phi = np.empty((every.size, self.k))
+            for r, U in enumerate(self.units):
+                np.subtract(U(every, nu)[:, 0], at[:, 0], out=phi[:, r])
         out, lo = [], 0
         for ts in groups:
             hi = lo + ts.size
@@ -92,38 +117,80 @@ class Linearisation:
             lo = hi
         return out
 
-    @classmethod
-    def _unit_phi(cls, u0: Trajectory, units: list[Trajectory], ts: np.ndarray, nu: int, memo: dict | None
-                  ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`_responses` at ``ts``, kept in ``memo`` (the responses of one SQP do not change between its
-        steps)."""
+
+class Linearisation:
+    """The QP rows of the planner (see the module docstring)."""
+
+    def _influence(self, base: Trajectory, knots: list[int], t_now: float, Phi: np.ndarray | None = None,
+                   method: str | None = None) -> Influence:
+        """The change of ``base`` by a modification of the sorted ``knots``: U_0 = base.modify(knots, 0)
+        (``base`` itself where the engine's change is additive, :attr:`Trajectory.MODIFY_ADDS`) and the unit
+        responses φ_r: knot r moved by one radian in every joint, or with a profile basis ``Phi`` (len(knots),
+        nb) the knots moved by column r.  The change is affine, q(s) = U_0(s) + Σ_r φ_r(s) M_r with M the
+        knot displacements or the profile coefficients.  An additive engine's unit change gives φ_r directly
+        (:meth:`Trajectory._unit_change`: no unit trajectory is made); the others' φ_r = U_r − U_0."""
+        dof = base.dof
+        zero = np.zeros((len(knots), dof))
+        kw = dict(method=self.method if method is None else method, criterion=self.criterion,
+                  window=self.window, t_now=t_now if t_now > base.times[0] else None)
+        nb = len(knots) if Phi is None else Phi.shape[1]
+
+        def units() -> list[Trajectory]:
+            out = []
+            for r in range(nb):
+                if Phi is None:
+                    e = zero.copy()
+                    e[r] = 1.0
+                else:
+                    e = np.repeat(Phi[:, r : r + 1], dof, axis=1)
+                out.append(base.modify(knots, e, **kw))
+            return out
+
+        if type(base).MODIFY_ADDS:  # zero displacements give the base itself (not a patch)
+            change = base._unit_change(knots, **kw)
+            if change is not None:
+                k_lo, C, span = change
+                if Phi is not None:  # the knots moved by the profile's columns
+                    C = (C.reshape(-1, len(knots)) @ Phi).reshape(C.shape[0], 2, nb)
+                return Influence(base, base, nb, span, change=(k_lo, C), make_units=units)
+        u0 = base if type(base).MODIFY_ADDS else base.modify(knots, zero, **kw)
+        us = units()
+        span = us[0].changed_span
+        for U in us[1:] + ([u0] if u0 is not base else []):
+            span = (min(span[0], U.changed_span[0]), max(span[1], U.changed_span[1]))
+        return Influence(base, u0, nb, span, units=us)
+
+    @staticmethod
+    def _unit_phi(infl: Influence, ts: np.ndarray, nu: int, memo: dict | None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`Influence.responses` at ``ts``, kept in ``memo`` (the responses of one SQP do not change
+        between its steps)."""
         key = (nu, ts.tobytes())
         got = memo.get(key) if memo is not None else None
         if got is None:
-            got = cls._responses(u0, units, [ts], nu)[0]
+            got = infl.responses([ts], nu)[0]
             if memo is not None:
                 memo[key] = got
         return got
 
-    @classmethod
-    def _unit_phi_many(cls, u0: Trajectory, units: list[Trajectory], groups: list[np.ndarray], memo: dict) -> None:
-        """:meth:`_unit_phi` (positions) of every group of times not yet in ``memo``, in one evaluation per
-        trajectory."""
+    @staticmethod
+    def _unit_phi_many(infl: Influence, groups: list[np.ndarray], memo: dict) -> None:
+        """:meth:`_unit_phi` (positions) of every group of times not yet in ``memo``, in one evaluation."""
         todo = list({ts.tobytes(): ts for ts in groups if (0, ts.tobytes()) not in memo}.values())
         if todo:
-            for ts, got in zip(todo, cls._responses(u0, units, todo, 0)):
+            for ts, got in zip(todo, infl.responses(todo, 0)):
                 memo[(0, ts.tobytes())] = got
 
-    def _constraints(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
-                     witnesses: list[float], limit_times: np.ndarray, memo: dict | None = None):
+    def _constraints(self, cand: Trajectory, infl: Influence, M: np.ndarray, witnesses: list[float],
+                     limit_times: np.ndarray, memo: dict | None = None):
         """Rows of the linearised problem in x = vec(M_new) (k*dof): clearance at the witnesses, joint
         limits at ``limit_times``; ``memo``: the unit responses' values kept between the steps of one SQP."""
         dof = cand.dof
-        k = len(units)
+        k = infl.k
+        u0 = infl.u0
         rows: list[np.ndarray] = []
         lo: list[float] = []
         ws = np.asarray(witnesses, dtype=float)
-        at_u0, phi = self._unit_phi(u0, units, ws, 0, memo)  # (W, dof), (W, k)
+        at_u0, phi = self._unit_phi(infl, ws, 0, memo)  # (W, dof), (W, k)
         qs = at_u0 if cand is u0 else cand(ws)
         mflat = M.ravel()
         need = self.margin + self.buffer
@@ -149,7 +216,7 @@ class Linearisation:
                 for j in todo:
                     if self._self_rows(Q[j], j, phi, eng, within, near_many, False, mflat, rows, lo) is None:
                         return None, None, None
-            return self._stack(rows, lo, k * dof, cand, u0, units, M, limit_times, memo)
+            return self._stack(rows, lo, k * dof, cand, infl, M, limit_times, memo)
         many = None if arrays is None else fast.rows_many(Q, ws, reach)
         for j, s in enumerate(ws):
             q = Q[j]
@@ -185,7 +252,7 @@ class Linearisation:
                 placed = engine_links is None or bool(engine_links)
                 if self._self_rows(q, j, phi, eng, within, near_many, placed, mflat, rows, lo, jac_ready) is None:
                     return None, None, None
-        return self._stack(rows, lo, k * dof, cand, u0, units, M, limit_times, memo)
+        return self._stack(rows, lo, k * dof, cand, infl, M, limit_times, memo)
 
     def _self_rows(self, q: np.ndarray, j: int, phi: np.ndarray, eng: Any, within: float, near_many: Any,
                    placed: bool, mflat: np.ndarray, rows: list, lo: list, jac_ready: bool = False) -> bool | None:
@@ -216,19 +283,20 @@ class Linearisation:
             lo.append(self.self_margin + self.buffer - d + row @ mflat)
         return True
 
-    def _stack(self, rows: list, lo: list, nv: int, cand: Trajectory, u0: Trajectory, units: list[Trajectory],
-               M: np.ndarray, limit_times: np.ndarray, memo: dict | None):
+    def _stack(self, rows: list, lo: list, nv: int, cand: Trajectory, infl: Influence, M: np.ndarray,
+               limit_times: np.ndarray, memo: dict | None):
         """The clearance rows ``rows`` / ``lo`` with the joint-limit rows below them: ``(A, lo, hi)``."""
         A = np.array(rows).reshape(-1, nv)
         lo_a = np.array(lo)
         hi_a = np.full(lo_a.size, np.inf)
-        Al, ll, hl = self._limit_rows(cand, u0, units, M, limit_times, memo)
+        Al, ll, hl = self._limit_rows(cand, infl, M, limit_times, memo)
         return np.concatenate([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
 
-    def _limit_rows(self, cand: Trajectory, u0: Trajectory, units: list[Trajectory], M: np.ndarray,
-                    ts: np.ndarray, memo: dict | None = None):
+    def _limit_rows(self, cand: Trajectory, infl: Influence, M: np.ndarray, ts: np.ndarray,
+                    memo: dict | None = None):
         dof = cand.dof
-        k = len(units)
+        k = infl.k
+        u0 = infl.u0
         blocks, lows, highs = [], [], []
         checks = []
         if self.limits.position:
@@ -242,7 +310,7 @@ class Linearisation:
             finite = np.isfinite(lo_j) | np.isfinite(hi_j)
             if not finite.any():
                 continue
-            at_u0, phi = self._unit_phi(u0, units, np.asarray(ts, dtype=float), nu, memo)  # (T, dof), (T, k)
+            at_u0, phi = self._unit_phi(infl, np.asarray(ts, dtype=float), nu, memo)  # (T, dof), (T, k)
             val = at_u0 if cand is u0 else cand(ts, nu)  # (T, dof)
             reach = (self.trust_region * np.abs(phi).sum(axis=1))[:, None]  # most a row can change in the region
             # only rows that can become active within the trust region

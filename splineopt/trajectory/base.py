@@ -385,6 +385,17 @@ class Trajectory:
         new._pin(span, t_now, self)
         return new
 
+    def _unit_change(self, knots: list[int], *, method: str | None = None, criterion: str = "S", window: int = 2,
+                     t_now: float | None = None) -> Any:
+        """The change :meth:`modify` of ``knots`` makes per unit displacement of each, as knot data an
+        engine can evaluate (:meth:`_change_values`), or None where the engine has none (its change is not
+        a sum of fixed pieces: ask :meth:`modify`)."""
+        return None
+
+    def _change_values(self, k_lo: int, C: np.ndarray, ts: np.ndarray, nu: int) -> np.ndarray | None:
+        """The values of a :meth:`_unit_change` at ``ts`` (see the engines that have one), or None."""
+        return None
+
     def prepare_modifications(self, method: str | None = None, *, criterion: str = "S", window: int = 2,
                               t_now: float | None = None) -> float:
         """Compute and keep what the first :meth:`modify` at each knot would compute: the correction weights

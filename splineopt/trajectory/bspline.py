@@ -12,7 +12,7 @@ import numpy as np
 
 from .._validation import is_integer
 from ..errors import InputError
-from ..modify.bspline import correct, correction_for
+from ..modify.bspline import correct, correction_for, unit_changes
 from ..modify.bspline import prepare as prepare_weights
 from ..modify.bspline_common import Correction
 from ..modify.bspline_weights import BSPLINE_METHODS
@@ -90,6 +90,19 @@ class BSplineTrajectory(HermiteTrajectory):
         new = self._derive(pieces)
         new._ctrl = (self._ctrl[0], (self._ctrl[1], (r_lo, delta)))
         return new, span
+
+    def _unit_change(self, knots: list[int], *, method: str | None = None, criterion: str = "S", window: int = 2,
+                     t_now: float | None = None) -> tuple[int, np.ndarray, tuple[float, float]] | None:
+        """What :meth:`modify` of the sorted distinct ``knots`` adds to the Hermite knot data per unit
+        displacement of each (:func:`splineopt.modify.bspline.unit_changes`): ``(k_lo, C, span)``, with the
+        argument checks of :meth:`modify` (the same errors)."""
+        knots = _args.check_knots(self.n_segments, knots)
+        if knots != sorted(knots):
+            raise InputError(f"knots must be sorted for a unit change, got {knots}")
+        method = _args.check_method(self.engine, self.METHODS, method)
+        window, t_now = _args.check_common(self.times, criterion, window, t_now)
+        _args.check_not_past(self.times, knots, t_now)
+        return unit_changes(self._ctx, knots, method, criterion, window, t_now)
 
     def _prepare(self, method, criterion, window, k_first):
         prepare_weights(self._ctx, method, criterion, window, k_first)

@@ -168,6 +168,37 @@ class HermiteTrajectory(Trajectory):
     #: base pieces the sampler holds beyond those of its span, each side (steps reach past a span's ends)
     SAMPLER_PAD = 2
 
+    def _change_values(self, k_lo: int, C: np.ndarray, ts: np.ndarray, nu: int) -> np.ndarray | None:
+        """The ``nu``-th derivative at the times ``ts`` [s] (1-D, within [t_0, t_n]) of the cubic Hermite
+        pieces on this trajectory's knot times whose knot data are ``C`` (rows, 2, K) at knots k_lo.. and
+        zero at every other knot: (len(ts), K).  Zero outside the pieces next to those knots (their data are
+        all zero there); by the compiled evaluation where it is loaded, else by numpy (the same weights)."""
+        times = self.times
+        n = times.shape[0] - 1
+        rows, _, K = C.shape
+        lo, hi = max(k_lo - 1, 0), min(k_lo + rows, n)  # the zero-data knots on each side (where they exist)
+        data = np.zeros((hi - lo + 1, 2, K))
+        data[k_lo - lo:k_lo - lo + rows] = C
+        out = np.zeros((ts.size, K))
+        inside = ((ts > times[lo]) & (ts < times[hi])).nonzero()[0]
+        if not inside.size:
+            return out
+        t_in = np.ascontiguousarray(ts[inside])
+        kern = _eval_kernel
+        if kern is not None:
+            got = np.empty((inside.size, K))
+            if kern(times, data, lo, t_in, nu, got) == 1:
+                out[inside] = got
+                return out
+        seg = np.minimum(times.searchsorted(t_in, side="right") - 1, n - 1)  # pieces lo .. hi - 1
+        tk = times[seg]
+        h = times[seg + 1] - tk
+        w = hermite_weights((t_in - tk) / h, h, nu)  # (4, T)
+        r = seg - lo
+        out[inside] = (w[0][:, None] * data[r, 0] + w[1][:, None] * data[r, 1] + w[2][:, None] * data[r + 1, 0]
+                       + w[3][:, None] * data[r + 1, 1])
+        return out
+
     def sampler(self, t_start: float, t_end: float) -> HermiteSampler | None:
         """The compiled reader of the base pieces over [t_start, t_end] [s] and ``SAMPLER_PAD`` more each side
         (see :meth:`Trajectory.sampler`); None without the compiled bounds, where a patch or a pinned knot
