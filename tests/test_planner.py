@@ -519,7 +519,7 @@ def test_limit_violation_of_a_clear_candidate_is_not_a_check_failure(monkeypatch
     st = demo_avoid.setup("planar4")
     calls = []
 
-    def never_within(self, traj, ts):
+    def never_within(self, traj, ts, memo=None):
         calls.append(ts.size)
         return False, [float(ts[ts.size // 2])]
 

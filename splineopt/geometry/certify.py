@@ -332,15 +332,12 @@ def _spans(swept: SweptSpheres, ks: np.ndarray, proved: np.ndarray, a: float, b:
     todo: list[tuple[float, float]] = []
     if a < lo:
         todo.append((a, min(b, lo)))
-    bad = ks[~proved].tolist()
-    if bad:  # runs of consecutive intervals, each one stretch (their edges are shared)
-        runs = [[bad[0], bad[0]]]
-        for k in bad[1:]:
-            if k == runs[-1][1] + 1:
-                runs[-1][1] = k
-            else:
-                runs.append([k, k])
-        todo += [(max(float(edges[u]), a), min(float(edges[v + 1]), b)) for u, v in runs]
+    bad = ks[~proved]
+    if bad.size:  # runs of consecutive intervals, each one stretch (their edges are shared)
+        cut = (bad[1:] != bad[:-1] + 1).nonzero()[0]
+        firsts = np.concatenate([bad[:1], bad[cut + 1]]).tolist()
+        lasts = np.concatenate([bad[cut], bad[-1:]]).tolist()
+        todo += [(max(float(edges[u]), a), min(float(edges[v + 1]), b)) for u, v in zip(firsts, lasts)]
     if b > hi:
         todo.append((max(a, hi), b))
     out: list[tuple[float, float]] = []

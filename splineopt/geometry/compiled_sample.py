@@ -11,6 +11,7 @@ available (numba missing, ``config_radii.USE_COMPILED`` off) or do not apply, th
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Any
 
 import numpy as np
@@ -68,6 +69,11 @@ def _ints(x: Any) -> np.ndarray:
 
 def _bools(x: Any) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.bool_)
+
+
+#: the last compiled reader taken: (weak reference to its trajectory, a, b, weak reference to it); the
+#: obstacle and self sweeps of one check read the same span of the same trajectory
+_LAST_READER: list[Any] = [None]
 
 
 class CompiledSample:
@@ -372,9 +378,18 @@ class CompiledSample:
         """Take the trajectory's compiled reader of [a, b] (its optional ``sampler``; see
         :meth:`splineopt.Trajectory.sampler`) for the samples of a sweep over it, or none."""
         traj = self.traj
-        # a member of the trajectory's type (not an attribute a wrapper forwards), reading this very object
-        get = getattr(type(traj), "sampler", None)
-        reader = get(traj, a, b) if callable(get) and self.USE_READER else None
+        last = _LAST_READER[0]
+        reader = None
+        if last is not None and last[1] == a and last[2] == b and last[0]() is traj and self.USE_READER:
+            reader = last[3]()  # the reader the last sweep over [a, b] of this trajectory took (stateless)
+        if reader is None:
+            # a member of the trajectory's type (not an attribute a wrapper forwards), reading this very object
+            get = getattr(type(traj), "sampler", None)
+            reader = get(traj, a, b) if callable(get) and self.USE_READER else None
+            try:  # kept while a sweep holds it (neither the trajectory nor the reader is kept alive here)
+                _LAST_READER[0] = None if reader is None else (weakref.ref(traj), a, b, weakref.ref(reader))
+            except TypeError:  # a trajectory or reader that takes no weak reference is read anew each time
+                _LAST_READER[0] = None
         self._reader = reader if reader is not None and getattr(reader, "source", None) is traj else None
         if self._reader is not None and self._flags is None:
             k = config_radii._compiled()

@@ -206,8 +206,9 @@ class SweptSpheres:
             first = np.empty(K, dtype=bool)
             first[:1] = True
             np.not_equal(cell[1:], cell[:-1], out=first[1:])
-            used, at = cell[first], np.cumsum(first) - 1  # np.unique(cell, return_inverse=True) of sorted cells
-            taus = np.clip((used + 0.5) * OBSTACLE_STEP, float(mid[0] - half[0]), float(mid[-1] + half[-1]))
+            used, at = cell[first], first.cumsum() - 1  # np.unique(cell, return_inverse=True) of sorted cells
+            taus = np.minimum(np.maximum((used + 0.5) * OBSTACLE_STEP, float(mid[0] - half[0])),
+                              float(mid[-1] + half[-1]))
             Hs = _declared_grid(o, taus)  # (u, 4, 4)
             if Hs is None:
                 Hs = _grid_poses(o, taus)
@@ -308,6 +309,9 @@ def _grid_poses(obstacle: Any, taus: np.ndarray) -> np.ndarray:
     return out
 
 
+_DRIVER_OF: list[Any] = []
+
+
 def _declared_grid(obstacle: Any, taus: np.ndarray) -> np.ndarray | None:
     """The poses (len(taus), 4, 4) of an obstacle moving by a declared motion (:class:`.motion.ConstantVelocity`)
     at the times ``taus`` [s], in one compiled call (:func:`._placement.place_declared_many`, the
@@ -316,9 +320,11 @@ def _declared_grid(obstacle: Any, taus: np.ndarray) -> np.ndarray | None:
     motion = getattr(obstacle, "motion", None)
     if motion is None:
         return None
-    from .compiled_sweep import _driver
+    if not _DRIVER_OF:  # the compiled driver's loader, imported on first use
+        from .compiled_sweep import _driver
 
-    drv = _driver()
+        _DRIVER_OF.append(_driver)
+    drv = _DRIVER_OF[0]()
     if drv is None:
         return None
     mot = np.zeros((1, drv.MOTION_COLUMNS))

@@ -412,6 +412,7 @@ class _Superposed:
     data ``D x`` (per unit amplitude of each knot's correction)."""
 
     E: np.ndarray  # (K, K) effect of correction r at requested knot s
+    E_inv: np.ndarray  # (K, K) its inverse (E is checked well conditioned: cond <= 1e8)
     W: np.ndarray  # (rows, K) control-row weights, rows r_lo ..
     D: np.ndarray  # (knots, 2, K) change of (y_k, v_k), knots k_lo ..
     r_lo: int
@@ -421,9 +422,10 @@ class _Superposed:
 
 def _correct_superposed(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterion: str, window: int,
                         t_now: float | None) -> tuple[Pieces, tuple[int, np.ndarray], tuple[float, float]]:
-    """:func:`correct` for several knots: their dense maps (:func:`_superposed`), then three small products."""
+    """:func:`correct` for several knots: their dense maps (:func:`_superposed`), then three small products
+    (the amplitudes by the kept inverse of E: no solve per call)."""
     sup = _superposed(p.ctx, knots, method, criterion, window, t_now)
-    amp = np.linalg.solve(sup.E, disp)
+    amp = sup.E_inv @ disp
     dctrl = sup.W @ amp
     dknot = (sup.D.reshape(-1, len(knots)) @ amp).reshape(sup.D.shape[0], 2, -1)
     coef = p.coef.set_range(sup.k_lo, p.coef.rows(sup.k_lo, sup.k_lo + sup.D.shape[0]) + dknot)
@@ -455,10 +457,11 @@ def _superposed(ctx: Lineage, knots: list[int], method: str, criterion: str, win
         for r, up in enumerate(ups):
             W[up.r_lo - r_lo : up.r_lo - r_lo + up.w.size, r] = up.w
             D[up.k_lo - k_lo : up.k_lo - k_lo + up.dknot.shape[0], :, r] = up.dknot
-        for a in (E, W, D):
+        E_inv = np.linalg.solve(E, np.eye(K))
+        for a in (E, E_inv, W, D):
             a.setflags(write=False)
         span = (min(up.span[0] for up in ups), max(up.span[1] for up in ups))
-        sup = ctx.bands.put(key, _Superposed(E, W, D, r_lo, k_lo, span))
+        sup = ctx.bands.put(key, _Superposed(E, E_inv, W, D, r_lo, k_lo, span))
     return sup
 
 
@@ -476,7 +479,7 @@ def unit_changes(ctx: Lineage, knots: list[int], method: str, criterion: str, wi
     key = ("bspline-unit", tuple(knots), method, criterion, window, t_now)
     C = ctx.bands.get(key)
     if C is None:  # the amplitudes of a unit request r are column r of E^-1
-        C = (sup.D.reshape(-1, K) @ np.linalg.solve(sup.E, np.eye(K))).reshape(sup.D.shape[0], 2, K)
+        C = (sup.D.reshape(-1, K) @ sup.E_inv).reshape(sup.D.shape[0], 2, K)
         C.setflags(write=False)
         ctx.bands.put(key, C)
     return sup.k_lo, C, sup.span

@@ -482,7 +482,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
                 reason = "the probe samples of the changed span still violate the margin"
                 continue
             # the limits next (samples, cheap): a candidate outside them is not certified at all
-            ok, worst = self._limits_ok(cand, limit_times)
+            ok, worst = self._limits_ok(cand, limit_times, memo)
             if not ok:
                 reason = "clear of the obstacles at the probe samples, but the limits are violated"
                 # the limit rows stay in the next QP, linearised at the new candidate, with rows where the

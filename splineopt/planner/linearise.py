@@ -327,17 +327,25 @@ class Linearisation:
             return np.zeros((0, k * dof)), np.zeros(0), np.zeros(0)
         return np.concatenate(blocks), np.concatenate(lows), np.concatenate(highs)
 
-    def _limits_ok(self, traj: Trajectory, ts: np.ndarray) -> tuple[bool, list[float]]:
+    def _limits_ok(self, traj: Trajectory, ts: np.ndarray, memo: dict | None = None) -> tuple[bool, list[float]]:
         """Whether ``traj`` keeps the limits on the span of ``ts`` [s], and the times to add to the limit
         rows of the next QP where it does not.
 
         Velocity and acceleration: the guaranteed bound of :meth:`Trajectory.speed_bound` on the span, and
         where that is above a limit on every knot interval of it (the exact maximum on cubic pieces), so the
         limits hold between the samples too.  Position: the samples ``ts`` and eight per knot interval of the span.
+        ``memo``: the SQP's (its trajectories share their knot times), which keeps the sample times.
         """
-        lo_t, hi_t = float(ts[0]), float(ts[-1])
-        t = traj.times
-        edges = np.concatenate([[lo_t], t[(t > lo_t) & (t < hi_t)], [hi_t]])
+        key = ("limits", ts.tobytes())
+        got = memo.get(key) if memo is not None else None
+        if got is None:
+            lo_t, hi_t = float(ts[0]), float(ts[-1])
+            t = traj.times
+            edges = np.concatenate([[lo_t], t[(t > lo_t) & (t < hi_t)], [hi_t]])
+            got = (lo_t, hi_t, edges, np.concatenate([ts, linspace(edges[:-1], edges[1:], 9).ravel()]))
+            if memo is not None:
+                memo[key] = got
+        lo_t, hi_t, edges, dense = got
         extra: list[float] = []
         for nu, lim in ((1, self.limits.velocity), (2, self.limits.acceleration)):
             if lim is None:
@@ -350,7 +358,6 @@ class Linearisation:
                     excess = (np.abs(traj(grid, nu)) - lim).max(axis=1)
                     extra.append(float(grid[int(np.argmax(excess))]))
         if self.limits.position:
-            dense = np.concatenate([ts, linspace(edges[:-1], edges[1:], 9).ravel()])
             q = traj(dense)
             bad = (q < self.robot.lower) | (q > self.robot.upper)
             if bad.any():  # the first eight times outside, in time order
