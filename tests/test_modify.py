@@ -608,3 +608,24 @@ def test_zero_displacements_give_the_trajectory_itself_where_the_engine_says_so(
         assert worst == 0.0
     else:
         assert worst > (1e-3 if engine == "cubic" else 0.0)
+
+
+@pytest.mark.parametrize("engine", ("bspline", "cubic", "trig3", "trig4"))
+def test_positions_at_the_knots_read_from_the_knot_data_equal_evaluation(engine):
+    """Trajectory._at_knots (the planner's displaced knots read without evaluation): where an engine answers,
+    the values equal evaluation at the knot times (the Hermite weights there are exactly 1 and 0), also after
+    modifications and with t_now; None where a patch or a pin could give another value there."""
+    rng = np.random.default_rng(3)
+    ts = np.cumsum(np.r_[0.0, rng.uniform(0.3, 1.1, 14)])
+    tr = so.plan(ts, rng.normal(size=(15, 4)), engine=engine)
+    answered = 0
+    for step in range(5):
+        got = tr._at_knots(1, 14)
+        if got is not None:
+            answered += 1
+            np.testing.assert_array_equal(got, tr(tr.times[1:14]))
+        k = int(rng.integers(3, 12))
+        t_now = None if step % 2 else float(ts[k - 2]) + 0.05
+        tr = tr.modify(k, rng.normal(0.0, 0.2, 4), t_now=t_now)
+    if engine == "bspline":
+        assert answered >= 3

@@ -206,7 +206,11 @@ class Planner(SceneKeeping, Detection, Linearisation):
                 idx = ((traj.times > span[0]) & (traj.times < span[1])).nonzero()[0]
                 if idx.size:
                     # the knots inside the changed span, evaluated once: which moved, and by how much
-                    diff = tr(traj.times[idx]) - traj(traj.times[idx])
+                    lo, hi = int(idx[0]), int(idx[-1]) + 1  # (consecutive)
+                    new, old = tr._at_knots(lo, hi), traj._at_knots(lo, hi)
+                    if new is None or old is None:
+                        new, old = tr(traj.times[idx]), traj(traj.times[idx])
+                    diff = new - old
                     changed = (diff != 0.0).any(axis=1)
                     affected = tuple(int(k) for k in idx[changed])
                     at = {int(k): j for j, k in enumerate(idx.tolist())}

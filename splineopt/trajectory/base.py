@@ -385,6 +385,10 @@ class Trajectory:
         new._pin(span, t_now, self)
         return new
 
+    def _at_knots(self, lo: int, hi: int) -> np.ndarray | None:
+        """q at the knots lo..hi-1 without evaluation where the engine stores it (None: evaluate)."""
+        return None
+
     def _unit_change(self, knots: list[int], *, method: str | None = None, criterion: str = "S", window: int = 2,
                      t_now: float | None = None) -> Any:
         """The change :meth:`modify` of ``knots`` makes per unit displacement of each, as knot data an

@@ -168,6 +168,14 @@ class HermiteTrajectory(Trajectory):
     #: base pieces the sampler holds beyond those of its span, each side (steps reach past a span's ends)
     SAMPLER_PAD = 2
 
+    def _at_knots(self, lo: int, hi: int) -> np.ndarray | None:
+        """q at the knots lo..hi-1 (hi - lo, dof): the knot data's values (what evaluation at t_k gives, its
+        weights there being exactly 1 and 0), or None where a patch or a pin lies there (evaluate)."""
+        patches = self._patches
+        if (patches is not None and patches.count) or self._pins is not None or not _reads_as_hermite(type(self)):
+            return None
+        return self._coef.rows(lo, hi)[:, 0]
+
     def _change_values(self, k_lo: int, C: np.ndarray, ts: np.ndarray, nu: int) -> np.ndarray | None:
         """The ``nu``-th derivative at the times ``ts`` [s] (1-D, within [t_0, t_n]) of the cubic Hermite
         pieces on this trajectory's knot times whose knot data are ``C`` (rows, 2, K) at knots k_lo.. and
