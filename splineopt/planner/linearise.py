@@ -208,7 +208,7 @@ class Linearisation:
             _, D, GR = arrays
             wj, li = np.nonzero((D > -np.inf) & (D < reach))
             R = (phi[wj][:, :, None] * GR[wj, li][:, None, :]).reshape(wj.size, k * dof)
-            rows.extend(R)
+            rows.append(R)  # one block (the self rows below follow as single rows)
             lo.extend((need - D[wj, li] + R @ mflat).tolist())
             if self.self_collision:
                 # the witnesses with self pairs to measure (the compiled filter's empty lists have none)
@@ -285,8 +285,14 @@ class Linearisation:
 
     def _stack(self, rows: list, lo: list, nv: int, cand: Trajectory, infl: Influence, M: np.ndarray,
                limit_times: np.ndarray, memo: dict | None):
-        """The clearance rows ``rows`` / ``lo`` with the joint-limit rows below them: ``(A, lo, hi)``."""
-        A = np.array(rows).reshape(-1, nv)
+        """The clearance rows ``rows`` (single rows, or blocks of rows) / ``lo`` with the joint-limit rows
+        below them: ``(A, lo, hi)``."""
+        if len(rows) == 1:
+            A = rows[0].reshape(-1, nv)
+        elif rows:
+            A = np.concatenate([r.reshape(-1, nv) for r in rows])
+        else:
+            A = np.zeros((0, nv))
         lo_a = np.array(lo)
         hi_a = np.full(lo_a.size, np.inf)
         Al, ll, hl = self._limit_rows(cand, infl, M, limit_times, memo)
@@ -310,9 +316,15 @@ class Linearisation:
             finite = np.isfinite(lo_j) | np.isfinite(hi_j)
             if not finite.any():
                 continue
-            at_u0, phi = self._unit_phi(infl, np.asarray(ts, dtype=float), nu, memo)  # (T, dof), (T, k)
+            ts = np.asarray(ts, dtype=float)
+            at_u0, phi = self._unit_phi(infl, ts, nu, memo)  # (T, dof), (T, k)
             val = at_u0 if cand is u0 else cand(ts, nu)  # (T, dof)
-            reach = (self.trust_region * np.abs(phi).sum(axis=1))[:, None]  # most a row can change in the region
+            key = ("reach", nu, ts.tobytes())
+            reach = memo.get(key) if memo is not None else None
+            if reach is None:  # most a row can change in the trust region (the same for every step of the SQP)
+                reach = (self.trust_region * np.abs(phi).sum(axis=1))[:, None]
+                if memo is not None:
+                    memo[key] = reach
             # only rows that can become active within the trust region
             near_all = (val - reach <= lo_j) | (val + reach >= hi_j)
             for j in (finite & near_all.any(axis=0)).nonzero()[0].tolist():
