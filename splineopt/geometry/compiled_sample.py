@@ -109,8 +109,11 @@ class CompiledSample:
         arrays = cache[key]
         if arrays is None:
             return None
-        second = SECOND_ORDER and self.cfg._all_revolute and _has_second_derivative_bound(self.traj)
-        return dict(arrays, second=bool(second))
+        second = bool(SECOND_ORDER and self.cfg._all_revolute and _has_second_derivative_bound(self.traj))
+        got = cache.get(key + (second,))
+        if got is None:  # the arrays with the trajectory's flag, kept for both values of the flag
+            got = cache[key + (second,)] = dict(arrays, second=second)
+        return got
 
     def _arrays_cache(self) -> dict[Any, Any]:
         """Where this sweep's compiled arrays are kept: on the distance engine, or on the robot for a sweep of
