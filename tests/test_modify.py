@@ -629,3 +629,21 @@ def test_positions_at_the_knots_read_from_the_knot_data_equal_evaluation(engine)
         tr = tr.modify(k, rng.normal(0.0, 0.2, 4), t_now=t_now)
     if engine == "bspline":
         assert answered >= 3
+
+
+def test_knots_affecting_by_bisection_equals_the_searchsorted_rule():
+    """Trajectory.knots_affecting (bisection on the knot list): the knots from the interval at or before
+    t_start, less the reach, to the one at or after t_end, plus it -- numpy's searchsorted rule -- also for
+    times exactly at knots and at the ends."""
+    rng = np.random.default_rng(8)
+    ts = np.cumsum(np.r_[0.0, rng.uniform(0.2, 1.0, 20)])
+    tr = so.plan(ts, rng.normal(size=(21, 2)), engine="bspline")
+    picks = np.concatenate([ts, rng.uniform(ts[0], ts[-1], 40)])
+    for _ in range(300):
+        a, b = np.sort(rng.choice(picks, 2))
+        for method in ("optimal", "one-point", "five-point"):
+            r = tr.reach(method)
+            lo = int(ts.searchsorted(a, side="right")) - 1
+            hi = int(ts.searchsorted(b, side="left"))
+            want = np.arange(max(lo - r + 1, 0), min(hi + r - 1, tr.n_segments) + 1)
+            np.testing.assert_array_equal(tr.knots_affecting(float(a), float(b), method=method), want)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -331,8 +331,9 @@ class Trajectory:
         t_start, t_end = as_float("t_start", t_start), as_float("t_end", t_end)
         r = self.reach(method, window)
         n = self.n_segments
-        lo = int(self.times.searchsorted(t_start, side="right")) - 1  # t_lo <= t_start
-        hi = int(self.times.searchsorted(t_end, side="left"))  # t_hi >= t_end
+        tl = self._ctx.tlist
+        lo = bisect_right(tl, t_start) - 1  # t_lo <= t_start
+        hi = bisect_left(tl, t_end)  # t_hi >= t_end
         return np.arange(max(lo - r + 1, 0), min(hi + r - 1, n) + 1)
 
     # -- modification ----------------------------------------------------------------------------------
