@@ -360,6 +360,7 @@ def _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, st
     if obstacles._loop is None:
         return [(Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride), None, None)]
     own = Sweep(traj, robot, sc, eng, m, tol, deadline, True, sm, stride, obstacles=False)
+    own._read_from = obstacles  # both sweep [a, b]: one compiled reader
     return [(obstacles, None, None), (own, None, None)]
 
 

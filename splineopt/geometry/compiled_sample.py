@@ -11,7 +11,6 @@ available (numba missing, ``config_radii.USE_COMPILED`` off) or do not apply, th
 from __future__ import annotations
 
 import math
-import weakref
 from typing import Any
 
 import numpy as np
@@ -71,15 +70,10 @@ def _bools(x: Any) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.bool_)
 
 
-#: the last compiled reader taken: (weak reference to its trajectory, a, b, weak reference to it); the
-#: obstacle and self sweeps of one check read the same span of the same trajectory
-_LAST_READER: list[Any] = [None]
-
-
 class CompiledSample:
     """The compiled sample bounds of a :class:`.sweep.Sweep` (which supplies ``traj``, ``robot``, ``eng``,
     ``cfg``, ``sp``, ``n_obs``, ``n_self``, ``R``, ``slides``, ``V``, ``m``, ``t``, ``_at``, ``_motion_at``,
-    ``_reader``, ``_q`` and ``_speed``)."""
+    ``_reader``, ``_read_from``, ``_read_span``, ``_q`` and ``_speed``)."""
 
     #: whether a clear convex obstacle pair is measured by the compiled GJK with its certificate in one call
     #: (:meth:`_fast_pair`; False: coal measures it, :meth:`_fast_certify` certifies it; the tests compare them)
@@ -381,18 +375,14 @@ class CompiledSample:
         """Take the trajectory's compiled reader of [a, b] (its optional ``sampler``; see
         :meth:`splineopt.Trajectory.sampler`) for the samples of a sweep over it, or none."""
         traj = self.traj
-        last = _LAST_READER[0]
-        reader = None
-        if last is not None and last[1] == a and last[2] == b and last[0]() is traj and self.USE_READER:
-            reader = last[3]()  # the reader the last sweep over [a, b] of this trajectory took (stateless)
-        if reader is None:
+        src = self._read_from
+        if src is not None and src._read_span == (a, b) and src.traj is traj and src._reader is not None:
+            reader = src._reader  # the reader the other sweep of the check took over [a, b] (stateless)
+        else:
             # a member of the trajectory's type (not an attribute a wrapper forwards), reading this very object
             get = getattr(type(traj), "sampler", None)
             reader = get(traj, a, b) if callable(get) and self.USE_READER else None
-            try:  # kept while a sweep holds it (neither the trajectory nor the reader is kept alive here)
-                _LAST_READER[0] = None if reader is None else (weakref.ref(traj), a, b, weakref.ref(reader))
-            except TypeError:  # a trajectory or reader that takes no weak reference is read anew each time
-                _LAST_READER[0] = None
+        self._read_span = (a, b)
         self._reader = reader if reader is not None and getattr(reader, "source", None) is traj else None
         if self._reader is not None and self._flags is None:
             k = config_radii._compiled()

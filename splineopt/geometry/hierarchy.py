@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from .compiled_sweep import _driver
 from .config_radii import ConfigRadii
 
 __all__ = ["SweptSpheres", "GRID_STEP", "OBSTACLE_STEP"]
@@ -309,9 +310,6 @@ def _grid_poses(obstacle: Any, taus: np.ndarray) -> np.ndarray:
     return out
 
 
-_DRIVER_OF: list[Any] = []
-
-
 def _declared_grid(obstacle: Any, taus: np.ndarray) -> np.ndarray | None:
     """The poses (len(taus), 4, 4) of an obstacle moving by a declared motion (:class:`.motion.ConstantVelocity`)
     at the times ``taus`` [s], in one compiled call (:func:`._placement.place_declared_many`, the
@@ -320,11 +318,7 @@ def _declared_grid(obstacle: Any, taus: np.ndarray) -> np.ndarray | None:
     motion = getattr(obstacle, "motion", None)
     if motion is None:
         return None
-    if not _DRIVER_OF:  # the compiled driver's loader, imported on first use
-        from .compiled_sweep import _driver
-
-        _DRIVER_OF.append(_driver)
-    drv = _DRIVER_OF[0]()
+    drv = _driver()
     if drv is None:
         return None
     mot = np.zeros((1, drv.MOTION_COLUMNS))

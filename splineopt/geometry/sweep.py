@@ -77,6 +77,10 @@ class Sweep(CompiledSample, CompiledSweep):
         self._at: tuple[float, float] = (math.nan, 0.0)
         self._motion_at: Any = None
         self._reader: Any = None
+        # another sweep of the same check over the same trajectory, whose compiled reader this one takes where
+        # it reads the same span (set by the check), and the span this one last read
+        self._read_from: Sweep | None = None
+        self._read_span: tuple[float, float] | None = None
         self._pending: Any = None  # a forward sample the compiled driver took and handed over (compiled_sweep)
         self._fast = self._fast_setup()
         self._loop = self._loop_setup()

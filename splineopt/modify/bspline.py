@@ -411,10 +411,10 @@ class _Superposed:
     """The corrections of one knot set as dense maps: amplitudes ``E⁻¹ m``, then control rows ``W x`` and knot
     data ``D x`` (per unit amplitude of each knot's correction)."""
 
-    E: np.ndarray  # (K, K) effect of correction r at requested knot s
-    E_inv: np.ndarray  # (K, K) its inverse (E is checked well conditioned: cond <= 1e8)
+    E_inv: np.ndarray  # (K, K) inverse of the effect matrix E (checked well conditioned: cond <= 1e8)
     W: np.ndarray  # (rows, K) control-row weights, rows r_lo ..
     D: np.ndarray  # (knots, 2, K) change of (y_k, v_k), knots k_lo ..
+    C: np.ndarray  # (knots, 2, K) the same per unit displacement of each requested knot: D E⁻¹
     r_lo: int
     k_lo: int
     span: tuple[float, float]
@@ -458,10 +458,11 @@ def _superposed(ctx: Lineage, knots: list[int], method: str, criterion: str, win
             W[up.r_lo - r_lo : up.r_lo - r_lo + up.w.size, r] = up.w
             D[up.k_lo - k_lo : up.k_lo - k_lo + up.dknot.shape[0], :, r] = up.dknot
         E_inv = np.linalg.solve(E, np.eye(K))
-        for a in (E, E_inv, W, D):
+        C = (D.reshape(-1, K) @ E_inv).reshape(D.shape)  # the amplitudes of a unit request r: column r of E⁻¹
+        for a in (E_inv, W, D, C):
             a.setflags(write=False)
         span = (min(up.span[0] for up in ups), max(up.span[1] for up in ups))
-        sup = ctx.bands.put(key, _Superposed(E, E_inv, W, D, r_lo, k_lo, span))
+        sup = ctx.bands.put(key, _Superposed(E_inv, W, D, C, r_lo, k_lo, span))
     return sup
 
 
@@ -475,11 +476,4 @@ def unit_changes(ctx: Lineage, knots: list[int], method: str, criterion: str, wi
         up = _bspline_update(ctx, knots[0], method, criterion, window, t_now)
         return up.k_lo, up.dknot[:, :, None], up.span
     sup = _superposed(ctx, knots, method, criterion, window, t_now)
-    K = len(knots)
-    key = ("bspline-unit", tuple(knots), method, criterion, window, t_now)
-    C = ctx.bands.get(key)
-    if C is None:  # the amplitudes of a unit request r are column r of E^-1
-        C = (sup.D.reshape(-1, K) @ sup.E_inv).reshape(sup.D.shape[0], 2, K)
-        C.setflags(write=False)
-        ctx.bands.put(key, C)
-    return sup.k_lo, C, sup.span
+    return sup.k_lo, sup.C, sup.span

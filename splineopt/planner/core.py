@@ -412,8 +412,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         dof = base.dof
         k = len(knots) if Phi is None else Phi.shape[1]
         tm = self._clock()
-        kw = dict(method=self.method if method is None else method, criterion=self.criterion,
-                  window=self.window, t_now=t_now if t_now > base.times[0] else None)
+        kw = self._modify_kw(base, t_now, method)
         infl = self._influence(base, knots, t_now, Phi, method)
         u0 = infl.u0
         timings["modify"] += self._clock() - tm

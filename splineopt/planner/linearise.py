@@ -121,6 +121,11 @@ class Influence:
 class Linearisation:
     """The QP rows of the planner (see the module docstring)."""
 
+    def _modify_kw(self, base: Trajectory, t_now: float, method: str | None = None) -> dict[str, Any]:
+        """The keywords of the planner's modifications of ``base`` (``method`` None: the planner's)."""
+        return dict(method=self.method if method is None else method, criterion=self.criterion,
+                    window=self.window, t_now=t_now if t_now > base.times[0] else None)
+
     def _influence(self, base: Trajectory, knots: list[int], t_now: float, Phi: np.ndarray | None = None,
                    method: str | None = None) -> Influence:
         """The change of ``base`` by a modification of the sorted ``knots``: U_0 = base.modify(knots, 0)
@@ -131,8 +136,7 @@ class Linearisation:
         (:meth:`Trajectory._unit_change`: no unit trajectory is made); the others' φ_r = U_r − U_0."""
         dof = base.dof
         zero = np.zeros((len(knots), dof))
-        kw = dict(method=self.method if method is None else method, criterion=self.criterion,
-                  window=self.window, t_now=t_now if t_now > base.times[0] else None)
+        kw = self._modify_kw(base, t_now, method)
         nb = len(knots) if Phi is None else Phi.shape[1]
 
         def units() -> list[Trajectory]:

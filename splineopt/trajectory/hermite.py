@@ -57,7 +57,7 @@ class HermiteSampler:
     """The compiled reader of :meth:`HermiteTrajectory.sampler`: the knot data of base pieces ``k_lo..k_hi``
     (no patch or pin among them) and the kernel that evaluates them."""
 
-    __slots__ = ("source", "times", "knots", "k_lo", "k_hi", "dof", "safety", "_kernel", "__weakref__")
+    __slots__ = ("source", "times", "knots", "k_lo", "k_hi", "dof", "safety", "_kernel")
 
     def __init__(self, source: HermiteTrajectory, knots: np.ndarray, k_lo: int, k_hi: int, kernel: Any) -> None:
         self.source = source  # the trajectory it reads (a wrapper delegating to it is another trajectory)
