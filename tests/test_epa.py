@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 pytest.importorskip("numba")
 
-from splineopt.geometry._gjk import gjk_signed  # noqa: E402
+from splineopt.geometry._gjk import WARM_LEN, gjk_signed, gjk_signed_warm, gjk_work  # noqa: E402
 from splineopt.geometry.proximity import coal_geometry  # noqa: E402
 
 CORNERS = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3)
@@ -46,14 +46,26 @@ def _pose(rng, spread):
     return H
 
 
-def test_signed_distance_equals_coals_for_boxes_and_hulls():
+@pytest.mark.parametrize("start", ["cold", "warm"])
+def test_signed_distance_equals_coals_for_boxes_and_hulls(start):
+    """Random boxes and hulls apart and overlapping: coal's signed distance, witness points and normal --
+    from a cold start, and started from the record of the same pair's last simplex at a nearby pose (the
+    sweep's warm start)."""
     rng = np.random.default_rng(1)
     overlaps = apart = 0
+    S = gjk_work()
     for _ in range(800):
         (pa, ga), (pb, gb) = (_shape(rng, rng.choice(["box", "hull"])) for _ in range(2))
         Ha, Hb = _pose(rng, 0.05), _pose(rng, 0.05)
         out = np.zeros(6)
-        d = gjk_signed(Ha, pa, Hb, pb, out)
+        if start == "cold":
+            d = gjk_signed(Ha, pa, Hb, pb, out)
+        else:
+            rec = np.zeros(WARM_LEN)
+            near = Hb.copy()
+            near[:3, 3] += rng.normal(size=3) * 0.01
+            gjk_signed_warm(Ha, pa, near, pb, np.zeros(6), S, rec)
+            d = gjk_signed_warm(Ha, pa, Hb, pb, out, S, rec)
         dc, p1, p2, nc = _coal(ga, Ha, gb, Hb)
         assert not np.isnan(d)
         assert d == pytest.approx(dc, abs=1e-9)

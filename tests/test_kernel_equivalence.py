@@ -370,6 +370,64 @@ def test_gjk_equals_the_plain_subset_enumeration_bit_for_bit():
     assert n_sep > 100 and n_ovl > 50
 
 
+def test_warm_started_gjk_gives_the_cold_answer():
+    """GJK started from a warm-start record (the last simplex's vertex indices of an earlier query of the same
+    vertex sets) gives the cold start's answer whatever the record holds -- the simplex of the pair at a
+    nearby pose (the sweep's case, where it saves iterations), at an unrelated pose, indices out of range,
+    too many points or NaN: hulls apart get the same distance to 1e-12 of the shapes' scale, with witness
+    points that realise it, and leave a record of at most three in-range vertices; overlapping ones get a
+    depth (the same to 1e-9 where both starts find one: EPA's tolerance) or NaN, "not concluded, the caller
+    asks coal", which the degenerate overlaps of aligned boxes give from one start or the other (the depths
+    against coal: tests/test_epa.py); touching and non-finite ones give no distance, and an empty record."""
+    from splineopt.geometry import _gjk as K
+
+    rng = np.random.default_rng(29)
+    S = K.gjk_work()
+    n_sep = 0
+    for Ha, pa, Hb, pb in _pairs(rng):
+        scale = 1.0 + np.abs(pa).sum() + np.abs(pb).sum() + np.abs(Ha[:3, 3]).sum() + np.abs(Hb[:3, 3]).sum()
+        if not np.isfinite(scale):
+            scale = 1.0
+        near_b = Hb.copy()
+        near_b[:3, 3] += rng.normal(size=3) * 1e-3
+        w = rng.normal(size=3) * 0.01  # a small turn (Rodrigues)
+        th = float(np.linalg.norm(w))
+        Kx = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]]) / th
+        near_b[:3, :3] = (np.eye(3) + np.sin(th) * Kx + (1.0 - np.cos(th)) * Kx @ Kx) @ Hb[:3, :3]
+        far_b = Hb.copy()
+        far_b[:3, 3] = rng.normal(size=3) * 3.0
+        records = []
+        for Hs in (near_b, far_b):
+            rec = np.zeros(K.WARM_LEN)
+            K.gjk_distance_warm(Ha, pa, Hs, pb, np.zeros(6), S, rec)
+            records.append(rec)
+        records.append(np.array([3.0, 0, pa.shape[0], 1, 0, 0, pb.shape[0] + 5]))  # indices out of range
+        records.append(np.array([4.0, 0, 0, 0, 0, 0, 0]))  # more points than a separated simplex has
+        records.append(np.array([np.nan, 0, 0, 0, 0, 0, 0]))
+        for fast, warm in ((K.gjk_signed, K.gjk_signed_warm), (K.gjk_distance, K.gjk_distance_warm)):
+            o1 = np.zeros(6)
+            d1 = fast(Ha, pa, Hb, pb, o1)
+            for rec in records:
+                r = rec.copy()
+                o2 = np.zeros(6)
+                d2 = warm(Ha, pa, Hb, pb, o2, S, r)
+                assert (d1 > 0.0) == (d2 > 0.0), (d1, d2)
+                if not d1 > 0.0:  # overlapping, touching or not finite: no distance, an empty record
+                    assert r[0] == 0.0 and not d2 > 0.0
+                    if d1 < 0.0 and d2 < 0.0:
+                        assert abs(d1 - d2) <= 1e-9 * scale, (d1, d2)
+                    continue
+                assert abs(d1 - d2) <= 1e-12 * scale, (d1, d2)
+                if d1 > 0.0:  # the witness points realise the distance
+                    assert abs(np.linalg.norm(o2[:3] - o2[3:]) - d2) <= 1e-12 * scale
+                    m = int(r[0])
+                    assert 1 <= m <= 3
+                    assert np.all((r[1:1 + m] >= 0) & (r[1:1 + m] < pa.shape[0]))
+                    assert np.all((r[4:4 + m] >= 0) & (r[4:4 + m] < pb.shape[0]))
+                    n_sep += 1
+    assert n_sep > 300
+
+
 def test_pair_order_is_the_stable_argsort_with_nan_last():
     """The pair loops' order of the bounding-sphere bounds (insertion for up to 32 pairs, argsort beyond) is
     numpy's stable argsort: ties in index order, NaN last."""

@@ -422,9 +422,10 @@ def test_link_rows_equal_the_engines_proximities_and_pinocchios_jacobians(name):
 @pytest.mark.parametrize("name", ["arm7", "planar4"])
 def test_batched_link_rows_and_self_filters_equal_the_one_by_one_calls(name):
     """LinkRows.rows_many and link_rows.self_near_many (one compiled call for all the witnesses of a
-    linearisation) give exactly what LinkRows.rows and self_near give witness by witness (the oracle), for
-    static obstacles, pose functions and declared turning motions, and the planner's rows are the same with
-    the batch calls as without."""
+    linearisation, each pair's GJK started from its simplex at the witness before) give what LinkRows.rows
+    and self_near give witness by witness from cold starts (the oracle) -- the same links, pairs and rows,
+    distances and gradients to rounding (1e-12) -- for static obstacles, pose functions and declared
+    turning motions, and the planner's rows are the same with the batch calls as without."""
     import splineopt.geometry.link_rows as lr
     import splineopt.planner.linearise as lin
     from splineopt.planner import Planner
@@ -449,7 +450,8 @@ def test_batched_link_rows_and_self_filters_equal_the_one_by_one_calls(name):
             if one is not None:
                 assert many[j][1] == one[1] and len(many[j][0]) == len(one[0])
                 for (d1, g1), (d2, g2) in zip(many[j][0], one[0]):
-                    assert d1 == d2 and np.array_equal(g1, g2)
+                    assert abs(d1 - d2) <= 1e-12 * max(1.0, abs(d2))
+                    assert np.allclose(g1, g2, rtol=1e-9, atol=1e-12)
                     compared += 1
             assert near_many[j] == lr.self_near(traj, robot, scene, eng, Q[j], 0.02)
         # the planner's linearisation with and without the batch calls
@@ -470,13 +472,16 @@ def test_batched_link_rows_and_self_filters_equal_the_one_by_one_calls(name):
             finally:
                 del fast.rows_many, fast.rows_arrays
                 lin.self_near_many = old_many
-            # the same rows (the batch path lists the obstacle rows of every witness before the self rows)
+            # the same rows to rounding (the batch path lists the obstacle rows of every witness before the
+            # self rows): each row of one matched to a distinct row of the other
             assert A1.shape == A2.shape and np.array_equal(hi1, hi2)
-            k1, k2 = (np.lexsort(np.vstack([lo, A.T[::-1]])) for A, lo in ((A1, lo1), (A2, lo2)))  # by A's rows
-            assert np.array_equal(A1[k1], A2[k2])
-            assert np.allclose(lo1[k1], lo2[k2], rtol=1e-14, atol=1e-15)
-            if not M.any():
-                assert np.array_equal(lo1[k1], lo2[k2])
+            free = np.ones(A2.shape[0], dtype=bool)
+            for r in range(A1.shape[0]):
+                err = np.abs(A2 - A1[r]).max(axis=1) + np.abs(lo2 - lo1[r])
+                err[~free] = np.inf
+                best = int(np.argmin(err))
+                assert err[best] <= 1e-9, (r, err[best])
+                free[best] = False
     assert compared > 30, compared
 
 

@@ -28,7 +28,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["gjk_distance", "gjk_signed", "gjk_distance_into", "gjk_signed_into", "gjk_work", "WORK_ROWS", "GJK_REL",
+__all__ = ["gjk_distance", "gjk_signed", "gjk_distance_into", "gjk_signed_into", "gjk_distance_warm",
+           "gjk_signed_warm", "gjk_work", "gjk_warm", "WARM_LEN", "WORK_ROWS", "GJK_REL",
            "GJK_MAX_ITER", "EPA_ABS", "EPA_REL", "warm_up"]
 
 #: stop when |v|^2 - v.w <= GJK_REL |v|^2 (the distance is then within about GJK_REL of its lower bound)
@@ -40,8 +41,12 @@ GJK_TINY = 1e-12
 
 
 #: the rows of a GJK work array (:func:`gjk_work`, shape (WORK_ROWS, 4)): the simplex's points of A - B
-#: (rows 0-3, columns 0-2), their points of A (4-7) and of B (8-11), their barycentric coordinates (row 12)
-_PA, _PB, _LAM, WORK_ROWS = 4, 8, 12, 13
+#: (rows 0-3, columns 0-2), their points of A (4-7) and of B (8-11), their barycentric coordinates (row 12),
+#: the indices of their vertices of A (row 13) and of B (row 14)
+_PA, _PB, _LAM, _IA, _IB, WORK_ROWS = 4, 8, 12, 13, 14, 15
+#: the length of a warm-start record (:func:`gjk_warm`): the number m <= 3 of the last simplex's points, the
+#: indices of their vertices of A, then those of B
+WARM_LEN = 7
 
 
 @njit(cache=True)
@@ -51,9 +56,16 @@ def gjk_work():  # pragma: no cover
 
 
 @njit(cache=True)
-def _support_point(H, pts, dx, dy, dz):  # pragma: no cover
-    """The world point of ``pts`` (in the frame placed by ``H``) farthest along (dx, dy, dz) (the first of
-    equal ones)."""
+def gjk_warm(n):  # pragma: no cover
+    """``n`` empty warm-start records (n, :data:`WARM_LEN`) for :func:`gjk_distance_warm` and
+    :func:`gjk_signed_warm`: one per pair of vertex sets, kept between the queries of that pair."""
+    return np.zeros((n, WARM_LEN))
+
+
+@njit(cache=True)
+def _support_index(H, pts, dx, dy, dz):  # pragma: no cover
+    """The index of the point of ``pts`` (in the frame placed by ``H``) farthest along (dx, dy, dz) (the first
+    of equal ones)."""
     lx = H[0, 0] * dx + H[1, 0] * dy + H[2, 0] * dz
     ly = H[0, 1] * dx + H[1, 1] * dy + H[2, 1] * dz
     lz = H[0, 2] * dx + H[1, 2] * dy + H[2, 2] * dz
@@ -64,10 +76,23 @@ def _support_point(H, pts, dx, dy, dz):  # pragma: no cover
         if v > best:
             best = v
             bi = i
-    x, y, z = pts[bi, 0], pts[bi, 1], pts[bi, 2]
+    return bi
+
+
+@njit(cache=True)
+def _placed(H, pts, i):  # pragma: no cover
+    """The world point of ``pts[i]`` (in the frame placed by ``H``)."""
+    x, y, z = pts[i, 0], pts[i, 1], pts[i, 2]
     return (H[0, 0] * x + H[0, 1] * y + H[0, 2] * z + H[0, 3],
             H[1, 0] * x + H[1, 1] * y + H[1, 2] * z + H[1, 3],
             H[2, 0] * x + H[2, 1] * y + H[2, 2] * z + H[2, 3])
+
+
+@njit(cache=True)
+def _support_point(H, pts, dx, dy, dz):  # pragma: no cover
+    """The world point of ``pts`` (in the frame placed by ``H``) farthest along (dx, dy, dz) (the first of
+    equal ones)."""
+    return _placed(H, pts, _support_index(H, pts, dx, dy, dz))
 
 
 @njit(cache=True)
@@ -235,27 +260,89 @@ def _nearest(W, m, lam):  # pragma: no cover
 
 
 @njit(cache=True)
-def _gjk(Ha, pa, Hb, pb, out, S):  # pragma: no cover
+def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
     """GJK on conv(Ha . pa) - conv(Hb . pb): the distance (> 0) with the witness points in ``out``; -2.0 when
     the origin lies inside a tetrahedron of support points (left in rows 0-3 of the work array ``S`` (see
     :data:`WORK_ROWS`) with their points of A and B in rows 4-7 and 8-11: the hulls overlap); -1.0 when the
-    hulls touch, a simplex degenerates or a value is not finite."""
+    hulls touch, a simplex degenerates or a value is not finite.
+
+    ``warm``: a warm-start record (:data:`WARM_LEN` entries, or none for a cold start).  Where it holds the
+    vertex indices of an earlier query's last simplex (for the same two vertex sets), the simplex starts from
+    those vertices at the present poses -- points of A - B, so GJK converges from them as from any start, and
+    the same stopping rule decides; for a nearby pose it usually stops after one support step.  A record that
+    is not usable (indices out of range, a degenerate start) gives the cold start.  On a distance the record
+    is overwritten with this query's last simplex; otherwise it is emptied."""
     lam = S[_LAM]
-    ax0, ay0, az0 = _support_point(Ha, pa, 1.0, 0.0, 0.0)
-    bx0, by0, bz0 = _support_point(Hb, pb, -1.0, 0.0, 0.0)
-    vx, vy, vz = ax0 - bx0, ay0 - by0, az0 - bz0
+    keep = warm.shape[0] >= WARM_LEN
+    mw = 0
+    if keep:
+        if warm[0] >= 1.0 and warm[0] <= 3.0:
+            mw = int(warm[0])
+        warm[0] = 0.0  # emptied unless this query ends with a distance
     scale = _scale(Ha, pa, Hb, pb)
     if not scale < math.inf:  # NaN or infinite data
         return -1.0
     tiny = GJK_TINY * scale
     m = 0
     have = False  # whether lam describes v (False: v is the starting point, not a simplex point)
+    vx = vy = vz = 0.0
+    if mw > 0:
+        na, nb = pa.shape[0], pb.shape[0]
+        usable = True
+        for i in range(mw):
+            ia, ib = warm[1 + i], warm[4 + i]
+            if not (ia >= 0.0 and ia < na and ib >= 0.0 and ib < nb):
+                usable = False
+        if usable:
+            for i in range(mw):
+                ia, ib = int(warm[1 + i]), int(warm[4 + i])
+                sax, say, saz = _placed(Ha, pa, ia)
+                sbx, sby, sbz = _placed(Hb, pb, ib)
+                wx, wy, wz = sax - sbx, say - sby, saz - sbz
+                repeat = False
+                for j in range(m):
+                    if S[j, 0] == wx and S[j, 1] == wy and S[j, 2] == wz:
+                        repeat = True
+                if not repeat:
+                    S[m, 0], S[m, 1], S[m, 2] = wx, wy, wz
+                    S[_PA + m, 0], S[_PA + m, 1], S[_PA + m, 2] = sax, say, saz
+                    S[_PB + m, 0], S[_PB + m, 1], S[_PB + m, 2] = sbx, sby, sbz
+                    S[_IA, m], S[_IB, m] = ia, ib
+                    m += 1
+            mask = _nearest(S, m, lam)
+            if mask != 0:
+                k = 0
+                for i in range(m):
+                    if mask & (1 << i):
+                        if k != i:
+                            for c in range(3):
+                                S[k, c] = S[i, c]
+                                S[_PA + k, c] = S[_PA + i, c]
+                                S[_PB + k, c] = S[_PB + i, c]
+                            S[_IA, k], S[_IB, k] = S[_IA, i], S[_IB, i]
+                        lam[k] = lam[i]
+                        k += 1
+                m = k
+                for i in range(m):
+                    vx += lam[i] * S[i, 0]
+                    vy += lam[i] * S[i, 1]
+                    vz += lam[i] * S[i, 2]
+                have = vx * vx + vy * vy + vz * vz > tiny * tiny
+            if not have:  # the cold start
+                m = 0
+                vx = vy = vz = 0.0
+    if not have:
+        ax0, ay0, az0 = _support_point(Ha, pa, 1.0, 0.0, 0.0)
+        bx0, by0, bz0 = _support_point(Hb, pb, -1.0, 0.0, 0.0)
+        vx, vy, vz = ax0 - bx0, ay0 - by0, az0 - bz0
     for _ in range(GJK_MAX_ITER):
         vv = vx * vx + vy * vy + vz * vz
         if not vv > tiny * tiny:
             return -1.0
-        sax, say, saz = _support_point(Ha, pa, -vx, -vy, -vz)
-        sbx, sby, sbz = _support_point(Hb, pb, vx, vy, vz)
+        ia = _support_index(Ha, pa, -vx, -vy, -vz)
+        ib = _support_index(Hb, pb, vx, vy, vz)
+        sax, say, saz = _placed(Ha, pa, ia)
+        sbx, sby, sbz = _placed(Hb, pb, ib)
         wx, wy, wz = sax - sbx, say - sby, saz - sbz
         if have and vv - (vx * wx + vy * wy + vz * wz) <= GJK_REL * vv:
             break
@@ -269,6 +356,7 @@ def _gjk(Ha, pa, Hb, pb, out, S):  # pragma: no cover
             S[m, 0], S[m, 1], S[m, 2] = wx, wy, wz
             S[_PA + m, 0], S[_PA + m, 1], S[_PA + m, 2] = sax, say, saz
             S[_PB + m, 0], S[_PB + m, 1], S[_PB + m, 2] = sbx, sby, sbz
+            S[_IA, m], S[_IB, m] = ia, ib
             m += 1
         mask = _nearest(S, m, lam)
         if mask == 0:
@@ -282,6 +370,7 @@ def _gjk(Ha, pa, Hb, pb, out, S):  # pragma: no cover
                         S[k, c] = S[i, c]
                         S[_PA + k, c] = S[_PA + i, c]
                         S[_PB + k, c] = S[_PB + i, c]
+                    S[_IA, k], S[_IB, k] = S[_IA, i], S[_IB, i]
                 lam[k] = lam[i]
                 k += 1
         m = k
@@ -313,6 +402,11 @@ def _gjk(Ha, pa, Hb, pb, out, S):  # pragma: no cover
         return -1.0
     out[0], out[1], out[2] = ax, ay, az
     out[3], out[4], out[5] = bx, by, bz
+    if keep:
+        warm[0] = m
+        for i in range(m):
+            warm[1 + i] = S[_IA, i]
+            warm[4 + i] = S[_IB, i]
     return d
 
 
@@ -330,7 +424,15 @@ def _scale(Ha, pa, Hb, pb):  # pragma: no cover
 @njit(cache=True)
 def gjk_distance_into(Ha, pa, Hb, pb, out, S):  # pragma: no cover
     """:func:`gjk_distance` with the work array ``S`` (:func:`gjk_work`) given."""
-    d = _gjk(Ha, pa, Hb, pb, out, S)
+    d = _gjk(Ha, pa, Hb, pb, out, S, S[_IA, :0])
+    return d if d > 0.0 else -1.0
+
+
+@njit(cache=True)
+def gjk_distance_warm(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
+    """:func:`gjk_distance_into` started from the warm-start record ``warm`` of the pair (a row of
+    :func:`gjk_warm`; see :func:`_gjk`), which it updates: the same distance to rounding."""
+    d = _gjk(Ha, pa, Hb, pb, out, S, warm)
     return d if d > 0.0 else -1.0
 
 
@@ -345,7 +447,14 @@ def gjk_distance(Ha, pa, Hb, pb, out):  # pragma: no cover
 @njit(cache=True)
 def gjk_signed_into(Ha, pa, Hb, pb, out, S):  # pragma: no cover
     """:func:`gjk_signed` with the work array ``S`` (:func:`gjk_work`) given."""
-    d = _gjk(Ha, pa, Hb, pb, out, S)
+    return gjk_signed_warm(Ha, pa, Hb, pb, out, S, S[_IA, :0])
+
+
+@njit(cache=True)
+def gjk_signed_warm(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
+    """:func:`gjk_signed_into` started from the warm-start record ``warm`` of the pair (a row of
+    :func:`gjk_warm`; see :func:`_gjk`), which it updates: the same signed distance to rounding."""
+    d = _gjk(Ha, pa, Hb, pb, out, S, warm)
     if d > 0.0:
         return d
     if d == -2.0:
@@ -504,3 +613,6 @@ def warm_up() -> None:
     gjk_signed(H, pts, H2, pts.copy(), np.zeros(6))
     gjk_distance_into(H, pts, H2, pts.copy(), np.zeros(6), gjk_work())
     gjk_signed_into(H, pts, H2, pts.copy(), np.zeros(6), gjk_work())
+    warm = gjk_warm(1)
+    gjk_distance_warm(H, pts, H2, pts.copy(), np.zeros(6), gjk_work(), warm[0])
+    gjk_signed_warm(H, pts, H2, pts.copy(), np.zeros(6), gjk_work(), warm[0])

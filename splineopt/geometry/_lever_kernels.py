@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from . import _gjk
-from ._gjk import gjk_signed_into, gjk_work
+from ._gjk import gjk_signed_warm, gjk_work
 
 __all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel", "pair_kernel", "state_flags"]
 
@@ -293,15 +293,16 @@ def pair_kernel(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, om
     signed distance to the set minus the radius -- and nothing is certified; or 2 when the shapes touch or
     EPA does not conclude (nothing measured: the caller asks coal)."""
     return pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho,
-                     prism, s, Vp, second, qd, acc, between, out, gjk_work(), np.empty(6))
+                     prism, s, Vp, second, qd, acc, between, out, gjk_work(), np.empty(6), np.empty(0))
 
 
 @njit(cache=True, inline="always")
 def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s,
-              Vp, second, qd, acc, between, out, S, w):  # pragma: no cover
+              Vp, second, qd, acc, between, out, S, w, warm):  # pragma: no cover
     """:func:`pair_kernel` with the work arrays given: ``S`` of the GJK (:func:`._gjk.gjk_work`), ``w`` (6)
-    for its witness points."""
-    dh = gjk_signed_into(He, epts, Hp, ppts, w, S)
+    for its witness points, ``warm`` the pair's GJK warm-start record (:func:`._gjk.gjk_warm`; empty: a cold
+    start)."""
+    dh = gjk_signed_warm(He, epts, Hp, ppts, w, S, warm)
     if dh < 0.0:
         d = dh - einfl - pinfl
         if not d > -math.inf:

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._gjk import gjk_distance, gjk_signed
+from ._gjk import gjk_distance, gjk_distance_warm, gjk_signed_warm, gjk_warm, gjk_work
 from ._lever_kernels import radii_kernel
 from ._sample_loop import _element_pose
 from ._sweep_driver import (
@@ -87,6 +87,13 @@ def _normal_gradient(j, p, n, oMi, parent, kind, vidx, axis, g):  # pragma: no c
 
 @njit(cache=True)
 def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g_out):  # pragma: no cover
+    """The obstacle rows at one configuration (:func:`_link_rows`, each pair's GJK started cold)."""
+    return _link_rows(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g_out,
+                      gjk_warm(lay[_RSUM, 1] * lay[_RSUM, 2]), gjk_work())
+
+
+@njit(cache=True)
+def _link_rows(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g_out, warm, S):  # pragma: no cover
     """The obstacle rows of the planner's linearisation at configuration ``q`` (as
     :meth:`ProximityEngine.link_proximities` and :meth:`Robot.point_jacobian_at` give them): per collision
     link whose bounding spheres come closer than ``within`` [m] to a piece, its smallest distance over its
@@ -95,7 +102,8 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
     witness point to the robot's).  Returns 1; 2 where the hulls of a pair needed touch or their depth is
     not found (its link's ``d_out`` is then -inf and its row left to the caller, who asks the engine for
     that link's depth); 0 where a value is not finite (the caller asks the engine for every link).
-    Overlapping shapes give their signed distance d < 0 (:func:`._gjk.gjk_signed`) and a row."""
+    Overlapping shapes give their signed distance d < 0 (:func:`._gjk.gjk_signed`) and a row.  ``warm``: the
+    pairs' GJK warm-start records (:func:`._gjk.gjk_warm`, k = e * n_pieces + p), ``S`` the GJK's work array."""
     nj = lay[_PLACE, 1]
     oMi = np.empty((nj, 4, 4))
     G = np.empty((3, 4 * (nj - 1)))
@@ -148,7 +156,7 @@ def link_rows_kernel(q, F, I, lay, piece_c, Hp, elink, n_links, within, d_out, g
         if not near[li] < within or lb[k] >= d_out[li]:
             continue
         _element_pose(G, ljblk, local, e, He)
-        dh = gjk_signed(He, epts[e_off[e]:e_off[e + 1]], Hp[p], ppts[p_off[p]:p_off[p + 1]], w)
+        dh = gjk_signed_warm(He, epts[e_off[e]:e_off[e + 1]], Hp[p], ppts[p_off[p]:p_off[p + 1]], w, S, warm[k])
         d = dh - einfl[e] - pinfl[p]
         # NaN: hulls touching, EPA not concluding or a value not finite -- the engine answers this link
         # (overlapping shapes give their signed distance d < 0 and a row like any other: the witness points
@@ -263,11 +271,18 @@ def probe_kernel(qs, F, I, lay, piece_c, Hp, m, out):  # pragma: no cover
 
 @njit(cache=True)
 def self_near_kernel(q, F, I, lay, within, near):  # pragma: no cover
+    """The self pairs near at one configuration (:func:`_self_near`, each pair's GJK started cold)."""
+    return _self_near(q, F, I, lay, within, near, gjk_warm(lay[_PA, 1]), gjk_work())
+
+
+@njit(cache=True)
+def _self_near(q, F, I, lay, within, near, warm, S):  # pragma: no cover
     """Which self pairs of the packed arrays may come closer than ``within`` [m] at configuration ``q``:
     ``near[j]`` = 1 where pair ``j``'s bounding spheres and then its hulls (compiled GJK, inflations taken
     off) are closer than ``within + NEAR_TOL``, or where they touch or overlap (nothing is measured then);
     0 where it is proved at least that far apart.  Returns the number of pairs listed, or -1 where a value is
-    not finite (the caller measures every pair)."""
+    not finite (the caller measures every pair).  ``warm``: the pairs' GJK warm-start records
+    (:func:`._gjk.gjk_warm`), ``S`` the GJK's work array."""
     nj = lay[_PLACE, 1]
     oMi = np.empty((nj, 4, 4))
     G = np.empty((3, 4 * (nj - 1)))
@@ -301,7 +316,7 @@ def self_near_kernel(q, F, I, lay, within, near):  # pragma: no cover
             continue
         _element_pose(G, ljblk, local, a, Ha)
         _element_pose(G, ljblk, local, b, Hb)
-        dh = gjk_distance(Ha, epts[e_off[a]:e_off[a + 1]], Hb, epts[e_off[b]:e_off[b + 1]], w)
+        dh = gjk_distance_warm(Ha, epts[e_off[a]:e_off[a + 1]], Hb, epts[e_off[b]:e_off[b + 1]], w, S, warm[j])
         d = dh - einfl[a] - einfl[b]
         if dh > 0.0 and not abs(d) < math.inf:
             return -1
@@ -316,17 +331,21 @@ def self_near_kernel(q, F, I, lay, within, near):  # pragma: no cover
 def link_rows_many(Q, F, I, lay, PC, HP, elink, n_links, within, D, GR, codes):  # pragma: no cover
     """:func:`link_rows_kernel` at every configuration ``Q[i]`` with the pieces placed at ``PC[i]`` / ``HP[i]``:
     its distances into ``D[i]``, gradients into ``GR[i]`` and return code into ``codes[i]`` (one call for
-    all the witnesses of a linearisation)."""
+    all the witnesses of a linearisation; each pair's GJK starts from its simplex at the witness before)."""
+    warm = gjk_warm(lay[_RSUM, 1] * lay[_RSUM, 2])
+    S = gjk_work()
     for i in range(Q.shape[0]):
-        codes[i] = link_rows_kernel(Q[i], F, I, lay, PC[i], HP[i], elink, n_links, within, D[i], GR[i])
+        codes[i] = _link_rows(Q[i], F, I, lay, PC[i], HP[i], elink, n_links, within, D[i], GR[i], warm, S)
 
 
 @njit(cache=True)
 def self_near_many(Q, F, I, lay, within, NEAR, counts):  # pragma: no cover
     """:func:`self_near_kernel` at every configuration ``Q[i]``: its flags into ``NEAR[i]``, its count into
-    ``counts[i]``."""
+    ``counts[i]`` (each pair's GJK starts from its simplex at the configuration before)."""
+    warm = gjk_warm(lay[_PA, 1])
+    S = gjk_work()
     for i in range(Q.shape[0]):
-        counts[i] = self_near_kernel(Q[i], F, I, lay, within, NEAR[i])
+        counts[i] = _self_near(Q[i], F, I, lay, within, NEAR[i], warm, S)
 
 
 @njit(cache=True)

@@ -19,10 +19,11 @@ import math
 import numpy as np
 from numba import njit
 
-from ._gjk import gjk_distance_into, gjk_work
+from ._gjk import gjk_distance_warm, gjk_warm, gjk_work
 from ._lever_kernels import pair_into
 
-__all__ = ["obstacle_loop_kernel", "self_loop_kernel", "loop_work", "element_poses_kernel", "warm_up"]
+__all__ = ["obstacle_loop_kernel", "self_loop_kernel", "loop_work", "loop_work_with", "element_poses_kernel",
+           "warm_up"]
 
 
 @njit(cache=True, inline="always")
@@ -110,10 +111,18 @@ def _finish(lb, L, m, tol, state, covers, best, tau, measured, res):  # pragma: 
 
 @njit(cache=True)
 def loop_work(n_pairs):  # pragma: no cover
-    """The work arrays of :func:`obstacle_loop` and :func:`self_loop` for ``n_pairs`` pairs (reusable, any
-    contents), as one tuple: the GJK's (:func:`._gjk.gjk_work`), two poses (2, 4, 4), floats (n_pairs + 12)
-    and the pairs' order (n_pairs)."""
-    return gjk_work(), np.empty((2, 4, 4)), np.empty(n_pairs + 12), np.empty(n_pairs, np.int64)
+    """The work arrays of :func:`obstacle_loop` and :func:`self_loop` for ``n_pairs`` pairs (reusable), as one
+    tuple: the GJK's (:func:`._gjk.gjk_work`), two poses (2, 4, 4), floats (n_pairs + 12), the pairs' order
+    (n_pairs) and each pair's GJK warm-start record (:func:`._gjk.gjk_warm`, empty here: the loops of the
+    samples that share these arrays start each pair's GJK from its last simplex)."""
+    return loop_work_with(n_pairs, gjk_warm(n_pairs))
+
+
+@njit(cache=True)
+def loop_work_with(n_pairs, warm):  # pragma: no cover
+    """:func:`loop_work` with the pairs' GJK warm-start records ``warm`` (n_pairs, :data:`._gjk.WARM_LEN`)
+    given (the caller keeps them between its calls)."""
+    return gjk_work(), np.empty((2, 4, 4)), np.empty(n_pairs + 12), np.empty(n_pairs, np.int64), warm
 
 
 @njit(cache=True, inline="always")
@@ -168,7 +177,7 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
     Hp, ppts, p_off, pinfl, V = pieces
     cols, moves, rho, prism, between = levers
     second, qd, acc = motion
-    S, H, fw, order = work
+    S, H, fw, order, warm = work
     n_pairs = lb.shape[0]
     n_p = Hp.shape[0]
     for k in range(n_pairs):
@@ -204,7 +213,7 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
         _element_pose(G, jblk, local, e, He)
         flag = pair_into(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
                          centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p], second, qd, acc,
-                         between, out, S, w)
+                         between, out, S, w, warm[k])
         if flag == 2:
             res[4] = k
             return 3
@@ -265,7 +274,7 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
 def self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, given, given_d, dist, state, res,
               work):  # pragma: no cover
     """:func:`self_loop_kernel` with the work arrays of :func:`loop_work` given (inlined into its callers)."""
-    S, H, fw, order = work
+    S, H, fw, order, warm = work
     n_pairs = lb.shape[0]
     for k in range(n_pairs):
         dist[k] = math.nan
@@ -301,7 +310,7 @@ def self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, give
         _element_pose(G, jblk, local, b, Hb)
         xa = epts[e_off[a]:e_off[a + 1]]
         xb = epts[e_off[b]:e_off[b + 1]]
-        dh = gjk_distance_into(Ha, xa, Hb, xb, w, S)
+        dh = gjk_distance_warm(Ha, xa, Hb, xb, w, S, warm[k])
         d = dh - einfl[a] - einfl[b]
         if not (dh > 0.0 and d > 0.0):
             res[4] = k
@@ -343,6 +352,7 @@ def warm_up() -> None:
     local = eye.reshape(1, 4, 4).copy()
     element_poses_kernel(G, i1, local, np.zeros((1, 4, 4)))
     loop_work(1)
+    loop_work_with(1, gjk_warm(1))
     Hp = eye.reshape(1, 4, 4).copy()
     Hp[0, 0, 3] = 1.0
     obstacle_loop_kernel(np.zeros(1), np.zeros(1), 0.0, 0.0, 1e-3, G, i1, local, z3.copy(), np.array([0, 1]),

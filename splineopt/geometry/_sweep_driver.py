@@ -47,12 +47,13 @@ from ._placement import (
     place_declared_many,
 )
 from ._placement import warm_up as _placement_warm_up
-from ._sample_loop import loop_work, obstacle_loop, self_loop
+from ._gjk import WARM_LEN, gjk_warm
+from ._sample_loop import loop_work_with, obstacle_loop, self_loop
 from ._views import _c_view, _f1, _f2, _f3, _reshaped  # noqa: F401 (re-exported: the views of its buffers)
 
 __all__ = ["fk_kernel", "place_kernel", "drive_kernel", "motion_pose", "place_declared", "place_declared_many",
            "FLOATS", "INTS", "SCENE_FLOATS", "SCENE_INTS", "STATE", "DONE", "HANDOVER", "NEED_POSE", "YIELD",
-           "NEED_DEPTH", "SAMPLED", "N_STATE", "JOINT_KINDS", "MOTION_COLUMNS", "warm_up"]
+           "NEED_DEPTH", "SAMPLED", "N_STATE", "JOINT_KINDS", "MOTION_COLUMNS", "WARM_LEN", "warm_up"]
 
 #: return codes of :func:`drive_kernel`: the span is covered; the Python loop goes on from the state; the
 #: obstacles' poses are needed at ``st[NEED_T]``; the step budget or the record buffer is spent; pair
@@ -280,7 +281,7 @@ def _refine_key(j, lo, hi, start, st, F, I, lay, times, knots, piece_c, Hp, rdr,
 
 @njit(cache=True)
 def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, given, given_d,
-                 kv, cc):  # pragma: no cover
+                 kv, cc, warm):  # pragma: no cover
     """Run the sweep from the state ``st`` (see :data:`STATE`) until it is covered, handed back, needs the
     obstacles' poses or has spent ``st[STEPS_LEFT]`` samples or the record buffer ``rec`` (n, 3).  The samples
     are recorded in ``rec`` (``st[N_REC]`` rows), the uncovered stretches in ``unc`` (``st[N_UNC]`` rows).
@@ -291,6 +292,8 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
     that opens or closes a conflict has the conflict's ends bisected (``st[OWN_OPEN]``; the closed ones in
     ``cc``, ``st[N_CC]`` rows, see :data:`C_KEY`), or is handed back where that takes the Python loop (or
     ``cc`` has no room).  The bisection samples count as evaluations, not against ``st[STEPS_LEFT]``.
+    ``warm`` (n_pairs, :data:`WARM_LEN`): the pairs' GJK warm-start records (:func:`._gjk.gjk_warm`), kept by
+    the caller over the calls of one sweep (so that its answers do not depend on where the calls break).
     Returns :data:`DONE`, :data:`HANDOVER`, :data:`NEED_POSE`, :data:`YIELD`, :data:`NEED_DEPTH` or
     :data:`SAMPLED`; ``st`` then holds the state to go on from (before the sample that was not finished)."""
     dof = knots.shape[2]
@@ -312,7 +315,10 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
     state = np.empty(n_pairs, np.int64)
     res = np.zeros(5)
     sc = np.empty(_f1(I, lay, _COLS).shape[0])
-    work = loop_work(n_pairs)
+    work = loop_work_with(n_pairs, warm)
+    # the bisection samples of conflict ends keep their own warm starts: the forward samples' records are then
+    # the same whether the ends are bisected here or by the Python loop
+    work_b = (work[0], work[1], work[2], work[3], gjk_warm(n_pairs))
     n_keys = oc.shape[0]
     kd = np.empty(n_keys)
     kk = np.empty(n_keys, np.bool_)
@@ -433,7 +439,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                             else:
                                 ends[j] = _refine_key(j, t_prev, t, True, st, F, I, lay, times, knots, piece_c, Hp,
                                                       rdr, G, oMi, centres, O, A, out, drift, omega, lb, L, dist,
-                                                      state, res, given, given_d, sc, work, pkey, moving,
+                                                      state, res, given, given_d, sc, work_b, pkey, moving,
                                                       declared, mot)
                         elif not kd[j] < math.inf and oc[j, OPEN] != 0.0:  # closes: its end
                             if prev_strided:
@@ -441,7 +447,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                             else:
                                 ends[j] = _refine_key(j, oc[j, O_TLAST], t, False, st, F, I, lay, times, knots,
                                                       piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb,
-                                                      L, dist, state, res, given, given_d, sc, work, pkey,
+                                                      L, dist, state, res, given, given_d, sc, work_b, pkey,
                                                       moving, declared, mot)
                         else:
                             continue
@@ -533,6 +539,6 @@ def warm_up() -> None:
     knots.flags.writeable = False
     drive_kernel(st, np.zeros(16), np.zeros(0, np.int64), lay, times, knots, np.zeros((0, 3)), np.zeros((0, 4, 4)),
                  np.zeros((4, 3)), np.zeros((2, 2)), np.zeros(0, np.int64), np.zeros((0, 6)), np.zeros(0, np.int64),
-                 np.zeros(0), np.zeros((0, 2)), np.zeros((1, 6)))
+                 np.zeros(0), np.zeros((0, 2)), np.zeros((1, 6)), np.zeros((0, WARM_LEN)))
 
 

@@ -231,6 +231,10 @@ class CompiledSweep:
     """The compiled driver of a :class:`.sweep.Sweep` (which supplies ``_fast``, ``_loop``, ``_reader``, ``robot``,
     ``eng``, ``sp``, ``slides``, ``R``, ``m``, ``self_m``, ``tol``, ``deadline`` and the sweep's records)."""
 
+    #: whether the driver's GJK warm-start records (kept with its arrays on the engine) are this sweep's:
+    #: emptied at its first run, so that a sweep's answers never depend on the sweeps before it
+    _warm_own = False
+
     def _drive_setup(self) -> dict[str, Any] | None:
         """The driver's arrays for this sweep (robot and scene arrays kept on the engine), or None where it
         does not apply (see the module docstring)."""
@@ -296,7 +300,7 @@ class CompiledSweep:
                     piece_c=eng.piece_centre if obstacles else np.zeros((0, 3)),
                     rec=np.zeros((RECORD_ROWS, 3)), unc=np.zeros((64, 2)), kv=None,
                     st=np.zeros(drv.N_STATE + self.robot.dof), given=np.zeros(n_pairs, np.int64),
-                    given_d=np.zeros(n_pairs), cost=[0.0])
+                    given_d=np.zeros(n_pairs), cost=[0.0], warm=np.zeros((n_pairs, drv.WARM_LEN)))
 
     def _robot_parts(self, drv: Any) -> dict[str, Any] | None:
         """The robot's part of :meth:`_drive_arrays` (packed buffers and their layout rows), or None."""
@@ -372,11 +376,15 @@ class CompiledSweep:
         samples0 = self.samples
         given, given_d = d["given"], d["given_d"]
         given[:] = 0  # nothing measured for the driver yet
+        warm = d["warm"]
+        if not self._warm_own:  # the GJK warm starts of this sweep's pairs begin empty (then carry over its runs)
+            warm[:, 0] = 0.0
+            self._warm_own = True
         dof = self.robot.dof
         cc, keys = d["cc"], d["keys"]
         t_call = time.perf_counter() if timed else 0.0
         while True:
-            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc, given, given_d, kv, cc)
+            code = kernel(st, F, I_, lay, times, knots, pc, Hp, rec, unc, pkey, oc, given, given_d, kv, cc, warm)
             self._take_records(rec, int(st[drv.N_REC]), unc, int(st[drv.N_UNC]))
             n_cc = int(st[drv.N_CC])
             if n_cc:  # the conflicts the driver closed, in order
