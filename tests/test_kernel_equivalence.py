@@ -428,6 +428,50 @@ def test_warm_started_gjk_gives_the_cold_answer():
     assert n_sep > 300
 
 
+def test_radii_over_the_joint_ranges_equal_the_full_loop_bit_for_bit():
+    """The sweep's lever radii visiting only the joints between each column and element (radii_ranged with
+    between_ranges) are radii_kernel's over every joint, bit for bit, radii and drifts: on random sparse
+    and dense ``between`` tables (a serial chain's triangles, random 0/1 and real entries, a NaN entry, an
+    empty row), with and without the ranges."""
+    from splineopt.geometry._lever_kernels import between_ranges, radii_kernel, radii_ranged
+
+    rng = np.random.default_rng(41)
+    for trial in range(60):
+        n_el, nr, dof = int(rng.integers(1, 9)), int(rng.integers(1, 8)), int(rng.integers(1, 9))
+        kind = trial % 4
+        if kind == 0:  # a serial chain: the joints after the column up to the element's
+            between = np.zeros((n_el, nr, dof))
+            for e in range(n_el):
+                for c in range(nr):
+                    between[e, c, c + 1:min(e + 1, dof)] = 1.0
+        elif kind == 1:
+            between = (rng.random((n_el, nr, dof)) < 0.3).astype(float)
+        elif kind == 2:
+            between = rng.normal(size=(n_el, nr, dof)) * (rng.random((n_el, nr, dof)) < 0.5)
+        else:
+            between = rng.normal(size=(n_el, nr, dof))
+            between[rng.integers(n_el), rng.integers(nr), rng.integers(dof)] = np.nan
+            between[0, 0, :] = 0.0
+        kr = between_ranges(between)
+        for e in range(n_el):
+            for c in range(nr):
+                nz = np.nonzero(between[e, c] != 0.0)[0]
+                assert tuple(kr[e, c]) == ((int(nz[0]), int(nz[-1]) + 1) if nz.size else (0, 0))
+        args = (rng.normal(size=(n_el, 3)), rng.normal(size=(nr, 3)), rng.normal(size=(nr, 3)),
+                rng.uniform(0.0, 0.5, (n_el, dof)), rng.uniform(0.0, 2.0, dof), float(rng.uniform(0.0, 0.1)),
+                between, rng.uniform(0.0, 0.1, (n_el, dof)), rng.uniform(0.0, 0.1, n_el),
+                rng.random((n_el, nr)) < 0.7, rng.integers(0, dof, nr), 1e-12)
+        outs = []
+        for ranged in (None, kr, np.zeros((0, 0, 2), np.int64)):
+            out, drift = np.zeros((n_el, dof)), np.zeros((n_el, nr))
+            if ranged is None:
+                radii_kernel(*args, out, drift)
+            else:
+                radii_ranged(*args, out, drift, ranged)
+            outs.append((out.tobytes(), drift.tobytes()))
+        assert outs[0] == outs[1] == outs[2]
+
+
 def test_pair_order_is_the_stable_argsort_with_nan_last():
     """The pair loops' order of the bounding-sphere bounds (insertion for up to 32 pairs, argsort beyond) is
     numpy's stable argsort: ties in index order, NaN last."""

@@ -17,20 +17,54 @@ from numba import njit
 from . import _gjk
 from ._gjk import gjk_signed_warm, gjk_work
 
-__all__ = ["radii_kernel", "normal_kernel", "prelude_kernel", "certify_kernel", "pair_kernel", "state_flags"]
+__all__ = ["radii_kernel", "radii_ranged", "between_ranges", "normal_kernel", "prelude_kernel", "certify_kernel",
+           "pair_kernel", "state_flags"]
 
 
 @njit(cache=True, inline="always")
 def radii_kernel(centres, O, A, R, s, h, between, radius_rev, rho, moves, cols, slack, out, drift):  # pragma: no cover
+    return radii_ranged(centres, O, A, R, s, h, between, radius_rev, rho, moves, cols, slack, out, drift,
+                        np.zeros((0, 0, 2), np.int64))
+
+
+@njit(cache=True)
+def between_ranges(between):  # pragma: no cover
+    """Per element ``e`` and column ``c`` the range [lo, hi) of the joints ``k`` with ``between[e, c, k] != 0``
+    (0, 0 where there is none), (n_el, nr, 2): :func:`radii_ranged` visits only those."""
+    n_el, nr, dof = between.shape
+    kr = np.zeros((n_el, nr, 2), np.int64)
+    for e in range(n_el):
+        for c in range(nr):
+            lo = dof
+            hi = 0
+            for k in range(dof):
+                if between[e, c, k] != 0.0:
+                    if k < lo:
+                        lo = k
+                    hi = k + 1
+            if lo < hi:
+                kr[e, c, 0] = lo
+                kr[e, c, 1] = hi
+    return kr
+
+
+@njit(cache=True, inline="always")
+def radii_ranged(centres, O, A, R, s, h, between, radius_rev, rho, moves, cols, slack, out, drift,
+                 kr):  # pragma: no cover
+    """:func:`radii_kernel` visiting for each element and column only the joints in ``kr``
+    (:func:`between_ranges`; an empty ``kr``: every joint) -- the same terms in the same order, so the same
+    values bit for bit."""
     n_el, dof = R.shape
     nr = O.shape[0]
+    ranged = kr.shape[0] == n_el and kr.shape[1] == nr
     for e in range(n_el):
         for j in range(dof):
             out[e, j] = R[e, j]
     for e in range(n_el):
         for c in range(nr):
             acc = 0.0
-            for k in range(dof):
+            lo, hi = (kr[e, c, 0], kr[e, c, 1]) if ranged else (0, dof)
+            for k in range(lo, hi):
                 b = between[e, c, k]
                 if b != 0.0:
                     acc += b * (R[e, k] + radius_rev[e, k]) * s[k]
@@ -94,12 +128,14 @@ def normal_kernel(n, centre, O, A, drift_e, h, omega, sc, R_cols, moves_e, rho):
 
 @njit(cache=True, inline="always")
 def prelude_kernel(G, jblk, axes, centres, piece_c, rsum, V, sp_a, sp_b, sp_rsum, ex_a, ex_b, R, s, h, between,
-                   radius_rev, rho, moves, cols, anc_rev, slack, O, A, out, drift, omega, lb, L):  # pragma: no cover
+                   radius_rev, rho, moves, cols, anc_rev, slack, O, A, out, drift, omega, lb, L,
+                   kr):  # pragma: no cover
     """One sweep sample's bounds from the static regressor ``G`` (3, 4 njoints) of the placement: the joint
     origins ``O`` and world axes ``A`` of the revolute columns, the lever-arm radii ``out`` and ``drift`` (as
     :func:`radii_kernel`), ``omega`` (the speeds of the revolute joints above each column), and per pair in
     the sweep's flat order (element / piece pairs row-major, then the self pairs) the bounding-sphere bound
-    ``lb`` [m] and the speed bound ``L`` [m/s].  Returns the sum of ``lb`` and ``L`` (finite iff all are)."""
+    ``lb`` [m] and the speed bound ``L`` [m/s].  ``kr``: :func:`between_ranges` of ``between`` (or empty).
+    Returns the sum of ``lb`` and ``L`` (finite iff all are)."""
     nr = O.shape[0]
     dof = s.shape[0]
     for c in range(nr):
@@ -111,7 +147,7 @@ def prelude_kernel(G, jblk, axes, centres, piece_c, rsum, V, sp_a, sp_b, sp_rsum
         for k in range(dof):
             acc += anc_rev[c, k] * s[k]
         omega[c] = acc
-    radii_kernel(centres, O, A, R, s, h, between, radius_rev, rho, moves, cols, slack, out, drift)
+    radii_ranged(centres, O, A, R, s, h, between, radius_rev, rho, moves, cols, slack, out, drift, kr)
     n_el = centres.shape[0]
     n_p = piece_c.shape[0]
     total = 0.0
@@ -357,6 +393,9 @@ def warm_up() -> None:
     z = np.zeros((1, 1))
     radii_kernel(z3, z3, z3, z, np.zeros(1), 0.0, np.zeros((1, 1, 1)), z, np.zeros(1), np.ones((1, 1), np.bool_),
                  np.zeros(1, np.int64), 0.0, np.zeros((1, 1)), np.zeros((1, 1)))
+    radii_ranged(z3, z3, z3, z, np.zeros(1), 0.0, np.zeros((1, 1, 1)), z, np.zeros(1), np.ones((1, 1), np.bool_),
+                 np.zeros(1, np.int64), 0.0, np.zeros((1, 1)), np.zeros((1, 1)),
+                 between_ranges(np.zeros((1, 1, 1))))
     normal_kernel(np.zeros(3), np.zeros(3), z3, z3, np.zeros(1), 0.0, np.zeros(1), np.zeros(1), np.zeros(1),
                   np.ones(1, np.bool_), 0.0)
     i1 = np.zeros(1, np.int64)
@@ -375,4 +414,5 @@ def warm_up() -> None:
     prelude_kernel(np.zeros((3, 4)), i1, z3, z3.copy(), z3.copy(), z, np.zeros(1), i1, i1, np.zeros(1),
                    np.zeros((1, 1), np.bool_), np.zeros((1, 1), np.bool_), z, np.zeros(1), 0.0, np.zeros((1, 1, 1)),
                    z, np.zeros(1), np.ones((1, 1), np.bool_), i1, z, 0.0, np.zeros((1, 3)), np.zeros((1, 3)),
-                   np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros(2), np.zeros(2))
+                   np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros(2), np.zeros(2),
+                   between_ranges(np.zeros((1, 1, 1))))

@@ -177,7 +177,7 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
     Hp, ppts, p_off, pinfl, V = pieces
     cols, moves, rho, prism, between = levers
     second, qd, acc = motion
-    S, H, fw, order, warm = work
+    S, H, fw, order, warm = work[0], work[1], work[2], work[3], work[4]
     n_pairs = lb.shape[0]
     n_p = Hp.shape[0]
     for k in range(n_pairs):
@@ -274,7 +274,7 @@ def self_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, p
 def self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, given, given_d, dist, state, res,
               work):  # pragma: no cover
     """:func:`self_loop_kernel` with the work arrays of :func:`loop_work` given (inlined into its callers)."""
-    S, H, fw, order, warm = work
+    S, H, fw, order, warm = work[0], work[1], work[2], work[3], work[4]
     n_pairs = lb.shape[0]
     for k in range(n_pairs):
         dist[k] = math.nan

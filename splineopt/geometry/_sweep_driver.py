@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 
 from ..splines._bound_kernels import hermite_state_kernel
-from ._lever_kernels import prelude_kernel, state_flags
+from ._lever_kernels import between_ranges, prelude_kernel, state_flags
 from ._placement import (
     JOINT_KINDS,
     MOTION_COLUMNS,
@@ -119,7 +119,8 @@ def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi,
     """One sample at ``t`` with step ``h`` and the speed bound on [sa, sb]: ``(ok, best, violated, tau, unproved,
     outside, self_best, measured, need)``; ``ok`` False where the Python path must take it (see the module
     docstring) or where pair ``need`` (>= 0) touches or overlaps and is not in ``given``.  The configuration is
-    left in ``rdr[0]``.  ``work``: the pair loop's work arrays (:func:`._sample_loop.loop_work`)."""
+    left in ``rdr[0]``.  ``work``: the pair loop's work arrays (:func:`._sample_loop.loop_work`) and the
+    radii's joint ranges (:func:`._lever_kernels.between_ranges`)."""
     if hermite_state_kernel(times, knots, int(st[K_LO]), int(st[K_HI]), t, sa, sb, t - h, t + h, st[SAFETY],
                             rdr) != 1:
         return False, 0.0, False, 0.0, False, False, 0.0, 0, -1
@@ -138,7 +139,7 @@ def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi,
     total = prelude_kernel(G, _f1(I, lay, _JBLK), _f2(F, lay, _AXES), centres, piece_c, _f2(F, lay, _RSUM), V,
                            _f1(I, lay, _SPA), _f1(I, lay, _SPB), _f1(F, lay, _SPRSUM), _f2(I, lay, _EXA),
                            _f2(I, lay, _EXB), _f2(F, lay, _R), s, h, between, _f2(F, lay, _RREV), rho, moves, cols,
-                           _f2(F, lay, _ANC), st[SLACK], O, A, out, drift, omega, lb, L)
+                           _f2(F, lay, _ANC), st[SLACK], O, A, out, drift, omega, lb, L, work[5])
     if not abs(total) < math.inf:
         return False, 0.0, False, 0.0, False, False, 0.0, 0, -1
     for i in range(cols.shape[0]):
@@ -315,10 +316,12 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
     state = np.empty(n_pairs, np.int64)
     res = np.zeros(5)
     sc = np.empty(_f1(I, lay, _COLS).shape[0])
-    work = loop_work_with(n_pairs, warm)
+    kr = between_ranges(_f3(F, lay, _BETWEEN))  # the joints the radii visit (the same values, fewer terms)
+    S_, H_, fw_, order_, _ = loop_work_with(n_pairs, warm)
+    work = (S_, H_, fw_, order_, warm, kr)
     # the bisection samples of conflict ends keep their own warm starts: the forward samples' records are then
     # the same whether the ends are bisected here or by the Python loop
-    work_b = (work[0], work[1], work[2], work[3], gjk_warm(n_pairs))
+    work_b = (S_, H_, fw_, order_, gjk_warm(n_pairs), kr)
     n_keys = oc.shape[0]
     kd = np.empty(n_keys)
     kk = np.empty(n_keys, np.bool_)

@@ -156,7 +156,8 @@ class CompiledSample:
             elem_pts=eng._elem_vertex_sets,
             piece_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._piece_points],
             kernel=k.prelude_kernel, jblk=_ints([i - 1 for i in cfg.joint_ids]), axes=_floats(cfg.axes),
-            between=_floats(cfg.between), radius_rev=_floats(cfg.radius_rev), rho=_floats(cfg.sphere_radii),
+            between=_floats(cfg.between), kr=k.between_ranges(_floats(cfg.between)), radius_rev=_floats(cfg.radius_rev),
+            rho=_floats(cfg.sphere_radii),
             moves=_bools(cfg.moves), cols=_ints(cfg.cols), anc_rev=_floats(cfg.anc_rev),
             A=np.zeros((nr, 3)), out=np.zeros((n_el, dof)), drift=np.zeros((n_el, nr)), omega=np.zeros(nr),
             lb=np.zeros(n_pairs), L=np.zeros(n_pairs), **pieces, **pairs)
@@ -191,7 +192,7 @@ class CompiledSample:
         total = f["kernel"](G, f["jblk"], f["axes"], centres, piece_c, rsum, V, f["sp_a"], f["sp_b"],
                             f["sp_rsum"], f["ex_a"], f["ex_b"], R, s, float(h), f["between"], f["radius_rev"],
                             f["rho"], f["moves"], f["cols"], f["anc_rev"], config_radii.ARM_SLACK, cfg._O, A, out,
-                            drift, omega, lb, L)
+                            drift, omega, lb, L, f["kr"])
         if not math.isfinite(total):
             if not np.all(np.isfinite(lb)):
                 raise Unprovable(f"a bounding-sphere distance is not finite at t = {t!r} s")
