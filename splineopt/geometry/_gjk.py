@@ -44,8 +44,7 @@ GJK_TINY = 1e-12
 #: (rows 0-3, columns 0-2), their points of A (4-7) and of B (8-11), their barycentric coordinates (row 12),
 #: the indices of their vertices of A (row 13) and of B (row 14)
 _PA, _PB, _LAM, _IA, _IB, WORK_ROWS = 4, 8, 12, 13, 14, 15
-#: the length of a warm-start record (:func:`gjk_warm`): the number m <= 3 of the last simplex's points, the
-#: indices of their vertices of A, then those of B
+#: a warm-start record's length (:func:`gjk_warm`): m <= 3 points of the last simplex, their A, then B indices
 WARM_LEN = 7
 
 
@@ -57,8 +56,7 @@ def gjk_work():  # pragma: no cover
 
 @njit(cache=True)
 def gjk_warm(n):  # pragma: no cover
-    """``n`` empty warm-start records (n, :data:`WARM_LEN`) for :func:`gjk_distance_warm` and
-    :func:`gjk_signed_warm`: one per pair of vertex sets, kept between the queries of that pair."""
+    """``n`` empty warm-start records (n, :data:`WARM_LEN`) of the ``*_warm`` GJKs, one per pair of vertex sets."""
     return np.zeros((n, WARM_LEN))
 
 
@@ -90,8 +88,7 @@ def _placed(H, pts, i):  # pragma: no cover
 
 @njit(cache=True)
 def _support_point(H, pts, dx, dy, dz):  # pragma: no cover
-    """The world point of ``pts`` (in the frame placed by ``H``) farthest along (dx, dy, dz) (the first of
-    equal ones)."""
+    """The world point of ``pts`` farthest along (dx, dy, dz): :func:`_placed` of :func:`_support_index`."""
     return _placed(H, pts, _support_index(H, pts, dx, dy, dz))
 
 
@@ -259,6 +256,44 @@ def _nearest(W, m, lam):  # pragma: no cover
     return best_mask
 
 
+@njit(cache=True, inline="always")
+def _push(S, m, sax, say, saz, sbx, sby, sbz, ia, ib):  # pragma: no cover
+    """Append the support pair (a, b) with its vertex indices to the simplex ``S[:m]`` unless its point a - b
+    is there already: ``(repeat, m)``."""
+    wx, wy, wz = sax - sbx, say - sby, saz - sbz
+    for i in range(m):
+        if S[i, 0] == wx and S[i, 1] == wy and S[i, 2] == wz:
+            return True, m
+    S[m, 0], S[m, 1], S[m, 2] = wx, wy, wz
+    S[_PA + m, 0], S[_PA + m, 1], S[_PA + m, 2] = sax, say, saz
+    S[_PB + m, 0], S[_PB + m, 1], S[_PB + m, 2] = sbx, sby, sbz
+    S[_IA, m], S[_IB, m] = ia, ib
+    return False, m + 1
+
+
+@njit(cache=True, inline="always")
+def _keep(S, lam, m, mask):  # pragma: no cover
+    """Keep the simplex points of ``mask`` (compacted in place, in order, with their coordinates ``lam``) and
+    return their nearest point, ``(k, x, y, z)`` with k the number kept."""
+    k = 0
+    for i in range(m):
+        if mask & (1 << i):
+            if k != i:
+                for c in range(3):
+                    S[k, c] = S[i, c]
+                    S[_PA + k, c] = S[_PA + i, c]
+                    S[_PB + k, c] = S[_PB + i, c]
+                S[_IA, k], S[_IB, k] = S[_IA, i], S[_IB, i]
+            lam[k] = lam[i]
+            k += 1
+    nx = ny = nz = 0.0
+    for i in range(k):
+        nx += lam[i] * S[i, 0]
+        ny += lam[i] * S[i, 1]
+        nz += lam[i] * S[i, 2]
+    return k, nx, ny, nz
+
+
 @njit(cache=True)
 def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
     """GJK on conv(Ha . pa) - conv(Hb . pb): the distance (> 0) with the witness points in ``out``; -2.0 when
@@ -266,12 +301,11 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
     :data:`WORK_ROWS`) with their points of A and B in rows 4-7 and 8-11: the hulls overlap); -1.0 when the
     hulls touch, a simplex degenerates or a value is not finite.
 
-    ``warm``: a warm-start record (:data:`WARM_LEN` entries, or none for a cold start).  Where it holds the
-    vertex indices of an earlier query's last simplex (for the same two vertex sets), the simplex starts from
-    those vertices at the present poses -- points of A - B, so GJK converges from them as from any start, and
-    the same stopping rule decides; for a nearby pose it usually stops after one support step.  A record that
-    is not usable (indices out of range, a degenerate start) gives the cold start.  On a distance the record
-    is overwritten with this query's last simplex; otherwise it is emptied."""
+    ``warm``: a warm-start record (:data:`WARM_LEN` entries, or none: a cold start).  Holding the vertex
+    indices of an earlier query's last simplex (of the same vertex sets), the simplex starts from those vertices
+    at the present poses -- points of A - B, from which GJK converges as from any start, the same stopping rule
+    deciding (a nearby pose: usually one support step).  An unusable record (indices out of range, a degenerate
+    start) gives the cold start.  The record is left with this query's last simplex on a distance, else empty."""
     lam = S[_LAM]
     keep = warm.shape[0] >= WARM_LEN
     mw = 0
@@ -298,35 +332,10 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
                 ia, ib = int(warm[1 + i]), int(warm[4 + i])
                 sax, say, saz = _placed(Ha, pa, ia)
                 sbx, sby, sbz = _placed(Hb, pb, ib)
-                wx, wy, wz = sax - sbx, say - sby, saz - sbz
-                repeat = False
-                for j in range(m):
-                    if S[j, 0] == wx and S[j, 1] == wy and S[j, 2] == wz:
-                        repeat = True
-                if not repeat:
-                    S[m, 0], S[m, 1], S[m, 2] = wx, wy, wz
-                    S[_PA + m, 0], S[_PA + m, 1], S[_PA + m, 2] = sax, say, saz
-                    S[_PB + m, 0], S[_PB + m, 1], S[_PB + m, 2] = sbx, sby, sbz
-                    S[_IA, m], S[_IB, m] = ia, ib
-                    m += 1
+                _, m = _push(S, m, sax, say, saz, sbx, sby, sbz, ia, ib)
             mask = _nearest(S, m, lam)
             if mask != 0:
-                k = 0
-                for i in range(m):
-                    if mask & (1 << i):
-                        if k != i:
-                            for c in range(3):
-                                S[k, c] = S[i, c]
-                                S[_PA + k, c] = S[_PA + i, c]
-                                S[_PB + k, c] = S[_PB + i, c]
-                            S[_IA, k], S[_IB, k] = S[_IA, i], S[_IB, i]
-                        lam[k] = lam[i]
-                        k += 1
-                m = k
-                for i in range(m):
-                    vx += lam[i] * S[i, 0]
-                    vy += lam[i] * S[i, 1]
-                    vz += lam[i] * S[i, 2]
+                m, vx, vy, vz = _keep(S, lam, m, mask)
                 have = vx * vx + vy * vy + vz * vz > tiny * tiny
             if not have:  # the cold start
                 m = 0
@@ -346,39 +355,13 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
         wx, wy, wz = sax - sbx, say - sby, saz - sbz
         if have and vv - (vx * wx + vy * wy + vz * wz) <= GJK_REL * vv:
             break
-        repeat = False
-        for i in range(m):
-            if S[i, 0] == wx and S[i, 1] == wy and S[i, 2] == wz:
-                repeat = True
+        repeat, m = _push(S, m, sax, say, saz, sbx, sby, sbz, ia, ib)
         if repeat and have:
             break
-        if not repeat:
-            S[m, 0], S[m, 1], S[m, 2] = wx, wy, wz
-            S[_PA + m, 0], S[_PA + m, 1], S[_PA + m, 2] = sax, say, saz
-            S[_PB + m, 0], S[_PB + m, 1], S[_PB + m, 2] = sbx, sby, sbz
-            S[_IA, m], S[_IB, m] = ia, ib
-            m += 1
         mask = _nearest(S, m, lam)
         if mask == 0:
             return -1.0
-        # keep the subset (compacted in place, in order)
-        k = 0
-        for i in range(m):
-            if mask & (1 << i):
-                if k != i:
-                    for c in range(3):
-                        S[k, c] = S[i, c]
-                        S[_PA + k, c] = S[_PA + i, c]
-                        S[_PB + k, c] = S[_PB + i, c]
-                    S[_IA, k], S[_IB, k] = S[_IA, i], S[_IB, i]
-                lam[k] = lam[i]
-                k += 1
-        m = k
-        nx = ny = nz = 0.0
-        for i in range(m):
-            nx += lam[i] * S[i, 0]
-            ny += lam[i] * S[i, 1]
-            nz += lam[i] * S[i, 2]
+        m, nx, ny, nz = _keep(S, lam, m, mask)  # the subset kept (compacted in place, in order)
         if m == 4:  # the origin inside the tetrahedron: overlap
             return -2.0
         nn = nx * nx + ny * ny + nz * nz
@@ -424,8 +407,7 @@ def _scale(Ha, pa, Hb, pb):  # pragma: no cover
 @njit(cache=True)
 def gjk_distance_into(Ha, pa, Hb, pb, out, S):  # pragma: no cover
     """:func:`gjk_distance` with the work array ``S`` (:func:`gjk_work`) given."""
-    d = _gjk(Ha, pa, Hb, pb, out, S, S[_IA, :0])
-    return d if d > 0.0 else -1.0
+    return gjk_distance_warm(Ha, pa, Hb, pb, out, S, S[_IA, :0])
 
 
 @njit(cache=True)

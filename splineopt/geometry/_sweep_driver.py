@@ -36,6 +36,7 @@ import numpy as np
 from numba import njit
 
 from ..splines._bound_kernels import hermite_state_kernel
+from ._gjk import WARM_LEN, gjk_warm
 from ._lever_kernels import between_ranges, prelude_kernel, state_flags
 from ._placement import (
     JOINT_KINDS,
@@ -47,7 +48,6 @@ from ._placement import (
     place_declared_many,
 )
 from ._placement import warm_up as _placement_warm_up
-from ._gjk import WARM_LEN, gjk_warm
 from ._sample_loop import loop_work_with, obstacle_loop, self_loop
 from ._views import _c_view, _f1, _f2, _f3, _reshaped  # noqa: F401 (re-exported: the views of its buffers)
 
