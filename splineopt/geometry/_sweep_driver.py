@@ -25,7 +25,7 @@ the last samples before ``max_samples``.  It never decides anything the Python l
 compare the two sample by sample.
 
 Arrays are packed in two flat buffers (floats ``F`` and integers ``I``) with a layout table, so that one call
-takes sixteen arguments (numba's dispatch costs about 0.06 us per argument).
+takes seventeen arguments (numba's dispatch costs about 0.06 us per argument).
 """
 
 from __future__ import annotations
