@@ -349,6 +349,50 @@ def test_compiled_interval_bounds_equal_the_numpy_expression():
     assert compared > 500
 
 
+def test_compiled_piece_grid_equals_the_numpy_placement():
+    """The obstacle pieces' centres and growths on the swept spheres' intervals in one compiled call
+    (hierarchy._compiled_pieces: a static box and declared motions that turn, over spans of several obstacle
+    cells) equal the numpy placement from the obstacles' own poses (SweptSpheres._pieces, the oracle) to
+    1e-12 m; a scene with a pose function is left to numpy."""
+    from scipy.spatial.transform import Rotation
+
+    from splineopt.geometry import hierarchy
+    from splineopt.geometry.motion import ConstantVelocity
+    from splineopt.geometry.proximity import engine_for
+
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(8)
+    compared = 0
+    for trial in range(8):
+        traj, _ = _case(rng, robot, moving=False)
+        tn = float(traj.times[-1])
+        obstacles = [so.Obstacle.box([0.1, 0.2, 0.1], pose=_pose(rng.uniform(-0.4, 0.4, 3) + [0.3, 0.0, 0.5]),
+                                     name="static")]
+        for j in range(2):
+            H = np.eye(4)
+            H[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+            H[:3, 3] = rng.uniform(-0.5, 0.5, 3)
+            motion = ConstantVelocity(H, rng.normal(0.0, 0.2, 3), angular_velocity=rng.normal(0.0, 0.5, 3),
+                                      t0=float(rng.uniform(0.0, tn)))
+            obstacles.append(so.Obstacle.box([0.1, 0.1, 0.2], pose=motion, name="mover") if j == 0
+                             else so.Obstacle.sphere(0.08, pose=motion, name="ball"))
+        scene = so.Scene(obstacles[: 1 + trial % 3])
+        eng = engine_for(robot, scene)
+        sw = SweptSpheres(traj, robot, (0.0, tn))
+        a, b = np.sort(rng.uniform(0.0, tn, 2))
+        ks = sw.intervals(float(a), float(b))
+        got = hierarchy._compiled_pieces(eng, sw.mid[ks], sw.half[ks])
+        ref = sw._pieces(eng, sw.mid[ks], sw.half[ks])
+        assert got is not None
+        assert np.allclose(got[0], ref[0], rtol=0.0, atol=1e-12)
+        assert np.allclose(got[1], ref[1], rtol=0.0, atol=1e-12)
+        compared += got[0].size
+    assert compared > 1000
+    fn = so.Scene([so.Obstacle.sphere(0.1, pose=lambda t: _pose([0.3, 0.0, 0.5 + 0.01 * float(t)]), max_speed=0.02,
+                                      name="f")])
+    assert hierarchy._compiled_pieces(engine_for(robot, fn), sw.mid[ks], sw.half[ks]) is None
+
+
 def test_unproved_stretches_are_the_merged_unproved_intervals():
     """certify._spans (runs of unproved grid intervals found with numpy) equals the plain construction (the
     oracle: every unproved interval clipped to [a, b], the parts of [a, b] outside the grid, touching

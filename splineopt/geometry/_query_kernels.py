@@ -13,6 +13,8 @@ from numba import njit
 
 from ._gjk import gjk_distance, gjk_distance_warm, gjk_signed_warm, gjk_warm, gjk_work
 from ._lever_kernels import radii_kernel
+from ._placement import MOTION_COLUMNS as _MOTION_COLUMNS
+from ._placement import motion_pose
 from ._sample_loop import _element_pose
 from ._sweep_driver import (
     _EINFL,
@@ -41,6 +43,7 @@ from ._sweep_driver import (
 from ._views import _f1, _f2, _f3
 
 __all__ = ["fill_kernel", "link_rows_kernel", "probe_kernel", "self_near_kernel", "link_rows_many", "self_near_many",
+           "piece_grid_kernel",
            "sphere_bounds_kernel", "NEAR_TOL", "warm_up"]
 
 
@@ -377,6 +380,54 @@ def sphere_bounds_kernel(ks, centres, radius, displacement, P, at, piece_r, grow
 
 
 @njit(cache=True)
+def piece_grid_kernel(mid, half, local, pobs, moving, H0, mot, speed, step, P, grow):  # pragma: no cover
+    """The obstacle pieces' centres ``P`` (K, n_pieces, 3) and growths ``grow`` (K, n_pieces) [m] for the
+    swept-sphere intervals of middles ``mid`` and half lengths ``half`` [s] (in time order), as
+    :meth:`.hierarchy.SweptSpheres.obstacle_bounds` forms them: a static obstacle ``i`` (``moving[i]`` 0) at
+    its pose ``H0[i]``, a declared motion (``moving[i]`` 1, its row ``mot[i]``, :func:`._placement.motion_pose`)
+    at the middle of each interval's cell of the absolute grid of ``step`` [s], that time kept within the
+    intervals, the pieces growing with their ``speed`` [m/s] over the time from it.  ``local``: the pieces'
+    centres in their obstacle's frame, ``pobs`` their obstacle.  False where a pose is not finite (the caller
+    asks the obstacle, which raises)."""
+    K = mid.shape[0]
+    n_p = local.shape[0]
+    H = np.empty((4, 4))
+    if K == 0:
+        return True
+    lo_t = mid[0] - half[0]
+    hi_t = mid[K - 1] + half[K - 1]
+    for i in range(moving.shape[0]):
+        tau = 0.0
+        prev = math.nan
+        for k in range(K):
+            if moving[i] == 0:
+                if k == 0:
+                    for r in range(4):
+                        for c in range(4):
+                            H[r, c] = H0[i, r, c]
+            else:
+                cell = math.floor(mid[k] / step)
+                if k == 0 or cell != prev:
+                    prev = cell
+                    tau = (cell + 0.5) * step
+                    tau = tau if tau > lo_t else lo_t
+                    tau = tau if tau < hi_t else hi_t
+                    motion_pose(mot[i], tau, H)
+                    for r in range(3):
+                        for c in range(4):
+                            if not abs(H[r, c]) < math.inf:
+                                return False
+            for p in range(n_p):
+                if pobs[p] != i:
+                    continue
+                x, y, z = local[p, 0], local[p, 1], local[p, 2]
+                for r in range(3):
+                    P[k, p, r] = H[r, 0] * x + H[r, 1] * y + H[r, 2] * z + H[r, 3]
+                grow[k, p] = (abs(mid[k] - tau) + half[k]) * speed[p] if moving[i] != 0 else 0.0
+    return True
+
+
+@njit(cache=True)
 def fill_kernel(ks, qs, S, half, parent, jkind, vidx, place, jaxis, cjoint, clocal, C0, jid, axes, R, between,
                 radius_rev, rho, moves, cols, slack, rev_add, centres, centre_radii):  # pragma: no cover
     """The swept spheres' intervals ``ks[i]`` (see :meth:`.hierarchy.SweptSpheres._fill`) at the configurations
@@ -426,5 +477,8 @@ def warm_up() -> None:
                 np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3)),
                 np.zeros((0, 1)), np.zeros((0, 0, 1)), np.zeros((0, 1)), np.zeros(0), np.zeros((0, 0), np.bool_),
                 np.zeros(0, np.int64), 0.0, np.zeros((0, 1)), np.zeros((1, 0, 3)), np.zeros((1, 0, 1)))
+    piece_grid_kernel(np.zeros(1), np.zeros(1), np.zeros((1, 3)), np.zeros(1, np.int64), np.zeros(1, np.int64),
+                      np.zeros((1, 4, 4)), np.zeros((1, _MOTION_COLUMNS)), np.zeros(1), 0.25, np.zeros((1, 1, 3)),
+                      np.zeros((1, 1)))
     sphere_bounds_kernel(np.zeros(0, np.int64), np.zeros((0, 0, 3)), np.zeros((0, 0)), np.zeros((0, 0)),
                          np.zeros((0, 0, 3)), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 0)), np.zeros(0))

@@ -188,9 +188,33 @@ class SweptSpheres:
         on the intervals ``ks`` (-inf where nothing is proved)."""
         if eng.n_pieces == 0 or ks.size == 0:
             return np.full(ks.size, np.inf)
-        scene = eng.scene
         mid, half = self.mid[ks], self.half[ks]
         K = ks.size
+        kernel = _bounds_kernel()
+        placed = _compiled_pieces(eng, mid, half) if kernel is not None else None
+        if placed is not None:
+            P, grow = placed
+        else:
+            P, grow = self._pieces(eng, mid, half)
+        if kernel is not None:
+            low = np.empty(K)
+            kernel(np.ascontiguousarray(ks, dtype=np.int64), self.centres, self.radius, self.displacement, P,
+                   np.arange(K), np.ascontiguousarray(eng.piece_radius, dtype=np.float64), grow, low)
+            return low
+        C = self.centres[ks]
+        diff = C[:, :, None, :] - P[:, None, :, :]
+        dist = np.sqrt(np.einsum("kepj,kepj->kep", diff, diff))
+        lb = (dist - (self.radius[ks] + self.displacement[ks])[:, :, None] - eng.piece_radius[None, None, :]
+              - grow[:, None, :])
+        low = lb.reshape(K, -1).min(axis=1)
+        return np.where(np.isnan(low), -np.inf, low)
+
+    def _pieces(self, eng: Any, mid: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The pieces' centres (K, n_pieces, 3) and growths (K, n_pieces) [m] on the intervals of middles
+        ``mid`` and half lengths ``half`` [s] (see :func:`._query_kernels.piece_grid_kernel`, which forms them in
+        one compiled call where every moving obstacle is a declared motion)."""
+        scene = eng.scene
+        K = mid.size
         P = np.zeros((K, eng.n_pieces, 3))
         grow = np.zeros((K, eng.n_pieces))
         local = eng._piece_local
@@ -217,19 +241,7 @@ class SweptSpheres:
             Pu = np.einsum("uab,pb->upa", Hs[:, :3, :3], local[pieces]) + Hs[:, None, :3, 3]
             P[:, pieces] = Pu[at]
             grow[:, pieces] = (np.abs(mid - taus[at]) + half)[:, None] * eng.piece_speed[pieces][None, :]
-        kernel = _bounds_kernel()
-        if kernel is not None:
-            low = np.empty(K)
-            kernel(np.ascontiguousarray(ks, dtype=np.int64), self.centres, self.radius, self.displacement, P,
-                   np.arange(K), np.ascontiguousarray(eng.piece_radius, dtype=np.float64), grow, low)
-            return low
-        C = self.centres[ks]
-        diff = C[:, :, None, :] - P[:, None, :, :]
-        dist = np.sqrt(np.einsum("kepj,kepj->kep", diff, diff))
-        lb = (dist - (self.radius[ks] + self.displacement[ks])[:, :, None] - eng.piece_radius[None, None, :]
-              - grow[:, None, :])
-        low = lb.reshape(K, -1).min(axis=1)
-        return np.where(np.isnan(low), -np.inf, low)
+        return P, grow
 
     def self_bounds(self, sp: Any, ks: np.ndarray) -> np.ndarray:
         """Lower bounds (len(ks),) [m] of the distance between the robot's self pairs ``sp``
@@ -287,6 +299,38 @@ def _bounds_kernel() -> Any:
 
 
 _BOUNDS_KERNEL: Any = None  # the compiled interval bound once imported
+
+
+def _compiled_pieces(eng: Any, mid: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """:meth:`SweptSpheres._pieces` in one compiled call (:func:`._query_kernels.piece_grid_kernel`) where the
+    scene's moving obstacles are all declared motions; None otherwise, or where a pose is not finite."""
+    drv = _driver()
+    if drv is None:
+        return None
+    from ._query_kernels import piece_grid_kernel
+
+    obstacles = eng.scene.obstacles
+    n = len(obstacles)
+    moving = np.zeros(n, dtype=np.int64)
+    H0 = np.zeros((n, 4, 4))
+    mot = np.zeros((n, drv.MOTION_COLUMNS))
+    for i, o in enumerate(obstacles):
+        if not o.moving:
+            H0[i] = o.current_pose
+            continue
+        motion = getattr(o, "motion", None)
+        if motion is None:
+            return None
+        moving[i] = 1
+        mot[i, 0] = 1.0
+        mot[i, 1:21] = motion.params
+    P = np.empty((mid.size, eng.n_pieces, 3))
+    grow = np.empty((mid.size, eng.n_pieces))
+    if not piece_grid_kernel(mid, half, np.ascontiguousarray(eng._piece_local, dtype=np.float64),
+                             np.ascontiguousarray(eng.piece_obstacle, dtype=np.int64), moving, H0, mot,
+                             np.ascontiguousarray(eng.piece_speed, dtype=np.float64), OBSTACLE_STEP, P, grow):
+        return None
+    return P, grow
 
 
 #: the most grid poses kept per moving obstacle (then they are forgotten and asked again)
