@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from ._gjk import gjk_distance, gjk_distance_warm, gjk_signed_warm, gjk_warm, gjk_work
-from ._lever_kernels import radii_kernel
+from ._lever_kernels import between_ranges, radii_ranged
 from ._placement import MOTION_COLUMNS as _MOTION_COLUMNS
 from ._placement import motion_pose
 from ._sample_loop import _element_pose
@@ -399,13 +399,12 @@ def piece_grid_kernel(mid, half, local, pobs, moving, H0, mot, speed, step, P, g
     for i in range(moving.shape[0]):
         tau = 0.0
         prev = math.nan
+        if moving[i] == 0:
+            for r in range(4):
+                for c in range(4):
+                    H[r, c] = H0[i, r, c]
         for k in range(K):
-            if moving[i] == 0:
-                if k == 0:
-                    for r in range(4):
-                        for c in range(4):
-                            H[r, c] = H0[i, r, c]
-            else:
+            if moving[i] != 0:
                 cell = math.floor(mid[k] / step)
                 if k == 0 or cell != prev:
                     prev = cell
@@ -444,6 +443,7 @@ def fill_kernel(ks, qs, S, half, parent, jkind, vidx, place, jaxis, cjoint, cloc
     A = np.empty((nr, 3))
     out = np.empty(R.shape)
     drift = np.empty((R.shape[0], nr))
+    kr = between_ranges(between)  # the joints the radii visit (the same values as every joint)
     for i in range(ks.shape[0]):
         k = ks[i]
         fk_kernel(qs[i], parent, jkind, vidx, place, jaxis, oMi, G)
@@ -453,7 +453,8 @@ def fill_kernel(ks, qs, S, half, parent, jkind, vidx, place, jaxis, cjoint, cloc
             for x in range(3):
                 O[c, x] = oMi[j, x, 3]
                 A[c, x] = oMi[j, x, 0] * axes[c, 0] + oMi[j, x, 1] * axes[c, 1] + oMi[j, x, 2] * axes[c, 2]
-        radii_kernel(centres[k], O, A, R, S[i], half[i], between, radius_rev, rho, moves, cols, slack, out, drift)
+        radii_ranged(centres[k], O, A, R, S[i], half[i], between, radius_rev, rho, moves, cols, slack, out, drift,
+                     kr)
         for e in range(R.shape[0]):
             for d in range(R.shape[1]):
                 centre_radii[k, e, d] = out[e, d] + rev_add[e, d]

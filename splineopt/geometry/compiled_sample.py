@@ -156,9 +156,9 @@ class CompiledSample:
             elem_pts=eng._elem_vertex_sets,
             piece_pts=[(_floats(pts).reshape(-1, 3), float(infl)) for pts, infl in eng._piece_points],
             kernel=k.prelude_kernel, jblk=_ints([i - 1 for i in cfg.joint_ids]), axes=_floats(cfg.axes),
-            between=_floats(cfg.between), kr=k.between_ranges(_floats(cfg.between)), radius_rev=_floats(cfg.radius_rev),
-            rho=_floats(cfg.sphere_radii),
-            moves=_bools(cfg.moves), cols=_ints(cfg.cols), anc_rev=_floats(cfg.anc_rev),
+            between=_floats(cfg.between), kr=k.between_ranges(_floats(cfg.between)),
+            radius_rev=_floats(cfg.radius_rev), rho=_floats(cfg.sphere_radii), moves=_bools(cfg.moves),
+            cols=_ints(cfg.cols), anc_rev=_floats(cfg.anc_rev),
             A=np.zeros((nr, 3)), out=np.zeros((n_el, dof)), drift=np.zeros((n_el, nr)), omega=np.zeros(nr),
             lb=np.zeros(n_pairs), L=np.zeros(n_pairs), **pieces, **pairs)
 

@@ -111,6 +111,13 @@ def _fk_tables(robot: Any, drv: Any) -> dict[str, np.ndarray] | None:
     return tables or None
 
 
+def motion_row(row: np.ndarray, motion: Any) -> None:
+    """Fill the first columns of a row of the driver's ``motion`` array (see :data:`._placement.MOTION_COLUMNS`)
+    with a declared motion: its flag and parameters (the piece's local centre, columns 21-23, is the caller's)."""
+    row[0] = 1.0
+    row[1:21] = motion.params
+
+
 def _declared_motions(eng: Any, drv: Any) -> np.ndarray:
     """The driver's ``motion`` array of ``eng``'s pieces (see :data:`._placement.MOTION_COLUMNS`): a row
     per piece, zero for pieces of static obstacles and of pose functions."""
@@ -119,8 +126,7 @@ def _declared_motions(eng: Any, drv: Any) -> np.ndarray:
     for o in eng.scene.obstacles:
         for _ in o.pieces:
             if o.motion is not None:
-                mot[k, 0] = 1.0
-                mot[k, 1:21] = o.motion.params
+                motion_row(mot[k], o.motion)
                 mot[k, 21:24] = eng._piece_local[k]
             k += 1
     return mot

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from .compiled_sweep import _driver
+from .compiled_sweep import _driver, motion_row
 from .config_radii import ConfigRadii
 
 __all__ = ["SweptSpheres", "GRID_STEP", "OBSTACLE_STEP"]
@@ -322,8 +322,7 @@ def _compiled_pieces(eng: Any, mid: np.ndarray, half: np.ndarray) -> tuple[np.nd
         if motion is None:
             return None
         moving[i] = 1
-        mot[i, 0] = 1.0
-        mot[i, 1:21] = motion.params
+        motion_row(mot[i], motion)
     P = np.empty((mid.size, eng.n_pieces, 3))
     grow = np.empty((mid.size, eng.n_pieces))
     if not piece_grid_kernel(mid, half, np.ascontiguousarray(eng._piece_local, dtype=np.float64),
@@ -366,8 +365,7 @@ def _declared_grid(obstacle: Any, taus: np.ndarray) -> np.ndarray | None:
     if drv is None:
         return None
     mot = np.zeros((1, drv.MOTION_COLUMNS))
-    mot[0, 0] = 1.0
-    mot[0, 1:21] = motion.params
+    motion_row(mot[0], motion)
     Hp = np.zeros((taus.size, 1, 4, 4))
     if not drv.place_declared_many(np.ascontiguousarray(taus, dtype=np.float64), mot, Hp, np.zeros((taus.size, 1, 3))):
         return None
