@@ -79,6 +79,13 @@ def as_float(name: str, value: Any, *, minimum: float | None = None, allow_equal
     return x
 
 
+def as_bool(name: str, value: Any) -> bool:
+    """Return ``value`` (a bool or a numpy bool) as a bool; anything else is an InputError naming ``name``."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name} must be a bool (True or False), got {value!r}")
+    return bool(value)
+
+
 def is_integer(value: Any) -> bool:
     """True for Python and numpy integers, False for bool and everything else."""
     if type(value) is int:

@@ -377,6 +377,14 @@ def test_bad_dt(dt, exc, match):
         io.to_joint_trajectory(traj, dt=dt)
 
 
+@pytest.mark.parametrize("flag", ["yes", 1, None])
+def test_include_knots_must_be_a_bool(flag):
+    traj, _ = _plan("cubic")
+    with pytest.raises(InputError, match=r"include_knots must be a bool \(True or False\), got"):
+        io.to_joint_trajectory(traj, dt=0.1, include_knots=flag)
+    assert io.to_joint_trajectory(traj, dt=0.1, include_knots=np.bool_(True)).points
+
+
 def test_bad_joint_names():
     traj, _ = _plan("cubic", dof=3)
     with pytest.raises(ShapeError, match="3 joints, got 2 names"):

@@ -11,6 +11,7 @@ certified check of the returned trajectory used, plus those sample times; :func:
 
 from __future__ import annotations
 
+import gc
 import math
 
 import coal
@@ -610,6 +611,7 @@ BAD = [
     ("robot not a Robot", dict(robot="robot"), so.InputError, ["robot"]),
     ("traj not a Trajectory", dict(traj="array"), so.InputError, ["traj"]),
     ("scene not obstacles", dict(scene=42), so.InputError, ["scene"]),
+    ("pause_gc not a bool", dict(pause_gc="yes"), so.InputError, ["pause_gc", "'yes'"]),
 ]
 
 
@@ -646,6 +648,54 @@ def test_bad_input_through_the_planner(small):
     with pytest.raises(so.NonFiniteError):
         planner.move_obstacle(scene.names[0], np.full((4, 4), np.nan))
     assert planner.calls <= 3
+
+
+@pytest.mark.parametrize("pause", [True, False])
+def test_the_collector_is_paused_inside_avoid_only(small, monkeypatch, pause):
+    """pause_gc: the cyclic collector is off while avoid() runs (seen from inside the call) and on again after
+    it; the answer is the same either way."""
+    robot, traj, scene = small
+    seen = []
+    first_check = Planner._first_check
+
+    def spy(self, *args, **kwargs):
+        seen.append(gc.isenabled())
+        return first_check(self, *args, **kwargs)
+
+    monkeypatch.setattr(Planner, "_first_check", spy)
+    assert gc.isenabled()
+    res = Planner(robot, scene, margin=MARGIN, pause_gc=pause).avoid(traj, t_now=T_NOW)
+    assert seen == [not pause]
+    assert gc.isenabled()
+    monkeypatch.setattr(Planner, "_first_check", first_check)
+    other = Planner(robot, scene, margin=MARGIN, pause_gc=not pause).avoid(traj, t_now=T_NOW)
+    assert res.status is other.status is so.Status.MODIFIED
+    assert res.modified_knots == other.modified_knots
+    assert np.array_equal(res.displacements, other.displacements)
+
+
+def test_the_collector_is_enabled_again_when_avoid_raises(small, monkeypatch):
+    robot, traj, scene = small
+
+    def boom(self, *args, **kwargs):
+        assert not gc.isenabled()
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(Planner, "_first_check", boom)
+    with pytest.raises(RuntimeError, match="boom"):
+        Planner(robot, scene, margin=MARGIN).avoid(traj, t_now=T_NOW)
+    assert gc.isenabled()
+
+
+def test_a_collector_the_caller_disabled_stays_disabled(small):
+    robot, traj, scene = small
+    gc.disable()
+    try:
+        res = Planner(robot, scene, margin=MARGIN).avoid(traj, t_now=T_NOW)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    assert res.status is so.Status.MODIFIED
 
 
 def test_limits_hold_between_the_samples():

@@ -32,7 +32,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .._validation import as_float, as_float_array
+from .._validation import as_bool, as_float, as_float_array
 from ..errors import CollisionBackendError, DomainError, InputError, MethodError, ShapeError, SolverError
 from ..geometry.certify import check
 from ..geometry.config_radii import warm
@@ -43,6 +43,7 @@ from ..trajectory import CRITERIA, METHODS, Trajectory
 from .bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES, band_method, bump_basis
 from .certificates import Certificates
 from .detection import Detection, _remaining
+from .gc_pause import paused_collector
 from .linearise import Linearisation, eye, linspace
 from .qp import ActiveSetBackend, QPBackend
 from .results import Attempt, AvoidResult, Limits, check_limits
@@ -107,6 +108,10 @@ class Planner(SceneKeeping, Detection, Linearisation):
     qp : QPBackend, optional
         The QP solver (default: :class:`~splineopt.planner.qp.ActiveSetBackend`, a dense active-set solver with
         a persistent, warm-started OSQP workspace as its fallback).
+    pause_gc : bool
+        Pause Python's cyclic garbage collector during :meth:`avoid` (:mod:`~splineopt.planner.gc_pause`): the
+        collection its allocations are due runs at the caller's next allocation, never inside the answer.
+        A collector already disabled stays so; other threads' collections wait for the call too.
     """
 
     def __init__(self, robot: Robot, scene: Any, *, margin: float = 0.02, method: str | None = None,
@@ -115,7 +120,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
                  activation: float = 0.05, witness_samples: int = 9, weights: Any = None,
                  time_tol: float = 1e-3, detect_tol: float = 0.01, self_collision: bool = True,
                  self_margin: float = 0.0,
-                 clock: Callable[[], float] | None = None, qp: QPBackend | None = None) -> None:
+                 clock: Callable[[], float] | None = None, qp: QPBackend | None = None,
+                 pause_gc: bool = True) -> None:
         if not isinstance(robot, Robot):
             raise InputError(f"robot must be a splineopt.Robot, got {type(robot).__name__}")
         self.robot = robot
@@ -139,6 +145,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         self.time_tol = as_float("time_tol", time_tol, minimum=0.0, allow_equal=False)
         self.detect_tol = as_float("detect_tol", detect_tol, minimum=0.0, allow_equal=False)
         self.self_collision = bool(self_collision)
+        self.pause_gc = as_bool("pause_gc", pause_gc)
         self.self_margin = as_float("self_margin", self_margin, minimum=0.0)
         w = np.ones(robot.dof) if weights is None else as_float_array("weights", weights, ndim=1)
         if w.shape != (robot.dof,) or np.any(w <= 0):
@@ -170,6 +177,10 @@ class Planner(SceneKeeping, Detection, Linearisation):
             the cost of the step under way (one QP, one modification, one run of a check's compiled driver:
             about 1-10 ms, or about a quarter of the budget left at that run's start, see :func:`check`).
         """
+        with paused_collector(self.pause_gc):
+            return self._avoid(traj, t_now, time_budget)
+
+    def _avoid(self, traj: Trajectory, t_now: float, time_budget: float | None) -> AvoidResult:
         if isinstance(traj, Trajectory):
             traj.warm_up()  # the compiled speed bound, once per process: never inside the time budget
         t_wall = self._clock()

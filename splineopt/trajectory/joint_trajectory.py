@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_float, as_float_array, as_int, check_fields, file_floats, file_str, short_repr
+from .._validation import as_bool, as_float, as_float_array, as_int, check_fields, file_floats, file_str, short_repr
 from ..errors import DomainError, FileFormatError, InputError, ROSUnavailableError, ShapeError
 
 __all__ = ["Duration", "Time", "Header", "JointTrajectoryPoint", "JointTrajectory", "sample"]
@@ -361,8 +361,7 @@ def sample(traj: Any, joint_names: Any = None, dt: float = 0.01, *,
     dt = as_float("dt", dt)
     if not dt >= _MIN_DT:
         raise DomainError(f"dt must be >= {_MIN_DT:g} s (time_from_start resolves one nanosecond), got {dt!r}")
-    if not isinstance(include_knots, (bool, np.bool_)):
-        raise InputError(f"include_knots must be a bool, got {include_knots!r}")
+    as_bool("include_knots", include_knots)
     times = traj.times
     t0, tn = float(times[0]), float(times[-1])
     if t_start is not None:
