@@ -885,3 +885,113 @@ def test_the_conflict_stride_follows_the_knot_spacing():
     assert pl._stride(middle) == pytest.approx(0.05)  # half of 0.1 s, between the two
     plain = Planner(st.robot, st.scene, margin=0.02, detect_tol=pl.time_tol)
     assert plain._stride(sparse) is None
+
+
+def test_compiled_qp_rows_equal_the_numpy_rows():
+    """The QP's clearance and limit rows from the compiled kernels (:mod:`splineopt.planner._qp_rows`) against
+    the numpy expressions of :mod:`splineopt.planner.linearise`, on random arrays: infinite and below-reach
+    distances, NaN and infinite limits, non-zero displacements.  The rows are the same products (equal bit
+    for bit); the bounds sum the same terms in another order (equal to rounding)."""
+    import splineopt.planner.linearise as lin
+
+    kern = lin.rows_kernels()
+    assert kern is not None
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        W, L, dof, k = (int(rng.integers(1, n)) for n in (12, 9, 8, 4))
+        D = rng.uniform(-0.02, 0.12, (W, L))
+        D[rng.random((W, L)) < 0.2] = np.inf
+        D[rng.random((W, L)) < 0.05] = -np.inf
+        GR, phi, m = rng.normal(size=(W, L, dof)), rng.normal(size=(W, k)), rng.normal(size=k * dof)
+        reach, need = 0.07, 0.025
+        R, lo = kern.clearance_rows(D, GR, phi, reach, need, m)
+        wj, li = np.nonzero((D > -np.inf) & (D < reach))
+        R0 = (phi[wj][:, :, None] * GR[wj, li][:, None, :]).reshape(wj.size, k * dof)
+        assert np.array_equal(R, R0)
+        np.testing.assert_allclose(lo, need - D[wj, li] + R0 @ m, rtol=1e-12, atol=1e-12)
+        T = int(rng.integers(1, 30))
+        val, phl = rng.normal(size=(T, dof)), rng.normal(size=(T, k))
+        val[rng.random((T, dof)) < 0.05] = np.nan
+        lower, upper = -rng.uniform(0.5, 2.0, dof), rng.uniform(0.5, 2.0, dof)
+        lower[rng.random(dof) < 0.3] = -np.inf
+        upper[rng.random(dof) < 0.3] = np.inf
+        r = 0.6 * np.abs(phl).sum(axis=1)
+        Rl, ll, hl = kern.limit_rows(val, phl, r, lower, upper, m, lin.LIMIT_SAFETY)
+        near_all = (val - r[:, None] <= lower) | (val + r[:, None] >= upper)
+        finite = np.isfinite(lower) | np.isfinite(upper)
+        blocks, lows, highs = [], [], []
+        for j in (finite & near_all.any(axis=0)).nonzero()[0]:
+            near = near_all[:, j]
+            B = np.zeros((int(near.sum()), k * dof))
+            B[:, j::dof] = phl[near]
+            base = val[near, j] - B @ m
+            blocks.append(B)
+            lows.append(lower[j] + lin.LIMIT_SAFETY - base)
+            highs.append(upper[j] - lin.LIMIT_SAFETY - base)
+        if blocks:
+            assert np.array_equal(Rl, np.concatenate(blocks))
+            np.testing.assert_allclose(ll, np.concatenate(lows), rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(hl, np.concatenate(highs), rtol=1e-12, atol=1e-12)
+        else:
+            assert Rl.shape == (0, k * dof) and ll.size == hl.size == 0
+
+
+@pytest.mark.parametrize("scene", [0, 4, 24, 44])
+def test_the_planners_qp_rows_compiled_or_not_are_the_same(scene, monkeypatch):
+    """Every QP of an arm event (avoid suite scenes, one with a moving obstacle and two that need several
+    steps or knot sets) and of a planar event with velocity and acceleration limits: the rows the compiled
+    kernels form equal the numpy ones (bit for bit at the first step, to rounding after)."""
+    from _oracles import load_avoid_suite
+
+    import splineopt.planner.linearise as lin
+
+    suite = load_avoid_suite()
+    b = suite.build(suite.make_scene(scene))
+    st = demo_avoid.setup("planar4")
+    tn = float(st.trajectory.times[-1])
+    peak_v = st.trajectory.speed_bound(st.spec.t_now, tn, 1)
+    peak_a = st.trajectory.speed_bound(st.spec.t_now, tn, 2)
+    # limits just above the trajectory's own peaks: some limit rows within the trust region
+    cases = [(b.robot, b.traj, b.scene, b.spec.t_now, None),
+             (st.robot, st.trajectory, st.scene, st.spec.t_now,
+              Limits(velocity=1.1 * peak_v + 1e-3, acceleration=1.1 * peak_a + 1e-3))]
+    real = Planner._constraints
+    seen = []
+
+    def both(self, cand, infl, M, witnesses, limit_times, memo=None):
+        got = real(self, cand, infl, M, witnesses, limit_times, memo)
+        monkeypatch.setattr(lin, "USE_COMPILED_ROWS", False)
+        try:
+            ref = real(self, cand, infl, M, witnesses, limit_times, memo)
+        finally:
+            monkeypatch.setattr(lin, "USE_COMPILED_ROWS", True)
+        exact = not M.any()
+        for a, r in zip(got, ref):
+            assert a.shape == r.shape
+            if exact:
+                assert np.array_equal(a, r)
+            else:
+                np.testing.assert_allclose(a, r, rtol=1e-12, atol=1e-12)
+        seen.append((got[0].shape[0], exact))
+        return got
+
+    monkeypatch.setattr(Planner, "_constraints", both)
+    from splineopt.planner import _qp_rows
+
+    limit_kernel, limit_rows_seen = _qp_rows.limit_rows, []
+
+    def counted(*args):
+        out = limit_kernel(*args)
+        limit_rows_seen.append(out[0].shape[0])
+        return out
+
+    monkeypatch.setattr(_qp_rows, "limit_rows", counted)
+    for robot, traj, sc, t_now, limits in cases:
+        planner = Planner(robot, so.Scene([]), margin=MARGIN, limits=limits)
+        planner.prepare(traj, t_now=t_now)
+        for o in sc.obstacles:
+            planner.add_obstacle(o)
+        res = planner.avoid(traj, t_now=t_now)
+        assert res.status in (so.Status.MODIFIED, so.Status.INFEASIBLE), res.reason
+    assert seen and all(n > 0 for n, _ in seen)
+    assert any(limit_rows_seen), "no limit rows formed"

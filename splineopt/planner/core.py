@@ -44,7 +44,7 @@ from .bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES, band_method, bump_ba
 from .certificates import Certificates
 from .detection import Detection, _remaining
 from .gc_pause import paused_collector
-from .linearise import Linearisation, eye, linspace
+from .linearise import Linearisation, eye, linspace, rows_kernels
 from .qp import ActiveSetBackend, QPBackend
 from .results import Attempt, AvoidResult, Limits, check_limits
 from .scene_keeping import SceneKeeping
@@ -154,12 +154,11 @@ class Planner(SceneKeeping, Detection, Linearisation):
         self._qp: QPBackend = ActiveSetBackend() if qp is None else qp
         self._clock: Callable[[], float] = time.perf_counter if clock is None else clock
         self.certificates = Certificates()
-        warm()  # the sweep's compiled loops, once per process: never inside a call's time budget
+        warm()  # the sweep's compiled loops and the QP rows', once per process: never inside a call's budget
+        rows_kernels()
         self._subscenes: dict[tuple[int, ...], Any] = {}
         self._seen: Any = None  # (a weak reference to) the last trajectory prepared or answered
         self.calls = 0
-
-    # -- scene updates --------------------------------------------------------------------------------
 
     # -- the main entry -------------------------------------------------------------------------------
     def avoid(self, traj: Trajectory, *, t_now: float = 0.0, time_budget: float | None = None) -> AvoidResult:

@@ -31,6 +31,31 @@ SELF_ACTIVATION = 0.02
 LIMIT_SAFETY = 1e-5
 
 
+#: whether the QP's clearance and limit rows are formed by the compiled kernels of :mod:`._qp_rows` (False: by
+#: the numpy expressions; the tests compare the two)
+USE_COMPILED_ROWS = True
+
+_ROWS: Any = None  # the compiled rows' module once loaded (False: numba is missing)
+
+
+def rows_kernels() -> Any:
+    """The compiled QP rows (:mod:`._qp_rows`), loaded and warmed up once per process (the planner does it at
+    construction, outside every call's clock), or None (numba missing, or :data:`USE_COMPILED_ROWS` off)."""
+    global _ROWS
+    if _ROWS is None:
+        try:
+            from .._kernel_cache import guard
+
+            guard()
+            from . import _qp_rows
+
+            _qp_rows.warm_up()
+            _ROWS = _qp_rows
+        except ImportError:
+            _ROWS = False
+    return _ROWS if _ROWS and USE_COMPILED_ROWS else None
+
+
 _ARANGE: dict[int, np.ndarray] = {}
 
 
@@ -210,17 +235,26 @@ class Linearisation:
             # every link of every witness answered by the compiled rows: their rows in one product (witness by
             # witness, link by link), then the self rows
             _, D, GR = arrays
-            wj, li = np.nonzero((D > -np.inf) & (D < reach))
-            R = (phi[wj][:, :, None] * GR[wj, li][:, None, :]).reshape(wj.size, k * dof)
+            kern = rows_kernels()
+            if kern is not None:
+                R, lo_c = kern.clearance_rows(D, GR, phi, reach, need, mflat)
+            else:
+                wj, li = np.nonzero((D > -np.inf) & (D < reach))
+                R = (phi[wj][:, :, None] * GR[wj, li][:, None, :]).reshape(wj.size, k * dof)
+                lo_c = need - D[wj, li] + R @ mflat
             rows.append(R)  # one block (the self rows below follow as single rows)
-            lo.extend((need - D[wj, li] + R @ mflat).tolist())
+            lo.append(lo_c)
             if self.self_collision:
                 # the witnesses with self pairs to measure (the compiled filter's empty lists have none)
                 todo = range(ws.size) if near_many is None else [j for j, x in enumerate(near_many) if x != []]
+                single: list[float] = []
                 for j in todo:
-                    if self._self_rows(Q[j], j, phi, eng, within, near_many, False, mflat, rows, lo) is None:
+                    if self._self_rows(Q[j], j, phi, eng, within, near_many, False, mflat, rows, single) is None:
                         return None, None, None
-            return self._stack(rows, lo, k * dof, cand, infl, M, limit_times, memo)
+                if single:
+                    lo.append(np.array(single))
+            return self._stack(rows, np.concatenate(lo) if len(lo) > 1 else lo[0], k * dof, cand, infl, M,
+                               limit_times, memo)
         many = None if arrays is None else fast.rows_many(Q, ws, reach)
         for j, s in enumerate(ws):
             q = Q[j]
@@ -256,7 +290,7 @@ class Linearisation:
                 placed = engine_links is None or bool(engine_links)
                 if self._self_rows(q, j, phi, eng, within, near_many, placed, mflat, rows, lo, jac_ready) is None:
                     return None, None, None
-        return self._stack(rows, lo, k * dof, cand, infl, M, limit_times, memo)
+        return self._stack(rows, np.array(lo), k * dof, cand, infl, M, limit_times, memo)
 
     def _self_rows(self, q: np.ndarray, j: int, phi: np.ndarray, eng: Any, within: float, near_many: Any,
                    placed: bool, mflat: np.ndarray, rows: list, lo: list, jac_ready: bool = False) -> bool | None:
@@ -287,17 +321,16 @@ class Linearisation:
             lo.append(self.self_margin + self.buffer - d + row @ mflat)
         return True
 
-    def _stack(self, rows: list, lo: list, nv: int, cand: Trajectory, infl: Influence, M: np.ndarray,
+    def _stack(self, rows: list, lo_a: np.ndarray, nv: int, cand: Trajectory, infl: Influence, M: np.ndarray,
                limit_times: np.ndarray, memo: dict | None):
-        """The clearance rows ``rows`` (single rows, or blocks of rows) / ``lo`` with the joint-limit rows
-        below them: ``(A, lo, hi)``."""
+        """The clearance rows ``rows`` (single rows, or blocks of rows) / their lower bounds ``lo_a`` with the
+        joint-limit rows below them: ``(A, lo, hi)``."""
         if len(rows) == 1:
             A = rows[0].reshape(-1, nv)
         elif rows:
             A = np.concatenate([r.reshape(-1, nv) for r in rows])
         else:
             A = np.zeros((0, nv))
-        lo_a = np.array(lo)
         hi_a = np.full(lo_a.size, np.inf)
         Al, ll, hl = self._limit_rows(cand, infl, M, limit_times, memo)
         return np.concatenate([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
@@ -316,6 +349,7 @@ class Linearisation:
         if self.limits.acceleration is not None:
             checks.append((2, -self.limits.acceleration, self.limits.acceleration))
         mflat = M.ravel()
+        kern = rows_kernels()
         for nu, lo_j, hi_j in checks:
             finite = np.isfinite(lo_j) | np.isfinite(hi_j)
             if not finite.any():
@@ -326,11 +360,18 @@ class Linearisation:
             key = ("reach", nu, ts.tobytes())
             reach = memo.get(key) if memo is not None else None
             if reach is None:  # most a row can change in the trust region (the same for every step of the SQP)
-                reach = (self.trust_region * np.abs(phi).sum(axis=1))[:, None]
+                reach = self.trust_region * np.abs(phi).sum(axis=1)
                 if memo is not None:
                     memo[key] = reach
+            if kern is not None:
+                R, lows_j, highs_j = kern.limit_rows(val, phi, reach, lo_j, hi_j, mflat, LIMIT_SAFETY)
+                if R.shape[0]:
+                    blocks.append(R)
+                    lows.append(lows_j)
+                    highs.append(highs_j)
+                continue
             # only rows that can become active within the trust region
-            near_all = (val - reach <= lo_j) | (val + reach >= hi_j)
+            near_all = (val - reach[:, None] <= lo_j) | (val + reach[:, None] >= hi_j)
             for j in (finite & near_all.any(axis=0)).nonzero()[0].tolist():
                 near = near_all[:, j]
                 R = np.zeros((int(near.sum()), k * dof))
