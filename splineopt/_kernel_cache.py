@@ -16,8 +16,9 @@ import importlib
 import importlib.util
 import logging
 import os
+from typing import Any
 
-__all__ = ["KERNEL_MODULES", "guard", "stamp", "STAMP_FILE"]
+__all__ = ["KERNEL_MODULES", "guard", "load", "stamp", "STAMP_FILE"]
 
 logger = logging.getLogger(__name__)
 
@@ -75,6 +76,23 @@ def guard() -> None:
         return
     for path, stems in dirs.items():
         _refresh(path, stems, current)
+
+
+_LOADED: dict[str, Any] = {}  # module name -> the kernel module loaded and warmed up (None: numba is missing)
+
+
+def load(name: str) -> Any:
+    """The kernel module ``name`` (one of :data:`KERNEL_MODULES` with a ``warm_up()``), imported after
+    :func:`guard` and warmed up once per process; None where numba is not installed."""
+    if name not in _LOADED:
+        try:
+            guard()
+            mod = importlib.import_module(name)
+            mod.warm_up()
+        except ImportError:
+            mod = None
+        _LOADED[name] = mod
+    return _LOADED[name]
 
 
 def _refresh(path: str, stems: set[str], current: str) -> None:

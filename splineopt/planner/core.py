@@ -154,8 +154,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
         self._qp: QPBackend = ActiveSetBackend() if qp is None else qp
         self._clock: Callable[[], float] = time.perf_counter if clock is None else clock
         self.certificates = Certificates()
-        warm()  # the sweep's compiled loops and the QP rows', once per process: never inside a call's budget
-        rows_kernels()
+        warm()  # the sweep's compiled loops, once per process: never inside a call's time budget
+        rows_kernels()  # and the QP rows'
         self._subscenes: dict[tuple[int, ...], Any] = {}
         self._seen: Any = None  # (a weak reference to) the last trajectory prepared or answered
         self.calls = 0

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .._kernel_cache import load
 from ..geometry.link_rows import link_rows, self_near_many
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
@@ -35,25 +36,11 @@ LIMIT_SAFETY = 1e-5
 #: the numpy expressions; the tests compare the two)
 USE_COMPILED_ROWS = True
 
-_ROWS: Any = None  # the compiled rows' module once loaded (False: numba is missing)
-
 
 def rows_kernels() -> Any:
     """The compiled QP rows (:mod:`._qp_rows`), loaded and warmed up once per process (the planner does it at
     construction, outside every call's clock), or None (numba missing, or :data:`USE_COMPILED_ROWS` off)."""
-    global _ROWS
-    if _ROWS is None:
-        try:
-            from .._kernel_cache import guard
-
-            guard()
-            from . import _qp_rows
-
-            _qp_rows.warm_up()
-            _ROWS = _qp_rows
-        except ImportError:
-            _ROWS = False
-    return _ROWS if _ROWS and USE_COMPILED_ROWS else None
+    return load("splineopt.planner._qp_rows") if USE_COMPILED_ROWS else None
 
 
 _ARANGE: dict[int, np.ndarray] = {}

@@ -9,6 +9,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from .._kernel_cache import load
+
 __all__ = ["QPBackend", "OSQPBackend", "ActiveSetBackend"]
 
 
@@ -184,7 +186,7 @@ class ActiveSetBackend(OSQPBackend):
         return super().solve(P, q, A, lo, hi)  # UNUSABLE data: OSQPBackend words it
 
 
-_KERNEL: Any = None
+_KERNEL: Any = None  # the active-set module once asked for (False: numba is missing)
 
 
 def _active_set_kernel() -> Any:
@@ -192,14 +194,5 @@ def _active_set_kernel() -> Any:
     numba."""
     global _KERNEL
     if _KERNEL is None:
-        try:
-            from .._kernel_cache import guard
-
-            guard()
-            from . import _dense_qp
-
-            _dense_qp.warm_up()
-            _KERNEL = _dense_qp
-        except ImportError:
-            _KERNEL = False
+        _KERNEL = load("splineopt.planner._dense_qp") or False
     return _KERNEL or None
