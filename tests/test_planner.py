@@ -674,6 +674,44 @@ def test_the_collector_is_paused_inside_avoid_only(small, monkeypatch, pause):
     assert np.array_equal(res.displacements, other.displacements)
 
 
+@pytest.mark.parametrize("pause", [True, False])
+def test_no_collection_runs_before_a_paused_avoid_returns(small, monkeypatch, pause):
+    """pause_gc: the collection the call's allocations are due runs after avoid() has returned (at the caller's
+    next allocation), not inside it -- neither while the planner works nor on the way out; without the pause
+    collections run inside the call.  A low threshold makes a collection due many times over in one call."""
+    robot, traj, scene = small
+    planner = Planner(robot, scene, margin=MARGIN, pause_gc=pause)
+    planner.prepare(traj, t_now=T_NOW)
+    log = []
+    at_start = []
+    inner = Planner._avoid
+
+    def spy(self, *args):
+        at_start.append(len(log))  # the collections before the planner's work starts (the call's own set-up)
+        return inner(self, *args)
+
+    def note(phase, info):
+        if phase == "start":
+            log.append(info["generation"])
+
+    monkeypatch.setattr(Planner, "_avoid", spy)
+    old = gc.get_threshold()
+    gc.callbacks.append(note)
+    try:
+        gc.set_threshold(20, 10, 10)
+        res = planner.avoid(traj, t_now=T_NOW)
+        inside = len(log) - at_start[0]  # (reading the count allocates no tracked object)
+        gc.set_threshold(*old)
+    finally:
+        gc.set_threshold(*old)
+        gc.callbacks.remove(note)
+    assert res.status is so.Status.MODIFIED
+    if pause:
+        assert inside == 0
+    else:
+        assert inside > 0
+
+
 def test_the_collector_is_enabled_again_when_avoid_raises(small, monkeypatch):
     robot, traj, scene = small
 

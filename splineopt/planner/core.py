@@ -43,7 +43,7 @@ from ..trajectory import CRITERIA, METHODS, Trajectory
 from .bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES, band_method, bump_basis
 from .certificates import Certificates
 from .detection import Detection, _remaining
-from .gc_pause import paused_collector
+from .gc_pause import call_paused
 from .linearise import Linearisation, eye, linspace, rows_kernels
 from .qp import ActiveSetBackend, QPBackend
 from .results import Attempt, AvoidResult, Limits, check_limits
@@ -176,8 +176,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
             the cost of the step under way (one QP, one modification, one run of a check's compiled driver:
             about 1-10 ms, or about a quarter of the budget left at that run's start, see :func:`check`).
         """
-        with paused_collector(self.pause_gc):
-            return self._avoid(traj, t_now, time_budget)
+        return call_paused(self.pause_gc, self._avoid, traj, t_now, time_budget)
 
     def _avoid(self, traj: Trajectory, t_now: float, time_budget: float | None) -> AvoidResult:
         if isinstance(traj, Trajectory):

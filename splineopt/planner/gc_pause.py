@@ -3,25 +3,27 @@
 from __future__ import annotations
 
 import gc
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
+from typing import Any, TypeVar
 
-__all__ = ["paused_collector"]
+__all__ = ["call_paused"]
+
+_R = TypeVar("_R")
 
 
-@contextmanager
-def paused_collector(pause: bool) -> Iterator[None]:
-    """Inside the block, Python's cyclic garbage collector is disabled (:func:`gc.disable`) when ``pause``
-    is true and the collector is enabled on entry; on leaving (also by an exception) it is enabled again.
+def call_paused(pause: bool, fn: Callable[..., _R], *args: Any) -> _R:
+    """``fn(*args)`` with Python's cyclic garbage collector disabled (:func:`gc.disable`) while it runs, when
+    ``pause`` is true and the collector is enabled on entry; it is enabled again when ``fn`` returns or raises.
 
     Allocations still count while it is paused, so the collection they are due runs at the first allocation
-    after the block: deferred, not skipped.  A collector that is already disabled on entry (by the caller, or
-    by another thread's paused call) is left as it is."""
+    of a tracked object after the call, in the caller's code: deferred past the answer, not skipped.  Nothing
+    is allocated between enabling the collector and returning ``fn``'s value (a context manager's exit would
+    allocate, and the collection would run there, inside the call).  A collector that is already disabled on
+    entry (by the caller, or by another thread's paused call) is left as it is."""
     if not pause or not gc.isenabled():
-        yield
-        return
+        return fn(*args)
     gc.disable()
     try:
-        yield
+        return fn(*args)
     finally:
         gc.enable()
