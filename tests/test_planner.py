@@ -22,7 +22,7 @@ from conftest import left_limit, right_limit
 
 import splineopt as so
 from splineopt.demo import avoid as demo_avoid
-from splineopt.planner import Limits, Planner, avoid
+from splineopt.planner import AvoidResult, Limits, Planner, avoid
 
 MARGIN = 0.02
 T_NOW = 2.0
@@ -285,6 +285,42 @@ def test_displacements_are_the_knot_changes(solved):
     want = [k for k in range(t.size) if ta < t[k] < tb and np.any(new(float(t[k])) != old(float(t[k])))]
     assert list(res.affected_knots) == want
     assert set(knots) <= set(want)
+
+
+def test_the_result_is_immutable_and_its_derived_parts_are_kept(solved):
+    """The displacements and affected knots are derived on first access (from the input kept as ``source``),
+    read-only, the same object on every access; no attribute of the result can be set or deleted."""
+    case, first, _ = solved
+    res = avoid(case.traj, case.robot, case.scene, margin=case.margin, t_now=case.t_now)
+    assert res._displacements is None and res._affected is None  # nothing derived inside avoid()
+    d = res.displacements
+    np.testing.assert_array_equal(d, first.displacements)
+    assert d is res.displacements and not d.flags.writeable
+    with pytest.raises(ValueError):
+        d[0, 0] = 1.0
+    assert res.affected_knots is res.affected_knots
+    for name, value in (("status", so.Status.CLEAR), ("displacements", d), ("affected_knots", ()),
+                        ("certified", False)):
+        with pytest.raises(AttributeError, match="immutable"):
+            setattr(res, name, value)
+    with pytest.raises(AttributeError, match="immutable"):
+        del res.trajectory
+    assert "affected_knots=" in repr(res) and "MODIFIED" in repr(res)
+
+
+def test_a_result_given_its_parts_takes_them_and_one_without_a_source_is_refused(solved):
+    case, res, _ = solved
+    dof = res.trajectory.dof
+    given = AvoidResult(res.status, res.trajectory, res.modified_knots, np.ones((1, dof)), 0.1, True, 1, {},
+                        affected_knots=[7])
+    assert given.affected_knots == (7,) and np.array_equal(given.displacements, np.ones((1, dof)))
+    assert not given.displacements.flags.writeable
+    with pytest.raises(so.InputError, match="source"):
+        AvoidResult(res.status, res.trajectory, res.modified_knots, None, 0.1, True, 1, {})
+    again = AvoidResult(res.status, res.trajectory, res.modified_knots, None, 0.1, True, 1, {},
+                        changed_span=res.changed_span, affected_knots=None, source=case.traj)
+    np.testing.assert_array_equal(again.displacements, res.displacements)
+    assert again.affected_knots == res.affected_knots
 
 
 def test_input_trajectory_is_left_intact(solved):

@@ -46,7 +46,7 @@ from .detection import Detection, _remaining
 from .gc_pause import call_paused
 from .linearise import Linearisation, eye, linspace, rows_kernels
 from .qp import ActiveSetBackend, QPBackend
-from .results import Attempt, AvoidResult, Limits, check_limits
+from .results import Attempt, AvoidResult, Limits, check_limits, displacements_at
 from .scene_keeping import SceneKeeping
 from .status import Status
 
@@ -208,29 +208,11 @@ class Planner(SceneKeeping, Detection, Linearisation):
         def result(status: Status, tr: Trajectory, knots: list[int], M: np.ndarray | None, certified: bool,
                    clearance: float, iterations: int, reason: str | None, span=None,
                    report: CheckReport | None = None) -> AvoidResult:
-            """The answer; ``M`` None: the displacements of ``knots`` from ``traj`` to ``tr``."""
+            """The answer; ``M`` None: the displacements of ``knots`` from ``traj`` to ``tr`` (derived, with the
+            affected knots, when the caller first asks: :class:`AvoidResult`)."""
             timings["total"] = self._clock() - t_wall
-            affected: tuple[int, ...] = ()
-            if span is not None:
-                idx = ((traj.times > span[0]) & (traj.times < span[1])).nonzero()[0]
-                if idx.size:
-                    # the knots inside the changed span, evaluated once: which moved, and by how much
-                    lo, hi = int(idx[0]), int(idx[-1]) + 1  # (consecutive)
-                    new, old = tr._at_knots(lo, hi), traj._at_knots(lo, hi)
-                    if new is None or old is None:
-                        new, old = tr(traj.times[idx]), traj(traj.times[idx])
-                    diff = new - old
-                    changed = (diff != 0.0).any(axis=1)
-                    affected = tuple(int(k) for k in idx[changed])
-                    at = {int(k): j for j, k in enumerate(idx.tolist())}
-                    if M is None and all(k in at for k in knots):
-                        M = diff[[at[k] for k in knots]].reshape(len(knots), traj.dof)
-            if M is None:
-                M = _displacements(traj, tr, knots)
-            M = np.array(M, dtype=float)
-            M.setflags(write=False)
             return AvoidResult(status, tr, tuple(knots), M, clearance, certified, iterations, dict(timings),
-                               reason, span, affected, report)
+                               reason, span, None, report, source=traj)
 
         def run() -> AvoidResult:
             if len(self.scene) == 0 and not self.self_collision:
@@ -303,7 +285,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
                     # out of budget, the best certified state is the input (a partial fix is not certified)
                     best = traj if status is Status.BUDGET_EXCEEDED else attempt.traj
                     k_out = [] if best is traj else sorted(set(knots_all) | set(attempt.knots))
-                    M_out = _displacements(traj, best, k_out)
+                    M_out = displacements_at(traj, best, k_out)
                     span = _hull(spans + ([best.changed_span] if best is attempt.traj and best.changed_span else []))
                     return result(status, best, k_out, M_out, False, report.min_clearance, iterations,
                                   attempt.reason, span, report)
@@ -589,10 +571,3 @@ def _hull(spans: list[tuple[float, float]]) -> tuple[float, float] | None:
     if not spans:
         return None
     return (min(s[0] for s in spans), max(s[1] for s in spans))
-
-
-def _displacements(orig: Trajectory, new: Trajectory, knots: list[int]) -> np.ndarray:
-    if not knots:
-        return np.zeros((0, orig.dof))
-    t = orig.times[knots]
-    return new(t) - orig(t)
