@@ -505,3 +505,97 @@ def test_compiled_fill_does_not_apply_to_a_slider(tmp_path):
     robot = so.Robot.from_urdf(p)
     assert hierarchy._fill_tables(robot) is None
     assert hierarchy._fill_tables(models.robot("arm7")) is not None
+
+
+def test_fused_obstacle_spans_equal_the_step_by_step_ones():
+    """SweptSpheres.obstacle_spans (one compiled call) against the intervals, their bounds and the check's
+    stretches asked one by one (hierarchy.USE_FUSED_SPANS off, the path the check takes without it): the same
+    stretches and the same time of the smallest proved bound, bit for bit -- on static scenes and declared
+    motions, on built and on moved spheres, for spans inside the grid, reaching past either end and off it,
+    margins that prove all, some or none of the intervals, a NaN centre and an infinite displacement; a scene
+    with a pose function is not fused (None)."""
+    from splineopt.geometry import certify, hierarchy
+    from splineopt.geometry.motion import ConstantVelocity
+    from splineopt.geometry.proximity import engine_for
+
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(11)
+    kinds = set()
+    for trial in range(10):
+        traj, make = _case(rng, robot, moving=False)
+        tn = float(traj.times[-1])
+        obstacles = [so.Obstacle.box([0.1, 0.2, 0.1], pose=_pose(rng.uniform(-0.4, 0.4, 3) + [0.3, 0.0, 0.5]),
+                                     name="static")]
+        if trial % 2:
+            H = _pose(rng.uniform(-0.5, 0.5, 3))
+            motion = ConstantVelocity(H, rng.normal(0.0, 0.2, 3), angular_velocity=rng.normal(0.0, 0.5, 3),
+                                      t0=float(rng.uniform(0.0, tn)))
+            obstacles.append(so.Obstacle.sphere(0.08, pose=motion, name="ball"))
+        scene = so.Scene(obstacles)
+        eng = engine_for(robot, scene)
+        lo_g, hi_g = 0.15 * tn, 0.85 * tn
+        sw = SweptSpheres(traj, robot, (lo_g, hi_g))
+        if trial == 3:
+            sw = sw.moved(traj, (0.3 * tn, 0.5 * tn))
+        ks_all = sw.intervals(lo_g, hi_g)
+        if trial == 6:
+            sw.centres[ks_all[5], 1] = np.nan
+        if trial == 7:
+            sw.displacement[ks_all[9], 2] = np.inf
+        lb_all = sw.obstacle_bounds(eng, ks_all)
+        fin = lb_all[np.isfinite(lb_all)]
+        margins = [-1.0, 10.0] + ([float(np.quantile(fin, 0.3)), float(np.quantile(fin, 0.7))] if fin.size else [])
+        spans = [(lo_g, hi_g), (0.0, tn), (0.3 * tn, 0.6 * tn), (0.0, 0.4 * tn), (0.7 * tn, tn), (0.0, 0.1 * tn),
+                 (0.9 * tn, tn), (float(sw.edges[4]), float(sw.edges[9]))]
+        for a, b in spans:
+            for m in margins:
+                got = sw.obstacle_spans(eng, a, b, m)
+                assert got is not None
+                ks = sw.intervals(a, b)
+                lb = sw.obstacle_bounds(eng, ks)
+                proved = lb >= m
+                best = None
+                if proved.any():
+                    j = int(np.argmin(np.where(proved, lb, np.inf)))
+                    best = min(max(float(sw.mid[ks[j]]), a), b)
+                want = certify._spans(sw, ks, proved, a, b)
+                assert got == (want, best)
+                kinds.add((bool(proved.all()) if ks.size else None, bool(proved.any()) if ks.size else None))
+        try:
+            hierarchy.USE_FUSED_SPANS = False
+            assert sw.obstacle_spans(eng, lo_g, hi_g, 0.0) is None
+        finally:
+            hierarchy.USE_FUSED_SPANS = True
+    assert {(True, True), (False, True), (False, False), (None, None)} <= kinds
+    # a pose function is not a declared motion: not fused
+    traj, _ = _case(rng, robot, moving=False)
+    tn = float(traj.times[-1])
+    scene = so.Scene([so.Obstacle.sphere(0.08, pose=lambda t: _pose([0.4, 0.0, 0.4 + 0.01 * t]),
+                                        max_speed=0.011, name="f")])
+    sw = SweptSpheres(traj, robot, (0.0, tn))
+    assert sw.obstacle_spans(engine_for(robot, scene), 0.0, tn, 0.0) is None
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_the_checks_with_and_without_the_fused_spans_are_the_same(fused):
+    """check() with swept spheres gives the same report fused or not (samples, conflicts, clearances)."""
+    from splineopt.geometry import hierarchy
+
+    robot = models.robot("arm7")
+    rng = np.random.default_rng(21)
+    for trial in range(4):
+        traj, make = _case(rng, robot, moving=trial % 2 == 1)
+        scene = so.Scene(list(make()))
+        tn = float(traj.times[-1])
+        sw = SweptSpheres(traj, robot, (0.0, tn))
+        ref = so.check(traj, robot, scene, margin=0.02, swept=sw, self_collision=False)
+        try:
+            hierarchy.USE_FUSED_SPANS = fused
+            got = so.check(traj, robot, scene, margin=0.02, swept=sw, self_collision=False)
+        finally:
+            hierarchy.USE_FUSED_SPANS = True
+        assert got.certified == ref.certified and got.samples == ref.samples
+        assert [(c.t_start, c.t_end, c.min_distance) for c in got.conflicts] == \
+            [(c.t_start, c.t_end, c.min_distance) for c in ref.conflicts]
+        assert np.array_equal(got.sample_times, ref.sample_times)
+        assert np.array_equal(got.sample_clearances, ref.sample_clearances)

@@ -2,7 +2,8 @@
 obstacle rows of its linearisation at a witness (:func:`link_rows_kernel`), the self pairs its self rows
 measure (:func:`self_near_kernel`) and its probe of many times (:func:`probe_kernel`), which :mod:`.link_rows`
 calls; the swept spheres' interval bounds against a scene (:func:`sphere_bounds_kernel`, for
-:meth:`.hierarchy.SweptSpheres.obstacle_bounds`) and their construction (:func:`fill_kernel`)."""
+:meth:`.hierarchy.SweptSpheres.obstacle_bounds`; with the stretches they leave unproved,
+:func:`obstacle_spans_kernel`) and their construction (:func:`fill_kernel`)."""
 
 from __future__ import annotations
 
@@ -460,6 +461,72 @@ def fill_kernel(ks, qs, S, half, parent, jkind, vidx, place, jaxis, cjoint, cloc
                 centre_radii[k, e, d] = out[e, d] + rev_add[e, d]
 
 
+@njit(cache=True, inline="always")
+def _merge_span(out, cnt, u, v):  # pragma: no cover
+    """Append [u, v] to the first ``cnt`` rows of ``out``, merged with the last one where they meet."""
+    if cnt > 0 and out[cnt - 1, 1] >= u:
+        out[cnt - 1, 1] = max(out[cnt - 1, 1], v)
+        return cnt
+    out[cnt, 0] = u
+    out[cnt, 1] = v
+    return cnt + 1
+
+
+@njit(cache=True)
+def obstacle_spans_kernel(edges, mid, half, a, b, m, centres, radius, displacement, local, pobs, moving, H0, mot,
+                          speed, piece_r, step, out):  # pragma: no cover
+    """The stretches of [a, b] [s] that the swept spheres (grid ``edges``, ``mid``, ``half``; ``centres``,
+    ``radius``, ``displacement``) do not prove at least ``m`` [m] from the scene's pieces, and the middle of the
+    proved interval of the smallest bound: :func:`.certify._swept_sweeps`' obstacle part in one call -- the
+    intervals meeting [a, b] (:meth:`.hierarchy.SweptSpheres.intervals`), their pieces
+    (:func:`piece_grid_kernel`, the arguments ``local`` .. ``speed``, ``step`` of it), their bounds
+    (:func:`sphere_bounds_kernel`, ``piece_r``), the unproved runs merged with whatever of [a, b] lies off the
+    grid (:func:`.certify._spans`), the same values in the same order.  The stretches go to ``out`` (at least
+    K + 2 rows); returns (their count, the time [s] (NaN: no interval proved), False where a piece pose is not
+    finite: nothing written)."""
+    n = edges.shape[0] - 1
+    k0 = 0
+    while k0 < n and not edges[k0 + 1] >= a:  # the intervals meeting [a, b] are k0 .. k1 - 1 (edges ascend)
+        k0 += 1
+    k1 = k0
+    while k1 < n and edges[k1] <= b:
+        k1 += 1
+    K = k1 - k0
+    n_p = local.shape[0]
+    low = np.full(K, math.inf)
+    if n_p > 0 and K > 0:
+        P = np.empty((K, n_p, 3))
+        grow = np.empty((K, n_p))
+        if not piece_grid_kernel(np.ascontiguousarray(mid[k0:k1]), np.ascontiguousarray(half[k0:k1]), local, pobs,
+                                 moving, H0, mot, speed, step, P, grow):
+            return 0, math.nan, False
+        sphere_bounds_kernel(np.arange(k0, k1), centres, radius, displacement, P, np.arange(K), piece_r, grow, low)
+    best_j = -1
+    for i in range(K):  # the first smallest bound among the proved intervals
+        if low[i] >= m and (best_j < 0 or low[i] < low[best_j]):
+            best_j = i
+    best_t = math.nan
+    if best_j >= 0:
+        best_t = min(max(mid[k0 + best_j], a), b)
+    lo, hi = edges[0], edges[n]
+    cnt = 0
+    if a < lo:
+        cnt = _merge_span(out, cnt, a, min(b, lo))
+    i = 0
+    while i < K:
+        if low[i] >= m:
+            i += 1
+            continue
+        j = i
+        while j + 1 < K and not low[j + 1] >= m:
+            j += 1
+        cnt = _merge_span(out, cnt, max(edges[k0 + i], a), min(edges[k0 + j + 1], b))
+        i = j + 1
+    if b > hi:
+        cnt = _merge_span(out, cnt, max(a, hi), b)
+    return cnt, best_t, True
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) both kernels with the argument types of their callers."""
     lay = np.zeros((len(FLOATS) + len(INTS), 4), np.int64)
@@ -483,3 +550,7 @@ def warm_up() -> None:
                       np.zeros((1, 1)))
     sphere_bounds_kernel(np.zeros(0, np.int64), np.zeros((0, 0, 3)), np.zeros((0, 0)), np.zeros((0, 0)),
                          np.zeros((0, 0, 3)), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 0)), np.zeros(0))
+    obstacle_spans_kernel(np.zeros(2), np.zeros(1), np.zeros(1), 0.0, 1.0, 0.0, np.zeros((1, 1, 3)), np.zeros((1, 1)),
+                          np.zeros((1, 1)), np.zeros((1, 3)), np.zeros(1, np.int64), np.zeros(1, np.int64),
+                          np.zeros((1, 4, 4)), np.zeros((1, _MOTION_COLUMNS)), np.zeros(1), np.zeros(1), 0.25,
+                          np.zeros((3, 2)))

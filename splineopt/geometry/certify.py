@@ -375,18 +375,25 @@ def _swept_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, st
     """The sweeps of a check with swept spheres: ``[(Sweep, spans, best_t)]`` -- the obstacle pairs on the
     stretches the spheres do not prove clear of the obstacles, the self pairs on those they do not prove
     clear of each other."""
-    ks = swept.intervals(a, b)
     out = []
+    ks = None
     if len(sc):
-        lb = swept.obstacle_bounds(eng, ks)
-        proved = lb >= m
-        best_t = None
-        if proved.any():
-            j = int(np.argmin(np.where(proved, lb, np.inf)))
-            best_t = min(max(float(swept.mid[ks[j]]), a), b)
-        out.append((Sweep(traj, robot, sc, eng, m, tol, deadline, False, sm, stride),
-                    _spans(swept, ks, proved, a, b), best_t))
+        fused = swept.obstacle_spans(eng, a, b, m)  # (the steps below in one compiled call, where it applies)
+        if fused is not None:
+            spans, best_t = fused
+        else:
+            ks = swept.intervals(a, b)
+            lb = swept.obstacle_bounds(eng, ks)
+            proved = lb >= m
+            best_t = None
+            if proved.any():
+                j = int(np.argmin(np.where(proved, lb, np.inf)))
+                best_t = min(max(float(swept.mid[ks[j]]), a), b)
+            spans = _spans(swept, ks, proved, a, b)
+        out.append((Sweep(traj, robot, sc, eng, m, tol, deadline, False, sm, stride), spans, best_t))
     if self_collision and eng.self_pairs.n:
+        if ks is None:
+            ks = swept.intervals(a, b)
         proved = swept.self_bounds(eng.self_pairs, ks) >= sm
         out.append((Sweep(traj, robot, sc, eng, m, tol, deadline, True, sm, stride, obstacles=False),
                     _spans(swept, ks, proved, a, b), None))

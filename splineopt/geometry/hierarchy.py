@@ -209,6 +209,31 @@ class SweptSpheres:
         low = lb.reshape(K, -1).min(axis=1)
         return np.where(np.isnan(low), -np.inf, low)
 
+    def obstacle_spans(self, eng: Any, a: float, b: float, m: float
+                       ) -> tuple[list[tuple[float, float]], float | None] | None:
+        """The stretches of [a, b] [s] whose grid intervals these spheres do not prove at least ``m`` [m] from
+        ``eng``'s scene (merged, in time order, with whatever of [a, b] lies off the grid), and the middle of
+        the proved interval with the smallest bound, kept within [a, b] (None: none proved) -- in one compiled
+        call (:func:`._query_kernels.obstacle_spans_kernel`): the values :meth:`intervals`,
+        :meth:`obstacle_bounds` and the check's stretches give.  None where that call does not apply (the
+        compiled bounds off or not loaded, a moving obstacle that is not a declared motion, a pose that is not
+        finite): ask those."""
+        if not USE_FUSED_SPANS or _bounds_kernel() is None:
+            return None
+        tables = _piece_tables(eng)
+        if tables is None:
+            return None
+        from ._query_kernels import obstacle_spans_kernel
+
+        out = np.empty((self.mid.size + 2, 2))
+        n, best_t, ok = obstacle_spans_kernel(self.edges, self.mid, self.half, float(a), float(b), float(m),
+                                              self.centres, self.radius, self.displacement, *tables,
+                                              np.ascontiguousarray(eng.piece_radius, dtype=np.float64),
+                                              OBSTACLE_STEP, out)
+        if not ok:
+            return None
+        return [(u, v) for u, v in out[:n].tolist()], (None if best_t != best_t else best_t)
+
     def _pieces(self, eng: Any, mid: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The pieces' centres (K, n_pieces, 3) and growths (K, n_pieces) [m] on the intervals of middles
         ``mid`` and half lengths ``half`` [s] (see :func:`._query_kernels.piece_grid_kernel`, which forms them in
@@ -278,6 +303,9 @@ class SweptSpheres:
 #: whether :meth:`SweptSpheres.obstacle_bounds` takes the compiled bound (False: its numpy expression; the
 #: tests compare the two)
 USE_COMPILED_BOUNDS = True
+#: whether :meth:`SweptSpheres.obstacle_spans` answers in one compiled call (False: None, and the check asks
+#: the intervals, their bounds and stretches one by one; the tests compare the two)
+USE_FUSED_SPANS = True
 
 
 def _bounds_kernel() -> Any:
@@ -301,14 +329,13 @@ def _bounds_kernel() -> Any:
 _BOUNDS_KERNEL: Any = None  # the compiled interval bound once imported
 
 
-def _compiled_pieces(eng: Any, mid: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """:meth:`SweptSpheres._pieces` in one compiled call (:func:`._query_kernels.piece_grid_kernel`) where the
-    scene's moving obstacles are all declared motions; None otherwise, or where a pose is not finite."""
+def _piece_tables(eng: Any) -> tuple | None:
+    """The arguments of :func:`._query_kernels.piece_grid_kernel` that describe ``eng``'s scene as it is now
+    (``local``, ``pobs``, ``moving``, ``H0``, ``mot``, ``speed``), or None where the compiled driver is not
+    loaded or a moving obstacle is not a declared motion."""
     drv = _driver()
     if drv is None:
         return None
-    from ._query_kernels import piece_grid_kernel
-
     obstacles = eng.scene.obstacles
     n = len(obstacles)
     moving = np.zeros(n, dtype=np.int64)
@@ -323,11 +350,22 @@ def _compiled_pieces(eng: Any, mid: np.ndarray, half: np.ndarray) -> tuple[np.nd
             return None
         moving[i] = 1
         motion_row(mot[i], motion)
+    return (np.ascontiguousarray(eng._piece_local, dtype=np.float64),
+            np.ascontiguousarray(eng.piece_obstacle, dtype=np.int64), moving, H0, mot,
+            np.ascontiguousarray(eng.piece_speed, dtype=np.float64))
+
+
+def _compiled_pieces(eng: Any, mid: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """:meth:`SweptSpheres._pieces` in one compiled call (:func:`._query_kernels.piece_grid_kernel`) where the
+    scene's moving obstacles are all declared motions; None otherwise, or where a pose is not finite."""
+    tables = _piece_tables(eng)
+    if tables is None:
+        return None
+    from ._query_kernels import piece_grid_kernel
+
     P = np.empty((mid.size, eng.n_pieces, 3))
     grow = np.empty((mid.size, eng.n_pieces))
-    if not piece_grid_kernel(mid, half, np.ascontiguousarray(eng._piece_local, dtype=np.float64),
-                             np.ascontiguousarray(eng.piece_obstacle, dtype=np.int64), moving, H0, mot,
-                             np.ascontiguousarray(eng.piece_speed, dtype=np.float64), OBSTACLE_STEP, P, grow):
+    if not piece_grid_kernel(mid, half, *tables, OBSTACLE_STEP, P, grow):
         return None
     return P, grow
 
