@@ -308,6 +308,22 @@ def test_the_result_is_immutable_and_its_derived_parts_are_kept(solved):
     assert "affected_knots=" in repr(res) and "MODIFIED" in repr(res)
 
 
+def test_a_result_pickles_and_copies_with_its_lazy_parts(solved):
+    """pickle and copy keep every attribute; a part not derived before is derived after, the same values."""
+    import copy
+    import pickle
+
+    case, first, _ = solved
+    res = avoid(case.traj, case.robot, case.scene, margin=case.margin, t_now=case.t_now)
+    for other in (pickle.loads(pickle.dumps(res)), copy.copy(res), copy.deepcopy(res)):
+        assert other.status is res.status and other.modified_knots == res.modified_knots
+        assert other.changed_span == res.changed_span and other.timings == res.timings
+        np.testing.assert_array_equal(other.displacements, first.displacements)
+        assert other.affected_knots == first.affected_knots
+        with pytest.raises(AttributeError, match="immutable"):
+            other.status = so.Status.CLEAR
+
+
 def test_a_result_given_its_parts_takes_them_and_one_without_a_source_is_refused(solved):
     case, res, _ = solved
     dof = res.trajectory.dof

@@ -99,6 +99,14 @@ class AvoidResult:
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"AvoidResult is immutable: cannot set {name!r}")
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Every slot as it is (a part not derived yet travels with ``source``), for pickle and copy."""
+        return {name: getattr(self, name) for name in AvoidResult.__slots__}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+
     def __delattr__(self, name: str) -> None:
         raise AttributeError(f"AvoidResult is immutable: cannot delete {name!r}")
 
