@@ -551,15 +551,14 @@ def test_fused_obstacle_spans_equal_the_step_by_step_ones():
             for m in margins:
                 got = sw.obstacle_spans(eng, a, b, m)
                 assert got is not None
+                try:
+                    hierarchy.USE_FUSED_SPANS = False
+                    want = certify._obstacle_stretches(sw, eng, a, b, m)
+                finally:
+                    hierarchy.USE_FUSED_SPANS = True
+                assert got == want
                 ks = sw.intervals(a, b)
-                lb = sw.obstacle_bounds(eng, ks)
-                proved = lb >= m
-                best = None
-                if proved.any():
-                    j = int(np.argmin(np.where(proved, lb, np.inf)))
-                    best = min(max(float(sw.mid[ks[j]]), a), b)
-                want = certify._spans(sw, ks, proved, a, b)
-                assert got == (want, best)
+                proved = sw.obstacle_bounds(eng, ks) >= m
                 kinds.add((bool(proved.all()) if ks.size else None, bool(proved.any()) if ks.size else None))
         try:
             hierarchy.USE_FUSED_SPANS = False

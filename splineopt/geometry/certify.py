@@ -376,28 +376,33 @@ def _swept_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, st
     stretches the spheres do not prove clear of the obstacles, the self pairs on those they do not prove
     clear of each other."""
     out = []
-    ks = None
     if len(sc):
-        fused = swept.obstacle_spans(eng, a, b, m)  # (the steps below in one compiled call, where it applies)
-        if fused is not None:
-            spans, best_t = fused
-        else:
-            ks = swept.intervals(a, b)
-            lb = swept.obstacle_bounds(eng, ks)
-            proved = lb >= m
-            best_t = None
-            if proved.any():
-                j = int(np.argmin(np.where(proved, lb, np.inf)))
-                best_t = min(max(float(swept.mid[ks[j]]), a), b)
-            spans = _spans(swept, ks, proved, a, b)
+        spans, best_t = _obstacle_stretches(swept, eng, a, b, m)
         out.append((Sweep(traj, robot, sc, eng, m, tol, deadline, False, sm, stride), spans, best_t))
     if self_collision and eng.self_pairs.n:
-        if ks is None:
-            ks = swept.intervals(a, b)
+        ks = swept.intervals(a, b)
         proved = swept.self_bounds(eng.self_pairs, ks) >= sm
         out.append((Sweep(traj, robot, sc, eng, m, tol, deadline, True, sm, stride, obstacles=False),
                     _spans(swept, ks, proved, a, b), None))
     return out
+
+
+def _obstacle_stretches(swept: SweptSpheres, eng: Any, a: float, b: float, m: float
+                        ) -> tuple[list[tuple[float, float]], float | None]:
+    """The stretches of [a, b] [s] that ``swept`` does not prove at least ``m`` [m] from ``eng``'s scene, and the
+    time [s] of the smallest proved bound (None: none proved): in one compiled call where
+    :meth:`SweptSpheres.obstacle_spans` applies, else from the intervals and their bounds (the same values)."""
+    fused = swept.obstacle_spans(eng, a, b, m)
+    if fused is not None:
+        return fused
+    ks = swept.intervals(a, b)
+    lb = swept.obstacle_bounds(eng, ks)
+    proved = lb >= m
+    best_t = None
+    if proved.any():
+        j = int(np.argmin(np.where(proved, lb, np.inf)))
+        best_t = min(max(float(swept.mid[ks[j]]), a), b)
+    return _spans(swept, ks, proved, a, b), best_t
 
 
 class _Merged:
