@@ -141,6 +141,73 @@ def test_moved_spheres_certify_modified_trajectories_soundly(name):
     assert certified
 
 
+def _moved_reference(sw, base, new, span):
+    """SweptSpheres.moved's displacement written out interval by interval from the module docstring: on each
+    interval meeting ``span``, D_j = max |dq_j| at its ends + (v - u)^2 / 8 * A_j (A: both trajectories'
+    second-derivative bounds over the run of intervals), inflated by 1e-12, times the radii at the strokes."""
+    robot = sw.robot
+    ks = [k for k in range(sw.mid.size) if sw.edges[k + 1] >= span[0] and sw.edges[k] <= span[1]]
+    out = sw.displacement.copy()
+    if not ks:
+        return out
+    ua, ub = sw.edges[ks[0]], sw.edges[ks[-1] + 1]
+    acc = np.asarray(new.speed_bound(ua, ub, nu=2)) + np.asarray(base.speed_bound(ua, ub, nu=2))
+    for k in ks:
+        u, v = sw.edges[k], sw.edges[k + 1]
+        D = np.maximum(np.abs(new(u) - base(u)), np.abs(new(v) - base(v))) + (v - u) ** 2 / 8.0 * acc
+        D = D * (1.0 + 1e-12) + 1e-12
+        R = robot.radii_base.copy()
+        for p, j in enumerate(robot.slide_joints.tolist()):
+            R = R + (sw.stroke[k, j] + D[j]) * robot.radii_slide[p]
+        disp = R @ D
+        out[k] = np.where(np.isfinite(disp), out[k] + disp, np.inf)
+    return out
+
+
+@pytest.mark.parametrize("which", ["arm7", "slider"])
+def test_moved_displacement_equals_the_per_interval_formula(which, tmp_path):
+    """moved() grows exactly the intervals that meet the span (those touching it at an edge included, none
+    other), by the docstring's bound computed interval by interval (to rounding: the bound is inflated by
+    1e-12), for spans inside, across either end of and off the grid, a span ending on an edge, and a second
+    move of moved spheres; a span that is not finite grows every interval to infinity."""
+    from test_config_radii import RPR_URDF
+
+    if which == "slider":
+        p = tmp_path / "rpr.urdf"
+        p.write_text(RPR_URDF)
+        robot = so.Robot.from_urdf(p)
+        t = np.linspace(0.0, 4.0, 7)
+        rng = np.random.default_rng(5)
+        q = np.column_stack([rng.uniform(-2.5, 2.5, 7), rng.uniform(-0.15, 0.35, 7), rng.uniform(-1.5, 1.5, 7)])
+        traj = so.plan(t, q, engine="bspline")
+        assert robot.slide_joints.size
+    else:
+        robot = models.robot("arm7")
+        rng = np.random.default_rng(5)
+        traj, _ = _case(rng, robot, moving=False)
+    tn = float(traj.times[-1])
+    sw = SweptSpheres(traj, robot, (0.1 * tn, 0.9 * tn))
+    e = sw.edges
+    new = traj.modify(3, rng.normal(0, 0.2, robot.dof), method="optimal")
+    spans = [new.changed_span, (e[4], e[9]), (e[0] - 1.0, e[3]), (e[-4], e[-1] + 1.0), (e[6] + 1e-9, e[6] + 2e-9),
+             (e[-1] + 0.5, e[-1] + 1.0), (e[0] - 1.0, e[0] - 0.5), (0.0, tn)]
+    for span in spans:
+        got = sw.moved(new, span).displacement
+        want = _moved_reference(sw, traj, new, span)
+        assert np.array_equal(got > 0, want > 0), span
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=0)
+    # moved spheres moved again: the earlier growth is kept and the new one added
+    once = sw.moved(new, new.changed_span)
+    newer = new.modify(4, rng.normal(0, 0.1, robot.dof), method="optimal")
+    twice = once.moved(newer, newer.changed_span)
+    np.testing.assert_allclose(twice.displacement, _moved_reference(once, new, newer, newer.changed_span),
+                               rtol=1e-13, atol=0)
+    assert np.all(twice.displacement >= once.displacement)
+    for bad in ((np.nan, 1.0), (0.0, np.inf)):
+        assert np.all(sw.moved(new, bad).displacement == np.inf)
+    assert np.all(sw.displacement == 0.0)  # the spheres moved from are left as they were
+
+
 def test_moved_displacement_bounds_the_element_motion():
     """Every element point of the modified trajectory lies within the grown sphere radius of the base's
     sphere centre at the interval middle (sampled oracle on the element vertices)."""

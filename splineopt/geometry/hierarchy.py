@@ -139,35 +139,53 @@ class SweptSpheres:
     def moved(self, new: Any, span: tuple[float, float]) -> SweptSpheres:
         """The spheres of ``new``, a trajectory equal to this one outside ``span`` [s] (the caller's
         guarantee, e.g. a local modification's changed span): radii grown by the displacement bound of the
-        module docstring on the intervals that meet ``span``."""
+        module docstring on the intervals that meet ``span`` (on every interval where ``span`` is not
+        finite)."""
         base = self._traj()
         out = self._copy_for(new, ("displacement",))
-        if base is None:
+        lo, hi = float(span[0]), float(span[1])
+        if base is None or not (math.isfinite(lo) and math.isfinite(hi)):
             out.displacement[:] = np.inf
             return out
-        lo, hi = float(span[0]), float(span[1])
-        ks = ((self.edges[1:] >= lo) & (self.edges[:-1] <= hi)).nonzero()[0]
-        if ks.size == 0:
+        edges = self.edges
+        K = edges.size - 1
+        # the intervals meeting [lo, hi] (edges[k + 1] >= lo and edges[k] <= hi): one run k0 .. k1 - 1
+        k0 = max(int(np.searchsorted(edges, lo, side="left")) - 1, 0)
+        k1 = min(int(np.searchsorted(edges, hi, side="right")), K)
+        if k1 <= k0:
             return out
-        e_idx = np.unique(np.concatenate([ks, ks + 1]))
-        te = self.edges[e_idx]
-        diff = np.abs(np.asarray(new(te), dtype=float) - np.asarray(base(te), dtype=float))
-        at = dict(zip(e_idx.tolist(), range(e_idx.size)))
-        ua = max(float(self.edges[ks[0]]), float(self.edges[0]))
-        ub = min(float(self.edges[ks[-1] + 1]), float(self.edges[-1]))
+        te = edges[k0 : k1 + 1]
+        diff = np.abs(np.asarray(new(te), dtype=float) - self._edge_values(base)[k0 : k1 + 1])
+        ua = max(float(edges[k0]), float(edges[0]))
+        ub = min(float(edges[k1]), float(edges[-1]))
         acc = (np.asarray(new.speed_bound(ua, ub, nu=2), dtype=float)
                + np.asarray(base.speed_bound(ua, ub, nu=2), dtype=float))
-        width = 2.0 * self.half[ks]
-        D = (np.maximum(diff[[at[k] for k in ks.tolist()]], diff[[at[k + 1] for k in ks.tolist()]])
-             + (width * width / 8.0)[:, None] * acc[None, :])
+        width = 2.0 * self.half[k0:k1]
+        D = np.maximum(diff[:-1], diff[1:]) + (width * width / 8.0)[:, None] * acc[None, :]
         D = D * (1.0 + 1e-12) + 1e-12
         robot = self.robot
-        R = np.broadcast_to(robot.radii_base, (ks.size,) + robot.radii_base.shape).copy()
-        for p, v in enumerate(robot.slide_joints.tolist()):
-            R += (self.stroke[ks, v] + D[:, v])[:, None, None] * robot.radii_slide[p][None]
-        disp = np.einsum("ked,kd->ke", R, D)
-        out.displacement[ks] = np.where(np.isfinite(disp), out.displacement[ks] + disp, np.inf)
+        if robot.slide_joints.size:
+            R = np.broadcast_to(robot.radii_base, (k1 - k0,) + robot.radii_base.shape).copy()
+            for p, v in enumerate(robot.slide_joints.tolist()):
+                R += (self.stroke[k0:k1, v] + D[:, v])[:, None, None] * robot.radii_slide[p][None]
+            disp = np.einsum("ked,kd->ke", R, D)
+        else:  # the radii do not depend on a stroke: one product
+            disp = D @ robot.radii_base.T
+        grown = out.displacement[k0:k1]
+        out.displacement[k0:k1] = np.where(np.isfinite(disp), grown + disp, np.inf)
         return out
+
+    def _edge_values(self, base: Any) -> np.ndarray:
+        """The configurations (len(edges), dof) [rad] of ``base``, the trajectory these spheres are built on,
+        at the grid's edges; evaluated once and kept (with a reference to ``base``: a copy attached to another
+        trajectory evaluates its own)."""
+        got = self.__dict__.get("_edges_q")
+        if got is not None and got[0]() is base:
+            return got[1]
+        q = np.asarray(base(self.edges), dtype=float).reshape(self.edges.size, -1)
+        q.setflags(write=False)
+        self._edges_q = (weakref.ref(base), q)
+        return q
 
     def rebuilt(self, new: Any, span: tuple[float, float]) -> SweptSpheres:
         """The spheres of ``new``, a trajectory equal to this one outside ``span`` [s] (the caller's
