@@ -150,6 +150,8 @@ DRAKE_BOUND = MARGIN + BUFFER
 PLANAR_SUCCESS = 0.955
 #: the 7-joint arm's success rate target
 ARM7_SUCCESS = 0.97
+#: idle time [s] before the obstacle's arrival in the idle variant of the event (reported, not a target)
+IDLE_S = 0.01
 #: prepare() per 100 knots [ms]
 PREPARE_MS_PER_100_KNOTS = 20.0
 
@@ -542,6 +544,17 @@ def run_splineopt(b: Built) -> tuple[dict[str, Any], so.AvoidResult]:
     rec["event_status"] = res_ev.status.name
     rec["event_first_check_s"] = res_ev.timings["check"]
     rec["event_timings_s"] = dict(res_ev.timings)
+    # the same event after the planner sat idle (IDLE_S [s] of sleep between prepare() and the obstacle's
+    # arrival, as in a control loop, where prepare() ran long before): not a target, the machine's cold state
+    idle = Planner(b.robot, Scene([]), margin=MARGIN)
+    idle.prepare(b.traj, t_now=spec.t_now)
+    obstacle = make_obstacle(spec)
+    time.sleep(IDLE_S)
+    idle.add_obstacle(obstacle)
+    t = time.perf_counter()
+    res_idle = idle.avoid(b.traj, t_now=spec.t_now)
+    rec["idle_event_latency_s"] = time.perf_counter() - t
+    rec["idle_event_same_status"] = res_idle.status is res_ev.status
     rec.update(quality(b.traj, res.trajectory, spec, res.changed_span))
     return rec, res
 
@@ -818,6 +831,9 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
                 per100 = [g["prepare_ms_per_100_knots"] for g in got if "prepare_ms_per_100_knots" in g]
                 row.update({"event_median_ms": 1e3 * _pct(ev, 50), "event_p95_ms": 1e3 * _pct(ev, 95),
                             "event_max_ms": 1e3 * max(ev),
+                            "idle_event_median_ms": 1e3 * _pct([g["idle_event_latency_s"] for g in got
+                                                                if "idle_event_latency_s" in g], 50),
+                            "idle_event_same_status": int(sum(g.get("idle_event_same_status", False) for g in got)),
                             "event_success_rate": float(np.mean([g["event_success"] for g in got])),
                             "add_obstacle_median_ms": 1e3 * _pct([g["add_obstacle_s"] for g in got], 50),
                             "appear_to_answer_median_ms": 1e3 * _pct([g["appear_to_answer_s"] for g in got], 50),
@@ -1063,7 +1079,10 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
                      f"median {_f(s['appear_to_answer_median_ms'])} ms, p95 {_f(s['appear_to_answer_p95_ms'])} ms; "
                      f"its first check (the sweep against the new "
                      f"obstacle) median {_f(s['event_first_check_median_ms'])} ms, p95 "
-                     f"{_f(s['event_first_check_p95_ms'])} ms; prepare() median {_f(s['prepare_median_ms'])} ms, "
+                     f"{_f(s['event_first_check_p95_ms'])} ms; the same event after {IDLE_S * 1e3:g} ms of idle before "
+                     f"the obstacle's arrival (not a target) median {_f(s['idle_event_median_ms'])} ms (the same "
+                     f"status on {s['idle_event_same_status']} of {s['scenes']}); prepare() median "
+                     f"{_f(s['prepare_median_ms'])} ms, "
                      f"max {_f(s['prepare_max_ms'])} ms ({_f(s['knots_median'])} knots median; per 100 knots "
                      f"median {_f(s['prepare_per_100_knots_median_ms'])} ms counting fewer knots as 100, "
                      f"{_f(s.get('prepare_per_100_knots_linear_median_ms', math.nan))} ms scaled linearly).  ")
