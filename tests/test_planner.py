@@ -1085,3 +1085,30 @@ def test_the_planners_qp_rows_compiled_or_not_are_the_same(scene, monkeypatch):
         assert res.status in (so.Status.MODIFIED, so.Status.INFEASIBLE), res.reason
     assert seen and all(n > 0 for n, _ in seen)
     assert any(limit_rows_seen), "no limit rows formed"
+
+
+def test_outside_min_is_the_masked_minimum_of_the_first_check_samples():
+    """The planner's clearance outside the changed spans equals numpy's masked minimum of the first check's
+    samples (t <= a or t >= b for every span), inf with no sample outside, NaN when a kept sample is NaN."""
+    from types import SimpleNamespace
+
+    from splineopt.planner.detection import Detection
+
+    def reference(t, d, spans):
+        keep = np.ones(t.size, dtype=bool)
+        for a, b in spans:
+            keep &= (t <= a) | (t >= b)
+        return float(d[keep].min()) if keep.any() else math.inf
+
+    rng = np.random.default_rng(4)
+    for trial in range(200):
+        t = np.sort(rng.uniform(0.0, 10.0, int(rng.integers(0, 40))))
+        d = rng.uniform(-0.05, 0.5, t.size)
+        if trial % 7 == 3 and t.size:
+            d[int(rng.integers(0, t.size))] = np.nan
+        spans = [tuple(sorted(rng.uniform(0.0, 10.0, 2))) for _ in range(int(rng.integers(0, 3)))]
+        if trial % 5 == 1 and t.size:  # a span ending exactly on a sample keeps that sample
+            spans.append((float(t[0]), float(t[-1])))
+        report = SimpleNamespace(sample_times=t, sample_clearances=d)
+        got, want = Detection._outside_min(report, spans), reference(t, d, spans)
+        assert got == want or (math.isnan(got) and math.isnan(want)), (trial, got, want)

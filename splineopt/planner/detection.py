@@ -142,12 +142,20 @@ class Detection:
 
     @staticmethod
     def _outside_min(report: CheckReport, spans: list[tuple[float, float]]) -> float:
-        """Smallest sampled clearance of the first check outside the changed spans (unchanged there)."""
-        t = report.sample_times
-        keep = np.ones(t.size, dtype=bool)
-        for a, b in spans:
-            keep &= (t <= a) | (t >= b)
-        return float(report.sample_clearances[keep].min()) if keep.any() else math.inf
+        """Smallest sampled clearance of the first check outside the changed spans (unchanged there): the
+        samples at times ``t`` with ``t <= a`` or ``t >= b`` for every span ``(a, b)``; NaN if one of them is NaN,
+        inf if there is none.  (A loop over the few samples: cheaper inside an event than numpy's masks.)"""
+        best = math.inf
+        for t, d in zip(report.sample_times.tolist(), report.sample_clearances.tolist()):
+            for a, b in spans:
+                if a < t < b:
+                    break
+            else:
+                if not d >= best:
+                    if d != d:
+                        return d
+                    best = d
+        return best
 
 
 def _remaining(deadline: float, clock: Callable[[], float]) -> float | None:
