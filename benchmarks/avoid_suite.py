@@ -876,6 +876,19 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
             ev_med = per["splineopt"]["event_median_ms"]
             per["event_speedup"] = {m: per[m]["latency_median_ms"] / ev_med for m in ("global_opt", "drake")
                                     if m in per}
+            # the same comparison scene by scene (a peer's median can fall in a gap of its times, where a few
+            # percent on the middle scenes move it a lot): the median over the scenes of peer / event, and how
+            # many scenes reach the ratio the target asks of the medians
+            per["event_speedup_per_scene"] = {}
+            for m in ("global_opt", "drake"):
+                pairs = [r["results"][m]["latency_s"] / r["results"]["splineopt"]["event_latency_s"] for r in rs
+                         if m in r["results"] and "event_latency_s" in r["results"]["splineopt"]
+                         and r["results"][m].get("latency_s") is not None]
+                if pairs:
+                    need = 50.0 if m == "global_opt" else 25.0
+                    per["event_speedup_per_scene"][m] = {"median": _pct(pairs, 50), "scenes": len(pairs),
+                                                         "at_least": need,
+                                                         "reaching": int(sum(x >= need for x in pairs))}
         if "global_opt" in per:
             ratios = [r["results"]["global_opt"]["latency_s"] / r["results"]["splineopt"]["latency_s"] for r in rs
                       if "global_opt" in r["results"]]
@@ -930,6 +943,14 @@ def _target(name: str, value: float | None, op: str, limit: float, unit: str, no
     return {"target": name, "value": value, "op": op, "limit": limit, "unit": unit, "pass": ok, "note": note}
 
 
+def _per_scene_note(ps: dict[str, Any] | None) -> str:
+    """The scene-by-scene form of a peer's ratio (see :func:`summarise`), as a note of its target row."""
+    if not ps:
+        return ""
+    return (f"scene by scene: median of peer / event {_f(ps['median'])}x, {ps['reaching']} of {ps['scenes']} "
+            f"scenes at least {_f(ps['at_least'])}x")
+
+
 def targets(summary: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
     """The targets of issue 11 per robot from the per-robot figures of :func:`summarise`.
 
@@ -960,10 +981,12 @@ def targets(summary: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                         "" if g else "global optimiser not run"),
                 _target("global re-optimisation median / event median",
                         per["event_speedup"].get("global_opt"), ">=", 50.0, "x",
-                        "" if g else "global optimiser not run"),
+                        _per_scene_note(per.get("event_speedup_per_scene", {}).get("global_opt")) if g
+                        else "global optimiser not run"),
                 _target("Drake KinematicTrajectoryOptimization median / event median",
                         per["event_speedup"].get("drake"), ">=", 25.0, "x",
-                        "" if d else "drake not installed or not run"),
+                        _per_scene_note(per.get("event_speedup_per_scene", {}).get("drake")) if d
+                        else "drake not installed or not run"),
                 _target("certified sweep against the new obstacle (event check) median",
                         s["event_first_check_median_ms"], "<=", 0.5, "ms"),
                 _target("prepare() median per 100 knots (scaled linearly from the knots it has)",

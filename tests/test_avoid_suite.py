@@ -189,6 +189,28 @@ def test_summary_and_table(records):
         assert line in md and line.split()[0] in ("PASS", "MISS")
 
 
+def test_per_scene_ratio_is_the_median_of_the_scenes_ratios(records):
+    """The scene-by-scene form of a peer's ratio: the median over the scenes of peer / event and the count of
+    scenes at the ratio the target asks, on records whose latencies are set by hand (a peer whose median falls
+    in a gap of its times: the ratio of the medians and the per-scene one differ)."""
+    base = records[0]
+    rs = []
+    for j, (peer, event) in enumerate([(0.030, 0.002), (0.031, 0.001), (0.070, 0.002), (0.090, 0.004),
+                                       (0.100, 0.002)]):
+        r = {"scene": dict(base["scene"], index=j), "results": {m: dict(v) for m, v in base["results"].items()}}
+        r["results"]["splineopt"]["event_latency_s"] = event
+        r["results"]["global_opt"]["latency_s"] = peer
+        rs.append(r)
+    per = suite.summarise(rs)["arm7"]
+    ps = per["event_speedup_per_scene"]["global_opt"]
+    ratios = [15.0, 31.0, 35.0, 22.5, 50.0]
+    assert ps["median"] == pytest.approx(float(np.median(ratios)))
+    assert (ps["scenes"], ps["at_least"], ps["reaching"]) == (5, 50.0, 1)
+    assert per["event_speedup"]["global_opt"] == pytest.approx(70.0 / 2.0)  # the ratio of the medians: 35x
+    row = {t["target"]: t for t in per["targets"]}["global re-optimisation median / event median"]
+    assert "median of peer / event 31x, 1 of 5 scenes at least 50x" in row["note"]
+
+
 def test_cli_rejects_no_scenes():
     with pytest.raises(SystemExit):
         suite.main(["--scenes", "0"])
