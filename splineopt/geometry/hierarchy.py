@@ -147,17 +147,13 @@ class SweptSpheres:
         if base is None or not (math.isfinite(lo) and math.isfinite(hi)):
             out.displacement[:] = np.inf
             return out
-        edges = self.edges
-        K = edges.size - 1
-        # the intervals meeting [lo, hi] (edges[k + 1] >= lo and edges[k] <= hi): one run k0 .. k1 - 1
-        k0 = max(int(np.searchsorted(edges, lo, side="left")) - 1, 0)
-        k1 = min(int(np.searchsorted(edges, hi, side="right")), K)
+        k0, k1 = self._run(lo, hi)
         if k1 <= k0:
             return out
+        edges = self.edges
         te = edges[k0 : k1 + 1]
         diff = np.abs(np.asarray(new(te), dtype=float) - self._edge_values(base)[k0 : k1 + 1])
-        ua = max(float(edges[k0]), float(edges[0]))
-        ub = min(float(edges[k1]), float(edges[-1]))
+        ua, ub = float(edges[k0]), float(edges[k1])
         acc = (np.asarray(new.speed_bound(ua, ub, nu=2), dtype=float)
                + np.asarray(base.speed_bound(ua, ub, nu=2), dtype=float))
         width = 2.0 * self.half[k0:k1]
@@ -199,7 +195,17 @@ class SweptSpheres:
     # ------------------------------------------------------------------------------------------------
     def intervals(self, lo: float, hi: float) -> np.ndarray:
         """Indices of the grid intervals that meet [lo, hi] [s]."""
-        return ((self.edges[1:] >= lo) & (self.edges[:-1] <= hi)).nonzero()[0]
+        return np.arange(*self._run(lo, hi))
+
+    def _run(self, lo: float, hi: float) -> tuple[int, int]:
+        """The grid intervals that meet [lo, hi] [s] (``edges[k + 1] >= lo`` and ``edges[k] <= hi``): one run
+        ``k0 .. k1 - 1`` of them, as the edges ascend (none where an end is NaN)."""
+        if lo != lo or hi != hi:
+            return 0, 0
+        edges = self.edges
+        k0 = max(int(np.searchsorted(edges, lo, side="left")) - 1, 0)
+        k1 = min(int(np.searchsorted(edges, hi, side="right")), edges.size - 1)
+        return k0, max(k1, k0)
 
     def obstacle_bounds(self, eng: Any, ks: np.ndarray) -> np.ndarray:
         """Lower bounds (len(ks),) [m] of the distance between the robot and every piece of ``eng``'s scene
