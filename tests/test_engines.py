@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import CONTINUITY, deriv_scale, knot_jumps, left_limit, random_problem, right_limit
+from conftest import CONTINUITY, deriv_scale, knot_jumps, left_limit, random_problem, random_traj, right_limit
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline, make_interp_spline
@@ -325,3 +325,58 @@ def test_plan_neither_freezes_nor_aliases_the_callers_arrays(engine):
     q += 1.0
     t[1] = 0.05
     assert np.array_equal(traj(np.linspace(0.0, 2.0, 50)), before)
+
+
+# -- the position range of the pieces' control points --------------------------------------------------
+@pytest.mark.parametrize("engine", ["cubic", "bspline"])
+def test_position_range_is_the_bernstein_hull_of_the_pieces_read(engine):
+    """Trajectory._position_range(a, b) is, per joint, the smallest and largest Bernstein coefficient of the
+    cubic pieces that evaluation on [a, b] reads -- the same as scipy's BPoly.from_derivatives of the knot
+    data -- and bounds every evaluation there; modified trajectories too (their knot data changed)."""
+    from scipy.interpolate import BPoly
+
+    rng = np.random.default_rng(71 if engine == "cubic" else 72)
+    for trial in range(30):
+        traj, _ = random_traj(rng, engine, n=int(rng.integers(3, 14)), dof=3)
+        if trial % 3 == 1:
+            k = int(rng.integers(1, traj.n_segments))
+            traj = traj.modify(k, rng.normal(0.0, 0.3, 3), method=traj.METHODS[0] if engine == "bspline"
+                               else "recompute")
+        t = traj.times
+        a, b = np.sort(rng.uniform(t[0], t[-1], 2))
+        if trial % 5 == 2:  # ends on knots
+            a, b = float(t[1]), float(t[-2])
+        got = traj._position_range(float(a), float(b))
+        if got is None:  # only where the trajectory has a patch or a pin in the range
+            assert traj._patches is not None or traj._pins is not None
+            continue
+        lo, hi = got
+        k_lo, k_hi = traj.segment_of(a), traj.segment_of(b)
+        y = traj(t[k_lo:k_hi + 2])
+        v = traj(t[k_lo:k_hi + 2], 1)
+        bp = BPoly.from_derivatives(t[k_lo:k_hi + 2], np.stack([y, v], axis=1))
+        coef = bp.c[:, : k_hi - k_lo + 1]  # (4, pieces, dof)
+        scale = 1.0 + np.abs(coef).max()
+        np.testing.assert_allclose(lo, coef.min(axis=(0, 1)), rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(hi, coef.max(axis=(0, 1)), rtol=0, atol=1e-12 * scale)
+        ts = np.linspace(a, b, 801)
+        q = traj(ts)
+        assert (q >= lo - 1e-12 * scale).all() and (q <= hi + 1e-12 * scale).all()
+
+
+def test_position_range_none_for_other_readers_and_reversed_spans():
+    rng = np.random.default_rng(73)
+    traj, _ = random_traj(rng, "trig3", n=6, dof=2)
+    assert traj._position_range(float(traj.times[0]), float(traj.times[-1])) is None
+    cub, _ = random_traj(rng, "cubic", n=6, dof=2)
+    assert cub._position_range(float(cub.times[3]), float(cub.times[1])) is None
+    assert cub._position_range(float("nan"), 1.0) is None
+    # a change pinned at t_now (a knot) answers that knot from its source: the range does not tell there
+    t_now = float(cub.times[2])
+    assert cub.modify(3, [0.2, -0.1], method="trig3", t_now=t_now)._position_range(t_now, t_now + 0.1) is None
+    bsp, _ = random_traj(rng, "bspline", n=8, dof=2)
+    moved = bsp.modify(5, [0.1, 0.1])
+    assert moved._position_range(float(bsp.times[1]), float(bsp.times[3])) is not None
+    moved._pins = {2: bsp}
+    assert moved._position_range(float(bsp.times[1]), float(bsp.times[3])) is None
+    assert moved._position_range(float(bsp.times[4]), float(bsp.times[6])) is not None

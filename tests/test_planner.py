@@ -584,6 +584,42 @@ def test_limit_violation_of_a_clear_candidate_is_not_a_check_failure(monkeypatch
     assert "limit" in res.reason
 
 
+def test_position_limits_from_the_control_points_answer_as_the_samples(monkeypatch):
+    """Planner._limits_ok decides the position limits from the candidate's control points where they lie
+    inside the limits; its answer (ok, the times to add) is the one of the samples alone, on candidates well
+    inside the limits, grazing them and crossing them (the arm's limits moved towards its trajectory)."""
+    from splineopt.planner import linearise
+
+    st = demo_avoid.setup("arm7")
+    traj, robot = st.trajectory, st.robot
+    t0, tn = float(traj.times[0]), float(traj.times[-1])
+    rng = np.random.default_rng(12)
+    saved = robot.lower.copy(), robot.upper.copy()
+    shortcuts = 0
+    try:
+        for trial in range(60):
+            k = int(rng.integers(1, traj.n_segments))
+            cand = traj.modify(k, rng.normal(0.0, 0.2, traj.dof))
+            lo_t, hi_t = sorted(rng.uniform(t0, tn, 2))
+            ts = np.linspace(lo_t, hi_t, 17)
+            q = cand(np.linspace(lo_t, hi_t, 400))
+            # limits at the trajectory's own extremes, pushed in or out by up to 0.05 rad (some cross)
+            robot.lower = q.min(axis=0) - rng.uniform(-0.05, 0.05, traj.dof)
+            robot.upper = q.max(axis=0) + rng.uniform(-0.05, 0.05, traj.dof)
+            if trial % 4 == 0:  # far inside
+                robot.lower, robot.upper = q.min(axis=0) - 1.0, q.max(axis=0) + 1.0
+            planner = Planner(robot, st.scene, margin=MARGIN)
+            got = planner._limits_ok(cand, ts, {})
+            shortcuts += planner._inside_positions(cand, lo_t, hi_t)
+            with monkeypatch.context() as mp:
+                mp.setattr(linearise.Linearisation, "_inside_positions", lambda *a: False)
+                want = planner._limits_ok(cand, ts, {})
+            assert got == want, (trial, got, want)
+    finally:
+        robot.lower, robot.upper = saved
+    assert shortcuts >= 15  # the far-inside trials at least
+
+
 # -- Planner reuse -----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["arm7", "planar4"])
 def test_planner_reuse_with_a_moved_obstacle(name):

@@ -32,6 +32,12 @@ SELF_ACTIVATION = 0.02
 LIMIT_SAFETY = 1e-5
 
 
+#: the margin [rad] by which the Bezier control points of a candidate's pieces must lie inside the joint limits
+#: for the position limits to hold without samples (far above the rounding of an evaluation, so that no
+#: sample could then fall outside)
+POSITION_GUARD = 1e-9
+
+
 #: whether the QP's clearance and limit rows are formed by the compiled kernels of :mod:`._qp_rows` (False: by
 #: the numpy expressions; the tests compare the two)
 USE_COMPILED_ROWS = True
@@ -371,37 +377,58 @@ class Linearisation:
             return np.zeros((0, k * dof)), np.zeros(0), np.zeros(0)
         return np.concatenate(blocks), np.concatenate(lows), np.concatenate(highs)
 
-    def _limits_ok(self, traj: Trajectory, ts: np.ndarray, memo: dict | None = None) -> tuple[bool, list[float]]:
-        """Whether ``traj`` keeps the limits on the span of ``ts`` [s], and the times to add to the limit
-        rows of the next QP where it does not.
+    def _inside_positions(self, traj: Trajectory, lo_t: float, hi_t: float) -> bool:
+        """Whether every position of ``traj`` on [lo_t, hi_t] [s] lies inside the joint limits by more than
+        :data:`POSITION_GUARD` (from its pieces' data: :meth:`Trajectory._position_range`); False where that
+        does not tell (then the samples decide)."""
+        rng = traj._position_range(lo_t, hi_t)
+        if rng is None:
+            return False
+        lower, upper = self.robot.lower, self.robot.upper
+        return bool((rng[0] > lower + POSITION_GUARD).all() and (rng[1] < upper - POSITION_GUARD).all())
 
-        Velocity and acceleration: the guaranteed bound of :meth:`Trajectory.speed_bound` on the span, and
-        where that is above a limit on every knot interval of it (the exact maximum on cubic pieces), so the
-        limits hold between the samples too.  Position: the samples ``ts`` and eight per knot interval of the span.
-        ``memo``: the SQP's (its trajectories share their knot times), which keeps the sample times.
-        """
+    @staticmethod
+    def _limit_samples(traj: Trajectory, ts: np.ndarray, memo: dict | None) -> tuple[np.ndarray, np.ndarray]:
+        """The knot edges of the span of ``ts`` [s] and the dense sample times of the position limits (``ts``
+        and eight per knot interval), kept in ``memo`` (the SQP's trajectories share their knot times)."""
         key = ("limits", ts.tobytes())
         got = memo.get(key) if memo is not None else None
         if got is None:
             lo_t, hi_t = float(ts[0]), float(ts[-1])
             t = traj.times
             edges = np.concatenate([[lo_t], t[(t > lo_t) & (t < hi_t)], [hi_t]])
-            got = (lo_t, hi_t, edges, np.concatenate([ts, linspace(edges[:-1], edges[1:], 9).ravel()]))
+            got = (edges, np.concatenate([ts, linspace(edges[:-1], edges[1:], 9).ravel()]))
             if memo is not None:
                 memo[key] = got
-        lo_t, hi_t, edges, dense = got
+        return got
+
+    def _limits_ok(self, traj: Trajectory, ts: np.ndarray, memo: dict | None = None) -> tuple[bool, list[float]]:
+        """Whether ``traj`` keeps the limits on the span of ``ts`` [s], and the times to add to the limit
+        rows of the next QP where it does not.
+
+        Velocity and acceleration: the guaranteed bound of :meth:`Trajectory.speed_bound` on the span, and
+        where that is above a limit on every knot interval of it (the exact maximum on cubic pieces), so the
+        limits hold between the samples too.  Position: where the pieces' control points lie inside the limits
+        (:meth:`_inside_positions`) every position does; else the samples ``ts`` and eight per knot interval of
+        the span decide (the control points inside, those samples are inside too: the answer is the same).
+        ``memo``: the SQP's (its trajectories share their knot times), which keeps the sample times.
+        """
+        lo_t, hi_t = float(ts[0]), float(ts[-1])
         extra: list[float] = []
+        got = None  # the knot edges of the span and the dense sample times, made when first needed
         for nu, lim in ((1, self.limits.velocity), (2, self.limits.acceleration)):
             if lim is None:
                 continue
             if not (traj.speed_bound(lo_t, hi_t, nu) > lim).any():  # the whole span within the limit
                 continue
-            for u, v in zip(edges[:-1], edges[1:]):
+            got = got or self._limit_samples(traj, ts, memo)
+            for u, v in zip(got[0][:-1], got[0][1:]):
                 if (traj.speed_bound(u, v, nu) > lim).any():
                     grid = linspace(u, v, 33)
                     excess = (np.abs(traj(grid, nu)) - lim).max(axis=1)
                     extra.append(float(grid[int(np.argmax(excess))]))
-        if self.limits.position:
+        if self.limits.position and not self._inside_positions(traj, lo_t, hi_t):
+            dense = (got or self._limit_samples(traj, ts, memo))[1]
             q = traj(dense)
             bad = (q < self.robot.lower) | (q > self.robot.upper)
             if bad.any():  # the first eight times outside, in time order

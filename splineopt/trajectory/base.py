@@ -390,6 +390,12 @@ class Trajectory:
         """q at the knots lo..hi-1 without evaluation where the engine stores it (None: evaluate)."""
         return None
 
+    def _position_range(self, t_start: float, t_end: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Per joint, a lower and an upper bound [rad] of every position the trajectory gives at times in
+        [t_start, t_end] [s], from its pieces' data without evaluation, or None where the engine has none
+        (evaluate instead)."""
+        return None
+
     def _unit_change(self, knots: list[int], *, method: str | None = None, criterion: str = "S", window: int = 2,
                      t_now: float | None = None) -> Any:
         """The change :meth:`modify` of ``knots`` makes per unit displacement of each, as knot data an

@@ -176,6 +176,26 @@ class HermiteTrajectory(Trajectory):
             return None
         return self._coef.rows(lo, hi)[:, 0]
 
+    def _position_range(self, t_start: float, t_end: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Per joint, the smallest and the largest Bezier control point [rad] of the base pieces that evaluation
+        at times in [t_start, t_end] [s] reads: a cubic piece lies in the convex hull of its control points (y_k,
+        y_k + h v_k / 3, y_{k+1} - h v_{k+1} / 3, y_{k+1} on a piece of length h), so every position there lies
+        between them up to the evaluation's rounding.  None where a patch or a pin lies in the range, the
+        engine reads its pieces otherwise, or the interval is not ordered."""
+        if not t_start <= t_end or not _reads_as_hermite(type(self)):
+            return None
+        k_lo, k_hi = self.segment_of(t_start), self.segment_of(t_end)
+        patches = self._patches
+        if patches is not None and patches.count and any(patches.get(k) is not None for k in range(k_lo, k_hi + 1)):
+            return None
+        if self._pins is not None and any(k_lo <= k <= k_hi + 1 for k in self._pins):
+            return None
+        data = self._coef.rows(k_lo, k_hi + 2)  # (pieces + 1, 2, dof): y_k, v_k
+        y, v = data[:, 0], data[:, 1]
+        hv = (self.times[k_lo + 1 : k_hi + 2] - self.times[k_lo : k_hi + 1])[:, None] / 3.0
+        inner = np.concatenate([y[:-1] + hv * v[:-1], y[1:] - hv * v[1:]])
+        return np.minimum(y.min(axis=0), inner.min(axis=0)), np.maximum(y.max(axis=0), inner.max(axis=0))
+
     def _change_values(self, k_lo: int, C: np.ndarray, ts: np.ndarray, nu: int) -> np.ndarray | None:
         """The ``nu``-th derivative at the times ``ts`` [s] (1-D, within [t_0, t_n]) of the cubic Hermite
         pieces on this trajectory's knot times whose knot data are ``C`` (rows, 2, K) at knots k_lo.. and
