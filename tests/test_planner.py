@@ -584,6 +584,42 @@ def test_limit_violation_of_a_clear_candidate_is_not_a_check_failure(monkeypatch
     assert "limit" in res.reason
 
 
+def test_fused_rows_hand_back_their_arrays_where_self_pairs_are_near(monkeypatch):
+    """Where self pairs are near a witness (the self-pair activation raised to 0.3 m), the fused call hands
+    its arrays back and the rows formed from them equal those of the kernels called one by one, bit for bit;
+    the answers of the two paths are the same."""
+    import splineopt.planner.linearise as lin
+
+    monkeypatch.setattr(lin, "SELF_ACTIVATION", 0.3)
+    st = demo_avoid.setup("arm7")
+    real, fused_real = Planner._constraints, lin.Linearisation._fused
+    handed = []
+
+    def fused(self, *args):
+        out = fused_real(self, *args)
+        handed.append(out is not None and len(out) == 2)
+        return out
+
+    def both(self, cand, infl, M, witnesses, limit_times, memo=None):
+        got = real(self, cand, infl, M, witnesses, limit_times, memo)
+        monkeypatch.setattr(lin, "USE_FUSED_ROWS", False)
+        try:
+            sep = real(self, cand, infl, M, witnesses, limit_times, memo)
+        finally:
+            monkeypatch.setattr(lin, "USE_FUSED_ROWS", True)
+        for a, r in zip(got, sep):
+            assert (a is None and r is None) or (a.shape == r.shape and np.array_equal(a, r))
+        return got
+
+    monkeypatch.setattr(lin.Linearisation, "_fused", fused)
+    monkeypatch.setattr(Planner, "_constraints", both)
+    res = Planner(st.robot, st.scene, margin=MARGIN, activation=0.3).avoid(st.trajectory, t_now=st.spec.t_now)
+    assert any(handed), "no witness had a self pair near"
+    monkeypatch.setattr(lin, "USE_FUSED_ROWS", False)
+    ref = Planner(st.robot, st.scene, margin=MARGIN, activation=0.3).avoid(st.trajectory, t_now=st.spec.t_now)
+    assert res.status is ref.status and res.min_clearance == ref.min_clearance
+
+
 def test_position_limits_from_the_control_points_answer_as_the_samples(monkeypatch):
     """Planner._limits_ok decides the position limits from the candidate's control points where they lie
     inside the limits; its answer (ok, the times to add) is the one of the samples alone, on candidates well
@@ -1066,7 +1102,9 @@ def test_compiled_qp_rows_equal_the_numpy_rows():
 def test_the_planners_qp_rows_compiled_or_not_are_the_same(scene, monkeypatch):
     """Every QP of an arm event (avoid suite scenes, one with a moving obstacle and two that need several
     steps or knot sets) and of a planar event with velocity and acceleration limits: the rows the compiled
-    kernels form equal the numpy ones (bit for bit at the first step, to rounding after)."""
+    kernels form equal the numpy ones (bit for bit at the first step, to rounding after), and those of the
+    fused call (:func:`splineopt.planner._qp_rows.witness_rows`) equal the kernels' called one by one, bit
+    for bit."""
     from _oracles import load_avoid_suite
 
     import splineopt.planner.linearise as lin
@@ -1086,6 +1124,14 @@ def test_the_planners_qp_rows_compiled_or_not_are_the_same(scene, monkeypatch):
 
     def both(self, cand, infl, M, witnesses, limit_times, memo=None):
         got = real(self, cand, infl, M, witnesses, limit_times, memo)
+        # the fused call (witness_rows) forms the same rows as the kernels called one by one, bit for bit
+        monkeypatch.setattr(lin, "USE_FUSED_ROWS", False)
+        try:
+            sep = real(self, cand, infl, M, witnesses, limit_times, memo)
+        finally:
+            monkeypatch.setattr(lin, "USE_FUSED_ROWS", True)
+        for a, r in zip(got, sep):
+            assert a.shape == r.shape and np.array_equal(a, r)
         monkeypatch.setattr(lin, "USE_COMPILED_ROWS", False)
         try:
             ref = real(self, cand, infl, M, witnesses, limit_times, memo)

@@ -21,7 +21,7 @@ import numpy as np
 from . import compiled_sweep
 from .sweep import Sweep
 
-__all__ = ["LinkRows", "link_rows", "probe", "self_near", "self_near_many", "packed", "USE_LINK_ROWS"]
+__all__ = ["LinkRows", "link_rows", "probe", "self_near", "self_near_many", "near_lists", "packed", "USE_LINK_ROWS"]
 
 #: whether the linearisation asks :class:`LinkRows` first and the planner's probe :func:`probe` (False: the
 #: engine only; the tests compare them)
@@ -71,17 +71,30 @@ class LinkRows:
         (the same answers, one per witness); None where the pieces cannot be placed here (a declared motion
         whose pose is not finite: ask :meth:`rows` one by one)."""
         got = self.rows_arrays(qs, ts, within)
-        if got is None:
-            return None
-        codes, D, GR = got
-        return [_answer(code, d, GR[i], within, copy=False) for i, (code, d) in enumerate(zip(codes.tolist(),
-                                                                                            D.tolist()))]
+        return None if got is None else self.answers(*got, within)
 
     def rows_arrays(self, qs: np.ndarray, ts: np.ndarray, within: float
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """What :meth:`rows_many` reads, as arrays: per witness the kernel's code (0: no answer, 1: every link
         answered, 2: the links at ``-inf`` are the engine's), per witness and link the distance [m] (``inf``
         beyond reach) and its gradient in the joints (T, n_links, dof); None as for :meth:`rows_many`."""
+        placed = self.placements(ts)
+        if placed is None:
+            return None
+        HP, PC = placed
+        p = self._p
+        T = HP.shape[0]
+        Q = np.ascontiguousarray(qs, dtype=np.float64)
+        D = np.zeros((T, self._n_links))
+        GR = np.zeros((T, self._n_links, self.robot.dof))
+        codes = np.zeros(T, np.int64)
+        _query_kernels().link_rows_many(Q, p["F"], p["I"], p["lay"], PC, HP, self._elink, self._n_links,
+                                        float(within), D, GR, codes)
+        return codes, D, GR
+
+    def placements(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The pieces' poses (T, n_pieces, 4, 4) and centres (T, n_pieces, 3) at the times ``ts`` [s], as the
+        compiled rows read them; None where a declared motion's pose is not finite (ask :meth:`rows`)."""
         eng, p = self.eng, self._p
         scene = eng.scene
         ts = np.ascontiguousarray(ts, dtype=np.float64)
@@ -103,13 +116,13 @@ class LinkRows:
                     return None
             else:
                 compiled_sweep.place_at_times(eng, p, ts, HP, PC)
-        Q = np.ascontiguousarray(qs, dtype=np.float64)
-        D = np.zeros((T, self._n_links))
-        GR = np.zeros((T, self._n_links, self.robot.dof))
-        codes = np.zeros(T, np.int64)
-        _query_kernels().link_rows_many(Q, p["F"], p["I"], p["lay"], PC, HP, self._elink, self._n_links,
-                                        float(within), D, GR, codes)
-        return codes, D, GR
+        return HP, PC
+
+    def answers(self, codes: np.ndarray, D: np.ndarray, GR: np.ndarray, within: float
+                ) -> list[tuple[list[tuple[float, np.ndarray]], list[int]] | None]:
+        """:meth:`rows_many`'s answers from :meth:`rows_arrays`' arrays."""
+        return [_answer(code, d, GR[i], within, copy=False) for i, (code, d) in enumerate(zip(codes.tolist(),
+                                                                                            D.tolist()))]
 
     def _static_poses(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The pieces' poses and centres with the static obstacles where they are now, kept in ``_Hp`` /
@@ -240,4 +253,9 @@ def self_near_many(traj: Any, robot: Any, scene: Any, eng: Any, qs: np.ndarray, 
     near = np.zeros((Q.shape[0], eng.self_pairs.n), np.int64)
     counts = np.zeros(Q.shape[0], np.int64)
     _query_kernels().self_near_many(Q, p["F"], p["I"], p["lay"], float(within), near, counts)
+    return near_lists(near, counts)
+
+
+def near_lists(near: np.ndarray, counts: np.ndarray) -> list[list[int] | None]:
+    """:func:`self_near_many`'s answer from its kernel's flags (T, n_pairs) and counts (T,)."""
     return [None if c < 0 else (row.nonzero()[0].tolist() if c else []) for c, row in zip(counts.tolist(), near)]

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._kernel_cache import load
-from ..geometry.link_rows import link_rows, self_near_many
+from ..geometry.link_rows import link_rows, near_lists, packed, self_near_many
 from ..geometry.proximity import engine_for
 from ..trajectory import Trajectory
 
@@ -41,6 +41,12 @@ POSITION_GUARD = 1e-9
 #: whether the QP's clearance and limit rows are formed by the compiled kernels of :mod:`._qp_rows` (False: by
 #: the numpy expressions; the tests compare the two)
 USE_COMPILED_ROWS = True
+
+
+#: whether the linearisation takes the witnesses' rows, self-pair filters and the limit rows in one compiled call
+#: (:func:`._qp_rows.witness_rows`; False: one call each, then the rows from their arrays; the tests compare
+#: the two)
+USE_FUSED_ROWS = True
 
 
 def rows_kernels() -> Any:
@@ -76,6 +82,13 @@ def linspace(start: Any, stop: Any, num: int) -> np.ndarray:
     out += start
     out[-1, ...] = stop
     return out
+
+
+def _plain(a: Any) -> np.ndarray:
+    """``a`` as a writable C-contiguous float array (itself where it is one): the one layout the compiled rows
+    are compiled for."""
+    a = np.ascontiguousarray(a, dtype=float)
+    return a if a.flags.writeable else a.copy()
 
 
 _EYES: dict[int, np.ndarray] = {}
@@ -220,15 +233,23 @@ class Linearisation:
         reach = self.margin + self.activation
         fast = link_rows(cand, self.robot, self.scene, eng)
         within = self.self_margin + min(self.activation, SELF_ACTIVATION)
-        # the compiled rows and self-pair filters of every witness in one call each (None: one by one)
         Q = self._within(qs)
-        arrays = fast.rows_arrays(Q, ws, reach) if fast is not None else None
-        near_many = self_near_many(cand, self.robot, self.scene, eng, Q, within) if self.self_collision else None
+        kern = rows_kernels()
+        fused = None
+        if kern is not None and fast is not None and USE_FUSED_ROWS:
+            fused = self._fused(kern, fast, cand, infl, M, Q, ws, phi, reach, need, within, eng, limit_times, memo)
+        if fused is not None and len(fused) == 3:  # the whole linearisation in one compiled call
+            return fused
+        if fused is not None:  # its arrays: the rows below are formed from them
+            arrays, near_many = fused
+        else:  # the compiled rows and self-pair filters of every witness in one call each (None: one by one)
+            arrays = fast.rows_arrays(Q, ws, reach) if fast is not None else None
+            near_many = (self_near_many(cand, self.robot, self.scene, eng, Q, within) if self.self_collision
+                         else None)
         if arrays is not None and bool((arrays[0] == 1).all()):
             # every link of every witness answered by the compiled rows: their rows in one product (witness by
             # witness, link by link), then the self rows
             _, D, GR = arrays
-            kern = rows_kernels()
             if kern is not None:
                 R, lo_c = kern.clearance_rows(D, GR, phi, reach, need, mflat)
             else:
@@ -248,7 +269,7 @@ class Linearisation:
                     lo.append(np.array(single))
             return self._stack(rows, np.concatenate(lo) if len(lo) > 1 else lo[0], k * dof, cand, infl, M,
                                limit_times, memo)
-        many = None if arrays is None else fast.rows_many(Q, ws, reach)
+        many = None if arrays is None else fast.answers(*arrays, reach)
         for j, s in enumerate(ws):
             q = Q[j]
             jac_ready = False
@@ -284,6 +305,82 @@ class Linearisation:
                 if self._self_rows(q, j, phi, eng, within, near_many, placed, mflat, rows, lo, jac_ready) is None:
                     return None, None, None
         return self._stack(rows, np.array(lo), k * dof, cand, infl, M, limit_times, memo)
+
+    def _fused(self, kern: Any, fast: Any, cand: Trajectory, infl: Influence, M: np.ndarray, Q: np.ndarray,
+               ws: np.ndarray, phi: np.ndarray, reach: float, need: float, within: float, eng: Any,
+               limit_times: np.ndarray, memo: dict | None) -> tuple | None:
+        """:meth:`_constraints` by :func:`._qp_rows.witness_rows`: ``(A, lo, hi)`` where it formed every row,
+        else ``(arrays, near_many)`` -- what :meth:`LinkRows.rows_arrays` and :func:`self_near_many` give, from
+        the same call -- for the rows formed here; None where it does not apply (the pieces cannot be placed
+        at the witnesses here, or the self pairs have no compiled filter)."""
+        placed = fast.placements(ws)
+        if placed is None:
+            return None
+        HP, PC = placed
+        p = fast._p
+        sp = eng.self_pairs
+        dof = cand.dof
+        T = ws.size
+        if self.self_collision and sp.n:
+            ps = packed(cand, self.robot, self.scene, eng, "self")
+            if ps is None:
+                return None
+            Fs, Is, lays = ps["F"], ps["I"], ps["lay"]
+            near = np.zeros((T, sp.n), np.int64)
+        else:
+            Fs, Is, lays = p["F"], p["I"], p["lay"]
+            near = np.zeros((T, 0), np.int64)
+        blocks = self._limit_inputs(cand, infl, limit_times, memo)
+        D = np.zeros((T, fast._n_links))
+        GR = np.zeros((T, fast._n_links, dof))
+        codes = np.zeros(T, np.int64)
+        counts = np.zeros(T, np.int64)
+        mflat = M.ravel()
+        code, A, lo, hi = kern.witness_rows(
+            _plain(Q), p["F"], p["I"], p["lay"], PC, HP, fast._elink, fast._n_links, float(reach),
+            Fs, Is, lays, float(within), _plain(phi), float(need), _plain(mflat), *blocks[0], *blocks[1], *blocks[2],
+            LIMIT_SAFETY, D, GR, codes, near, counts)
+        if code == 1:
+            return A, lo, hi
+        near_many = near_lists(near, counts) if near.shape[1] else None
+        return (codes, D, GR), near_many
+
+    def _limit_inputs(self, cand: Trajectory, infl: Influence, ts: np.ndarray, memo: dict | None) -> list[tuple]:
+        """Per derivative 0, 1, 2 (positions, velocities, accelerations), what :func:`._qp_rows.limit_rows`
+        reads -- the values at ``ts`` [s], the unit responses, the most a row can change in the trust region,
+        the lower and the upper limit -- as :meth:`_limit_rows` forms them; a derivative without a limit gets
+        no time (no row)."""
+        dof = cand.dof
+        u0 = infl.u0
+        ts = np.asarray(ts, dtype=float)
+        none = np.zeros(dof)
+        out = []
+        for nu, lo_j, hi_j in ((0, self.robot.lower, self.robot.upper) if self.limits.position else (0, None, None),
+                               (1, *self._limit_pair(self.limits.velocity)),
+                               (2, *self._limit_pair(self.limits.acceleration))):
+            if lo_j is None or not (np.isfinite(lo_j) | np.isfinite(hi_j)).any():
+                out.append((np.zeros((0, dof)), np.zeros((0, infl.k)), np.zeros(0), none, none))
+                continue
+            at_u0, phi = self._unit_phi(infl, ts, nu, memo)
+            val = at_u0 if cand is u0 else cand(ts, nu)
+            out.append((_plain(val), _plain(phi), self._reach(phi, nu, ts, memo), _plain(lo_j), _plain(hi_j)))
+        return out
+
+    @staticmethod
+    def _limit_pair(limit: Any) -> tuple[Any, Any]:
+        """(lower, upper) of a symmetric velocity or acceleration limit, (None, None) without one."""
+        return (None, None) if limit is None else (-limit, limit)
+
+    def _reach(self, phi: np.ndarray, nu: int, ts: np.ndarray, memo: dict | None) -> np.ndarray:
+        """The most a limit row of derivative ``nu`` at ``ts`` can change within the trust region (the same
+        for every step of the SQP: kept in ``memo``)."""
+        key = ("reach", nu, ts.tobytes())
+        reach = memo.get(key) if memo is not None else None
+        if reach is None:
+            reach = self.trust_region * np.abs(phi).sum(axis=1)
+            if memo is not None:
+                memo[key] = reach
+        return reach
 
     def _self_rows(self, q: np.ndarray, j: int, phi: np.ndarray, eng: Any, within: float, near_many: Any,
                    placed: bool, mflat: np.ndarray, rows: list, lo: list, jac_ready: bool = False) -> bool | None:
@@ -350,12 +447,7 @@ class Linearisation:
             ts = np.asarray(ts, dtype=float)
             at_u0, phi = self._unit_phi(infl, ts, nu, memo)  # (T, dof), (T, k)
             val = at_u0 if cand is u0 else cand(ts, nu)  # (T, dof)
-            key = ("reach", nu, ts.tobytes())
-            reach = memo.get(key) if memo is not None else None
-            if reach is None:  # most a row can change in the trust region (the same for every step of the SQP)
-                reach = self.trust_region * np.abs(phi).sum(axis=1)
-                if memo is not None:
-                    memo[key] = reach
+            reach = self._reach(phi, nu, ts, memo)  # most a row can change in the trust region
             if kern is not None:
                 R, lows_j, highs_j = kern.limit_rows(val, phi, reach, lo_j, hi_j, mflat, LIMIT_SAFETY)
                 if R.shape[0]:
