@@ -584,6 +584,20 @@ def test_limit_violation_of_a_clear_candidate_is_not_a_check_failure(monkeypatch
     assert "limit" in res.reason
 
 
+def test_planner_weights_are_a_read_only_copy_and_their_diagonal_follows_a_new_array():
+    """The planner keeps a read-only copy of ``weights`` (the caller's array stays writable and unchanged), and
+    the diagonal matrix its QP objective reads is that of the array it holds now."""
+    st = demo_avoid.setup("planar4")
+    w = np.linspace(1.0, 2.0, st.robot.dof)
+    planner = Planner(st.robot, st.scene, margin=MARGIN, weights=w)
+    assert w.flags.writeable and planner.weights is not w
+    with pytest.raises(ValueError):
+        planner.weights[0] = 5.0
+    assert np.array_equal(planner._weight_diag(), np.diag(w))
+    planner.weights = np.full(st.robot.dof, 3.0)
+    assert np.array_equal(planner._weight_diag(), 3.0 * np.eye(st.robot.dof))
+
+
 def test_fused_rows_hand_back_their_arrays_where_self_pairs_are_near(monkeypatch):
     """Where self pairs are near a witness (the self-pair activation raised to 0.3 m), the fused call hands
     its arrays back and the rows formed from them equal those of the kernels called one by one, bit for bit;
@@ -600,11 +614,11 @@ def test_fused_rows_hand_back_their_arrays_where_self_pairs_are_near(monkeypatch
         handed.append(out is not None and len(out) == 2)
         return out
 
-    def both(self, cand, infl, M, witnesses, limit_times, memo=None):
-        got = real(self, cand, infl, M, witnesses, limit_times, memo)
+    def both(self, cand, infl, M, witnesses, limit_times, memo=None, rho=None):
+        got = real(self, cand, infl, M, witnesses, limit_times, memo, rho)
         monkeypatch.setattr(lin, "USE_FUSED_ROWS", False)
         try:
-            sep = real(self, cand, infl, M, witnesses, limit_times, memo)
+            sep = real(self, cand, infl, M, witnesses, limit_times, memo, rho)
         finally:
             monkeypatch.setattr(lin, "USE_FUSED_ROWS", True)
         for a, r in zip(got, sep):
@@ -1122,19 +1136,19 @@ def test_the_planners_qp_rows_compiled_or_not_are_the_same(scene, monkeypatch):
     real = Planner._constraints
     seen = []
 
-    def both(self, cand, infl, M, witnesses, limit_times, memo=None):
-        got = real(self, cand, infl, M, witnesses, limit_times, memo)
+    def both(self, cand, infl, M, witnesses, limit_times, memo=None, rho=None):
+        got = real(self, cand, infl, M, witnesses, limit_times, memo, rho)
         # the fused call (witness_rows) forms the same rows as the kernels called one by one, bit for bit
         monkeypatch.setattr(lin, "USE_FUSED_ROWS", False)
         try:
-            sep = real(self, cand, infl, M, witnesses, limit_times, memo)
+            sep = real(self, cand, infl, M, witnesses, limit_times, memo, rho)
         finally:
             monkeypatch.setattr(lin, "USE_FUSED_ROWS", True)
         for a, r in zip(got, sep):
             assert a.shape == r.shape and np.array_equal(a, r)
         monkeypatch.setattr(lin, "USE_COMPILED_ROWS", False)
         try:
-            ref = real(self, cand, infl, M, witnesses, limit_times, memo)
+            ref = real(self, cand, infl, M, witnesses, limit_times, memo, rho)
         finally:
             monkeypatch.setattr(lin, "USE_COMPILED_ROWS", True)
         exact = not M.any()

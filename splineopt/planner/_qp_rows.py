@@ -89,16 +89,17 @@ def limit_rows(val: np.ndarray, phi: np.ndarray, reach: np.ndarray, lower: np.nd
 @njit(cache=True)
 def witness_rows(Q, F, I, lay, PC, HP, elink, n_links, reach, Fs, Is, lays, within, phi, need, mflat, val0, phi0,
                  reach0, lower0, upper0, val1, phi1, reach1, lower1, upper1, val2, phi2, reach2, lower2, upper2,
-                 safety, D, GR, codes, NEAR, counts):  # pragma: no cover
+                 safety, rho, trust, D, GR, codes, NEAR, counts):  # pragma: no cover
     """The planner's linearisation in one call: the obstacle rows of every witness configuration ``Q[i]``
     (:func:`splineopt.geometry._query_kernels.link_rows_many`, pieces placed at ``PC[i]`` / ``HP[i]``, into
     ``D``, ``GR``, ``codes``), the self pairs near each (:func:`~splineopt.geometry._query_kernels.self_near_many`
     with the self pairs' arrays ``Fs``, ``Is``, ``lays``, into ``NEAR``, ``counts``; ``NEAR`` with no column:
     none checked), and where every link of every witness is answered there and no self pair is near any
     witness, the rows themselves: :func:`clearance_rows`, then :func:`limit_rows` of the positions, velocities
-    and accelerations (``val*`` with no row: that derivative has no limit), stacked in that order (the rows'
-    upper bounds inf, the limits' their own).  Returns ``(1, A, lo, hi)``; ``(0, ...)`` with empty arrays where
-    the caller forms the rows from the filled arrays."""
+    and accelerations (``val*`` with no row: that derivative has no limit), and with ``trust`` the trust
+    region's box rows (the identity, bounds ``mflat - rho`` and ``mflat + rho``), stacked in that order (the
+    clearance rows' upper bounds inf).  Returns ``(1, A, lo, hi)``; ``(0, ...)`` with empty arrays where the
+    caller forms the rows from the filled arrays."""
     W = Q.shape[0]
     dof = Q.shape[1]
     warm = gjk_warm(lay[_RSUM, 1] * lay[_RSUM, 2])
@@ -123,7 +124,7 @@ def witness_rows(Q, F, I, lay, PC, HP, elink, n_links, reach, Fs, Is, lays, with
     R1, l1, h1 = limit_rows(val1, phi1, reach1, lower1, upper1, mflat, safety)
     R2, l2, h2 = limit_rows(val2, phi2, reach2, lower2, upper2, mflat, safety)
     n_c = Rc.shape[0]
-    n = n_c + R0.shape[0] + R1.shape[0] + R2.shape[0]
+    n = n_c + R0.shape[0] + R1.shape[0] + R2.shape[0] + (nv if trust else 0)
     A = np.empty((n, nv))
     lo = np.empty(n)
     hi = np.empty(n)
@@ -137,6 +138,12 @@ def witness_rows(Q, F, I, lay, PC, HP, elink, n_links, reach, Fs, Is, lays, with
         lo[at:at + m] = lb
         hi[at:at + m] = ub
         at += m
+    if trust:
+        A[at:] = 0.0
+        for i in range(nv):
+            A[at + i, i] = 1.0
+            lo[at + i] = mflat[i] - rho
+            hi[at + i] = mflat[i] + rho
     return 1, A, lo, hi
 
 
@@ -157,5 +164,5 @@ def warm_up() -> None:
     witness_rows(np.zeros((0, 2)), F, I_, lay, np.zeros((0, 0, 3)), np.zeros((0, 0, 4, 4)), np.zeros(0, np.int64), 0,
                  0.07, F, I_, lay, 0.02, np.zeros((0, 1)), 0.025, m, z2, np.zeros((0, 1)), z1, np.zeros(2),
                  np.zeros(2), z2, np.zeros((0, 1)), z1, np.zeros(2), np.zeros(2), z2, np.zeros((0, 1)), z1,
-                 np.zeros(2), np.zeros(2), 1e-5, np.zeros((0, 1)), np.zeros((0, 1, 2)), np.zeros(0, np.int64),
-                 np.zeros((0, 1), np.int64), np.zeros(0, np.int64))
+                 np.zeros(2), np.zeros(2), 1e-5, 0.6, True, np.zeros((0, 1)), np.zeros((0, 1, 2)),
+                 np.zeros(0, np.int64), np.zeros((0, 1), np.int64), np.zeros(0, np.int64))

@@ -44,7 +44,7 @@ from .bands import BAND_MIN_KNOTS, BAND_PAD, BAND_PROFILES, band_method, bump_ba
 from .certificates import Certificates
 from .detection import Detection, _remaining
 from .gc_pause import call_paused
-from .linearise import Linearisation, eye, linspace, rows_kernels
+from .linearise import Linearisation, linspace, rows_kernels
 from .qp import ActiveSetBackend, QPBackend
 from .results import Attempt, AvoidResult, Limits, check_limits, displacements_at
 from .scene_keeping import SceneKeeping
@@ -150,7 +150,8 @@ class Planner(SceneKeeping, Detection, Linearisation):
         w = np.ones(robot.dof) if weights is None else as_float_array("weights", weights, ndim=1)
         if w.shape != (robot.dof,) or np.any(w <= 0):
             raise ShapeError(f"weights must have shape ({robot.dof},) with positive entries, got {w}")
-        self.weights = w
+        self.weights = np.array(w, dtype=float)  # a copy, read-only: its diagonal matrix is kept (_weight_diag)
+        self.weights.setflags(write=False)
         self._qp: QPBackend = ActiveSetBackend() if qp is None else qp
         self._clock: Callable[[], float] = time.perf_counter if clock is None else clock
         self.certificates = Certificates()
@@ -315,6 +316,13 @@ class Planner(SceneKeeping, Detection, Linearisation):
                           f"collision backend failure: {exc}")
 
     # -- internals ------------------------------------------------------------------------------------
+    def _weight_diag(self) -> np.ndarray:
+        """diag(weights) (dof, dof), kept while ``weights`` is the same (read-only) array."""
+        got = self.__dict__.get("_wdiag")
+        if got is None or got[0] is not self.weights:
+            got = self._wdiag = (self.weights, np.diag(self.weights))
+        return got[1]
+
     def _candidates(self, traj: Trajectory, interval: tuple[float, float], t_now: float) -> list[int]:
         n = traj.n_segments
         a, b = interval
@@ -422,7 +430,7 @@ class Planner(SceneKeeping, Detection, Linearisation):
         G = phi_l.T @ phi_l / limit_times.size
         G.flat[:: k + 1] += 1e-9 * max(G.trace(), 1e-12)
         # P = 2 (G ⊗ diag(w)): the Kronecker product's entries G_ab w_i on the diagonal of each block
-        P = 2.0 * (G[:, None, :, None] * np.diag(self.weights)[None, :, None, :]).reshape(k * dof, k * dof)
+        P = 2.0 * (G[:, None, :, None] * self._weight_diag()[None, :, None, :]).reshape(k * dof, k * dof)
         M = np.zeros((k, dof))
         cand = u0
         rho = self.trust_region
@@ -432,16 +440,13 @@ class Planner(SceneKeeping, Detection, Linearisation):
             if self._clock() > deadline:
                 return Attempt(cand, knots, M, None, False, "time_budget spent", it - 1)
             tl = self._clock()
-            A, lo, hi = self._constraints(cand, infl, M, witnesses, limit_times, memo)
+            # the rows with the trust region as box rows on x around the current M
+            A, lo, hi = self._constraints(cand, infl, M, witnesses, limit_times, memo, rho)
             timings["linearise"] += self._clock() - tl
             if A is None:
                 return Attempt(cand, knots, M, None, False,
                                 "a pair is in collision with unknown depth and no usable normal", it)
             nv = k * dof
-            # trust region as box rows on x around the current M
-            A = np.concatenate([A, eye(nv)])
-            lo = np.concatenate([lo, M.ravel() - rho])
-            hi = np.concatenate([hi, M.ravel() + rho])
             tq = self._clock()
             try:
                 status, x = self._qp.solve(P, np.zeros(nv), A, lo, hi)

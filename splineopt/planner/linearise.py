@@ -216,9 +216,10 @@ class Linearisation:
                 memo[(0, ts.tobytes())] = got
 
     def _constraints(self, cand: Trajectory, infl: Influence, M: np.ndarray, witnesses: list[float],
-                     limit_times: np.ndarray, memo: dict | None = None):
+                     limit_times: np.ndarray, memo: dict | None = None, rho: float | None = None):
         """Rows of the linearised problem in x = vec(M_new) (k*dof): clearance at the witnesses, joint
-        limits at ``limit_times``; ``memo``: the unit responses' values kept between the steps of one SQP."""
+        limits at ``limit_times``, and with ``rho`` [rad] the trust region's box rows ``M - rho <= x <= M +
+        rho`` last; ``memo``: the unit responses' values kept between the steps of one SQP."""
         dof = cand.dof
         k = infl.k
         u0 = infl.u0
@@ -237,7 +238,8 @@ class Linearisation:
         kern = rows_kernels()
         fused = None
         if kern is not None and fast is not None and USE_FUSED_ROWS:
-            fused = self._fused(kern, fast, cand, infl, M, Q, ws, phi, reach, need, within, eng, limit_times, memo)
+            fused = self._fused(kern, fast, cand, infl, M, Q, ws, phi, reach, need, within, eng, limit_times, memo,
+                                rho)
         if fused is not None and len(fused) == 3:  # the whole linearisation in one compiled call
             return fused
         if fused is not None:  # its arrays: the rows below are formed from them
@@ -268,7 +270,7 @@ class Linearisation:
                 if single:
                     lo.append(np.array(single))
             return self._stack(rows, np.concatenate(lo) if len(lo) > 1 else lo[0], k * dof, cand, infl, M,
-                               limit_times, memo)
+                               limit_times, memo, rho)
         many = None if arrays is None else fast.answers(*arrays, reach)
         for j, s in enumerate(ws):
             q = Q[j]
@@ -304,11 +306,11 @@ class Linearisation:
                 placed = engine_links is None or bool(engine_links)
                 if self._self_rows(q, j, phi, eng, within, near_many, placed, mflat, rows, lo, jac_ready) is None:
                     return None, None, None
-        return self._stack(rows, np.array(lo), k * dof, cand, infl, M, limit_times, memo)
+        return self._stack(rows, np.array(lo), k * dof, cand, infl, M, limit_times, memo, rho)
 
     def _fused(self, kern: Any, fast: Any, cand: Trajectory, infl: Influence, M: np.ndarray, Q: np.ndarray,
                ws: np.ndarray, phi: np.ndarray, reach: float, need: float, within: float, eng: Any,
-               limit_times: np.ndarray, memo: dict | None) -> tuple | None:
+               limit_times: np.ndarray, memo: dict | None, rho: float | None = None) -> tuple | None:
         """:meth:`_constraints` by :func:`._qp_rows.witness_rows`: ``(A, lo, hi)`` where it formed every row,
         else ``(arrays, near_many)`` -- what :meth:`LinkRows.rows_arrays` and :func:`self_near_many` give, from
         the same call -- for the rows formed here; None where it does not apply (the pieces cannot be placed
@@ -339,7 +341,7 @@ class Linearisation:
         code, A, lo, hi = kern.witness_rows(
             _plain(Q), p["F"], p["I"], p["lay"], PC, HP, fast._elink, fast._n_links, float(reach),
             Fs, Is, lays, float(within), _plain(phi), float(need), _plain(mflat), *blocks[0], *blocks[1], *blocks[2],
-            LIMIT_SAFETY, D, GR, codes, near, counts)
+            LIMIT_SAFETY, 0.0 if rho is None else float(rho), rho is not None, D, GR, codes, near, counts)
         if code == 1:
             return A, lo, hi
         near_many = near_lists(near, counts) if near.shape[1] else None
@@ -412,9 +414,9 @@ class Linearisation:
         return True
 
     def _stack(self, rows: list, lo_a: np.ndarray, nv: int, cand: Trajectory, infl: Influence, M: np.ndarray,
-               limit_times: np.ndarray, memo: dict | None):
+               limit_times: np.ndarray, memo: dict | None, rho: float | None = None):
         """The clearance rows ``rows`` (single rows, or blocks of rows) / their lower bounds ``lo_a`` with the
-        joint-limit rows below them: ``(A, lo, hi)``."""
+        joint-limit rows below them, and with ``rho`` the trust region's box rows last: ``(A, lo, hi)``."""
         if len(rows) == 1:
             A = rows[0].reshape(-1, nv)
         elif rows:
@@ -423,7 +425,11 @@ class Linearisation:
             A = np.zeros((0, nv))
         hi_a = np.full(lo_a.size, np.inf)
         Al, ll, hl = self._limit_rows(cand, infl, M, limit_times, memo)
-        return np.concatenate([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
+        if rho is None:
+            return np.concatenate([A, Al]), np.concatenate([lo_a, ll]), np.concatenate([hi_a, hl])
+        m = M.ravel()
+        return (np.concatenate([A, Al, eye(nv)]), np.concatenate([lo_a, ll, m - rho]),
+                np.concatenate([hi_a, hl, m + rho]))
 
     def _limit_rows(self, cand: Trajectory, infl: Influence, M: np.ndarray, ts: np.ndarray,
                     memo: dict | None = None):
