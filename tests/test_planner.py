@@ -584,6 +584,18 @@ def test_limit_violation_of_a_clear_candidate_is_not_a_check_failure(monkeypatch
     assert "limit" in res.reason
 
 
+def _rows_one_by_one(monkeypatch, constraints, *args):
+    """``constraints(*args)`` (the planner's linearisation) with the compiled kernels called one by one instead of
+    the fused call (``USE_FUSED_ROWS`` off for that call only)."""
+    import splineopt.planner.linearise as lin
+
+    monkeypatch.setattr(lin, "USE_FUSED_ROWS", False)
+    try:
+        return constraints(*args)
+    finally:
+        monkeypatch.setattr(lin, "USE_FUSED_ROWS", True)
+
+
 def test_planner_weights_are_a_read_only_copy_and_their_diagonal_follows_a_new_array():
     """The planner keeps a read-only copy of ``weights`` (the caller's array stays writable and unchanged), and
     the diagonal matrix its QP objective reads is that of the array it holds now."""
@@ -616,11 +628,7 @@ def test_fused_rows_hand_back_their_arrays_where_self_pairs_are_near(monkeypatch
 
     def both(self, cand, infl, M, witnesses, limit_times, memo=None, rho=None):
         got = real(self, cand, infl, M, witnesses, limit_times, memo, rho)
-        monkeypatch.setattr(lin, "USE_FUSED_ROWS", False)
-        try:
-            sep = real(self, cand, infl, M, witnesses, limit_times, memo, rho)
-        finally:
-            monkeypatch.setattr(lin, "USE_FUSED_ROWS", True)
+        sep = _rows_one_by_one(monkeypatch, real, self, cand, infl, M, witnesses, limit_times, memo, rho)
         for a, r in zip(got, sep):
             assert (a is None and r is None) or (a.shape == r.shape and np.array_equal(a, r))
         return got
@@ -1139,11 +1147,7 @@ def test_the_planners_qp_rows_compiled_or_not_are_the_same(scene, monkeypatch):
     def both(self, cand, infl, M, witnesses, limit_times, memo=None, rho=None):
         got = real(self, cand, infl, M, witnesses, limit_times, memo, rho)
         # the fused call (witness_rows) forms the same rows as the kernels called one by one, bit for bit
-        monkeypatch.setattr(lin, "USE_FUSED_ROWS", False)
-        try:
-            sep = real(self, cand, infl, M, witnesses, limit_times, memo, rho)
-        finally:
-            monkeypatch.setattr(lin, "USE_FUSED_ROWS", True)
+        sep = _rows_one_by_one(monkeypatch, real, self, cand, infl, M, witnesses, limit_times, memo, rho)
         for a, r in zip(got, sep):
             assert a.shape == r.shape and np.array_equal(a, r)
         monkeypatch.setattr(lin, "USE_COMPILED_ROWS", False)

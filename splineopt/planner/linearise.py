@@ -350,28 +350,26 @@ class Linearisation:
     def _limit_inputs(self, cand: Trajectory, infl: Influence, ts: np.ndarray, memo: dict | None) -> list[tuple]:
         """Per derivative 0, 1, 2 (positions, velocities, accelerations), what :func:`._qp_rows.limit_rows`
         reads -- the values at ``ts`` [s], the unit responses, the most a row can change in the trust region,
-        the lower and the upper limit -- as :meth:`_limit_rows` forms them; a derivative without a limit gets
-        no time (no row)."""
+        the lower and the upper limit; a derivative without a finite limit gets no time (no row)."""
         dof = cand.dof
         u0 = infl.u0
         ts = np.asarray(ts, dtype=float)
         none = np.zeros(dof)
+        limits = {0: (self.robot.lower, self.robot.upper) if self.limits.position else None,
+                  1: None if self.limits.velocity is None else (-self.limits.velocity, self.limits.velocity),
+                  2: None if self.limits.acceleration is None else (-self.limits.acceleration,
+                                                                    self.limits.acceleration)}
         out = []
-        for nu, lo_j, hi_j in ((0, self.robot.lower, self.robot.upper) if self.limits.position else (0, None, None),
-                               (1, *self._limit_pair(self.limits.velocity)),
-                               (2, *self._limit_pair(self.limits.acceleration))):
-            if lo_j is None or not (np.isfinite(lo_j) | np.isfinite(hi_j)).any():
+        for nu in (0, 1, 2):
+            pair = limits[nu]
+            if pair is None or not (np.isfinite(pair[0]) | np.isfinite(pair[1])).any():
                 out.append((np.zeros((0, dof)), np.zeros((0, infl.k)), np.zeros(0), none, none))
                 continue
             at_u0, phi = self._unit_phi(infl, ts, nu, memo)
             val = at_u0 if cand is u0 else cand(ts, nu)
-            out.append((_plain(val), _plain(phi), self._reach(phi, nu, ts, memo), _plain(lo_j), _plain(hi_j)))
+            out.append((_plain(val), _plain(phi), self._reach(phi, nu, ts, memo), _plain(pair[0]),
+                        _plain(pair[1])))
         return out
-
-    @staticmethod
-    def _limit_pair(limit: Any) -> tuple[Any, Any]:
-        """(lower, upper) of a symmetric velocity or acceleration limit, (None, None) without one."""
-        return (None, None) if limit is None else (-limit, limit)
 
     def _reach(self, phi: np.ndarray, nu: int, ts: np.ndarray, memo: dict | None) -> np.ndarray:
         """The most a limit row of derivative ``nu`` at ``ts`` can change within the trust region (the same
@@ -433,27 +431,16 @@ class Linearisation:
 
     def _limit_rows(self, cand: Trajectory, infl: Influence, M: np.ndarray, ts: np.ndarray,
                     memo: dict | None = None):
+        """The limit rows of :meth:`_limit_inputs`' derivatives, by the compiled kernel or by numpy: ``(A, lo,
+        hi)``."""
         dof = cand.dof
         k = infl.k
-        u0 = infl.u0
         blocks, lows, highs = [], [], []
-        checks = []
-        if self.limits.position:
-            checks.append((0, self.robot.lower, self.robot.upper))
-        if self.limits.velocity is not None:
-            checks.append((1, -self.limits.velocity, self.limits.velocity))
-        if self.limits.acceleration is not None:
-            checks.append((2, -self.limits.acceleration, self.limits.acceleration))
         mflat = M.ravel()
         kern = rows_kernels()
-        for nu, lo_j, hi_j in checks:
-            finite = np.isfinite(lo_j) | np.isfinite(hi_j)
-            if not finite.any():
+        for val, phi, reach, lo_j, hi_j in self._limit_inputs(cand, infl, ts, memo):
+            if not val.shape[0]:
                 continue
-            ts = np.asarray(ts, dtype=float)
-            at_u0, phi = self._unit_phi(infl, ts, nu, memo)  # (T, dof), (T, k)
-            val = at_u0 if cand is u0 else cand(ts, nu)  # (T, dof)
-            reach = self._reach(phi, nu, ts, memo)  # most a row can change in the trust region
             if kern is not None:
                 R, lows_j, highs_j = kern.limit_rows(val, phi, reach, lo_j, hi_j, mflat, LIMIT_SAFETY)
                 if R.shape[0]:
@@ -462,6 +449,7 @@ class Linearisation:
                     highs.append(highs_j)
                 continue
             # only rows that can become active within the trust region
+            finite = np.isfinite(lo_j) | np.isfinite(hi_j)
             near_all = (val - reach[:, None] <= lo_j) | (val + reach[:, None] >= hi_j)
             for j in (finite & near_all.any(axis=0)).nonzero()[0].tolist():
                 near = near_all[:, j]
