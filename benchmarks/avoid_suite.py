@@ -753,23 +753,33 @@ def run_scene(spec: SceneSpec, *, methods: tuple[str, ...] | None = None) -> dic
         methods = default_methods()
     b = build(spec)
     out: dict[str, Any] = {"scene": asdict(spec), "results": {}, "_objects": {"built": b}}
+    # each method starts on a quiet process: no earlier method's idle worker threads still spinning
+    # (_bench.settle; the time waited is kept with the method's record)
+    waited = _bench.settle()
     rec, res = run_splineopt(b)
+    rec["settle_s"] = waited
     out["results"]["splineopt"] = rec
     out["_objects"]["splineopt"] = res
     if "recompute" in methods:
+        waited = _bench.settle()
         rec_b, tr_b = run_recompute(b, res)
+        rec_b["settle_s"] = waited
         # the deviation outside the span is measured against splineopt's span for both global methods
         out["results"]["recompute"] = rec_b
         out["_objects"]["recompute"] = tr_b
     if "global_opt" in methods:
+        waited = _bench.settle()
         rec_c, tr_c = run_global_opt(b)
+        rec_c["settle_s"] = waited
         if tr_c is not None and res.changed_span is not None:
             rec_c.update({k: v for k, v in quality(b.traj, tr_c, spec, res.changed_span).items()
                           if k == "dev_outside_rad"})
         out["results"]["global_opt"] = rec_c
         out["_objects"]["global_opt"] = tr_c
     if "drake" in methods:
+        waited = _bench.settle()
         rec_d, tr_d = run_drake(b)
+        rec_d["settle_s"] = waited
         if tr_d is not None and res.changed_span is not None:
             rec_d["dev_outside_rad"] = quality(b.traj, tr_d, spec, res.changed_span)["dev_outside_rad"]
         out["results"]["drake"] = rec_d
@@ -1026,7 +1036,22 @@ def _ratio(row: dict[str, Any], key: str) -> str:
     return f"{_f(row[f'peak_{key}_ratio_median'], '.4g')} / {_f(row[f'peak_{key}_ratio_max'], '.4g')}"
 
 
-def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: int) -> str:
+def _settled(records: list[dict[str, Any]] | None) -> str:
+    """How often a method had to wait for another thread of the process to go idle before it started."""
+    if not records:
+        return "no records"
+    parts = []
+    for m in METHODS:
+        waits = [r["results"][m]["settle_s"] for r in records if "settle_s" in r["results"].get(m, {})]
+        if waits:
+            busy = [w for w in waits if w > 1.5 * _bench.SETTLE_WINDOW_S]
+            parts.append(f"{m} waited on {len(busy)} of {len(waits)} scenes"
+                         + (f" (median {_f(1e3 * float(np.median(busy)))} ms)" if busy else ""))
+    return "; ".join(parts) or "no waits recorded"
+
+
+def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: int,
+             records: list[dict[str, Any]] | None = None) -> str:
     drake_line = (f"drake {env['drake']} ({env['drake_solver']}; {drake_peer.SAMPLES} minimum-distance samples, "
                   f"bound {DRAKE_BOUND} m, cap {drake_peer.TIME_CAP:g} s per solve)" if env.get("drake")
                   else "drake not installed (peer skipped)")
@@ -1043,7 +1068,9 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
              "span on [t_0, t_n] (median / max over the successes); past = on [t_0, t_now].  "
              "Peak ratios new / original (on [t_now, t_n], successes only): median / max over the scenes; "
              "mean disp = median over the scenes of the mean |Δq(t_k)| of the knots that moved [rad].  "
-             "Success = certified by splineopt.check on [t_now, t_n] for every method.", ""]
+             "Success = certified by splineopt.check on [t_now, t_n] for every method.  "
+             "Each method starts on a quiet process (_bench.settle: no earlier method's idle threads still "
+             f"busy-waiting); {_settled(records)}.", ""]
     lines += ["## Latency side by side", "", "| robot | method | n | success | median ms | p95 ms | max ms |",
               "|---|---|---|---|---|---|---|"]
     for robot in ("arm7", "planar4"):
@@ -1230,12 +1257,16 @@ def run_dense(specs: list[SceneSpec], *, progress: Callable[[str], None] | None 
     for spec in specs:
         for spacing in DENSE_SPACINGS:
             b = build(spec, spacing)
+            waited = _bench.settle()
             rec, res = run_splineopt(b)
+            rec["settle_s"] = waited
             row: dict[str, Any] = {"index": spec.index, "robot": spec.robot, "spacing_s": spacing,
                                    "knots": int(b.traj.n_segments + 1), "splineopt": rec,
                                    "budget_s": so.planner.DEFAULT_TIME_BUDGET}
             if with_global:
+                waited = _bench.settle()
                 row["global_opt"], _ = run_global_opt(b)
+                row["global_opt"]["settle_s"] = waited
             out.append(row)
             if progress is not None:
                 g = row.get("global_opt")
@@ -1360,7 +1391,7 @@ def main(argv: list[str] | None = None) -> int:
     records, env = run_suite(n, args.seed, progress=lambda s: print(s, flush=True), workers=args.workers,
                              scheduler=args.scheduler, methods=methods)
     summary = summarise(records)
-    md = markdown(summary, env, n, args.seed)
+    md = markdown(summary, env, n, args.seed, records)
     dense: list[dict[str, Any]] = []
     if args.dense:
         dense = run_dense(make_suite(n, args.seed),

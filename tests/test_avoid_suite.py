@@ -12,6 +12,8 @@ first check's samples on [t_now, t_n].
 from __future__ import annotations
 
 import math
+import threading
+import time
 from dataclasses import asdict
 
 import numpy as np
@@ -22,6 +24,7 @@ from scipy.interpolate import make_interp_spline
 import splineopt as so
 
 suite = load_avoid_suite()
+bench = suite._bench
 
 #: the two scenes: (index, robot, kind) with spheres only (the oracle's shape)
 SMOKE = ((0, "arm7", ("static", "lot")), (1, "planar4", ("moving", "little")))
@@ -84,6 +87,8 @@ def test_result_structure(records):
         for m, r in rec["results"].items():
             assert isinstance(r["success"], bool), m
             assert math.isfinite(r["latency_s"]) and r["latency_s"] > 0.0, m
+            # each method started after _bench.settle(): at least one quiet window, at most its cap
+            assert bench.SETTLE_WINDOW_S <= r["settle_s"] <= bench.SETTLE_MAX_S + 0.1, m
             if m == "drake" and rec["_objects"]["drake"] is None:
                 continue  # no trajectory came back (its reason says why): no quality figures
             for key in ("dev_outside_rad", "dev_past_rad", "peak_v_ratio", "peak_a_ratio", "peak_j_ratio",
@@ -182,8 +187,9 @@ def test_summary_and_table(records):
     assert len(summary["planar4"]["targets"]) == 4
     env = suite.environment()
     env["loadavg_after"] = env["loadavg_before"]
-    md = suite.markdown(summary, env, 2, SEED)
+    md = suite.markdown(summary, env, 2, SEED, records)
     assert "| arm7 | splineopt | 1 |" in md and "| planar4 | global_opt | 1 |" in md
+    assert "splineopt waited on " in md and " of 2 scenes" in md
     assert "event latency median <= 2 ms" in md and "| event: median (mean share) |" in md
     for line in suite.target_lines(summary):
         assert line in md and line.split()[0] in ("PASS", "MISS")
@@ -339,3 +345,39 @@ def test_drake_cap_kills_the_solver_process_and_the_next_scene_runs(monkeypatch)
         spec = suite.make_scene(1, SEED, robot=robot, kind=("static", "lot"), shapes=("sphere",))
         rec, tr = suite.run_drake(suite.build(spec))
         assert tr is not None and not rec["killed"] and rec["isolated"], rec["reason"]
+
+
+def _spin(seconds: float) -> threading.Thread:
+    """A thread that keeps one CPU busy for ``seconds`` [s] (an idle solver thread busy-waiting)."""
+    def run() -> None:
+        end = time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            pass
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    return th
+
+
+def test_settle_waits_for_a_busy_thread_of_the_process():
+    th = _spin(0.15)
+    waited = bench.settle()
+    assert not th.is_alive()  # it returned only once the other thread had stopped
+    assert waited < bench.SETTLE_MAX_S
+    th.join()
+
+
+def test_settle_returns_at_its_cap_beside_a_thread_that_stays_busy():
+    th = _spin(1.0)
+    waited = bench.settle(max_wait=0.1)
+    assert 0.1 <= waited < 1.0 and th.is_alive()
+    th.join()
+
+
+def test_settle_on_a_quiet_process_watches_one_window(monkeypatch):
+    th = _spin(0.05)
+    th.join()  # nothing else of this process runs now
+    sleeps = []
+    real = time.sleep
+    monkeypatch.setattr(bench.time, "sleep", lambda s: (sleeps.append(s), real(s)))
+    bench.settle()
+    assert sleeps == [bench.SETTLE_WINDOW_S]
