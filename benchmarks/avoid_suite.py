@@ -746,6 +746,15 @@ def run_drake(b: Built) -> tuple[dict[str, Any], SplineTrajectory | None]:
     return rec, tr
 
 
+def _on_quiet(run: Callable[..., tuple[dict[str, Any], Any]], *args: Any) -> tuple[dict[str, Any], Any]:
+    """``run(*args)`` (a method: its record and its answer) started on a quiet process -- no earlier method's
+    idle worker threads still spinning (:func:`_bench.settle`) -- with the time waited [s] in its record."""
+    waited = _bench.settle()
+    rec, out = run(*args)
+    rec["settle_s"] = waited
+    return rec, out
+
+
 def run_scene(spec: SceneSpec, *, methods: tuple[str, ...] | None = None) -> dict[str, Any]:
     """Every method on one scene (default :func:`default_methods`); returns the scene record with a result
     per method (and the objects under ``"_objects"``, dropped before writing JSON)."""
@@ -753,33 +762,23 @@ def run_scene(spec: SceneSpec, *, methods: tuple[str, ...] | None = None) -> dic
         methods = default_methods()
     b = build(spec)
     out: dict[str, Any] = {"scene": asdict(spec), "results": {}, "_objects": {"built": b}}
-    # each method starts on a quiet process: no earlier method's idle worker threads still spinning
-    # (_bench.settle; the time waited is kept with the method's record)
-    waited = _bench.settle()
-    rec, res = run_splineopt(b)
-    rec["settle_s"] = waited
+    rec, res = _on_quiet(run_splineopt, b)
     out["results"]["splineopt"] = rec
     out["_objects"]["splineopt"] = res
     if "recompute" in methods:
-        waited = _bench.settle()
-        rec_b, tr_b = run_recompute(b, res)
-        rec_b["settle_s"] = waited
+        rec_b, tr_b = _on_quiet(run_recompute, b, res)
         # the deviation outside the span is measured against splineopt's span for both global methods
         out["results"]["recompute"] = rec_b
         out["_objects"]["recompute"] = tr_b
     if "global_opt" in methods:
-        waited = _bench.settle()
-        rec_c, tr_c = run_global_opt(b)
-        rec_c["settle_s"] = waited
+        rec_c, tr_c = _on_quiet(run_global_opt, b)
         if tr_c is not None and res.changed_span is not None:
             rec_c.update({k: v for k, v in quality(b.traj, tr_c, spec, res.changed_span).items()
                           if k == "dev_outside_rad"})
         out["results"]["global_opt"] = rec_c
         out["_objects"]["global_opt"] = tr_c
     if "drake" in methods:
-        waited = _bench.settle()
-        rec_d, tr_d = run_drake(b)
-        rec_d["settle_s"] = waited
+        rec_d, tr_d = _on_quiet(run_drake, b)
         if tr_d is not None and res.changed_span is not None:
             rec_d["dev_outside_rad"] = quality(b.traj, tr_d, spec, res.changed_span)["dev_outside_rad"]
         out["results"]["drake"] = rec_d
@@ -1257,16 +1256,12 @@ def run_dense(specs: list[SceneSpec], *, progress: Callable[[str], None] | None 
     for spec in specs:
         for spacing in DENSE_SPACINGS:
             b = build(spec, spacing)
-            waited = _bench.settle()
-            rec, res = run_splineopt(b)
-            rec["settle_s"] = waited
+            rec, res = _on_quiet(run_splineopt, b)
             row: dict[str, Any] = {"index": spec.index, "robot": spec.robot, "spacing_s": spacing,
                                    "knots": int(b.traj.n_segments + 1), "splineopt": rec,
                                    "budget_s": so.planner.DEFAULT_TIME_BUDGET}
             if with_global:
-                waited = _bench.settle()
-                row["global_opt"], _ = run_global_opt(b)
-                row["global_opt"]["settle_s"] = waited
+                row["global_opt"], _ = _on_quiet(run_global_opt, b)
             out.append(row)
             if progress is not None:
                 g = row.get("global_opt")
