@@ -700,6 +700,52 @@ def test_checks_with_the_obstacle_and_self_pairs_swept_apart_agree_with_one_swee
     assert verdicts == {True, False}
 
 
+
+def test_short_spans_are_swept_apart_only_where_the_driver_takes_them(monkeypatch):
+    """On a span shorter than certify.SPLIT_MIN_SPAN, check() sweeps the obstacle and self pairs apart where
+    the compiled driver takes the obstacle pairs' sweep (two driven sweeps beat one sample-by-sample sweep
+    over every pair), with the verdict and conflicts of one sweep over every pair; with the driver off the
+    span keeps one sweep."""
+    pytest.importorskip("numba")
+    from splineopt.geometry import certify, compiled_sweep
+
+    made = []
+    plain = certify._plain_sweeps
+
+    def spy(*args):
+        out = plain(*args)
+        made.append(len(out))
+        return out
+
+    monkeypatch.setattr(certify, "_plain_sweeps", spy)
+    rng = np.random.default_rng(83)
+    robot = models.robot("arm7")
+    verdicts = set()
+    for _ in range(8):
+        traj, box = _arm_case(rng, robot)
+        scene = so.Scene([box])
+        for u in np.linspace(0.3, 3.4, 8):
+            kw = dict(margin=0.02, t_span=(float(u), float(u) + 0.3), self_collision=True, self_margin=0.005)
+            assert kw["t_span"][1] - kw["t_span"][0] < certify.SPLIT_MIN_SPAN
+            made.clear()
+            apart = so.check(traj, robot, scene, **kw)
+            assert made == [2]
+            monkeypatch.setattr(certify, "SPLIT_SWEEPS", False)
+            together = so.check(traj, robot, scene, **kw)
+            monkeypatch.setattr(certify, "SPLIT_SWEEPS", True)
+            assert apart.certified == together.certified and apart.complete and together.complete
+            assert [(c.link, c.obstacle, c.kind) for c in apart.conflicts] == [
+                (c.link, c.obstacle, c.kind) for c in together.conflicts]
+            if apart.certified:
+                assert apart.min_clearance >= kw["margin"] and apart.min_self_clearance >= kw["self_margin"]
+            monkeypatch.setattr(compiled_sweep, "USE_DRIVER", False)
+            made.clear()
+            alone = so.check(traj, robot, scene, **kw)
+            monkeypatch.setattr(compiled_sweep, "USE_DRIVER", True)
+            assert made == [1] and alone.certified == apart.certified
+            verdicts.add(apart.certified)
+    assert verdicts == {True, False}
+
 def test_compiled_pair_loop_leaves_nothing_given_when_a_backend_fails(monkeypatch):
     """A backend failure while the compiled loop has coal measure a pair it hands back (hulls that touch: two
     boxes whose faces pass through a vertex of two links' hulls) propagates (check() reports it) and leaves

@@ -231,7 +231,7 @@ def check(
                                a, b)
     else:
         sweeps = _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, bool(self_collision), sm, stride,
-                               bool(hierarchy) or b - a < SPLIT_MIN_SPAN)
+                               bool(hierarchy), a, b)
     try:
         for sw, spans, best_t in sweeps:
             left = max_samples - sum(x[0].samples for x in sweeps)  # the cap is the check's, over its sweeps
@@ -349,15 +349,16 @@ def _spans(swept: SweptSpheres, ks: np.ndarray, proved: np.ndarray, a: float, b:
     return out
 
 
-def _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride, together):
-    """The sweeps of a check without swept spheres: ``[(Sweep, None, None)]`` -- one over every pair, or,
-    unless ``together`` (a coarse pass asked for, or a span shorter than ``SPLIT_MIN_SPAN``) and where the
-    obstacle pairs alone can take the compiled pair loop (:meth:`Sweep._loop_setup`), one over the obstacle
-    pairs and one over the self pairs (each then steps by its own pairs' covers)."""
+def _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride, together, a, b):
+    """The sweeps of a check of [a, b] [s] without swept spheres: ``[(Sweep, None, None)]`` -- one over every
+    pair, or, unless ``together`` (a coarse pass asked for) and where the obstacle pairs alone can take the
+    compiled pair loop (:meth:`Sweep._loop_setup`), one over the obstacle pairs and one over the self pairs
+    (each then steps by its own pairs' covers) -- on a span shorter than ``SPLIT_MIN_SPAN`` only where the
+    compiled driver takes the obstacle pairs' sweep of it (:meth:`Sweep._drive_setup`)."""
     if together or not (len(sc) and self_collision and eng.self_pairs.n and SPLIT_SWEEPS):
         return [(Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride), None, None)]
     obstacles = Sweep(traj, robot, sc, eng, m, tol, deadline, False, sm, stride)
-    if obstacles._loop is None:
+    if obstacles._loop is None or (b - a < SPLIT_MIN_SPAN and not obstacles.driven(a, b)):
         return [(Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride), None, None)]
     own = Sweep(traj, robot, sc, eng, m, tol, deadline, True, sm, stride, obstacles=False)
     own._read_from = obstacles  # both sweep [a, b]: one compiled reader
@@ -367,7 +368,9 @@ def _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, st
 #: whether a check without swept spheres sweeps the obstacle pairs and the self pairs separately where the
 #: obstacle pairs can take the compiled pair loop (see _plain_sweeps); False: one sweep over every pair
 SPLIT_SWEEPS = True
-#: spans shorter than this [s] are swept once over every pair (two sweeps do not pay there)
+#: spans shorter than this [s] are swept once over every pair unless the compiled driver takes them: two sweeps
+#: sample by sample do not pay there, two driven ones do (measured 2.2-3x faster than one sample-by-sample sweep
+#: over every pair on 0.05-0.45 s spans of the bundled arm)
 SPLIT_MIN_SPAN = 0.5
 
 

@@ -376,6 +376,8 @@ class CompiledSample:
         """Take the trajectory's compiled reader of [a, b] (its optional ``sampler``; see
         :meth:`splineopt.Trajectory.sampler`) for the samples of a sweep over it, or none."""
         traj = self.traj
+        if self._read_span == (a, b) and self._reader is not None:
+            return  # this sweep's reader of [a, b] (stateless, reading this very trajectory)
         src = self._read_from
         if src is not None and src._read_span == (a, b) and src.traj is traj and src._reader is not None:
             reader = src._reader  # the reader the other sweep of the check took over [a, b] (stateless)

@@ -241,6 +241,12 @@ class CompiledSweep:
     #: emptied at its first run, so that a sweep's answers never depend on the sweeps before it
     _warm_own = False
 
+    def driven(self, a: float, b: float) -> bool:
+        """Whether the compiled driver takes this sweep's run over [a, b] [s] (the trajectory's compiled reader
+        of it taken, as the run takes it)."""
+        self._read(a, b)
+        return self._drive_setup() is not None
+
     def _drive_setup(self) -> dict[str, Any] | None:
         """The driver's arrays for this sweep (robot and scene arrays kept on the engine), or None where it
         does not apply (see the module docstring)."""
