@@ -703,9 +703,9 @@ def test_checks_with_the_obstacle_and_self_pairs_swept_apart_agree_with_one_swee
 
 def test_short_spans_are_swept_apart_only_where_the_driver_takes_them(monkeypatch):
     """On a span shorter than certify.SPLIT_MIN_SPAN, check() sweeps the obstacle and self pairs apart where
-    the compiled driver takes the obstacle pairs' sweep (two driven sweeps beat one sample-by-sample sweep
-    over every pair), with the verdict and conflicts of one sweep over every pair; with the driver off the
-    span keeps one sweep."""
+    the compiled driver takes both sweeps (two driven sweeps beat one sample-by-sample sweep over every
+    pair), with the verdict and conflicts of one sweep over every pair; with the driver off, or not taking
+    the self pairs' sweep, the span keeps one sweep."""
     pytest.importorskip("numba")
     from splineopt.geometry import certify, compiled_sweep
 
@@ -718,6 +718,11 @@ def test_short_spans_are_swept_apart_only_where_the_driver_takes_them(monkeypatc
         return out
 
     monkeypatch.setattr(certify, "_plain_sweeps", spy)
+    driven = compiled_sweep.CompiledSweep.driven
+
+    def obstacles_only(sw, a, b):  # the driver takes the obstacle pairs' sweep only
+        return driven(sw, a, b) and sw.n_obs > 0
+
     rng = np.random.default_rng(83)
     robot = models.robot("arm7")
     verdicts = set()
@@ -742,6 +747,11 @@ def test_short_spans_are_swept_apart_only_where_the_driver_takes_them(monkeypatc
             made.clear()
             alone = so.check(traj, robot, scene, **kw)
             monkeypatch.setattr(compiled_sweep, "USE_DRIVER", True)
+            assert made == [1] and alone.certified == apart.certified
+            monkeypatch.setattr(compiled_sweep.CompiledSweep, "driven", obstacles_only)
+            made.clear()
+            alone = so.check(traj, robot, scene, **kw)
+            monkeypatch.setattr(compiled_sweep.CompiledSweep, "driven", driven)
             assert made == [1] and alone.certified == apart.certified
             verdicts.add(apart.certified)
     assert verdicts == {True, False}

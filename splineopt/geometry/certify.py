@@ -354,14 +354,16 @@ def _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, st
     pair, or, unless ``together`` (a coarse pass asked for) and where the obstacle pairs alone can take the
     compiled pair loop (:meth:`Sweep._loop_setup`), one over the obstacle pairs and one over the self pairs
     (each then steps by its own pairs' covers) -- on a span shorter than ``SPLIT_MIN_SPAN`` only where the
-    compiled driver takes the obstacle pairs' sweep of it (:meth:`Sweep._drive_setup`)."""
+    compiled driver takes both sweeps of it (:meth:`Sweep.driven`)."""
     if together or not (len(sc) and self_collision and eng.self_pairs.n and SPLIT_SWEEPS):
         return [(Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride), None, None)]
     obstacles = Sweep(traj, robot, sc, eng, m, tol, deadline, False, sm, stride)
-    if obstacles._loop is None or (b - a < SPLIT_MIN_SPAN and not obstacles.driven(a, b)):
+    if obstacles._loop is None:
         return [(Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride), None, None)]
     own = Sweep(traj, robot, sc, eng, m, tol, deadline, True, sm, stride, obstacles=False)
     own._read_from = obstacles  # both sweep [a, b]: one compiled reader
+    if b - a < SPLIT_MIN_SPAN and not (obstacles.driven(a, b) and own.driven(a, b)):
+        return [(Sweep(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, stride), None, None)]
     return [(obstacles, None, None), (own, None, None)]
 
 
