@@ -256,14 +256,19 @@ GAP_URDF = """<?xml version="1.0"?>
 
 def load_avoid_suite():
     """``benchmarks/avoid_suite.py`` as a module (loaded once per test process)."""
+    return load_benchmark("avoid_suite")
+
+
+def load_benchmark(stem: str):
+    """``benchmarks/<stem>.py`` as a module, named ``<stem>_under_test`` (loaded once per test process)."""
     import importlib.util
     import sys
     from pathlib import Path
 
-    name = "avoid_suite_under_test"
+    name = f"{stem}_under_test"
     if name in sys.modules:
         return sys.modules[name]
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "avoid_suite.py"
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{stem}.py"
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod  # dataclasses look their module up while the class is created

@@ -3,30 +3,16 @@ kernel timed, compares short spans swept apart and together, and leaves the libr
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import pytest
+from _oracles import load_benchmark
 
 pytest.importorskip("numba")
 
 
-def _load():
-    name = "check_split_under_test"
-    if name in sys.modules:
-        return sys.modules[name]
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "check_split.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_check_split_replays_the_events_checks_and_restores_the_library(tmp_path):
-    cs = _load()
+    cs = load_benchmark("check_split")
     from splineopt.geometry import certify, compiled_sweep
     from splineopt.planner import core, detection
 

@@ -700,7 +700,6 @@ def test_checks_with_the_obstacle_and_self_pairs_swept_apart_agree_with_one_swee
     assert verdicts == {True, False}
 
 
-
 def test_short_spans_are_swept_apart_only_where_the_driver_takes_them(monkeypatch):
     """On a span shorter than certify.SPLIT_MIN_SPAN, check() sweeps the obstacle and self pairs apart where
     the compiled driver takes both sweeps (two driven sweeps beat one sample-by-sample sweep over every
@@ -755,6 +754,7 @@ def test_short_spans_are_swept_apart_only_where_the_driver_takes_them(monkeypatc
             assert made == [1] and alone.certified == apart.certified
             verdicts.add(apart.certified)
     assert verdicts == {True, False}
+
 
 def test_compiled_pair_loop_leaves_nothing_given_when_a_backend_fails(monkeypatch):
     """A backend failure while the compiled loop has coal measure a pair it hands back (hulls that touch: two

@@ -371,8 +371,8 @@ def _plain_sweeps(traj, robot, sc, eng, m, tol, deadline, self_collision, sm, st
 #: obstacle pairs can take the compiled pair loop (see _plain_sweeps); False: one sweep over every pair
 SPLIT_SWEEPS = True
 #: spans shorter than this [s] are swept once over every pair unless the compiled driver takes them: two sweeps
-#: sample by sample do not pay there, two driven ones do (measured 2.2-3x faster than one sample-by-sample sweep
-#: over every pair on 0.05-0.45 s spans of the bundled arm)
+#: sample by sample do not pay there, two driven ones do (measured 2.1-3.0x faster than one sample-by-sample sweep
+#: over every pair on 0.05-0.45 s spans of the bundled arm: benchmarks/check_split.py)
 SPLIT_MIN_SPAN = 0.5
 
 
