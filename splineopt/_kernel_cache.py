@@ -26,7 +26,8 @@ logger = logging.getLogger(__name__)
 KERNEL_MODULES = ("splineopt.splines._bound_kernels", "splineopt.geometry._gjk", "splineopt.geometry._lever_kernels",
                   "splineopt.geometry._sample_loop", "splineopt.geometry._placement", "splineopt.geometry._views",
                   "splineopt.geometry._sweep_driver",
-                  "splineopt.geometry._query_kernels", "splineopt.planner._dense_qp", "splineopt.planner._qp_rows")
+                  "splineopt.geometry._query_kernels", "splineopt.planner._dense_qp", "splineopt.planner._qp_rows",
+                  "splineopt.modify._correction_kernels")
 #: the file, in each cache directory, holding the hash the cache files there were compiled from
 STAMP_FILE = "splineopt-kernels.stamp"
 

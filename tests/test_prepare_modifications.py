@@ -19,6 +19,7 @@ from conftest import random_problem, random_times, seed_of
 import splineopt as so
 import splineopt.modify.bspline_optimal as corr
 from splineopt.errors import DomainError, InputError, MethodError, NonFiniteError
+from splineopt.modify import bspline_compiled
 from splineopt.modify.bspline_batch import generic_knots, weight_table
 from splineopt.modify.bspline_common import _local_collocation
 from splineopt.modify.bspline_weights import correction_weights
@@ -33,6 +34,23 @@ CASES = [
     ("bspline", "three-point", "S", 2), ("cubic", "trig3", "S", 2), ("cubic", "trig4", "S", 2),
     ("cubic", "quintic", "S", 2), ("trig3", "local", "S", 2), ("trig4", "local", "S", 2),
 ]
+
+#: the cases with the B-spline engine run with its correction tables from numpy and from the compiled kernel
+CASE_PATHS = [(*case, path) for case in CASES
+              for path in (("numpy", "compiled") if case[0] == "bspline" else ("numpy",))]
+
+
+@pytest.fixture
+def corrections_path(request):
+    """The path of the B-spline correction tables for the test: ``"numpy"`` or ``"compiled"``
+    (:func:`splineopt.modify.bspline_compiled.use_compiled_corrections`); the previous state is restored."""
+    was = bspline_compiled._kernel is not None
+    path = getattr(request, "param", "numpy")
+    if path == "compiled":
+        pytest.importorskip("numba")
+    assert bspline_compiled.use_compiled_corrections(path == "compiled") is (path == "compiled")
+    yield path
+    bspline_compiled.use_compiled_corrections(was)
 
 
 def _lp_oracle(tk, i, criterion, window, min_row=0):
@@ -145,8 +163,9 @@ def _twins(engine, n, rng, dof=3):
     return so.plan(t, q, v0=v0, vn=vn, engine=engine), so.plan(t, q, v0=v0, vn=vn, engine=engine)
 
 
-@pytest.mark.parametrize("engine,method,criterion,window", CASES)
-def test_prepared_modifications_equal_unprepared_ones(engine, method, criterion, window):
+@pytest.mark.parametrize("engine,method,criterion,window,corrections_path", CASE_PATHS,
+                         indirect=["corrections_path"])
+def test_prepared_modifications_equal_unprepared_ones(engine, method, criterion, window, corrections_path):
     """After prepare_modifications every knot's modification (and a second one next to it, on the patched
     pieces) equals the unprepared twin's to 1e-12, raises the same errors, and computes nothing new."""
     rng = np.random.default_rng(seed_of("twins", engine, method, criterion, window))
@@ -198,8 +217,9 @@ def test_prepared_modifications_equal_unprepared_ones(engine, method, criterion,
     assert warm._ctx.computed >= before
 
 
-@pytest.mark.parametrize("engine,method,criterion,window", CASES)
-def test_prepare_makes_every_first_call_hit(engine, method, criterion, window):
+@pytest.mark.parametrize("engine,method,criterion,window,corrections_path", CASE_PATHS,
+                         indirect=["corrections_path"])
+def test_prepare_makes_every_first_call_hit(engine, method, criterion, window, corrections_path):
     """Counter, not timing: after prepare_modifications, the first modification at every knot of a long
     trajectory computes no correction data, nor do those of a trajectory derived from it (same lineage);
     preparing again adds nothing."""
@@ -229,7 +249,8 @@ def test_prepare_makes_every_first_call_hit(engine, method, criterion, window):
     assert ctx.tables.keys() == tables.keys() and all(ctx.tables[k] is tables[k] for k in tables)
 
 
-def test_prepare_after_t_now_and_shrunk_windows():
+@pytest.mark.parametrize("corrections_path", ["numpy", "compiled"], indirect=True)
+def test_prepare_after_t_now_and_shrunk_windows(corrections_path):
     """With t_now, knots at or before it are not prepared; any later t_now's shrunk windows are."""
     rng = np.random.default_rng(11)
     traj, _ = _twins("bspline", 60, rng)

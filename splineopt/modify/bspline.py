@@ -15,8 +15,12 @@ import numpy as np
 from ..errors import MethodError
 from ..splines.algebraic import bspline_knot_hermite
 from ..splines.lineage import Lineage, Pieces
+from . import bspline_compiled
 from .bspline_batch import WeightTable, interior_knot_values, knot_frame, knot_hermite, weight_tables
 from .bspline_common import Correction
+from .bspline_fixed import end_rule, one_point_note
+from .bspline_optimal import _note as optimal_note
+from .bspline_optimal import _window as optimal_window
 from .bspline_optimal import optimal_corrections
 from .bspline_weights import correction_weights
 
@@ -72,14 +76,15 @@ class PreparedWeights:
         n1 = table.ok.shape[0]
         self.updates: list = [None] * n1
         self.corrections: list = [None] * n1
-        #: the knots whose correction is here: the table's, and the few set by :func:`prepare`
+        #: the knots whose correction is here: the table's, and the few set by :func:`prepare` (their
+        #: ``updates`` entry set, their ``corrections`` entry a Correction or one pending, built on first use)
         self.has = np.array(table.ok)
 
 
 def _note(method: str, criterion: str, k: int, window: int, offset: int) -> str:
     """The note :mod:`.bspline_fixed` / :mod:`.bspline_optimal` give a correction at a generic knot."""
     if method == "one-point":
-        return f"eq. 11: moves d_{k} (row {k + 1}) only; the neighbouring knots q_(i-1), q_(i+1) move as well"
+        return one_point_note(k)
     if method == "three-point":
         return ("eq. 16 (corrected, math.md §3): moves d_(i-1), d_i, d_(i+1) (rows i..i+2); q_(i±1) and q_(i±2) "
                 "move as well")
@@ -119,9 +124,38 @@ def _table_parts(ctx: Lineage, tab: WeightTable, k: int) -> tuple[int, np.ndarra
             (float(ctx.tk[r0]), float(ctx.tk[r1 + 3])), knots, tab.effects[k, a : a + k1 - k0])
 
 
+class _Pending:
+    """A correction :func:`prepare` settled with the compiled kernel and keeps as its update: the
+    :class:`Correction` (its note worded as the per-knot path words it) is built on first use."""
+
+    __slots__ = ("k", "min_row", "method", "criterion", "window", "up")
+
+    def __init__(self, k: int, min_row: int, method: str, criterion: str | None, window: int,
+                 up: _BsplineUpdate) -> None:
+        self.k, self.min_row, self.method, self.criterion = k, min_row, method, criterion
+        self.window, self.up = window, up
+
+    def build(self, ctx: Lineage) -> Correction:
+        k, up, tk = self.k, self.up, ctx.tk
+        n = ctx.times.shape[0] - 1
+        if k == 0 or k == n:
+            note = end_rule(tk, n, k)[1]
+        elif self.method == "one-point":
+            note = one_point_note(k)
+        else:
+            rows, notes = optimal_window(tk, n, k, self.window, self.min_row)
+            note = optimal_note(self.criterion, rows, notes)
+        rows = np.arange(up.r_lo, up.r_lo + up.w.shape[0])
+        rows.setflags(write=False)
+        return Correction(knot=k, method=self.method, criterion=self.criterion, indices=rows, weights=up.w,
+                          effect_knots=up.effect_knots, effects=up.effects, span=up.span, note=note, n_knots=n + 1)
+
+
 def _correction_from(ctx: Lineage, prep: PreparedWeights, k: int) -> Correction:
     cw = prep.corrections[k]
-    if cw is None:
+    if type(cw) is _Pending:
+        cw = prep.corrections[k] = cw.build(ctx)
+    elif cw is None:
         r0, w, _, _, span, knots, effects = _table_parts(ctx, prep.table, k)
         rows = np.arange(r0, r0 + w.shape[0])
         rows.setflags(write=False)
@@ -265,7 +299,10 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
     """Compute the corrections of knots ``k_first .. n`` for every row limit a later ``t_now`` may impose:
     the tables of :func:`.bspline_batch.weight_tables` (every generic knot, vectorised) and the few the tables
     leave out (the ends, the knots near them, uncertified vertices), into the cache; the optimal corrections
-    of those few are solved together (:func:`.bspline_optimal.optimal_corrections`).  Knots whose method
+    of those few are solved together (:func:`.bspline_optimal.optimal_corrections`).  Where the compiled
+    kernel is loaded (:func:`.bspline_compiled.compiled`: S-optimal and one-point) the tables and those few
+    come from it, the few into the tables' slots (their updates, and their corrections built on first use),
+    and only what it does not settle takes the numpy steps.  Knots whose method
     raises :class:`MethodError` (five-point off uniform knots, say) are skipped: modifying them raises as
     before.  O(n) time; tables already in the lineage are kept."""
     n = ctx.times.shape[0] - 1
@@ -277,14 +314,18 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
                or got.table.k_first > k_first]
     if missing:  # the tables still to build, together (one batch of vertices for the S-optimal ones)
         values, frame = _knot_data(ctx)  # shared with the per-knot batches below
-        for off, table in zip(missing, weight_tables(ctx.tk, method, criterion, window, tuple(missing),
-                                                     k_first=k_first, values=values, frame=frame)):
+        if bspline_compiled.compiled(method, criterion):
+            built = bspline_compiled.tables(ctx.tk, method, window, tuple(missing), k_first, values, frame)
+        else:
+            built = weight_tables(ctx.tk, method, criterion, window, tuple(missing), k_first=k_first,
+                                  values=values, frame=frame)
+        for off, table in zip(missing, built):
             ctx.tables[_table_key(method, criterion, window, off)] = PreparedWeights(table, method, criterion,
                                                                                      window, off)
+    slots: list[tuple[PreparedWeights, int, tuple[int, int]]] = []  # (table, knot, pair) a pair can fill
     for off in offsets:
         prep = ctx.tables[_table_key(method, criterion, window, off)]
-        for k in np.flatnonzero(~prep.has[k_first:]) + k_first:
-            k = int(k)
+        for k in (np.flatnonzero(~prep.has[k_first:]) + k_first).tolist():
             if off == 0:
                 min_row = 0
             else:
@@ -294,14 +335,19 @@ def prepare(ctx: Lineage, method: str, criterion: str, window: int, k_first: int
             if off and min_row <= max(k + 1 - window, 2):
                 # rows below row 2 are inadmissible anyway: the correction (and its note) without t_now
                 shrunk.append((prep, k))
-                todo.append((k, 0))
+                item = (k, 0)
             else:
-                todo.append((k, min_row))
+                item = (k, min_row)
+            todo.append(item)
+            slots.append((prep, k, item))
     if not todo:  # (every shrunk window is in todo too)
         return
     todo = list(dict.fromkeys(todo))
     values, frame = _knot_data(ctx)
-    if method == "optimal":
+    if bspline_compiled.compiled(method, criterion):
+        todo = _fill_slots(ctx, todo, slots, method, criterion, window, values, frame)
+        shrunk = [(prep, k) for prep, k in shrunk if not prep.has[k]]
+    elif method == "optimal":
         _solve_together(ctx, todo, criterion, window, values)
     for k, min_row in todo:  # the rest one by one (end knots, fixed methods: closed forms)
         try:
@@ -323,7 +369,8 @@ def _knot_data(ctx: Lineage) -> tuple[np.ndarray, np.ndarray]:
     :func:`.bspline_batch.knot_frame`), computed once and kept with its tables (they depend on the knots)."""
     data = ctx.tables.get("bspline-knot-data")
     if data is None:
-        data = ctx.tables["bspline-knot-data"] = (interior_knot_values(ctx.tk), knot_frame(ctx.tk))
+        data = bspline_compiled.knot_data(ctx.tk) or (interior_knot_values(ctx.tk), knot_frame(ctx.tk))
+        ctx.tables["bspline-knot-data"] = data
     return data
 
 
@@ -336,17 +383,52 @@ def _solve_together(ctx: Lineage, todo: list[tuple[int, int]], criterion: str, w
     n = ctx.times.shape[0] - 1
     items = [(k, r) for k, r in todo if 0 < k < n
              and cache.get(_correction_key(k, "optimal", criterion, window, r)) is None]
-    if len(items) < 2:
-        return
-    lo, hi = max(min(k for k, _ in items) - window - 3, 0), min(max(k for k, _ in items) + window + 3, n)
-    local = ctx.tk[lo + 3 : hi + 4]
-    if not (np.all(np.isfinite(local)) and np.all(np.diff(local) > 0)):
-        return  # the per-knot path reports the knots
-    for (k, r), cw in zip(items, optimal_corrections(ctx.tk, n, items, criterion, window,
-                                                                     values=values)):
+    if len(items) < 2 or not _local_knots_ok(ctx, items, window):
+        return  # (knots not strictly increasing: the per-knot path reports them)
+    for (k, r), cw in zip(items, optimal_corrections(ctx.tk, n, items, criterion, window, values=values)):
         if isinstance(cw, Correction):
             ctx.computed += 1
             cache.put(_correction_key(k, "optimal", criterion, window, r), cw)
+
+
+def _local_knots_ok(ctx: Lineage, items: list[tuple[int, int]], window: int) -> bool:
+    """The knots every item's correction may read are finite and strictly increasing."""
+    n = ctx.times.shape[0] - 1
+    lo, hi = max(min(k for k, _ in items) - window - 3, 0), min(max(k for k, _ in items) + window + 3, n)
+    local = ctx.tk[lo + 3 : hi + 4]
+    return bool(np.all(np.isfinite(local)) and np.all(np.diff(local) > 0))
+
+
+def _fill_slots(ctx: Lineage, todo: list[tuple[int, int]], slots: list[tuple[PreparedWeights, int, tuple[int, int]]],
+                method: str, criterion: str, window: int, values: np.ndarray,
+                frame: np.ndarray) -> list[tuple[int, int]]:
+    """The ``(knot, row limit)`` pairs of ``todo`` by the compiled kernel
+    (:func:`.bspline_compiled.corrections`): each settled one fills its table slots ``(prepared table,
+    knot)`` with its update and a pending correction (built on first use), the numpy path's answers go
+    into the cache; returns the pairs left to the per-knot steps (those not settled)."""
+    if not _local_knots_ok(ctx, todo, window):
+        return todo  # the per-knot path reports the knots
+    n = ctx.times.shape[0] - 1
+    crit = criterion if method == "optimal" else None
+    done: dict[tuple[int, int], tuple[_BsplineUpdate, _Pending]] = {}
+    left = []
+    cache = ctx.cache
+    for item, got in zip(todo, bspline_compiled.corrections(ctx.tk, n, todo, method, window, values, frame)):
+        if type(got) is tuple:
+            ctx.computed += 1
+            up = _BsplineUpdate(*got)
+            done[item] = (up, _Pending(item[0], item[1], method, crit, window, up))
+            continue
+        if isinstance(got, Correction):
+            ctx.computed += 1
+            cache.put(_correction_key(item[0], method, criterion, window, item[1]), got)
+        left.append(item)
+    for prep, k, item in slots:
+        got = done.get(item)
+        if got is not None:
+            prep.updates[k], prep.corrections[k] = got
+            prep.has[k] = True
+    return left
 
 
 def correct(p: Pieces, knots: list[int], disp: np.ndarray, method: str, criterion: str, window: int,

@@ -9,21 +9,24 @@ from ..errors import MethodError
 from .bspline_common import UNIFORM_RTOL, _finish, _require_min_row, _value
 
 
-def _end_correction(tk: np.ndarray, n: int, i: int, method: str, criterion: str | None, min_row: int):
+def end_rule(tk: np.ndarray, n: int, i: int) -> tuple[int, str]:
+    """The row the end-knot rule moves for knot ``i = 0`` or ``n`` and the correction's note."""
     if i == 0:
-        row = 0
         h = float(tk[4] - tk[3])
-        note = (
-            "end knot 0: moves d_-1 (row 0) by m_0; only q_0 moves, but the start velocity changes by "
-            f"-3 m_0 / (t_1 - t_0) = {-3.0 / h:.6g} m_0 [1/s] (paper 3.3)"
-        )
-    else:
-        row = n + 2
-        h = float(tk[n + 3] - tk[n + 2])
-        note = (
-            f"end knot n={n}: moves d_{n + 1} (row {n + 2}) by m_n; only q_n moves, but the end velocity "
-            f"changes by +3 m_n / (t_n - t_(n-1)) = {3.0 / h:.6g} m_n [1/s] (paper 3.3)"
-        )
+        return 0, ("end knot 0: moves d_-1 (row 0) by m_0; only q_0 moves, but the start velocity changes by "
+                   f"-3 m_0 / (t_1 - t_0) = {-3.0 / h:.6g} m_0 [1/s] (paper 3.3)")
+    h = float(tk[n + 3] - tk[n + 2])
+    return n + 2, (f"end knot n={n}: moves d_{n + 1} (row {n + 2}) by m_n; only q_n moves, but the end velocity "
+                   f"changes by +3 m_n / (t_n - t_(n-1)) = {3.0 / h:.6g} m_n [1/s] (paper 3.3)")
+
+
+def one_point_note(i: int) -> str:
+    """The note of the one-point correction (eq. 11) of interior knot ``i``."""
+    return f"eq. 11: moves d_{i} (row {i + 1}) only; the neighbouring knots q_(i-1), q_(i+1) move as well"
+
+
+def _end_correction(tk: np.ndarray, n: int, i: int, method: str, criterion: str | None, min_row: int):
+    row, note = end_rule(tk, n, i)
     if row < min_row:
         raise MethodError(
             f"knot {i} cannot be corrected with min_row={min_row}: the only row that moves it is row {row}, "
@@ -36,8 +39,7 @@ def _one_point(tk, n, i, min_row):
     row = i + 1
     _require_min_row([row], min_row, i, "one-point", "")
     w = 1.0 / _value(tk, i, row)
-    note = f"eq. 11: moves d_{i} (row {row}) only; the neighbouring knots q_(i-1), q_(i+1) move as well"
-    return _finish(tk, n, i, "one-point", None, np.array([row]), np.array([w]), note)
+    return _finish(tk, n, i, "one-point", None, np.array([row]), np.array([w]), one_point_note(i))
 
 
 def _three_point(tk, n, i, min_row):

@@ -12,6 +12,7 @@ import numpy as np
 
 from .._validation import is_integer
 from ..errors import InputError
+from ..modify import bspline_compiled
 from ..modify.bspline import correct, correction_for, unit_changes
 from ..modify.bspline import prepare as prepare_weights
 from ..modify.bspline_common import Correction
@@ -103,6 +104,13 @@ class BSplineTrajectory(HermiteTrajectory):
         window, t_now = _args.check_common(self.times, criterion, window, t_now)
         _args.check_not_past(self.times, knots, t_now)
         return unit_changes(self._ctx, knots, method, criterion, window, t_now)
+
+    def warm_up(self) -> bool:
+        """Load the compiled cubic Hermite bound and the compiled correction tables
+        (:func:`splineopt.modify.bspline_compiled.use_compiled_corrections`); see :meth:`Trajectory.warm_up`."""
+        bounds = super().warm_up()
+        bspline_compiled.warm_up()
+        return bounds
 
     def _prepare(self, method, criterion, window, k_first):
         prepare_weights(self._ctx, method, criterion, window, k_first)
