@@ -19,6 +19,10 @@ and for the peers, the time to rebuild the whole spline from the modified data (
 timed): ``CubicSpline(t, q_new, bc_type="clamped")`` and ``make_interp_spline(t, q_new, k=3, ...)``.
 "recompute" (the global baseline of paper 3.1) is timed too but is not a local method.
 
+The B-spline corrections come from the compiled kernel (:mod:`splineopt.modify._correction_kernels`), loaded
+by ``Trajectory.warm_up()`` before any clock starts, as the planner and the certified check load it;
+``--no-compiled`` times the numpy path instead.
+
 Targets (PASS/MISS printed at the end): the first call at an uncached knot <= 100 µs at every n >= 100 (n = 10
 also pays one-time imports), or else all knots prepared (``Planner.prepare``) in <= 20 ms per 100 knots at
 n = 100, 1000, 10000 with the first call after prepare <= 100 µs; every local method <= 20 µs median per
@@ -26,7 +30,7 @@ cached modification; t(1e6)/t(10) <= 1.5; >= 100x faster than the scipy rebuild 
 
 Usage::
 
-    python benchmarks/modify_scaling.py [--quick] [--json PATH]
+    python benchmarks/modify_scaling.py [--quick] [--no-compiled] [--json PATH]
 """
 
 from __future__ import annotations
@@ -155,6 +159,7 @@ def measure(n: int) -> dict:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", so.IllConditionedWarning)
                 bases[key] = so.plan(t, q, engine=engine)
+                bases[key].warm_up()  # the compiled code, loaded once per process (not timed)
         base = bases[key]
         def call(k: int, base=base, method=method, criterion=criterion) -> so.Trajectory:
             return base.modify(k, m, method=method, criterion=criterion)
@@ -272,7 +277,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=Path(__file__).parent / "results" / "modify_scaling.json")
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                     help="time with the wall clock (default) or the process CPU time")
+    ap.add_argument("--no-compiled", action="store_true",
+                    help="the B-spline corrections by the numpy path (the compiled kernel turned off)")
     args = ap.parse_args(argv)
+    if args.no_compiled:
+        from splineopt.modify.bspline_compiled import use_compiled_corrections
+
+        use_compiled_corrections(False)
     global CLOCK
     CLOCK = _bench.clock(args.clock)
     env_start = environment()
@@ -332,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
     env_end = environment()
     print(f"load average at the end {env_end['loadavg'][0]:.2f}")
     info = {**env_start, "splineopt": str(Path(so.__file__).parent), "loadavg_end": env_end["loadavg"],
-            "quick": args.quick,
+            "quick": args.quick, "compiled_corrections": not args.no_compiled,
             "seconds": time.perf_counter() - t0, "dof": DOF}
     args.json.write_text(json.dumps({"info": info, "results": results, "ratios": rat, "targets": targets},
                                     indent=1), encoding="utf-8")

@@ -283,3 +283,43 @@ def test_turned_off_stays_off_after_warm_up():
         assert not compiled.compiled("three-point", "S")
     finally:
         compiled.use_compiled_corrections(was)
+
+
+@pytest.mark.parametrize("method", ["optimal", "one-point"])
+def test_unprepared_modifications_equal_the_numpy_path(method):
+    """Without prepare_modifications the first modification (and correction()) of each knot, under several
+    t_now, comes from the kernel and equals the numpy per-knot path's on a twin (positions, velocities and
+    accelerations to 1e-12; the Correction's rows, span and note exactly), raising the same errors."""
+    was = compiled._kernel is not None
+    rng = np.random.default_rng(seed_of("unprepared", method))
+    t, q, v0, vn = random_problem(rng, 12, 3)
+    fast, slow = (so.plan(t, q, v0=v0, vn=vn, engine="bspline") for _ in range(2))
+    ts = np.linspace(t[0], t[-1], 601)
+    compared = 0
+    try:
+        for k in range(0, 13):
+            for t_now in (None, float(t[max(k - 3, 0)]) + 0.1, float(t[max(k - 1, 0)]) + 0.05):
+                m = rng.uniform(-0.2, 0.2, 3)
+                results = []
+                for traj, on in ((fast, True), (slow, False)):
+                    compiled.use_compiled_corrections(on)
+                    try:
+                        results.append((traj.modify(k, m, method=method, t_now=t_now),
+                                        traj.correction(k, method=method, t_now=t_now) if k else None))
+                    except so.SplineoptError as exc:
+                        results.append(exc)
+                a, b = results
+                if isinstance(b, Exception):
+                    assert type(a) is type(b) and str(a) == str(b)
+                    continue
+                for nu in (0, 1, 2):
+                    ya, yb = a[0](ts, nu), b[0](ts, nu)
+                    np.testing.assert_allclose(ya, yb, rtol=0, atol=RTOL * (1.0 + np.max(np.abs(yb))))
+                if k:
+                    assert (a[1].span, a[1].note) == (b[1].span, b[1].note)
+                    np.testing.assert_array_equal(a[1].indices, b[1].indices)
+                    _close(a[1].weights, b[1].weights)
+                compared += 1
+    finally:
+        compiled.use_compiled_corrections(was)
+    assert compared >= 20

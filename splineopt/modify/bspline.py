@@ -184,10 +184,20 @@ def _correction_at(ctx: Lineage, k: int, method: str, criterion: str, window: in
     key = _correction_key(k, method, criterion, window, min_row)
     cache = ctx.cache
     cw = cache.get(key)
+    if type(cw) is _Pending:
+        cw = cw.build(ctx)
+        cache.put(key, cw)
     if cw is None:
-        ctx.computed += 1
-        cw = correction_weights(ctx.tk, k, method=method, criterion=criterion, window=window,
-                                min_row=min_row)
+        got = _compiled_one(ctx, k, method, criterion, window, min_row)
+        if type(got) is _Pending:
+            cache.put(_update_key(k, method, criterion, window, min_row), got.up)
+            cw = got.build(ctx)
+        elif got is not None:
+            cw = got
+        else:
+            ctx.computed += 1
+            cw = correction_weights(ctx.tk, k, method=method, criterion=criterion, window=window,
+                                    min_row=min_row)
         if cw.indices.size and int(cw.indices.min()) < min_row:
             raise MethodError(
                 f"method {method!r} for knot {k} would move control row {int(cw.indices.min())}, whose support "
@@ -226,6 +236,14 @@ def _update_at(ctx: Lineage, k: int, method: str, criterion: str, window: int, m
     key = _update_key(k, method, criterion, window, min_row)
     cache = ctx.cache
     up = cache.get(key)
+    if up is None and cache.get(_correction_key(k, method, criterion, window, min_row)) is None:
+        got = _compiled_one(ctx, k, method, criterion, window, min_row)
+        if type(got) is _Pending:  # (its rows lie at or above min_row: the kernel answers only such windows)
+            cache.put(_correction_key(k, method, criterion, window, min_row), got)
+            cache.put(key, got.up)
+            return got.up
+        if got is not None:
+            cache.put(_correction_key(k, method, criterion, window, min_row), got)
     if up is None:
         cw = _correction_at(ctx, k, method, criterion, window, min_row, t_now)
         r_lo, w, k_lo, dd = _rows_of(ctx, cw)
@@ -278,7 +296,9 @@ def _updates_together(ctx: Lineage, todo: list[tuple[int, int]], method: str, cr
         if cache.get(key) is not None or _prepared(ctx, k, method, criterion, window, min_row) is not None:
             continue
         cw = cache.get(_correction_key(k, method, criterion, window, min_row))
-        if cw is not None:
+        if type(cw) is _Pending:
+            cache.put(key, cw.up)
+        elif cw is not None:
             entries.append((key, cw, *_rows_of(ctx, cw)))
     if not entries:
         return
@@ -389,6 +409,27 @@ def _solve_together(ctx: Lineage, todo: list[tuple[int, int]], criterion: str, w
         if isinstance(cw, Correction):
             ctx.computed += 1
             cache.put(_correction_key(k, "optimal", criterion, window, r), cw)
+
+
+def _compiled_one(ctx: Lineage, k: int, method: str, criterion: str, window: int,
+                  min_row: int) -> _Pending | Correction | None:
+    """Knot k's correction under the row limit ``min_row`` from the compiled kernel
+    (:func:`.bspline_compiled.corrections`), when it is loaded and takes the method: pending (its update
+    ready, its Correction built on first use) where the kernel settled it, a Correction where the numpy path
+    answered, None where neither did (the per-knot path answers, or raises)."""
+    if not bspline_compiled.compiled(method, criterion) or not _local_knots_ok(ctx, [(k, min_row)], window):
+        return None
+    values, frame = _knot_data(ctx)
+    got = bspline_compiled.corrections(ctx.tk, ctx.times.shape[0] - 1, [(k, min_row)], method, window, values,
+                                       frame)[0]
+    if type(got) is tuple:
+        ctx.computed += 1
+        return _Pending(k, min_row, method, criterion if method == "optimal" else None, window,
+                        _BsplineUpdate(*got))
+    if isinstance(got, Correction):
+        ctx.computed += 1
+        return got
+    return None
 
 
 def _local_knots_ok(ctx: Lineage, items: list[tuple[int, int]], window: int) -> bool:
