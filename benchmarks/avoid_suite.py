@@ -523,8 +523,11 @@ def run_splineopt(b: Built) -> tuple[dict[str, Any], so.AvoidResult]:
     # obstacle appears (add_obstacle) and avoid() answers
     ev = Planner(b.robot, Scene([]), margin=MARGIN)
     t = time.perf_counter()
-    ev.prepare(b.traj, t_now=spec.t_now)
+    prep = ev.prepare(b.traj, t_now=spec.t_now)
     rec["prepare_s"] = time.perf_counter() - t
+    # its parts: the correction weights, the swept spheres, the rest (the self pairs' certificate, the QP set-up)
+    rec["prepare_parts_s"] = {"corrections": prep["corrections_s"], "swept": prep["swept_s"],
+                              "rest": prep["compute_time"] - prep["corrections_s"] - prep["swept_s"]}
     rec["knots"] = int(len(b.traj.times))
     # the target is 20 ms per 100 knots: a trajectory of fewer knots is counted as 100 (its fixed cost is not
     # scaled up); the plain linear scaling is kept too
@@ -851,6 +854,10 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
                             "event_first_check_p95_ms": 1e3 * _pct([g["event_first_check_s"] for g in got], 95),
                             "prepare_median_ms": 1e3 * _pct([g["prepare_s"] for g in got], 50),
                             "prepare_max_ms": 1e3 * max(g["prepare_s"] for g in got),
+                            "prepare_parts_median_ms": {
+                                part: 1e3 * _pct([g["prepare_parts_s"][part] for g in got
+                                                  if "prepare_parts_s" in g], 50)
+                                for part in ("corrections", "swept", "rest")},
                             "prepare_per_100_knots_median_ms": _pct(per100, 50),
                             "prepare_per_100_knots_max_ms": max(per100) if per100 else math.nan,
                             "prepare_per_100_knots_linear_median_ms": _pct(
@@ -1131,7 +1138,10 @@ def markdown(summary: dict[str, Any], env: dict[str, Any], n_scenes: int, seed: 
                      f"{_f(s['event_first_check_p95_ms'])} ms; the same event after {IDLE_S * 1e3:g} ms of idle before "
                      f"the obstacle's arrival (not a target) median {_f(s['idle_event_median_ms'])} ms (the same "
                      f"status on {s['idle_event_same_status']} of {s['scenes']}); prepare() median "
-                     f"{_f(s['prepare_median_ms'])} ms, "
+                     f"{_f(s['prepare_median_ms'])} ms (medians of its parts: corrections "
+                     f"{_f(s['prepare_parts_median_ms']['corrections'])} ms, swept spheres "
+                     f"{_f(s['prepare_parts_median_ms']['swept'])} ms, the rest "
+                     f"{_f(s['prepare_parts_median_ms']['rest'])} ms), "
                      f"max {_f(s['prepare_max_ms'])} ms ({_f(s['knots_median'])} knots median; per 100 knots "
                      f"median {_f(s['prepare_per_100_knots_median_ms'])} ms counting fewer knots as 100, "
                      f"{_f(s.get('prepare_per_100_knots_linear_median_ms', math.nan))} ms scaled linearly).  ")

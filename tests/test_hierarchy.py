@@ -338,7 +338,7 @@ def test_interval_bounds_hold_at_dense_samples_and_moving_poses_are_asked_once()
             assert lb[j] <= d + 1e-9, (trial, k, lb[j], d)
             tested += 1
         sp = eng.self_pairs
-        assert np.array_equal(sw.self_bounds(sp, ks), _self_bounds_formula(sw, sp, ks))
+        _same_bounds(sw.self_bounds(sp, ks), _self_bounds_formula(sw, sp, ks))
     assert tested > 40
 
 
@@ -360,9 +360,18 @@ def test_self_bounds_of_moved_and_rebuilt_spheres_follow_their_own_arrays():
 
     for copy in (sw.moved(new, new.changed_span), sw.rebuilt(new, new.changed_span)):
         got = copy.self_bounds(sp, ks)
-        assert np.array_equal(got, _self_bounds_formula(copy, sp, ks))
-        assert not np.array_equal(got, before)  # the change shows
-    assert np.array_equal(sw.self_bounds(sp, ks), before) and np.array_equal(before, _self_bounds_formula(sw, sp, ks))
+        _same_bounds(got, _self_bounds_formula(copy, sp, ks))
+        assert np.max(np.abs(got - before)) > 1e-6  # the change shows
+    assert np.array_equal(sw.self_bounds(sp, ks), before)
+    _same_bounds(before, _self_bounds_formula(sw, sp, ks))
+
+
+def _same_bounds(got, ref):
+    """The self bounds equal the formula's: -inf at the same intervals, the rest to 1e-12 m (the compiled loop
+    sums in its own order)."""
+    assert np.array_equal(np.isneginf(got), np.isneginf(ref))
+    fin = np.isfinite(ref)
+    assert np.allclose(got[fin], ref[fin], rtol=0.0, atol=1e-12)
 
 
 def _self_bounds_formula(sw, sp, ks):
@@ -414,6 +423,46 @@ def test_compiled_interval_bounds_equal_the_numpy_expression():
         if trial == 4:
             assert np.isneginf(got[3])
     assert compared > 500
+
+
+def test_compiled_self_bounds_equal_the_numpy_expression():
+    """SweptSpheres.self_bounds by its compiled loop and by its numpy expression (USE_COMPILED_SELF_BASE off,
+    the oracle), on built and on moved spheres, with a NaN centre and an infinite centre radius: the same
+    bounds to 1e-12 m, -inf exactly where the numpy one is."""
+    from splineopt.geometry import hierarchy
+    from splineopt.geometry.proximity import engine_for
+
+    compared = 0
+    for name in ("arm7", "planar4"):
+        robot = models.robot(name)
+        sp = engine_for(robot, so.Scene([])).self_pairs
+        assert sp.n > 0
+        rng = np.random.default_rng(9)
+        for trial in range(4):
+            traj, _ = _case(rng, robot, moving=False)
+            tn = float(traj.times[-1])
+            got = []
+            for on in (True, False):
+                sw = SweptSpheres(traj, robot, (0.0, tn))
+                if trial == 1:
+                    sw.centres[3, int(sp.a[0])] = np.nan
+                if trial == 2:
+                    sw.centre_radii[5, int(sp.b[-1])] = np.inf
+                if trial == 3:
+                    sw = sw.moved(traj, (0.2 * tn, 0.6 * tn))
+                hierarchy.USE_COMPILED_SELF_BASE = on
+                try:
+                    got.append(sw.self_bounds(sp, np.arange(sw.edges.size - 1)))
+                finally:
+                    hierarchy.USE_COMPILED_SELF_BASE = True
+            fast, ref = got
+            assert np.array_equal(np.isneginf(fast), np.isneginf(ref)) and not np.isnan(fast).any()
+            fin = np.isfinite(ref)
+            assert np.allclose(fast[fin], ref[fin], rtol=0.0, atol=1e-12)
+            compared += int(fin.sum())
+            if trial in (1, 2):
+                assert np.isneginf(ref).any()
+    assert compared > 100
 
 
 def test_compiled_piece_grid_equals_the_numpy_placement():

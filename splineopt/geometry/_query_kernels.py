@@ -554,3 +554,28 @@ def warm_up() -> None:
                           np.zeros((1, 1)), np.zeros((1, 3)), np.zeros(1, np.int64), np.zeros(1, np.int64),
                           np.zeros((1, 4, 4)), np.zeros((1, _MOTION_COLUMNS)), np.zeros(1), np.zeros(1), 0.25,
                           np.zeros((3, 2)))
+
+
+@njit(cache=True)
+def self_base_kernel(C, Rc, s, half, a, b, exa, exb, radius_sum, out):  # pragma: no cover
+    """The self pairs' interval bounds of :meth:`.hierarchy.SweptSpheres._self_base` into ``out`` (K, n_pairs)
+    [m]: ``|c_a - c_b| - (rho_a + rho_b) - (Σ_d Rc_ad x_ad s_d + Σ_d Rc_bd x_bd s_d) half`` per interval k and pair
+    p (centres ``C`` (K, n_el, 3) [m], centre speed radii ``Rc`` (K, n_el, dof) [m/rad], joint speed bounds ``s``
+    (K, dof) [rad/s], half lengths ``half`` (K,) [s], the pairs' elements ``a``/``b``, their exclusive joints
+    ``exa``/``exb`` (n_pairs, dof) and radius sums); NaN where a number it reads is (as the numpy expression)."""
+    K = C.shape[0]
+    P = a.shape[0]
+    dof = s.shape[1]
+    for k in range(K):
+        for p in range(P):
+            ea = a[p]
+            eb = b[p]
+            dx = C[k, ea, 0] - C[k, eb, 0]
+            dy = C[k, ea, 1] - C[k, eb, 1]
+            dz = C[k, ea, 2] - C[k, eb, 2]
+            ra = 0.0
+            rb = 0.0
+            for d in range(dof):  # (a product with every joint's flag: an infinite radius there gives NaN)
+                ra += (Rc[k, ea, d] * (1.0 if exa[p, d] else 0.0)) * s[k, d]
+                rb += (Rc[k, eb, d] * (1.0 if exb[p, d] else 0.0)) * s[k, d]
+            out[k, p] = math.sqrt(dx * dx + dy * dy + dz * dz) - radius_sum[p] - (ra + rb) * half[k]

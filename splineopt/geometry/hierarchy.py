@@ -314,12 +314,18 @@ class SweptSpheres:
         if got is not None and got[0] is sp.engine.robot:
             return got[1]
         C = self.centres
-        diff = C[:, sp.a] - C[:, sp.b]
-        dist = np.sqrt(np.einsum("kpj,kpj->kp", diff, diff))
         Rc, s = self.centre_radii, self.s
-        rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
-               + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
-        base = dist - sp.radius_sum[None, :] - rel * self.half[:, None]
+        kern = _self_base_kernel()
+        if kern is not None:
+            base = np.empty((C.shape[0], sp.n))
+            kern(C, Rc, s, self.half, np.asarray(sp.a, np.int64), np.asarray(sp.b, np.int64), sp.exclusive_a,
+                 sp.exclusive_b, np.asarray(sp.radius_sum, float), base)
+        else:
+            diff = C[:, sp.a] - C[:, sp.b]
+            dist = np.sqrt(np.einsum("kpj,kpj->kp", diff, diff))
+            rel = (np.einsum("kpd,kd->kp", Rc[:, sp.a] * sp.exclusive_a[None], s)
+                   + np.einsum("kpd,kd->kp", Rc[:, sp.b] * sp.exclusive_b[None], s))
+            base = dist - sp.radius_sum[None, :] - rel * self.half[:, None]
         self._cache[key] = (sp.engine.robot, base)
         return base
 
@@ -351,6 +357,31 @@ def _bounds_kernel() -> Any:
 
 
 _BOUNDS_KERNEL: Any = None  # the compiled interval bound once imported
+
+#: whether :meth:`SweptSpheres._self_base` takes the compiled loop (False: its numpy expression; the tests
+#: compare the two)
+USE_COMPILED_SELF_BASE = True
+
+
+def _self_base_kernel() -> Any:
+    """The compiled self-pair bound (:func:`._query_kernels.self_base_kernel`), or None (numba missing, or
+    turned off by :data:`USE_COMPILED_SELF_BASE`)."""
+    global _SELF_BASE_KERNEL
+    if not USE_COMPILED_SELF_BASE:
+        return None
+    if _SELF_BASE_KERNEL is None:
+        try:
+            from .._kernel_cache import guard
+
+            guard()
+            from ._query_kernels import self_base_kernel
+        except ImportError:
+            return None
+        _SELF_BASE_KERNEL = self_base_kernel
+    return _SELF_BASE_KERNEL
+
+
+_SELF_BASE_KERNEL: Any = None  # the compiled self-pair bound once imported
 
 
 def _piece_tables(eng: Any) -> tuple | None:
