@@ -433,7 +433,14 @@ def _compiled_one(ctx: Lineage, k: int, method: str, criterion: str, window: int
 
 
 def _local_knots_ok(ctx: Lineage, items: list[tuple[int, int]], window: int) -> bool:
-    """The knots every item's correction may read are finite and strictly increasing."""
+    """The knots every item's correction may read are finite and strictly increasing (at once where all the
+    lineage's knots are: checked once and kept with its tables)."""
+    every = ctx.tables.get("bspline-knots-ok")
+    if every is None:
+        t = ctx.times
+        every = ctx.tables["bspline-knots-ok"] = bool(np.all(np.isfinite(t)) and np.all(np.diff(t) > 0))
+    if every:
+        return True
     n = ctx.times.shape[0] - 1
     lo, hi = max(min(k for k, _ in items) - window - 3, 0), min(max(k for k, _ in items) + window + 3, n)
     local = ctx.tk[lo + 3 : hi + 4]
