@@ -18,9 +18,8 @@ from ..splines.lineage import Lineage, Pieces
 from . import bspline_compiled
 from .bspline_batch import WeightTable, interior_knot_values, knot_frame, knot_hermite, weight_tables
 from .bspline_common import Correction
-from .bspline_fixed import end_rule, one_point_note
-from .bspline_optimal import _note as optimal_note
-from .bspline_optimal import _window as optimal_window
+from .bspline_compiled import Pending as _Pending
+from .bspline_fixed import one_point_note
 from .bspline_optimal import optimal_corrections
 from .bspline_weights import correction_weights
 
@@ -122,33 +121,6 @@ def _table_parts(ctx: Lineage, tab: WeightTable, k: int) -> tuple[int, np.ndarra
     knots.setflags(write=False)
     return (r0, tab.w[k, a : a + r1 - r0], k0, tab.dknot[k, a : a + k1 - k0],
             (float(ctx.tk[r0]), float(ctx.tk[r1 + 3])), knots, tab.effects[k, a : a + k1 - k0])
-
-
-class _Pending:
-    """A correction :func:`prepare` settled with the compiled kernel and keeps as its update: the
-    :class:`Correction` (its note worded as the per-knot path words it) is built on first use."""
-
-    __slots__ = ("k", "min_row", "method", "criterion", "window", "up")
-
-    def __init__(self, k: int, min_row: int, method: str, criterion: str | None, window: int,
-                 up: _BsplineUpdate) -> None:
-        self.k, self.min_row, self.method, self.criterion = k, min_row, method, criterion
-        self.window, self.up = window, up
-
-    def build(self, ctx: Lineage) -> Correction:
-        k, up, tk = self.k, self.up, ctx.tk
-        n = ctx.times.shape[0] - 1
-        if k == 0 or k == n:
-            note = end_rule(tk, n, k)[1]
-        elif self.method == "one-point":
-            note = one_point_note(k)
-        else:
-            rows, notes = optimal_window(tk, n, k, self.window, self.min_row)
-            note = optimal_note(self.criterion, rows, notes)
-        rows = np.arange(up.r_lo, up.r_lo + up.w.shape[0])
-        rows.setflags(write=False)
-        return Correction(knot=k, method=self.method, criterion=self.criterion, indices=rows, weights=up.w,
-                          effect_knots=up.effect_knots, effects=up.effects, span=up.span, note=note, n_knots=n + 1)
 
 
 def _correction_from(ctx: Lineage, prep: PreparedWeights, k: int) -> Correction:

@@ -21,9 +21,10 @@ import numpy as np
 from ..errors import MethodError
 from . import bspline_optimal
 from .bspline_batch import DUAL_TOL, GUESS_MIN_CANDIDATES, WeightTable, _rows_of
-from .bspline_common import INTERPOLATION_TOL, ZERO_WEIGHT_RTOL
+from .bspline_common import INTERPOLATION_TOL, ZERO_WEIGHT_RTOL, Correction
+from .bspline_fixed import end_rule, one_point_note
 
-__all__ = ["use_compiled_corrections", "warm_up", "compiled", "knot_data", "tables", "corrections"]
+__all__ = ["use_compiled_corrections", "warm_up", "compiled", "knot_data", "tables", "corrections", "Pending"]
 
 #: the kernels once :func:`use_compiled_corrections` loaded them (None: the numpy path)
 _kernel: Any = None
@@ -209,3 +210,31 @@ def corrections(tk: np.ndarray, n: int, items: list[tuple[int, int]], method: st
                                                                    solver, values=V)):
             out[j] = cw
     return out
+
+
+class Pending:
+    """A correction :func:`splineopt.modify.bspline.prepare` (or a first modification) settled with the kernel
+    and keeps as its update ``up`` (a :class:`splineopt.modify.bspline._BsplineUpdate`): the
+    :class:`Correction` (its note worded as the per-knot path words it) is built on first use."""
+
+    __slots__ = ("k", "min_row", "method", "criterion", "window", "up")
+
+    def __init__(self, k: int, min_row: int, method: str, criterion: str | None, window: int,
+                 up: Any) -> None:
+        self.k, self.min_row, self.method, self.criterion = k, min_row, method, criterion
+        self.window, self.up = window, up
+
+    def build(self, ctx: Any) -> Correction:
+        k, up, tk = self.k, self.up, ctx.tk
+        n = ctx.times.shape[0] - 1
+        if k == 0 or k == n:
+            note = end_rule(tk, n, k)[1]
+        elif self.method == "one-point":
+            note = one_point_note(k)
+        else:
+            rows, notes = bspline_optimal._window(tk, n, k, self.window, self.min_row)
+            note = bspline_optimal._note(self.criterion, rows, notes)
+        rows = np.arange(up.r_lo, up.r_lo + up.w.shape[0])
+        rows.setflags(write=False)
+        return Correction(knot=k, method=self.method, criterion=self.criterion, indices=rows, weights=up.w,
+                          effect_knots=up.effect_knots, effects=up.effects, span=up.span, note=note, n_knots=n + 1)
