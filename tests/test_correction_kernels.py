@@ -100,6 +100,38 @@ def _fields(got):
     return got.indices, got.weights, got.effect_knots, got.effects, got.span, None
 
 
+@pytest.mark.parametrize("kind", ["decades", "tiny-and-unit", "near-uniform"])
+def test_tables_equal_the_numpy_tables_on_extreme_spacings(kernel, kind):
+    """Spacings over four decades, 1 ms intervals among 1 s ones, and intervals uniform to 1e-9 (where vertices
+    nearly tie): the same settled knots as numpy's tables and the same weights, effects and knot-data changes
+    (to 1e-12 relative), for windows 1-3 and every row offset."""
+    rng = np.random.default_rng(seed_of("extreme", kind))
+    settled = 0
+    for _ in range(8):
+        n = int(rng.integers(6, 30))
+        if kind == "decades":
+            h = 10.0 ** rng.uniform(-3.0, 1.0, n)
+        elif kind == "tiny-and-unit":
+            h = np.where(rng.random(n) < 0.3, 1e-3, 1.0)
+        else:
+            h = 0.5 * (1.0 + 1e-9 * rng.normal(size=n))
+        tk = extended_knots(np.concatenate([[0.0], np.cumsum(h)]))
+        V, frame = batch.interior_knot_values(tk), batch.knot_frame(tk)
+        for window in (1, 2, 3):
+            offsets = tuple(range(window + 2))
+            ref = batch.weight_tables(tk, "optimal", "S", window, offsets, values=V, frame=frame)
+            for a, b in zip(compiled.tables(tk, "optimal", window, offsets, 0, V, frame), ref):
+                np.testing.assert_array_equal(a.ok, b.ok)
+                ok = b.ok
+                settled += int(ok.sum())
+                for name in ("r_lo", "cut_lo", "cut_hi"):
+                    np.testing.assert_array_equal(getattr(a, name)[ok], getattr(b, name)[ok])
+                for name in ("w", "effects", "dknot"):
+                    x, y = getattr(a, name)[ok], getattr(b, name)[ok]
+                    np.testing.assert_allclose(x, y, rtol=RTOL, atol=RTOL * (1.0 + np.abs(y)).max(initial=1.0))
+    assert settled > 300
+
+
 def _items(n, window):
     """Every (knot, row limit) a t_now can give a knot, the ends' shrunk windows among them."""
     out = []
