@@ -31,7 +31,7 @@ RTOL = 1e-12
 @pytest.fixture
 def kernel():
     """The kernel loaded for the test, the previous state restored after it."""
-    was = compiled._kernel is not None
+    was = compiled._kernels is not None
     assert compiled.use_compiled_corrections(True)
     yield
     compiled.use_compiled_corrections(was)
@@ -132,6 +132,17 @@ def test_tables_equal_the_numpy_tables_on_extreme_spacings(kernel, kind):
     assert settled > 300
 
 
+def _scalar_dknot(tk, n, indices, weights):
+    """Oracle: the knot-data change (value, velocity) of a correction at knots max(r_lo - 2, 0) .. min(r_hi, n),
+    by the scalar formulas of bspline_knot_hermite."""
+    r_lo, r_hi = int(indices[0]), int(indices[-1]) + 1
+    k_lo, k_hi = max(r_lo - 2, 0), min(r_hi - 1, n)
+    dd = np.zeros(k_hi - k_lo + 3)
+    dd[r_lo - k_lo : r_hi - k_lo] = weights
+    dy, dv = bspline_knot_hermite(tk, dd[:, None], k_lo, k_hi)
+    return np.stack([dy[:, 0], dv[:, 0]], axis=1)
+
+
 def _items(n, window):
     """Every (knot, row limit) a t_now can give a knot, the ends' shrunk windows among them."""
     out = []
@@ -188,12 +199,7 @@ def test_end_corrections_equal_the_numpy_path_and_the_lp(kernel, window):
             if dknot is None:
                 continue
             from_kernel += 1
-            r_lo, r_hi = int(indices[0]), int(indices[-1]) + 1
-            k_lo, k_hi = max(r_lo - 2, 0), min(r_hi - 1, n)
-            dd = np.zeros(k_hi - k_lo + 3)
-            dd[r_lo - k_lo : r_hi - k_lo] = weights
-            dy, dv = bspline_knot_hermite(tk, dd[:, None], k_lo, k_hi)
-            _close(dknot, np.stack([dy[:, 0], dv[:, 0]], axis=1))
+            _close(dknot, _scalar_dknot(tk, n, indices, weights))
     assert compared > 50 and from_kernel > 0.8 * compared
 
 
@@ -219,12 +225,7 @@ def test_one_point_corrections_equal_the_per_knot_path(kernel):
             np.testing.assert_array_equal(knots, r.effect_knots)
             _close(weights, r.weights)
             _close(effects, r.effects)
-            r_lo = int(indices[0])
-            k_lo, k_hi = max(r_lo - 2, 0), min(r_lo, n)
-            dd = np.zeros(k_hi - k_lo + 3)
-            dd[r_lo - k_lo] = weights[0]
-            dy, dv = bspline_knot_hermite(tk, dd[:, None], k_lo, k_hi)
-            _close(dknot, np.stack([dy[:, 0], dv[:, 0]], axis=1))
+            _close(dknot, _scalar_dknot(tk, n, indices, weights))
 
 
 @pytest.mark.parametrize("method", ["optimal", "one-point"])
@@ -302,7 +303,7 @@ def test_uncertified_vertices_go_to_the_numpy_path(kernel, monkeypatch):
 
 def test_turned_off_stays_off_after_warm_up():
     """use_compiled_corrections(False) is not undone by a trajectory's warm_up (the numpy path stays)."""
-    was = compiled._kernel is not None
+    was = compiled._kernels is not None
     try:
         assert compiled.use_compiled_corrections(False) is False
         rng = np.random.default_rng(5)
@@ -322,7 +323,7 @@ def test_unprepared_modifications_equal_the_numpy_path(method):
     """Without prepare_modifications the first modification (and correction()) of each knot, under several
     t_now, comes from the kernel and equals the numpy per-knot path's on a twin (positions, velocities and
     accelerations to 1e-12; the Correction's rows, span and note exactly), raising the same errors."""
-    was = compiled._kernel is not None
+    was = compiled._kernels is not None
     rng = np.random.default_rng(seed_of("unprepared", method))
     t, q, v0, vn = random_problem(rng, 12, 3)
     fast, slow = (so.plan(t, q, v0=v0, vn=vn, engine="bspline") for _ in range(2))

@@ -44,7 +44,7 @@ CASE_PATHS = [(*case, path) for case in CASES
 def corrections_path(request):
     """The path of the B-spline correction tables for the test: ``"numpy"`` or ``"compiled"``
     (:func:`splineopt.modify.bspline_compiled.use_compiled_corrections`); the previous state is restored."""
-    was = bspline_compiled._kernel is not None
+    was = bspline_compiled._kernels is not None
     path = getattr(request, "param", "numpy")
     if path == "compiled":
         pytest.importorskip("numba")

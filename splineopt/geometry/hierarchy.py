@@ -341,22 +341,8 @@ USE_FUSED_SPANS = True
 def _bounds_kernel() -> Any:
     """The compiled interval bound (:func:`._query_kernels.sphere_bounds_kernel`), or None (numba missing, or
     turned off by :data:`USE_COMPILED_BOUNDS`)."""
-    global _BOUNDS_KERNEL
-    if not USE_COMPILED_BOUNDS:
-        return None
-    if _BOUNDS_KERNEL is None:
-        try:
-            from .._kernel_cache import guard
+    return _query_kernel("sphere_bounds_kernel") if USE_COMPILED_BOUNDS else None
 
-            guard()
-            from ._query_kernels import sphere_bounds_kernel
-        except ImportError:
-            return None
-        _BOUNDS_KERNEL = sphere_bounds_kernel
-    return _BOUNDS_KERNEL
-
-
-_BOUNDS_KERNEL: Any = None  # the compiled interval bound once imported
 
 #: whether :meth:`SweptSpheres._self_base` takes the compiled loop (False: its numpy expression; the tests
 #: compare the two)
@@ -366,22 +352,26 @@ USE_COMPILED_SELF_BASE = True
 def _self_base_kernel() -> Any:
     """The compiled self-pair bound (:func:`._query_kernels.self_base_kernel`), or None (numba missing, or
     turned off by :data:`USE_COMPILED_SELF_BASE`)."""
-    global _SELF_BASE_KERNEL
-    if not USE_COMPILED_SELF_BASE:
-        return None
-    if _SELF_BASE_KERNEL is None:
+    return _query_kernel("self_base_kernel") if USE_COMPILED_SELF_BASE else None
+
+
+def _query_kernel(name: str) -> Any:
+    """The kernel ``name`` of :mod:`._query_kernels` (imported once, after the cache guard), or None where numba
+    is not installed."""
+    global _QUERY_KERNELS
+    if _QUERY_KERNELS is None:
         try:
             from .._kernel_cache import guard
 
             guard()
-            from ._query_kernels import self_base_kernel
+            from . import _query_kernels
         except ImportError:
             return None
-        _SELF_BASE_KERNEL = self_base_kernel
-    return _SELF_BASE_KERNEL
+        _QUERY_KERNELS = _query_kernels
+    return getattr(_QUERY_KERNELS, name)
 
 
-_SELF_BASE_KERNEL: Any = None  # the compiled self-pair bound once imported
+_QUERY_KERNELS: Any = None  # splineopt.geometry._query_kernels once imported
 
 
 def _piece_tables(eng: Any) -> tuple | None:

@@ -154,19 +154,28 @@ def _correction_at(ctx: Lineage, k: int, method: str, criterion: str, window: in
     if prep is not None:
         return _correction_from(ctx, prep, k)
     key = _correction_key(k, method, criterion, window, min_row)
-    cache = ctx.cache
-    cw = cache.get(key)
+    cw = _cached(ctx, key, k, method, criterion, window, min_row, t_now)
     if type(cw) is _Pending:
         cw = cw.build(ctx)
-        cache.put(key, cw)
-    if cw is None:
-        got = _compiled_one(ctx, k, method, criterion, window, min_row)
-        if type(got) is _Pending:
-            cache.put(_update_key(k, method, criterion, window, min_row), got.up)
-            cw = got.build(ctx)
-        elif got is not None:
-            cw = got
-        else:
+        ctx.cache.put(key, cw)
+    return cw
+
+
+def _cached(ctx: Lineage, key: tuple, k: int, method: str, criterion: str, window: int, min_row: int,
+            t_now: float | None) -> Correction | _Pending:
+    """Knot k's correction under the row limit ``min_row`` from the lineage cache (``key``), else computed
+    and cached: by the compiled kernel where it settles it (pending, its update cached too), else by the
+    per-knot path; raises MethodError when a fixed-row method would move a row below ``min_row`` (the
+    kernel answers only windows at or above it)."""
+    cache = ctx.cache
+    cw = cache.get(key)
+    if cw is not None:
+        return cw
+    cw = _compiled_one(ctx, k, method, criterion, window, min_row)
+    if type(cw) is _Pending:
+        cache.put(_update_key(k, method, criterion, window, min_row), cw.up)
+    else:
+        if cw is None:
             ctx.computed += 1
             cw = correction_weights(ctx.tk, k, method=method, criterion=criterion, window=window,
                                     min_row=min_row)
@@ -174,7 +183,7 @@ def _correction_at(ctx: Lineage, k: int, method: str, criterion: str, window: in
             raise MethodError(
                 f"method {method!r} for knot {k} would move control row {int(cw.indices.min())}, whose support "
                 f"starts before t_now = {t_now!r} s; use method='optimal', which shifts its window")
-        cache.put(key, cw)
+    cache.put(key, cw)
     return cw
 
 
@@ -208,16 +217,12 @@ def _update_at(ctx: Lineage, k: int, method: str, criterion: str, window: int, m
     key = _update_key(k, method, criterion, window, min_row)
     cache = ctx.cache
     up = cache.get(key)
-    if up is None and cache.get(_correction_key(k, method, criterion, window, min_row)) is None:
-        got = _compiled_one(ctx, k, method, criterion, window, min_row)
-        if type(got) is _Pending:  # (its rows lie at or above min_row: the kernel answers only such windows)
-            cache.put(_correction_key(k, method, criterion, window, min_row), got)
-            cache.put(key, got.up)
-            return got.up
-        if got is not None:
-            cache.put(_correction_key(k, method, criterion, window, min_row), got)
     if up is None:
-        cw = _correction_at(ctx, k, method, criterion, window, min_row, t_now)
+        cw = _cached(ctx, _correction_key(k, method, criterion, window, min_row), k, method, criterion, window,
+                     min_row, t_now)
+        if type(cw) is _Pending:  # the kernel's update (cached again, should the cache have dropped it)
+            cache.put(key, cw.up)
+            return cw.up
         r_lo, w, k_lo, dd = _rows_of(ctx, cw)
         dy, dv = bspline_knot_hermite(ctx.tk, dd[:, None], k_lo, k_lo + dd.shape[0] - 3)
         up = _update(cw, r_lo, w, k_lo, np.stack([dy[:, 0], dv[:, 0]], axis=1))

@@ -18,18 +18,17 @@ from typing import Any
 
 import numpy as np
 
+from .._kernel_cache import load
 from ..errors import MethodError
 from . import bspline_optimal
-from .bspline_batch import DUAL_TOL, GUESS_MIN_CANDIDATES, WeightTable, _rows_of
+from .bspline_batch import DUAL_TOL, GUESS_MIN_CANDIDATES, WeightTable, _rows_of, knot_hermite
 from .bspline_common import INTERPOLATION_TOL, ZERO_WEIGHT_RTOL, Correction
 from .bspline_fixed import end_rule, one_point_note
 
 __all__ = ["use_compiled_corrections", "warm_up", "compiled", "knot_data", "tables", "corrections", "Pending"]
 
-#: the kernels once :func:`use_compiled_corrections` loaded them (None: the numpy path)
-_kernel: Any = None
-_tables_kernel: Any = None
-_knot_data_kernel: Any = None
+#: :mod:`._correction_kernels` once :func:`use_compiled_corrections` loaded it (None: the numpy path)
+_kernels: Any = None
 #: False after ``use_compiled_corrections(False)``: :func:`warm_up` then leaves the numpy path on
 _wanted = True
 
@@ -39,43 +38,31 @@ def use_compiled_corrections(on: bool = True) -> bool:
     :meth:`Trajectory.prepare_modifications` with the compiled kernel (loaded with numba and its disk cache);
     ``on=False`` returns to the numpy path (and :func:`warm_up` leaves it there until this is called with
     ``on=True``).  Returns whether it is on."""
-    global _kernel, _tables_kernel, _knot_data_kernel, _wanted
+    global _kernels, _wanted
     _wanted = bool(on)
-    if not on:
-        _kernel = _tables_kernel = _knot_data_kernel = None
-        return False
-    if _kernel is None:
-        try:
-            from .._kernel_cache import guard
-
-            guard()
-            from . import _correction_kernels as k
-        except ImportError:  # numba is not installed: the numpy path answers
-            return False
-        k.warm_up()
-        _kernel, _tables_kernel, _knot_data_kernel = k.s_items_kernel, k.tables_kernel, k.knot_data_kernel
-    return True
+    # (None where numba is not installed: the numpy path answers)
+    _kernels = load("splineopt.modify._correction_kernels") if on else None
+    return _kernels is not None
 
 
 def warm_up() -> bool:
     """Load the kernel unless :func:`use_compiled_corrections` turned it off; returns whether it is on."""
-    return _kernel is not None or (_wanted and use_compiled_corrections())
+    return _kernels is not None or (_wanted and use_compiled_corrections())
 
 
 def compiled(method: str, criterion: str) -> bool:
     """Whether the kernel is loaded and computes the tables of this method and criterion."""
-    return _kernel is not None and (method == "one-point" or (method == "optimal" and criterion == "S"))
+    return _kernels is not None and (method == "one-point" or (method == "optimal" and criterion == "S"))
 
 
 def knot_data(tk: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """:func:`.bspline_batch.interior_knot_values` and :func:`.bspline_batch.knot_frame` of ``tk`` (the same
     numbers, bit for bit) from the kernel, or None when it is not loaded."""
-    kern = _knot_data_kernel
-    if kern is None:
+    if _kernels is None:
         return None
     n = tk.shape[0] - 7
     V, frame = np.empty((n + 1, 3)), np.empty((7, n + 1))
-    kern(tk, V, frame)
+    _kernels.knot_data_kernel(tk, V, frame)
     return V, frame
 
 
@@ -87,8 +74,8 @@ def _run(V: np.ndarray, frame: np.ndarray, n: int, knot: np.ndarray, lo: np.ndar
     Q = int(K.max())
     W, E, DK = np.empty((B, P)), np.empty((B, Q)), np.empty((B, P + 2, 2))
     good, first, last = np.empty(B, np.bool_), np.empty(B, np.int64), np.empty(B, np.int64)
-    _kernel(V, frame, n, knot, lo, hi, k0, K, guess, square, DUAL_TOL, ZERO_WEIGHT_RTOL, INTERPOLATION_TOL,
-            W, E, DK, good, first, last)
+    _kernels.s_items_kernel(V, frame, n, knot, lo, hi, k0, K, guess, square, DUAL_TOL, ZERO_WEIGHT_RTOL,
+                            INTERPOLATION_TOL, W, E, DK, good, first, last)
     return W, E, DK, good, first, last
 
 
@@ -105,8 +92,8 @@ def tables(tk: np.ndarray, method: str, window: int, offsets: tuple[int, ...], k
     ok, r_lo, k_lo = np.zeros((O, N), bool), np.zeros((O, N), np.int64), np.zeros((O, N), np.int64)
     W, eff, dknot = np.zeros((O, N, P)), np.zeros((O, N, P + 2)), np.zeros((O, N, P + 2, 2))
     cut_lo, cut_hi = np.zeros((O, N), np.int64), np.zeros((O, N), np.int64)
-    _tables_kernel(V, frame, n, method == "optimal", window, np.array(offsets, np.int64), k_first, DUAL_TOL,
-                   ZERO_WEIGHT_RTOL, INTERPOLATION_TOL, ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi)
+    _kernels.tables_kernel(V, frame, n, method == "optimal", window, np.array(offsets, np.int64), k_first, DUAL_TOL,
+                           ZERO_WEIGHT_RTOL, INTERPOLATION_TOL, ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi)
     for arr in (ok, r_lo, W, k_lo, eff, dknot, cut_lo, cut_hi):
         arr.setflags(write=False)
     return [WeightTable(ok[o], r_lo[o], W[o, :, :p], k_lo[o], eff[o, :, : p + 2], dknot[o, :, : p + 2], cut_lo[o],
@@ -122,12 +109,8 @@ def _end(tk: np.ndarray, n: int, i: int, min_row: int, frame: np.ndarray) -> tup
         return None
     one = np.ones(1)
     knots = np.array([i])
-    # rows i .. i+2 at knot i are (1, 0, 0) at the start, (0, 0, 1) at the end (bspline_batch.knot_hermite)
-    d0, d1, d2 = (1.0, 0.0, 0.0) if i == 0 else (0.0, 0.0, 1.0)
-    f = frame[:, i]
-    p1 = 3.0 * (d1 - d0) / f[5] if f[5] > 0.0 else 0.0
-    p2 = 3.0 * (d2 - d1) / f[6] if f[6] > 0.0 else 0.0
-    dknot = np.array([[f[0] * d0 + f[1] * d1 + f[2] * d2, f[3] * p1 + f[4] * p2]])
+    # rows i .. i+2 change by (1, 0, 0) at the start, (0, 0, 1) at the end
+    dknot = knot_hermite(tk, knots, np.array([[1.0, 0.0, 0.0] if i == 0 else [0.0, 0.0, 1.0]]), frame)[0]
     for x in (one, knots, dknot):
         x.setflags(write=False)
     return row, one, max(row - 2, 0), dknot, (float(tk[row]), float(tk[row + 4])), knots, one
