@@ -401,9 +401,12 @@ def test_warm_started_gjk_gives_the_cold_answer():
             rec = np.zeros(K.WARM_LEN)
             K.gjk_distance_warm(Ha, pa, Hs, pb, np.zeros(6), S, rec)
             records.append(rec)
-        records.append(np.array([3.0, 0, pa.shape[0], 1, 0, 0, pb.shape[0] + 5]))  # indices out of range
-        records.append(np.array([4.0, 0, 0, 0, 0, 0, 0]))  # more points than a separated simplex has
-        records.append(np.array([np.nan, 0, 0, 0, 0, 0, 0]))
+        pad = [0.0] * (K.WARM_LEN - 7)  # the record's scale entries: not summed yet
+        records.append(np.array([3.0, 0, pa.shape[0], 1, 0, 0, pb.shape[0] + 5] + pad))  # indices out of range
+        records.append(np.array([4.0, 0, 0, 0, 0, 0, 0] + pad))  # more points than a separated simplex has
+        records.append(np.array([np.nan, 0, 0, 0, 0, 0, 0] + pad))
+        # a record summed for other vertex counts (another pair's): summed again for these
+        records.append(np.array([0.0] * 7 + [1e6, 1.0 + pa.shape[0] + 1 + (pb.shape[0] + 2) * 2.0 ** 20]))
         for fast, warm in ((K.gjk_signed, K.gjk_signed_warm), (K.gjk_distance, K.gjk_distance_warm)):
             o1 = np.zeros(6)
             d1 = fast(Ha, pa, Hb, pb, o1)
@@ -424,6 +427,9 @@ def test_warm_started_gjk_gives_the_cold_answer():
                     assert 1 <= m <= 3
                     assert np.all((r[1:1 + m] >= 0) & (r[1:1 + m] < pa.shape[0]))
                     assert np.all((r[4:4 + m] >= 0) & (r[4:4 + m] < pb.shape[0]))
+                    # the vertex sets' part of the tolerances' scale, kept with the counts it was summed for
+                    assert r[8] == 1.0 + pa.shape[0] + pb.shape[0] * 2.0 ** 20
+                    assert r[7] == pytest.approx(np.abs(pa).sum() + np.abs(pb).sum(), rel=1e-12)
                     n_sep += 1
     assert n_sep > 300
 

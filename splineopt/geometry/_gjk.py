@@ -44,8 +44,11 @@ GJK_TINY = 1e-12
 #: (rows 0-3, columns 0-2), their points of A (4-7) and of B (8-11), their barycentric coordinates (row 12),
 #: the indices of their vertices of A (row 13) and of B (row 14)
 _PA, _PB, _LAM, _IA, _IB, WORK_ROWS = 4, 8, 12, 13, 14, 15
-#: a warm-start record's length (:func:`gjk_warm`): m <= 3 points of the last simplex, their A, then B indices
-WARM_LEN = 7
+#: a warm-start record's length (:func:`gjk_warm`): m <= 3 points of the last simplex, their A, then B indices,
+#: then the sum of the absolute coordinates of both vertex sets (the part of :func:`_scale` that does not move)
+#: and the vertex counts it was summed for (``1 + na + nb * 2**20``; 0: not summed yet)
+WARM_LEN = 9
+_W_SUM, _W_KEY = 7, 8
 
 
 @njit(cache=True)
@@ -305,7 +308,9 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
     indices of an earlier query's last simplex (of the same vertex sets), the simplex starts from those vertices
     at the present poses -- points of A - B, from which GJK converges as from any start, the same stopping rule
     deciding (a nearby pose: usually one support step).  An unusable record (indices out of range, a degenerate
-    start) gives the cold start.  The record is left with this query's last simplex on a distance, else empty."""
+    start) gives the cold start.  The record is left with this query's last simplex on a distance, else empty.
+    It also keeps the vertex sets' sum of absolute coordinates (the part of the tolerances' scale that does not
+    move), summed again when the vertex counts differ from those it was summed for."""
     lam = S[_LAM]
     keep = warm.shape[0] >= WARM_LEN
     mw = 0
@@ -313,7 +318,14 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
         if warm[0] >= 1.0 and warm[0] <= 3.0:
             mw = int(warm[0])
         warm[0] = 0.0  # emptied unless this query ends with a distance
-    scale = _scale(Ha, pa, Hb, pb)
+        key = 1.0 + pa.shape[0] + pb.shape[0] * 1048576.0
+        if warm[_W_KEY] != key:  # the vertex sets' part of the scale, summed once per record
+            warm[_W_SUM] = _points_scale(pa) + _points_scale(pb)
+            warm[_W_KEY] = key
+        scale = (abs(Ha[0, 3]) + abs(Ha[1, 3]) + abs(Ha[2, 3]) + abs(Hb[0, 3]) + abs(Hb[1, 3]) + abs(Hb[2, 3])
+                 + warm[_W_SUM])
+    else:
+        scale = _scale(Ha, pa, Hb, pb)
     if not scale < math.inf:  # NaN or infinite data
         return -1.0
     tiny = GJK_TINY * scale
@@ -391,6 +403,15 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
             warm[1 + i] = S[_IA, i]
             warm[4 + i] = S[_IB, i]
     return d
+
+
+@njit(cache=True)
+def _points_scale(pts):  # pragma: no cover
+    """The sum of the absolute coordinates of a vertex set (its part of :func:`_scale`)."""
+    acc = 0.0
+    for i in range(pts.shape[0]):
+        acc += abs(pts[i, 0]) + abs(pts[i, 1]) + abs(pts[i, 2])
+    return acc
 
 
 @njit(cache=True)

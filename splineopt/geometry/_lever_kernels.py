@@ -211,14 +211,20 @@ def certify_kernel(pr, po, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A
     and ``|x' - o_j'| <= Omega_j D_j + s_j r_j + sum_k s_k r_k``).  All three are inflated by a relative
     1e-9 for rounding."""
     return _certify(pr[0] - po[0], pr[1] - po[1], pr[2] - po[2], d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A,
-                    drift, h, omega, sc, R, cols, moves, rho, prism, s, Vp, second, qd, acc, between, out)
+                    drift, h, omega, sc, R, cols, moves, rho, prism, s, Vp, (second, 0.0, math.inf), qd, acc,
+                    between, out)
 
 
 @njit(cache=True, inline="always")
 def _certify(v0, v1, v2, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves,
-             rho, prism, s, Vp, second, qd, acc, between, out):  # pragma: no cover
+             rho, prism, s, Vp, order2, qd, acc, between, out):  # pragma: no cover
     """:func:`certify_kernel` from ``v = pr - po`` (inlined into its callers: a call would pay a reference
-    count increment and decrement per array argument, more than the work of the function)."""
+    count increment and decrement per array argument, more than the work of the function; a call with more
+    than 30 arguments cannot be inlined).  ``order2 = (second, m, below)``: with ``below`` finite, the
+    second-order terms are computed only where the first-order cover ``max(out[0] - m, 0) / out[1]`` [s]
+    (margin ``m`` [m]) is below ``below`` [s]; else ``out[2] = -1.0`` says they were not (a cover that long
+    needs no second-order term to lengthen it)."""
+    second, m, second_below = order2
     full = Vp
     for k in range(s.shape[0]):
         full += R[e, k] * s[k]
@@ -258,6 +264,14 @@ def _certify(v0, v1, v2, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, 
     out[1] = speed if speed <= full else full
     if not (abs(out[0]) < math.inf and abs(out[1]) < math.inf and abs(full) < math.inf):
         return -1
+    if second and second_below < math.inf:
+        gap1 = out[0] - m
+        if gap1 < 0.0:
+            gap1 = 0.0
+        cover1 = gap1 / out[1] if out[1] > 0.0 else math.inf
+        if cover1 >= second_below:
+            out[2] = -1.0
+            return 1
     if second:
         nr = O.shape[0]
         # the speed of a point x along n: sum over the moving columns of q'_c n . (a_c x (x - o_c)) =
@@ -329,15 +343,15 @@ def pair_kernel(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, om
     signed distance to the set minus the radius -- and nothing is certified; or 2 when the shapes touch or
     EPA does not conclude (nothing measured: the caller asks coal)."""
     return pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho,
-                     prism, s, Vp, second, qd, acc, between, out, gjk_work(), np.empty(6), np.empty(0))
+                     prism, s, Vp, second, qd, acc, between, out, gjk_work(), np.empty(6), np.empty(0),
+                     (0.0, math.inf))
 
 
 @njit(cache=True, inline="always")
-def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s,
-              Vp, second, qd, acc, between, out, S, w, warm):  # pragma: no cover
-    """:func:`pair_kernel` with the work arrays given: ``S`` of the GJK (:func:`._gjk.gjk_work`), ``w`` (6)
-    for its witness points, ``warm`` the pair's GJK warm-start record (:func:`._gjk.gjk_warm`; empty: a cold
-    start)."""
+def pair_gap(He, epts, einfl, Hp, ppts, pinfl, out, S, w, warm):  # pragma: no cover
+    """The measuring half of :func:`pair_into`: the signed distance of the pair into ``out[5]`` and flag 1 (clear:
+    the GJK's witness points in ``w``, its distance between the hulls returned through ``out[4]``), 3
+    (overlap) or 2 (touch, or EPA without an answer), as :func:`pair_kernel` gives them; nothing certified."""
     dh = gjk_signed_warm(He, epts, Hp, ppts, w, S, warm)
     if dh < 0.0:
         d = dh - einfl - pinfl
@@ -353,6 +367,22 @@ def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omeg
             return 2
         out[5] = d
         return 3
+    out[4] = dh
+    out[5] = d
+    return 1
+
+
+@njit(cache=True, inline="always")
+def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s,
+              Vp, second, qd, acc, between, out, S, w, warm, lazy):  # pragma: no cover
+    """:func:`pair_kernel` with the work arrays given: ``S`` of the GJK (:func:`._gjk.gjk_work`), ``w`` (6)
+    for its witness points, ``warm`` the pair's GJK warm-start record (:func:`._gjk.gjk_warm`; empty: a cold
+    start); ``lazy`` as :func:`_certify` takes it (``(0.0, math.inf)``: the second-order terms always)."""
+    flag = pair_gap(He, epts, einfl, Hp, ppts, pinfl, out, S, w, warm)
+    if flag != 1:
+        return flag
+    dh = out[4]
+    d = out[5]
     n0 = (w[0] - w[3]) / dh
     n1 = (w[1] - w[4]) / dh
     n2 = (w[2] - w[5]) / dh
@@ -361,7 +391,7 @@ def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omeg
     v1 = (w[1] - einfl * n1) - (w[4] + pinfl * n1)
     v2 = (w[2] - einfl * n2) - (w[5] + pinfl * n2)
     flag = _certify(v0, v1, v2, d, He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols,
-                    moves, rho, prism, s, Vp, second, qd, acc, between, out)
+                    moves, rho, prism, s, Vp, (second, lazy[0], lazy[1]), qd, acc, between, out)
     out[5] = d
     return flag
 

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from ._gjk import gjk_distance_warm, gjk_warm, gjk_work
-from ._lever_kernels import pair_into
+from ._lever_kernels import pair_gap, pair_into
 
 __all__ = ["obstacle_loop_kernel", "self_loop_kernel", "loop_work", "loop_work_with", "element_poses_kernel",
            "warm_up"]
@@ -211,9 +211,16 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
         e = k // n_p
         p = k - e * n_p
         _element_pose(G, jblk, local, e, He)
-        flag = pair_into(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
-                         centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p], second, qd, acc,
-                         between, out, S, w, warm[k])
+        # a pair whose sphere bound covers the step is measured for the sample's clearance only: its distance,
+        # not its certified bound; the others' second-order terms only where the first-order cover is below
+        # the step and the time tolerance (where it is not, they cannot change the step or the verdict)
+        if Lk > 0.0 and low - m < tau * Lk:
+            flag = pair_into(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]],
+                             pinfl[p], centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p],
+                             second, qd, acc, between, out, S, w, warm[k], (m, tau if tau > tol else tol))
+        else:
+            flag = pair_gap(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
+                            out, S, w, warm[k])
         if flag == 2:
             res[4] = k
             return 3
@@ -234,9 +241,10 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
                 gap = 0.0
             Ln = out[1]
             cover = gap / Ln if Ln > 0.0 else math.inf
-            c2 = _second_cover(out[0], m, h, out[2], out[3], out[4], second)
-            if c2 > cover:
-                cover = c2
+            if out[2] >= 0.0:  # (-1.0: the second-order terms were not needed, see _certify)
+                c2 = _second_cover(out[0], m, h, out[2], out[3], out[4], second)
+                if c2 > cover:
+                    cover = c2
             covers[k] = cover
             if cover < tau:
                 tau = cover
