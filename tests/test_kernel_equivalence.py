@@ -492,3 +492,50 @@ def test_pair_order_is_the_stable_argsort_with_nan_last():
             order = np.full(n, -1, np.int64)
             _sort_order(lb, order)
             assert np.array_equal(order, np.argsort(lb, kind="mergesort"))
+
+
+def test_gjk_stopped_above_a_threshold_gives_the_distance_or_a_lower_bound_above_it():
+    """gjk_signed_above / gjk_distance_above (the sweep's pairs measured for a sample's clearance only) on the
+    hull pairs of every kind: below the threshold the same distance as the plain GJK, at or above it a value
+    between the threshold and the distance (a lower bound, never above the distance); overlaps and contacts as
+    the plain GJK reports them; and the record it leaves starts a later query that gives the distance."""
+    from numba import njit
+
+    from splineopt.geometry import _gjk as K
+
+    @njit
+    def signed_above(Ha, pa, Hb, pb, out, S, warm, above):
+        return K.gjk_signed_above(Ha, pa, Hb, pb, out, S, warm, above)
+
+    @njit
+    def distance_above(Ha, pa, Hb, pb, out, S, warm, above):
+        return K.gjk_distance_above(Ha, pa, Hb, pb, out, S, warm, above)
+
+    rng = np.random.default_rng(42)
+    S = K.gjk_work()
+    stopped = exact = 0
+    for Ha, pa, Hb, pb in _pairs(rng):
+        scale = 1.0 + np.abs(pa).sum() + np.abs(pb).sum() + np.abs(Ha[:3, 3]).sum() + np.abs(Hb[:3, 3]).sum()
+        if not np.isfinite(scale):
+            scale = 1.0
+        d = K.gjk_signed(Ha, pa, Hb, pb, np.zeros(6))
+        d_plain = K.gjk_distance(Ha, pa, Hb, pb, np.zeros(6))
+        for fraction in (0.3, 0.9, 0.999, 1.001, 1.5):
+            above = fraction * d if d > 0.0 else 0.5
+            for fn, ref in ((signed_above, d), (distance_above, d_plain)):
+                rec = np.zeros(K.WARM_LEN)
+                got = fn(Ha, pa, Hb, pb, np.zeros(6), S, rec, above)
+                if not ref > 0.0:  # overlap, contact, not finite: as the plain GJK says
+                    assert not got > 0.0
+                    if ref < 0.0:
+                        assert got == pytest.approx(ref, rel=1e-9, abs=1e-9 * scale)
+                    continue
+                if got >= above:  # stopped, or the distance itself at or above the threshold
+                    assert got <= ref + 1e-12 * scale, (got, ref, above)
+                    stopped += got < ref - 1e-12 * scale
+                else:
+                    assert got == pytest.approx(ref, abs=1e-12 * scale), (got, ref, above)
+                    exact += 1
+                again = K.gjk_signed_warm(Ha, pa, Hb, pb, np.zeros(6), S, rec)  # from the record it left
+                assert again == pytest.approx(d, abs=1e-12 * scale)
+    assert stopped > 100 and exact > 100, (stopped, exact)

@@ -298,7 +298,7 @@ def _keep(S, lam, m, mask):  # pragma: no cover
 
 
 @njit(cache=True)
-def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
+def _gjk(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
     """GJK on conv(Ha . pa) - conv(Hb . pb): the distance (> 0) with the witness points in ``out``; -2.0 when
     the origin lies inside a tetrahedron of support points (left in rows 0-3 of the work array ``S`` (see
     :data:`WORK_ROWS`) with their points of A and B in rows 4-7 and 8-11: the hulls overlap); -1.0 when the
@@ -310,7 +310,11 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
     deciding (a nearby pose: usually one support step).  An unusable record (indices out of range, a degenerate
     start) gives the cold start.  The record is left with this query's last simplex on a distance, else empty.
     It also keeps the vertex sets' sum of absolute coordinates (the part of the tolerances' scale that does not
-    move), summed again when the vertex counts differ from those it was summed for."""
+    move), summed again when the vertex counts differ from those it was summed for.
+
+    ``above`` [m]: where a support step shows the hulls at least that far apart -- ``v . w / |v|`` is a lower
+    bound of their distance for any point ``v`` of A - B and its support point ``w`` along ``-v`` -- the query
+    stops there and returns that bound (>= ``above``; no witness points; the record keeps the simplex so far)."""
     lam = S[_LAM]
     keep = warm.shape[0] >= WARM_LEN
     mw = 0
@@ -365,7 +369,15 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
         sax, say, saz = _placed(Ha, pa, ia)
         sbx, sby, sbz = _placed(Hb, pb, ib)
         wx, wy, wz = sax - sbx, say - sby, saz - sbz
-        if have and vv - (vx * wx + vy * wy + vz * wz) <= GJK_REL * vv:
+        vw = vx * wx + vy * wy + vz * wz
+        if vw > 0.0 and vw * vw >= above * above * vv:  # at least ``above`` apart: the bound answers
+            if keep and have:
+                warm[0] = m
+                for i in range(m):
+                    warm[1 + i] = S[_IA, i]
+                    warm[4 + i] = S[_IB, i]
+            return vw / math.sqrt(vv)
+        if have and vv - vw <= GJK_REL * vv:
             break
         repeat, m = _push(S, m, sax, say, saz, sbx, sby, sbz, ia, ib)
         if repeat and have:
@@ -435,7 +447,15 @@ def gjk_distance_into(Ha, pa, Hb, pb, out, S):  # pragma: no cover
 def gjk_distance_warm(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
     """:func:`gjk_distance_into` started from the warm-start record ``warm`` of the pair (a row of
     :func:`gjk_warm`; see :func:`_gjk`), which it updates: the same distance to rounding."""
-    d = _gjk(Ha, pa, Hb, pb, out, S, warm)
+    d = _gjk(Ha, pa, Hb, pb, out, S, warm, math.inf)
+    return d if d > 0.0 else -1.0
+
+
+@njit(cache=True, inline="always")
+def gjk_distance_above(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
+    """:func:`gjk_distance_warm` that stops as soon as it shows the hulls at least ``above`` [m] (> 0) apart: then
+    it returns that lower bound of their distance (>= ``above``) and no witness points (see :func:`_gjk`)."""
+    d = _gjk(Ha, pa, Hb, pb, out, S, warm, above)
     return d if d > 0.0 else -1.0
 
 
@@ -457,7 +477,20 @@ def gjk_signed_into(Ha, pa, Hb, pb, out, S):  # pragma: no cover
 def gjk_signed_warm(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
     """:func:`gjk_signed_into` started from the warm-start record ``warm`` of the pair (a row of
     :func:`gjk_warm`; see :func:`_gjk`), which it updates: the same signed distance to rounding."""
-    d = _gjk(Ha, pa, Hb, pb, out, S, warm)
+    d = _gjk(Ha, pa, Hb, pb, out, S, warm, math.inf)
+    if d > 0.0:
+        return d
+    if d == -2.0:
+        return _epa(Ha, pa, Hb, pb, S[0:4], S[_PA:_PA + 4], S[_PB:_PB + 4], _scale(Ha, pa, Hb, pb), out)
+    return math.nan
+
+
+@njit(cache=True, inline="always")
+def gjk_signed_above(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
+    """:func:`gjk_signed_warm` that stops as soon as it shows the hulls at least ``above`` [m] (> 0) apart: then
+    it returns that lower bound of their distance (>= ``above``) and no witness points (see :func:`_gjk`); a
+    distance below ``above``, an overlap or a contact come as from :func:`gjk_signed_warm`."""
+    d = _gjk(Ha, pa, Hb, pb, out, S, warm, above)
     if d > 0.0:
         return d
     if d == -2.0:

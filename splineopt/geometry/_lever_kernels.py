@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from . import _gjk
-from ._gjk import gjk_signed_warm, gjk_work
+from ._gjk import gjk_signed_above, gjk_signed_warm, gjk_work
 
 __all__ = ["radii_kernel", "radii_ranged", "between_ranges", "normal_kernel", "prelude_kernel", "certify_kernel",
            "pair_kernel", "state_flags"]
@@ -348,11 +348,16 @@ def pair_kernel(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, om
 
 
 @njit(cache=True, inline="always")
-def pair_gap(He, epts, einfl, Hp, ppts, pinfl, out, S, w, warm):  # pragma: no cover
+def pair_gap(He, epts, einfl, Hp, ppts, pinfl, out, S, w, warm, above):  # pragma: no cover
     """The measuring half of :func:`pair_into`: the signed distance of the pair into ``out[5]`` and flag 1 (clear:
     the GJK's witness points in ``w``, its distance between the hulls returned through ``out[4]``), 3
-    (overlap) or 2 (touch, or EPA without an answer), as :func:`pair_kernel` gives them; nothing certified."""
-    dh = gjk_signed_warm(He, epts, Hp, ppts, w, S, warm)
+    (overlap) or 2 (touch, or EPA without an answer), as :func:`pair_kernel` gives them; nothing certified.
+    With ``above`` [m] finite: where the GJK shows the pair at least ``above`` apart (inflations included)
+    first, that lower bound in place of the distance, flag 1, no witness points (:func:`._gjk.gjk_signed_above`)."""
+    if above < math.inf:
+        dh = gjk_signed_above(He, epts, Hp, ppts, w, S, warm, above + einfl + pinfl)
+    else:
+        dh = gjk_signed_warm(He, epts, Hp, ppts, w, S, warm)
     if dh < 0.0:
         d = dh - einfl - pinfl
         if not d > -math.inf:
@@ -378,7 +383,7 @@ def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omeg
     """:func:`pair_kernel` with the work arrays given: ``S`` of the GJK (:func:`._gjk.gjk_work`), ``w`` (6)
     for its witness points, ``warm`` the pair's GJK warm-start record (:func:`._gjk.gjk_warm`; empty: a cold
     start); ``lazy`` as :func:`_certify` takes it (``(0.0, math.inf)``: the second-order terms always)."""
-    flag = pair_gap(He, epts, einfl, Hp, ppts, pinfl, out, S, w, warm)
+    flag = pair_gap(He, epts, einfl, Hp, ppts, pinfl, out, S, w, warm, math.inf)
     if flag != 1:
         return flag
     dh = out[4]

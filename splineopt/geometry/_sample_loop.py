@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._gjk import gjk_distance_warm, gjk_warm, gjk_work
+from ._gjk import gjk_distance_above, gjk_distance_warm, gjk_warm, gjk_work
 from ._lever_kernels import pair_gap, pair_into
 
 __all__ = ["obstacle_loop_kernel", "self_loop_kernel", "loop_work", "loop_work_with", "element_poses_kernel",
@@ -211,16 +211,17 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
         e = k // n_p
         p = k - e * n_p
         _element_pose(G, jblk, local, e, He)
-        # a pair whose sphere bound covers the step is measured for the sample's clearance only: its distance,
-        # not its certified bound; the others' second-order terms only where the first-order cover is below
-        # the step and the time tolerance (where it is not, they cannot change the step or the verdict)
+        # a pair whose sphere bound covers the step is measured for the sample's clearance only: its distance
+        # (or a lower bound of it at least the clearance so far and the margin: then it changes neither), not
+        # its certified bound; the others' second-order terms only where the first-order cover is below the
+        # step and the time tolerance (where it is not, they cannot change the step or the verdict)
         if Lk > 0.0 and low - m < tau * Lk:
             flag = pair_into(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]],
                              pinfl[p], centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p],
                              second, qd, acc, between, out, S, w, warm[k], (m, tau if tau > tol else tol))
         else:
             flag = pair_gap(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
-                            out, S, w, warm[k])
+                            out, S, w, warm[k], best if best > m else m)
         if flag == 2:
             res[4] = k
             return 3
@@ -318,7 +319,11 @@ def self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, give
         _element_pose(G, jblk, local, b, Hb)
         xa = epts[e_off[a]:e_off[a + 1]]
         xb = epts[e_off[b]:e_off[b + 1]]
-        dh = gjk_distance_warm(Ha, xa, Hb, xb, w, S, warm[k])
+        need = Lk > 0.0 and low - m < tau * Lk
+        if need or not best < math.inf:
+            dh = gjk_distance_warm(Ha, xa, Hb, xb, w, S, warm[k])
+        else:  # measured for the sample's clearance only: a lower bound at least that and the margin will do
+            dh = gjk_distance_above(Ha, xa, Hb, xb, w, S, warm[k], (best if best > m else m) + einfl[a] + einfl[b])
         d = dh - einfl[a] - einfl[b]
         if not (dh > 0.0 and d > 0.0):
             res[4] = k
@@ -331,7 +336,7 @@ def self_loop(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, pa, pb, give
             tau = _violation(k, d, True, m, Lk, tau, state)
             continue
         state[k] = 1
-        if Lk > 0.0 and low - m < tau * Lk:
+        if need:
             n0 = (w[0] - w[3]) / dh
             n1 = (w[1] - w[4]) / dh
             n2 = (w[2] - w[5]) / dh
