@@ -100,6 +100,18 @@ def _fields(got):
     return got.indices, got.weights, got.effect_knots, got.effects, got.span, None
 
 
+def _same_as(got, ref):
+    """Assert an entry of compiled.corrections() is the per-knot path's Correction ``ref`` (rows, effect knots and
+    span exactly, weights and effects to RTOL); returns its ``(indices, weights, dknot)``."""
+    indices, weights, knots, effects, span, dknot = _fields(got)
+    assert span == ref.span
+    np.testing.assert_array_equal(indices, ref.indices)
+    np.testing.assert_array_equal(knots, ref.effect_knots)
+    _close(weights, ref.weights)
+    _close(effects, ref.effects)
+    return indices, weights, dknot
+
+
 @pytest.mark.parametrize("kind", ["decades", "tiny-and-unit", "near-uniform"])
 def test_tables_equal_the_numpy_tables_on_extreme_spacings(kernel, kind):
     """Spacings over four decades, 1 ms intervals among 1 s ones, and intervals uniform to 1e-9 (where vertices
@@ -179,12 +191,7 @@ def test_end_corrections_equal_the_numpy_path_and_the_lp(kernel, window):
             if isinstance(r, so.MethodError):
                 assert isinstance(g, so.MethodError) and str(g) == str(r)
                 continue
-            indices, weights, knots, effects, span, dknot = _fields(g)
-            assert span == r.span
-            np.testing.assert_array_equal(indices, r.indices)
-            np.testing.assert_array_equal(knots, r.effect_knots)
-            _close(weights, r.weights)
-            _close(effects, r.effects)
+            indices, weights, dknot = _same_as(g, r)
             compared += 1
             if trial < 2 and 0 < k < n:
                 corr.CLOSED_FORM = False
@@ -219,12 +226,7 @@ def test_one_point_corrections_equal_the_per_knot_path(kernel):
             except so.MethodError:
                 assert g is None
                 continue
-            indices, weights, knots, effects, span, dknot = _fields(g)
-            assert span == r.span
-            np.testing.assert_array_equal(indices, r.indices)
-            np.testing.assert_array_equal(knots, r.effect_knots)
-            _close(weights, r.weights)
-            _close(effects, r.effects)
+            indices, weights, dknot = _same_as(g, r)
             _close(dknot, _scalar_dknot(tk, n, indices, weights))
 
 

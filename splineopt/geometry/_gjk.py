@@ -372,10 +372,7 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
         vw = vx * wx + vy * wy + vz * wz
         if vw > 0.0 and vw * vw >= above * above * vv:  # at least ``above`` apart: the bound answers
             if keep and have:
-                warm[0] = m
-                for i in range(m):
-                    warm[1 + i] = S[_IA, i]
-                    warm[4 + i] = S[_IB, i]
+                _record(warm, S, m)
             return vw / math.sqrt(vv)
         if have and vv - vw <= GJK_REL * vv:
             break
@@ -410,11 +407,17 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
     out[0], out[1], out[2] = ax, ay, az
     out[3], out[4], out[5] = bx, by, bz
     if keep:
-        warm[0] = m
-        for i in range(m):
-            warm[1 + i] = S[_IA, i]
-            warm[4 + i] = S[_IB, i]
+        _record(warm, S, m)
     return d
+
+
+@njit(cache=True, inline="always")
+def _record(warm, S, m):  # pragma: no cover
+    """Keep the ``m`` points of the simplex in the work array ``S`` as the warm-start record ``warm``."""
+    warm[0] = m
+    for i in range(m):
+        warm[1 + i] = S[_IA, i]
+        warm[4 + i] = S[_IB, i]
 
 
 @njit(cache=True)
@@ -443,20 +446,19 @@ def gjk_distance_into(Ha, pa, Hb, pb, out, S):  # pragma: no cover
     return gjk_distance_warm(Ha, pa, Hb, pb, out, S, S[_IA, :0])
 
 
-@njit(cache=True)
-def gjk_distance_warm(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
-    """:func:`gjk_distance_into` started from the warm-start record ``warm`` of the pair (a row of
-    :func:`gjk_warm`; see :func:`_gjk`), which it updates: the same distance to rounding."""
-    d = _gjk(Ha, pa, Hb, pb, out, S, warm, math.inf)
-    return d if d > 0.0 else -1.0
-
-
 @njit(cache=True, inline="always")
 def gjk_distance_above(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
     """:func:`gjk_distance_warm` that stops as soon as it shows the hulls at least ``above`` [m] (> 0) apart: then
     it returns that lower bound of their distance (>= ``above``) and no witness points (see :func:`_gjk`)."""
     d = _gjk(Ha, pa, Hb, pb, out, S, warm, above)
     return d if d > 0.0 else -1.0
+
+
+@njit(cache=True)
+def gjk_distance_warm(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
+    """:func:`gjk_distance_into` started from the warm-start record ``warm`` of the pair (a row of
+    :func:`gjk_warm`; see :func:`_gjk`), which it updates: the same distance to rounding."""
+    return gjk_distance_above(Ha, pa, Hb, pb, out, S, warm, math.inf)
 
 
 @njit(cache=True)
@@ -473,18 +475,6 @@ def gjk_signed_into(Ha, pa, Hb, pb, out, S):  # pragma: no cover
     return gjk_signed_warm(Ha, pa, Hb, pb, out, S, S[_IA, :0])
 
 
-@njit(cache=True)
-def gjk_signed_warm(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
-    """:func:`gjk_signed_into` started from the warm-start record ``warm`` of the pair (a row of
-    :func:`gjk_warm`; see :func:`_gjk`), which it updates: the same signed distance to rounding."""
-    d = _gjk(Ha, pa, Hb, pb, out, S, warm, math.inf)
-    if d > 0.0:
-        return d
-    if d == -2.0:
-        return _epa(Ha, pa, Hb, pb, S[0:4], S[_PA:_PA + 4], S[_PB:_PB + 4], _scale(Ha, pa, Hb, pb), out)
-    return math.nan
-
-
 @njit(cache=True, inline="always")
 def gjk_signed_above(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
     """:func:`gjk_signed_warm` that stops as soon as it shows the hulls at least ``above`` [m] (> 0) apart: then
@@ -496,6 +486,13 @@ def gjk_signed_above(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
     if d == -2.0:
         return _epa(Ha, pa, Hb, pb, S[0:4], S[_PA:_PA + 4], S[_PB:_PB + 4], _scale(Ha, pa, Hb, pb), out)
     return math.nan
+
+
+@njit(cache=True)
+def gjk_signed_warm(Ha, pa, Hb, pb, out, S, warm):  # pragma: no cover
+    """:func:`gjk_signed_into` started from the warm-start record ``warm`` of the pair (a row of
+    :func:`gjk_warm`; see :func:`_gjk`), which it updates: the same signed distance to rounding."""
+    return gjk_signed_above(Ha, pa, Hb, pb, out, S, warm, math.inf)
 
 
 @njit(cache=True)

@@ -215,7 +215,8 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
         # (or a lower bound of it at least the clearance so far and the margin: then it changes neither), not
         # its certified bound; the others' second-order terms only where the first-order cover is below the
         # step and the time tolerance (where it is not, they cannot change the step or the verdict)
-        if Lk > 0.0 and low - m < tau * Lk:
+        need = Lk > 0.0 and low - m < tau * Lk  # (tau changes only after the pair's measure)
+        if need:
             flag = pair_into(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]],
                              pinfl[p], centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p],
                              second, qd, acc, between, out, S, w, warm[k], (m, tau if tau > tol else tol))
@@ -236,7 +237,7 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
             tau = _violation(k, d, True, m, Lk, tau, state)
             continue
         state[k] = 1
-        if Lk > 0.0 and low - m < tau * Lk:
+        if need:
             gap = out[0] - m
             if gap < 0.0:
                 gap = 0.0
