@@ -23,7 +23,8 @@ __all__ = ["KERNEL_MODULES", "guard", "load", "stamp", "STAMP_FILE"]
 logger = logging.getLogger(__name__)
 
 #: every module of the package that defines numba kernels with ``cache=True``
-KERNEL_MODULES = ("splineopt.splines._bound_kernels", "splineopt.geometry._gjk", "splineopt.geometry._lever_kernels",
+KERNEL_MODULES = ("splineopt.splines._bound_kernels", "splineopt.geometry._gjk", "splineopt.geometry._simplex",
+                  "splineopt.geometry._lever_kernels",
                   "splineopt.geometry._sample_loop", "splineopt.geometry._placement", "splineopt.geometry._views",
                   "splineopt.geometry._sweep_driver",
                   "splineopt.geometry._query_kernels", "splineopt.planner._dense_qp", "splineopt.planner._qp_rows",

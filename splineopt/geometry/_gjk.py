@@ -10,9 +10,9 @@ The algorithm is Gilbert-Johnson-Keerthi on the Minkowski difference ``A - B`` o
 simplex's point nearest the origin is found by projecting the origin onto the affine hull of every subset of
 the simplex (at most 15) and keeping the nearest projection whose barycentric coordinates are all >= 0 (the
 point of least norm of a polytope lies in the relative interior of one of its faces, where it is that face's
-projection).  It stops when the support point adds no progress (relative ``GJK_REL``), repeats a simplex
-point, or after ``GJK_MAX_ITER`` iterations.  :func:`gjk_distance` reports an overlap (the origin inside a
-tetrahedron, or a nearest point of norm below ``GJK_TINY`` times the shapes' scale) without measuring it;
+projection; :func:`._simplex.nearest_subset`).  It stops when the support point adds no progress
+(relative ``GJK_REL``), repeats a simplex point, or after ``GJK_MAX_ITER`` iterations.  :func:`gjk_distance`
+reports an overlap (the origin inside a tetrahedron, or a nearest point of norm below ``GJK_TINY`` times the shapes' scale) without measuring it;
 :func:`gjk_signed` measures the penetration depth from GJK's tetrahedron with the expanding polytope
 algorithm (:func:`_epa`: the face of the polytope nearest the origin is pushed out by the support point
 along its normal until that adds less than ``EPA_ABS`` + ``EPA_REL`` of the depth; the depth lies between the
@@ -27,6 +27,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from ._simplex import nearest_subset
 
 __all__ = ["gjk_distance", "gjk_signed", "gjk_distance_into", "gjk_signed_into", "gjk_distance_warm",
            "gjk_signed_warm", "gjk_work", "gjk_warm", "WARM_LEN", "WORK_ROWS", "GJK_REL",
@@ -93,170 +95,6 @@ def _placed(H, pts, i):  # pragma: no cover
 def _support_point(H, pts, dx, dy, dz):  # pragma: no cover
     """The world point of ``pts`` farthest along (dx, dy, dz): :func:`_placed` of :func:`_support_index`."""
     return _placed(H, pts, _support_index(H, pts, dx, dy, dz))
-
-
-@njit(cache=True)
-def _vertex(W, i):  # pragma: no cover
-    """The subset {i}: its squared norm (its projection is the point)."""
-    x, y, z = 0.0 + 1.0 * W[i, 0], 0.0 + 1.0 * W[i, 1], 0.0 + 1.0 * W[i, 2]
-    return x * x + y * y + z * z
-
-
-@njit(cache=True)
-def _edge(W, i, j, ex, ey, ez, den, r):  # pragma: no cover
-    """The subset {i, j} (``e = W[j] - W[i]``, ``den = e.e``, ``r = -W[i].e``): (feasible, squared norm of the
-    projection, its coordinates of i and j)."""
-    if not den > 0.0:
-        return False, 0.0, 0.0, 0.0
-    mu = r / den
-    l0 = 1.0 - mu
-    if not (l0 >= 0.0 and mu >= 0.0):
-        return False, 0.0, 0.0, 0.0
-    vx = (0.0 + l0 * W[i, 0]) + mu * W[j, 0]
-    vy = (0.0 + l0 * W[i, 1]) + mu * W[j, 1]
-    vz = (0.0 + l0 * W[i, 2]) + mu * W[j, 2]
-    return True, vx * vx + vy * vy + vz * vz, l0, mu
-
-
-@njit(cache=True)
-def _triangle(W, i, j, k, g00, g01, g11, r0, r1):  # pragma: no cover
-    """The subset {i, j, k} (with ``a = W[j] - W[i]``, ``b = W[k] - W[i]``: ``g00 = a.a``, ``g01 = a.b``,
-    ``g11 = b.b``, ``r0 = -W[i].a``, ``r1 = -W[i].b``): (feasible, squared norm, coordinates of i, j, k)."""
-    det = g00 * g11 - g01 * g01
-    if not det > 1e-12 * g00 * g11:  # (nearly) collinear: a smaller subset answers
-        return False, 0.0, 0.0, 0.0, 0.0
-    mu0 = (r0 * g11 - r1 * g01) / det
-    mu1 = (g00 * r1 - g01 * r0) / det
-    l0 = 1.0 - mu0 - mu1
-    if not (l0 >= 0.0 and mu0 >= 0.0 and mu1 >= 0.0):
-        return False, 0.0, 0.0, 0.0, 0.0
-    vx = ((0.0 + l0 * W[i, 0]) + mu0 * W[j, 0]) + mu1 * W[k, 0]
-    vy = ((0.0 + l0 * W[i, 1]) + mu0 * W[j, 1]) + mu1 * W[k, 1]
-    vz = ((0.0 + l0 * W[i, 2]) + mu0 * W[j, 2]) + mu1 * W[k, 2]
-    return True, vx * vx + vy * vy + vz * vz, l0, mu0, mu1
-
-
-@njit(cache=True)
-def _tetrahedron(W, ax, ay, az, bx, by, bz, cx, cy, cz, naa, nbb, ncc):  # pragma: no cover
-    """The subset {0, 1, 2, 3} (``a, b, c = W[1..3] - W[0]``, ``naa = a.a`` ...): (feasible, squared norm,
-    coordinates)."""
-    y0x, y0y, y0z = W[0, 0], W[0, 1], W[0, 2]
-    # solve [a b c] mu = -y0 by Cramer's rule
-    det = ax * (by * cz - bz * cy) - bx * (ay * cz - az * cy) + cx * (ay * bz - az * by)
-    scale = math.sqrt(naa) * math.sqrt(nbb) * math.sqrt(ncc)
-    if not abs(det) > 1e-12 * scale:  # (nearly) flat: a smaller subset answers
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    px, py, pz = -y0x, -y0y, -y0z
-    d0 = px * (by * cz - bz * cy) - bx * (py * cz - pz * cy) + cx * (py * bz - pz * by)
-    d1 = ax * (py * cz - pz * cy) - px * (ay * cz - az * cy) + cx * (ay * pz - az * py)
-    d2 = ax * (by * pz - bz * py) - bx * (ay * pz - az * py) + px * (ay * bz - az * by)
-    mu0, mu1, mu2 = d0 / det, d1 / det, d2 / det
-    l0 = 1.0 - mu0 - mu1 - mu2
-    if not (l0 >= 0.0 and mu0 >= 0.0 and mu1 >= 0.0 and mu2 >= 0.0):
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    vx = (((0.0 + l0 * W[0, 0]) + mu0 * W[1, 0]) + mu1 * W[2, 0]) + mu2 * W[3, 0]
-    vy = (((0.0 + l0 * W[0, 1]) + mu0 * W[1, 1]) + mu1 * W[2, 1]) + mu2 * W[3, 1]
-    vz = (((0.0 + l0 * W[0, 2]) + mu0 * W[1, 2]) + mu1 * W[2, 2]) + mu2 * W[3, 2]
-    return True, vx * vx + vy * vy + vz * vz, l0, mu0, mu1, mu2
-
-
-@njit(cache=True)
-def _nearest(W, m, lam):  # pragma: no cover
-    """The subset mask of ``W[:m]`` (m <= 4) whose projection of the origin is the simplex's nearest point;
-    its barycentric coordinates into ``lam[:4]`` (by position in W, 0 outside the subset).  Returns 0 if
-    none.
-
-    Every subset is tried, in the order of its mask (the first of equally near ones is kept), and kept where
-    its projection's coordinates are all >= 0; the projection onto a subset's affine hull is solved from the
-    differences to its first point (the normal equations; Cramer's rule for four points), and a subset whose
-    system is (nearly) singular is skipped (a smaller one answers).  The differences and their products are
-    formed once per pair and shared by the subsets holding it."""
-    if m < 1:
-        return 0
-    best = math.inf
-    best_mask = 0
-    b0 = b1 = b2 = b3 = 0.0
-    # mask 1: {0}
-    nn = _vertex(W, 0)
-    if nn < best:
-        best, best_mask, b0, b1, b2, b3 = nn, 1, 1.0, 0.0, 0.0, 0.0
-    if m >= 2:
-        w0x, w0y, w0z = W[0, 0], W[0, 1], W[0, 2]
-        w1x, w1y, w1z = W[1, 0], W[1, 1], W[1, 2]
-        e01x, e01y, e01z = w1x - w0x, w1y - w0y, w1z - w0z
-        n01 = e01x * e01x + e01y * e01y + e01z * e01z
-        r01 = -(w0x * e01x + w0y * e01y + w0z * e01z)
-        nn = _vertex(W, 1)  # mask 2
-        if nn < best:
-            best, best_mask, b0, b1, b2, b3 = nn, 2, 0.0, 1.0, 0.0, 0.0
-        ok, nn, l0, l1 = _edge(W, 0, 1, e01x, e01y, e01z, n01, r01)  # mask 3
-        if ok and nn < best:
-            best, best_mask, b0, b1, b2, b3 = nn, 3, l0, l1, 0.0, 0.0
-        if m >= 3:
-            w2x, w2y, w2z = W[2, 0], W[2, 1], W[2, 2]
-            e02x, e02y, e02z = w2x - w0x, w2y - w0y, w2z - w0z
-            n02 = e02x * e02x + e02y * e02y + e02z * e02z
-            r02 = -(w0x * e02x + w0y * e02y + w0z * e02z)
-            e12x, e12y, e12z = w2x - w1x, w2y - w1y, w2z - w1z
-            n12 = e12x * e12x + e12y * e12y + e12z * e12z
-            r12 = -(w1x * e12x + w1y * e12y + w1z * e12z)
-            nn = _vertex(W, 2)  # mask 4
-            if nn < best:
-                best, best_mask, b0, b1, b2, b3 = nn, 4, 0.0, 0.0, 1.0, 0.0
-            ok, nn, l0, l1 = _edge(W, 0, 2, e02x, e02y, e02z, n02, r02)  # mask 5
-            if ok and nn < best:
-                best, best_mask, b0, b1, b2, b3 = nn, 5, l0, 0.0, l1, 0.0
-            ok, nn, l0, l1 = _edge(W, 1, 2, e12x, e12y, e12z, n12, r12)  # mask 6
-            if ok and nn < best:
-                best, best_mask, b0, b1, b2, b3 = nn, 6, 0.0, l0, l1, 0.0
-            g = e01x * e02x + e01y * e02y + e01z * e02z
-            ok, nn, l0, l1, l2 = _triangle(W, 0, 1, 2, n01, g, n02, r01, r02)  # mask 7
-            if ok and nn < best:
-                best, best_mask, b0, b1, b2, b3 = nn, 7, l0, l1, l2, 0.0
-            if m >= 4:
-                w3x, w3y, w3z = W[3, 0], W[3, 1], W[3, 2]
-                e03x, e03y, e03z = w3x - w0x, w3y - w0y, w3z - w0z
-                n03 = e03x * e03x + e03y * e03y + e03z * e03z
-                r03 = -(w0x * e03x + w0y * e03y + w0z * e03z)
-                e13x, e13y, e13z = w3x - w1x, w3y - w1y, w3z - w1z
-                n13 = e13x * e13x + e13y * e13y + e13z * e13z
-                r13 = -(w1x * e13x + w1y * e13y + w1z * e13z)
-                e23x, e23y, e23z = w3x - w2x, w3y - w2y, w3z - w2z
-                n23 = e23x * e23x + e23y * e23y + e23z * e23z
-                r23 = -(w2x * e23x + w2y * e23y + w2z * e23z)
-                nn = _vertex(W, 3)  # mask 8
-                if nn < best:
-                    best, best_mask, b0, b1, b2, b3 = nn, 8, 0.0, 0.0, 0.0, 1.0
-                ok, nn, l0, l1 = _edge(W, 0, 3, e03x, e03y, e03z, n03, r03)  # mask 9
-                if ok and nn < best:
-                    best, best_mask, b0, b1, b2, b3 = nn, 9, l0, 0.0, 0.0, l1
-                ok, nn, l0, l1 = _edge(W, 1, 3, e13x, e13y, e13z, n13, r13)  # mask 10
-                if ok and nn < best:
-                    best, best_mask, b0, b1, b2, b3 = nn, 10, 0.0, l0, 0.0, l1
-                g = e01x * e03x + e01y * e03y + e01z * e03z
-                ok, nn, l0, l1, l2 = _triangle(W, 0, 1, 3, n01, g, n03, r01, r03)  # mask 11
-                if ok and nn < best:
-                    best, best_mask, b0, b1, b2, b3 = nn, 11, l0, l1, 0.0, l2
-                ok, nn, l0, l1 = _edge(W, 2, 3, e23x, e23y, e23z, n23, r23)  # mask 12
-                if ok and nn < best:
-                    best, best_mask, b0, b1, b2, b3 = nn, 12, 0.0, 0.0, l0, l1
-                g = e02x * e03x + e02y * e03y + e02z * e03z
-                ok, nn, l0, l1, l2 = _triangle(W, 0, 2, 3, n02, g, n03, r02, r03)  # mask 13
-                if ok and nn < best:
-                    best, best_mask, b0, b1, b2, b3 = nn, 13, l0, 0.0, l1, l2
-                g = e12x * e13x + e12y * e13y + e12z * e13z
-                ok, nn, l0, l1, l2 = _triangle(W, 1, 2, 3, n12, g, n13, r12, r13)  # mask 14
-                if ok and nn < best:
-                    best, best_mask, b0, b1, b2, b3 = nn, 14, 0.0, l0, l1, l2
-                ok, nn, l0, l1, l2, l3 = _tetrahedron(W, e01x, e01y, e01z, e02x, e02y, e02z, e03x, e03y, e03z,
-                                                      n01, n02, n03)  # mask 15
-                if ok and nn < best:
-                    best, best_mask, b0, b1, b2, b3 = nn, 15, l0, l1, l2, l3
-    lam[0] = b0
-    lam[1] = b1
-    lam[2] = b2
-    lam[3] = b3
-    return best_mask
 
 
 @njit(cache=True, inline="always")
@@ -349,7 +187,7 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
                 sax, say, saz = _placed(Ha, pa, ia)
                 sbx, sby, sbz = _placed(Hb, pb, ib)
                 _, m = _push(S, m, sax, say, saz, sbx, sby, sbz, ia, ib)
-            mask = _nearest(S, m, lam)
+            mask = nearest_subset(S, m, lam)
             if mask != 0:
                 m, vx, vy, vz = _keep(S, lam, m, mask)
                 have = vx * vx + vy * vy + vz * vz > tiny * tiny
@@ -379,7 +217,7 @@ def _gjk(Ha, pa, Hb, pb, out, S, warm, above):  # pragma: no cover
         repeat, m = _push(S, m, sax, say, saz, sbx, sby, sbz, ia, ib)
         if repeat and have:
             break
-        mask = _nearest(S, m, lam)
+        mask = nearest_subset(S, m, lam)
         if mask == 0:
             return -1.0
         m, nx, ny, nz = _keep(S, lam, m, mask)  # the subset kept (compacted in place, in order)
