@@ -12,7 +12,8 @@ the simplex (at most 15) and keeping the nearest projection whose barycentric co
 point of least norm of a polytope lies in the relative interior of one of its faces, where it is that face's
 projection; :func:`._simplex.nearest_subset`).  It stops when the support point adds no progress
 (relative ``GJK_REL``), repeats a simplex point, or after ``GJK_MAX_ITER`` iterations.  :func:`gjk_distance`
-reports an overlap (the origin inside a tetrahedron, or a nearest point of norm below ``GJK_TINY`` times the shapes' scale) without measuring it;
+reports an overlap (the origin inside a tetrahedron, or a nearest point of norm below ``GJK_TINY`` times the
+shapes' scale) without measuring it;
 :func:`gjk_signed` measures the penetration depth from GJK's tetrahedron with the expanding polytope
 algorithm (:func:`_epa`: the face of the polytope nearest the origin is pushed out by the support point
 along its normal until that adds less than ``EPA_ABS`` + ``EPA_REL`` of the depth; the depth lies between the
