@@ -219,6 +219,35 @@ def test_driver_takes_the_python_loops_samples_and_verdicts(name, moving):
 
 
 @pytest.mark.parametrize("name", ["arm7", "planar4"])
+def test_driver_walks_conflicts_in_strides_with_distance_only_pairs_as_the_python_loop(name):
+    """With a conflict stride (the planner's checks take one), the driver measures the pairs of a sample after a
+    violation for their distance only where the stride replaces the step, and in the bisection samples of
+    conflict ends (compiled_sweep.LAZY_CONFLICT_SAMPLES): its reports equal those of the driver certifying every
+    pair and those of the Python loop -- samples, clearances, conflicts and their ends, evaluations -- over
+    static and moving obstacles, and it took samples inside open conflicts and closed conflicts itself."""
+    robot = models.robot(name)
+    rng = np.random.default_rng({"arm7": 303, "planar4": 404}[name])
+    inside, closed, conflicted = 0, 0, 0
+    for trial in range(8):
+        traj, make = _arm_case(rng, robot, moving=(False, "declared", True)[trial % 3],
+                               shape="sphere" if trial % 2 else "box")
+        kw = dict(margin=float(rng.uniform(0.01, 0.04)), conflict_step=float(rng.uniform(0.02, 0.12)),
+                  time_tol=float(rng.uniform(0.002, 0.01)))
+        new, old, _ = _both(traj, robot, make, **kw)
+        _assert_same(new, old, (name, trial, "python"))
+        inside += _both.last["inside"]
+        closed += _both.last["closed"]
+        compiled_sweep.LAZY_CONFLICT_SAMPLES = False
+        try:
+            full = so.check(traj, robot, make(), **kw)
+        finally:
+            compiled_sweep.LAZY_CONFLICT_SAMPLES = True
+        _assert_same(new, full, (name, trial, "certified"))
+        conflicted += bool(new.conflicts)
+    assert conflicted >= 3 and inside > 10 and closed > 0, (conflicted, inside, closed)
+
+
+@pytest.mark.parametrize("name", ["arm7", "planar4"])
 def test_driver_asks_coal_where_hulls_touch(name):
     """A robot at rest and a box whose face passes through a vertex of a link's hull (the hulls touch: GJK
     cannot tell a direction, EPA has no tetrahedron): the driver asks coal at every sample (NEED_DEPTH) and

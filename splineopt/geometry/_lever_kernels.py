@@ -386,6 +386,16 @@ def pair_into(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omeg
     flag = pair_gap(He, epts, einfl, Hp, ppts, pinfl, out, S, w, warm, math.inf)
     if flag != 1:
         return flag
+    return pair_cover(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho,
+                      prism, s, Vp, second, qd, acc, between, out, w, lazy)
+
+
+@njit(cache=True, inline="always")
+def pair_cover(He, epts, einfl, Hp, ppts, pinfl, centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s,
+               Vp, second, qd, acc, between, out, w, lazy):  # pragma: no cover
+    """The certifying half of :func:`pair_into`, after :func:`pair_gap` (without a threshold) gave flag 1: the
+    separating-plane bound along its witness points ``w`` (the hulls' distance ``out[4]``, the pair's
+    ``out[5]``) into ``out[0:5]``; returns :func:`_certify`'s flag, ``out[5]`` kept."""
     dh = out[4]
     d = out[5]
     n0 = (w[0] - w[3]) / dh

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from ._gjk import gjk_distance_above, gjk_distance_warm, gjk_warm, gjk_work
-from ._lever_kernels import pair_gap, pair_into
+from ._lever_kernels import pair_cover, pair_gap
 
 __all__ = ["obstacle_loop_kernel", "self_loop_kernel", "loop_work", "loop_work_with", "element_poses_kernel",
            "warm_up"]
@@ -163,16 +163,22 @@ def obstacle_loop_kernel(lb, L, m, h, tol, G, jblk, local, epts, e_off, einfl, H
     finite (the proof fails)."""
     return obstacle_loop(lb, L, m, h, tol, G, (jblk, local, epts, e_off, einfl), (Hp, ppts, p_off, pinfl, V), centres,
                          O, A, drift, omega, sc, R, (cols, moves, rho, prism, between), s, (second, qd, acc), given,
-                         given_d, dist, state, res, loop_work(lb.shape[0]))
+                         given_d, dist, state, res, loop_work(lb.shape[0]), 0.0)
 
 
 @njit(cache=True, inline="always")
 def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omega, sc, R, levers, s, motion, given,
-                  given_d, dist, state, res, work):  # pragma: no cover
+                  given_d, dist, state, res, work, lazy_below):  # pragma: no cover
     """:func:`obstacle_loop_kernel` with its arrays grouped -- ``elems = (jblk, local, epts, e_off, einfl)``,
     ``pieces = (Hp, ppts, p_off, pinfl, V)``, ``levers = (cols, moves, rho, prism, between)``, ``motion =
     (second, qd, acc)`` -- and the work arrays of :func:`loop_work` given (inlined into its callers: a call
-    would pay a reference count increment and decrement per array argument)."""
+    would pay a reference count increment and decrement per array argument).
+
+    ``lazy_below`` [s]: once a pair of the sample is below the margin and the step is below ``lazy_below``
+    (with ``h`` = 0: from the first pair on), the pairs after it are measured for their distance only (the
+    caller's step is then ``lazy_below`` whatever their covers: the conflict stride; or it takes no step: a
+    bisection sample); 0.0: never.  The smallest distance, the violations and their distances are the same
+    either way.  A pair below the margin is never certified (its cover is not used)."""
     jblk, local, epts, e_off, einfl = elems
     Hp, ppts, p_off, pinfl, V = pieces
     cols, moves, rho, prism, between = levers
@@ -193,6 +199,7 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
     tau = h
     best = math.inf
     measured = 0
+    seen = h <= 0.0  # (a pair below the margin, or no step: covers past lazy_below change nothing)
     for idx in range(n_pairs):
         k = order[idx]
         low = lb[k]
@@ -206,6 +213,7 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
                 best = d
             if d < m or given[k] == 2:
                 tau = _violation(k, d, given[k] == 1, m, Lk, tau, state)
+                seen = True
                 continue
             return 0
         e = k // n_p
@@ -215,11 +223,14 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
         # (or a lower bound of it at least the clearance so far and the margin: then it changes neither), not
         # its certified bound; the others' second-order terms only where the first-order cover is below the
         # step and the time tolerance (where it is not, they cannot change the step or the verdict)
-        need = Lk > 0.0 and low - m < tau * Lk  # (tau changes only after the pair's measure)
+        need = Lk > 0.0 and low - m < tau * Lk and not (seen and tau < lazy_below)  # (tau changes only after)
         if need:
-            flag = pair_into(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]],
-                             pinfl[p], centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p],
-                             second, qd, acc, between, out, S, w, warm[k], (m, tau if tau > tol else tol))
+            flag = pair_gap(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
+                            out, S, w, warm[k], math.inf)
+            if flag == 1 and out[5] >= m:  # clear: certified (a pair below the margin is a violation)
+                flag = pair_cover(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]],
+                                  pinfl[p], centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p],
+                                  second, qd, acc, between, out, w, (m, tau if tau > tol else tol))
         else:
             flag = pair_gap(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
                             out, S, w, warm[k], best if best > m else m)
@@ -235,6 +246,7 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
             best = d
         if d < m:  # (flag 3, the inflations overlapping: d < 0 exact, see pair_kernel)
             tau = _violation(k, d, True, m, Lk, tau, state)
+            seen = True
             continue
         state[k] = 1
         if need:

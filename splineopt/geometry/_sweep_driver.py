@@ -88,11 +88,11 @@ STATE = ("t", "t_prev", "guess", "isl_lo", "isl_hi", "isl_c", "has_isl", "phase"
          "min_self", "samples", "evaluations", "queries", "a", "b", "max_samples", "m", "tol", "kind", "need_t",
          "n_rec", "n_unc", "steps_left", "moving", "second", "k_lo", "k_hi", "safety", "slack", "strided",
          "conflict_step", "need_k", "given_t", "n_given", "p_best", "p_step", "p_unproved", "p_outside",
-         "p_self", "p_measured", "n_cc", "own_open")
+         "p_self", "p_measured", "n_cc", "own_open", "lazy", "lazy_on")
 (T, T_PREV, GUESS, ISL_LO, ISL_HI, ISL_C, HAS_ISL, PHASE, POSE_T, MIN_CLEAR, MIN_TIME, MIN_SELF, SAMPLES, EVALS,
  QUERIES, A, B, MAX_SAMPLES, M, TOL, KIND, NEED_T, N_REC, N_UNC, STEPS_LEFT, MOVING, SECOND, K_LO, K_HI, SAFETY,
  SLACK, STRIDED, CONFLICT_STEP, NEED_K, GIVEN_T, N_GIVEN, P_BEST, P_STEP, P_UNPROVED, P_OUTSIDE, P_SELF,
- P_MEASURED, N_CC, OWN_OPEN) = range(44)
+ P_MEASURED, N_CC, OWN_OPEN, LAZY, LAZY_ON) = range(46)
 _A_AT = A  # the index of ``a``, under another name where the kernels' axes arrays are called A
 #: the columns of the open conflicts ``oc`` (n_keys, 6) of :func:`drive_kernel`: open (1.0 / 0.0), smallest
 #: distance, its time, depth known (1.0 / 0.0), time of the last sample inside, start time
@@ -153,7 +153,7 @@ def _sample(t, h, sa, sb, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi,
         pieces = (Hp, _f2(F, lay, _PPTS), _f1(I, lay, _POFF), _f1(F, lay, _PINFL), V)
         levers = (cols, moves, rho, _f1(I, lay, _PRISM), between)
         code = obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omega, sc, out, levers, s,
-                             (second, qd, acc), given, given_d, dist, state, res, work)
+                             (second, qd, acc), given, given_d, dist, state, res, work, st[LAZY])
     else:
         code = self_loop(lb, L, m, h, tol, G, _f1(I, lay, _LJBLK), _f3(F, lay, _LOCAL), _f2(F, lay, _EPTS),
                          _f1(I, lay, _EOFF), _f1(F, lay, _EINFL), _f1(I, lay, _PA), _f1(I, lay, _PB), given, given_d,
@@ -247,6 +247,7 @@ def _key_violates(j, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, c
     if moving and not _placed(st, t, declared, mot, Hp, piece_c):
         return -1
     _forget_given(st, t, given)
+    st[LAZY] = math.inf if st[LAZY_ON] != 0.0 else 0.0  # no step: only the violations count
     ok, _, _, _, _, _, _, measured, _ = _sample(
         t, 0.0, t, t, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega, lb, L,
         dist, state, res, given, given_d, sc, work)
@@ -366,6 +367,7 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
                         code = NEED_POSE
                         break
                     _forget_given(st, tc, given)
+                    st[LAZY] = 0.0  # its step sets the next guess: every cover counts
                     ok, best, viol, tau, _, outside, self_best, measured, need = _sample(
                         tc, g, t, t + 2.0 * g, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A,
                         out, drift, omega, lb, L, dist, state, res, given, given_d, sc, work)
@@ -397,6 +399,8 @@ def drive_kernel(st, F, I, lay, times, knots, piece_c, Hp, rec, unc, pkey, oc, g
             code = NEED_POSE
             break
         _forget_given(st, t, given)
+        # a violation makes it a conflict's sample: a step below the conflict stride is raised to the stride
+        st[LAZY] = st[CONFLICT_STEP] if st[LAZY_ON] != 0.0 else 0.0
         ok, best, viol, step, unproved, outside, self_best, measured, need = _sample(
             t, h, t, t + h, st, F, I, lay, times, knots, piece_c, Hp, rdr, G, oMi, centres, O, A, out, drift, omega,
             lb, L, dist, state, res, given, given_d, sc, work)

@@ -25,7 +25,7 @@ import pinocchio as pin
 
 from . import config_radii
 
-__all__ = ["CompiledSweep", "USE_DRIVER", "KERNEL_OPENS", "place_pieces"]
+__all__ = ["CompiledSweep", "USE_DRIVER", "KERNEL_OPENS", "LAZY_CONFLICT_SAMPLES", "place_pieces"]
 
 #: whether sweeps run in the compiled driver where it applies (False: sample by sample in :meth:`Sweep.run`;
 #: the tests compare the two)
@@ -35,6 +35,12 @@ USE_DRIVER = True
 #: pairs, as :meth:`.sweep.Sweep._refine` does) instead of handing such a sample back to the Python loop
 #: (False: the Python loop does; the tests compare the two)
 KERNEL_OPENS = True
+
+#: whether the driver measures the pairs of a sample below the margin for their distance only where their
+#: covers cannot change what the sweep does: after a violation in a sample whose step the conflict stride
+#: replaces, and in the bisection samples of conflict ends (:func:`._sample_loop.obstacle_loop`'s
+#: ``lazy_below``; False: every pair certified as on the Python path; the tests compare the two)
+LAZY_CONFLICT_SAMPLES = True
 
 #: samples per driver call when the check has a time budget (the clock is read between calls): at least
 #: BUDGET_STEPS, and as many as BUDGET_SHARE of the budget left buys at the largest time per evaluation
@@ -370,6 +376,7 @@ class CompiledSweep:
             st0[drv.SLACK] = config_radii.ARM_SLACK
             st0[drv.CONFLICT_STEP] = self.conflict_step
             st0[drv.OWN_OPEN] = 1.0 if KERNEL_OPENS else 0.0
+            st0[drv.LAZY_ON] = 1.0 if LAZY_CONFLICT_SAMPLES else 0.0
         st[:] = st0
         timed = self.deadline < math.inf
         cost = d["cost"]  # the largest time per evaluation [s] measured on this engine's driver (0: none yet)
