@@ -224,16 +224,14 @@ def obstacle_loop(lb, L, m, h, tol, G, elems, pieces, centres, O, A, drift, omeg
         # its certified bound; the others' second-order terms only where the first-order cover is below the
         # step and the time tolerance (where it is not, they cannot change the step or the verdict)
         need = Lk > 0.0 and low - m < tau * Lk and not (seen and tau < lazy_below)  # (tau changes only after)
-        if need:
-            flag = pair_gap(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
-                            out, S, w, warm[k], math.inf)
-            if flag == 1 and out[5] >= m:  # clear: certified (a pair below the margin is a violation)
-                flag = pair_cover(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]],
-                                  pinfl[p], centres, e, O, A, drift, h, omega, sc, R, cols, moves, rho, prism, s, V[p],
-                                  second, qd, acc, between, out, w, (m, tau if tau > tol else tol))
-        else:
-            flag = pair_gap(He, epts[e_off[e]:e_off[e + 1]], einfl[e], Hp[p], ppts[p_off[p]:p_off[p + 1]], pinfl[p],
-                            out, S, w, warm[k], best if best > m else m)
+        xe = epts[e_off[e]:e_off[e + 1]]
+        xp = ppts[p_off[p]:p_off[p + 1]]
+        flag = pair_gap(He, xe, einfl[e], Hp[p], xp, pinfl[p], out, S, w, warm[k],
+                        math.inf if need else (best if best > m else m))
+        if need and flag == 1 and out[5] >= m:  # clear: certified (a pair below the margin is a violation)
+            flag = pair_cover(He, xe, einfl[e], Hp[p], xp, pinfl[p], centres, e, O, A, drift, h, omega, sc, R, cols,
+                              moves, rho, prism, s, V[p], second, qd, acc, between, out, w,
+                              (m, tau if tau > tol else tol))
         if flag == 2:
             res[4] = k
             return 3

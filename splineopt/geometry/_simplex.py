@@ -18,6 +18,13 @@ def _vertex(W, i):  # pragma: no cover
     return x * x + y * y + z * z
 
 
+@njit(cache=True, inline="always")
+def _diff(W, i, j):  # pragma: no cover
+    """The difference ``e = W[j] - W[i]`` of two points, ``e.e`` and ``-W[i].e``."""
+    ex, ey, ez = W[j, 0] - W[i, 0], W[j, 1] - W[i, 1], W[j, 2] - W[i, 2]
+    return ex, ey, ez, ex * ex + ey * ey + ez * ez, -(W[i, 0] * ex + W[i, 1] * ey + W[i, 2] * ez)
+
+
 @njit(cache=True)
 def _edge(W, i, j, ex, ey, ez, den, r):  # pragma: no cover
     """The subset {i, j} (``e = W[j] - W[i]``, ``den = e.e``, ``r = -W[i].e``): (feasible, squared norm of the
@@ -97,11 +104,7 @@ def nearest_subset(W, m, lam):  # pragma: no cover
     if nn < best:
         best, best_mask, b0, b1, b2, b3 = nn, 1, 1.0, 0.0, 0.0, 0.0
     if m >= 2:
-        w0x, w0y, w0z = W[0, 0], W[0, 1], W[0, 2]
-        w1x, w1y, w1z = W[1, 0], W[1, 1], W[1, 2]
-        e01x, e01y, e01z = w1x - w0x, w1y - w0y, w1z - w0z
-        n01 = e01x * e01x + e01y * e01y + e01z * e01z
-        r01 = -(w0x * e01x + w0y * e01y + w0z * e01z)
+        e01x, e01y, e01z, n01, r01 = _diff(W, 0, 1)
         nn = _vertex(W, 1)  # mask 2
         if nn < best:
             best, best_mask, b0, b1, b2, b3 = nn, 2, 0.0, 1.0, 0.0, 0.0
@@ -109,13 +112,8 @@ def nearest_subset(W, m, lam):  # pragma: no cover
         if ok and nn < best:
             best, best_mask, b0, b1, b2, b3 = nn, 3, l0, l1, 0.0, 0.0
         if m >= 3:
-            w2x, w2y, w2z = W[2, 0], W[2, 1], W[2, 2]
-            e02x, e02y, e02z = w2x - w0x, w2y - w0y, w2z - w0z
-            n02 = e02x * e02x + e02y * e02y + e02z * e02z
-            r02 = -(w0x * e02x + w0y * e02y + w0z * e02z)
-            e12x, e12y, e12z = w2x - w1x, w2y - w1y, w2z - w1z
-            n12 = e12x * e12x + e12y * e12y + e12z * e12z
-            r12 = -(w1x * e12x + w1y * e12y + w1z * e12z)
+            e02x, e02y, e02z, n02, r02 = _diff(W, 0, 2)
+            e12x, e12y, e12z, n12, r12 = _diff(W, 1, 2)
             nn = _vertex(W, 2)  # mask 4
             if nn < best:
                 best, best_mask, b0, b1, b2, b3 = nn, 4, 0.0, 0.0, 1.0, 0.0
@@ -130,16 +128,9 @@ def nearest_subset(W, m, lam):  # pragma: no cover
             if ok and nn < best:
                 best, best_mask, b0, b1, b2, b3 = nn, 7, l0, l1, l2, 0.0
             if m >= 4:
-                w3x, w3y, w3z = W[3, 0], W[3, 1], W[3, 2]
-                e03x, e03y, e03z = w3x - w0x, w3y - w0y, w3z - w0z
-                n03 = e03x * e03x + e03y * e03y + e03z * e03z
-                r03 = -(w0x * e03x + w0y * e03y + w0z * e03z)
-                e13x, e13y, e13z = w3x - w1x, w3y - w1y, w3z - w1z
-                n13 = e13x * e13x + e13y * e13y + e13z * e13z
-                r13 = -(w1x * e13x + w1y * e13y + w1z * e13z)
-                e23x, e23y, e23z = w3x - w2x, w3y - w2y, w3z - w2z
-                n23 = e23x * e23x + e23y * e23y + e23z * e23z
-                r23 = -(w2x * e23x + w2y * e23y + w2z * e23z)
+                e03x, e03y, e03z, n03, r03 = _diff(W, 0, 3)
+                e13x, e13y, e13z, n13, r13 = _diff(W, 1, 3)
+                e23x, e23y, e23z, n23, r23 = _diff(W, 2, 3)
                 nn = _vertex(W, 3)  # mask 8
                 if nn < best:
                     best, best_mask, b0, b1, b2, b3 = nn, 8, 0.0, 0.0, 0.0, 1.0
