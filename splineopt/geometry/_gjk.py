@@ -66,7 +66,7 @@ def gjk_warm(n):  # pragma: no cover
     return np.zeros((n, WARM_LEN))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _support_index(H, pts, dx, dy, dz):  # pragma: no cover
     """The index of the point of ``pts`` (in the frame placed by ``H``) farthest along (dx, dy, dz) (the first
     of equal ones)."""
@@ -83,7 +83,7 @@ def _support_index(H, pts, dx, dy, dz):  # pragma: no cover
     return bi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _placed(H, pts, i):  # pragma: no cover
     """The world point of ``pts[i]`` (in the frame placed by ``H``)."""
     x, y, z = pts[i, 0], pts[i, 1], pts[i, 2]
@@ -92,7 +92,7 @@ def _placed(H, pts, i):  # pragma: no cover
             H[2, 0] * x + H[2, 1] * y + H[2, 2] * z + H[2, 3])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _support_point(H, pts, dx, dy, dz):  # pragma: no cover
     """The world point of ``pts`` farthest along (dx, dy, dz): :func:`_placed` of :func:`_support_index`."""
     return _placed(H, pts, _support_index(H, pts, dx, dy, dz))

@@ -11,7 +11,7 @@ from numba import njit
 __all__ = ["nearest_subset"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _vertex(W, i):  # pragma: no cover
     """The subset {i}: its squared norm (its projection is the point)."""
     x, y, z = 0.0 + 1.0 * W[i, 0], 0.0 + 1.0 * W[i, 1], 0.0 + 1.0 * W[i, 2]
@@ -25,7 +25,7 @@ def _diff(W, i, j):  # pragma: no cover
     return ex, ey, ez, ex * ex + ey * ey + ez * ez, -(W[i, 0] * ex + W[i, 1] * ey + W[i, 2] * ez)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _edge(W, i, j, ex, ey, ez, den, r):  # pragma: no cover
     """The subset {i, j} (``e = W[j] - W[i]``, ``den = e.e``, ``r = -W[i].e``): (feasible, squared norm of the
     projection, its coordinates of i and j)."""
@@ -41,7 +41,7 @@ def _edge(W, i, j, ex, ey, ez, den, r):  # pragma: no cover
     return True, vx * vx + vy * vy + vz * vz, l0, mu
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _triangle(W, i, j, k, g00, g01, g11, r0, r1):  # pragma: no cover
     """The subset {i, j, k} (with ``a = W[j] - W[i]``, ``b = W[k] - W[i]``: ``g00 = a.a``, ``g01 = a.b``,
     ``g11 = b.b``, ``r0 = -W[i].a``, ``r1 = -W[i].b``): (feasible, squared norm, coordinates of i, j, k)."""
@@ -59,7 +59,7 @@ def _triangle(W, i, j, k, g00, g01, g11, r0, r1):  # pragma: no cover
     return True, vx * vx + vy * vy + vz * vz, l0, mu0, mu1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tetrahedron(W, ax, ay, az, bx, by, bz, cx, cy, cz, naa, nbb, ncc):  # pragma: no cover
     """The subset {0, 1, 2, 3} (``a, b, c = W[1..3] - W[0]``, ``naa = a.a`` ...): (feasible, squared norm,
     coordinates)."""
@@ -83,7 +83,7 @@ def _tetrahedron(W, ax, ay, az, bx, by, bz, cx, cy, cz, naa, nbb, ncc):  # pragm
     return True, vx * vx + vy * vy + vz * vz, l0, mu0, mu1, mu2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nearest_subset(W, m, lam):  # pragma: no cover
     """The subset mask of ``W[:m]`` (m <= 4) whose projection of the origin is the simplex's nearest point;
     its barycentric coordinates into ``lam[:4]`` (by position in W, 0 outside the subset).  Returns 0 if
